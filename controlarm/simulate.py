@@ -23,7 +23,6 @@ import numpy as np
 from ._validation import did_you_mean
 from .blocks import SymbolicBlock, compile_system
 from .blocks._block import function_name
-from .blocks._buffer import BufferedFunction
 from .blocks._codegen import compile_function
 
 __all__ = ["METHODS", "BatchResponse", "SimulationError", "simulate", "simulate_batch"]
@@ -142,14 +141,6 @@ def _rk4_interval(block: SymbolicBlock, substeps: int, codegen: bool | None) -> 
     return compile_function(fn, enabled=codegen)
 
 
-@functools.lru_cache(maxsize=32)
-def _rk4_buffered(
-    block: SymbolicBlock, nsteps: int, substeps: int, codegen: bool | None
-) -> BufferedFunction:
-    interval = _rk4_interval(block, substeps, codegen)
-    return BufferedFunction(interval.mapaccum("rk4", nsteps, [0], [0]))
-
-
 @functools.lru_cache(maxsize=64)
 def _ode_function(block: SymbolicBlock, codegen: bool | None) -> ca.Function:
     """``ode(x, ab, p, t)``: the right-hand side with inputs ``u = a + b t``."""
@@ -196,75 +187,173 @@ def _cvodes_integrator(
         "abstol": atol,
         "max_num_steps": max_steps,
         "disable_internal_warnings": True,
+        "regularity_check": False,
+        "show_eval_warnings": False,
     }
     return ca.integrator("cvodes", "cvodes", dae, float(T[0]), T[1:], opts)
 
 
-@functools.lru_cache(maxsize=32)
-def _cvodes_buffered(
-    block: SymbolicBlock,
-    grid: bytes,
-    rtol: float,
-    atol: float,
-    max_steps: int,
-    codegen: bool | None,
-    constant_input: bool = False,
-) -> BufferedFunction:
-    return BufferedFunction(
-        _cvodes_integrator(block, grid, rtol, atol, max_steps, codegen, constant_input)
+@functools.lru_cache(maxsize=64)
+def _output_map(block: SymbolicBlock, N: int, codegen: bool | None) -> ca.Function:
+    """All outputs at the ``N`` points of a grid, in one compiled call.
+
+    Takes the grid ``t`` (1, N), the states (nstates, N), the inputs
+    (ninputs, N) and the parameters (shared by all points), and returns the
+    outputs transposed, (N, noutputs): in memory that is the C-ordered
+    (noutputs, N) array of ``control.TimeResponseData``, so the result is
+    written straight into the caller's array. Outputs that are states cost a
+    copy in C.
+    """
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    p = ca.SX.sym("p", block.nparams)
+    y = ca.Function("y", [t, x, u, p], [block.out(t, x, u, p)], ["t", "x", "u", "p"], ["y"])
+    grid = y.map("y_grid", "serial", N, [3], [], {})
+    T = ca.MX.sym("t", 1, N)
+    X = ca.MX.sym("x", block.nstates, N)
+    U = ca.MX.sym("u", block.ninputs, N)
+    P = ca.MX.sym("p", block.nparams)
+    fn = ca.Function(
+        function_name(block.name, f"outputs{N}"),
+        [T, X, U, P],
+        [grid(T, X, U, P).T],
+        ["t", "x", "u", "p"],
+        ["y"],
     )
+    return compile_function(fn, enabled=codegen)
 
 
-class _Outputs:
-    """Outputs over the grid: outputs that are states are copied, the rest computed.
+class _Bound:
+    """A CasADi function evaluated on numpy arrays bound to its memory.
 
-    In a closed loop most outputs (``q[i]``, ``qd[i]``) are states; only the
-    others (``tau[i]``) need the output function, evaluated at all points in
-    one buffered call with the parameter vector shared.
+    ``bind(i, array)`` makes input or result ``i`` live in ``array`` (a
+    C-contiguous float array of the right size): nothing is copied in or out.
     """
 
-    def __init__(self, block: SymbolicBlock, N: int, codegen: bool | None):
-        states = block.state_outputs()
-        self.copies: list[tuple[int, int]] = sorted(states.items())
-        rest = [i for i in range(block.noutputs) if i not in states]
-        t = ca.SX.sym("t")
-        x = ca.SX.sym("x", block.nstates)
-        u = ca.SX.sym("u", block.ninputs)
-        p = ca.SX.sym("p", block.nparams)
-        y = block.out(t, x, u, p)
-        self.rest = rest
-        self.noutputs = block.noutputs
-        self._fn = None
-        if rest:
-            fn = ca.Function(
-                function_name(block.name, "outrest"),
-                [t, x, u, p],
-                [ca.vertcat(*[y[i] for i in rest])],
-                ["t", "x", "u", "p"],
-                ["y"],
-            )
-            grid = fn.map(function_name(block.name, f"outrest{N}"), "serial", N, [3], [], {})
-            self._fn = BufferedFunction(compile_function(grid, enabled=codegen))
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self._buf, self.eval = fn.buffer()
+        self._keep: dict[tuple[str, int], np.ndarray] = {}
 
-    def __call__(
+    def arg(self, name: str, array: np.ndarray) -> None:
+        i = self.fn.index_in(name)
+        self._bind("arg", i, array, self.fn.nnz_in(i))
+        self._buf.set_arg(i, memoryview(array.reshape(-1)))
+
+    def res(self, name: str, array: np.ndarray) -> None:
+        i = self.fn.index_out(name)
+        self._bind("res", i, array, self.fn.nnz_out(i))
+        self._buf.set_res(i, memoryview(array.reshape(-1)))
+
+    def _bind(self, kind: str, i: int, array: np.ndarray, nnz: int) -> None:
+        if array.size != nnz or not array.flags.c_contiguous or array.dtype != np.float64:
+            raise ValueError(f"cannot bind {kind} {i} of {self.fn.name()} to this array")
+        self._keep[kind, i] = array
+
+
+class _Run:
+    """One simulation in two compiled calls: integrate, then all outputs.
+
+    The integrator writes the states time-major (one row per grid point)
+    into an array that the output function reads in place, and the outputs
+    land straight in the caller's array: no Python and no copy per step or
+    per output point.
+
+    With ``constant`` segments (inputs ``a + b t`` with the same ``a`` and
+    ``b`` over the whole grid) CVODES takes them as parameters, which spares
+    it a restart at every output time.
+    """
+
+    def __init__(
         self,
+        block: SymbolicBlock,
         T: np.ndarray,
-        X: np.ndarray,
-        U: np.ndarray,
-        p: np.ndarray,
-        out: np.ndarray | None = None,
-    ) -> np.ndarray:
-        Y = np.empty((self.noutputs, T.size)) if out is None else out
-        for i, j in self.copies:
-            Y[i] = X[j]
-        if self._fn is not None:
-            Y[self.rest] = self._fn(T, X, U, p)[0]
-        return Y
+        method: str,
+        solver: tuple,
+        codegen: bool | None,
+        constant: bool,
+    ):
+        N = T.size
+        nx, nu, npar = block.nstates, block.ninputs, block.nparams
+        self.method, self.constant = method, constant
+        self.XT = np.zeros((N, nx))  # the states, time-major
+        self.UT = np.zeros((N, nu))
+        self._U = None  # the inputs last copied into UT
+        self.x0 = np.zeros(nx)
+        self.p = np.zeros(npar)
+        self._T = np.array(T, dtype=float)
+        self._integrate = None
+        if nx and method == "rk4":
+            (substeps,) = solver
+            step = _rk4_interval(block, substeps, codegen).mapaccum("rk4", N - 1, [0], [0])
+            self._integrate = _Bound(step)
+            self._P = np.zeros((N - 1, npar))
+            self._integrate.arg("x", self.x0)
+            self._integrate.arg("u0", self.UT[:-1])
+            self._integrate.arg("u1", self.UT[1:])
+            self._integrate.arg("t", self._T[:-1])
+            self._integrate.arg("h", np.diff(self._T))
+            self._integrate.arg("p", self._P)
+            self._integrate.res("xf", self.XT[1:])
+        elif nx:
+            rtol, atol, max_steps = solver
+            F = _cvodes_integrator(block, T.tobytes(), rtol, atol, max_steps, codegen, constant)
+            self._integrate = _Bound(F)
+            self._ab = np.zeros((1, 2 * nu) if constant else (N - 1, 2 * nu))
+            self._pfull = np.zeros(2 * nu + npar) if constant else self.p
+            self._integrate.arg("x0", self.x0)
+            self._integrate.arg("p", self._pfull)
+            if not constant:
+                self._integrate.arg("u", self._ab)
+            self._integrate.res("xf", self.XT[1:])
+            for name in F.name_in():  # unused inputs (z0, adjoint seeds) stay zero
+                if name not in ("x0", "p", "u") and F.nnz_in(name):
+                    self._integrate.arg(name, np.zeros(F.nnz_in(name)))
+        self._outputs = _Bound(_output_map(block, N, codegen))
+        self._outputs.arg("t", self._T)
+        self._outputs.arg("x", self.XT)
+        self._outputs.arg("u", self.UT)
+        self._outputs.arg("p", self.p)
+
+    def __call__(self, x0, U, segments, p, Y: np.ndarray, X: np.ndarray | None = None) -> None:
+        """Simulate from ``x0`` with inputs ``U`` (ninputs, N), their
+        ``segments`` and parameters ``p``; write the outputs into ``Y``
+        (noutputs, N) and, if given, the states into ``X`` (nstates, N).
+        The states stay in ``self.XT`` (time-major) until the next call."""
+        self.x0[:] = x0
+        self.p[:] = p
+        if U is not self._U:  # a batch with shared inputs copies them once
+            self.UT[:] = U.T
+            self._U = U
+        self.XT[0] = x0
+        if self._integrate is not None:
+            if self.method == "rk4":
+                self._P[:] = p
+            else:
+                ab = segments[1]
+                if self.constant:
+                    self._pfull[: ab.shape[0]] = ab[:, 0]
+                    self._pfull[ab.shape[0] :] = p
+                else:
+                    self._ab[:] = ab.T
+            self._integrate.eval()
+        self._outputs.res("y", Y)
+        self._outputs.eval()
+        if X is not None:
+            X[:] = self.XT.T
 
 
-@functools.lru_cache(maxsize=64)
-def _outputs(block: SymbolicBlock, N: int, codegen: bool | None) -> _Outputs:
-    return _Outputs(block, N, codegen)
+@functools.lru_cache(maxsize=32)
+def _run(
+    block: SymbolicBlock,
+    grid: bytes,
+    method: str,
+    solver: tuple,
+    codegen: bool | None,
+    constant: bool,
+) -> _Run:
+    return _Run(block, np.frombuffer(grid), method, solver, codegen, constant)
 
 
 def simulate(
@@ -349,14 +438,10 @@ def simulate(
         )
     if not (isinstance(substeps, int | np.integer) and substeps >= 1):
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    if block.nstates == 0:
-        X = np.zeros((0, N))
-    else:
-        X = _integrate(
-            block, T, U, X0, p, method, rtol, atol, int(substeps), int(max_steps), codegen
-        )
-    Y = _outputs(block, N, codegen)(T, X, U, p)
-    _check_finite(Y, T, block.outputs, "output")
+    Y = np.empty((block.noutputs, N))
+    X = np.empty((block.nstates, N))
+    solver = (int(substeps),) if method == "rk4" else (float(rtol), float(atol), int(max_steps))
+    _simulate_into(block, T, U, X0, p, method, solver, codegen, Y, X)
     return ct.TimeResponseData(
         T,
         Y,
@@ -380,37 +465,30 @@ def _input_segments(T: np.ndarray, U: np.ndarray) -> tuple[bool, np.ndarray]:
     return bool(np.all(ab == ab[:, :1])), ab  # held inputs: no restart at output times
 
 
-def _integrate(
-    block, T, U, X0, p, method, rtol, atol, substeps, max_steps, codegen, label="", segments=None
-):
-    """States over the grid ``T`` (one call of the compiled integrator)."""
-    N = T.size
-    if method == "rk4":
-        F = _rk4_buffered(block, N - 1, substeps, codegen)
-        P = np.repeat(p[:, None], N - 1, axis=1)
-        (Xf,) = F(X0, U[:, :-1], U[:, 1:], T[:-1], np.diff(T), P)
-    else:
-        constant, ab = _input_segments(T, U) if segments is None else segments
-        F = _cvodes_buffered(
-            block, T.tobytes(), float(rtol), float(atol), max_steps, codegen, constant
-        )
-        if constant:
-            args = {"x0": X0, "p": np.concatenate([ab[:, 0], p])}
-        else:
-            args = {"x0": X0, "p": p, "u": ab}
-        try:
-            (Xf,) = F(*(args.get(name, 0.0) for name in F.fn.name_in()), outputs=(0,))
-        except RuntimeError as exc:
-            args = (rtol, atol, max_steps, codegen)
-            msg = _cvodes_failure(block, T, ab, X0, p, args, exc)
-            raise SimulationError(msg + label) from None
-    X = np.hstack([X0[:, None], Xf.reshape(block.nstates, N - 1)])
-    _check_finite(X, T, block.states, "state" + label)
-    return X
+def _simulate_into(
+    block, T, U, X0, p, method, solver, codegen, Y, X=None, segments=None, run=None, label=""
+) -> None:
+    """One simulation, written into ``Y`` (and ``X``, if given); the checks
+    of :func:`simulate`, with ``label`` added to their messages."""
+    segments = _input_segments(T, U) if segments is None else segments
+    if run is None:
+        run = _run(block, T.tobytes(), method, solver, codegen, segments[0])
+    try:
+        run(X0, U, segments, p, Y, X)
+    except RuntimeError as exc:
+        if method == "rk4":  # no solver failure to locate: report CasADi's message
+            raise SimulationError(f"integration of {block.name!r} failed: {exc}{label}") from None
+        msg = _cvodes_failure(block, T, segments[1], X0, p, (*solver, codegen), exc)
+        raise SimulationError(msg + label) from None
+    _check_finite(run.XT.T, T, block.states, "state" + label)
+    _check_finite(Y, T, block.outputs, "output" + label)
 
 
 def _check_finite(X: np.ndarray, T: np.ndarray, labels: Sequence[str], kind: str) -> None:
-    if X.size == 0 or np.max(np.abs(X)) <= _BLOWUP:  # NaN fails this and is looked at below
+    """Raise if an entry of ``X`` (signals x times) is non-finite or above 1e8."""
+    # max and min, not a BLAS dot product: BLAS thread pools stall in forked workers
+    flat = np.ravel(X, order="K")  # a view for C- and F-ordered arrays
+    if flat.size == 0 or (flat.max() <= _BLOWUP and flat.min() >= -_BLOWUP):  # NaN fails
         return
     bad = ~np.isfinite(X) | (np.abs(X) > _BLOWUP)
     if bad.any():
@@ -584,8 +662,10 @@ def simulate_batch(
     )
     if U_in.ndim == 3:
         U = np.stack([_as_inputs(u, block, N) for u in U_in])
+        U_shared = None
     else:
-        U = np.broadcast_to(_as_inputs(U_in, block, N), (B, block.ninputs, N))
+        U_shared = _as_inputs(U_in, block, N)
+        U = np.broadcast_to(U_shared, (B, block.ninputs, N))
     if X_in.ndim == 2:
         X0 = np.column_stack([_as_state(x, block) for x in X_in])
     else:
@@ -595,30 +675,30 @@ def simulate_batch(
     Y = _shared_array((B, ny, N), nw)
     X = _shared_array((B, nx, N), nw) if return_states else None
 
-    shared = U_in.ndim != 3
-    segments = _input_segments(T, U[0]) if shared else None
-    outputs = _outputs(block, N, codegen)
+    shared = U_shared is not None
+    segments = _input_segments(T, U_shared) if shared else None
+    solver = (float(rtol), float(atol), int(max_steps))
+    # build the compiled call before forking, so that every worker shares it
+    runs = {c: _run(block, T.tobytes(), "cvodes", solver, codegen, c) for c in (True, False)}
 
     def run(ks: range) -> None:
         for k in ks:
-            Xk = _integrate(
+            seg = segments if shared else _input_segments(T, U[k])
+            _simulate_into(
                 block,
                 T,
-                U[k],
+                U_shared if shared else U[k],
                 X0[:, k],
                 P[:, k],
                 "cvodes",
-                rtol,
-                atol,
-                1,
-                int(max_steps),
+                solver,
                 codegen,
+                Y[k],
+                None if X is None else X[k],
+                segments=seg,
+                run=runs[seg[0]],
                 label=f" (simulation {k})",
-                segments=segments,
             )
-            outputs(T, Xk, U[k], P[:, k], out=Y[k])
-            if X is not None:
-                X[k] = Xk
 
     _run_parallel(run, B, nw)
     return BatchResponse(
