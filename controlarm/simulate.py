@@ -141,18 +141,36 @@ def _rk4_interval(block: SymbolicBlock, substeps: int, codegen: bool | None) -> 
     return compile_function(fn, enabled=codegen)
 
 
+STACK = 8
+"""Simulations that :func:`simulate_batch` integrates together, as one ODE in
+one CVODES instance (tolerances divided by the square root of the count, so
+that each one's error test is at least as strict as alone)."""
+
+
+def _slices(n: int, stack: int) -> list[slice]:
+    return [slice(k * n, (k + 1) * n) for k in range(stack)]
+
+
 @functools.lru_cache(maxsize=64)
-def _ode_function(block: SymbolicBlock, codegen: bool | None) -> ca.Function:
-    """``ode(x, ab, p, t)``: the right-hand side with inputs ``u = a + b t``."""
-    x = ca.SX.sym("x", block.nstates)
-    ab = ca.SX.sym("ab", 2 * block.ninputs)
-    p = ca.SX.sym("p", block.nparams)
+def _ode_function(block: SymbolicBlock, codegen: bool | None, stack: int = 1) -> ca.Function:
+    """``ode(x, ab, p, t)``: the right-hand side with inputs ``u = a + b t``;
+    for ``stack`` copies of the system, each with its states, inputs and
+    parameters (concatenated)."""
+    nx, nu, npar = block.nstates, block.ninputs, block.nparams
+    x = ca.SX.sym("x", nx * stack)
+    ab = ca.SX.sym("ab", 2 * nu * stack)
+    p = ca.SX.sym("p", npar * stack)
     t = ca.SX.sym("t")
-    u = ab[: block.ninputs] + ab[block.ninputs :] * t
+    rhs = []
+    for xs, abs_, ps in zip(
+        _slices(nx, stack), _slices(2 * nu, stack), _slices(npar, stack), strict=True
+    ):
+        u = ab[abs_][:nu] + ab[abs_][nu:] * t
+        rhs.append(block.rhs(t, x[xs], u, p[ps]))
     fn = ca.Function(
-        function_name(block.name, "ode"),
+        function_name(block.name, "ode" if stack == 1 else f"ode{stack}"),
         [x, ab, p, t],
-        [block.rhs(t, x, u, p)],
+        [ca.vertcat(*rhs)],
         ["x", "ab", "p", "t"],
         ["ode"],
     )
@@ -168,67 +186,71 @@ def _cvodes_integrator(
     max_steps: int,
     codegen: bool | None = None,
     constant_input: bool = False,
+    stack: int = 1,
 ) -> ca.Function:
     """CVODES over the grid; inputs ``u = a + b t`` change per interval (``u``)
     or, with ``constant_input``, are fixed over the whole grid (part of ``p``),
-    which spares the solver a restart at every output time."""
+    which spares the solver a restart at every output time.
+
+    With ``stack`` > 1 the integrator carries that many copies of the system.
+    CVODES measures the error in the root mean square over all states, so
+    each copy's error can be up to ``sqrt(stack)`` times the mean; the
+    tolerances are divided by that factor.
+    """
     T = np.frombuffer(grid)
-    ode = _ode_function(block, codegen)
-    x = ca.MX.sym("x", block.nstates)
-    ab = ca.MX.sym("ab", 2 * block.ninputs)  # u(t) = a + b t on each interval
-    p = ca.MX.sym("p", block.nparams)
+    ode = _ode_function(block, codegen, stack)
+    x = ca.MX.sym("x", block.nstates * stack)
+    ab = ca.MX.sym("ab", 2 * block.ninputs * stack)  # u(t) = a + b t on each interval
+    p = ca.MX.sym("p", block.nparams * stack)
     t = ca.MX.sym("t")
     if constant_input:
         dae = {"x": x, "p": ca.vertcat(ab, p), "t": t, "ode": ode(x, ab, p, t)}
     else:
         dae = {"x": x, "u": ab, "p": p, "t": t, "ode": ode(x, ab, p, t)}
+    scale = float(np.sqrt(stack))
     opts = {
-        "reltol": rtol,
-        "abstol": atol,
+        "reltol": rtol / scale,
+        "abstol": atol / scale,
         "max_num_steps": max_steps,
         "disable_internal_warnings": True,
-        "regularity_check": False,
+        "regularity_check": False,  # non-finite values are caught after the run
         "show_eval_warnings": False,
     }
     return ca.integrator("cvodes", "cvodes", dae, float(T[0]), T[1:], opts)
 
 
 @functools.lru_cache(maxsize=64)
-def _output_map(block: SymbolicBlock, N: int, codegen: bool | None) -> ca.Function:
+def _output_map(block: SymbolicBlock, N: int, codegen: bool | None, stack: int = 1) -> ca.Function:
     """All outputs at the ``N`` points of a grid, in one compiled call.
 
-    Takes the grid ``t`` (1, N), the states (nstates, N), the inputs
-    (ninputs, N) and the parameters (shared by all points), and returns the
-    outputs transposed, (N, noutputs): in memory that is the C-ordered
-    (noutputs, N) array of ``control.TimeResponseData``, so the result is
-    written straight into the caller's array. Outputs that are states cost a
-    copy in C.
+    ``y(t, x, u, p)`` mapped over the grid with ``p`` shared by all points:
+    takes the grid ``t`` (1, N), the states (nstates, N) and the inputs
+    (ninputs, N), returns (noutputs, N); with ``stack`` copies of the
+    system, their states, inputs, parameters and outputs are concatenated
+    per point. Outputs that are states cost a copy in C.
     """
+    nx, nu, npar = block.nstates, block.ninputs, block.nparams
     t = ca.SX.sym("t")
-    x = ca.SX.sym("x", block.nstates)
-    u = ca.SX.sym("u", block.ninputs)
-    p = ca.SX.sym("p", block.nparams)
-    y = ca.Function("y", [t, x, u, p], [block.out(t, x, u, p)], ["t", "x", "u", "p"], ["y"])
-    grid = y.map("y_grid", "serial", N, [3], [], {})
-    T = ca.MX.sym("t", 1, N)
-    X = ca.MX.sym("x", block.nstates, N)
-    U = ca.MX.sym("u", block.ninputs, N)
-    P = ca.MX.sym("p", block.nparams)
-    fn = ca.Function(
-        function_name(block.name, f"outputs{N}"),
-        [T, X, U, P],
-        [grid(T, X, U, P).T],
-        ["t", "x", "u", "p"],
-        ["y"],
-    )
-    return compile_function(fn, enabled=codegen)
+    x = ca.SX.sym("x", nx * stack)
+    u = ca.SX.sym("u", nu * stack)
+    p = ca.SX.sym("p", npar * stack)
+    ys = [
+        block.out(t, x[xs], u[us], p[ps])
+        for xs, us, ps in zip(
+            _slices(nx, stack), _slices(nu, stack), _slices(npar, stack), strict=True
+        )
+    ]
+    y = ca.Function("y", [t, x, u, p], [ca.vertcat(*ys)], ["t", "x", "u", "p"], ["y"])
+    name = function_name(block.name, f"outputs{N}" + ("" if stack == 1 else f"x{stack}"))
+    return compile_function(y.map(name, "serial", N, [3], [], {}), enabled=codegen)
 
 
 class _Bound:
     """A CasADi function evaluated on numpy arrays bound to its memory.
 
-    ``bind(i, array)`` makes input or result ``i`` live in ``array`` (a
-    C-contiguous float array of the right size): nothing is copied in or out.
+    ``arg(name, array)`` and ``res(name, array)`` make an input or a result
+    live in ``array`` (C-contiguous float64 of the right size): nothing is
+    copied in or out.
     """
 
     def __init__(self, fn: ca.Function):
@@ -253,12 +275,13 @@ class _Bound:
 
 
 class _Run:
-    """One simulation in two compiled calls: integrate, then all outputs.
+    """Simulations in two compiled calls: integrate, then all outputs.
 
     The integrator writes the states time-major (one row per grid point)
-    into an array that the output function reads in place, and the outputs
-    land straight in the caller's array: no Python and no copy per step or
-    per output point.
+    into an array that the output function reads in place; one numpy copy
+    transposes the outputs into the caller's array (faster than generated
+    C at it). No Python and no copy per step or per output point.
+    ``stack`` simulations run together as one ODE (see :data:`STACK`).
 
     With ``constant`` segments (inputs ``a + b t`` with the same ``a`` and
     ``b`` over the whole grid) CVODES takes them as parameters, which spares
@@ -273,75 +296,91 @@ class _Run:
         solver: tuple,
         codegen: bool | None,
         constant: bool,
+        stack: int = 1,
     ):
-        N = T.size
+        N, K = T.size, stack
         nx, nu, npar = block.nstates, block.ninputs, block.nparams
-        self.method, self.constant = method, constant
-        self.XT = np.zeros((N, nx))  # the states, time-major
-        self.UT = np.zeros((N, nu))
-        self._U = None  # the inputs last copied into UT
-        self.x0 = np.zeros(nx)
-        self.p = np.zeros(npar)
+        self.method, self.constant, self.stack = method, constant, K
+        self.XT = np.zeros((N, K * nx))  # the states, time-major
+        self.YT = np.zeros((N, K * block.noutputs))  # the outputs, time-major
+        self.UT = np.zeros((N, K * nu))
+        self._U: tuple = ()  # the inputs last copied into UT
+        self.x0 = np.zeros((K, nx))
         self._T = np.array(T, dtype=float)
         self._integrate = None
         if nx and method == "rk4":
+            if K != 1:
+                raise ValueError("rk4 runs one simulation at a time")
             (substeps,) = solver
             step = _rk4_interval(block, substeps, codegen).mapaccum("rk4", N - 1, [0], [0])
-            self._integrate = _Bound(step)
+            self.p = np.zeros((1, npar))
             self._P = np.zeros((N - 1, npar))
+            self._integrate = _Bound(step)
             self._integrate.arg("x", self.x0)
             self._integrate.arg("u0", self.UT[:-1])
             self._integrate.arg("u1", self.UT[1:])
             self._integrate.arg("t", self._T[:-1])
             self._integrate.arg("h", np.diff(self._T))
             self._integrate.arg("p", self._P)
-            self._integrate.res("xf", self.XT[1:])
         elif nx:
             rtol, atol, max_steps = solver
-            F = _cvodes_integrator(block, T.tobytes(), rtol, atol, max_steps, codegen, constant)
+            F = _cvodes_integrator(block, T.tobytes(), rtol, atol, max_steps, codegen, constant, K)
             self._integrate = _Bound(F)
-            self._ab = np.zeros((1, 2 * nu) if constant else (N - 1, 2 * nu))
-            self._pfull = np.zeros(2 * nu + npar) if constant else self.p
-            self._integrate.arg("x0", self.x0)
-            self._integrate.arg("p", self._pfull)
-            if not constant:
+            if constant:  # p = [a, b of each; parameters of each]
+                pfull = np.zeros(K * (2 * nu + npar))
+                self._ab = pfull[: 2 * nu * K].reshape(K, 2 * nu)
+                self.p = pfull[2 * nu * K :].reshape(K, npar)
+                self._integrate.arg("p", pfull)
+            else:  # u = [a, b of each], per interval
+                self._ab = np.zeros((N - 1, K, 2 * nu))
+                self.p = np.zeros((K, npar))
                 self._integrate.arg("u", self._ab)
-            self._integrate.res("xf", self.XT[1:])
+                self._integrate.arg("p", self.p)
+            self._integrate.arg("x0", self.x0)
             for name in F.name_in():  # unused inputs (z0, adjoint seeds) stay zero
                 if name not in ("x0", "p", "u") and F.nnz_in(name):
                     self._integrate.arg(name, np.zeros(F.nnz_in(name)))
-        self._outputs = _Bound(_output_map(block, N, codegen))
+        else:
+            self.p = np.zeros((K, npar))
+        if self._integrate is not None:
+            self._integrate.res("xf", self.XT[1:])
+        self._outputs = _Bound(_output_map(block, N, codegen, K))
         self._outputs.arg("t", self._T)
         self._outputs.arg("x", self.XT)
         self._outputs.arg("u", self.UT)
         self._outputs.arg("p", self.p)
+        self._outputs.res("y", self.YT)
 
     def __call__(self, x0, U, segments, p, Y: np.ndarray, X: np.ndarray | None = None) -> None:
-        """Simulate from ``x0`` with inputs ``U`` (ninputs, N), their
-        ``segments`` and parameters ``p``; write the outputs into ``Y``
-        (noutputs, N) and, if given, the states into ``X`` (nstates, N).
-        The states stay in ``self.XT`` (time-major) until the next call."""
+        """Simulate ``stack`` systems: initial states ``x0`` (stack, nstates),
+        a sequence of inputs ``U`` (ninputs, N) and of their ``segments``,
+        parameters ``p`` (stack, nparams); write the outputs into ``Y``
+        (stack, noutputs, N) and, if given, the states into
+        ``X`` (stack, nstates, N). The states stay in ``self.XT``
+        (time-major) until the next call."""
+        K = self.stack
         self.x0[:] = x0
         self.p[:] = p
-        if U is not self._U:  # a batch with shared inputs copies them once
-            self.UT[:] = U.T
-            self._U = U
-        self.XT[0] = x0
+        if self.UT.size and (
+            len(U) != len(self._U) or any(a is not b for a, b in zip(U, self._U, strict=False))
+        ):
+            self.UT.reshape(-1, K, U[0].shape[0])[:] = np.stack(U, axis=2).transpose(1, 2, 0)
+            self._U = tuple(U)
+        self.XT[0] = self.x0.reshape(-1)
         if self._integrate is not None:
             if self.method == "rk4":
-                self._P[:] = p
+                self._P[:] = self.p[0]
+            elif self.constant:
+                self._ab[:] = [s[1][:, 0] for s in segments]
             else:
-                ab = segments[1]
-                if self.constant:
-                    self._pfull[: ab.shape[0]] = ab[:, 0]
-                    self._pfull[ab.shape[0] :] = p
-                else:
-                    self._ab[:] = ab.T
+                self._ab[:] = np.stack([s[1] for s in segments], axis=2).transpose(1, 2, 0)
             self._integrate.eval()
-        self._outputs.res("y", Y)
         self._outputs.eval()
+        np.copyto(Y.reshape(-1, self.YT.shape[0]), self.YT.T)
         if X is not None:
-            X[:] = self.XT.T
+            nx = self.x0.shape[1]
+            for k in range(K):
+                X[k] = self.XT[:, k * nx : (k + 1) * nx].T
 
 
 @functools.lru_cache(maxsize=32)
@@ -352,8 +391,9 @@ def _run(
     solver: tuple,
     codegen: bool | None,
     constant: bool,
+    stack: int = 1,
 ) -> _Run:
-    return _Run(block, np.frombuffer(grid), method, solver, codegen, constant)
+    return _Run(block, np.frombuffer(grid), method, solver, codegen, constant, stack)
 
 
 def simulate(
@@ -438,10 +478,11 @@ def simulate(
         )
     if not (isinstance(substeps, int | np.integer) and substeps >= 1):
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    Y = np.empty((block.noutputs, N))
-    X = np.empty((block.nstates, N))
+    Y = np.empty((1, block.noutputs, N))
+    X = np.empty((1, block.nstates, N))
     solver = (int(substeps),) if method == "rk4" else (float(rtol), float(atol), int(max_steps))
-    _simulate_into(block, T, U, X0, p, method, solver, codegen, Y, X)
+    _simulate_into(block, T, [U], X0[None], p[None], method, solver, codegen, Y, X)
+    Y, X = Y[0], X[0]
     return ct.TimeResponseData(
         T,
         Y,
@@ -466,29 +507,70 @@ def _input_segments(T: np.ndarray, U: np.ndarray) -> tuple[bool, np.ndarray]:
 
 
 def _simulate_into(
-    block, T, U, X0, p, method, solver, codegen, Y, X=None, segments=None, run=None, label=""
+    block, T, U, X0, p, method, solver, codegen, Y, X=None, segments=None, run=None, labels=None
 ) -> None:
-    """One simulation, written into ``Y`` (and ``X``, if given); the checks
-    of :func:`simulate`, with ``label`` added to their messages."""
-    segments = _input_segments(T, U) if segments is None else segments
+    """Simulations (a stack of them, one CasADi run), written into ``Y`` and
+    ``X``, with the checks of :func:`simulate`.
+
+    ``U`` and ``segments`` are sequences with one entry per simulation,
+    ``X0`` and ``p`` arrays with one row; ``labels`` name the simulations in
+    error messages. If a stack fails, its simulations are run one by one, so
+    that an error names the one that failed and the others still finish.
+    """
+    K = len(U)
+    labels = labels or [""] * K
+    segments = [_input_segments(T, u) for u in U] if segments is None else segments
     if run is None:
-        run = _run(block, T.tobytes(), method, solver, codegen, segments[0])
+        constant = all(s[0] for s in segments)
+        run = _run(block, T.tobytes(), method, solver, codegen, constant, K)
     try:
         run(X0, U, segments, p, Y, X)
+        failed = None
     except RuntimeError as exc:
+        failed = exc
+    if K > 1:
+        if failed is not None or not (_finite(run.XT) and _finite(Y)):
+            for k in range(K):
+                _simulate_into(
+                    block,
+                    T,
+                    U[k : k + 1],
+                    X0[k : k + 1],
+                    p[k : k + 1],
+                    method,
+                    solver,
+                    codegen,
+                    Y[k : k + 1],
+                    None if X is None else X[k : k + 1],
+                    segments[k : k + 1],
+                    labels=labels[k : k + 1],
+                )
+        return
+    if failed is not None:
         if method == "rk4":  # no solver failure to locate: report CasADi's message
-            raise SimulationError(f"integration of {block.name!r} failed: {exc}{label}") from None
-        msg = _cvodes_failure(block, T, segments[1], X0, p, (*solver, codegen), exc)
-        raise SimulationError(msg + label) from None
-    _check_finite(run.XT.T, T, block.states, "state" + label)
-    _check_finite(Y, T, block.outputs, "output" + label)
+            msg = f"integration of {block.name!r} failed: {failed}"
+        else:
+            msg = _cvodes_failure(
+                block, T, segments[0][1], X0[0], p[0], (*solver, codegen), failed
+            )
+        raise SimulationError(msg + labels[0]) from None
+    _check_finite(run.XT.T, T, block.states, "state" + labels[0])
+    _check_finite(Y[0], T, block.outputs, "output" + labels[0])
+
+
+def _finite(X: np.ndarray) -> bool:
+    """Whether every entry is finite and at most 1e8 in magnitude.
+
+    max and min, not a BLAS dot product: BLAS thread pools stall in forked
+    workers.
+    """
+    flat = np.ravel(X, order="K")  # a view for C- and F-ordered arrays
+    return flat.size == 0 or bool(flat.max() <= _BLOWUP and flat.min() >= -_BLOWUP)  # NaN: False
 
 
 def _check_finite(X: np.ndarray, T: np.ndarray, labels: Sequence[str], kind: str) -> None:
     """Raise if an entry of ``X`` (signals x times) is non-finite or above 1e8."""
-    # max and min, not a BLAS dot product: BLAS thread pools stall in forked workers
-    flat = np.ravel(X, order="K")  # a view for C- and F-ordered arrays
-    if flat.size == 0 or (flat.max() <= _BLOWUP and flat.min() >= -_BLOWUP):  # NaN fails
+    if _finite(X):
         return
     bad = ~np.isfinite(X) | (np.abs(X) > _BLOWUP)
     if bad.any():
@@ -602,9 +684,12 @@ def simulate_batch(
 ) -> BatchResponse:
     """Simulate many variants of one system, on all cores.
 
-    Every simulation is one call of the same compiled integrator (no Python
-    per step, nothing compiled twice); the batch is split between worker
-    processes.
+    The simulations are integrated :data:`STACK` at a time as one ODE, by
+    one compiled CVODES integrator (no Python per step, nothing compiled
+    twice; the tolerances are tightened so that each simulation's error test
+    is at least as strict as alone), and the stacks are split between worker
+    processes. A stack that fails is rerun one simulation at a time, so an
+    error names the simulation it comes from.
 
     Parameters
     ----------
@@ -670,37 +755,64 @@ def simulate_batch(
         X0 = np.column_stack([_as_state(x, block) for x in X_in])
     else:
         X0 = np.repeat(_as_state(initial_state, block)[:, None], B, axis=1)
-    nw = max(1, min(int(workers or os.cpu_count() or 1), B))
     ny, nx = block.noutputs, block.nstates
+    K = STACK if B > 1 else 1
+    starts = range(0, B, K)
+    nw = max(1, min(int(workers or os.cpu_count() or 1), len(starts)))
     Y = _shared_array((B, ny, N), nw)
     X = _shared_array((B, nx, N), nw) if return_states else None
 
     shared = U_shared is not None
-    segments = _input_segments(T, U_shared) if shared else None
+    if shared:
+        segments = [_input_segments(T, U_shared)] * B
+        inputs = [U_shared] * B  # the same object: copied into the run once
+    else:
+        segments = [_input_segments(T, u) for u in U]
+        inputs = list(U)
+    X0, P = X0.T, P.T  # one row per simulation
     solver = (float(rtol), float(atol), int(max_steps))
-    # build the compiled call before forking, so that every worker shares it
-    runs = {c: _run(block, T.tobytes(), "cvodes", solver, codegen, c) for c in (True, False)}
 
-    def run(ks: range) -> None:
-        for k in ks:
-            seg = segments if shared else _input_segments(T, U[k])
+    def chunk(c: int) -> tuple[list[int], bool]:
+        ks = list(range(c, min(c + K, B)))
+        ks += ks[-1:] * (K - len(ks))  # pad the last stack with copies
+        return ks, all(segments[k][0] for k in ks)
+
+    # build the compiled calls before forking, so that every worker shares them
+    runs = {
+        constant: _run(block, T.tobytes(), "cvodes", solver, codegen, constant, K)
+        for constant in {chunk(c)[1] for c in starts}
+    }
+
+    def run(cs: Sequence[int]) -> None:
+        pad_Y = np.empty((K, ny, N))
+        pad_X = np.empty((K, nx, N)) if X is not None else None
+        for c in cs:
+            ks, constant = chunk(c)
+            n = min(K, B - c)
+            whole = n == K
+            Yc = Y[c : c + K] if whole else pad_Y
+            Xc = (X[c : c + K] if whole else pad_X) if X is not None else None
             _simulate_into(
                 block,
                 T,
-                U_shared if shared else U[k],
-                X0[:, k],
-                P[:, k],
+                [inputs[k] for k in ks],
+                X0[ks],
+                P[ks],
                 "cvodes",
                 solver,
                 codegen,
-                Y[k],
-                None if X is None else X[k],
-                segments=seg,
-                run=runs[seg[0]],
-                label=f" (simulation {k})",
+                Yc,
+                Xc,
+                segments=[segments[k] for k in ks],
+                run=runs[constant],
+                labels=[f" (simulation {k})" for k in ks],
             )
+            if not whole:
+                Y[c : c + n] = pad_Y[:n]
+                if X is not None:
+                    X[c : c + n] = pad_X[:n]
 
-    _run_parallel(run, B, nw)
+    _run_parallel(run, starts, nw)
     return BatchResponse(
         T,
         Y,
@@ -727,16 +839,16 @@ def _shared_array(shape: tuple[int, ...], workers: int) -> np.ndarray:
     return np.frombuffer(buf, dtype=float, count=int(np.prod(shape))).reshape(shape)
 
 
-def _run_parallel(run, B: int, workers: int) -> None:
-    """Run ``run(range)`` over ``B`` items: in this process, or in forked workers."""
+def _run_parallel(run, items: Sequence, workers: int) -> None:
+    """Run ``run(part)`` over parts of ``items``: in this process, or in forked workers."""
     if workers == 1:
-        run(range(B))
+        run(items)
         return
     import multiprocessing as mp
     import traceback
 
     ctx = mp.get_context("fork")
-    chunks = [range(B)[w::workers] for w in range(workers)]
+    chunks = [items[w::workers] for w in range(workers)]
     procs, pipes = [], []
     for chunk in chunks:
         recv, send = ctx.Pipe(duplex=False)

@@ -178,3 +178,42 @@ def test_batch_failure_names_the_simulation(pid_loop):
     params = [{"pid.kp": [90.0, 100.0, 75.0]}, {"pid.kp": [-5000.0, -5000.0, -5000.0]}]
     with pytest.raises(controlarm.SimulationError, match=r"simulation 1"):
         controlarm.simulate_batch(pid_loop, T, 1.0, params=params, workers=2)
+
+
+def test_stacked_batches_keep_each_simulations_accuracy(pid_loop):
+    """simulate_batch integrates STACK simulations as one ODE. Each must stay
+    as accurate as when run alone at the same tolerances, whatever the
+    inputs (held steps and ramps mixed in one stack, a padded last stack)."""
+    from controlarm.simulate import STACK
+
+    T = np.linspace(0, 2, 401)
+    B = STACK + 3
+    rng = np.random.default_rng(7)
+    params = [
+        {"pid.kp": rng.uniform(50, 150, 3), "pid.kd": rng.uniform(10, 60, 3)} for _ in range(B)
+    ]
+    U = np.empty((B, 3, T.size))
+    for k in range(B):  # even: a held step of some height; odd: a ramp
+        U[k] = rng.uniform(0.2, 1.0, (3, 1)) * (1.0 if k % 2 == 0 else np.minimum(T, 1.0))
+    rtol, atol = 1e-6, 1e-8
+    batch = controlarm.simulate_batch(
+        pid_loop, T, U, params=params, rtol=rtol, atol=atol, return_states=True, workers=1
+    )
+    for k in range(B):
+        ref = controlarm.simulate(pid_loop, T, U[k], params=params[k], rtol=1e-11, atol=1e-13)
+        alone = controlarm.simulate(pid_loop, T, U[k], params=params[k], rtol=rtol, atol=atol)
+        err_alone = np.abs(alone.states - ref.states).max()
+        err_batch = np.abs(batch[k].states - ref.states).max()
+        assert err_batch <= 2 * max(err_alone, 1e-7), (k, err_batch, err_alone)
+        assert_allclose(batch.outputs[k], ref.outputs, rtol=1e-4, atol=1e-4)
+        assert_allclose(batch.outputs[k, :6], batch.states[k, :6])  # q, qd are states
+
+
+def test_a_failure_inside_a_stack_names_its_simulation(pid_loop):
+    T = np.linspace(0, 3, 31)
+    params = [{"pid.kp": [90.0, 100.0, 75.0]} for _ in range(12)]
+    params[5] = {"pid.kp": [-5000.0, -5000.0, -5000.0]}
+    with pytest.raises(controlarm.SimulationError, match=r"\(simulation 5\)$"):
+        controlarm.simulate_batch(pid_loop, T, 1.0, params=params, workers=1)
+    good = controlarm.simulate_batch(pid_loop, T, 1.0, params=params[6:], workers=2)
+    assert np.all(np.isfinite(good.outputs))
