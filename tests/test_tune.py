@@ -220,3 +220,64 @@ def test_steady_state_error_bound_is_met():
     loop = controlarm.closed_loop(controlarm.planar_arm(ONE), ctrl)
     q_end = controlarm.simulate(loop, np.linspace(0, 2, 2001), 1.0).outputs[0, -1]
     assert abs(1.0 - q_end) <= 0.01
+
+
+def test_a_missed_exact_check_widens_the_margin_and_solves_again(monkeypatch):
+    """The NLP works on a smoothed loop with a small margin; when the exact
+    loop misses a requirement the NLP met, tune() widens the margin x3 and
+    solves again from that point, and reports the run that holds."""
+    from controlarm.tune import _solve
+    from controlarm.tune._nlp import ShootingNLP
+
+    real_verify = _solve.verify
+    margins, calls = [], []
+
+    def flaky(problem, gains, **kw):  # the first solution "fails" its exact check
+        metrics, checks = real_verify(problem, gains, **kw)
+        calls.append(gains)
+        if len(calls) == 1:
+            checks = (replace(checks[0], value=2 * checks[0].limit, holds=False), *checks[1:])
+        return metrics, checks
+
+    real_parameter = ShootingNLP.parameter
+
+    def spy(self, settling, n, margin):
+        margins.append(margin)
+        return real_parameter(self, settling, n, margin)
+
+    monkeypatch.setattr(_solve, "verify", flaky)
+    monkeypatch.setattr(ShootingNLP, "parameter", spy)
+    problem = small("pd", overshoot=5.0, undershoot=5.0)
+    problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
+    lines = []
+    res = tune(problem, bound=False, progress=lines.append)
+    m0 = problem.solver.margin
+    assert margins[-2:] == [m0, 3 * m0]  # the solve, then the solve with a wider margin
+    assert len(res.runs) == 2
+    assert res.success, res.message
+    assert any("margin widened to 1.5%" in line for line in lines)
+
+
+def test_a_wider_margin_that_does_not_help_is_taken_back(monkeypatch):
+    from controlarm.tune import _solve
+
+    real_verify = _solve.verify
+    calls = []
+
+    def worse_each_time(problem, gains, **kw):  # exact checks fail, and more so each time
+        metrics, checks = real_verify(problem, gains, **kw)
+        calls.append(gains)
+        if len(calls) <= 2:
+            bad = (1 + len(calls)) * checks[0].limit
+            checks = (replace(checks[0], value=bad, holds=False), *checks[1:])
+        return metrics, checks
+
+    monkeypatch.setattr(_solve, "verify", worse_each_time)
+    problem = small("pd", overshoot=5.0, undershoot=5.0)
+    problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
+    lines = []
+    res = tune(problem, bound=False, progress=lines.append)
+    assert [r["margin"] for r in res.runs] == [problem.solver.margin, 3 * problem.solver.margin]
+    assert any("does not help: back to 0.5%" in line for line in lines)
+    assert res.gains == res.runs[0]["gains"]  # the first, less bad point is kept
+    assert not res.success

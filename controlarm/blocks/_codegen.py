@@ -85,12 +85,21 @@ def compile_source(name: str, src: str, flags: tuple[str, ...] = _DEFAULT_FLAGS)
 
     Raises ``RuntimeError`` when there is no compiler or compilation fails.
     """
+    return compile_keyed(name, src, lambda: src, flags)
+
+
+def compile_keyed(name: str, key: str, source, flags: tuple[str, ...] = _DEFAULT_FLAGS) -> Path:
+    """Like :func:`compile_source`, cached by ``key``: any text that
+    determines the source. ``source()`` makes the C text and is called only
+    when the library is not in the cache, so a hit costs neither code
+    generation nor what precedes it."""
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc, clang) is on the PATH")
-    key = hashlib.sha256("\0".join([src, cc, *flags]).encode()).hexdigest()[:24]
+    key = hashlib.sha256("\0".join([key, cc, *flags]).encode()).hexdigest()[:24]
     lib = cache_dir() / f"{name}_{key}.so"
     if not lib.exists():
+        src = source()
         with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
             c_file = Path(tmp, f"{name}.c")
             c_file.write_text(src)

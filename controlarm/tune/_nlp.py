@@ -11,8 +11,9 @@ about 2700 1/s, beyond the default gain bounds. Non-finite states are clamped
 so an unstable iterate gives a large objective, not NaN.
 
 Envelope constraints are pointwise on a coarser grid (``constraint_dt``);
-the settling bound enters as a 0/1 parameter per grid point, so tightening
-it does not rebuild the problem.
+the settling bound enters as a 0/1 parameter per grid point and the
+constraint margin as a parameter too, so tightening the one or widening the
+other does not rebuild the problem.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from ..arm import planar_arm
 from ..blocks import SymbolicBlock, compile_system
-from ..blocks._codegen import compile_source, find_compiler, generated_source
+from ..blocks._codegen import compile_keyed, find_compiler, generated_source
 from ..closed_loop import closed_loop
 from ..controllers import ControllerIOSystem, gravity_compensation, pd, pid, quintic
 from ..simulate import _rk4_step
@@ -116,13 +117,17 @@ class ShootingNLP:
     ubx: np.ndarray
     block: SymbolicBlock
 
-    def settling_parameter(self, settling_time: float | None, n_scenarios: int) -> np.ndarray:
+    def parameter(
+        self, settling_time: float | None, n_scenarios: int, margin: float
+    ) -> np.ndarray:
+        """The NLP's parameter vector: where a common settling bound is active
+        (a 0/1 per constraint time and scenario) and the constraint margin."""
         active = (
             np.zeros(self.grid.size)
             if settling_time is None
             else (self.grid >= settling_time).astype(float)
         )
-        return np.tile(active, n_scenarios)
+        return np.r_[np.tile(active, n_scenarios), margin]
 
 
 @functools.lru_cache(maxsize=8)
@@ -144,7 +149,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     req = problem.requirements
     n = problem.arm.n_links
     keys = problem.gain_keys
-    ctrl = make_controller(problem, smooth=opts.smooth)
+    ctrl = make_controller(problem, smooth=problem.smooth)
     loop = closed_loop(planar_arm(problem.arm), ctrl)
     block = compile_system(loop)
     slices = block.param_slices()
@@ -160,6 +165,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     x = ca.MX.sym("x", n_gain + (1 if robust_worst else 0))
     gains = ca.exp(x[:n_gain])
     settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
+    m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
     bnds = [getattr(problem.bounds, k) for k in keys]
     lbx = np.concatenate([np.full(n, np.log(b[0])) for b in bnds])
     ubx = np.concatenate([np.full(n, np.log(b[1])) for b in bnds])
@@ -167,7 +173,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
 
     objectives, cons, names = [], [], []
-    margin = 1.0 - opts.margin
+    margin = 1.0 - m
     qi = [block.outputs.index(f"q[{i}]") for i in range(n)]
     ti = [block.outputs.index(f"tau[{i}]") for i in range(n)]
     for s_idx, sc in enumerate(problem.scenarios):
@@ -210,18 +216,19 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 names += [f"undershoot {label}"] * grid.size
             if req.rise_time is not None:
                 late = grid >= req.rise_time
-                cons.append(0.9 + 0.1 * opts.margin - pc[i, np.flatnonzero(late)].T)
+                cons.append(0.9 + 0.1 * m - pc[i, np.flatnonzero(late)].T)
                 names += [f"rise time {label}"] * int(late.sum())
-            band = margin * req.settling_band
-            fixed = (
-                np.zeros(grid.size)
-                if req.settling_time is None
-                else (grid >= req.settling_time).astype(float)
-            )
-            active = ca.fmax(act, ca.DM(fixed).T)
-            cons.append((active * (pc[i, :] - 1 - band)).T)
-            cons.append((active * (1 - band - pc[i, :])).T)
-            names += [f"settling {label}"] * (2 * grid.size)
+            if opts.minimize_settling or req.settling_time is not None:
+                band = margin * req.settling_band
+                fixed = (
+                    np.zeros(grid.size)
+                    if req.settling_time is None
+                    else (grid >= req.settling_time).astype(float)
+                )
+                active = ca.fmax(act, ca.DM(fixed).T)
+                cons.append((active * (pc[i, :] - 1 - band)).T)
+                cons.append((active * (1 - band - pc[i, :])).T)
+                names += [f"settling {label}"] * (2 * grid.size)
             if req.steady_state_error is not None:
                 sse = margin * req.steady_state_error / 100
                 cons.append(ca.vertcat(prog[i, -1] - 1 - sse, 1 - sse - prog[i, -1]))
@@ -233,8 +240,9 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     else:
         f = sum(objectives)
     g = ca.vertcat(*cons)
-    nlp = {"x": x, "p": settle, "f": f, "g": g}
-    evaluate = ca.Function("evaluate", [x, settle], [f, g], ["x", "p"], ["f", "g"])
+    p = ca.vertcat(settle, m)
+    nlp = {"x": x, "p": p, "f": f, "g": g}
+    evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
     return ShootingNLP(nlp, evaluate, names, grid, n_gain, lbx, ubx, block)
 
 
@@ -254,11 +262,16 @@ def ipopt_solver(
     }
     if callback is not None:
         opts["iteration_callback"] = callback
-    solver = ca.nlpsol("tune", "ipopt", nlp.nlp, opts)
     if codegen is False or (codegen is None and find_compiler() is None):
-        return solver, False
-    src = generated_source(solver.generate_dependencies)
-    lib = compile_source("tune_nlp", src)
+        return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
+
+    def source() -> str:  # CasADi's derivatives of the NLP, as C (about 1.5 s)
+        return generated_source(ca.nlpsol("tune", "ipopt", nlp.nlp, opts).generate_dependencies)
+
+    # keyed by the NLP itself (its serialised expression graph, 40 ms), so that a
+    # cached problem skips building the derivatives as well as compiling them
+    problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
+    lib = compile_keyed("tune_nlp", ca.__version__ + problem.serialize(), source)
     return ca.nlpsol("tune", "ipopt", str(lib), opts), True
 
 

@@ -201,7 +201,9 @@ class SolverOptions:
     robust : {"sum", "worst"}
         Combine scenarios by their weighted sum or the worst one.
     starts : int
-        IPOPT runs from the best points of the global first stage.
+        IPOPT runs from the best points of the global first stage (default
+        1: on the default PD, PID and fuzzy problems a second start never
+        did better and cost 10-25 s).
     samples : int
         Points of the global first stage (seeded Latin hypercube in log gains).
     seed : int
@@ -214,11 +216,17 @@ class SolverOptions:
         worst link soonest within the requirements.
     settling_iterations : int
         Bisection steps of that search.
-    smooth : float
-        Smoothing width of saturation and anti-windup inside the NLP, N m.
+    smooth : float, optional
+        Smoothing width of saturation, anti-windup and clipping inside the
+        NLP. Default (None): 0.1 N m for PD and PID; 1.0 for the fuzzy PD,
+        whose clipped inputs span [-1, 1] and which IPOPT does not solve
+        with the narrower width (every start stopped at the iteration limit).
     margin : float
-        Fraction by which envelope bounds are tightened inside the NLP (the
-        exact verification uses the requirements themselves).
+        Fraction by which envelope bounds are tightened inside the NLP
+        (default 0.005: a 2 % overshoot bound becomes 1.99 %); the exact
+        verification uses the requirements themselves. When the exact loop
+        misses a requirement that the NLP met, the margin is widened (x3, up
+        to 5 %) and the problem solved again from there.
     codegen : bool or None
         Generated C for the NLP (None: where a compiler exists).
     """
@@ -229,14 +237,14 @@ class SolverOptions:
     objective: str = "itae"
     effort_weight: float = 1e-6
     robust: str = "sum"
-    starts: int = 2
+    starts: int = 1
     samples: int = 64
     seed: int = 0
     max_iter: int = 80
     minimize_settling: bool = True
     settling_iterations: int = 4
-    smooth: float = 1.0
-    margin: float = 0.02
+    smooth: float | None = None
+    margin: float = 0.005
     codegen: bool | None = None
 
     def __post_init__(self) -> None:
@@ -262,7 +270,7 @@ class SolverOptions:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if not 0 <= self.margin < 0.5:
             raise ValueError(f"margin must be in [0, 0.5), got {self.margin!r}")
-        if not self.smooth > 0:
+        if self.smooth is not None and not self.smooth > 0:
             raise ValueError(f"smooth must be positive, got {self.smooth!r}")
         if not self.effort_weight >= 0:
             raise ValueError(f"effort_weight must be non-negative, got {self.effort_weight!r}")
@@ -337,6 +345,13 @@ class TuningProblem:
     @property
     def gain_keys(self) -> tuple[str, ...]:
         return GAIN_KEYS[self.controller]
+
+    @property
+    def smooth(self) -> float:
+        """The NLP's smoothing width: ``solver.smooth`` or the controller's default."""
+        if self.solver.smooth is not None:
+            return float(self.solver.smooth)
+        return 1.0 if self.controller == "flc" else 0.1
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
         """Apply dotted overrides such as ``{"requirements.undershoot": 10}``."""

@@ -24,6 +24,7 @@ from ._result import RequirementCheck, TuningResult
 __all__ = ["tune", "verify"]
 
 _BIND = 0.05
+_MAX_MARGIN = 0.05
 
 
 def _progress_none(msg: str) -> None:
@@ -264,7 +265,8 @@ def tune(
     say(f"  built in {compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
 
     nsc = len(problem.scenarios)
-    p_free = nlp.settling_parameter(None, nsc)
+    margin = [opts.margin]  # widened when the exact check of a solution fails
+    p_free = nlp.parameter(None, nsc, opts.margin)
     base_g = _baseline_gains(problem)
 
     # global first stage: seeded Latin hypercube in log gains, plus Table 3
@@ -293,7 +295,31 @@ def tune(
     status = "not run"
     interrupted = False
 
-    def run(x0: np.ndarray, p: np.ndarray, label: str) -> dict[str, Any]:
+    def run(x0: np.ndarray, settling: float | None, label: str) -> tuple[dict[str, Any], tuple]:
+        """Solve from ``x0`` and verify exactly. While the exact loop breaks a
+        requirement that the NLP met (smoothing and the constraint grid make
+        the two differ), widen the margin (x3, up to 5 %; it stays widened)
+        and solve again from there, as long as that brings the exact loop
+        closer; otherwise the margin goes back and the better point is kept.
+        A bound too tight shows as an NLP that does not meet its
+        constraints, and is left to the caller."""
+        tried: list[tuple[tuple, dict[str, Any]]] = []
+        while True:
+            rec = solve(x0, nlp.parameter(settling, nsc, margin[0]), label)
+            s = score(rec)
+            if tried and s >= tried[-1][0]:  # widening did not help: the mismatch is elsewhere
+                margin[0] = tried[-1][1]["margin"]
+                say(f"  a wider margin does not help: back to {margin[0]:.1%}")
+                return tried[-1][1], tried[-1][0]
+            tried.append((s, rec))
+            met = rec["iterations"] > 0 and rec["violation"] <= 1e-4  # NaN fails this
+            if rec["holds"] or not (met and margin[0] < _MAX_MARGIN):
+                return rec, s
+            margin[0] = min(3 * margin[0] if margin[0] > 0 else 0.005, _MAX_MARGIN)
+            say(f"  the exact loop misses a requirement: margin widened to {margin[0]:.1%}")
+            x0 = rec["x"]
+
+    def solve(x0: np.ndarray, p: np.ndarray, label: str) -> dict[str, Any]:
         recorder.iterations = 0
         sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, ubg=0, p=p)
         st = solver.stats()
@@ -306,6 +332,7 @@ def tune(
             "status": st["return_status"],
             "iterations": int(st["iter_count"]),
             "violation": gmax,
+            "margin": float(p[-1]),
         }
         runs.append(rec)
         return rec
@@ -325,8 +352,7 @@ def tune(
 
     try:
         for k, x0 in enumerate(starts):
-            rec = run(x0, p_free, f"start {k + 1}")
-            s = score(rec)
+            rec, s = run(x0, None, f"start {k + 1}")
             say(
                 f"  start {k + 1}/{len(starts)}: {rec['status']}, objective "
                 f"{rec['objective']:.4g}, {rec['iterations']} iterations, worst settling "
@@ -347,10 +373,7 @@ def tune(
             for _ in range(opts.settling_iterations):
                 hi_t = best["worst_settling"]
                 target = 0.92 * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
-                rec = run(
-                    best["x"], nlp.settling_parameter(target, nsc), f"settling <= {target:.3f} s"
-                )
-                s = score(rec)
+                rec, s = run(best["x"], target, f"settling <= {target:.3f} s")
                 ok = rec["holds"] and rec["worst_settling"] < hi_t
                 say(
                     f"  settling bound {target:.3f} s: {rec['status']}, worst settling "
