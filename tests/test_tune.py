@@ -251,7 +251,7 @@ def test_a_missed_exact_check_widens_the_margin_and_solves_again(monkeypatch):
     problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
     lines = []
     res = tune(problem, bound=False, progress=lines.append)
-    m0 = problem.solver.margin
+    m0 = problem.margin
     assert margins[-2:] == [m0, 3 * m0]  # the solve, then the solve with a wider margin
     assert len(res.runs) == 2
     assert res.success, res.message
@@ -277,7 +277,7 @@ def test_a_wider_margin_that_does_not_help_is_taken_back(monkeypatch):
     problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
     lines = []
     res = tune(problem, bound=False, progress=lines.append)
-    assert [r["margin"] for r in res.runs] == [problem.solver.margin, 3 * problem.solver.margin]
+    assert [r["margin"] for r in res.runs] == [problem.margin, 3 * problem.margin]
     assert any("does not help: back to 0.5%" in line for line in lines)
     assert res.gains == res.runs[0]["gains"]  # the first, less bad point is kept
     assert not res.success

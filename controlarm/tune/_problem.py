@@ -221,12 +221,14 @@ class SolverOptions:
         NLP. Default (None): 0.1 N m for PD and PID; 1.0 for the fuzzy PD,
         whose clipped inputs span [-1, 1] and which IPOPT does not solve
         with the narrower width (every start stopped at the iteration limit).
-    margin : float
-        Fraction by which envelope bounds are tightened inside the NLP
-        (default 0.005: a 2 % overshoot bound becomes 1.99 %); the exact
-        verification uses the requirements themselves. When the exact loop
-        misses a requirement that the NLP met, the margin is widened (x3, up
-        to 5 %) and the problem solved again from there.
+    margin : float, optional
+        Fraction by which envelope bounds are tightened inside the NLP; the
+        exact verification uses the requirements themselves. Default (None):
+        0.005 for PD and PID (a 2 % overshoot bound becomes 1.99 %), 0.02
+        for the fuzzy PD, whose smoothed clipping differs more from the
+        exact one. When the exact loop misses a requirement that the NLP
+        met, the margin is widened (x3, up to 5 %) and the problem solved
+        again from there, as long as that helps.
     codegen : bool or None
         Generated C for the NLP (None: where a compiler exists).
     """
@@ -244,7 +246,7 @@ class SolverOptions:
     minimize_settling: bool = True
     settling_iterations: int = 4
     smooth: float | None = None
-    margin: float = 0.005
+    margin: float | None = None
     codegen: bool | None = None
 
     def __post_init__(self) -> None:
@@ -268,7 +270,7 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= (0 if name == "settling_iterations" else 1)):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if not 0 <= self.margin < 0.5:
+        if self.margin is not None and not 0 <= self.margin < 0.5:
             raise ValueError(f"margin must be in [0, 0.5), got {self.margin!r}")
         if self.smooth is not None and not self.smooth > 0:
             raise ValueError(f"smooth must be positive, got {self.smooth!r}")
@@ -352,6 +354,13 @@ class TuningProblem:
         if self.solver.smooth is not None:
             return float(self.solver.smooth)
         return 1.0 if self.controller == "flc" else 0.1
+
+    @property
+    def margin(self) -> float:
+        """The NLP's initial constraint margin: ``solver.margin`` or the controller's default."""
+        if self.solver.margin is not None:
+            return float(self.solver.margin)
+        return 0.02 if self.controller == "flc" else 0.005
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
         """Apply dotted overrides such as ``{"requirements.undershoot": 10}``."""

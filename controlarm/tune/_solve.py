@@ -265,8 +265,8 @@ def tune(
     say(f"  built in {compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
 
     nsc = len(problem.scenarios)
-    margin = [opts.margin]  # widened when the exact check of a solution fails
-    p_free = nlp.parameter(None, nsc, opts.margin)
+    margin = [problem.margin]  # widened when the exact check of a solution fails
+    p_free = nlp.parameter(None, nsc, problem.margin)
     base_g = _baseline_gains(problem)
 
     # global first stage: seeded Latin hypercube in log gains, plus Table 3
@@ -296,13 +296,13 @@ def tune(
     interrupted = False
 
     def run(x0: np.ndarray, settling: float | None, label: str) -> tuple[dict[str, Any], tuple]:
-        """Solve from ``x0`` and verify exactly. While the exact loop breaks a
-        requirement that the NLP met (smoothing and the constraint grid make
-        the two differ), widen the margin (x3, up to 5 %; it stays widened)
-        and solve again from there, as long as that brings the exact loop
-        closer; otherwise the margin goes back and the better point is kept.
-        A bound too tight shows as an NLP that does not meet its
-        constraints, and is left to the caller."""
+        """Solve from ``x0`` and verify exactly. Without a settling bound,
+        while the exact loop breaks a requirement that the NLP met (smoothing
+        and the constraint grid make the two differ), widen the margin (x3,
+        up to 5 %; it stays widened) and solve again from there, as long as
+        that brings the exact loop closer; otherwise the margin goes back and
+        the better point is kept. In the settling search a failure means the
+        bound is too tight (widening there was measured not to help)."""
         tried: list[tuple[tuple, dict[str, Any]]] = []
         while True:
             rec = solve(x0, nlp.parameter(settling, nsc, margin[0]), label)
@@ -313,7 +313,7 @@ def tune(
                 return tried[-1][1], tried[-1][0]
             tried.append((s, rec))
             met = rec["iterations"] > 0 and rec["violation"] <= 1e-4  # NaN fails this
-            if rec["holds"] or not (met and margin[0] < _MAX_MARGIN):
+            if rec["holds"] or settling is not None or not (met and margin[0] < _MAX_MARGIN):
                 return rec, s
             margin[0] = min(3 * margin[0] if margin[0] > 0 else 0.005, _MAX_MARGIN)
             say(f"  the exact loop misses a requirement: margin widened to {margin[0]:.1%}")
