@@ -304,7 +304,6 @@ class _Run:
         self.XT = np.zeros((N, K * nx))  # the states, time-major
         self.YT = np.zeros((N, K * block.noutputs))  # the outputs, time-major
         self.UT = np.zeros((N, K * nu))
-        self._U: tuple = ()  # the inputs last copied into UT
         self.x0 = np.zeros((K, nx))
         self._T = np.array(T, dtype=float)
         self._integrate = None
@@ -351,21 +350,28 @@ class _Run:
         self._outputs.arg("p", self.p)
         self._outputs.res("y", self.YT)
 
-    def __call__(self, x0, U, segments, p, Y: np.ndarray, X: np.ndarray | None = None) -> None:
+    def __call__(
+        self,
+        x0,
+        U,
+        segments,
+        p,
+        Y: np.ndarray,
+        X: np.ndarray | None = None,
+        copy_inputs: bool = True,
+    ) -> None:
         """Simulate ``stack`` systems: initial states ``x0`` (stack, nstates),
         a sequence of inputs ``U`` (ninputs, N) and of their ``segments``,
         parameters ``p`` (stack, nparams); write the outputs into ``Y``
         (stack, noutputs, N) and, if given, the states into
         ``X`` (stack, nstates, N). The states stay in ``self.XT``
-        (time-major) until the next call."""
+        (time-major) until the next call. ``copy_inputs=False`` keeps the
+        inputs of the previous call (a batch with shared inputs)."""
         K = self.stack
         self.x0[:] = x0
         self.p[:] = p
-        if self.UT.size and (
-            len(U) != len(self._U) or any(a is not b for a, b in zip(U, self._U, strict=False))
-        ):
+        if copy_inputs and self.UT.size:
             self.UT.reshape(-1, K, U[0].shape[0])[:] = np.stack(U, axis=2).transpose(1, 2, 0)
-            self._U = tuple(U)
         self.XT[0] = self.x0.reshape(-1)
         if self._integrate is not None:
             if self.method == "rk4":
@@ -507,7 +513,20 @@ def _input_segments(T: np.ndarray, U: np.ndarray) -> tuple[bool, np.ndarray]:
 
 
 def _simulate_into(
-    block, T, U, X0, p, method, solver, codegen, Y, X=None, segments=None, run=None, labels=None
+    block,
+    T,
+    U,
+    X0,
+    p,
+    method,
+    solver,
+    codegen,
+    Y,
+    X=None,
+    segments=None,
+    run=None,
+    labels=None,
+    copy_inputs=True,
 ) -> None:
     """Simulations (a stack of them, one CasADi run), written into ``Y`` and
     ``X``, with the checks of :func:`simulate`.
@@ -524,7 +543,7 @@ def _simulate_into(
         constant = all(s[0] for s in segments)
         run = _run(block, T.tobytes(), method, solver, codegen, constant, K)
     try:
-        run(X0, U, segments, p, Y, X)
+        run(X0, U, segments, p, Y, X, copy_inputs)
         failed = None
     except RuntimeError as exc:
         failed = exc
@@ -786,7 +805,7 @@ def simulate_batch(
     def run(cs: Sequence[int]) -> None:
         pad_Y = np.empty((K, ny, N))
         pad_X = np.empty((K, nx, N)) if X is not None else None
-        for c in cs:
+        for j, c in enumerate(cs):
             ks, constant = chunk(c)
             n = min(K, B - c)
             whole = n == K
@@ -806,6 +825,7 @@ def simulate_batch(
                 segments=[segments[k] for k in ks],
                 run=runs[constant],
                 labels=[f" (simulation {k})" for k in ks],
+                copy_inputs=j == 0 or not shared,  # shared inputs: once per worker
             )
             if not whole:
                 Y[c : c + n] = pad_Y[:n]

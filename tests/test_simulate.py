@@ -217,3 +217,19 @@ def test_a_failure_inside_a_stack_names_its_simulation(pid_loop):
         controlarm.simulate_batch(pid_loop, T, 1.0, params=params, workers=1)
     good = controlarm.simulate_batch(pid_loop, T, 1.0, params=params[6:], workers=2)
     assert np.all(np.isfinite(good.outputs))
+
+
+def test_inputs_changed_in_place_are_seen_by_the_next_run(pid_loop):
+    T = np.linspace(0, 1, 101)
+    U = np.ones((3, T.size))
+    first = controlarm.simulate(pid_loop, T, U).outputs.copy()
+    U *= 0.5  # the same array object, new values
+    second = controlarm.simulate(pid_loop, T, U).outputs
+    fresh = controlarm.simulate(pid_loop, T, U.copy()).outputs
+    assert_allclose(second, fresh)
+    assert not np.allclose(first, second)
+    b1 = controlarm.simulate_batch(pid_loop, T, U, params=[{}] * 10).outputs.copy()
+    U *= 2.0
+    b2 = controlarm.simulate_batch(pid_loop, T, U, params=[{}] * 10).outputs
+    assert_allclose(b1[3], second, rtol=1e-4, atol=1e-6)
+    assert_allclose(b2[9], first, rtol=1e-4, atol=1e-6)
