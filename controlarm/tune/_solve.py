@@ -25,6 +25,7 @@ __all__ = ["tune", "verify"]
 
 _BIND = 0.05
 _MAX_MARGIN = 0.05
+_STEP = 0.85  # settling search: each step down asks for 15 % less
 
 
 def _progress_none(msg: str) -> None:
@@ -362,7 +363,7 @@ def tune(
             if best is None or s < best["score"]:
                 best = rec | {"score": s}
         # tighten a common settling-time bound while the exact loop meets every requirement:
-        # step down by 8 % while that works, then bisect towards the last failure
+        # step down by 15 % while that works, then bisect towards the last failure
         if (
             opts.minimize_settling
             and best is not None
@@ -372,7 +373,7 @@ def tune(
             failed_at = None
             for _ in range(opts.settling_iterations):
                 hi_t = best["worst_settling"]
-                target = 0.92 * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
+                target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
                 rec, s = run(best["x"], target, f"settling <= {target:.3f} s")
                 ok = rec["holds"] and rec["worst_settling"] < hi_t
                 say(
