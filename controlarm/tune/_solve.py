@@ -426,7 +426,10 @@ def tune(
     elif interrupted:
         message = "interrupted; the best gains so far meet every requirement"
     elif not solved:
-        message = f"IPOPT stopped with {status}; the best point found meets every requirement"
+        message = (
+            f"IPOPT stopped with {status}; the best point found meets every requirement "
+            f"(worst-link settling time {best['worst_settling']:.3f} s)"
+        )
     else:
         message = (
             f"every requirement holds; worst-link settling time {best['worst_settling']:.3f} s"
