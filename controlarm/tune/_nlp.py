@@ -265,13 +265,18 @@ def ipopt_solver(
     if codegen is False or (codegen is None and find_compiler() is None):
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
 
+    # the option that decides which derivatives are generated (no exact Hessian)
+    derivatives = {"ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]}
+
     def source() -> str:  # CasADi's derivatives of the NLP, as C (about 1.5 s)
-        return generated_source(ca.nlpsol("tune", "ipopt", nlp.nlp, opts).generate_dependencies)
+        solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
+        return generated_source(solver.generate_dependencies)
 
     # keyed by the NLP itself (its serialised expression graph, 40 ms), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
-    lib = compile_keyed("tune_nlp", ca.__version__ + problem.serialize(), source)
+    key = ca.__version__ + repr(derivatives) + problem.serialize()
+    lib = compile_keyed("tune_nlp", key, source)
     return ca.nlpsol("tune", "ipopt", str(lib), opts), True
 
 
