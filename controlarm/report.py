@@ -142,6 +142,14 @@ def _aligned(header: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
     return [line(header), "  ".join("-" * w for w in widths), *(line(r) for r in body)]
 
 
+def _body(rows, values, precision: int) -> list[list[str]]:
+    """Table rows: the metric's label, then its formatted values."""
+    return [
+        [row_label(r), *(_fmt(v, precision) for v in vals)]
+        for r, vals in zip(rows, values, strict=True)
+    ]
+
+
 def to_text(obj: StepMetrics | LinkMetrics | Comparison, *, precision: int = 4) -> str:
     """Render as plain text with aligned columns.
 
@@ -161,20 +169,14 @@ def to_text(obj: StepMetrics | LinkMetrics | Comparison, *, precision: int = 4) 
     out: list[str] = []
     if isinstance(obj, StepMetrics):
         rows, cols, values = _step_tables(obj)
-        body = [
-            [row_label(r), *(_fmt(v, precision) for v in vals)]
-            for r, vals in zip(rows, values, strict=True)
-        ]
+        body = _body(rows, values, precision)
         out += _aligned(["Metric", *cols], body)
         out += ["", f"({_band_note(obj)})"]
     else:
         for k, (link, rows, values) in enumerate(_comparison_tables(obj)):
             if k:
                 out.append("")
-            body = [
-                [row_label(r), *(_fmt(v, precision) for v in vals)]
-                for r, vals in zip(rows, values, strict=True)
-            ]
+            body = _body(rows, values, precision)
             out += [link, *_aligned(["Metric", *obj.columns], body)]
     return "\n".join(out) + "\n"
 
@@ -206,20 +208,14 @@ def to_markdown(obj: StepMetrics | LinkMetrics | Comparison, *, precision: int =
     out: list[str] = []
     if isinstance(obj, StepMetrics):
         rows, cols, values = _step_tables(obj)
-        body = [
-            [row_label(r), *(_fmt(v, precision) for v in vals)]
-            for r, vals in zip(rows, values, strict=True)
-        ]
+        body = _body(rows, values, precision)
         out += ["### Step metrics", "", *_md_table(["Metric", *cols], body), ""]
         out += [f"Conventions: {_band_note(obj)}."]
     else:
         for k, (link, rows, values) in enumerate(_comparison_tables(obj)):
             if k:
                 out.append("")
-            body = [
-                [row_label(r), *(_fmt(v, precision) for v in vals)]
-                for r, vals in zip(rows, values, strict=True)
-            ]
+            body = _body(rows, values, precision)
             out += [f"### {link}", "", *_md_table(["Metric", *obj.columns], body)]
     return "\n".join(out) + "\n"
 
