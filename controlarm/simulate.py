@@ -23,6 +23,7 @@ import numpy as np
 from ._validation import did_you_mean
 from .blocks import SymbolicBlock, compile_system
 from .blocks._block import function_name
+from .blocks._buffer import BoundFunction
 from .blocks._codegen import compile_function
 
 __all__ = ["METHODS", "BatchResponse", "SimulationError", "simulate", "simulate_batch"]
@@ -245,35 +246,6 @@ def _output_map(block: SymbolicBlock, N: int, codegen: bool | None, stack: int =
     return compile_function(y.map(name, "serial", N, [3], [], {}), enabled=codegen)
 
 
-class _Bound:
-    """A CasADi function evaluated on numpy arrays bound to its memory.
-
-    ``arg(name, array)`` and ``res(name, array)`` make an input or a result
-    live in ``array`` (C-contiguous float64 of the right size): nothing is
-    copied in or out.
-    """
-
-    def __init__(self, fn: ca.Function):
-        self.fn = fn
-        self._buf, self.eval = fn.buffer()
-        self._keep: dict[tuple[str, int], np.ndarray] = {}
-
-    def arg(self, name: str, array: np.ndarray) -> None:
-        i = self.fn.index_in(name)
-        self._bind("arg", i, array, self.fn.nnz_in(i))
-        self._buf.set_arg(i, memoryview(array.reshape(-1)))
-
-    def res(self, name: str, array: np.ndarray) -> None:
-        i = self.fn.index_out(name)
-        self._bind("res", i, array, self.fn.nnz_out(i))
-        self._buf.set_res(i, memoryview(array.reshape(-1)))
-
-    def _bind(self, kind: str, i: int, array: np.ndarray, nnz: int) -> None:
-        if array.size != nnz or not array.flags.c_contiguous or array.dtype != np.float64:
-            raise ValueError(f"cannot bind {kind} {i} of {self.fn.name()} to this array")
-        self._keep[kind, i] = array
-
-
 class _Run:
     """Simulations in two compiled calls: integrate, then all outputs.
 
@@ -314,7 +286,7 @@ class _Run:
             step = _rk4_interval(block, substeps, codegen).mapaccum("rk4", N - 1, [0], [0])
             self.p = np.zeros((1, npar))
             self._P = np.zeros((N - 1, npar))
-            self._integrate = _Bound(step)
+            self._integrate = BoundFunction(step)
             self._integrate.arg("x", self.x0)
             self._integrate.arg("u0", self.UT[:-1])
             self._integrate.arg("u1", self.UT[1:])
@@ -324,7 +296,7 @@ class _Run:
         elif nx:
             rtol, atol, max_steps = solver
             F = _cvodes_integrator(block, T.tobytes(), rtol, atol, max_steps, codegen, constant, K)
-            self._integrate = _Bound(F)
+            self._integrate = BoundFunction(F)
             if constant:  # p = [a, b of each; parameters of each]
                 pfull = np.zeros(K * (2 * nu + npar))
                 self._ab = pfull[: 2 * nu * K].reshape(K, 2 * nu)
@@ -343,7 +315,7 @@ class _Run:
             self.p = np.zeros((K, npar))
         if self._integrate is not None:
             self._integrate.res("xf", self.XT[1:])
-        self._outputs = _Bound(_output_map(block, N, codegen, K))
+        self._outputs = BoundFunction(_output_map(block, N, codegen, K))
         self._outputs.arg("t", self._T)
         self._outputs.arg("x", self.XT)
         self._outputs.arg("u", self.UT)

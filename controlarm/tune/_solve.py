@@ -266,7 +266,7 @@ def tune(
     say(f"  built in {compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
 
     nsc = len(problem.scenarios)
-    margin = [problem.margin]  # widened when the exact check of a solution fails
+    margin = problem.margin  # widened when the exact check of a solution fails
     p_free = nlp.parameter(None, nsc, problem.margin)
     base_g = _baseline_gains(problem)
 
@@ -304,20 +304,21 @@ def tune(
         that brings the exact loop closer; otherwise the margin goes back and
         the better point is kept. In the settling search a failure means the
         bound is too tight (widening there was measured not to help)."""
+        nonlocal margin
         tried: list[tuple[tuple, dict[str, Any]]] = []
         while True:
-            rec = solve(x0, nlp.parameter(settling, nsc, margin[0]), label)
+            rec = solve(x0, nlp.parameter(settling, nsc, margin), label)
             s = score(rec)
             if tried and s >= tried[-1][0]:  # widening did not help: the mismatch is elsewhere
-                margin[0] = tried[-1][1]["margin"]
-                say(f"  a wider margin does not help: back to {margin[0]:.1%}")
+                margin = tried[-1][1]["margin"]
+                say(f"  a wider margin does not help: back to {margin:.1%}")
                 return tried[-1][1], tried[-1][0]
             tried.append((s, rec))
             met = rec["iterations"] > 0 and rec["violation"] <= 1e-4  # NaN fails this
-            if rec["holds"] or settling is not None or not (met and margin[0] < _MAX_MARGIN):
+            if rec["holds"] or settling is not None or not (met and margin < _MAX_MARGIN):
                 return rec, s
-            margin[0] = min(3 * margin[0] if margin[0] > 0 else 0.005, _MAX_MARGIN)
-            say(f"  the exact loop misses a requirement: margin widened to {margin[0]:.1%}")
+            margin = min(3 * margin if margin > 0 else 0.005, _MAX_MARGIN)
+            say(f"  the exact loop misses a requirement: margin widened to {margin:.1%}")
             x0 = rec["x"]
 
     def solve(x0: np.ndarray, p: np.ndarray, label: str) -> dict[str, Any]:
