@@ -658,3 +658,13 @@ def test_plot_surface_returns_a_figure_without_showing():
     plt.close(fig)
     with pytest.raises(ValueError, match="unknown input 'q'"):
         fz.plot_surface(PAPER, inputs=("e", "q"))
+
+
+def test_casadi_function_takes_input_names_that_look_like_shapes():
+    """CasADi parses a symbol name starting with "[r c]" as a shape (found by hypothesis)."""
+    x = Variable("[0 0]e", (-1.0, 1.0), [MembershipFunction("z", "trimf", (-1.0, 0.0, 1.0))])
+    y = Variable("u", (-1.0, 1.0), [MembershipFunction("c", "constant", (0.5,))])
+    fis = FIS("shape", "sugeno", [x], [y], [Rule((0,), (0,), 1.0, 1)])
+    f = fz.casadi_function(fis)
+    assert f.name_in() == ["[0 0]e"]
+    assert float(f(0.2)) == pytest.approx(fz.evalfis_scalar(fis, (0.2,)))

@@ -568,7 +568,9 @@ def casadi_function(
     if symbolic not in ("SX", "MX"):
         raise ValueError(f"symbolic must be 'SX' or 'MX', got {symbolic!r}")
     sym = ca.SX if symbolic == "SX" else ca.MX
-    xs = [sym.sym(v.name) for v in fis.inputs]
+    # CasADi reads a symbol name that starts with "[r c]" as a shape: such a name is
+    # prefixed (the Function's input names stay the FIS's own)
+    xs = [sym.sym("_" + v.name if v.name.startswith("[") else v.name) for v in fis.inputs]
     out = evalfis_casadi(fis, xs, num_points=num_points)
     outs = [out[k] for k in range(len(fis.outputs))]
     fname = _function_name(fis.name) if name is None else name
