@@ -17,7 +17,7 @@ from .arm import (
     plot_open_loop,
 )
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
-from .closed_loop import ClosedLoop, closed_loop
+from ._closed_loop import ClosedLoop, closed_loop
 from .controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
@@ -34,7 +34,7 @@ from .controllers import (
     step,
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
-from .simulate import BatchResponse, SimulationError, simulate, simulate_batch
+from .simulation import BatchResponse, SimulationError, simulate, simulate_batch
 from .tune import TuningProblem, TuningResult, tune
 
 __version__ = "0.1.0"

@@ -49,11 +49,11 @@ import control as ct
 import numpy as np
 
 from .arm import AuditResult, audit_model, open_loop_response, planar_arm, plot_open_loop
-from .closed_loop import closed_loop
+from ._closed_loop import closed_loop
 from .controllers import PAPER_GAINS, fuzzy_pd, pd, pid, step
 from .metrics import Comparison, StepMetrics, compare, step_metrics
 from .report import jsonable
-from .simulate import SimulationError, simulate
+from .simulation import SimulationError, simulate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

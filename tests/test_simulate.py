@@ -184,7 +184,7 @@ def test_stacked_batches_keep_each_simulations_accuracy(pid_loop):
     """simulate_batch integrates STACK simulations as one ODE. Each must stay
     as accurate as when run alone at the same tolerances, whatever the
     inputs (held steps and ramps mixed in one stack, a padded last stack)."""
-    from controlarm.simulate import STACK
+    from controlarm.simulation import STACK
 
     T = np.linspace(0, 2, 401)
     B = STACK + 3

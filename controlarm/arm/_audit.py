@@ -128,7 +128,7 @@ def audit_model(
     >>> bad.ok, bad.min_eigenvalue_at_zero < 0
     (False, True)
     """
-    from ..simulate import SimulationError, simulate
+    from ..simulation import SimulationError, simulate
 
     n = arm.n_links
     rng = np.random.default_rng(seed)

@@ -48,7 +48,7 @@ def open_loop_response(
     >>> resp.outputs.shape
     (6, 101)
     """
-    from ..simulate import simulate
+    from ..simulation import simulate
 
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration}")

@@ -28,9 +28,9 @@ import numpy as np
 from ..arm import planar_arm
 from ..blocks import SymbolicBlock, compile_system
 from ..blocks._codegen import compile_keyed, find_compiler, generated_source
-from ..closed_loop import closed_loop
+from .._closed_loop import closed_loop
 from ..controllers import ControllerIOSystem, gravity_compensation, pd, pid, quintic
-from ..simulate import _rk4_step
+from ..simulation._simulate import _rk4_step
 from ._problem import TuningProblem
 
 __all__ = ["ShootingNLP", "build_nlp", "make_controller", "scenario_inputs"]

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..metrics import StepEnvelope
-from ..simulate import SimulationError, simulate
+from ..simulation import SimulationError, simulate
 from ._nlp import scenario_inputs
 from ._result import TuningResult
 from ._solve import _exact_loops, gain_params

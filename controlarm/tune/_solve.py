@@ -12,10 +12,10 @@ import casadi as ca
 import numpy as np
 
 from ..arm import planar_arm
-from ..closed_loop import closed_loop
+from .._closed_loop import closed_loop
 from ..controllers import PAPER_GAINS
 from ..metrics import StepMetrics, step_metrics
-from ..simulate import SimulationError, simulate, simulate_batch
+from ..simulation import SimulationError, simulate, simulate_batch
 from ._bound import minimum_time
 from ._nlp import build_nlp, compiled_evaluator, ipopt_solver, make_controller, scenario_inputs
 from ._problem import TuningProblem

@@ -20,11 +20,11 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from ._validation import did_you_mean
-from .blocks import SymbolicBlock, compile_system
-from .blocks._block import function_name
-from .blocks._buffer import BoundFunction
-from .blocks._codegen import compile_function
+from .._validation import did_you_mean
+from ..blocks import SymbolicBlock, compile_system
+from ..blocks._block import function_name
+from ..blocks._buffer import BoundFunction
+from ..blocks._codegen import compile_function
 
 __all__ = ["METHODS", "BatchResponse", "SimulationError", "simulate", "simulate_batch"]
 
