@@ -7,17 +7,10 @@ integrates in one CasADi call.
 """
 
 from . import fuzzy
-from .arm import (
-    ArmParams,
-    AuditResult,
-    PlanarArm,
-    audit_model,
-    open_loop_response,
-    planar_arm,
-    plot_open_loop,
-)
-from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from ._closed_loop import ClosedLoop, closed_loop
+from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
+from .arm import ArmParams, PlanarArm, planar_arm
+from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
     ControllerIOSystem,

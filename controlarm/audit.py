@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .arm import audit_model, planar_arm
+from .analysis import audit_model
+from .arm import planar_arm
 
 __all__ = ["main"]
 

@@ -44,3 +44,39 @@ def test_audit_command_bad_usage(capsys):
         main(["--samples", "0"])
     assert exc.value.code == 2
     assert "--samples must be at least 1" in capsys.readouterr().err
+
+
+# -- where the analyses live ----------------------------------------------------------
+
+MOVED = ("AuditResult", "audit_model", "open_loop_response", "plot_open_loop")
+
+
+def test_analyses_live_above_the_model_and_the_simulator():
+    import controlarm.analysis
+    import controlarm.arm
+
+    assert set(controlarm.analysis.__all__) == set(MOVED)
+    for name in MOVED:
+        assert getattr(controlarm, name) is getattr(controlarm.analysis, name)
+        assert name not in controlarm.arm.__all__
+        assert name not in vars(controlarm.arm)  # not an attribute of the model package
+    # the analyses run the simulator, imported once at their module top
+    assert controlarm.analysis._audit.simulate is controlarm.simulate
+    assert controlarm.analysis._openloop.simulate is controlarm.simulate
+
+
+def test_model_package_imports_nothing_above_it():
+    import ast
+    from pathlib import Path
+
+    above = {"simulation", "analysis", "tune", "paper", "metrics", "plotting", "report"}
+    for path in sorted(Path(controlarm.arm.__file__).parent.glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in tree.body:  # module level only (a lazy shim may import inside a function)
+            if isinstance(node, ast.ImportFrom) and node.level >= 2:
+                top = (node.module or "").split(".")[0]
+                names = {a.name for a in node.names}
+                assert top not in above and not names & above, (
+                    f"{path.name} imports {'.' * node.level}{node.module or ''} "
+                    f"{sorted(names)}: the model package must not depend on what sits above it"
+                )

@@ -1,15 +1,16 @@
-"""The planar arm: parameters, Lagrangian dynamics, the IO system, audit.
+"""The planar arm: parameters, Lagrangian dynamics, the IO system.
 
 The model (see :func:`lagrange_model`): a serial planar arm in a vertical
 plane, relative joint angles with ``q[0]`` from the horizontal, gravity along
 ``-y``, a point mass at the end of each link and a rotational inertia per
 link; optional viscous friction and a tip payload. The paper's printed
 equations are available as ``planar_arm(model="paper")`` for audit only.
+
+The analyses that simulate an arm (the audit, the open-loop response) live
+in :mod:`controlarm.analysis`, above the simulator.
 """
 
-from ._audit import AuditResult, audit_model
 from ._lagrange import ArmModel, lagrange_model
-from ._openloop import open_loop_response, plot_open_loop
 from ._paper import paper_model
 from ._params import ArmParams
 from ._system import PlanarArm, arm_labels, planar_arm
@@ -17,13 +18,26 @@ from ._system import PlanarArm, arm_labels, planar_arm
 __all__ = [
     "ArmModel",
     "ArmParams",
-    "AuditResult",
     "PlanarArm",
     "arm_labels",
-    "audit_model",
     "lagrange_model",
-    "open_loop_response",
     "paper_model",
     "planar_arm",
-    "plot_open_loop",
 ]
+
+# Transitional, not exported: controlarm/paper.py (another change's file) still
+# imports the moved analyses from here. Resolved lazily on attribute access (PEP
+# 562), so importing the model package does not import the analyses or the
+# simulator above it. Remove once paper.py imports them from controlarm.analysis.
+_MOVED_TO_ANALYSIS = frozenset(
+    {"AuditResult", "audit_model", "open_loop_response", "plot_open_loop"}
+)
+
+
+def __getattr__(name: str) -> object:
+    if name in _MOVED_TO_ANALYSIS:
+        # lazy: analysis imports this package; a top-level import here would be a cycle
+        from .. import analysis
+
+        return getattr(analysis, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING, Any
 import control as ct
 import numpy as np
 
-from ._params import ArmParams
-from ._system import planar_arm
+from ..arm import ArmParams, planar_arm
+from ..simulation import simulate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -48,8 +48,6 @@ def open_loop_response(
     >>> resp.outputs.shape
     (6, 101)
     """
-    from ..simulation import simulate
-
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration}")
     if not (np.isfinite(dt) and 0 < dt <= duration):
@@ -74,6 +72,7 @@ def plot_open_loop(response: ct.TimeResponseData) -> Figure:
     matplotlib.figure.Figure
         Never shown; save it with ``fig.savefig``.
     """
+    # lazy: only plotting needs matplotlib, so controlarm's import does not add it
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7, 4), layout="constrained")

@@ -13,10 +13,13 @@ equations fail:
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from ..simulation import SimulationError, simulate
 
 __all__ = ["AuditResult", "audit_model"]
 
@@ -128,8 +131,6 @@ def audit_model(
     >>> bad.ok, bad.min_eigenvalue_at_zero < 0
     (False, True)
     """
-    from ..simulation import SimulationError, simulate
-
     n = arm.n_links
     rng = np.random.default_rng(seed)
     Q = rng.uniform(-np.pi, np.pi, size=(n_samples, n))
@@ -170,8 +171,6 @@ def audit_model(
     except SimulationError as exc:
         drift = float("inf")
         sim_error = str(exc)
-        import re
-
         m = re.search(r"between t = ([0-9.eE+-]+) s", sim_error)
         reached = float(m.group(1)) if m else 0.0
         sim_error = "simulation failed at t = " + (f"{reached:.3g} s" if m else "?")
