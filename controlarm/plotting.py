@@ -20,14 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from controlarm._validation import as_per_link
-from controlarm.metrics import (
-    LinkMetrics,
-    StepEnvelope,
-    StepMetrics,
-    _joint_outputs,
-    _response_arrays,
-    step_metrics,
-)
+from controlarm.metrics import LinkMetrics, StepEnvelope, StepMetrics, step_metrics
+from controlarm.metrics._signals import _joint_outputs, _response_arrays
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -45,6 +39,7 @@ _ENVELOPE_LABELS = {
 
 
 def _new_figure(figsize: tuple[float, float] | None, pyplot: bool) -> Figure:
+    # lazy: only plotting needs matplotlib, so controlarm's import does not add it
     if pyplot:
         import matplotlib.pyplot as plt
 

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .._validation import did_you_mean
+
 __all__ = ["ArmParams"]
 
 
@@ -137,8 +139,6 @@ class ArmParams:
         known = {f.name for f in fields(self) if f.init}
         for key in changes:
             if key not in known:
-                from .._validation import did_you_mean
-
                 raise ValueError(f"unknown ArmParams field {key!r}{did_you_mean(key, known)}")
         values = {name: getattr(self, name) for name in known}
         if "friction" not in changes and len(set(self.friction)) == 1:

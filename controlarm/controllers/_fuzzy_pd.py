@@ -10,6 +10,7 @@ import numpy as np
 from .._validation import as_per_link
 from ..arm import ArmParams
 from ..blocks._ops import clip
+from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
 
 __all__ = ["default_ku", "fuzzy_pd"]
@@ -121,8 +122,6 @@ def fuzzy_pd(
     >>> [round(k, 2) for k in flc.ku]
     [117.72, 58.86, 19.62]
     """
-    from ..fuzzy import FIS, evalfis_casadi, paper_fis
-
     fis = paper_fis() if fis is None else fis
     if not isinstance(fis, FIS):
         raise TypeError(f"fis must be a controlarm.fuzzy.FIS, got {type(fis).__name__}")

@@ -11,6 +11,7 @@ The public wrappers (``trimf(x, params)`` ...) pick the backend from ``x``.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -285,8 +286,6 @@ def evalmf(x: Any, params: Params, mf_type: str) -> Any:
     0.5
     """
     if mf_type not in INPUT_MF_TYPES:
-        import difflib
-
         close = difflib.get_close_matches(str(mf_type), INPUT_MF_TYPES, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ValueError(

@@ -71,6 +71,7 @@ def plot_surface(
     >>> fig.axes[0].get_zlabel()
     'u'
     """
+    # lazy: only plotting needs matplotlib, so controlarm's import does not add it
     import matplotlib.pyplot as plt
 
     if isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 2:
