@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import re
 import warnings
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -62,7 +63,6 @@ __all__ = [
 #: Default number of sample points of a Mamdani output range (MATLAB's).
 DEFAULT_NUM_POINTS = 101
 
-_PLAN_ATTR = "_controlarm_plan"
 # relative tolerance under which two samples count as equal maxima (mom/som/lom)
 _TIE = 1e-12
 
@@ -148,16 +148,28 @@ def _build_plan(fis: FIS) -> _Plan:
     )
 
 
+# The plan of each FIS object in use, built on first use and dropped when the FIS
+# is garbage-collected (a weakref.finalize removes the entry), so nothing is
+# written onto the frozen FIS and nothing outlives it. Keyed by identity, not by
+# value: a FIS is a frozen dataclass that hashes by value, and hashing its whole
+# tree costs about as much as one evalfis_scalar call (some 5 us for the paper's
+# FIS), so a value-keyed cache (functools.lru_cache, WeakKeyDictionary) would
+# nearly double the per-step cost; two equal FIS objects get two equal plans.
+# An id is not reused before the object's finalizer has removed its entry.
+_PLANS: dict[int, _Plan] = {}
+
+
 def _plan_of(fis: FIS) -> _Plan:
-    """The cached plan of ``fis`` (a memo on the frozen instance)."""
-    try:
-        return fis.__dict__[_PLAN_ATTR]
-    except (KeyError, AttributeError):
-        pass
+    """The plan of ``fis``, from :data:`_PLANS` or built (and cached) now."""
+    plan = _PLANS.get(id(fis))
+    if plan is not None:
+        return plan
     if not isinstance(fis, FIS):
         raise TypeError(f"expected a controlarm.fuzzy.FIS, got {type(fis).__name__}")
     plan = _build_plan(fis)
-    object.__setattr__(fis, _PLAN_ATTR, plan)
+    key = id(fis)
+    _PLANS[key] = plan
+    weakref.finalize(fis, _PLANS.pop, key, None).atexit = False
     return plan
 
 

@@ -377,10 +377,6 @@ class FIS:
                 raise ValueError(f"{attr}[{i}] must be a Variable, got {v!r}")
         return values
 
-    def __getstate__(self) -> dict[str, Any]:
-        # drop the evaluation plan that the engine memoises on the instance
-        return {k: v for k, v in self.__dict__.items() if not k.startswith("_controlarm")}
-
     @property
     def input_names(self) -> tuple[str, ...]:
         """Names of the inputs, in order."""
