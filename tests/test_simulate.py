@@ -233,3 +233,91 @@ def test_inputs_changed_in_place_are_seen_by_the_next_run(pid_loop):
     b2 = controlarm.simulate_batch(pid_loop, T, U, params=[{}] * 10).outputs
     assert_allclose(b1[3], second, rtol=1e-4, atol=1e-6)
     assert_allclose(b2[9], first, rtol=1e-4, atol=1e-6)
+
+
+def test_method_option_objects_equal_their_keywords(pid_loop):
+    from controlarm.simulation import CVODES, RK4
+
+    T = np.linspace(0, 1, 101)
+    by_kw = controlarm.simulate(pid_loop, T, 1.0, rtol=1e-9, atol=1e-11)
+    by_obj = controlarm.simulate(pid_loop, T, 1.0, method=CVODES(rtol=1e-9, atol=1e-11))
+    assert_allclose(by_obj.outputs, by_kw.outputs, rtol=0, atol=0)
+    rk_kw = controlarm.simulate(pid_loop, T, 1.0, method="rk4", substeps=3)
+    rk_obj = controlarm.simulate(pid_loop, T, 1.0, method=RK4(3))
+    assert_allclose(rk_obj.outputs, rk_kw.outputs, rtol=0, atol=0)
+    with pytest.raises(ValueError, match=r"give \['rtol'\] inside method="):
+        controlarm.simulate(pid_loop, T, 1.0, method=CVODES(), rtol=1e-6)
+    with pytest.raises(ValueError, match="method 'rk4' takes no rtol"):
+        controlarm.simulate(pid_loop, T, 1.0, method="rk4", rtol=1e-6)
+    with pytest.raises(ValueError, match="CVODES: rtol must be a positive number, got -1"):
+        CVODES(rtol=-1)
+    with pytest.raises(ValueError, match="max_steps must be a positive integer, got 0"):
+        CVODES(max_steps=0)
+
+
+def test_batch_masks_failed_simulations_and_keeps_the_rest(pid_loop):
+    T = np.linspace(0, 3, 31)
+    params = [{"pid.kp": [90.0, 100.0, 75.0 + k]} for k in range(12)]
+    params[5] = {"pid.kp": [-5000.0, -5000.0, -5000.0]}
+    for workers in (1, 2):
+        batch = controlarm.simulate_batch(
+            pid_loop, T, 1.0, params=params, workers=workers, errors="mask", return_states=True
+        )
+        assert batch.failed.tolist() == [k == 5 for k in range(12)]
+        assert "(simulation 5)" in batch.errors[5]
+        assert all(e is None for k, e in enumerate(batch.errors) if k != 5)
+        assert np.isnan(batch.outputs[5]).all() and np.isnan(batch.states[5]).all()
+        good = [k for k in range(12) if k != 5]
+        for k in good[::3]:  # the others as accurate as alone (rtol 1e-6 of the batch)
+            ref = controlarm.simulate(pid_loop, T, 1.0, params=params[k], rtol=1e-10)
+            assert_allclose(batch.outputs[k], ref.outputs, rtol=1e-4, atol=1e-4)
+    assert not controlarm.simulate_batch(pid_loop, T, 1.0, params=params[:3]).failed.any()
+    with pytest.raises(ValueError, match="errors must be one of"):
+        controlarm.simulate_batch(pid_loop, T, 1.0, params=params, errors="ignore")
+
+
+@pytest.mark.parametrize("kind", ["thread", "process"])
+def test_batch_on_an_executor_equals_the_local_path(pid_loop, kind):
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    from controlarm.simulation import CHUNK, STACK
+
+    T = np.linspace(0, 1, 101)
+    B = CHUNK * STACK + 5  # two chunks, the second with a padded stack
+    rng = np.random.default_rng(3)
+    params = [{"pid.kp": rng.uniform(50, 150, 3)} for _ in range(B)]
+    params[7] = {"pid.kp": [-5000.0, -5000.0, -5000.0]}
+    local = controlarm.simulate_batch(pid_loop, T, 1.0, params=params, errors="mask", workers=1)
+    pool = (
+        cf.ThreadPoolExecutor(2)
+        if kind == "thread"
+        else cf.ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
+    )
+    with pool:
+        remote = controlarm.simulate_batch(
+            pid_loop, T, 1.0, params=params, errors="mask", executor=pool
+        )
+        assert_allclose(remote.outputs, local.outputs, rtol=0, atol=0, equal_nan=True)
+        assert remote.errors == local.errors
+        with pytest.raises(controlarm.SimulationError, match=r"\(simulation 7\)"):
+            controlarm.simulate_batch(pid_loop, T, 1.0, params=params, executor=pool)
+    with pytest.raises(ValueError, match="workers or executor, not both"):
+        controlarm.simulate_batch(pid_loop, T, 1.0, params=params, executor=pool, workers=2)
+    with pytest.raises(TypeError, match="executor must have a submit"):
+        controlarm.simulate_batch(pid_loop, T, 1.0, params=params, executor=object())
+
+
+def test_runner_pool_is_bounded_by_memory(pid_loop):
+    from controlarm.simulation import RunnerPool
+    from controlarm.simulation._methods import CVODES
+
+    block = controlarm.compile_system(pid_loop)
+    pool = RunnerPool(max_bytes=3 * 2**20)
+    grids = [np.linspace(0, 1, n) for n in (5001, 5002, 5003, 5004)]
+    runners = [pool.get(block, T, CVODES(), None, True) for T in grids]
+    assert pool.get(block, grids[-1], CVODES(), None, True) is runners[-1]  # kept
+    assert 0 < len(pool) < len(grids)  # the oldest were evicted
+    assert sum(r.nbytes for r in pool._runners.values()) <= pool.max_bytes
+    huge = pool.get(block, np.linspace(0, 1, 100_000), CVODES(), None, True)
+    assert huge.nbytes > pool.max_bytes and len(pool) <= len(grids)

@@ -1,5 +1,37 @@
-"""Simulation of controlarm systems inside CasADi: :func:`simulate`, :func:`simulate_batch`."""
+"""Simulation of controlarm systems inside CasADi.
 
-from ._simulate import METHODS, STACK, BatchResponse, SimulationError, simulate, simulate_batch
+:func:`~controlarm.simulate` compiles a system (a block or a diagram of
+blocks, see :func:`~controlarm.blocks.compile_system`) and integrates it in
+one CasADi call: the whole time grid, not one Python call per step. It
+returns a ``control.TimeResponseData`` labelled exactly as
+``control.input_output_response`` labels it, so everything downstream
+(``.plot()``, ``.outputs``, ``step_info``, :func:`controlarm.step_metrics`)
+works unchanged. :func:`~controlarm.simulate_batch` runs many variants of
+one system, stacked in CVODES, on forked workers or any executor.
 
-__all__ = ["METHODS", "STACK", "BatchResponse", "SimulationError", "simulate", "simulate_batch"]
+Layout: ``_inputs`` (grid, inputs and state checked and shaped),
+``_methods`` (:class:`CVODES`, :class:`RK4` option objects),
+``_integrators`` (the compiled functions, also used by the tuner),
+``_runner`` (buffers bound to those functions, the checks),
+``_api`` (:func:`simulate`), ``_batch`` (:func:`simulate_batch`) and
+``_parallel`` (forked workers, executors).
+"""
+
+from ._api import simulate
+from ._batch import CHUNK, STACK, BatchResponse, simulate_batch
+from ._methods import CVODES, METHODS, RK4
+from ._runner import RUNNERS, RunnerPool, SimulationError
+
+__all__ = [
+    "CHUNK",
+    "CVODES",
+    "METHODS",
+    "RK4",
+    "RUNNERS",
+    "STACK",
+    "BatchResponse",
+    "RunnerPool",
+    "SimulationError",
+    "simulate",
+    "simulate_batch",
+]

@@ -30,7 +30,7 @@ from ..blocks import SymbolicBlock, compile_system
 from ..blocks._codegen import compile_keyed, find_compiler, generated_source
 from .._closed_loop import closed_loop
 from ..controllers import ControllerIOSystem, gravity_compensation, pd, pid, quintic
-from ..simulation._simulate import _rk4_step
+from ..simulation._integrators import rk4_step
 from ._problem import TuningProblem
 
 __all__ = ["ShootingNLP", "build_nlp", "make_controller", "scenario_inputs"]
@@ -132,7 +132,7 @@ class ShootingNLP:
 
 @functools.lru_cache(maxsize=8)
 def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
-    step = _rk4_step(block)
+    step = rk4_step(block)
     x = ca.SX.sym("x", block.nstates)
     t = ca.SX.sym("t")
     p = ca.SX.sym("p", block.nparams)

@@ -1,0 +1,117 @@
+"""The public simulator: one system, one time grid, one compiled run."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..blocks import compile_system
+from ._inputs import as_grid, as_inputs, as_state, input_segments
+from ._methods import CVODES, RK4, method_options
+from ._runner import RUNNERS, Stack, run_stack
+
+__all__ = ["simulate"]
+
+
+def simulate(
+    sys: Any,
+    timepts: Any,
+    inputs: Any = 0,
+    initial_state: Any = 0,
+    params: Mapping[str, Any] | None = None,
+    *,
+    method: str | CVODES | RK4 = "cvodes",
+    rtol: float | None = None,
+    atol: float | None = None,
+    substeps: int | None = None,
+    max_steps: int | None = None,
+    codegen: bool | None = None,
+) -> ct.TimeResponseData:
+    """Simulate a controlarm system over a time grid, in one CasADi call.
+
+    Parameters
+    ----------
+    sys : controlarm block or diagram
+        A system made by controlarm factories, or a ``control.interconnect``
+        of them (and of continuous-time ``StateSpace`` systems).
+    timepts : array_like, shape (N,)
+        Strictly increasing times at which the response is returned, s.
+    inputs : float, array_like of shape (ninputs,) or (ninputs, N)
+        Input values at ``timepts``, linearly interpolated in between (as
+        ``control.input_output_response`` does); a scalar or a vector is held
+        constant.
+    initial_state : float or array_like
+        Initial state (a scalar for all states, a vector, or a list of
+        per-subsystem vectors as python-control accepts).
+    params : dict, optional
+        Parameter values keyed as the system's ``params`` (``"pid.kp"``,
+        ``"arm.m"``...). An unknown key raises ``ValueError``.
+    method : {"cvodes", "rk4"} or CVODES or RK4
+        ``"cvodes"``: variable-step BDF with error control (``rtol``,
+        ``atol``); ``"rk4"``: fixed-step classical Runge-Kutta with
+        ``substeps`` steps per interval of ``timepts``. An option object
+        (:class:`~controlarm.simulation.CVODES`,
+        :class:`~controlarm.simulation.RK4`) carries the settings itself.
+    rtol, atol : float, optional
+        Relative and absolute tolerances of ``"cvodes"`` (default 1e-8, 1e-10).
+    substeps : int, optional
+        RK4 steps per interval of ``timepts`` (``"rk4"`` only; default 1).
+    max_steps : int, optional
+        CVODES step limit per output interval (default 20000); an
+        integration that needs more fails instead of hanging.
+    codegen : bool, optional
+        Generated C code: None (default) uses it where a C compiler exists
+        (compiled once, cached on disk by content), False never, True
+        requires it. Without a compiler the CasADi virtual machine runs the
+        same functions, after a one-line notice.
+
+    Returns
+    -------
+    control.TimeResponseData
+        ``time``, ``outputs``, ``states``, ``inputs`` with the system's labels,
+        ``sysname`` and ``params``, as ``control.input_output_response``.
+
+    Raises
+    ------
+    SimulationError
+        If the integrator fails or a state becomes non-finite or exceeds
+        1e8 in magnitude; the message gives the time and the signal.
+
+    Examples
+    --------
+    >>> import numpy as np, controlarm
+    >>> arm = controlarm.planar_arm()
+    >>> resp = controlarm.simulate(arm, np.linspace(0, 1, 101))
+    >>> resp.outputs.shape, resp.output_labels[:3]
+    ((6, 101), ['q[0]', 'q[1]', 'q[2]'])
+    """
+    block = compile_system(sys)
+    T = as_grid(timepts)
+    N = T.size
+    U = as_inputs(inputs, block, N)
+    X0 = as_state(initial_state, block)
+    p = block.param_vector(params)
+    options = method_options(method, rtol=rtol, atol=atol, max_steps=max_steps, substeps=substeps)
+    segments = input_segments(T, U)
+    stack = Stack([U], [segments], X0[None], p[None], [""])
+    runner = RUNNERS.get(block, T, options, codegen, stack.constant)
+    Y = np.empty((1, block.noutputs, N))
+    X = np.empty((1, block.nstates, N))
+    run_stack(runner, stack, Y, X)
+    name = getattr(sys, "name", block.name)
+    return ct.TimeResponseData(
+        T,
+        Y[0],
+        X[0],
+        U,
+        params=dict(params or {}),
+        output_labels=list(block.outputs),
+        input_labels=list(block.inputs),
+        state_labels=list(block.states),
+        sysname=name,
+        title=f"Input/output response for {name}",
+        issiso=block.ninputs == 1 and block.noutputs == 1,
+    )

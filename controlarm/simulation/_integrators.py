@@ -1,0 +1,176 @@
+"""The compiled functions a simulation is made of, one builder each (internal API).
+
+Each builder returns a CasADi function for a :class:`~controlarm.blocks.SymbolicBlock`,
+built once per block and settings (``functools.lru_cache``; a block is
+hashed by identity, and :func:`~controlarm.blocks.compile_system` returns
+the same block for an unchanged diagram) and compiled to C where that is
+enabled (:func:`~controlarm.blocks._codegen.compile_function`, cached on
+disk by content). The simulator and the tuner's NLP both build on these.
+
+``stack`` > 1 makes one function for that many copies of the system, each
+with its own states, inputs and parameters (concatenated): CVODES then
+integrates them together as one ODE.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from ..blocks import SymbolicBlock
+from ..blocks._block import function_name
+from ..blocks._codegen import compile_function
+from ._methods import CVODES
+
+__all__ = ["cvodes_integrator", "ode_function", "output_map", "rk4_interval", "rk4_step"]
+
+
+def _slices(n: int, stack: int) -> list[slice]:
+    return [slice(k * n, (k + 1) * n) for k in range(stack)]
+
+
+@functools.lru_cache(maxsize=64)
+def rk4_step(block: SymbolicBlock) -> ca.Function:
+    """``rk4_step(x, u0, u1, t, h, p) -> xf``: one RK4 step, inputs linear from u0 to u1."""
+    x = ca.SX.sym("x", block.nstates)
+    u0 = ca.SX.sym("u0", block.ninputs)
+    u1 = ca.SX.sym("u1", block.ninputs)
+    t = ca.SX.sym("t")
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", block.nparams)
+
+    def f(tt, xx, uu):
+        return block.rhs(tt, xx, uu, p)
+
+    um = 0.5 * (u0 + u1)
+    k1 = f(t, x, u0)
+    k2 = f(t + h / 2, x + h / 2 * k1, um)
+    k3 = f(t + h / 2, x + h / 2 * k2, um)
+    k4 = f(t + h, x + h * k3, u1)
+    return ca.Function(
+        "rk4_step",
+        [x, u0, u1, t, h, p],
+        [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+        ["x", "u0", "u1", "t", "h", "p"],
+        ["xf"],
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def rk4_interval(block: SymbolicBlock, substeps: int, codegen: bool | None) -> ca.Function:
+    """One interval of the output grid: ``substeps`` RK4 steps, inputs linear."""
+    step = rk4_step(block)
+    x = ca.SX.sym("x", block.nstates)
+    u0 = ca.SX.sym("u0", block.ninputs)
+    u1 = ca.SX.sym("u1", block.ninputs)
+    t = ca.SX.sym("t")
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", block.nparams)
+    xk = x
+    hs = h / substeps
+    for j in range(substeps):
+        a = j / substeps
+        b = (j + 1) / substeps
+        xk = step(xk, u0 + a * (u1 - u0), u0 + b * (u1 - u0), t + j * hs, hs, p)
+    fn = ca.Function(
+        function_name(block.name, f"rk4x{substeps}"),
+        [x, u0, u1, t, h, p],
+        [xk],
+        ["x", "u0", "u1", "t", "h", "p"],
+        ["xf"],
+    )
+    return compile_function(fn, enabled=codegen)
+
+
+@functools.lru_cache(maxsize=64)
+def ode_function(block: SymbolicBlock, codegen: bool | None, stack: int = 1) -> ca.Function:
+    """``ode(x, ab, p, t)``: the right-hand side with inputs ``u = a + b t``."""
+    nx, nu, npar = block.nstates, block.ninputs, block.nparams
+    x = ca.SX.sym("x", nx * stack)
+    ab = ca.SX.sym("ab", 2 * nu * stack)
+    p = ca.SX.sym("p", npar * stack)
+    t = ca.SX.sym("t")
+    rhs = []
+    for xs, abs_, ps in zip(
+        _slices(nx, stack), _slices(2 * nu, stack), _slices(npar, stack), strict=True
+    ):
+        u = ab[abs_][:nu] + ab[abs_][nu:] * t
+        rhs.append(block.rhs(t, x[xs], u, p[ps]))
+    fn = ca.Function(
+        function_name(block.name, "ode" if stack == 1 else f"ode{stack}"),
+        [x, ab, p, t],
+        [ca.vertcat(*rhs)],
+        ["x", "ab", "p", "t"],
+        ["ode"],
+    )
+    return compile_function(fn, with_jacobian=True, enabled=codegen)
+
+
+@functools.lru_cache(maxsize=32)
+def cvodes_integrator(
+    block: SymbolicBlock,
+    grid: bytes,
+    options: CVODES,
+    codegen: bool | None = None,
+    constant_input: bool = False,
+    stack: int = 1,
+) -> ca.Function:
+    """CVODES over the grid (``grid`` the bytes of a float array, hashable).
+
+    Inputs ``u = a + b t`` change per interval (integrator input ``u``) or,
+    with ``constant_input``, are fixed over the whole grid (part of ``p``),
+    which spares the solver a restart at every output time.
+
+    With ``stack`` > 1 the integrator carries that many copies of the system.
+    CVODES measures the error in the root mean square over all states, so
+    each copy's error can be up to ``sqrt(stack)`` times the mean; the
+    tolerances are divided by that factor.
+    """
+    T = np.frombuffer(grid)
+    ode = ode_function(block, codegen, stack)
+    x = ca.MX.sym("x", block.nstates * stack)
+    ab = ca.MX.sym("ab", 2 * block.ninputs * stack)  # u(t) = a + b t on each interval
+    p = ca.MX.sym("p", block.nparams * stack)
+    t = ca.MX.sym("t")
+    if constant_input:
+        dae = {"x": x, "p": ca.vertcat(ab, p), "t": t, "ode": ode(x, ab, p, t)}
+    else:
+        dae = {"x": x, "u": ab, "p": p, "t": t, "ode": ode(x, ab, p, t)}
+    scale = float(np.sqrt(stack))
+    opts = {
+        "reltol": options.rtol / scale,
+        "abstol": options.atol / scale,
+        "max_num_steps": options.max_steps,
+        "disable_internal_warnings": True,
+        "regularity_check": False,  # non-finite values are caught after the run
+        "show_eval_warnings": False,
+    }
+    return ca.integrator("cvodes", "cvodes", dae, float(T[0]), T[1:], opts)
+
+
+@functools.lru_cache(maxsize=64)
+def output_map(block: SymbolicBlock, N: int, codegen: bool | None, stack: int = 1) -> ca.Function:
+    """All outputs at the ``N`` points of a grid, in one compiled call.
+
+    ``y(t, x, u, p)`` mapped over the grid with ``p`` shared by all points:
+    takes the grid ``t`` (1, N), the states (nstates, N) and the inputs
+    (ninputs, N), returns (noutputs, N); with ``stack`` copies of the
+    system, their states, inputs, parameters and outputs are concatenated
+    per point. Outputs that are states cost a copy in C.
+    """
+    nx, nu, npar = block.nstates, block.ninputs, block.nparams
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", nx * stack)
+    u = ca.SX.sym("u", nu * stack)
+    p = ca.SX.sym("p", npar * stack)
+    ys = [
+        block.out(t, x[xs], u[us], p[ps])
+        for xs, us, ps in zip(
+            _slices(nx, stack), _slices(nu, stack), _slices(npar, stack), strict=True
+        )
+    ]
+    y = ca.Function("y", [t, x, u, p], [ca.vertcat(*ys)], ["t", "x", "u", "p"], ["y"])
+    name = function_name(block.name, f"outputs{N}" + ("" if stack == 1 else f"x{stack}"))
+    return compile_function(y.map(name, "serial", N, [3], [], {}), enabled=codegen)
