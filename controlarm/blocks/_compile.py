@@ -18,6 +18,7 @@ output depends on an unresolved signal (an algebraic loop is an error).
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import casadi as ca
@@ -29,7 +30,16 @@ from ._iosys import CasadiIOSystem
 
 __all__ = ["check_connected", "compile_system"]
 
-_CACHE_ATTR = "_controlarm_compiled"
+# The compiled block of each diagram, with the signature it was compiled from
+# (rebuilt when the signature changes). Weak keys: a dropped diagram takes its
+# entry with it; the entry does not refer back to the diagram. Diagrams hash by
+# identity (python-control defines no __eq__ for them; the contract test checks
+# it), so a lookup costs no more than the attribute it replaces. Compiling an
+# unchanged diagram again returns the very same block, which the simulator's and
+# the tuner's lru_caches key on.
+_COMPILED: weakref.WeakKeyDictionary[ct.InterconnectedSystem, tuple[tuple, SymbolicBlock]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def _signature(sys: ct.InterconnectedSystem) -> tuple:
@@ -74,7 +84,9 @@ def compile_system(sys: Any) -> SymbolicBlock:
     SymbolicBlock
         With the system's input, output and state labels; its parameters
         are the union of the subsystems' (keys unchanged). The result is
-        cached on the system and rebuilt when its connections change.
+        cached per system (weakly: the cache does not keep a system alive) and
+        rebuilt when its connections change; an unchanged system gives the
+        same block object every time.
 
     Raises
     ------
@@ -89,11 +101,11 @@ def compile_system(sys: Any) -> SymbolicBlock:
         return sys.block
     if isinstance(sys, ct.InterconnectedSystem):
         sig = _signature(sys)
-        cached = getattr(sys, _CACHE_ATTR, None)
+        cached = _COMPILED.get(sys)
         if cached is not None and cached[0] == sig:
             return cached[1]
         block = _compile_interconnect(sys)
-        setattr(sys, _CACHE_ATTR, (sig, block))
+        _COMPILED[sys] = (sig, block)
         return block
     if isinstance(sys, ct.StateSpace):
         return _statespace_block(sys)
