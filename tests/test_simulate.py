@@ -266,7 +266,8 @@ def test_batch_masks_failed_simulations_and_keeps_the_rest(pid_loop):
         assert batch.failed.tolist() == [k == 5 for k in range(12)]
         assert "(simulation 5)" in batch.errors[5]
         assert all(e is None for k, e in enumerate(batch.errors) if k != 5)
-        assert np.isnan(batch.outputs[5]).all() and np.isnan(batch.states[5]).all()
+        assert np.isnan(batch.outputs[5]).all()
+        assert np.isnan(batch.states[5]).all()
         good = [k for k in range(12) if k != 5]
         for k in good[::3]:  # the others as accurate as alone (rtol 1e-6 of the batch)
             ref = controlarm.simulate(pid_loop, T, 1.0, params=params[k], rtol=1e-10)
@@ -320,4 +321,5 @@ def test_runner_pool_is_bounded_by_memory(pid_loop):
     assert 0 < len(pool) < len(grids)  # the oldest were evicted
     assert sum(r.nbytes for r in pool._runners.values()) <= pool.max_bytes
     huge = pool.get(block, np.linspace(0, 1, 100_000), CVODES(), None, True)
-    assert huge.nbytes > pool.max_bytes and len(pool) <= len(grids)
+    assert huge.nbytes > pool.max_bytes
+    assert len(pool) <= len(grids)
