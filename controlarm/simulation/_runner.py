@@ -39,6 +39,8 @@ _BLOWUP = 1e8
 class SimulationError(RuntimeError):
     """An integration failed or a signal became non-finite or unbounded."""
 
+    __module__ = "controlarm.simulation"  # where users import it from (tracebacks say so)
+
 
 class Runner:
     """Simulations of one system on one grid in two compiled calls: integrate, then outputs.
