@@ -166,3 +166,84 @@ def test_smoothed_controller_is_close_but_differentiable():
         b = law(smooth, [v], [0.0], [0.0], [0.0])
         assert abs(a - b) <= 0.5  # within the smoothing width
     assert exact.options == smooth.options
+
+
+# -- one view of every controller's gains -------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("make", "tunable"),
+    [
+        (lambda arm: controlarm.pd([1, 2, 3], [4, 5, 6]), ("kp", "kd")),
+        (lambda arm: controlarm.pid([1, 2, 3], 7, [4, 5, 6]), ("kp", "ki", "kd")),
+        (
+            lambda arm: controlarm.fuzzy_pd([1, 2, 3], [4, 5, 6], [8, 9, 10]),
+            ("kp", "kd", "ku"),
+        ),
+        (lambda arm: controlarm.computed_torque(arm, [1, 2, 3], [4, 5, 6]), ("kp", "kd")),
+        # a gravity-compensation wrapper shows the gains of the controller it wraps
+        (
+            lambda arm: controlarm.gravity_compensation(
+                arm, controlarm.pid([1, 2, 3], 7, [4, 5, 6])
+            ),
+            ("kp", "ki", "kd"),
+        ),
+        (
+            lambda arm: controlarm.gravity_compensation(
+                arm, controlarm.pd([1, 2, 3], [4, 5, 6], tau_max=50.0), name="gpd"
+            ),
+            ("kp", "kd"),
+        ),
+        (lambda arm: controlarm.gravity_compensation(arm), ()),
+    ],
+    ids=["pd", "pid", "fuzzy_pd", "computed_torque", "gravity+pid", "gravity+pd", "gravity"],
+)
+def test_gains_view_is_uniform(paper_arm, make, tunable):
+    ctrl = make(paper_arm)
+    assert ctrl.tunable == tunable
+    gains = ctrl.gains
+    assert list(gains) == list(tunable)
+    expected = {"kp": [1, 2, 3], "ki": [7, 7, 7], "kd": [4, 5, 6], "ku": [8, 9, 10]}
+    for key, value in gains.items():
+        assert isinstance(value, np.ndarray)
+        assert value.shape == (ctrl.n_links,)
+        assert_allclose(value, expected[key], rtol=0)
+        # the same values python-control sees as the block's parameter defaults
+        assert_allclose(ctrl.params[ctrl.block.param_key(key)], value, rtol=0)
+    # only gains: structural and model parameters are left out
+    assert not {"tau_max", "setpoint_weight", "model_m"} & set(gains)
+
+
+def test_gains_view_is_read_only_and_follows_rebuilds():
+    ctrl = controlarm.pd([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])
+    gains = ctrl.gains
+    with pytest.raises(ValueError, match="read-only"):
+        gains["kp"][0] = 100.0
+    gains["kp"] = np.zeros(3)  # a fresh dict each time: changing it changes nothing
+    assert_allclose(ctrl.gains["kp"], [1, 2, 3])
+    with pytest.raises(AttributeError):
+        ctrl.gains = {}
+    with pytest.raises(AttributeError):
+        ctrl.tunable = ("kp",)
+    assert_allclose(ctrl.with_options(kp=9.0).gains["kp"], [9, 9, 9])
+    assert ctrl.smoothed(0.1).tunable == ("kp", "kd")
+
+
+def test_ku_is_the_fuzzy_output_gain_as_a_tuple():
+    flc = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
+    assert flc.ku == tuple(float(v) for v in flc.gains["ku"])
+    assert all(type(v) is float for v in flc.ku)
+    assert_allclose(flc.ku, controlarm.default_ku(), rtol=1e-15)
+    assert flc.with_options(ku=5.0).ku == (5.0, 5.0, 5.0)
+    with pytest.raises(AttributeError):
+        flc.ku = (1.0, 1.0, 1.0)
+    pd = controlarm.pd(**PAPER_GAINS["pd"])
+    assert not hasattr(pd, "ku")
+    with pytest.raises(AttributeError, match="only fuzzy_pd controllers"):
+        pd.ku  # noqa: B018
+
+
+def test_tunable_keys_must_be_parameters_of_the_block():
+    pd = controlarm.pd(1.0, 2.0, n=2)
+    with pytest.raises(ValueError, match=r"tunable parameter\(s\) \['kq'\] are not parameters"):
+        controlarm.ControllerIOSystem(pd.block, 2, {}, lambda **ch: pd, tunable=("kp", "kq"))

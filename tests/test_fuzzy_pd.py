@@ -18,7 +18,7 @@ def law(ctrl, q_ref, q, qd):
 def test_law_is_scaled_saturated_pd_for_the_paper_fis():
     ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
     kp, kd = (np.array(PAPER_GAINS["flc"][k]) for k in ("kp", "kd"))
-    ku = np.array(ctrl.ku)
+    ku = ctrl.gains["ku"]
     rng = np.random.default_rng(0)
     for _ in range(20):
         r, q, qd = rng.uniform(-0.2, 0.2, (3, 3))

@@ -83,6 +83,9 @@ class ControllerIOSystem(CasadiIOSystem):
     factory : callable
         Rebuilds the controller with changed factory arguments
         (:meth:`with_options`, :meth:`smoothed`).
+    tunable : sequence of str
+        Keys (inside the block, e.g. ``"kp"``) of the parameters that are the
+        controller's gains; each must be a parameter of ``block``.
 
     Attributes
     ----------
@@ -90,6 +93,15 @@ class ControllerIOSystem(CasadiIOSystem):
     options : dict
         The structural options the controller was built with (derivative
         mode, anti-windup, ...), for reports.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> ctrl = controlarm.pid(**controlarm.PAPER_GAINS["pid"])
+    >>> ctrl.tunable
+    ('kp', 'ki', 'kd')
+    >>> ctrl.gains["kp"].tolist(), ctrl.block.param_key("kp")
+    ([90.0, 100.0, 75.0], 'pid.kp')
     """
 
     def __init__(
@@ -98,11 +110,68 @@ class ControllerIOSystem(CasadiIOSystem):
         n: int,
         options: Mapping[str, Any],
         factory: Callable[..., ControllerIOSystem],
+        tunable: Sequence[str] = (),
     ):
+        known = [s.key for s in block.params]
+        unknown = [k for k in tunable if k not in known]
+        if unknown:
+            raise ValueError(
+                f"tunable parameter(s) {unknown} are not parameters of block {block.name!r} "
+                f"(it has {known})"
+            )
         self.n_links = n
         self.options = dict(options)
         self._factory = factory
+        self._tunable = tuple(tunable)
         super().__init__(block)
+
+    @property
+    def tunable(self) -> tuple[str, ...]:
+        """Keys of the parameters that are gains, in the law's order.
+
+        ``("kp", "kd")`` for :func:`~controlarm.pd` and
+        :func:`~controlarm.computed_torque`, ``("kp", "ki", "kd")`` for
+        :func:`~controlarm.pid`, ``("kp", "kd", "ku")`` for
+        :func:`~controlarm.fuzzy_pd`; a :func:`~controlarm.gravity_compensation`
+        wrapper has the gains of the controller it wraps (the feed-forward alone
+        has none). Structural and model parameters (``tau_max``,
+        ``setpoint_weight``, ``filter_time``, ``kb``, ``model_*``) are not gains.
+        python-control's key of each is ``block.param_key(key)``, e.g.
+        ``"pd.kp"``.
+        """
+        return self._tunable
+
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """Current default value of each gain in :attr:`tunable`, one entry per link.
+
+        A new dict of read-only arrays, keyed as :attr:`tunable` (``"kp"``, not
+        ``"pd.kp"``), from the block's parameter defaults: the values a
+        simulation uses unless ``params=`` overrides them. Every parameter,
+        gains or not, is in ``params`` (keyed ``"<name>.<key>"``).
+        """
+        defaults = {s.key: s.default for s in self.block.params}
+        out = {}
+        for key in self._tunable:
+            value = np.array(defaults[key], dtype=float)
+            value.flags.writeable = False
+            out[key] = value
+        return out
+
+    @property
+    def ku(self) -> tuple[float, ...]:
+        """The fuzzy output gain per link, N m: same as ``gains["ku"]``, as a tuple.
+
+        Kept for code that read the attribute :func:`~controlarm.fuzzy_pd` used to
+        set; prefer ``gains["ku"]``. Only controllers with an output gain
+        (:func:`~controlarm.fuzzy_pd`) have it.
+        """
+        if "ku" not in self._tunable:
+            raise AttributeError(
+                f"controller {self.name!r} has no output gain 'ku' (its gains are "
+                f"{list(self._tunable)}); only fuzzy_pd controllers have one"
+            )
+        return tuple(float(v) for v in self.gains["ku"])
 
     def with_options(self, **changes: Any) -> ControllerIOSystem:
         """The same controller rebuilt with some factory arguments changed."""

@@ -113,13 +113,18 @@ def fuzzy_pd(
     Returns
     -------
     ControllerIOSystem
-        Inputs ``q_ref[i]``, ``q[i]``, ``qd[i]``; outputs ``tau[i]``.
+        Inputs ``q_ref[i]``, ``q[i]``, ``qd[i]``; outputs ``tau[i]``; gains
+        (:attr:`~ControllerIOSystem.tunable`) ``kp``, ``kd``, ``ku``, whose
+        values are in :attr:`~ControllerIOSystem.gains` (``ctrl.ku`` is the same
+        as ``gains["ku"]``, as a tuple).
 
     Examples
     --------
     >>> import controlarm
     >>> flc = controlarm.fuzzy_pd(**controlarm.PAPER_GAINS["flc"])
-    >>> [round(k, 2) for k in flc.ku]
+    >>> flc.tunable
+    ('kp', 'kd', 'ku')
+    >>> flc.gains["ku"].round(2).tolist()
     [117.72, 58.86, 19.62]
     """
     fis = paper_fis() if fis is None else fis
@@ -179,7 +184,7 @@ def fuzzy_pd(
         "arm": arm,
         "smooth": smooth,
     }
-    ctrl = ControllerIOSystem(
+    return ControllerIOSystem(
         block,
         n,
         {
@@ -189,6 +194,5 @@ def fuzzy_pd(
             "gravity_compensation": False,
         },
         lambda **ch: fuzzy_pd(**(args | ch)),
+        tunable=("kp", "kd", "ku"),
     )
-    ctrl.ku = tuple(float(v) for v in defaults["ku"])
-    return ctrl

@@ -174,4 +174,5 @@ def computed_torque(
         n,
         {"computed_torque": True, "torque_limit": tau_max is not None},
         lambda **ch: computed_torque(**(args | ch)),
+        tunable=("kp", "kd"),
     )

@@ -165,7 +165,9 @@ def _build(
     def factory(**changes: Any) -> ControllerIOSystem:
         return _build(kind, **(args | changes))
 
-    return ControllerIOSystem(block, n, options, factory)
+    return ControllerIOSystem(
+        block, n, options, factory, tunable=("kp", "ki", "kd") if has_i else ("kp", "kd")
+    )
 
 
 def pid(
