@@ -48,12 +48,12 @@ from typing import TYPE_CHECKING, Any
 import control as ct
 import numpy as np
 
-from .arm import AuditResult, audit_model, open_loop_response, planar_arm, plot_open_loop
-from ._closed_loop import closed_loop
-from .controllers import PAPER_GAINS, fuzzy_pd, pd, pid, step
-from .metrics import Comparison, StepMetrics, compare, step_metrics
-from .report import jsonable
-from .simulation import SimulationError, simulate
+from .._closed_loop import closed_loop
+from ..arm import AuditResult, audit_model, open_loop_response, planar_arm, plot_open_loop
+from ..controllers import PAPER_GAINS, fuzzy_pd, pd, pid, step
+from ..metrics import Comparison, StepMetrics, compare, step_metrics
+from ..report import jsonable
+from ..simulation import SimulationError, simulate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -598,7 +598,7 @@ def _printed_runs_lines(rep: PaperReproduction) -> list[str]:
 
 def to_text(rep: PaperReproduction, *, precision: int = 4) -> str:
     """Render as plain text: settings, assumptions, Tables 4-6, audit, differences."""
-    from .report import to_text as table_text
+    from ..report import to_text as table_text
 
     out = [
         "Reproduction of Kabir et al., Tables 4-6 and Figures 3, 8-10",
@@ -621,7 +621,7 @@ def to_text(rep: PaperReproduction, *, precision: int = 4) -> str:
 
 def to_markdown(rep: PaperReproduction, *, precision: int = 4) -> str:
     """Render as Markdown, with a table per link and the figures by file name."""
-    from .report import to_markdown as table_markdown
+    from ..report import to_markdown as table_markdown
 
     out = [
         "# Reproduction of Kabir et al.: Tables 4-6 and Figures 3, 8-10",
@@ -667,7 +667,7 @@ def to_json(rep: PaperReproduction, *, indent: int | None = 2) -> str:
     (``paper`` and ``lagrange``), ``printed_model_runs``, ``assumptions``,
     ``differences``, ``files``, ``timings``.
     """
-    from .report import to_json as table_json
+    from ..report import to_json as table_json
 
     doc = {
         "kind": "controlarm.paper",
@@ -706,7 +706,7 @@ def to_json(rep: PaperReproduction, *, indent: int | None = 2) -> str:
 
 def figures(rep: PaperReproduction) -> dict[str, Figure]:
     """The figures by file name: open loop, one per link, torques. Never shown."""
-    from .plotting import plot_responses, plot_torques
+    from ..plotting import plot_responses, plot_torques
 
     out: dict[str, Figure] = {"open_loop.png": plot_open_loop(rep.open_loop)}
     links = plot_responses(dict(rep.responses), layout="figures")

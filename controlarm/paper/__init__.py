@@ -1,0 +1,72 @@
+"""The paper's constants and its reproduction: ``python -m controlarm.paper``.
+
+Kabir et al., "Performance analysis of PID, PD and fuzzy controllers for
+position control of 3-DOF robot manipulator": Table 2 is
+:meth:`controlarm.ArmParams.paper`, Table 3 is :data:`controlarm.PAPER_GAINS`,
+and the published step-response figures of Tables 4-6 are the frozen
+:data:`PUBLISHED_TABLES`.
+
+:func:`reproduce` runs the paper's experiment on the correct (Lagrangian)
+model with Table 3's gains and returns a :class:`PaperReproduction`: the
+open-loop response (Figure 3), the closed-loop unit-step responses of PID, PD
+and FLC (Figures 8-10), Tables 4-6 recomputed beside the published values,
+the audit of the printed and of the derived model, the assumptions the paper
+leaves open, and why our figures differ from the published ones.  It writes
+nothing; :func:`to_text`, :func:`to_markdown`, :func:`to_json` and
+:func:`figures` render it, :func:`write_results` writes the files, and
+:func:`main` is the command line::
+
+    python -m controlarm.paper [--out DIR] [--duration S] [--dt S] [--force]
+
+Examples
+--------
+>>> from controlarm.paper import TABLE_4, published_values
+>>> TABLE_4.value("PD", "undershoot")
+16.1508
+>>> published_values()["PID"][2]["rise_time"]  # Table 6, link 3
+0.3583
+"""
+
+from ..controllers import PAPER_GAINS
+from ._render import (
+    CONTROLLERS,
+    FILES,
+    PUBLISHED_TABLES,
+    STEP_AMPLITUDE,
+    TABLE_4,
+    TABLE_5,
+    TABLE_6,
+    PaperReproduction,
+    PublishedTable,
+    figures,
+    main,
+    paper_controllers,
+    published_values,
+    reproduce,
+    to_json,
+    to_markdown,
+    to_text,
+    write_results,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "FILES",
+    "PAPER_GAINS",
+    "PUBLISHED_TABLES",
+    "STEP_AMPLITUDE",
+    "TABLE_4",
+    "TABLE_5",
+    "TABLE_6",
+    "PaperReproduction",
+    "PublishedTable",
+    "figures",
+    "main",
+    "paper_controllers",
+    "published_values",
+    "reproduce",
+    "to_json",
+    "to_markdown",
+    "to_text",
+    "write_results",
+]
