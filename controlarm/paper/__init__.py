@@ -28,26 +28,19 @@ Examples
 """
 
 from ..controllers import PAPER_GAINS
-from ._render import (
+from ._cli import main
+from ._constants import (
     CONTROLLERS,
-    FILES,
     PUBLISHED_TABLES,
     STEP_AMPLITUDE,
     TABLE_4,
     TABLE_5,
     TABLE_6,
-    PaperReproduction,
     PublishedTable,
-    figures,
-    main,
-    paper_controllers,
     published_values,
-    reproduce,
-    to_json,
-    to_markdown,
-    to_text,
-    write_results,
 )
+from ._experiment import PaperReproduction, paper_controllers, reproduce
+from ._render import FILES, figures, to_json, to_markdown, to_text, write_results
 
 __all__ = [
     "CONTROLLERS",
