@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,7 +19,9 @@ class ClosedLoop(ct.InterconnectedSystem):
     python-control silently ignores a misspelled key passed to
     ``input_output_response(params=...)``; this class raises ``ValueError``
     naming it and the keys that exist. Otherwise it is the system
-    ``control.interconnect`` built.
+    ``control.interconnect`` builds from the same connections:
+    :func:`closed_loop` constructs it with python-control's own
+    ``InterconnectedSystem`` constructor, from fully qualified signal names.
     """
 
     def _update_params(self, params: Mapping[str, Any] | None) -> None:
@@ -115,17 +116,20 @@ def closed_loop(
         + [f"{arm.name}.qd[{i}]" for i in range(n)]
         + [f"{controller.name}.{s}" for s in taus]
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # unused signals are checked below
-        sys = ct.interconnect(
-            [arm, controller],
-            connections=connections,
-            inplist=inplist,
-            outlist=outlist,
-            inputs=inputs,
-            outputs=outputs,
-            name=name,
-        )
+    # Every spec above is one fully qualified signal ("arm.tau[0]"), which
+    # InterconnectedSystem's constructor parses itself: this is the system
+    # control.interconnect would build from these arguments (its extra work, implicit
+    # wiring by name and the unused-signal warning, is done here and just below),
+    # constructed as a ClosedLoop from the start.
+    sys = ClosedLoop(
+        [arm, controller],
+        connections=connections,
+        inplist=inplist,
+        outlist=outlist,
+        inputs=inputs,
+        outputs=outputs,
+        name=name,
+        connection_type="explicit",
+    )
     check_connected(sys)
-    sys.__class__ = ClosedLoop  # adds behaviour only (strict params), no state
     return sys

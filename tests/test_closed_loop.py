@@ -252,9 +252,69 @@ def test_compile_cache_does_not_keep_a_dropped_diagram_alive(paper_arm):
     blk = controlarm.compile_system(loop)
     ref = weakref.ref(loop)
     assert loop in _compile._COMPILED
+    gc.collect()  # diagrams dropped by earlier tests (python-control systems are cyclic)
     entries = len(_compile._COMPILED)
     del loop
     gc.collect()
     assert ref() is None
     assert len(_compile._COMPILED) == entries - 1
     assert blk.outputs[-1] == "tau[2]"  # the block itself lives on while referenced
+
+
+# -- ClosedLoop is constructed, not a class swap ---------------------------------------------
+
+
+@pytest.mark.parametrize("disturbance", [False, True], ids=["plain", "disturbance"])
+def test_closed_loop_is_built_as_what_interconnect_builds(paper_arm, disturbance):
+    ctrl = controlarm.pd(**PAPER_GAINS["pd"])
+    loop = controlarm.closed_loop(paper_arm, ctrl, disturbance=disturbance, name="cl")
+    assert type(loop) is controlarm.ClosedLoop
+    # the system control.interconnect builds from the same fully qualified signals
+    taus = [f"tau[{i}]" for i in range(3)]
+    connections = [[f"arm.{s}", f"pd.{s}"] for s in taus] + [
+        [f"pd.{s}[{i}]", f"arm.{s}[{i}]"] for s in ("q", "qd") for i in range(3)
+    ]
+    inplist = [f"pd.q_ref[{i}]" for i in range(3)]
+    inputs = [f"q_ref[{i}]" for i in range(3)]
+    if disturbance:
+        inplist += [f"arm.{s}" for s in taus]
+        inputs += [f"d[{i}]" for i in range(3)]
+    ref = ct.interconnect(
+        [paper_arm, ctrl],
+        connections=connections,
+        inplist=inplist,
+        outlist=[f"arm.q[{i}]" for i in range(3)]
+        + [f"arm.qd[{i}]" for i in range(3)]
+        + [f"pd.{s}" for s in taus],
+        inputs=inputs,
+        outputs=[f"{s}[{i}]" for s in ("q", "qd", "tau") for i in range(3)],
+        name="cl",
+    )
+    assert type(ref) is ct.InterconnectedSystem
+    assert set(vars(loop)) == set(vars(ref))
+    assert loop.syslist[0] is paper_arm
+    assert loop.syslist[1] is ctrl
+    for attr in ("name", "input_labels", "output_labels", "state_labels", "dt"):
+        assert getattr(loop, attr) == getattr(ref, attr), attr
+    assert loop.connection_type == ref.connection_type == "explicit"
+    assert loop.params.keys() == ref.params.keys()
+    for key, value in ref.params.items():
+        assert_allclose(loop.params[key], value, rtol=0)
+    for attr in ("connect_map", "input_map", "output_map"):
+        assert_allclose(getattr(loop, attr), getattr(ref, attr), rtol=0)
+    assert loop.unused_signals() == ref.unused_signals()
+    # it compiles, and simulates with python-control like the reference
+    assert controlarm.compile_system(loop).outputs == tuple(ref.output_labels)
+    T = np.linspace(0, 0.2, 21)
+    a = ct.input_output_response(loop, T, 1.0, params={"pd.kp": 50.0}, **tight())
+    b = ct.input_output_response(ref, T, 1.0, params={"pd.kp": 50.0}, **tight())
+    assert_allclose(a.outputs, b.outputs, rtol=1e-12, atol=1e-12)
+
+
+def test_closed_loop_keeps_rejecting_unknown_keys(paper_arm):
+    loop = controlarm.closed_loop(paper_arm, controlarm.pid(**PAPER_GAINS["pid"]))
+    assert type(loop) is controlarm.ClosedLoop
+    with pytest.raises(ValueError, match=r"unknown parameter key 'pid\.kq'"):
+        ct.input_output_response(loop, T3[:11], 1.0, params={"pid.kq": 1.0})
+    with pytest.raises(ValueError, match=r"unknown parameter key 'pid\.kq'"):
+        loop.output(0.0, np.zeros(loop.nstates), np.zeros(3), params={"pid.kq": 1.0})
