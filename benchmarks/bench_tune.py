@@ -29,7 +29,6 @@ from scipy.optimize import differential_evolution
 
 import controlarm
 from controlarm.tune import TuningProblem, tune
-from controlarm.tune._nlp import make_controller
 
 try:
     from ._harness import Row, print_table
@@ -42,16 +41,15 @@ def exact_objective(problem: TuningProblem):
     T = np.linspace(0, problem.solver.duration, round(problem.solver.duration / 0.001) + 1)
     arm = controlarm.planar_arm(problem.arm)
     req = problem.requirements
-    keys = problem.gain_keys
     n = problem.arm.n_links
-    base = make_controller(problem)
+    coding = problem.coding()
+    base = problem.controller_for()
     loop = controlarm.closed_loop(arm, base)
     calls = [0]
 
     def f(z):
         calls[0] += 1
-        g = np.exp(z)
-        params = {f"{base.name}.{k}": g[j * n : (j + 1) * n] for j, k in enumerate(keys)}
+        params = {f"{base.name}.{k}": v for k, v in coding.decode(z).items()}
         try:
             # fixed-step RK4 (1 ms): an unstable candidate blows up quickly instead of
             # stalling a variable-step solver

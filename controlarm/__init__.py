@@ -6,7 +6,10 @@ one definition come a python-control ``NonlinearIOSystem`` that composes with
 integrates in one CasADi call.
 """
 
-from . import fuzzy
+from . import (
+    fuzzy,
+    tune,  # the package, callable as the function tune(problem)
+)
 from ._closed_loop import ClosedLoop, closed_loop
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
 from .arm import ArmParams, PlanarArm, planar_arm
@@ -28,7 +31,7 @@ from .controllers import (
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
 from .simulation import BatchResponse, SimulationError, simulate, simulate_batch
-from .tune import TuningProblem, TuningResult, tune
+from .tune import TuningProblem, TuningResult
 
 __version__ = "0.1.0"
 

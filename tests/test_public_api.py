@@ -94,6 +94,8 @@ RESULT_RECORDS = {
     "controlarm.TuningResult",
     "controlarm.tune.MinimumTime",
     "controlarm.tune.RequirementCheck",
+    "controlarm.tune.TuningRun",
+    "controlarm.tune.ControllerKind",
     "controlarm.Reference",
 }
 

@@ -40,7 +40,7 @@ def small(controller="pd", **req) -> TuningProblem:
         controller=controller,
         arm=ONE,
         scenarios=(Scenario(amplitude=(1.0,), initial=(0.0,)),),
-        requirements=Requirements(**({"torque_limit": 20.0} | req)),
+        requirements=Requirements(**({"tau_max": 20.0} | req)),
         bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
         solver=FAST,
     )
@@ -77,7 +77,7 @@ def test_tuning_is_deterministic(pd_result):
 
 def test_infeasible_requirement_gives_least_violating_gains_and_names_it():
     # 1 rad in 0.05 s needs far more than 2 N m
-    res = tune(small("pd", torque_limit=2.0, rise_time=0.05), bound=False)
+    res = tune(small("pd", tau_max=2.0, rise_time=0.05), bound=False)
     assert not res.success
     assert "rise to 90 %" in res.message
     assert any(not c.holds and c.requirement.startswith("rise") for c in res.checks)
@@ -108,8 +108,8 @@ def test_minimum_time_matches_bang_bang_for_one_link():
 def test_problem_validation_errors():
     with pytest.raises(ValueError, match=r"controller must be one of .*'pid'"):
         TuningProblem(controller="pdi")
-    with pytest.raises(ValueError, match="torque_limit must be positive"):
-        Requirements(torque_limit=0)
+    with pytest.raises(ValueError, match="tau_max must be positive"):
+        Requirements(tau_max=0)
     with pytest.raises(ValueError, match="overshoot must be finite and non-negative"):
         Requirements(overshoot=-1)
     with pytest.raises(ValueError, match=r"bounds.kp must be \(low, high\)"):
@@ -128,7 +128,7 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
     cfg.write_text(
         'controller = "pd"\n'
         "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
-        "[requirements]\ntorque_limit = 20.0\novershoot = 1.0\n"
+        "[requirements]\ntau_max = 20.0\novershoot = 1.0\n"
         "[bounds]\nkp = [1.0, 500.0]\nkd = [0.1, 50.0]\n"
         "[solver]\nduration = 2.0\ndt = 0.002\nconstraint_dt = 0.02\nsamples = 12\n"
         "starts = 1\nmax_iter = 60\nsettling_iterations = 1\n"
@@ -160,7 +160,7 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
                 "--set",
                 "requirements.rise_time=0.01",
                 "--set",
-                "requirements.torque_limit=1.0",
+                "requirements.tau_max=1.0",
             ]
         )
         == 1
@@ -277,7 +277,93 @@ def test_a_wider_margin_that_does_not_help_is_taken_back(monkeypatch):
     problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
     lines = []
     res = tune(problem, bound=False, progress=lines.append)
-    assert [r["margin"] for r in res.runs] == [problem.margin, 3 * problem.margin]
+    assert [r.margin for r in res.runs] == [problem.margin, 3 * problem.margin]
     assert any("does not help: back to 0.5%" in line for line in lines)
-    assert res.gains == res.runs[0]["gains"]  # the first, less bad point is kept
+    assert res.gains == res.runs[0].gains  # the first, less bad point is kept
     assert not res.success
+
+
+def test_any_controller_system_tunes_by_parameter_names():
+    own = controlarm.pd([10.0], [1.0], tau_max=20.0, name="mypd")
+    problem = replace(
+        small("pd", overshoot=1.0, undershoot=1.0), controller=own, tunable=("kp", "kd")
+    )
+    assert problem.gain_keys == ("kp", "kd")
+    assert problem.baseline_gains() == {"kp": (10.0,), "kd": (1.0,)}  # its own values
+    res = tune(problem, bound=False)
+    assert res.controller == "mypd"
+    assert res.success, res.message
+    assert set(res.gains) == {"kp", "kd"}
+    # the tuned values as the system's own parameters, simulated independently
+    loop = controlarm.closed_loop(controlarm.planar_arm(ONE), own)
+    params = {f"mypd.{k}": v for k, v in res.gains.items()}
+    resp = controlarm.simulate(loop, np.linspace(0, 2, 2001), 1.0, params=params)
+    assert resp.outputs[0].max() <= 1.0 + 0.01 + 1e-9
+    with pytest.raises(ValueError, match=r"needs tunable=.*'kd', 'kp'"):
+        TuningProblem(controller=own, arm=ONE)
+    with pytest.raises(ValueError, match=r"tunable 'kq' is not a parameter of 'mypd'.*'kp'"):
+        TuningProblem(controller=own, arm=ONE, tunable=("kq",))
+    with pytest.raises(ValueError, match="tunable 'kp' of 'mypd' has 1 entries, the arm 3"):
+        TuningProblem(controller=own, tunable=("kp",))
+    with pytest.raises(ValueError, match=r"tunable must name gains of 'pd'"):
+        TuningProblem(controller="pd", tunable=("ki",))
+
+
+def test_gain_coding_is_log_scale_key_by_key_and_inverts():
+    coding = small("pid").coding()
+    gains = {"kp": (3.0,), "ki": (0.5,), "kd": (7.0,)}
+    z = coding.encode(gains)
+    np.testing.assert_allclose(z, np.log([3.0, 0.5, 7.0]))
+    back = coding.decode(z)
+    assert list(back) == ["kp", "ki", "kd"]
+    for k, v in gains.items():
+        np.testing.assert_allclose(back[k], v, rtol=1e-14)
+    np.testing.assert_allclose(coding.lower, np.log([1.0, 0.1, 0.1]))
+    np.testing.assert_allclose(coding.middle()["kp"], [np.sqrt(500.0)])
+
+
+def test_problem_from_toml_equals_its_settings(tmp_path):
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(
+        'controller = "pid"\n[requirements]\nundershoot = 10.0\ntau_max = 80.0\n'
+        "[solver]\nseed = 4\n[[scenarios]]\namplitude = [0.5, 0.5, 0.5]\npayload = 1.0\n"
+    )
+    p = TuningProblem.from_toml(cfg)
+    assert p.controller == "pid"
+    assert p.requirements.undershoot == 10.0
+    assert p.requirements.tau_max == 80.0
+    assert p.solver.seed == 4
+    assert p.scenarios[0].amplitude == (0.5, 0.5, 0.5)
+    assert p.scenarios[0].arm.payload == 1.0
+    assert TuningProblem.from_toml(cfg, controller="pid") == p
+    with pytest.raises(ValueError, match="conflicts with the settings' controller"):
+        TuningProblem.from_toml(cfg, controller="pd")
+    with pytest.raises(ValueError, match="is a directory"):
+        TuningProblem.from_toml(tmp_path)
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(ValueError, match="not a text file"):
+        TuningProblem.from_toml(tmp_path / "bin.toml")
+
+
+def test_old_spellings_name_the_new_one():
+    with pytest.raises(TypeError, match="torque_limit is now called tau_max"):
+        Requirements(torque_limit=50.0)
+    with pytest.raises(
+        ValueError, match=r"'requirements\.torque_limit' is now called 'requirements\.tau_max'"
+    ):
+        TuningProblem().with_changes({"requirements.torque_limit": 50.0})
+    with pytest.raises(TypeError, match="old keyword 'params'; it is now 'arm'"):
+        minimum_time(params=ONE, q0=[0.0], qf=[1.0], tau_max=10.0)
+    with pytest.raises(TypeError, match="old keyword 'torque_limit'; it is now 'tau_max'"):
+        minimum_time(ONE, [0.0], [1.0], torque_limit=10.0)
+
+
+def test_tune_is_the_package_and_the_function():
+    import controlarm.tune as package
+
+    assert controlarm.tune is package
+    assert package.TuningProblem is TuningProblem
+    assert callable(package)
+    assert package.tune is tune
+    with pytest.raises(TypeError, match="problem must be a TuningProblem"):
+        controlarm.tune(42)

@@ -6,15 +6,38 @@ compiled closed loop from a seeded global first stage, tightens the settling
 time while the requirements hold, verifies the gains by exact simulation and
 returns a :class:`TuningResult` beside the paper's Table 3 gains and the
 minimum-time bound.
+
+``controlarm.tune`` is at once this package, the command ``python -m
+controlarm.tune`` and the function: ``controlarm.tune(problem)`` calls
+:func:`controlarm.tune.tune`, so the name is never shadowed (the package
+is callable). Import the pieces from here::
+
+    from controlarm.tune import TuningProblem, Requirements, tune
+
+Layout: ``_kinds`` (the controller kinds: factory, gains, defaults,
+baseline), ``_gains`` (gains <-> the optimiser's vector), ``_problem`` (the
+problem values, TOML), ``_nlp`` (the NLP), ``_verify`` (exact verification,
+Monte Carlo), ``_solve`` (:func:`tune` in stages), ``_bound`` (the
+minimum-time bound), ``_result``, ``_report`` and ``_plots`` (rendering),
+``__main__`` (the command line).
 """
 
+import inspect as _inspect
+import sys as _sys
+import types as _types
+
 from ._bound import MinimumTime, minimum_time
+from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._problem import Bounds, Requirements, Scenario, SolverOptions, TuningProblem
-from ._result import RequirementCheck, TuningResult
-from ._solve import tune, verify
+from ._result import RequirementCheck, TuningResult, TuningRun
+from ._solve import tune
+from ._verify import verify
 
 __all__ = [
+    "CONTROLLERS",
+    "KINDS",
     "Bounds",
+    "ControllerKind",
     "MinimumTime",
     "RequirementCheck",
     "Requirements",
@@ -22,7 +45,19 @@ __all__ = [
     "SolverOptions",
     "TuningProblem",
     "TuningResult",
+    "TuningRun",
     "minimum_time",
     "tune",
     "verify",
 ]
+
+
+class _CallablePackage(_types.ModuleType):
+    """The ``controlarm.tune`` package, callable as the :func:`tune` function."""
+
+    def __call__(self, *args, **kwargs) -> TuningResult:
+        return tune(*args, **kwargs)
+
+
+__signature__ = _inspect.signature(tune)
+_sys.modules[__name__].__class__ = _CallablePackage

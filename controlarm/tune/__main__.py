@@ -9,32 +9,25 @@ from __future__ import annotations
 
 import argparse
 import ast
+import io
 import os
 import sys
 import tempfile
 import time
-import tomllib
-from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from ..arm import ArmParams
-from ._problem import CONTROLLERS, Bounds, Requirements, Scenario, SolverOptions, TuningProblem
+from ._kinds import CONTROLLERS
+from ._plots import plot_result
+from ._problem import TuningProblem, read_settings
+from ._report import gains_toml, render_results
+from ._solve import tune
 
-__all__ = ["load_config", "main"]
+__all__ = ["main"]
 
 
 class UsageError(Exception):
     """A bad flag, setting or configuration file: exit code 2."""
-
-
-_SECTIONS = {
-    "arm": ArmParams,
-    "requirements": Requirements,
-    "bounds": Bounds,
-    "solver": SolverOptions,
-}
-_TOP = {"controller", "gravity_compensation", "anti_windup", "reference", "reference_time"}
 
 
 def _value(text: str) -> Any:
@@ -48,84 +41,6 @@ def _value(text: str) -> Any:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
         return text
-
-
-def load_config(path: str | Path) -> dict[str, Any]:
-    """Read a TOML configuration into dotted settings (``{"requirements.undershoot": 10}``).
-
-    Sections ``[arm]``, ``[requirements]``, ``[bounds]``, ``[solver]``, an array
-    ``[[scenarios]]`` and top-level keys ``controller``, ``gravity_compensation``,
-    ``anti_windup``, ``reference``, ``reference_time``.
-    """
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise UsageError(f"config file {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-    settings: dict[str, Any] = {}
-    for key, value in data.items():
-        if key in _SECTIONS:
-            if not isinstance(value, dict):
-                raise UsageError(f"config [{key}] must be a table")
-            for k, v in value.items():
-                settings[f"{key}.{k}"] = v
-        elif key == "scenarios":
-            settings["scenarios"] = value
-        elif key in _TOP:
-            settings[key] = value
-        else:
-            from .._validation import did_you_mean
-
-            known = sorted([*_SECTIONS, "scenarios", *_TOP])
-            raise UsageError(f"config: unknown key {key!r}{did_you_mean(key, known)}")
-    return settings
-
-
-def _problem(controller: str, settings: dict[str, Any], seed: int | None) -> TuningProblem:
-    settings = dict(settings)
-    scen = settings.pop("scenarios", None)
-    arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
-    rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}
-    rest["controller"] = controller
-    try:
-        arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
-        n = arm.n_links
-        problem = TuningProblem(
-            controller=controller,
-            arm=arm,
-            scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
-        )
-        if scen is not None:
-            if not isinstance(scen, list) or not all(isinstance(s, dict) for s in scen):
-                raise UsageError("config [[scenarios]] must be an array of tables")
-            built = []
-            for k, s in enumerate(scen):
-                s = dict(s)
-                known = {f.name for f in fields(Scenario)}
-                bad = set(s) - known - {"payload", "mass_scale"}
-                if bad:
-                    raise UsageError(
-                        f"scenario {k + 1}: unknown key(s) {sorted(bad)}; "
-                        f"known: {sorted(known | {'payload', 'mass_scale'})}"
-                    )
-                arm = problem.arm
-                if "payload" in s:
-                    arm = arm.replace(payload=s.pop("payload"))
-                if "mass_scale" in s:
-                    scale = float(s.pop("mass_scale"))
-                    arm = arm.replace(masses=[m * scale for m in arm.masses])
-                s.setdefault("name", f"scenario {k + 1}")
-                built.append(Scenario(**s, arm=arm if arm != problem.arm else None))
-            problem = replace(problem, scenarios=tuple(built))
-        problem = problem.with_changes(rest)
-        if seed is not None:
-            problem = replace(problem, solver=replace(problem.solver, seed=seed))
-    except UsageError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise UsageError(str(exc).splitlines()[0]) from None
-    return problem
 
 
 def _write_atomic(path: Path, data: bytes | str) -> None:
@@ -147,11 +62,6 @@ def _outputs(out: Path, controllers: list[str]) -> list[Path]:
 
 def _write_results(out: Path, results) -> list[Path]:
     """Write every result file atomically (existing ones were checked before tuning)."""
-    import io
-
-    from ._plots import plot_result
-    from ._report import gains_toml, render_results
-
     written = []
     _write_atomic(out / "gains.toml", gains_toml(results))
     _write_atomic(
@@ -220,12 +130,14 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
-        settings: dict[str, Any] = load_config(args.config) if args.config else {}
+        settings: dict[str, Any] = read_settings(args.config) if args.config else {}
         for item in args.sets:
             key, sep, value = item.partition("=")
             if not sep or not key.strip():
                 raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
             settings[key.strip()] = _value(value)
+        if args.seed is not None:
+            settings["solver.seed"] = args.seed
         controller = settings.pop("controller", None)
         if controller is not None and args.controller != "all" and controller != args.controller:
             raise UsageError(
@@ -237,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             if (controller or args.controller) == "all"
             else [controller or args.controller]
         )
-        problems = [_problem(name, settings, args.seed) for name in names]
+        problems = [TuningProblem.from_settings(settings, controller=name) for name in names]
         if args.monte_carlo < 0:
             raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
         out = Path(args.out) if args.out else None
@@ -247,18 +159,15 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(
                     f"{existing[0]} exists; use --force to overwrite results in {out}"
                 )
-    except UsageError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (UsageError, ValueError, TypeError) as exc:
+        print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
-
-    from ._report import render_results
-    from ._solve import tune
 
     def progress(msg: str) -> None:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    lim = problems[0].requirements.torque_limit
+    lim = problems[0].requirements.tau_max
     progress(
         f"controlarm.tune: {', '.join(n.upper() for n in names)} on the "
         f"{problems[0].arm.n_links}-link arm; torque limit {lim:g} N m per joint"

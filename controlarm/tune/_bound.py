@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._validation import renamed_keywords
 from ..arm import ArmParams, lagrange_model
 
 __all__ = ["MinimumTime", "minimum_time"]
@@ -38,16 +39,17 @@ class MinimumTime:
     wall_time: float
 
 
+@renamed_keywords(params="arm", torque_limit="tau_max")
 def minimum_time(
-    params: ArmParams,
+    arm: ArmParams,
     q0,
     qf,
-    torque_limit: float,
+    tau_max: float,
     *,
     intervals: int = 60,
     substeps: int = 4,
 ) -> MinimumTime:
-    """Shortest time to move the arm from rest at ``q0`` to rest at ``qf`` with ``|tau| <= limit``.
+    """Shortest time to move the arm from rest at ``q0`` to rest at ``qf``, ``|tau| <= tau_max``.
 
     A time-optimal control problem solved by direct multiple shooting (RK4
     inside each of ``intervals`` equal intervals, piecewise-constant torque)
@@ -56,11 +58,11 @@ def minimum_time(
 
     Parameters
     ----------
-    params : ArmParams
+    arm : ArmParams
         The arm.
     q0, qf : array_like
         Initial and final joint angles, rad (rest at both ends).
-    torque_limit : float
+    tau_max : float
         Largest joint torque, N m.
     intervals : int
         Shooting intervals (piecewise-constant torque).
@@ -80,9 +82,9 @@ def minimum_time(
     (True, True)
     """
     t_start = time.perf_counter()
-    n = params.n_links
+    n = arm.n_links
     model = lagrange_model(n)
-    theta = np.concatenate(list(params.as_vectors().values()))
+    theta = np.concatenate(list(arm.as_vectors().values()))
     x = ca.SX.sym("x", 2 * n)
     u = ca.SX.sym("u", n)
     h = ca.SX.sym("h")
@@ -110,7 +112,7 @@ def minimum_time(
     qf = np.broadcast_to(np.asarray(qf, float), (n,))
     opti.subject_to(X[:, 0] == np.r_[q0, np.zeros(n)])
     opti.subject_to(X[:, -1] == np.r_[qf, np.zeros(n)])
-    opti.subject_to(opti.bounded(-torque_limit, ca.vec(U), torque_limit))
+    opti.subject_to(opti.bounded(-tau_max, ca.vec(U), tau_max))
     opti.subject_to(opti.bounded(0.01, T, 20.0))
     opti.set_initial(T, 1.0)
     s = np.linspace(0, 1, intervals + 1)

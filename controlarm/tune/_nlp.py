@@ -25,66 +25,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._closed_loop import closed_loop
 from ..arm import planar_arm
 from ..blocks import SymbolicBlock, compile_system
-from ..blocks._codegen import compile_keyed, find_compiler, generated_source
-from .._closed_loop import closed_loop
-from ..controllers import ControllerIOSystem, gravity_compensation, pd, pid, quintic
+from ..blocks._codegen import compile_function, compile_keyed, find_compiler, generated_source
 from ..simulation._integrators import rk4_step
+from ._gains import GainCoding
 from ._problem import TuningProblem
+from ._verify import scenario_inputs
 
-__all__ = ["ShootingNLP", "build_nlp", "make_controller", "scenario_inputs"]
+__all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
 _CLAMP = 1e3
-
-
-def make_controller(
-    problem: TuningProblem, gains: dict[str, Any] | None = None, smooth: float = 0.0
-) -> ControllerIOSystem:
-    """The controller of a problem with given gains, exact or smoothed.
-
-    Without gains, placeholders (the geometric middle of the bounds): the
-    NLP replaces them by its decision variables.
-    """
-    kind = problem.controller
-    n = problem.arm.n_links
-    if gains is None:
-        g = {
-            k: (float(np.sqrt(np.prod(getattr(problem.bounds, k)))),) * n
-            for k in problem.gain_keys
-        }
-    else:
-        g = dict(gains)
-    lim = problem.requirements.torque_limit
-    arm_model = problem.arm if problem.gravity_compensation else None
-    if kind == "pid":
-        ctrl = pid(
-            g["kp"],
-            g["ki"],
-            g["kd"],
-            tau_max=lim,
-            anti_windup=problem.anti_windup,
-            gravity=arm_model,
-            smooth=smooth,
-        )
-    elif kind == "pd":
-        ctrl = pd(g["kp"], g["kd"], tau_max=lim, gravity=arm_model, smooth=smooth)
-    else:
-        from ..controllers import fuzzy_pd
-
-        ctrl = fuzzy_pd(g["kp"], g["kd"], g["ku"], tau_max=lim, smooth=smooth)
-        if arm_model is not None:
-            ctrl = gravity_compensation(arm_model, ctrl)
-    return ctrl
-
-
-def scenario_inputs(problem: TuningProblem, scenario, timepts: np.ndarray) -> np.ndarray:
-    """The reference fed to the controller, shape (n, N)."""
-    q0 = np.array(scenario.initial)
-    qf = q0 + np.array(scenario.amplitude)
-    if problem.reference == "quintic":
-        return quintic(q0, qf, 0.0, problem.reference_time)(timepts)
-    return np.repeat(qf[:, None], timepts.size, axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,19 +55,26 @@ class ShootingNLP:
         What each row of ``g`` means, e.g. ``"undershoot Link 1"``.
     grid : ndarray
         Constraint times, s.
-    n_gain : int
-        Number of gain variables.
+    coding : GainCoding
+        How the first variables of ``x`` map to the gains.
     lbx, ubx : ndarray
+    block : SymbolicBlock
+        The compiled (smoothed) closed loop.
     """
 
     nlp: dict
     evaluate: ca.Function
     constraint_names: list[str]
     grid: np.ndarray
-    n_gain: int
+    coding: GainCoding
     lbx: np.ndarray
     ubx: np.ndarray
     block: SymbolicBlock
+
+    @property
+    def n_gain(self) -> int:
+        """Number of gain variables."""
+        return self.coding.size
 
     def parameter(
         self, settling_time: float | None, n_scenarios: int, margin: float
@@ -148,8 +107,8 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     opts = problem.solver
     req = problem.requirements
     n = problem.arm.n_links
-    keys = problem.gain_keys
-    ctrl = make_controller(problem, smooth=problem.smooth)
+    coding = problem.coding()
+    ctrl = problem.controller_for(smooth=problem.smooth)
     loop = closed_loop(planar_arm(problem.arm), ctrl)
     block = compile_system(loop)
     slices = block.param_slices()
@@ -160,15 +119,14 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     grid = tgrid[cidx]
     F = _step_function(block, float(opts.dt)).mapaccum("shoot", N, [0], [0])
 
-    n_gain = len(keys) * n
     robust_worst = opts.robust == "worst" and len(problem.scenarios) > 1
-    x = ca.MX.sym("x", n_gain + (1 if robust_worst else 0))
-    gains = ca.exp(x[:n_gain])
+    x = ca.MX.sym("x", coding.size + (1 if robust_worst else 0))
+    gains = coding.symbolic(x)
     settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
     m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
-    bnds = [getattr(problem.bounds, k) for k in keys]
-    lbx = np.concatenate([np.full(n, np.log(b[0])) for b in bnds])
-    ubx = np.concatenate([np.full(n, np.log(b[1])) for b in bnds])
+    lbx, ubx = coding.lower, coding.upper
+    # a controller without its own saturation at the limit gets the limit as a constraint
+    saturated = f"{ctrl.name}.tau_max" in slices
     if robust_worst:
         lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
 
@@ -181,9 +139,9 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             {f"arm.{k}": v for k, v in (sc.arm or problem.arm).as_vectors().items()}
         )
         P = ca.MX(p0)
-        for j, k in enumerate(keys):
+        for k, g in gains.items():
             sl = slices[f"{ctrl.name}.{k}"]
-            P[sl.start : sl.stop] = gains[j * n : (j + 1) * n]
+            P[sl.start : sl.stop] = g
         U = scenario_inputs(problem, sc, tgrid)
         x0 = np.zeros(block.nstates)
         x0[:n] = sc.initial
@@ -229,6 +187,9 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 cons.append((active * (pc[i, :] - 1 - band)).T)
                 cons.append((active * (1 - band - pc[i, :])).T)
                 names += [f"settling {label}"] * (2 * grid.size)
+            if not saturated:
+                cons.append((tau[i, cidx] ** 2).T / req.tau_max**2 - 1)
+                names += [f"torque {label}"] * grid.size
             if req.steady_state_error is not None:
                 sse = margin * req.steady_state_error / 100
                 cons.append(ca.vertcat(prog[i, -1] - 1 - sse, 1 - sse - prog[i, -1]))
@@ -243,7 +204,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     p = ca.vertcat(settle, m)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
-    return ShootingNLP(nlp, evaluate, names, grid, n_gain, lbx, ubx, block)
+    return ShootingNLP(nlp, evaluate, names, grid, coding, lbx, ubx, block)
 
 
 def ipopt_solver(
@@ -282,7 +243,5 @@ def ipopt_solver(
 
 def compiled_evaluator(nlp: ShootingNLP, samples: int, codegen: bool | None) -> ca.Function:
     """``evaluate`` mapped over ``samples`` points, compiled when possible."""
-    from ..blocks._codegen import compile_function
-
     mapped = nlp.evaluate.map("evaluate_many", "serial", samples, [1], [], {})
     return compile_function(mapped, enabled=codegen)

@@ -8,9 +8,8 @@ import numpy as np
 
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
-from ._nlp import scenario_inputs
 from ._result import TuningResult
-from ._solve import _exact_loops, gain_params
+from ._verify import exact_loops, gain_params, scenario_inputs
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -20,17 +19,18 @@ __all__ = ["plot_result"]
 
 def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
     """Per-link responses of the tuned and the Table 3 gains (first scenario), with envelopes."""
-    from ..plotting import plot_responses
+    from ..plotting import plot_responses  # lazy: importing controlarm needs no matplotlib
 
     problem = res.problem
     sc = problem.scenarios[0]
     T = np.linspace(0, problem.solver.duration, round(problem.solver.duration / dt) + 1)
-    ctrl, loops = _exact_loops(problem)
+    ctrl, loops = exact_loops(problem)
     loop = loops[0]
     x0 = np.zeros(loop.nstates)
     x0[: problem.arm.n_links] = sc.initial
     responses = {}
-    for label, gains in (("tuned", res.gains), ("Table 3", res.baseline_gains)):
+    baseline = "Table 3" if problem.kind is not None else "given"
+    for label, gains in (("tuned", res.gains), (baseline, res.baseline_gains)):
         if not gains:
             continue
         try:
@@ -50,7 +50,6 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
     )
     fig = plot_responses(responses, envelopes=env)
     fig.suptitle(
-        f"{res.controller.upper()} tuned against the requirements "
-        f"(torque limit {req.torque_limit:g} N m)"
+        f"{problem.label} tuned against the requirements (torque limit {req.tau_max:g} N m)"
     )
     return fig

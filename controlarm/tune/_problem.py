@@ -1,24 +1,29 @@
 """What a tuning problem is: requirements, gain bounds, scenarios, solver settings.
 
 All frozen values, so a problem can be written to and read from a TOML file
-and compared; the command line maps its flags onto these fields one-to-one.
+(:meth:`TuningProblem.from_toml`) and compared; the command line maps its
+flags onto these fields one-to-one.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+import tomllib
+from collections.abc import Mapping
+from dataclasses import InitVar, dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._validation import did_you_mean
 from ..arm import ArmParams
+from ..blocks import CasadiIOSystem
+from ..controllers import ControllerIOSystem
+from ._gains import GainCoding
+from ._kinds import CONTROLLERS, KINDS, ControllerKind
 
 __all__ = [
-    "CONTROLLERS",
-    "GAIN_KEYS",
     "Bounds",
     "Requirements",
     "Scenario",
@@ -26,9 +31,9 @@ __all__ = [
     "TuningProblem",
 ]
 
-CONTROLLERS = ("pd", "pid", "flc")
-GAIN_KEYS = {"pd": ("kp", "kd"), "pid": ("kp", "ki", "kd"), "flc": ("kp", "kd", "ku")}
 OBJECTIVES = ("itae", "iae", "ise")
+RENAMED = {"torque_limit": "tau_max"}
+"""Settings renamed for one word per thing across the API: old -> new."""
 
 
 def _positive_or_none(name: str, value: Any) -> float | None:
@@ -68,10 +73,13 @@ class Requirements:
         Largest error at the end of the run, % of the step (None, the
         default: no bound; a PID tuned without one may leave an offset inside
         the settling band and use little integral action).
-    torque_limit : float
-        Largest joint torque, N m (default 100). Every problem has one: without
-        it the gains run to their bounds. A controller with a saturation
-        block at this limit meets it by construction.
+    tau_max : float
+        Largest joint torque, N m (default 100), the word the controllers
+        use for their limit. Every problem has one: without it the gains run
+        to their bounds. A controller with a saturation block at this limit
+        meets it by construction.
+    torque_limit : None
+        The old name of ``tau_max``; giving it is an error that says so.
     """
 
     overshoot: float | None = 2.0
@@ -79,10 +87,13 @@ class Requirements:
     rise_time: float | None = None
     settling_time: float | None = None
     settling_band: float = 0.02
-    torque_limit: float = 100.0
+    tau_max: float = 100.0
     steady_state_error: float | None = None
+    torque_limit: InitVar[None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, torque_limit: None) -> None:
+        if torque_limit is not None:
+            raise TypeError("Requirements: torque_limit is now called tau_max")
         for name in (
             "overshoot",
             "undershoot",
@@ -94,13 +105,13 @@ class Requirements:
         band = _positive_or_none("settling_band", self.settling_band)
         if band is None or not 0 < band < 1:
             raise ValueError(f"settling_band must be in (0, 1), got {self.settling_band!r}")
-        lim = _positive_or_none("torque_limit", self.torque_limit)
+        lim = _positive_or_none("tau_max", self.tau_max)
         if lim is None or lim <= 0:
             raise ValueError(
-                f"torque_limit must be positive (every problem has one), got {self.torque_limit!r}"
+                f"tau_max must be positive (every problem has one), got {self.tau_max!r}"
             )
         object.__setattr__(self, "settling_band", band)
-        object.__setattr__(self, "torque_limit", lim)
+        object.__setattr__(self, "tau_max", lim)
 
 
 @dataclass(frozen=True)
@@ -136,6 +147,15 @@ class Bounds:
                     f"got {getattr(self, f.name)!r}"
                 )
             object.__setattr__(self, f.name, (lo, hi))
+
+    def of(self, key: str) -> tuple[float, float]:
+        """The (low, high) bounds of gain ``key``."""
+        names = [f.name for f in fields(self)]
+        if key not in names:
+            raise ValueError(
+                f"no bounds for gain {key!r}: Bounds has {names}{did_you_mean(key, names)}"
+            )
+        return getattr(self, key)
 
 
 @dataclass(frozen=True)
@@ -284,7 +304,11 @@ class TuningProblem:
 
     Parameters
     ----------
-    controller : {"pd", "pid", "flc"}
+    controller : {"pd", "pid", "flc"} or ControllerIOSystem
+        A controller kind the tuner builds (:data:`~controlarm.tune.KINDS`),
+        or any controller system (e.g. ``controlarm.pid(..., tau_max=100)``)
+        whose parameters ``tunable`` are tuned; its other parameters stay as
+        they are.
     arm : ArmParams
         The nominal arm (default Table 2).
     requirements : Requirements
@@ -293,17 +317,32 @@ class TuningProblem:
         Default: unit steps on all links at t = 0 from rest at q = 0.
     solver : SolverOptions
     gravity_compensation : bool
-        Add the arm's g(q) as feed-forward to the controller.
+        Add the arm's g(q) as feed-forward to the controller (kinds only).
     anti_windup : str
-        PID anti-windup at the torque limit (default ``"conditional"``).
+        PID anti-windup at the torque limit (default ``"conditional"``;
+        kinds only).
     reference : {"step", "quintic"}
         Feed the controller the step itself, or a smooth quintic move to it
         over ``reference_time`` (the requirements still refer to the step).
     reference_time : float
         Duration of the quintic move, s.
+    tunable : tuple of str, optional
+        The controller parameters to tune (keys without the block name, one
+        value per link, each with bounds in ``bounds``). Default: the kind's
+        gains; required with a controller system.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.tune import TuningProblem
+    >>> TuningProblem(controller="pd").gain_keys
+    ('kp', 'kd')
+    >>> own = controlarm.pid(100.0, 1.0, 20.0, n=3, tau_max=100.0, anti_windup="conditional")
+    >>> TuningProblem(controller=own, tunable=("kp", "kd")).gain_keys
+    ('kp', 'kd')
     """
 
-    controller: str = "pid"
+    controller: str | CasadiIOSystem = "pid"
     arm: ArmParams = field(default_factory=ArmParams.paper)
     requirements: Requirements = field(default_factory=Requirements)
     bounds: Bounds = field(default_factory=Bounds)
@@ -313,19 +352,34 @@ class TuningProblem:
     anti_windup: str = "conditional"
     reference: str = "step"
     reference_time: float = 1.0
+    tunable: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ValueError(
-                f"controller must be one of {CONTROLLERS}, got {self.controller!r}"
-                f"{did_you_mean(str(self.controller), CONTROLLERS)}"
-            )
         if not isinstance(self.arm, ArmParams):
             raise TypeError(f"arm must be an ArmParams, got {type(self.arm).__name__}")
+        n = self.arm.n_links
+        if isinstance(self.controller, CasadiIOSystem):
+            self._check_system(n)
+        elif self.controller not in CONTROLLERS:
+            raise ValueError(
+                f"controller must be one of {CONTROLLERS} or a controller system, got "
+                f"{self.controller!r}{did_you_mean(str(self.controller), CONTROLLERS)}"
+            )
+        elif self.tunable is not None:
+            kind = KINDS[self.controller]
+            bad = [k for k in self.tunable if k not in kind.gains]
+            if bad or not self.tunable:
+                raise ValueError(
+                    f"tunable must name gains of {self.controller!r} {kind.gains}, "
+                    f"got {tuple(self.tunable)!r}"
+                )
+        if self.tunable is not None:
+            object.__setattr__(self, "tunable", tuple(self.tunable))
+        for key in self.gain_keys:
+            self.bounds.of(key)
         scenarios = tuple(self.scenarios)
         if not scenarios:
             raise ValueError("scenarios must hold at least one scenario")
-        n = self.arm.n_links
         fixed = []
         for sc in scenarios:
             if len(sc.amplitude) != n:
@@ -344,23 +398,93 @@ class TuningProblem:
         if not self.reference_time > 0:
             raise ValueError(f"reference_time must be positive, got {self.reference_time!r}")
 
+    def _check_system(self, n: int) -> None:
+        sys = self.controller
+        if not self.tunable:
+            raise ValueError(
+                f"a controller system needs tunable=(names of its gains); {sys.name!r} has "
+                f"parameters {sorted(k.split('.', 1)[1] for k in sys.params)}"
+            )
+        for key in self.tunable:
+            full = f"{sys.name}.{key}"
+            if full not in sys.params:
+                known = sorted(k.split(".", 1)[1] for k in sys.params)
+                raise ValueError(
+                    f"tunable {key!r} is not a parameter of {sys.name!r} "
+                    f"(it has {known}){did_you_mean(key, known)}"
+                )
+            if np.size(sys.params[full]) != n:
+                raise ValueError(
+                    f"tunable {key!r} of {sys.name!r} has {np.size(sys.params[full])} "
+                    f"entries, the arm {n} links"
+                )
+
+    @property
+    def kind(self) -> ControllerKind | None:
+        """The registry entry of the controller kind (None for a controller system)."""
+        return KINDS.get(self.controller) if isinstance(self.controller, str) else None
+
+    @property
+    def name(self) -> str:
+        """The controller's name in results: the kind, or the system's name."""
+        return self.controller if self.kind is not None else self.controller.name
+
+    @property
+    def label(self) -> str:
+        """The controller's name in reports (PD, PID, FLC, or the system's name)."""
+        return self.kind.label if self.kind is not None else self.controller.name
+
     @property
     def gain_keys(self) -> tuple[str, ...]:
-        return GAIN_KEYS[self.controller]
+        """The tuned parameters, in the optimiser's order."""
+        if self.tunable is not None:
+            return self.tunable
+        return self.kind.gains
+
+    def coding(self) -> GainCoding:
+        """How the gains map to the optimiser's vector."""
+        keys = self.gain_keys
+        return GainCoding.from_bounds(keys, self.arm.n_links, {k: self.bounds.of(k) for k in keys})
+
+    def controller_for(
+        self, gains: Mapping[str, Any] | None = None, smooth: float = 0.0
+    ) -> ControllerIOSystem:
+        """The controller with ``gains`` (default: placeholders, the middle of the
+        bounds), exact or with its non-smooth parts smoothed (width ``smooth``).
+
+        The NLP and the verification pass the gains as block parameters
+        (``"<name>.kp"``), so one controller serves every candidate.
+        """
+        if self.kind is None:
+            sys = self.controller
+            return sys.smoothed(smooth) if smooth and hasattr(sys, "smoothed") else sys
+        g = self.coding().middle() if gains is None else dict(gains)
+        return self.kind.build(self, g, smooth)
+
+    def baseline_gains(self) -> dict[str, tuple[float, ...]]:
+        """The gains the tuned ones are compared with: Table 3's for a kind on the
+        paper's 3-link arm, the controller system's own values otherwise."""
+        if self.kind is not None:
+            return self.kind.baseline(self.arm)
+        sys = self.controller
+        return {
+            k: tuple(float(v) for v in np.ravel(sys.params[f"{sys.name}.{k}"]))
+            for k in self.gain_keys
+        }
 
     @property
     def smooth(self) -> float:
         """The NLP's smoothing width: ``solver.smooth`` or the controller's default."""
         if self.solver.smooth is not None:
             return float(self.solver.smooth)
-        return 1.0 if self.controller == "flc" else 0.1
+        return self.kind.smooth if self.kind is not None else 0.1
 
     @property
     def margin(self) -> float:
         """The NLP's initial constraint margin: ``solver.margin`` or the controller's default."""
         if self.solver.margin is not None:
             return float(self.solver.margin)
-        return 0.02 if self.controller == "flc" else 0.005
+        return self.kind.margin if self.kind is not None else 0.005
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
         """Apply dotted overrides such as ``{"requirements.undershoot": 10}``."""
@@ -381,14 +505,115 @@ class TuningProblem:
                 raise ValueError(f"setting {head!r} has no fields")
             known = {f.name for f in fields(obj) if f.init}
             for k in sub:
+                if k in RENAMED:
+                    raise ValueError(f"setting '{head}.{k}' is now called '{head}.{RENAMED[k]}'")
                 if k not in known:
                     raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
             top[head] = obj.replace(**sub) if isinstance(obj, ArmParams) else replace(obj, **sub)
         return replace(self, **top)
 
+    @classmethod
+    def from_toml(cls, path: str | Path, *, controller: str | None = None) -> TuningProblem:
+        """Read a problem from a TOML file.
 
-def as_gain_vector(
-    gains: Mapping[str, Sequence[float]], keys: Sequence[str], n: int
-) -> np.ndarray:
-    """Stack per-link gains in the optimiser's order (key by key)."""
-    return np.concatenate([np.broadcast_to(np.asarray(gains[k], float), (n,)) for k in keys])
+        Sections ``[arm]``, ``[requirements]``, ``[bounds]``, ``[solver]``, an
+        array ``[[scenarios]]`` (keys of :class:`Scenario`, plus ``payload``
+        and ``mass_scale`` of the scenario's arm) and top-level keys
+        ``controller``, ``gravity_compensation``, ``anti_windup``,
+        ``reference``, ``reference_time``. ``controller`` overrides the
+        file's (they must agree if both are given).
+
+        Raises
+        ------
+        ValueError
+            For a missing or unreadable file, invalid TOML, an unknown key
+            or a bad value; the message names it.
+        """
+        return cls.from_settings(read_settings(path), controller=controller)
+
+    @classmethod
+    def from_settings(
+        cls, settings: Mapping[str, Any], *, controller: str | None = None
+    ) -> TuningProblem:
+        """A problem from dotted settings (``{"requirements.undershoot": 10}``, ``"scenarios"``
+        a list of tables), on the paper's arm with unit steps unless they say otherwise."""
+        settings = dict(settings)
+        given = settings.pop("controller", None)
+        if given is not None and controller is not None and given != controller:
+            raise ValueError(
+                f"controller {controller!r} conflicts with the settings' controller = {given!r}"
+            )
+        controller = controller or given or "pid"
+        scen = settings.pop("scenarios", None)
+        arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
+        rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}
+        arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
+        n = arm.n_links
+        problem = cls(
+            controller=controller,
+            arm=arm,
+            scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
+        )
+        if scen is not None:
+            problem = replace(problem, scenarios=_scenarios(scen, problem.arm))
+        return problem.with_changes(rest)
+
+
+_SECTIONS = ("arm", "requirements", "bounds", "solver")
+_TOP = ("controller", "gravity_compensation", "anti_windup", "reference", "reference_time")
+_SCENARIO_ARM = ("payload", "mass_scale")
+
+
+def read_settings(path: str | Path) -> dict[str, Any]:
+    """Read a TOML configuration into dotted settings (``{"requirements.undershoot": 10}``)."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"config file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"config file {str(path)!r} is a directory") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"config file {str(path)!r} is not a text file") from None
+    except OSError as exc:
+        raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+    settings: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in _SECTIONS:
+            if not isinstance(value, dict):
+                raise ValueError(f"config [{key}] must be a table")
+            for k, v in value.items():
+                settings[f"{key}.{k}"] = v
+        elif key == "scenarios" or key in _TOP:
+            settings[key] = value
+        else:
+            known = sorted([*_SECTIONS, "scenarios", *_TOP])
+            raise ValueError(f"config: unknown key {key!r}{did_you_mean(key, known)}")
+    return settings
+
+
+def _scenarios(tables: Any, arm: ArmParams) -> tuple[Scenario, ...]:
+    """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm."""
+    if not isinstance(tables, list) or not all(isinstance(s, dict) for s in tables):
+        raise ValueError("config [[scenarios]] must be an array of tables")
+    known = {f.name for f in fields(Scenario)} - {"arm"}
+    built = []
+    for k, table in enumerate(tables):
+        s = dict(table)
+        bad = set(s) - known - set(_SCENARIO_ARM)
+        if bad:
+            raise ValueError(
+                f"scenario {k + 1}: unknown key(s) {sorted(bad)}; "
+                f"known: {sorted(known | set(_SCENARIO_ARM))}"
+            )
+        own = arm
+        if "payload" in s:
+            own = own.replace(payload=s.pop("payload"))
+        if "mass_scale" in s:
+            scale = float(s.pop("mass_scale"))
+            own = own.replace(masses=[m * scale for m in own.masses])
+        s.setdefault("name", f"scenario {k + 1}")
+        built.append(Scenario(**s, arm=own if own != arm else None))
+    return tuple(built)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -58,10 +59,11 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
     md = fmt == "markdown"
     out: list[str] = []
     for res in results:
-        title = f"{res.controller.upper()}: {res.message}"
+        label = res.problem.label if res.problem else res.controller.upper()
+        title = f"{label}: {res.message}"
         out.append(f"## {title}" if md else title)
         out.append("")
-        lim = res.problem.requirements.torque_limit if res.problem else float("nan")
+        lim = res.problem.requirements.tau_max if res.problem else float("nan")
         out.append(
             f"Torque limit {lim:g} N m per joint; {res.iterations} IPOPT iterations, "
             f"{res.wall_time:.1f} s ({res.compile_time:.1f} s building and compiling), "
@@ -147,7 +149,7 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
                 ],
                 "requirements": [c.__dict__ for c in res.checks],
                 "monte_carlo": res.monte_carlo,
-                "runs": [dict(r) for r in res.runs],
+                "runs": [dataclasses.asdict(r) for r in res.runs],
             }
         )
     return out

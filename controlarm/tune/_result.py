@@ -9,7 +9,7 @@ from ..metrics import StepMetrics
 from ._bound import MinimumTime
 from ._problem import TuningProblem
 
-__all__ = ["RequirementCheck", "TuningResult"]
+__all__ = ["RequirementCheck", "TuningResult", "TuningRun"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,45 @@ class RequirementCheck:
     limit: float
     holds: bool
     binds: bool
+
+
+@dataclass(frozen=True)
+class TuningRun:
+    """One IPOPT run of a tuning and the exact verification of its point.
+
+    Attributes
+    ----------
+    label : str
+        Which run: ``"start 1"``, ``"settling <= 1.234 s"``, ...
+    gains : dict of str to tuple of float
+        The point it ended at.
+    objective : float
+        NLP objective there (smoothed model; NaN if interrupted).
+    status : str
+        IPOPT's return status.
+    iterations : int
+    violation : float
+        Largest NLP constraint value (<= 0 where every constraint holds).
+    margin : float
+        The constraint margin it was solved with.
+    settling_bound : float or None
+        The common settling-time bound it was solved with, s.
+    holds : bool
+        Every requirement holds in the exact simulation of its gains.
+    worst_settling : float
+        Worst-link settling time of that simulation, s.
+    """
+
+    label: str
+    gains: dict[str, tuple[float, ...]]
+    objective: float
+    status: str
+    iterations: int
+    violation: float
+    margin: float
+    settling_bound: float | None
+    holds: bool
+    worst_settling: float
 
 
 @dataclass(frozen=True)
@@ -77,8 +116,8 @@ class TuningResult:
     baseline_checks : tuple of RequirementCheck
     bound : MinimumTime or None
         The minimum-time move of the first scenario.
-    runs : tuple of dict
-        Each IPOPT run: start, objective, status, iterations, settling bound.
+    runs : tuple of TuningRun
+        Each IPOPT run, in order.
     monte_carlo : dict or None
         ``{"samples", "fraction", "seed", "variation"}`` of the robustness check.
     problem : TuningProblem
@@ -99,7 +138,7 @@ class TuningResult:
     checks: tuple[RequirementCheck, ...]
     baseline_checks: tuple[RequirementCheck, ...]
     bound: MinimumTime | None
-    runs: tuple[dict[str, Any], ...] = field(default=())
+    runs: tuple[TuningRun, ...] = field(default=())
     monte_carlo: dict[str, Any] | None = None
     problem: TuningProblem | None = None
 

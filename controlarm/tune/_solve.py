@@ -1,4 +1,11 @@
-"""Solving a tuning problem: global first stage, IPOPT runs, settling search, verification."""
+"""Solving a tuning problem, in the stages of the method.
+
+:func:`tune` reads like the method: build the NLP -> a global first stage
+(seeded Latin hypercube) -> local IPOPT starts from its best points -> a
+settling-time search -> the result, verified. Each stage is a method of
+:class:`_Tuning`, which holds what the stages share; each IPOPT run is
+verified by exact simulation and recorded as a :class:`TuningRun`.
+"""
 
 from __future__ import annotations
 
@@ -6,154 +13,27 @@ import functools
 import math
 import time
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..arm import planar_arm
-from .._closed_loop import closed_loop
-from ..controllers import PAPER_GAINS
-from ..metrics import StepMetrics, step_metrics
-from ..simulation import SimulationError, simulate, simulate_batch
+from ..arm import ArmParams
+from ..metrics import StepMetrics
 from ._bound import minimum_time
-from ._nlp import build_nlp, compiled_evaluator, ipopt_solver, make_controller, scenario_inputs
+from ._nlp import build_nlp, compiled_evaluator, ipopt_solver
 from ._problem import TuningProblem
-from ._result import RequirementCheck, TuningResult
+from ._result import RequirementCheck, TuningResult, TuningRun
+from ._verify import monte_carlo, verify, worst_settling
 
-__all__ = ["tune", "verify"]
+__all__ = ["tune"]
 
-_BIND = 0.05
 _MAX_MARGIN = 0.05
 _STEP = 0.85  # settling search: each step down asks for 15 % less
 
 
 def _progress_none(msg: str) -> None:
     """Default progress sink: say nothing."""
-
-
-def _gains_dict(problem: TuningProblem, z: np.ndarray) -> dict[str, tuple[float, ...]]:
-    n = problem.arm.n_links
-    g = np.exp(np.asarray(z, float)[: n * len(problem.gain_keys)])
-    return {
-        k: tuple(float(v) for v in g[j * n : (j + 1) * n]) for j, k in enumerate(problem.gain_keys)
-    }
-
-
-def _baseline_gains(problem: TuningProblem) -> dict[str, tuple[float, ...]]:
-    """Table 3's gains (with the default fuzzy output gain); empty unless 3 links."""
-    if problem.arm.n_links != 3:
-        return {}
-    g = {k: tuple(v) for k, v in PAPER_GAINS[problem.controller].items()}
-    if problem.controller == "flc":
-        from ..controllers import default_ku
-
-        g["ku"] = tuple(float(v) for v in default_ku(problem.arm))
-    return g
-
-
-def verify(
-    problem: TuningProblem, gains: dict[str, Any], *, dt: float = 0.001
-) -> tuple[tuple[StepMetrics, ...], tuple[RequirementCheck, ...]]:
-    """Simulate the exact closed loop (real saturation, no smoothing) and check requirements.
-
-    Parameters
-    ----------
-    problem : TuningProblem
-    gains : dict
-        Per-link gains by name (``{"kp": [...], ...}``).
-    dt : float
-        Output grid of the simulation, s.
-
-    Returns
-    -------
-    metrics : tuple of StepMetrics or None
-        One per scenario (None where the simulation failed).
-    checks : tuple of RequirementCheck
-    """
-    req = problem.requirements
-    ctrl, loops = _exact_loops(problem)
-    params = gain_params(ctrl, gains)
-    T = np.linspace(0.0, problem.solver.duration, round(problem.solver.duration / dt) + 1)
-    metrics, checks = [], []
-    for sc, loop in zip(problem.scenarios, loops, strict=True):
-        n = problem.arm.n_links
-        x0 = np.zeros(loop.nstates)
-        x0[:n] = sc.initial
-        try:
-            resp = simulate(loop, T, scenario_inputs(problem, sc, T), x0, params)
-            m = _scenario_metrics(problem, sc, resp)
-        except SimulationError:
-            m = None
-        metrics.append(m)
-        checks += _checks(req, m, sc.name, n)
-    return tuple(metrics), tuple(checks)
-
-
-def gain_params(ctrl, gains: dict[str, Any]) -> dict[str, np.ndarray]:
-    """Gains as the controller block's parameters: one compiled loop serves every candidate."""
-    return {f"{ctrl.name}.{k}": np.asarray(v, float) for k, v in gains.items()}
-
-
-@functools.lru_cache(maxsize=8)
-def _exact_loops(problem: TuningProblem):
-    """The exact controller (placeholder gains) and one closed loop per scenario."""
-    ctrl = make_controller(problem)
-    return ctrl, [closed_loop(planar_arm(sc.arm or problem.arm), ctrl) for sc in problem.scenarios]
-
-
-def _scenario_metrics(problem: TuningProblem, sc, resp) -> StepMetrics:
-    """Step metrics of one scenario's response, measured against its step."""
-    return step_metrics(
-        resp,
-        reference=np.array(sc.initial) + np.array(sc.amplitude),
-        yinit=np.array(sc.initial),
-        step_time=0.0,
-        settling_threshold=problem.requirements.settling_band,
-    )
-
-
-def _checks(req, m: StepMetrics | None, scenario: str, n: int) -> list[RequirementCheck]:
-    """The requirement table of one scenario (a failed simulation fails everything)."""
-    out = []
-    for i in range(n):
-        lm = None if m is None else m[i]
-
-        def get(attr, lm=lm):
-            return math.inf if lm is None else getattr(lm, attr)
-
-        rows = [
-            ("overshoot (%)", get("overshoot"), req.overshoot),
-            ("undershoot (%)", get("undershoot"), req.undershoot),
-            ("rise to 90 % (s)", get("rise_start_time") + get("rise_time"), req.rise_time),
-            ("settling time (s)", get("settling_time"), req.settling_time),
-            ("steady-state error (%)", _sse_percent(lm), req.steady_state_error),
-            ("peak torque (N m)", get("peak_torque"), req.torque_limit),
-        ]
-        for name, value, limit in rows:
-            if limit is None:
-                continue
-            holds = value <= limit * (1 + 1e-9) + 1e-12
-            binds = holds and value >= limit * (1 - _BIND)
-            out.append(
-                RequirementCheck(
-                    name, i + 1, scenario, float(value), float(limit), bool(holds), bool(binds)
-                )
-            )
-    return out
-
-
-def _sse_percent(lm) -> float:
-    """``|reference - final value|`` in % of the step."""
-    if lm is None:
-        return math.inf
-    return 100.0 * abs(lm.steady_state_error) / abs(lm.reference - lm.yinit)
-
-
-def _worst_settling(metrics) -> float:
-    if any(m is None for m in metrics):
-        return math.inf
-    return max(lm.settling_time for m in metrics for lm in m)
 
 
 class _Recorder(ca.Callback):
@@ -194,6 +74,279 @@ class _Recorder(ca.Callback):
         return [0]
 
 
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    """A point of the search: its run record, decision vector, verification and rank."""
+
+    run: TuningRun
+    x: np.ndarray
+    metrics: tuple[StepMetrics | None, ...]
+    checks: tuple[RequirementCheck, ...]
+    score: tuple
+
+    @property
+    def holds(self) -> bool:
+        return self.run.holds
+
+
+class _Tuning:
+    """One call of :func:`tune`: its stages and what they share."""
+
+    def __init__(self, problem: TuningProblem, say: Callable[[str], None]):
+        self.problem = problem
+        self.say = say
+        self.t0 = time.perf_counter()
+        self.runs: list[TuningRun] = []
+        self.best: _Candidate | None = None
+        self.interrupted = False
+        self.margin = problem.margin  # widened when the exact check of a solution fails
+
+    # -- stage 1: the NLP ------------------------------------------------------------------
+    def build(self) -> None:
+        """Build the NLP, IPOPT and the mapped evaluator of the global stage."""
+        p = self.problem
+        self.say(
+            f"building the {p.label} tuning problem "
+            f"({len(p.gain_keys) * p.arm.n_links} gains, "
+            f"{len(p.scenarios)} scenario(s), torque limit "
+            f"{p.requirements.tau_max:g} N m)"
+        )
+        self.nlp = build_nlp(p)
+        self.ng = self.nlp.nlp["g"].numel()
+        self.recorder = _Recorder(self.nlp.nlp["x"].numel(), self.ng)
+        self.solver, compiled = ipopt_solver(
+            self.nlp, max_iter=p.solver.max_iter, codegen=p.solver.codegen, callback=self.recorder
+        )
+        self.evaluator = compiled_evaluator(self.nlp, p.solver.samples, p.solver.codegen)
+        self.compile_time = time.perf_counter() - self.t0
+        self.say(
+            f"  built in {self.compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})"
+        )
+
+    # -- stage 2: global first stage -------------------------------------------------------
+    def global_stage(self) -> list[np.ndarray]:
+        """A seeded Latin hypercube in log gains (Table 3 one of its points), ranked by the
+        NLP's merit; the best points are the local starts."""
+        opts, nlp = self.problem.solver, self.nlp
+        rng = np.random.default_rng(opts.seed)
+        lo, hi = nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain]
+        cube = (
+            rng.permuted(np.tile(np.arange(opts.samples), (nlp.n_gain, 1)), axis=1).T
+            + rng.uniform(size=(opts.samples, nlp.n_gain))
+        ) / opts.samples
+        Z = lo + cube * (hi - lo)
+        baseline = self.problem.baseline_gains()
+        if baseline:
+            Z[0] = np.clip(nlp.coding.encode(baseline), lo, hi)
+        extra = nlp.nlp["x"].numel() - nlp.n_gain
+        Zx = np.hstack([Z, np.zeros((opts.samples, extra))])
+        p_free = nlp.parameter(None, len(self.problem.scenarios), self.margin)
+        f_all, g_all = (np.array(v) for v in self.evaluator(Zx.T, p_free))
+        f_all = f_all.ravel()
+        viol = np.maximum(g_all, 0).max(axis=0) if self.ng else np.zeros(opts.samples)
+        merit = np.where(np.isfinite(f_all), f_all, 1e12) + 1e3 * viol
+        order = np.argsort(merit)
+        self.say(f"  global stage: {opts.samples} points, best merit {merit[order[0]]:.4g}")
+        return [Zx[k] for k in order[: opts.starts]]
+
+    # -- stage 3: local starts -------------------------------------------------------------
+    def local_starts(self, starts: list[np.ndarray]) -> None:
+        """IPOPT from each start; the best verified point is kept."""
+        for k, x0 in enumerate(starts):
+            cand = self._run(x0, None, f"start {k + 1}")
+            r = cand.run
+            self.say(
+                f"  start {k + 1}/{len(starts)}: {r.status}, objective "
+                f"{r.objective:.4g}, {r.iterations} iterations, worst settling "
+                f"{r.worst_settling:.3f} s, requirements {'hold' if r.holds else 'FAIL'}"
+            )
+            self._keep_if_better(cand)
+
+    # -- stage 4: settling search ----------------------------------------------------------
+    def settling_search(self) -> None:
+        """Tighten a common settling-time bound while the exact loop meets every
+        requirement: step down by 15 % while that works, then bisect towards the
+        last failure."""
+        opts = self.problem.solver
+        best = self.best
+        if not (
+            opts.minimize_settling
+            and best is not None
+            and best.holds
+            and math.isfinite(best.run.worst_settling)
+        ):
+            return
+        failed_at = None
+        for _ in range(opts.settling_iterations):
+            hi_t = self.best.run.worst_settling
+            target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
+            cand = self._run(self.best.x, target, f"settling <= {target:.3f} s")
+            r = cand.run
+            self.say(
+                f"  settling bound {target:.3f} s: {r.status}, worst settling "
+                f"{r.worst_settling:.3f} s, requirements {'hold' if r.holds else 'FAIL'}"
+            )
+            if r.holds and r.worst_settling < hi_t:
+                self.best = cand
+            else:
+                failed_at = target
+
+    def on_interrupt(self) -> None:
+        """Ctrl-C: keep the best point so far (the last IPOPT iterate if there is none)."""
+        self.interrupted = True
+        if self.best is None and self.recorder.last_x is not None:
+            self.best = self._candidate(
+                self.recorder.last_x,
+                "interrupted",
+                math.nan,
+                "interrupted",
+                self.recorder.iterations,
+                math.nan,
+                None,
+            )
+        self.say("  interrupted: returning the best point so far")
+
+    # -- stage 5: the result ---------------------------------------------------------------
+    def result(self, samples: int, variation: float, bound: bool) -> TuningResult:
+        """The best point, verified, beside the baseline, the Monte Carlo check and the bound."""
+        p, best = self.problem, self.best
+        if best is None:
+            raise KeyboardInterrupt("tuning interrupted before any point was evaluated")
+        gains = best.run.gains
+        base_g = p.baseline_gains()
+        base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
+        mc = monte_carlo(p, gains, samples, variation) if samples else None
+        mt = None
+        if bound:
+            sc = p.scenarios[0]
+            self.say("  minimum-time bound ...")
+            qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
+            mt = _bound_of(sc.arm or p.arm, sc.initial, qf, p.requirements.tau_max)
+        failed = [c for c in best.checks if not c.holds]
+        status = "interrupted" if self.interrupted else best.run.status
+        return TuningResult(
+            controller=p.name,
+            gains=gains,
+            objective=float(best.run.objective),
+            success=bool(not failed and not self.interrupted),
+            status=status,
+            message=self._message(failed, status),
+            iterations=int(sum(r.iterations for r in self.runs)),
+            wall_time=time.perf_counter() - self.t0,
+            compile_time=self.compile_time,
+            verified=best.metrics,
+            baseline=base_metrics,
+            baseline_gains=base_g,
+            checks=best.checks,
+            baseline_checks=base_checks,
+            bound=mt,
+            runs=tuple(self.runs),
+            monte_carlo=mc,
+            problem=p,
+        )
+
+    def _message(self, failed: list[RequirementCheck], status: str) -> str:
+        if failed:
+            worst = max(failed, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+            return (
+                f"requirement not met: {worst.requirement} on Link {worst.link}"
+                f" ({worst.scenario}) is {worst.value:.4g}, limit {worst.limit:.4g}; these "
+                "are the least-violating gains found"
+            )
+        if self.interrupted:
+            return "interrupted; the best gains so far meet every requirement"
+        settling = self.best.run.worst_settling
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            return (
+                f"IPOPT stopped with {status}; the best point found meets every requirement "
+                f"(worst-link settling time {settling:.3f} s)"
+            )
+        return f"every requirement holds; worst-link settling time {settling:.3f} s"
+
+    # -- one IPOPT run, verified -----------------------------------------------------------
+    def _run(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
+        """Solve from ``x0`` and verify exactly. Without a settling bound, while the
+        exact loop breaks a requirement that the NLP met (smoothing and the
+        constraint grid make the two differ), widen the margin (x3, up to 5 %;
+        it stays widened) and solve again from there, as long as that brings the
+        exact loop closer; otherwise the margin goes back and the better point is
+        kept. In the settling search a failure means the bound is too tight
+        (widening there was measured not to help)."""
+        tried: list[_Candidate] = []
+        while True:
+            cand = self._solve(x0, settling, label)
+            if tried and cand.score >= tried[-1].score:  # widening did not help
+                self.margin = tried[-1].run.margin
+                self.say(f"  a wider margin does not help: back to {self.margin:.1%}")
+                return tried[-1]
+            tried.append(cand)
+            r = cand.run
+            met = r.iterations > 0 and r.violation <= 1e-4  # NaN fails this
+            if r.holds or settling is not None or not (met and self.margin < _MAX_MARGIN):
+                return cand
+            self.margin = min(3 * self.margin if self.margin > 0 else 0.005, _MAX_MARGIN)
+            self.say(f"  the exact loop misses a requirement: margin widened to {self.margin:.1%}")
+            x0 = cand.x
+
+    def _solve(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
+        nlp = self.nlp
+        self.recorder.iterations = 0
+        p = nlp.parameter(settling, len(self.problem.scenarios), self.margin)
+        sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, ubg=0, p=p)
+        st = self.solver.stats()
+        gmax = float(np.max(np.array(sol["g"]))) if self.ng else 0.0
+        return self._candidate(
+            np.array(sol["x"]).ravel(),
+            label,
+            float(sol["f"]),
+            st["return_status"],
+            int(st["iter_count"]),
+            gmax,
+            settling,
+        )
+
+    def _candidate(
+        self,
+        x: np.ndarray,
+        label: str,
+        objective: float,
+        status: str,
+        iterations: int,
+        violation: float,
+        settling: float | None,
+    ) -> _Candidate:
+        """Verify a point by exact simulation, rank it and record its run."""
+        gains = self.nlp.coding.decode(x)
+        metrics, checks = verify(self.problem, gains)
+        holds = all(c.holds for c in checks)
+        worst = worst_settling(metrics)
+        nfail = sum(not c.holds for c in checks)
+        excess = sum(max(0.0, c.value - c.limit) / max(c.limit, 1e-9) for c in checks)
+        score = (
+            nfail > 0,
+            excess if nfail else 0.0,
+            worst if self.problem.solver.minimize_settling else objective,
+        )
+        run = TuningRun(
+            label,
+            gains,
+            objective,
+            status,
+            iterations,
+            violation,
+            self.margin,
+            settling,
+            holds,
+            worst,
+        )
+        self.runs.append(run)
+        return _Candidate(run, x, metrics, checks, score)
+
+    def _keep_if_better(self, cand: _Candidate) -> None:
+        if self.best is None or cand.score < self.best.score:
+            self.best = cand
+
+
 def tune(
     problem: TuningProblem | str | None = None,
     *,
@@ -203,6 +356,12 @@ def tune(
     bound: bool = True,
 ) -> TuningResult:
     """Tune a controller's gains against requirements with CasADi and IPOPT.
+
+    The stages: build the single-shooting NLP over the compiled closed loop;
+    a global first stage (seeded Latin hypercube in log gains, Table 3 among
+    its points); IPOPT from its best points; a settling-time search that
+    tightens a common bound while every requirement holds; and the result,
+    every point verified by exact simulation.
 
     Parameters
     ----------
@@ -246,262 +405,18 @@ def tune(
         raise TypeError(
             f"problem must be a TuningProblem or a controller name, got {type(problem).__name__}"
         )
-    say = progress or _progress_none
-    opts = problem.solver
-    t0 = time.perf_counter()
-    say(
-        f"building the {problem.controller.upper()} tuning problem "
-        f"({len(problem.gain_keys) * problem.arm.n_links} gains, "
-        f"{len(problem.scenarios)} scenario(s), torque limit "
-        f"{problem.requirements.torque_limit:g} N m)"
-    )
-    nlp = build_nlp(problem)
-    ng = nlp.nlp["g"].numel()
-    recorder = _Recorder(nlp.nlp["x"].numel(), ng)
-    solver, compiled = ipopt_solver(
-        nlp, max_iter=opts.max_iter, codegen=opts.codegen, callback=recorder
-    )
-    evaluator = compiled_evaluator(nlp, opts.samples, opts.codegen)
-    compile_time = time.perf_counter() - t0
-    say(f"  built in {compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
-
-    nsc = len(problem.scenarios)
-    margin = problem.margin  # widened when the exact check of a solution fails
-    p_free = nlp.parameter(None, nsc, problem.margin)
-    base_g = _baseline_gains(problem)
-
-    # global first stage: seeded Latin hypercube in log gains, plus Table 3
-    rng = np.random.default_rng(opts.seed)
-    lo, hi = nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain]
-    cube = (
-        rng.permuted(np.tile(np.arange(opts.samples), (nlp.n_gain, 1)), axis=1).T
-        + rng.uniform(size=(opts.samples, nlp.n_gain))
-    ) / opts.samples
-    Z = lo + cube * (hi - lo)
-    if base_g:  # Table 3 is one of the candidates
-        z_base = np.log(np.concatenate([np.asarray(base_g[k], float) for k in problem.gain_keys]))
-        Z[0] = np.clip(z_base, lo, hi)
-    extra = nlp.nlp["x"].numel() - nlp.n_gain
-    Zx = np.hstack([Z, np.zeros((opts.samples, extra))])
-    f_all, g_all = (np.array(v) for v in evaluator(Zx.T, p_free))
-    f_all = f_all.ravel()
-    viol = np.maximum(g_all, 0).max(axis=0) if ng else np.zeros(opts.samples)
-    merit = np.where(np.isfinite(f_all), f_all, 1e12) + 1e3 * viol
-    order = np.argsort(merit)
-    starts = [Zx[k] for k in order[: opts.starts]]
-    say(f"  global stage: {opts.samples} points, best merit {merit[order[0]]:.4g}")
-
-    runs: list[dict[str, Any]] = []
-    best: dict[str, Any] | None = None
-    status = "not run"
-    interrupted = False
-
-    def run(x0: np.ndarray, settling: float | None, label: str) -> tuple[dict[str, Any], tuple]:
-        """Solve from ``x0`` and verify exactly. Without a settling bound,
-        while the exact loop breaks a requirement that the NLP met (smoothing
-        and the constraint grid make the two differ), widen the margin (x3,
-        up to 5 %; it stays widened) and solve again from there, as long as
-        that brings the exact loop closer; otherwise the margin goes back and
-        the better point is kept. In the settling search a failure means the
-        bound is too tight (widening there was measured not to help)."""
-        nonlocal margin
-        tried: list[tuple[tuple, dict[str, Any]]] = []
-        while True:
-            rec = solve(x0, nlp.parameter(settling, nsc, margin), label)
-            s = score(rec)
-            if tried and s >= tried[-1][0]:  # widening did not help: the mismatch is elsewhere
-                margin = tried[-1][1]["margin"]
-                say(f"  a wider margin does not help: back to {margin:.1%}")
-                return tried[-1][1], tried[-1][0]
-            tried.append((s, rec))
-            met = rec["iterations"] > 0 and rec["violation"] <= 1e-4  # NaN fails this
-            if rec["holds"] or settling is not None or not (met and margin < _MAX_MARGIN):
-                return rec, s
-            margin = min(3 * margin if margin > 0 else 0.005, _MAX_MARGIN)
-            say(f"  the exact loop misses a requirement: margin widened to {margin:.1%}")
-            x0 = rec["x"]
-
-    def solve(x0: np.ndarray, p: np.ndarray, label: str) -> dict[str, Any]:
-        recorder.iterations = 0
-        sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, ubg=0, p=p)
-        st = solver.stats()
-        x = np.array(sol["x"]).ravel()
-        gmax = float(np.max(np.array(sol["g"]))) if ng else 0.0
-        rec = {
-            "label": label,
-            "x": x,
-            "objective": float(sol["f"]),
-            "status": st["return_status"],
-            "iterations": int(st["iter_count"]),
-            "violation": gmax,
-            "margin": float(p[-1]),
-        }
-        runs.append(rec)
-        return rec
-
-    def score(rec: dict[str, Any]) -> tuple:
-        metrics, checks = verify(problem, _gains_dict(problem, rec["x"]))
-        rec["metrics"], rec["checks"] = metrics, checks
-        rec["holds"] = all(c.holds for c in checks)
-        rec["worst_settling"] = _worst_settling(metrics)
-        nfail = sum(not c.holds for c in checks)
-        excess = sum(max(0.0, c.value - c.limit) / max(c.limit, 1e-9) for c in checks)
-        return (
-            nfail > 0,
-            excess if nfail else 0.0,
-            rec["worst_settling"] if opts.minimize_settling else rec["objective"],
-        )
-
+    tuning = _Tuning(problem, progress or _progress_none)
+    tuning.build()
+    starts = tuning.global_stage()
     try:
-        for k, x0 in enumerate(starts):
-            rec, s = run(x0, None, f"start {k + 1}")
-            say(
-                f"  start {k + 1}/{len(starts)}: {rec['status']}, objective "
-                f"{rec['objective']:.4g}, {rec['iterations']} iterations, worst settling "
-                f"{rec['worst_settling']:.3f} s, requirements "
-                f"{'hold' if rec['holds'] else 'FAIL'}"
-            )
-            if best is None or s < best["score"]:
-                best = rec | {"score": s}
-        # tighten a common settling-time bound while the exact loop meets every requirement:
-        # step down by 15 % while that works, then bisect towards the last failure
-        if (
-            opts.minimize_settling
-            and best is not None
-            and best["holds"]
-            and math.isfinite(best["worst_settling"])
-        ):
-            failed_at = None
-            for _ in range(opts.settling_iterations):
-                hi_t = best["worst_settling"]
-                target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
-                rec, s = run(best["x"], target, f"settling <= {target:.3f} s")
-                ok = rec["holds"] and rec["worst_settling"] < hi_t
-                say(
-                    f"  settling bound {target:.3f} s: {rec['status']}, worst settling "
-                    f"{rec['worst_settling']:.3f} s, requirements "
-                    f"{'hold' if rec['holds'] else 'FAIL'}"
-                )
-                if ok:
-                    best = rec | {"score": s}
-                else:
-                    failed_at = target
+        tuning.local_starts(starts)
+        tuning.settling_search()
     except KeyboardInterrupt:
-        interrupted = True
-        if best is None and recorder.last_x is not None:
-            best = {
-                "x": recorder.last_x,
-                "objective": math.nan,
-                "status": "interrupted",
-                "iterations": recorder.iterations,
-                "violation": math.nan,
-            }
-            best["score"] = score(best)
-        say("  interrupted: returning the best point so far")
-    if best is None:
-        raise KeyboardInterrupt("tuning interrupted before any point was evaluated")
-
-    gains = _gains_dict(problem, best["x"])
-    base_metrics, base_checks = verify(problem, base_g) if base_g else ((), ())
-    mc = _monte_carlo(problem, gains, monte_carlo, variation) if monte_carlo else None
-    mt = None
-    if bound:
-        sc = problem.scenarios[0]
-        say("  minimum-time bound ...")
-        mt = _bound_of(
-            sc.arm or problem.arm,
-            sc.initial,
-            tuple(np.array(sc.initial) + np.array(sc.amplitude)),
-            problem.requirements.torque_limit,
-        )
-    failed = [c for c in best["checks"] if not c.holds]
-    status = "interrupted" if interrupted else best["status"]
-    solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    if failed:
-        worst = max(failed, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
-        message = (
-            f"requirement not met: {worst.requirement} on Link {worst.link}"
-            f" ({worst.scenario}) is {worst.value:.4g}, limit {worst.limit:.4g}; these "
-            "are the least-violating gains found"
-        )
-    elif interrupted:
-        message = "interrupted; the best gains so far meet every requirement"
-    elif not solved:
-        message = (
-            f"IPOPT stopped with {status}; the best point found meets every requirement "
-            f"(worst-link settling time {best['worst_settling']:.3f} s)"
-        )
-    else:
-        message = (
-            f"every requirement holds; worst-link settling time {best['worst_settling']:.3f} s"
-        )
-    return TuningResult(
-        controller=problem.controller,
-        gains=gains,
-        objective=float(best["objective"]),
-        success=bool(not failed and not interrupted),
-        status=status,
-        message=message,
-        iterations=int(sum(r["iterations"] for r in runs)),
-        wall_time=time.perf_counter() - t0,
-        compile_time=compile_time,
-        verified=best["metrics"],
-        baseline=base_metrics,
-        baseline_gains=base_g,
-        checks=best["checks"],
-        baseline_checks=base_checks,
-        bound=mt,
-        runs=tuple(
-            {k: v for k, v in r.items() if k not in ("metrics", "checks", "x")}
-            | {"gains": _gains_dict(problem, r["x"])}
-            for r in runs
-        ),
-        monte_carlo=mc,
-        problem=problem,
-    )
+        tuning.on_interrupt()
+    return tuning.result(monte_carlo, variation, bound)
 
 
 @functools.lru_cache(maxsize=8)
-def _bound_of(arm, q0, qf, limit):
+def _bound_of(arm: ArmParams, q0: tuple, qf: tuple, tau_max: float):
     """The minimum-time bound, solved once per move (shared by all controllers of a run)."""
-    return minimum_time(arm, q0, qf, limit, intervals=30)
-
-
-def _monte_carlo(problem: TuningProblem, gains, samples: int, variation: float) -> dict:
-    """Seeded random arms: the fraction on which every requirement still holds."""
-    rng = np.random.default_rng(problem.solver.seed + 1)
-    req = problem.requirements
-    base = problem.arm
-    n = base.n_links
-    ctrl, loops = _exact_loops(problem)
-    loop = loops[0]  # every arm parameter is overridden below
-    T = np.linspace(0, problem.solver.duration, round(problem.solver.duration / 0.001) + 1)
-    sc = problem.scenarios[0]
-    params = []
-    for _ in range(samples):
-
-        def f():
-            return rng.uniform(1 - variation, 1 + variation, n)
-
-        arm = base.replace(
-            masses=np.array(base.masses) * f(),
-            inertias=np.array(base.inertias) * f(),
-            lengths=np.array(base.lengths) * f(),
-            payload=float(rng.uniform(0, variation * base.masses[-1])),
-        )
-        params.append(
-            {f"arm.{k}": v for k, v in arm.as_vectors().items()} | gain_params(ctrl, gains)
-        )
-    x0 = np.zeros(loop.nstates)
-    x0[:n] = sc.initial
-    batch = simulate_batch(loop, T, scenario_inputs(problem, sc, T), x0, params=params)
-    ok = sum(
-        all(c.holds for c in _checks(req, _scenario_metrics(problem, sc, resp), sc.name, n))
-        for resp in batch
-    )
-    return {
-        "samples": samples,
-        "fraction": ok / samples,
-        "seed": problem.solver.seed + 1,
-        "variation": variation,
-    }
+    return minimum_time(arm, q0, qf, tau_max, intervals=30)

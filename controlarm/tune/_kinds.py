@@ -1,0 +1,128 @@
+"""What each controller kind the tuner knows means: one registry entry each.
+
+An entry says how to build the controller from a problem and gains (exact,
+or smoothed for the NLP), which of its parameters are the tuned gains, the
+NLP's smoothing width and constraint margin that suit it, and its baseline
+gains (the paper's Table 3). :data:`KINDS` holds the entries by name; a
+problem may also bring its own controller system instead (see
+:class:`~controlarm.tune.TuningProblem`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+from ..arm import ArmParams
+from ..controllers import (
+    PAPER_GAINS,
+    ControllerIOSystem,
+    default_ku,
+    fuzzy_pd,
+    gravity_compensation,
+    pd,
+    pid,
+)
+
+if TYPE_CHECKING:  # the problem refers to the kinds: annotations only
+    from ._problem import TuningProblem
+
+__all__ = ["CONTROLLERS", "KINDS", "ControllerKind"]
+
+Gains = Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """One kind of controller the tuner builds itself.
+
+    Attributes
+    ----------
+    name : str
+        Its name in problems, configuration files and on the command line.
+    label : str
+        Its name in reports (the paper's: PD, PID, FLC).
+    gains : tuple of str
+        The tuned parameters, in the optimiser's order.
+    build : callable
+        ``build(problem, gains, smooth) -> ControllerIOSystem``: the
+        controller of a problem with per-link ``gains``, exact
+        (``smooth=0``) or with its non-smooth parts smoothed.
+    smooth : float
+        Default smoothing width inside the NLP.
+    margin : float
+        Default fraction by which envelope bounds are tightened in the NLP.
+    baseline : callable
+        ``baseline(arm) -> dict``: the reference gains to compare with
+        (Table 3's for the paper's 3-link arm, else empty).
+    """
+
+    name: str
+    label: str
+    gains: tuple[str, ...]
+    build: Callable[[TuningProblem, Gains, float], ControllerIOSystem]
+    smooth: float
+    margin: float
+    baseline: Callable[[ArmParams], dict[str, tuple[float, ...]]]
+
+
+def _feedforward(problem: TuningProblem) -> ArmParams | None:
+    return problem.arm if problem.gravity_compensation else None
+
+
+def _build_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
+    lim = problem.requirements.tau_max
+    return pd(g["kp"], g["kd"], tau_max=lim, gravity=_feedforward(problem), smooth=smooth)
+
+
+def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
+    return pid(
+        g["kp"],
+        g["ki"],
+        g["kd"],
+        tau_max=problem.requirements.tau_max,
+        anti_windup=problem.anti_windup,
+        gravity=_feedforward(problem),
+        smooth=smooth,
+    )
+
+
+def _build_flc(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
+    ctrl = fuzzy_pd(g["kp"], g["kd"], g["ku"], tau_max=problem.requirements.tau_max, smooth=smooth)
+    arm = _feedforward(problem)
+    return ctrl if arm is None else gravity_compensation(arm, ctrl)
+
+
+def _table3(name: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
+    def baseline(arm: ArmParams) -> dict[str, tuple[float, ...]]:
+        if arm.n_links != 3:  # Table 3 is for the paper's 3-link arm
+            return {}
+        gains = {k: tuple(v) for k, v in PAPER_GAINS[name].items()}
+        if with_ku:  # the paper gives no output gain: the default one
+            gains["ku"] = tuple(float(v) for v in default_ku(arm))
+        return gains
+
+    baseline.__doc__ = f"Table 3's {name.upper()} gains (empty unless 3 links)."
+    return baseline
+
+
+KINDS: Mapping[str, ControllerKind] = MappingProxyType(
+    {
+        "pd": ControllerKind("pd", "PD", ("kp", "kd"), _build_pd, 0.1, 0.005, _table3("pd")),
+        "pid": ControllerKind(
+            "pid", "PID", ("kp", "ki", "kd"), _build_pid, 0.1, 0.005, _table3("pid")
+        ),
+        # the fuzzy PD's clipped inputs span [-1, 1]: IPOPT does not solve it with the
+        # narrower smoothing (every start stopped at the iteration limit), and its
+        # smoothed clipping differs more from the exact one (a wider margin)
+        "flc": ControllerKind(
+            "flc", "FLC", ("kp", "kd", "ku"), _build_flc, 1.0, 0.02, _table3("flc", True)
+        ),
+    }
+)
+"""The controller kinds the tuner builds, by name."""
+
+CONTROLLERS = tuple(KINDS)
+"""Their names: ``("pd", "pid", "flc")``."""
