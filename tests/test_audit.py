@@ -59,7 +59,7 @@ def test_analyses_live_above_the_model_and_the_simulator():
     for name in MOVED:
         assert getattr(controlarm, name) is getattr(controlarm.analysis, name)
         assert name not in controlarm.arm.__all__
-        assert name not in vars(controlarm.arm)  # not an attribute of the model package
+        assert not hasattr(controlarm.arm, name)  # not an attribute of the model package
     # the analyses run the simulator, imported once at their module top
     assert controlarm.analysis._audit.simulate is controlarm.simulate
     assert controlarm.analysis._openloop.simulate is controlarm.simulate
@@ -72,11 +72,10 @@ def test_model_package_imports_nothing_above_it():
     above = {"simulation", "analysis", "tune", "paper", "metrics", "plotting", "report"}
     for path in sorted(Path(controlarm.arm.__file__).parent.glob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in tree.body:  # module level only (a lazy shim may import inside a function)
+        for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.level >= 2:
                 top = (node.module or "").split(".")[0]
                 names = {a.name for a in node.names}
-                assert top not in above and not names & above, (
-                    f"{path.name} imports {'.' * node.level}{node.module or ''} "
-                    f"{sorted(names)}: the model package must not depend on what sits above it"
-                )
+                what = f"{path.name} imports {'.' * node.level}{node.module or ''} {sorted(names)}"
+                assert top not in above, f"{what}: the model must not depend on what is above it"
+                assert not names & above, f"{what}: the model must not depend on what is above it"

@@ -24,20 +24,3 @@ __all__ = [
     "paper_model",
     "planar_arm",
 ]
-
-# Transitional, not exported: controlarm/paper.py (another change's file) still
-# imports the moved analyses from here. Resolved lazily on attribute access (PEP
-# 562), so importing the model package does not import the analyses or the
-# simulator above it. Remove once paper.py imports them from controlarm.analysis.
-_MOVED_TO_ANALYSIS = frozenset(
-    {"AuditResult", "audit_model", "open_loop_response", "plot_open_loop"}
-)
-
-
-def __getattr__(name: str) -> object:
-    if name in _MOVED_TO_ANALYSIS:
-        # lazy: analysis imports this package; a top-level import here would be a cycle
-        from .. import analysis
-
-        return getattr(analysis, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
