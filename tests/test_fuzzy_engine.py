@@ -631,7 +631,8 @@ def test_plan_cache_leaves_the_fis_untouched_and_dies_with_it():
     from controlarm.fuzzy import _inference
 
     fis = fz.paper_fis()
-    assert fis is not PAPER and fis == PAPER
+    assert fis is not PAPER
+    assert fis == PAPER
     fz.evalfis_scalar(fis, (0.1, 0.1))
     plan = _inference._plan_of(fis)
     # the plan is cached (the same object on every call), not rebuilt
@@ -652,7 +653,7 @@ def test_plan_cache_leaves_the_fis_untouched_and_dies_with_it():
     gc.collect()
     assert ref() is None
     assert key not in _inference._PLANS
-    with pytest.raises(TypeError, match="expected a controlarm.fuzzy.FIS, got dict"):
+    with pytest.raises(TypeError, match=r"expected a controlarm\.fuzzy\.FIS, got dict"):
         fz.evalfis({}, [0.0, 0.0])
 
 
