@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
+from collections.abc import Sequence
 
+from ._cli import Parser, UsageError, usage_error
 from .analysis import audit_model
 from .arm import planar_arm
 
 __all__ = ["main"]
 
 
-def main(argv: list[str] | None = None) -> int:
+_PROG = "python -m controlarm.audit"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
     """Print the audit verdict of both models; exit 0 when the default model passes.
 
     The printed ("paper") model is expected to fail; the exit code reflects
-    the derived model, the one controlarm uses.
+    the derived model, the one controlarm uses: 0 valid, 1 invalid, 2 bad
+    usage (one line on stderr).
     """
-    parser = argparse.ArgumentParser(
-        prog="python -m controlarm.audit",
+    parser = Parser(
+        prog=_PROG,
         description="Audit the derived (Lagrange) arm model and the paper's printed model.",
     )
     parser.add_argument("--samples", type=int, default=500, help="random poses (default 500)")
@@ -26,11 +31,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--duration", type=float, default=3.0, help="unforced simulation length in s (default 3)"
     )
-    args = parser.parse_args(argv)
-    if args.samples < 1:
-        parser.error(f"--samples must be at least 1, got {args.samples}")
-    if not args.duration > 0:
-        parser.error(f"--duration must be positive, got {args.duration}")
+    try:
+        args = parser.parse_args(argv)
+        if args.samples < 1:
+            raise UsageError(f"--samples must be at least 1, got {args.samples}")
+        if args.seed < 0:
+            raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+        if not args.duration > 0:
+            raise UsageError(f"--duration must be positive, got {args.duration}")
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except UsageError as exc:
+        return usage_error(_PROG, exc)
     results = [
         audit_model(
             planar_arm(model=m), n_samples=args.samples, seed=args.seed, duration=args.duration

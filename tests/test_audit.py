@@ -39,11 +39,21 @@ def test_audit_command_prints_both_verdicts(capsys):
     assert "Verdict:" in out
 
 
-def test_audit_command_bad_usage(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--samples", "0"])
-    assert exc.value.code == 2
-    assert "--samples must be at least 1" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--samples", "0"], "--samples must be at least 1"),
+        (["--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+        (["--duration", "0"], "--duration must be positive"),
+        (["--samples", "many"], "argument --samples: invalid int value"),
+    ],
+)
+def test_audit_command_bad_usage_is_one_line_and_exit_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("python -m controlarm.audit: error: ")
+    assert message in err[0]
 
 
 # -- where the analyses live ----------------------------------------------------------

@@ -8,11 +8,11 @@ so that the package can re-export :func:`main` without importing
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .._cli import Parser, UsageError, usage_error
 from ..simulation import SimulationError
 from ._experiment import _time_grid, reproduce
 from ._render import _existing, to_text, write_results
@@ -22,17 +22,8 @@ __all__ = ["main"]
 _PROG = "python -m controlarm.paper"
 
 
-class _UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, no usage block, no SystemExit
-        raise _UsageError(message)
-
-
-def _parser() -> _Parser:
-    parser = _Parser(
+def _parser() -> Parser:
+    parser = Parser(
         prog=_PROG,
         description=(
             "Reproduce the paper's Figures 3, 8-10 and Tables 4-6 on the correct (Lagrangian) "
@@ -65,14 +56,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         _time_grid(args.duration, args.dt)
         out = Path(args.out)
         if out.exists() and not out.is_dir():
-            raise _UsageError(f"--out {out} exists and is not a directory")
+            raise UsageError(f"--out {out} exists and is not a directory")
         if not args.force and (existing := _existing(out)):
-            raise _UsageError(f"{existing[0]} exists; pass --force to overwrite it")
+            raise UsageError(f"{existing[0]} exists; pass --force to overwrite it")
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    except (_UsageError, ValueError) as exc:
-        print(f"{_PROG}: error: {exc}", file=sys.stderr)
-        return 2
+    except (UsageError, ValueError) as exc:
+        return usage_error(_PROG, exc)
 
     try:
         rep = reproduce(duration=args.duration, dt=args.dt)
@@ -83,8 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         written = write_results(rep, out, force=args.force)
     except (FileExistsError, NotADirectoryError) as exc:
-        print(f"{_PROG}: error: {exc}", file=sys.stderr)
-        return 2
+        return usage_error(_PROG, exc)
     print()
     print(f"Wrote {', '.join(str(p) for p in written)}")
     return 0 if rep.ok else 1

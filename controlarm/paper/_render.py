@@ -11,12 +11,12 @@ from __future__ import annotations
 import io
 import json
 import os
-import uuid
 from dataclasses import fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
+from .._cli import write_atomic
 from ..analysis import AuditResult, plot_open_loop
 from ..metrics import Comparison
 from ..report import jsonable
@@ -219,21 +219,6 @@ def _png_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def _write_atomic(path: Path, data: bytes, *, force: bool) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "xb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if not force and path.exists():
-            raise FileExistsError(f"{path} exists; pass --force to overwrite it")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def _existing(out: Path) -> list[Path]:
     return [out / name for name in FILES if (out / name).exists()]
 
@@ -277,6 +262,6 @@ def write_results(
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name in FILES:
-        _write_atomic(out / name, contents[name], force=force)
+        write_atomic(out / name, contents[name], force=force)
         written.append(out / name)
     return tuple(written)

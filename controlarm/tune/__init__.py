@@ -19,7 +19,7 @@ baseline), ``_gains`` (gains <-> the optimiser's vector), ``_problem`` (the
 problem values, TOML), ``_nlp`` (the NLP), ``_verify`` (exact verification,
 Monte Carlo), ``_solve`` (:func:`tune` in stages), ``_bound`` (the
 minimum-time bound), ``_result``, ``_report`` and ``_plots`` (rendering),
-``__main__`` (the command line).
+``_cli`` (the command line, :func:`main`) and ``__main__``.
 """
 
 import inspect as _inspect
@@ -27,6 +27,7 @@ import sys as _sys
 import types as _types
 
 from ._bound import MinimumTime, minimum_time
+from ._cli import main
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._problem import Bounds, Requirements, Scenario, SolverOptions, TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
@@ -46,6 +47,7 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "TuningRun",
+    "main",
     "minimum_time",
     "tune",
     "verify",

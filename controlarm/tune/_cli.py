@@ -1,0 +1,200 @@
+"""The command line of ``python -m controlarm.tune``: :func:`main`.
+
+Exit codes: 0 when every requirement holds for every tuned controller, 1
+when the job ran but a requirement fails or the solver failed, 2 for bad
+usage or a bad configuration (a one-line message, no traceback). The parser
+lives here rather than in ``__main__.py`` so that the package can export
+:func:`main` without importing ``controlarm.tune.__main__``.
+"""
+
+from __future__ import annotations
+
+import ast
+import io
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .._cli import Parser, UsageError, usage_error, write_atomic
+from ._kinds import CONTROLLERS
+from ._plots import plot_result
+from ._problem import TuningProblem, read_settings
+from ._report import gains_toml, render_results
+from ._solve import tune
+
+__all__ = ["main"]
+
+
+_PROG = "python -m controlarm.tune"
+
+
+def _value(text: str) -> Any:
+    """A --set value: a Python/TOML literal (number, list, true/false), else the string."""
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def _outputs(out: Path, controllers: list[str]) -> list[Path]:
+    files = [out / "gains.toml", out / "report.md", out / "report.json"]
+    return files + [out / f"response_{c}.png" for c in controllers]
+
+
+def _write_results(out: Path, results) -> list[Path]:
+    """Write every result file atomically (existing ones were checked before tuning)."""
+    written = []
+    write_atomic(out / "gains.toml", gains_toml(results))
+    write_atomic(
+        out / "report.md", "# controlarm tuning report\n\n" + render_results(results, "markdown")
+    )
+    write_atomic(out / "report.json", render_results(results, "json"))
+    written += [out / "gains.toml", out / "report.md", out / "report.json"]
+    for res in results:
+        fig = plot_result(res)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        path = out / f"response_{res.controller}.png"
+        write_atomic(path, buf.getvalue())
+        written.append(path)
+    return written
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the tuner from the command line; see ``python -m controlarm.tune --help``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 when every requirement holds for every tuned controller, 1 when the
+        job ran but a requirement or the solver failed, 2 on bad usage or a
+        bad configuration (one line on stderr, nothing written).
+    """
+    parser = Parser(
+        prog=_PROG,
+        description="Tune PD, PID and fuzzy PD gains of the 3-link arm against step-response "
+        "requirements (overshoot, undershoot, rise and settling envelopes, torque "
+        "limit) with CasADi and IPOPT, verify them by exact simulation and compare "
+        "them with the paper's Table 3.",
+    )
+    parser.add_argument(
+        "--controller",
+        default="all",
+        choices=[*CONTROLLERS, "all"],
+        help="which controller to tune (default: all)",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="arm, scenarios, requirements, bounds and solver options",
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting, e.g. requirements.undershoot=10 (repeatable)",
+    )
+    parser.add_argument("--format", default="text", choices=["text", "json", "markdown"])
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        help="write gains.toml, report.md, report.json and response plots into DIR",
+    )
+    parser.add_argument("--force", action="store_true", help="overwrite results in --out")
+    parser.add_argument("--seed", type=int, help="seed of the global first stage")
+    parser.add_argument(
+        "--monte-carlo",
+        type=int,
+        default=50,
+        metavar="N",
+        help="random arms (+-10 %% parameters) to check the tuned gains on "
+        "(default 50; 0 to skip)",
+    )
+    parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except UsageError as exc:
+        return usage_error(_PROG, exc)
+    try:
+        settings: dict[str, Any] = read_settings(args.config) if args.config else {}
+        for item in args.sets:
+            key, sep, value = item.partition("=")
+            if not sep or not key.strip():
+                raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
+            settings[key.strip()] = _value(value)
+        if args.seed is not None:
+            settings["solver.seed"] = args.seed
+        controller = settings.pop("controller", None)
+        if controller is not None and args.controller != "all" and controller != args.controller:
+            raise UsageError(
+                f"--controller {args.controller} conflicts with the config's "
+                f"controller = {controller!r}"
+            )
+        names = (
+            list(CONTROLLERS)
+            if (controller or args.controller) == "all"
+            else [controller or args.controller]
+        )
+        problems = [TuningProblem.from_settings(settings, controller=name) for name in names]
+        if args.monte_carlo < 0:
+            raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
+        out = Path(args.out) if args.out else None
+        if out is not None and out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out} exists and is not a directory")
+        if out is not None and not args.force:
+            existing = [p for p in _outputs(out, names) if p.exists()]
+            if existing:
+                raise UsageError(
+                    f"{existing[0]} exists; use --force to overwrite results in {out}"
+                )
+    except (UsageError, ValueError, TypeError) as exc:
+        return usage_error(_PROG, exc)
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    lim = problems[0].requirements.tau_max
+    progress(
+        f"controlarm.tune: {', '.join(n.upper() for n in names)} on the "
+        f"{problems[0].arm.n_links}-link arm; torque limit {lim:g} N m per joint"
+    )
+    t0 = time.perf_counter()
+    results = []
+    try:
+        for problem in problems:
+            results.append(
+                tune(
+                    problem,
+                    progress=progress,
+                    monte_carlo=args.monte_carlo,
+                    bound=not args.no_bound,
+                )
+            )
+    except KeyboardInterrupt:
+        progress("interrupted")
+        if not results:
+            return 1
+    progress(f"done in {time.perf_counter() - t0:.1f} s")
+    print(render_results(results, args.format))
+    if out is not None:
+        for path in _write_results(out, results):
+            progress(f"wrote {path}")
+    return 0 if all(r.success for r in results) and len(results) == len(problems) else 1
