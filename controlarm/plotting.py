@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from controlarm._validation import as_per_link
+from controlarm._typing import PerLink
+from controlarm._validation import as_per_link, renamed_keywords
 from controlarm.metrics import LinkMetrics, StepEnvelope, StepMetrics, step_metrics
 from controlarm.metrics._signals import _joint_outputs, _response_arrays
 
@@ -227,12 +228,13 @@ def _bottom_axes(grid: tuple[list[Figure], list[Axes]], layout: Layout) -> list[
     return grid[1][-1:] if layout == "rows" else grid[1]
 
 
+@renamed_keywords(limits="tau_max")
 def plot_torques(
     results: Mapping[str, Any],
     *,
     links: Sequence[int] | None = None,
     layout: Layout = "rows",
-    limits: float | Sequence[float] | None = None,
+    tau_max: PerLink | None = None,
     figsize: tuple[float, float] | None = None,
     pyplot: bool = False,
 ) -> Figure | list[Figure]:
@@ -246,9 +248,10 @@ def plot_torques(
         0-based links to plot (default all).
     layout : {"rows", "figures"}
         One figure with a row per link, or one figure per link.
-    limits : float or sequence of float, optional
-        Torque limit (N m), the same for every link or one per link, drawn
-        as dotted lines at +-limit labelled ``"Torque limit"``.
+    tau_max : float or sequence of float, optional
+        Torque limit (N m), the same for every link or one per link (as the
+        controllers' ``tau_max``), drawn as dotted lines at +-tau_max
+        labelled ``"Torque limit"``.
     figsize : (float, float), optional
         Size of each figure, inches.
     pyplot : bool
@@ -264,8 +267,8 @@ def plot_torques(
     n = _same_link_count(names)
     chosen = _select_links(links, n)
     lims: list[float | None] = [None] * n
-    if limits is not None:
-        lims = [float(v) for v in as_per_link("limits", limits, n, minimum=0.0, strict=True)]
+    if tau_max is not None:
+        lims = [float(v) for v in as_per_link("tau_max", tau_max, n, minimum=0.0, strict=True)]
 
     grid = _axes_grid(len(chosen), layout, figsize, pyplot)
     for ax, i in zip(grid[1], chosen, strict=True):

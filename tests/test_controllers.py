@@ -155,7 +155,31 @@ def test_saturation_block():
     sat = controlarm.saturation([1.0, 2.0])
     assert_allclose(sat.output(0, [], [5.0, -5.0]), [1.0, -2.0])
     assert_allclose(sat.output(0, [], [0.5, -1.5]), [0.5, -1.5])
-    assert_allclose(sat.output(0, [], [5.0, 5.0], params={"sat.limit": [3.0, 3.0]}), [3, 3])
+    assert_allclose(sat.output(0, [], [5.0, 5.0], params={"sat.tau_max": [3.0, 3.0]}), [3, 3])
+    assert_allclose(controlarm.saturation(tau_max=2.0, n=2).output(0, [], [5.0, -5.0]), [2, -2])
+
+
+def test_saturation_old_keyword_names_tau_max():
+    with pytest.raises(TypeError, match="old keyword 'limit'; it is now 'tau_max'"):
+        controlarm.saturation(limit=100.0, n=3)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: controlarm.pd(50.0, 10.0, n=3, tau_max=40.0),
+        lambda: controlarm.pid(50.0, 1.0, 10.0, n=3, tau_max=40.0),
+        lambda: controlarm.fuzzy_pd(20.0, 10.0, n=3, tau_max=40.0),
+        lambda: controlarm.computed_torque(controlarm.planar_arm(), 100.0, 20.0, tau_max=40.0),
+    ],
+    ids=["pd", "pid", "fuzzy_pd", "computed_torque"],
+)
+def test_options_say_saturation_and_name_it_for_the_old_key(make):
+    ctrl = make()
+    assert ctrl.options["saturation"] is True
+    assert ctrl.with_options(tau_max=None).options["saturation"] is False
+    with pytest.raises(KeyError, match="'torque_limit' is now 'saturation'"):
+        ctrl.options["torque_limit"]
 
 
 def test_smoothed_controller_is_close_but_differentiable():

@@ -90,16 +90,21 @@ def test_per_link_envelopes(results):
 
 
 def test_torques(results, tmp_path):
-    fig = plot_torques(results, limits=40.0)
+    fig = plot_torques(results, tau_max=40.0)
     assert len(fig.axes) == 3
     assert [ax.get_title() for ax in fig.axes] == ["Link 1", "Link 2", "Link 3"]
     assert _labels(fig.axes[0]) == ["PD", "PID", "Torque limit", "_nolegend_"]
     assert fig.axes[0].get_ylabel() == "tau[0] (N m)"
     fig.savefig(tmp_path / "torques.png")
-    figs = plot_torques(results, layout="figures", limits=[40.0, 30.0, 20.0])
+    figs = plot_torques(results, layout="figures", tau_max=[40.0, 30.0, 20.0])
     assert len(figs) == 3
-    with pytest.raises(ValueError, match="limits must have 3 entries"):
-        plot_torques(results, limits=[1.0, 2.0])
+    with pytest.raises(ValueError, match="tau_max must have 3 entries"):
+        plot_torques(results, tau_max=[1.0, 2.0])
+
+
+def test_torques_old_keyword_names_tau_max(results):
+    with pytest.raises(TypeError, match="old keyword 'limits'; it is now 'tau_max'"):
+        plot_torques(results, limits=40.0)
 
 
 def test_step_metrics_marks(results, tmp_path):

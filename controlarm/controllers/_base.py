@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import casadi as ca
 import numpy as np
@@ -13,7 +13,32 @@ from .._validation import as_per_link
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ..blocks._ops import clip
 
-__all__ = ["ControllerIOSystem", "ControllerSignals", "link_count", "make_controller"]
+__all__ = [
+    "ControllerIOSystem",
+    "ControllerOptions",
+    "ControllerSignals",
+    "link_count",
+    "make_controller",
+]
+
+RENAMED_OPTIONS = {"torque_limit": "saturation"}
+"""Keys of :attr:`ControllerIOSystem.options` renamed for one word per thing: old -> new."""
+
+
+class ControllerOptions(dict):
+    """The structural options of a controller: a dict whose old keys name the new ones.
+
+    ``options["torque_limit"]`` raises ``KeyError`` saying it is now
+    ``options["saturation"]``; every other key behaves as in a dict.
+    """
+
+    def __missing__(self, key: object) -> NoReturn:
+        if key in RENAMED_OPTIONS:
+            raise KeyError(
+                f"controller option {key!r} is now {RENAMED_OPTIONS[key]!r} "
+                f"(options[{RENAMED_OPTIONS[key]!r}]: whether the output is limited to tau_max)"
+            )
+        raise KeyError(key)
 
 
 def link_count(n: int | None, **gains: Any) -> int:
@@ -92,7 +117,8 @@ class ControllerIOSystem(CasadiIOSystem):
     n_links : int
     options : dict
         The structural options the controller was built with (derivative
-        mode, anti-windup, ...), for reports.
+        mode, anti-windup, ``"saturation"``: whether the output is limited
+        to ``tau_max``, ...), for reports.
 
     Examples
     --------
@@ -120,7 +146,7 @@ class ControllerIOSystem(CasadiIOSystem):
                 f"(it has {known})"
             )
         self.n_links = n
-        self.options = dict(options)
+        self.options = ControllerOptions(options)
         self._factory = factory
         self._tunable = tuple(tunable)
         super().__init__(block)

@@ -190,7 +190,7 @@ def fuzzy_pd(
         {
             "fuzzy": fis.name,
             "clip_inputs": clip_inputs,
-            "torque_limit": tau_max is not None,
+            "saturation": tau_max is not None,
             "gravity_compensation": False,
         },
         lambda **ch: fuzzy_pd(**(args | ch)),

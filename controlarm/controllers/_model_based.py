@@ -172,7 +172,7 @@ def computed_torque(
     return ControllerIOSystem(
         block,
         n,
-        {"computed_torque": True, "torque_limit": tau_max is not None},
+        {"computed_torque": True, "saturation": tau_max is not None},
         lambda **ch: computed_torque(**(args | ch)),
         tunable=("kp", "kd"),
     )

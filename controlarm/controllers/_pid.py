@@ -143,7 +143,7 @@ def _build(
     options = {
         "derivative": derivative,
         "anti_windup": anti_windup,
-        "torque_limit": tau_max is not None,
+        "saturation": tau_max is not None,
         "gravity_compensation": gravity is not None,
     }
     args = {

@@ -2,34 +2,35 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
-from .._validation import as_per_link
+from .._typing import PerLink
+from .._validation import as_per_link, renamed_keywords
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ..blocks._ops import clip
 
 __all__ = ["saturation"]
 
 
+@renamed_keywords(limit="tau_max")
 def saturation(
-    limit: Any,
+    tau_max: PerLink,
     *,
     n: int | None = None,
     inputs: str = "u",
     outputs: str = "tau",
     name: str = "sat",
 ) -> CasadiIOSystem:
-    """Elementwise saturation ``y_i = clip(u_i, -limit_i, limit_i)``.
+    """Elementwise saturation ``y_i = clip(u_i, -tau_max_i, tau_max_i)``.
 
     Parameters
     ----------
-    limit : float or sequence of float
-        Positive limit per channel (parameter ``"<name>.limit"``).
+    tau_max : float or sequence of float
+        Positive limit per channel, N m for torques (parameter
+        ``"<name>.tau_max"``, the word the controllers use for their limit).
     n : int, optional
-        Number of channels when ``limit`` is a scalar (default 1).
+        Number of channels when ``tau_max`` is a scalar (default 1).
     inputs, outputs : str
         Signal base names: inputs ``u[i]`` and outputs ``tau[i]`` by default.
     name : str
@@ -42,24 +43,24 @@ def saturation(
     (['u[0]', 'u[1]', 'u[2]'], 'tau[0]')
     """
     if n is None:
-        n = 1 if np.ndim(limit) == 0 else len(limit)
-    lim_default = as_per_link("limit", limit, n, minimum=0, strict=True)
+        n = 1 if np.ndim(tau_max) == 0 else len(tau_max)
+    lim_default = as_per_link("tau_max", tau_max, n, minimum=0, strict=True)
     t = ca.SX.sym("t")
     u = ca.SX.sym("u", n)
-    lim = ca.SX.sym("limit", n)
+    lim = ca.SX.sym("tau_max", n)
     block = SymbolicBlock.from_expressions(
         name,
         t=t,
         x=ca.SX(0, 1),
         u=u,
-        p={"limit": lim},
-        defaults={"limit": lim_default},
+        p={"tau_max": lim},
+        defaults={"tau_max": lim_default},
         xdot=ca.SX(0, 1),
         y=clip(u, -lim, lim),
         inputs=[f"{inputs}[{i}]" for i in range(n)],
         outputs=[f"{outputs}[{i}]" for i in range(n)],
         states=[],
-        docs={"limit": "saturation limit per channel"},
+        docs={"tau_max": "saturation limit per channel"},
         doc="saturation",
     )
     return CasadiIOSystem(block)
