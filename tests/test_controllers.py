@@ -78,6 +78,20 @@ def test_gravity_compensation_adds_g(paper_arm):
     pdg = controlarm.gravity_compensation(paper_arm, controlarm.pd(50.0, 5.0, n=3))
     assert_allclose(law(pdg, q + 0.1, q, np.zeros(3)), 5.0 + g, rtol=1e-13)
     assert pdg.options["gravity_compensation"]
+    # the same feed-forward given to the factory as arm=
+    direct = controlarm.pd(50.0, 5.0, n=3, arm=paper_arm)
+    assert_allclose(law(direct, q + 0.1, q, np.zeros(3)), 5.0 + g, rtol=1e-13)
+    pidg = controlarm.pid(50.0, 0.0, 5.0, n=3, arm=paper_arm.arm_params)
+    assert_allclose(law(pidg, q + 0.1, q, np.zeros(3), np.zeros(3)), 5.0 + g, rtol=1e-13)
+
+
+def test_gravity_compensation_takes_pd_and_pid_only(paper_arm):
+    # a fuzzy_pd's arm= sets its default output gain, not a feed-forward: no silent rebuild
+    fuzzy = controlarm.fuzzy_pd(20.0, 10.0, n=3)
+    with pytest.raises(TypeError, match="cannot take a gravity feed-forward"):
+        controlarm.gravity_compensation(paper_arm, fuzzy)
+    with pytest.raises(TypeError, match="got str"):
+        controlarm.gravity_compensation(paper_arm, "pd")
 
 
 def test_computed_torque_law(paper_arm):
@@ -157,11 +171,6 @@ def test_saturation_block():
     assert_allclose(sat.output(0, [], [0.5, -1.5]), [0.5, -1.5])
     assert_allclose(sat.output(0, [], [5.0, 5.0], params={"sat.tau_max": [3.0, 3.0]}), [3, 3])
     assert_allclose(controlarm.saturation(tau_max=2.0, n=2).output(0, [], [5.0, -5.0]), [2, -2])
-
-
-def test_saturation_old_keyword_names_tau_max():
-    with pytest.raises(TypeError, match="old keyword 'limit'; it is now 'tau_max'"):
-        controlarm.saturation(limit=100.0, n=3)
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,7 @@ def test_default_ku_holds_the_arm_in_its_worst_pose():
     p = controlarm.ArmParams.paper()
     g_max = controlarm.planar_arm(p).gravity(np.zeros(3))  # stretched horizontally
     assert_allclose(controlarm.default_ku(p), 4 * g_max, rtol=1e-12)
+    assert_allclose(controlarm.default_ku(arm=controlarm.planar_arm(p)), 4 * g_max, rtol=1e-12)
     ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
     # error saturated, arm at rest: the torque is twice what holds the arm
     assert_allclose(law(ctrl, np.ones(3), np.zeros(3), np.zeros(3)), 2 * g_max, rtol=1e-12)

@@ -102,11 +102,6 @@ def test_torques(results, tmp_path):
         plot_torques(results, tau_max=[1.0, 2.0])
 
 
-def test_torques_old_keyword_names_tau_max(results):
-    with pytest.raises(TypeError, match="old keyword 'limits'; it is now 'tau_max'"):
-        plot_torques(results, limits=40.0)
-
-
 def test_step_metrics_marks(results, tmp_path):
     resp = results["PD"]
     fig = plot_step_metrics(resp, step_metrics(resp))

@@ -7,7 +7,9 @@ from typing import TYPE_CHECKING, Any
 import control as ct
 import numpy as np
 
-from ..arm import ArmParams, planar_arm
+from .._typing import ArmLike
+from .._validation import renamed_keywords
+from ..arm import ArmParams, PlanarArm, planar_arm
 from ..simulation import simulate
 
 if TYPE_CHECKING:
@@ -16,8 +18,9 @@ if TYPE_CHECKING:
 __all__ = ["open_loop_response", "plot_open_loop"]
 
 
+@renamed_keywords(params="arm")
 def open_loop_response(
-    params: ArmParams | None = None,
+    arm: ArmLike | None = None,
     *,
     duration: float = 5.0,
     dt: float = 0.001,
@@ -27,8 +30,9 @@ def open_loop_response(
 
     Parameters
     ----------
-    params : ArmParams, optional
-        Arm parameters; default Table 2.
+    arm : PlanarArm or ArmParams, optional
+        The arm (a system from :func:`controlarm.planar_arm`, simulated as it
+        is, or its parameters); default Table 2.
     duration : float
         Simulated time, s.
     dt : float
@@ -52,7 +56,10 @@ def open_loop_response(
         raise ValueError(f"duration must be positive, got {duration}")
     if not (np.isfinite(dt) and 0 < dt <= duration):
         raise ValueError(f"dt must be in (0, duration], got {dt}")
-    arm = planar_arm(params)
+    if not isinstance(arm, PlanarArm):
+        if arm is not None and not isinstance(arm, ArmParams):
+            raise TypeError(f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__}")
+        arm = planar_arm(arm)
     n = arm.n_links
     q0 = np.broadcast_to(np.asarray(initial_angles, dtype=float), (n,))
     timepts = np.linspace(0.0, duration, round(duration / dt) + 1)

@@ -7,8 +7,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._validation import as_per_link
-from ..arm import ArmParams
+from .._typing import ArmLike
+from .._validation import as_per_link, renamed_keywords
+from ..arm import ArmParams, PlanarArm
 from ..blocks._ops import clip
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
@@ -16,7 +17,8 @@ from ._base import ControllerIOSystem, ControllerSignals, link_count, make_contr
 __all__ = ["default_ku", "fuzzy_pd"]
 
 
-def default_ku(params: ArmParams | None = None) -> np.ndarray:
+@renamed_keywords(params="arm")
+def default_ku(arm: ArmLike | None = None) -> np.ndarray:
     """Default output gain: four times the largest gravity torque of each joint, N m.
 
     The largest ``|g_i(q)|`` is reached with the arm stretched horizontally
@@ -30,15 +32,30 @@ def default_ku(params: ArmParams | None = None) -> np.ndarray:
 
     Parameters
     ----------
-    params : ArmParams, optional
+    arm : PlanarArm or ArmParams, optional
         The arm (default Table 2).
 
     Returns
     -------
     ndarray (n,)
         Output gain per link, N m.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> controlarm.default_ku().round(2).tolist()
+    [117.72, 58.86, 19.62]
+    >>> controlarm.default_ku(controlarm.planar_arm()).round(2).tolist()
+    [117.72, 58.86, 19.62]
     """
-    p = ArmParams.paper() if params is None else params
+    if arm is None:
+        p = ArmParams.paper()
+    elif isinstance(arm, PlanarArm):
+        p = arm.arm_params
+    elif isinstance(arm, ArmParams):
+        p = arm
+    else:
+        raise TypeError(f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__}")
     m = np.array(p.masses, float)
     m[-1] += p.payload
     L = np.array(p.lengths, float)
@@ -57,7 +74,7 @@ def fuzzy_pd(
     name: str = "flc",
     clip_inputs: bool = True,
     tau_max: Any = None,
-    arm: ArmParams | None = None,
+    arm: ArmLike | None = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Fuzzy PD controller per link: a two-input Sugeno FIS between gains.
@@ -105,8 +122,10 @@ def fuzzy_pd(
     clip_inputs : bool
     tau_max : float or sequence, optional
         Torque limit per joint, N m.
-    arm : ArmParams, optional
-        The arm whose gravity sets the default ``ku`` (default Table 2).
+    arm : PlanarArm or ArmParams, optional
+        The arm whose gravity sets the default ``ku`` (default Table 2); it
+        is not a feed-forward (:func:`~controlarm.gravity_compensation`
+        takes pd and pid only).
     smooth : float
         Smoothing width of the clipping (optimisers only).
 

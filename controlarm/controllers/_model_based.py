@@ -56,14 +56,21 @@ def gravity_compensation(
     True
     """
     if controller is not None:
-        if (
-            not isinstance(controller, ControllerIOSystem)
-            or "gravity_compensation" not in controller.options
-        ):
-            raise TypeError("controller must come from controlarm.pd or controlarm.pid")
+        # pd and pid add the feed-forward themselves (their arm=); a fuzzy_pd's arm= only
+        # sets its default output gain, so it must not be rebuilt with one here
+        if not isinstance(controller, ControllerIOSystem):
+            raise TypeError(
+                "controller must come from controlarm.pd or controlarm.pid, got "
+                f"{type(controller).__name__}"
+            )
+        if "gravity_compensation" not in controller.options or "fuzzy" in controller.options:
+            raise TypeError(
+                f"controller must come from controlarm.pd or controlarm.pid; {controller.name!r} "
+                f"(options {dict(controller.options)}) cannot take a gravity feed-forward"
+            )
         if tau_max is not None:
             raise ValueError("give the torque limit to the controller, not to the feed-forward")
-        changes: dict[str, Any] = {"gravity": arm}
+        changes: dict[str, Any] = {"arm": arm}
         if name is not None:
             changes["name"] = name
         return controller.with_options(**changes)

@@ -7,7 +7,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._validation import as_per_link, did_you_mean
+from .._validation import as_per_link, did_you_mean, renamed_keywords
 from ..blocks._ops import smooth_abs, step_gate
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
 from ._model_terms import gravity_terms
@@ -40,7 +40,7 @@ def _build(
     anti_windup: str,
     kb: Any,
     setpoint_weight: Any,
-    gravity: Any,
+    arm: Any,
     smooth: float,
 ) -> ControllerIOSystem:
     n = link_count(n, kp=kp, ki=ki, kd=kd)
@@ -92,8 +92,8 @@ def _build(
         xs.insert(0, xi)
         labels = [f"xi[{i}]" for i in range(n)] + labels
         u = u + params["ki"] * xi
-    if gravity is not None:
-        g, theta, theta_defaults = gravity_terms(gravity, sig.q)
+    if arm is not None:
+        g, theta, theta_defaults = gravity_terms(arm, sig.q)
         u = u + g
         params |= theta
         defaults |= theta_defaults
@@ -144,7 +144,7 @@ def _build(
         "derivative": derivative,
         "anti_windup": anti_windup,
         "saturation": tau_max is not None,
-        "gravity_compensation": gravity is not None,
+        "gravity_compensation": arm is not None,
     }
     args = {
         "kp": kp,
@@ -158,18 +158,20 @@ def _build(
         "anti_windup": anti_windup,
         "kb": kb,
         "setpoint_weight": setpoint_weight,
-        "gravity": gravity,
+        "arm": arm,
         "smooth": smooth,
     }
 
-    def factory(**changes: Any) -> ControllerIOSystem:
+    @renamed_keywords(gravity="arm")
+    def with_options(**changes: Any) -> ControllerIOSystem:
         return _build(kind, **(args | changes))
 
     return ControllerIOSystem(
-        block, n, options, factory, tunable=("kp", "ki", "kd") if has_i else ("kp", "kd")
+        block, n, options, with_options, tunable=("kp", "ki", "kd") if has_i else ("kp", "kd")
     )
 
 
+@renamed_keywords(gravity="arm")
 def pid(
     kp: Any,
     ki: Any,
@@ -183,7 +185,7 @@ def pid(
     anti_windup: str = "none",
     kb: Any = None,
     setpoint_weight: Any = 1.0,
-    gravity: Any = None,
+    arm: Any = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Decentralised PID controller, one loop per link (the paper's eq. 19).
@@ -207,7 +209,7 @@ def pid(
       ``e + kb (tau - u)``, by default with the tracking time
       ``T_t = sqrt(T_i T_d)``, i.e. ``kb = 1 / sqrt(ki kd)`` (``1 / kp`` when
       ``ki kd = 0``);
-    * ``gravity``: an arm (or :class:`~controlarm.ArmParams`) whose ``g(q)`` is
+    * ``arm``: an arm (or :class:`~controlarm.ArmParams`) whose ``g(q)`` is
       added as feed-forward before the limit (see
       :func:`~controlarm.gravity_compensation`).
 
@@ -232,8 +234,9 @@ def pid(
     kb : float or sequence, optional
         Back-calculation gain.
     setpoint_weight : float or sequence
-    gravity : PlanarArm or ArmParams, optional
-        Model for gravity feed-forward.
+    arm : PlanarArm or ArmParams, optional
+        An arm (or ArmParams) whose ``g(q)`` is added as feed-forward; its
+        values become the parameters ``"<name>.model_*"``.
     smooth : float
         Width of smooth approximations of the limit and the anti-windup
         switch, for optimisers only; 0 (default) is the exact law.
@@ -266,11 +269,12 @@ def pid(
         anti_windup=anti_windup,
         kb=kb,
         setpoint_weight=setpoint_weight,
-        gravity=gravity,
+        arm=arm,
         smooth=smooth,
     )
 
 
+@renamed_keywords(gravity="arm")
 def pd(
     kp: Any,
     kd: Any,
@@ -281,7 +285,7 @@ def pd(
     filter_time: Any = 0.01,
     tau_max: Any = None,
     setpoint_weight: Any = 1.0,
-    gravity: Any = None,
+    arm: Any = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Decentralised PD controller, one loop per link (the paper's eq. 18).
@@ -292,13 +296,13 @@ def pd(
 
     the derivative taken on the measurement. The options are those of
     :func:`pid` without the integrator: ``derivative="error"`` with a
-    first-order filter, ``setpoint_weight``, ``tau_max``, ``gravity``.
+    first-order filter, ``setpoint_weight``, ``tau_max``, ``arm``.
 
     Parameters
     ----------
     kp, kd : float or sequence of float
         Gains per link, N m/rad and N m s/rad.
-    n, name, derivative, filter_time, tau_max, setpoint_weight, gravity, smooth
+    n, name, derivative, filter_time, tau_max, setpoint_weight, arm, smooth
         As for :func:`pid`.
 
     Returns
@@ -326,6 +330,6 @@ def pd(
         anti_windup="none",
         kb=None,
         setpoint_weight=setpoint_weight,
-        gravity=gravity,
+        arm=arm,
         smooth=smooth,
     )

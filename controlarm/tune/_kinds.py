@@ -74,7 +74,7 @@ def _feedforward(problem: TuningProblem) -> ArmParams | None:
 
 def _build_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
     lim = problem.requirements.tau_max
-    return pd(g["kp"], g["kd"], tau_max=lim, gravity=_feedforward(problem), smooth=smooth)
+    return pd(g["kp"], g["kd"], tau_max=lim, arm=_feedforward(problem), smooth=smooth)
 
 
 def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
@@ -84,7 +84,7 @@ def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOS
         g["kd"],
         tau_max=problem.requirements.tau_max,
         anti_windup=problem.anti_windup,
-        gravity=_feedforward(problem),
+        arm=_feedforward(problem),
         smooth=smooth,
     )
 

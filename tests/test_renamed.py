@@ -1,0 +1,67 @@
+"""One word for one thing: every old spelling of a public name is rejected, naming the new one.
+
+The torque limit is ``tau_max``, the arm is ``arm`` (``params`` is a parameter
+dict, as in python-control).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import controlarm
+from controlarm.plotting import plot_torques
+
+# (call with the old keyword, the function's name, old keyword, new keyword)
+OLD_KEYWORDS = [
+    (lambda: controlarm.saturation(limit=100.0, n=3), "saturation", "limit", "tau_max"),
+    (lambda: plot_torques({}, limits=40.0), "plot_torques", "limits", "tau_max"),
+    (lambda: controlarm.pd(50.0, 10.0, n=3, gravity=None), "pd", "gravity", "arm"),
+    (lambda: controlarm.pid(50.0, 1.0, 10.0, n=3, gravity=None), "pid", "gravity", "arm"),
+    (
+        lambda: controlarm.pd(50.0, 10.0, n=3).with_options(gravity=None),
+        "with_options",
+        "gravity",
+        "arm",
+    ),
+    (lambda: controlarm.default_ku(params=None), "default_ku", "params", "arm"),
+    (
+        lambda: controlarm.open_loop_response(params=None),
+        "open_loop_response",
+        "params",
+        "arm",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("call", "function", "old", "new"),
+    OLD_KEYWORDS,
+    ids=[f"{f}-{old}" for _, f, old, _ in OLD_KEYWORDS],
+)
+def test_old_keyword_is_rejected_naming_the_new_one(call, function, old, new):
+    with pytest.raises(
+        TypeError, match=rf"{function}\(\) got the old keyword '{old}'; it is now '{new}'"
+    ):
+        call()
+
+
+def test_arm_is_a_system_or_its_params(paper_arm):
+    params = paper_arm.arm_params
+    assert_allclose(controlarm.default_ku(paper_arm), controlarm.default_ku(params), rtol=0)
+    a = controlarm.open_loop_response(paper_arm, duration=0.2, dt=0.01)
+    b = controlarm.open_loop_response(arm=params, duration=0.2, dt=0.01)
+    assert_allclose(a.outputs, b.outputs, rtol=0, atol=0)
+    with pytest.raises(TypeError, match="arm must be a PlanarArm or ArmParams, got dict"):
+        controlarm.open_loop_response({"m": 1.0})
+    with pytest.raises(TypeError, match="arm must be a PlanarArm or ArmParams, got dict"):
+        controlarm.default_ku({"m": 1.0})
+
+
+def test_gravity_feed_forward_is_arm(paper_arm):
+    q = np.array([0.3, -0.2, 0.5])
+    ctrl = controlarm.pd(50.0, 5.0, n=3, arm=paper_arm)
+    assert ctrl.options["gravity_compensation"] is True
+    u = np.concatenate([q, q, np.zeros(3)])
+    assert_allclose(ctrl.output(0.0, [], u), paper_arm.gravity(q), rtol=1e-13)
