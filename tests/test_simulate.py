@@ -323,3 +323,27 @@ def test_runner_pool_is_bounded_by_memory(pid_loop):
     huge = pool.get(block, np.linspace(0, 1, 100_000), CVODES(), None, True)
     assert huge.nbytes > pool.max_bytes
     assert len(pool) <= len(grids)
+
+
+def _final_q(resp):
+    return resp.outputs[:3, -1]
+
+
+def test_batch_summaries_replace_the_signals(pid_loop):
+    T = np.linspace(0, 1, 101)
+    params = [{"pid.kp": [90.0, 100.0, 75.0 + k]} for k in range(11)]
+    params[4] = {"pid.kp": [-5000.0, -5000.0, -5000.0]}
+    full = controlarm.simulate_batch(pid_loop, T, 1.0, params=params, errors="mask", workers=1)
+    for workers in (1, 2):
+        summed = controlarm.simulate_batch(
+            pid_loop, T, 1.0, params=params, errors="mask", workers=workers, summary=_final_q
+        )
+        assert summed.outputs is None
+        assert len(summed) == 11
+        assert summed.failed.tolist() == full.failed.tolist()
+        assert summed.summaries[4] is None
+        for k in (0, 3, 10):
+            assert type(summed.summaries[k]) is np.ndarray  # not python-control's NamedSignal
+            assert_allclose(summed.summaries[k], full.outputs[k, :3, -1], rtol=0, atol=0)
+        with pytest.raises(TypeError, match="kept its summaries"):
+            summed[0]

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import control as ct
@@ -13,7 +13,7 @@ import numpy as np
 from ..blocks import SymbolicBlock, compile_system
 from ._inputs import as_grid, as_inputs, as_state, input_segments
 from ._methods import CVODES, method_options
-from ._parallel import Failure, run_forked, run_on_executor, shared_array
+from ._parallel import Failure, Shipped, run_forked, run_on_executor, shared_array, ship
 from ._runner import RUNNERS, Stack, run_stack
 
 __all__ = ["CHUNK", "STACK", "BatchResponse", "simulate_batch"]
@@ -36,9 +36,10 @@ class BatchResponse:
     Attributes
     ----------
     time : ndarray (N,)
-    outputs : ndarray (B, noutputs, N)
+    outputs : ndarray (B, noutputs, N) or None
+        None when the batch kept ``summaries`` instead.
     states : ndarray (B, nstates, N) or None
-        Only with ``return_states=True``.
+        Only with ``return_states=True`` (and no summary).
     inputs : ndarray (B, ninputs, N)
     params : tuple of dict
         The parameter overrides of each simulation.
@@ -48,13 +49,15 @@ class BatchResponse:
         Why each simulation failed (``errors="mask"``), None where it did not.
     failed : ndarray of bool (B,)
         Which simulations failed (their rows are NaN).
+    summaries : tuple or None
+        With ``summary=``: its value for each simulation (None where it failed).
 
     Indexing gives the k-th response as a ``control.TimeResponseData``, so
     :func:`controlarm.step_metrics` and plots take it unchanged.
     """
 
     time: np.ndarray
-    outputs: np.ndarray
+    outputs: np.ndarray | None
     states: np.ndarray | None
     inputs: np.ndarray
     params: tuple[dict, ...]
@@ -63,6 +66,7 @@ class BatchResponse:
     input_labels: tuple[str, ...]
     sysname: str
     errors: tuple[str | None, ...] = ()
+    summaries: tuple[Any, ...] | None = None
 
     @property
     def failed(self) -> np.ndarray:
@@ -72,9 +76,11 @@ class BatchResponse:
         return np.array([e is not None for e in self.errors], dtype=bool)
 
     def __len__(self) -> int:
-        return self.outputs.shape[0]
+        return len(self.params)
 
     def __getitem__(self, k: int) -> ct.TimeResponseData:
+        if self.outputs is None:
+            raise TypeError("this batch kept its summaries, not the responses (summary=...)")
         k = range(len(self))[k]
         return ct.TimeResponseData(
             self.time,
@@ -151,33 +157,72 @@ class _Batch:
         )
 
 
+@dataclass(frozen=True)
+class _Job:
+    """What a worker does with each simulation besides integrating it."""
+
+    return_states: bool
+    mask: bool  # failed simulations become NaN rows instead of an error
+    summary: Callable[[ct.TimeResponseData], Any] | None  # kept instead of the signals
+
+
+@dataclass
+class _Part:
+    """What a worker returns: signals (rows of the batch) or summaries, and failures."""
+
+    Y: np.ndarray | None
+    X: np.ndarray | None
+    failures: list[Failure]
+    summaries: dict[int, Any]
+
+
+def _response(batch: _Batch, k: int, Y: np.ndarray, X: np.ndarray | None) -> ct.TimeResponseData:
+    """Simulation ``k`` of the batch (signals ``Y``, ``X``) as python-control labels it."""
+    block = batch.block
+    return ct.TimeResponseData(
+        batch.T,
+        Y,
+        X,
+        batch.inputs[k],
+        output_labels=list(block.outputs),
+        input_labels=list(block.inputs),
+        state_labels=list(block.states) if X is not None else None,
+        sysname=block.name,
+        title=f"Input/output response for {block.name}",
+    )
+
+
 def _run_stacks(
     batch: _Batch,
     starts: Sequence[int],
-    Y: np.ndarray,
-    X: np.ndarray | None,
-    mask: bool,
-) -> list[Failure]:
-    """Run the stacks of ``batch`` that begin at ``starts`` into ``Y`` and ``X``
-    (one row per simulation of the batch); the failures, by simulation index."""
+    job: _Job,
+    Y: np.ndarray | None = None,
+    X: np.ndarray | None = None,
+) -> _Part:
+    """Run the stacks of ``batch`` that begin at ``starts``: into ``Y`` and ``X`` (one
+    row per simulation of the batch), or, with a summary, through a stack-sized
+    buffer into summaries. Failures and summaries are keyed by simulation index."""
     B = len(batch)
     ny, nx, N = batch.block.noutputs, batch.block.nstates, batch.T.size
+    keep = job.summary is None
     pad_Y = np.empty((STACK, ny, N))
-    pad_X = np.empty((STACK, nx, N)) if X is not None else None
-    failures: list[Failure] = []
+    pad_X = np.empty((STACK, nx, N)) if job.return_states else None
+    part = _Part(Y, X, [], {})
     for j, c in enumerate(starts):
         stack = batch.stack(c)
         n = min(STACK, B - c)
-        whole = n == STACK
+        whole = keep and n == STACK
         Yc = Y[c : c + STACK] if whole else pad_Y
-        Xc = (X[c : c + STACK] if whole else pad_X) if X is not None else None
+        Xc = (X[c : c + STACK] if whole else pad_X) if job.return_states else None
         runner = RUNNERS.get(
             batch.block, batch.T, batch.method, batch.codegen, stack.constant, STACK
         )
+        failed_here: set[int] = set()
 
-        def failed(k: int, msg: str, c: int = c, n: int = n) -> None:
+        def failed(k: int, msg: str, c: int = c, n: int = n, seen: set = failed_here) -> None:
             if k < n:  # not a padding copy
-                failures.append((batch.first + c + k, msg))
+                part.failures.append((batch.first + c + k, msg))
+                seen.add(k)
 
         run_stack(
             runner,
@@ -185,25 +230,33 @@ def _run_stacks(
             Yc,
             Xc,
             copy_inputs=j == 0 or not batch.shared_inputs,  # shared inputs: once per worker
-            failures=failed if mask else None,
+            failures=failed if job.mask else None,
         )
-        if not whole:
+        if not keep:
+            for i in range(n):
+                if i not in failed_here:
+                    resp = _response(batch, c + i, Yc[i], None if Xc is None else Xc[i])
+                    value = job.summary(resp)
+                    if isinstance(value, np.ndarray):  # python-control's NamedSignal
+                        value = np.asarray(value)  # does not survive pickling: plain arrays
+                    part.summaries[batch.first + c + i] = value
+        elif not whole:
             Y[c : c + n] = pad_Y[:n]
             if X is not None:
                 X[c : c + n] = pad_X[:n]
-    return failures
+    return part
 
 
-def _simulate_chunk(
-    job: tuple[_Batch, bool, bool],
-) -> tuple[np.ndarray, np.ndarray | None, list[Failure]]:
-    """An executor's task: every stack of a part of a batch, results returned."""
-    batch, return_states, mask = job
+def _simulate_chunk(block: Shipped, task: tuple[_Batch, _Job]) -> _Part:
+    """An executor's task: every stack of a part of a batch, its results returned."""
+    chunk, job = task
+    batch = replace(chunk, block=block.load())
     B, N = len(batch), batch.T.size
+    if job.summary is not None:
+        return _run_stacks(batch, range(0, B, STACK), job)
     Y = np.empty((B, batch.block.noutputs, N))
-    X = np.empty((B, batch.block.nstates, N)) if return_states else None
-    failures = _run_stacks(batch, range(0, B, STACK), Y, X, mask)
-    return Y, X, failures
+    X = np.empty((B, batch.block.nstates, N)) if job.return_states else None
+    return _run_stacks(batch, range(0, B, STACK), job, Y, X)
 
 
 def simulate_batch(
@@ -221,7 +274,9 @@ def simulate_batch(
     executor: Any = None,
     errors: str = "raise",
     return_states: bool = False,
+    summary: Callable[[ct.TimeResponseData], Any] | None = None,
     codegen: bool | None = None,
+    progress: bool | None = None,
 ) -> BatchResponse:
     """Simulate many variants of one system, on all cores.
 
@@ -264,8 +319,19 @@ def simulate_batch(
         the reason; the other simulations are kept.
     return_states : bool
         Keep the states (memory: B x nstates x N floats).
+    summary : callable, optional
+        ``summary(response) -> value``, called in the worker on each
+        simulation's ``control.TimeResponseData`` (not on failed ones); the
+        values are kept in ``BatchResponse.summaries`` instead of the
+        signals, so a batch of any size needs memory and transfer for its
+        summaries only (a Monte Carlo study of 100,000 arms, a cluster). With
+        an executor it must pickle (a module-level function or a
+        ``functools.partial`` of one; Dask also takes lambdas).
     codegen : bool, optional
         As for :func:`simulate`.
+    progress : bool, optional
+        With an executor, a progress bar of the chunks on stderr (tqdm);
+        None (default): when stderr is a terminal.
 
     Returns
     -------
@@ -336,22 +402,41 @@ def simulate_batch(
     batch = _Batch(block, T, options, codegen, per_sim, segments, X0.T, P.T, shared)
     ny, nx = block.noutputs, block.nstates
     starts = range(0, B, STACK)
-    mask = errors == "mask"
+    job = _Job(return_states, errors == "mask", summary)
+    Y = X = None
+    failures: list[Failure] = []
+    summaries: dict[int, Any] = {}
     if executor is not None:
         size = CHUNK * STACK
-        jobs = [(batch.part(c, min(size, B - c)), return_states, mask) for c in range(0, B, size)]
-        parts = run_on_executor(executor, _simulate_chunk, jobs)
-        Y = np.concatenate([y for y, _, _ in parts])
-        X = np.concatenate([x for _, x, _ in parts]) if return_states else None
-        failures = sorted(f for _, _, fs in parts for f in fs)
+        firsts = range(0, B, size)
+        tasks = [(replace(batch.part(c, size), block=None), job) for c in firsts]
+        names = [f"simulations {c} to {min(c + size, B) - 1}" for c in firsts]
+        if summary is None:
+            Y = np.empty((B, ny, N))
+            X = np.empty((B, nx, N)) if return_states else None
+
+        def collect(k: int, part: _Part) -> None:
+            c = firsts[k]
+            if part.Y is not None:
+                Y[c : c + len(part.Y)] = part.Y
+            if part.X is not None:
+                X[c : c + len(part.X)] = part.X
+            failures.extend(part.failures)
+            summaries.update(part.summaries)
+
+        run_on_executor(executor, _simulate_chunk, ship(block), tasks, names, collect, progress)
     else:
         nw = max(1, min(workers or os.cpu_count() or 1, len(starts)))
-        Y = shared_array((B, ny, N))
-        X = shared_array((B, nx, N)) if return_states else None
+        if summary is None:
+            Y = shared_array((B, ny, N))
+            X = shared_array((B, nx, N)) if return_states else None
         # build the runners before forking, so that every worker shares the compiled calls
         for constant in {batch.stack(c).constant for c in starts}:
             RUNNERS.get(block, T, options, codegen, constant, STACK)
-        failures = run_forked(lambda part: _run_stacks(batch, part, Y, X, mask), starts, nw)
+        for part in run_forked(lambda some: [_run_stacks(batch, some, job, Y, X)], starts, nw):
+            failures.extend(part.failures)
+            summaries.update(part.summaries)
+    failures.sort()
     reasons: list[str | None] = [None] * B
     for k, msg in failures:
         reasons[k] = msg
@@ -366,4 +451,5 @@ def simulate_batch(
         tuple(block.inputs),
         getattr(sys, "name", block.name),
         tuple(reasons),
+        None if summary is None else tuple(summaries.get(k) for k in range(B)),
     )

@@ -5,23 +5,85 @@ this one, which share the compiled functions already built and write into
 shared memory (:func:`shared_array`); nothing is pickled but the failure
 reports. :func:`run_on_executor` hands chunks to any object with
 ``submit(fn, *args)`` returning a future (a ``concurrent.futures.Executor``,
-and so a Dask ``distributed.Client``): each chunk carries what it needs and
-returns its results, which are gathered in order.
+or a Dask ``distributed.Client``): each chunk carries its part of the batch
+and returns its results, which are gathered in order. The system itself
+travels as a :class:`Shipped` block, unpickled once per worker process and
+kept there (keyed by its content), so its compiled functions and runners
+serve every later chunk; a Dask client scatters it to the workers once.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import functools
+import hashlib
 import mmap
 import multiprocessing as mp
+import pickle
+import sys
+import threading
 import traceback
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..blocks import SymbolicBlock
 from ._runner import SimulationError
 
-__all__ = ["run_forked", "run_on_executor", "shared_array"]
+__all__ = ["Shipped", "is_dask_client", "run_forked", "run_on_executor", "shared_array", "ship"]
+
+_KEEP = 8  # blocks a worker process keeps
+_loaded: OrderedDict[str, SymbolicBlock] = OrderedDict()
+_loaded_lock = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """A block as its pickle and the SHA-256 of that pickle (its content).
+
+    :meth:`load` unpickles it once per process: later loads of the same
+    content return the same block object, whose compiled functions and
+    runners are then reused.
+    """
+
+    fingerprint: str
+    data: bytes
+
+    def load(self) -> SymbolicBlock:
+        with _loaded_lock:
+            block = _loaded.get(self.fingerprint)
+            if block is not None:
+                _loaded.move_to_end(self.fingerprint)
+                return block
+        block = pickle.loads(self.data)
+        _remember(self.fingerprint, block)
+        return block
+
+
+def _remember(fingerprint: str, block: SymbolicBlock) -> None:
+    with _loaded_lock:
+        _loaded[fingerprint] = block
+        while len(_loaded) > _KEEP:
+            _loaded.popitem(last=False)
+
+
+@functools.lru_cache(maxsize=_KEEP)
+def ship(block: SymbolicBlock) -> Shipped:
+    """The block ready to travel; in this process it loads as itself."""
+    data = pickle.dumps(block, protocol=pickle.HIGHEST_PROTOCOL)
+    shipped = Shipped(hashlib.sha256(data).hexdigest(), data)
+    _remember(shipped.fingerprint, block)
+    return shipped
+
+
+def is_dask_client(executor: Any) -> bool:
+    """Whether ``executor`` is a Dask ``distributed.Client`` (duck-typed: no import)."""
+    return all(hasattr(executor, a) for a in ("scatter", "gather", "submit", "scheduler_info"))
+
 
 Failure = tuple[int, str]
 
@@ -39,10 +101,13 @@ def shared_array(shape: tuple[int, ...]) -> np.ndarray:
 
 
 def run_forked(
-    run: Callable[[Sequence[Any]], list[Failure]], items: Sequence[Any], workers: int
-) -> list[Failure]:
+    run: Callable[[Sequence[Any]], list[Any]], items: Sequence[Any], workers: int
+) -> list[Any]:
     """Run ``run(part)`` over parts of ``items`` in this process (one worker) or in
-    forked workers; return the failures they report, in item order."""
+    forked workers; return what the runs return (lists), concatenated.
+
+    Whatever the workers write into :func:`shared_array` memory is seen by
+    the parent; their return values come back through a pipe."""
     if workers == 1:
         return run(items)
     ctx = mp.get_context("fork")
@@ -61,7 +126,7 @@ def run_forked(
         send.close()  # only the worker writes: a worker that dies closes the pipe
         procs.append(proc)
         pipes.append(recv)
-    errors, failures = [], []
+    errors, results = [], []
     for proc, recv in zip(procs, pipes, strict=True):
         try:
             kind, payload = recv.recv()
@@ -69,7 +134,7 @@ def run_forked(
             kind, payload = "error", ("RuntimeError", "a worker process died without a result", "")
         proc.join()
         if kind == "ok":
-            failures += payload
+            results += payload
         else:
             errors.append(payload)
     if errors:
@@ -77,16 +142,83 @@ def run_forked(
         if name == "SimulationError":
             raise SimulationError(text)
         raise RuntimeError(f"a batch worker failed: {name}: {text}")
-    return sorted(failures)
+    return results
 
 
-def run_on_executor(executor: Any, task: Callable[..., Any], chunks: Sequence[Any]) -> list[Any]:
-    """``task(chunk)`` for every chunk on ``executor``; the results in chunk order."""
+def run_on_executor(
+    executor: Any,
+    task: Callable[..., Any],
+    shared: Any,
+    chunks: Sequence[Any],
+    names: Sequence[str],
+    collect: Callable[[int, Any], None],
+    progress: bool | None = None,
+) -> None:
+    """``task(shared, chunk)`` for every chunk on ``executor``; ``collect(k, result)``
+    takes the result of chunk ``k`` as it arrives (in any order).
+
+    ``shared`` goes to every task (a Dask client scatters it to all workers
+    once). ``names`` say what each chunk holds, for the error raised when a
+    worker died running it. ``progress``: a bar on stderr (None: when
+    stderr is a terminal; needs tqdm).
+    """
     submit = getattr(executor, "submit", None)
     if not callable(submit):
         raise TypeError(
             "executor must have a submit(fn, *args) method (a concurrent.futures.Executor "
             f"or a distributed.Client), got {type(executor).__name__}"
         )
-    futures = [submit(task, chunk) for chunk in chunks]
-    return [f.result() for f in futures]
+    dask = is_dask_client(executor)
+    if dask:
+        shared = executor.scatter(shared, broadcast=True, hash=False)
+        futures = [executor.submit(task, shared, c, pure=False) for c in chunks]
+    else:
+        futures = [submit(task, shared, c) for c in chunks]
+    index = {id(f): k for k, f in enumerate(futures)}
+    bar = _bar(len(futures), progress)
+    try:
+        for f in _as_completed(futures, dask):
+            k = index[id(f)]
+            try:
+                result = f.result()
+            except BrokenProcessPool:
+                raise RuntimeError(
+                    f"a worker process died while running {names[k]}; the executor is broken"
+                ) from None
+            except Exception as exc:
+                if type(exc).__name__ == "KilledWorker":  # Dask gave up on the chunk
+                    raise RuntimeError(
+                        f"the Dask workers running {names[k]} died ({exc}); see their logs"
+                    ) from None
+                raise
+            collect(k, result)
+            if dask:
+                f.release()  # the cluster may drop its copy
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        for f in futures:  # after an error the rest are not waited for
+            f.cancel()
+
+
+def _as_completed(futures: list[Any], dask: bool):
+    if dask:
+        from distributed import as_completed  # only with a Dask client, which brings it
+
+        return as_completed(futures)
+    return cf.as_completed(futures)
+
+
+def _bar(total: int, progress: bool | None):
+    """A tqdm progress bar over the chunks, or None."""
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    try:
+        from tqdm import tqdm  # imported only when a bar is shown
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="simulate_batch", unit="chunk", file=sys.stderr)

@@ -1,0 +1,109 @@
+"""simulate_batch on a real Dask cluster: worker processes on this machine, loopback only."""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+import controlarm
+from controlarm import PAPER_GAINS
+
+distributed = pytest.importorskip("distributed")
+cloudpickle = pytest.importorskip("cloudpickle")
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not import tests/
+
+
+def peak(resp):
+    """A summary: each joint's largest angle."""
+    return resp.outputs[:3].max(axis=1)
+
+
+def peak_or_die(marker: str, resp):
+    """The same summary, but the first call on the cluster kills its worker process."""
+    if not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)
+    return peak(resp)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as c,
+    ):
+        yield c
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return controlarm.closed_loop(controlarm.planar_arm(), controlarm.pid(**PAPER_GAINS["pid"]))
+
+
+def _params(B, seed=0):
+    rng = np.random.default_rng(seed)
+    return [
+        {"pid.kp": rng.uniform(50, 150, 3), "pid.kd": rng.uniform(10, 60, 3)} for _ in range(B)
+    ]
+
+
+def test_results_on_a_cluster_equal_the_local_ones(client, loop):
+    from controlarm.simulation import CHUNK, STACK
+
+    T = np.linspace(0, 1, 1001)
+    params = _params(CHUNK * STACK + 13)
+    params[20] = {"pid.kp": [-5000.0] * 3}
+    local = controlarm.simulate_batch(loop, T, 1.0, params=params, errors="mask", workers=2)
+    remote = controlarm.simulate_batch(
+        loop, T, 1.0, params=params, errors="mask", executor=client, return_states=False
+    )
+    assert_array_equal(remote.outputs, local.outputs)  # bit for bit, NaN rows included
+    assert remote.errors == local.errors
+    assert remote.failed.sum() == 1
+    summed = controlarm.simulate_batch(
+        loop, T, 1.0, params=params, errors="mask", executor=client, summary=peak
+    )
+    assert summed.outputs is None
+    assert summed.summaries[20] is None
+    for k in (0, 7, len(params) - 1):
+        assert_array_equal(summed.summaries[k], peak(local[k]))
+
+
+def test_a_failure_on_the_cluster_names_the_simulation(client, loop):
+    params = _params(10)
+    params[3] = {"pid.kp": [-5000.0] * 3}
+    with pytest.raises(controlarm.SimulationError, match=r"\(simulation 3\)"):
+        controlarm.simulate_batch(
+            loop, np.linspace(0, 1, 101), 1.0, params=params, executor=client
+        )
+
+
+def test_a_worker_that_dies_mid_batch_has_its_chunk_rerun(client, loop, tmp_path):
+    T = np.linspace(0, 1, 1001)
+    params = _params(300, seed=2)
+    marker = str(tmp_path / "died")
+    local = controlarm.simulate_batch(loop, T, 1.0, params=params, summary=peak, workers=1)
+    remote = controlarm.simulate_batch(
+        loop,
+        T,
+        1.0,
+        params=params,
+        executor=client,
+        summary=functools.partial(peak_or_die, marker),
+    )
+    assert os.path.exists(marker)  # a worker really died
+    for a, b in zip(remote.summaries, local.summaries, strict=True):
+        assert_array_equal(a, b)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted it
