@@ -107,20 +107,20 @@ def run(batch: int = 1000) -> list[Row]:
     )
 
     # fuzzy PD in the same loop: the FIS compiles into the closed loop
-    flc = controlarm.closed_loop(
-        controlarm.planar_arm(), controlarm.fuzzy_pd(**controlarm.PAPER_GAINS["flc"])
+    fuzzy_loop = controlarm.closed_loop(
+        controlarm.planar_arm(), controlarm.fuzzy_pd(**controlarm.PAPER_GAINS["fuzzy_pd"])
     )
     pd_loop = controlarm.closed_loop(
         controlarm.planar_arm(), controlarm.pd(**controlarm.PAPER_GAINS["pd"])
     )
-    controlarm.simulate(flc, T, 1.0)
+    controlarm.simulate(fuzzy_loop, T, 1.0)
     controlarm.simulate(pd_loop, T, 1.0)
-    t_flc = best_time(lambda: controlarm.simulate(flc, T, 1.0), repeat=9)
+    t_fuzzy = best_time(lambda: controlarm.simulate(fuzzy_loop, T, 1.0), repeat=9)
     t_pd = best_time(lambda: controlarm.simulate(pd_loop, T, 1.0), repeat=9)
     rows.append(
         Row(
             "simulate with fuzzy_pd vs with pd",
-            t_flc,
+            t_fuzzy,
             t_pd,
             "the same run with pd",
             target=">= 0.5x (at most twice the cost)",

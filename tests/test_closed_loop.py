@@ -45,7 +45,7 @@ def test_labels_of_closed_loop(paper_arm):
         (lambda arm: controlarm.pd(**PAPER_GAINS["pd"], tau_max=30.0), 3e-4),
         (lambda arm: controlarm.computed_torque(arm, 100.0, 20.0, tau_max=60.0), 3e-4),
     ],
-    ids=["pd", "pid", "ctc", "pid-sat-aw", "pd-sat", "ctc-sat"],
+    ids=["pd", "pid", "computed_torque", "pid-sat-aw", "pd-sat", "computed_torque-sat"],
 )
 def test_simulate_agrees_with_input_output_response(paper_arm, make, atol):
     loop = controlarm.closed_loop(paper_arm, make(paper_arm))

@@ -262,18 +262,26 @@ def test_gains_view_is_read_only_and_follows_rebuilds():
     assert ctrl.smoothed(0.1).tunable == ("kp", "kd")
 
 
-def test_ku_is_the_fuzzy_output_gain_as_a_tuple():
-    flc = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
-    assert flc.ku == tuple(float(v) for v in flc.gains["ku"])
-    assert all(type(v) is float for v in flc.ku)
-    assert_allclose(flc.ku, controlarm.default_ku(), rtol=1e-15)
-    assert flc.with_options(ku=5.0).ku == (5.0, 5.0, 5.0)
-    with pytest.raises(AttributeError):
-        flc.ku = (1.0, 1.0, 1.0)
+def test_ku_attribute_is_gone_and_names_gains_ku():
+    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
+    assert_allclose(ctrl.gains["ku"], controlarm.default_ku(), rtol=1e-15)
+    assert_allclose(ctrl.with_options(ku=5.0).gains["ku"], [5.0, 5.0, 5.0], rtol=0)
+    assert not hasattr(ctrl, "ku")
+    with pytest.raises(AttributeError, match=r"no attribute 'ku': it is now gains\['ku'\]"):
+        ctrl.ku  # noqa: B018
     pd = controlarm.pd(**PAPER_GAINS["pd"])
-    assert not hasattr(pd, "ku")
-    with pytest.raises(AttributeError, match="only fuzzy_pd controllers"):
+    with pytest.raises(AttributeError, match=r"gains\['ku'\]"):
         pd.ku  # noqa: B018
+    with pytest.raises(AttributeError, match="object has no attribute 'kuu'"):
+        pd.kuu  # noqa: B018
+
+
+def test_default_names_are_the_factories():
+    arm = controlarm.planar_arm()
+    assert controlarm.fuzzy_pd(20.0, 10.0, n=3).name == "fuzzy_pd"
+    assert controlarm.computed_torque(arm, 100.0, 20.0).name == "computed_torque"
+    assert "fuzzy_pd.kp" in controlarm.fuzzy_pd(20.0, 10.0, n=3).params
+    assert "computed_torque.kp" in controlarm.computed_torque(arm, 100.0, 20.0).params
 
 
 def test_tunable_keys_must_be_parameters_of_the_block():

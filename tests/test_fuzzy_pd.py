@@ -16,8 +16,8 @@ def law(ctrl, q_ref, q, qd):
 
 
 def test_law_is_scaled_saturated_pd_for_the_paper_fis():
-    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
-    kp, kd = (np.array(PAPER_GAINS["flc"][k]) for k in ("kp", "kd"))
+    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
+    kp, kd = (np.array(PAPER_GAINS["fuzzy_pd"][k]) for k in ("kp", "kd"))
     ku = ctrl.gains["ku"]
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -32,8 +32,8 @@ def test_law_is_scaled_saturated_pd_for_the_paper_fis():
 
 
 def test_clipping_is_what_keeps_large_errors_acting():
-    clipped = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
-    raw = controlarm.fuzzy_pd(**PAPER_GAINS["flc"], clip_inputs=False)
+    clipped = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
+    raw = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"], clip_inputs=False)
     r, q, qd = np.ones(3), np.zeros(3), np.zeros(3)  # kp e = 20, 67, 65: outside [-2, 2]
     assert np.all(law(clipped, r, q, qd) > 0)
     assert_allclose(law(raw, r, q, qd), 0.0)  # no rule fires: mid-range output
@@ -44,7 +44,7 @@ def test_default_ku_holds_the_arm_in_its_worst_pose():
     g_max = controlarm.planar_arm(p).gravity(np.zeros(3))  # stretched horizontally
     assert_allclose(controlarm.default_ku(p), 4 * g_max, rtol=1e-12)
     assert_allclose(controlarm.default_ku(arm=controlarm.planar_arm(p)), 4 * g_max, rtol=1e-12)
-    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["flc"])
+    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
     # error saturated, arm at rest: the torque is twice what holds the arm
     assert_allclose(law(ctrl, np.ones(3), np.zeros(3), np.zeros(3)), 2 * g_max, rtol=1e-12)
 

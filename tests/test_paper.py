@@ -172,7 +172,7 @@ def test_pd_overshoot_is_in_the_measured_range(rep):
 def test_flc_is_rate_limited_by_gravity_and_kd(rep):
     """Error input saturated: ku (1 - kd qd) / 2 = g(q), so qd = (1 - 2 g(q)/ku) / kd."""
     arm = controlarm.planar_arm()
-    kd = np.array(controlarm.PAPER_GAINS["flc"]["kd"])
+    kd = np.array(controlarm.PAPER_GAINS["fuzzy_pd"]["kd"])
     ku = np.array(rep.gains["FLC"]["ku"])
     resp = rep.responses["FLC"]
     k = int(np.searchsorted(resp.time, 1.0))

@@ -65,3 +65,61 @@ def test_gravity_feed_forward_is_arm(paper_arm):
     assert ctrl.options["gravity_compensation"] is True
     u = np.concatenate([q, q, np.zeros(3)])
     assert_allclose(ctrl.output(0.0, [], u), paper_arm.gravity(q), rtol=1e-13)
+
+
+# -- names are the factories': "fuzzy_pd" (the paper's FLC), "computed_torque" -------------
+
+
+def test_paper_gains_are_keyed_by_factory_and_name_the_new_key():
+    gains = controlarm.PAPER_GAINS
+    assert list(gains) == ["pid", "pd", "fuzzy_pd"]
+    assert len(gains) == 3
+    assert "flc" not in gains
+    assert gains.get("flc") is None
+    assert gains["fuzzy_pd"] == {"kp": (20.0, 67.0, 65.0), "kd": (9.275, 13.275, 11.975)}
+    with pytest.raises(KeyError, match=r"PAPER_GAINS\['flc'\] is now PAPER_GAINS\['fuzzy_pd'\]"):
+        gains["flc"]
+    with pytest.raises(KeyError, match="'nope'"):
+        gains["nope"]
+    with pytest.raises(TypeError):
+        gains["pd"] = {}  # read-only: no item assignment
+    with pytest.raises(TypeError):
+        gains["pd"]["kp"] = (1.0, 2.0, 3.0)
+    with pytest.raises(AttributeError, match="read-only"):
+        gains._gains = {}
+    ctrl = controlarm.fuzzy_pd(**gains["fuzzy_pd"])
+    assert sorted(ctrl.params) == ["fuzzy_pd.kd", "fuzzy_pd.kp", "fuzzy_pd.ku"]
+
+
+def test_tuning_problem_flc_is_now_fuzzy_pd():
+    from controlarm.tune import CONTROLLERS, KINDS, TuningProblem
+
+    assert CONTROLLERS == ("pd", "pid", "fuzzy_pd")
+    assert KINDS["fuzzy_pd"].name == "fuzzy_pd"
+    assert KINDS["fuzzy_pd"].label == "FLC"  # the paper's word, in reports
+    assert TuningProblem(controller="fuzzy_pd").label == "FLC"
+    with pytest.raises(ValueError, match="controller 'flc' is now 'fuzzy_pd'"):
+        TuningProblem(controller="flc")
+    with pytest.raises(ValueError, match="controller 'flc' is now 'fuzzy_pd'"):
+        TuningProblem.from_settings({"controller": "flc"})
+
+
+def test_tune_command_controller_flc_is_a_one_line_usage_error(capsys):
+    from controlarm.tune import main
+
+    assert main(["--controller", "flc"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("python -m controlarm.tune: error: ")
+    assert "'flc' is now 'fuzzy_pd'" in err
+
+
+def test_tune_command_config_controller_flc_is_a_usage_error(tmp_path, capsys):
+    from controlarm.tune import main
+
+    config = tmp_path / "old.toml"
+    config.write_text('controller = "flc"\n')
+    assert main(["--config", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "'flc' is now 'fuzzy_pd'" in err

@@ -21,6 +21,9 @@ __all__ = [
     "make_controller",
 ]
 
+REMOVED_ATTRIBUTES = {"ku": "gains['ku']"}
+"""Attributes of a controller that one uniform view replaced: old -> what to read instead."""
+
 RENAMED_OPTIONS = {"torque_limit": "saturation"}
 """Keys of :attr:`ControllerIOSystem.options` renamed for one word per thing: old -> new."""
 
@@ -184,20 +187,15 @@ class ControllerIOSystem(CasadiIOSystem):
             out[key] = value
         return out
 
-    @property
-    def ku(self) -> tuple[float, ...]:
-        """The fuzzy output gain per link, N m: same as ``gains["ku"]``, as a tuple.
-
-        Kept for code that read the attribute :func:`~controlarm.fuzzy_pd` used to
-        set; prefer ``gains["ku"]``. Only controllers with an output gain
-        (:func:`~controlarm.fuzzy_pd`) have it.
-        """
-        if "ku" not in self._tunable:
+    def __getattr__(self, name: str) -> NoReturn:
+        # only called for a name not found the normal way: old attributes say what replaced them
+        if name in REMOVED_ATTRIBUTES:
             raise AttributeError(
-                f"controller {self.name!r} has no output gain 'ku' (its gains are "
-                f"{list(self._tunable)}); only fuzzy_pd controllers have one"
+                f"{type(self).__name__} has no attribute {name!r}: it is now "
+                f"{REMOVED_ATTRIBUTES[name]} (the gains of {self.__dict__.get('name', '?')!r}: "
+                f"{list(self.__dict__.get('_tunable', ()))})"
             )
-        return tuple(float(v) for v in self.gains["ku"])
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_options(self, **changes: Any) -> ControllerIOSystem:
         """The same controller rebuilt with some factory arguments changed."""

@@ -71,7 +71,7 @@ def fuzzy_pd(
     fis: Any = None,
     *,
     n: int | None = None,
-    name: str = "flc",
+    name: str = "fuzzy_pd",
     clip_inputs: bool = True,
     tau_max: Any = None,
     arm: ArmLike | None = None,
@@ -134,16 +134,16 @@ def fuzzy_pd(
     ControllerIOSystem
         Inputs ``q_ref[i]``, ``q[i]``, ``qd[i]``; outputs ``tau[i]``; gains
         (:attr:`~ControllerIOSystem.tunable`) ``kp``, ``kd``, ``ku``, whose
-        values are in :attr:`~ControllerIOSystem.gains` (``ctrl.ku`` is the same
-        as ``gains["ku"]``, as a tuple).
+        values are in :attr:`~ControllerIOSystem.gains` (the output gain is
+        ``ctrl.gains["ku"]``).
 
     Examples
     --------
     >>> import controlarm
-    >>> flc = controlarm.fuzzy_pd(**controlarm.PAPER_GAINS["flc"])
-    >>> flc.tunable
-    ('kp', 'kd', 'ku')
-    >>> flc.gains["ku"].round(2).tolist()
+    >>> ctrl = controlarm.fuzzy_pd(**controlarm.PAPER_GAINS["fuzzy_pd"])
+    >>> ctrl.tunable, sorted(ctrl.params)
+    (('kp', 'kd', 'ku'), ['fuzzy_pd.kd', 'fuzzy_pd.kp', 'fuzzy_pd.ku'])
+    >>> ctrl.gains["ku"].round(2).tolist()
     [117.72, 58.86, 19.62]
     """
     fis = paper_fis() if fis is None else fis

@@ -106,7 +106,7 @@ def computed_torque(
     kp: Any,
     kd: Any,
     *,
-    name: str = "ctc",
+    name: str = "computed_torque",
     tau_max: Any = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
@@ -144,9 +144,9 @@ def computed_torque(
     Examples
     --------
     >>> import controlarm
-    >>> ctc = controlarm.computed_torque(controlarm.planar_arm(), kp=100, kd=20)
-    >>> ctc.input_labels[3:6]
-    ['qd_ref[0]', 'qd_ref[1]', 'qd_ref[2]']
+    >>> ctrl = controlarm.computed_torque(controlarm.planar_arm(), kp=100, kd=20)
+    >>> ctrl.input_labels[3:6], ctrl.block.param_key("kp")
+    (['qd_ref[0]', 'qd_ref[1]', 'qd_ref[2]'], 'computed_torque.kp')
     """
     model, mparams, mdefaults, theta = controller_model(arm)
     n = model.n

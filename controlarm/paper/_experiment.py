@@ -40,7 +40,7 @@ def paper_controllers() -> dict[str, Any]:
     return {
         "PID": pid(**PAPER_GAINS["pid"]),
         "PD": pd(**PAPER_GAINS["pd"]),
-        "FLC": fuzzy_pd(**PAPER_GAINS["flc"]),
+        "FLC": fuzzy_pd(**PAPER_GAINS["fuzzy_pd"]),
     }
 
 
@@ -207,7 +207,10 @@ def reproduce(*, duration: float = 5.0, dt: float = 0.001) -> PaperReproduction:
     gains: dict[str, Mapping[str, tuple[float, ...]]] = {
         "PID": MappingProxyType(dict(PAPER_GAINS["pid"])),
         "PD": MappingProxyType(dict(PAPER_GAINS["pd"])),
-        "FLC": MappingProxyType(dict(PAPER_GAINS["flc"]) | {"ku": tuple(controllers["FLC"].ku)}),
+        "FLC": MappingProxyType(
+            dict(PAPER_GAINS["fuzzy_pd"])
+            | {"ku": tuple(float(v) for v in controllers["FLC"].gains["ku"])}
+        ),
     }
     facts = _Facts(arm, float(duration), float(dt), responses, comparison, final_band, gains)
     return PaperReproduction(

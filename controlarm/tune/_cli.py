@@ -9,6 +9,7 @@ lives here rather than in ``__main__.py`` so that the package can export
 
 from __future__ import annotations
 
+import argparse
 import ast
 import io
 import sys
@@ -18,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .._cli import Parser, UsageError, usage_error, write_atomic
-from ._kinds import CONTROLLERS
+from ._kinds import CONTROLLERS, KINDS, renamed_kind_message
 from ._plots import plot_result
 from ._problem import TuningProblem, read_settings
 from ._report import gains_toml, render_results
@@ -41,6 +42,14 @@ def _value(text: str) -> Any:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
         return text
+
+
+def _controller_name(text: str) -> str:
+    """A --controller value; an old kind name is a usage error naming the new one."""
+    renamed = renamed_kind_message(text)
+    if renamed is not None:
+        raise argparse.ArgumentTypeError(renamed)
+    return text
 
 
 def _outputs(out: Path, controllers: list[str]) -> list[Path]:
@@ -92,6 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--controller",
         default="all",
+        type=_controller_name,
         choices=[*CONTROLLERS, "all"],
         help="which controller to tune (default: all)",
     )
@@ -142,6 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.seed is not None:
             settings["solver.seed"] = args.seed
         controller = settings.pop("controller", None)
+        if (renamed := renamed_kind_message(controller)) is not None:
+            raise UsageError(f"config: {renamed}")
         if controller is not None and args.controller != "all" and controller != args.controller:
             raise UsageError(
                 f"--controller {args.controller} conflicts with the config's "
@@ -173,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     lim = problems[0].requirements.tau_max
     progress(
-        f"controlarm.tune: {', '.join(n.upper() for n in names)} on the "
+        f"controlarm.tune: {', '.join(KINDS[n].label for n in names)} on the "
         f"{problems[0].arm.n_links}-link arm; torque limit {lim:g} N m per joint"
     )
     t0 = time.perf_counter()

@@ -41,7 +41,8 @@ class ControllerKind:
     Attributes
     ----------
     name : str
-        Its name in problems, configuration files and on the command line.
+        Its name in problems, configuration files and on the command line:
+        the factory's (``"pd"``, ``"pid"``, ``"fuzzy_pd"``).
     label : str
         Its name in reports (the paper's: PD, PID, FLC).
     gains : tuple of str
@@ -89,13 +90,15 @@ def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOS
     )
 
 
-def _build_flc(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
-    ctrl = fuzzy_pd(g["kp"], g["kd"], g["ku"], tau_max=problem.requirements.tau_max, smooth=smooth)
+def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
+    ctrl = fuzzy_pd(
+        g["kp"], g["kd"], ku=g["ku"], tau_max=problem.requirements.tau_max, smooth=smooth
+    )
     arm = _feedforward(problem)
     return ctrl if arm is None else gravity_compensation(arm, ctrl)
 
 
-def _table3(name: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
+def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
     def baseline(arm: ArmParams) -> dict[str, tuple[float, ...]]:
         if arm.n_links != 3:  # Table 3 is for the paper's 3-link arm
             return {}
@@ -104,25 +107,41 @@ def _table3(name: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
             gains["ku"] = tuple(float(v) for v in default_ku(arm))
         return gains
 
-    baseline.__doc__ = f"Table 3's {name.upper()} gains (empty unless 3 links)."
+    baseline.__doc__ = f"Table 3's {label} gains (empty unless 3 links)."
     return baseline
 
 
 KINDS: Mapping[str, ControllerKind] = MappingProxyType(
     {
-        "pd": ControllerKind("pd", "PD", ("kp", "kd"), _build_pd, 0.1, 0.005, _table3("pd")),
+        "pd": ControllerKind("pd", "PD", ("kp", "kd"), _build_pd, 0.1, 0.005, _table3("pd", "PD")),
         "pid": ControllerKind(
-            "pid", "PID", ("kp", "ki", "kd"), _build_pid, 0.1, 0.005, _table3("pid")
+            "pid", "PID", ("kp", "ki", "kd"), _build_pid, 0.1, 0.005, _table3("pid", "PID")
         ),
         # the fuzzy PD's clipped inputs span [-1, 1]: IPOPT does not solve it with the
         # narrower smoothing (every start stopped at the iteration limit), and its
         # smoothed clipping differs more from the exact one (a wider margin)
-        "flc": ControllerKind(
-            "flc", "FLC", ("kp", "kd", "ku"), _build_flc, 1.0, 0.02, _table3("flc", True)
+        "fuzzy_pd": ControllerKind(
+            "fuzzy_pd",
+            "FLC",
+            ("kp", "kd", "ku"),
+            _build_fuzzy_pd,
+            1.0,
+            0.02,
+            _table3("fuzzy_pd", "FLC", with_ku=True),
         ),
     }
 )
-"""The controller kinds the tuner builds, by name."""
+"""The controller kinds the tuner builds, by name (the factory's: ``"fuzzy_pd"``)."""
 
 CONTROLLERS = tuple(KINDS)
-"""Their names: ``("pd", "pid", "flc")``."""
+"""Their names: ``("pd", "pid", "fuzzy_pd")``."""
+
+RENAMED_KINDS: Mapping[str, str] = MappingProxyType({"flc": "fuzzy_pd"})
+"""Kind names renamed to their factory's name: old -> new (rejected, naming the new one)."""
+
+
+def renamed_kind_message(name: object) -> str | None:
+    """``"controller 'flc' is now 'fuzzy_pd'"`` for an old kind name, else None."""
+    if isinstance(name, str) and name in RENAMED_KINDS:
+        return f"controller {name!r} is now {RENAMED_KINDS[name]!r}"
+    return None

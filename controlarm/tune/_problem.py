@@ -21,7 +21,7 @@ from ..arm import ArmParams
 from ..blocks import CasadiIOSystem
 from ..controllers import ControllerIOSystem
 from ._gains import GainCoding
-from ._kinds import CONTROLLERS, KINDS, ControllerKind
+from ._kinds import CONTROLLERS, KINDS, ControllerKind, renamed_kind_message
 
 __all__ = [
     "Bounds",
@@ -304,8 +304,10 @@ class TuningProblem:
 
     Parameters
     ----------
-    controller : {"pd", "pid", "flc"} or ControllerIOSystem
-        A controller kind the tuner builds (:data:`~controlarm.tune.KINDS`),
+    controller : {"pd", "pid", "fuzzy_pd"} or ControllerIOSystem
+        A controller kind the tuner builds (:data:`~controlarm.tune.KINDS`,
+        named after the factories; the old ``"flc"`` is an error naming
+        ``"fuzzy_pd"``),
         or any controller system (e.g. ``controlarm.pid(..., tau_max=100)``)
         whose parameters ``tunable`` are tuned; its other parameters stay as
         they are.
@@ -360,6 +362,8 @@ class TuningProblem:
         n = self.arm.n_links
         if isinstance(self.controller, CasadiIOSystem):
             self._check_system(n)
+        elif (renamed := renamed_kind_message(self.controller)) is not None:
+            raise ValueError(renamed)
         elif self.controller not in CONTROLLERS:
             raise ValueError(
                 f"controller must be one of {CONTROLLERS} or a controller system, got "
@@ -539,6 +543,8 @@ class TuningProblem:
         a list of tables), on the paper's arm with unit steps unless they say otherwise."""
         settings = dict(settings)
         given = settings.pop("controller", None)
+        if (renamed := renamed_kind_message(given)) is not None:
+            raise ValueError(f"settings: {renamed}")
         if given is not None and controller is not None and given != controller:
             raise ValueError(
                 f"controller {controller!r} conflicts with the settings' controller = {given!r}"

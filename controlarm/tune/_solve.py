@@ -366,7 +366,7 @@ def tune(
     Parameters
     ----------
     problem : TuningProblem or str, optional
-        A problem, or a controller name (``"pd"``, ``"pid"``, ``"flc"``) for
+        A problem, or a controller name (``"pd"``, ``"pid"``, ``"fuzzy_pd"``) for
         its default problem. Default: the paper's arm, unit steps on all links, a PID with
         derivative on the measurement and conditional-integration anti-windup
         at 100 N m, overshoot and undershoot at most 2 %.
