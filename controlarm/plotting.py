@@ -288,8 +288,8 @@ def plot_torques(
 
 def plot_step_metrics(
     response_or_array: Any,
-    metrics: StepMetrics | LinkMetrics | None = None,
     *,
+    metrics: StepMetrics | LinkMetrics | None = None,
     timepts: ArrayLike | None = None,
     figsize: tuple[float, float] | None = None,
     pyplot: bool = False,

@@ -305,8 +305,8 @@ def to_csv(obj: StepMetrics | LinkMetrics | Comparison) -> str:
 
 def render(
     obj: StepMetrics | LinkMetrics | Comparison,
-    format: Format = "text",
     *,
+    format: Format = "text",
     precision: int = 4,
 ) -> str:
     """Render in one of ``"text"``, ``"markdown"``, ``"json"``, ``"csv"``.

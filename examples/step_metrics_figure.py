@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
             f"(overshoot {link.overshoot:.1f} %), settled at {link.settling_time:.3f} s"
         )
 
-    fig = plot_step_metrics(resp, metrics)
+    fig = plot_step_metrics(resp, metrics=metrics)
     fig.suptitle("PD (Table 3) + gravity compensation: step metrics")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=100)

@@ -76,7 +76,7 @@ def test_pid_removes_gravity_error_where_pd_does_not(paper_arm):
 
 
 def test_computed_torque_tracks_quintic_exactly(paper_arm):
-    ref = controlarm.quintic([0.0, 0.0, 0.0], [1.0, -0.5, 0.8], 0.0, 1.5)
+    ref = controlarm.quintic([0.0, 0.0, 0.0], [1.0, -0.5, 0.8], t0=0.0, tf=1.5)
     loop = controlarm.closed_loop(paper_arm, controlarm.computed_torque(paper_arm, 100, 20))
     T = np.linspace(0, 2, 2001)
     resp = controlarm.simulate(loop, T, ref.inputs_for(loop, T), rtol=1e-10, atol=1e-12)

@@ -143,7 +143,7 @@ def test_references_values_and_derivatives():
     assert np.all(qdd == 0)
     rp = controlarm.ramp(2.0, start_time=1.0, n=1)
     assert_allclose(rp(T)[0], np.where(T > 1, 2 * (T - 1), 0), atol=1e-12)
-    qu = controlarm.quintic([0.0, 1.0], [1.0, -1.0], 0.5, 2.5)
+    qu = controlarm.quintic([0.0, 1.0], [1.0, -1.0], t0=0.5, tf=2.5)
     q, qd, qdd = qu.evaluate(T)
     assert_allclose(q[:, T <= 0.5], [[0.0], [1.0]] * np.ones((1, (T <= 0.5).sum())))
     assert_allclose(q[:, -1], [1.0, -1.0])
@@ -153,13 +153,13 @@ def test_references_values_and_derivatives():
     assert abs(qd[0, 0]) < 1e-12
     assert abs(qdd[0, -1]) < 1e-12
     with pytest.raises(ValueError, match="tf must be later than t0"):
-        controlarm.quintic(0, 1, 1.0, 1.0)
+        controlarm.quintic(0, 1, t0=1.0, tf=1.0)
     with pytest.raises(ValueError, match="same length"):
         controlarm.step([1, 2], step_time=[0, 0, 0])
 
 
 def test_reference_system_block():
-    ref = controlarm.quintic(0.0, 1.0, 0.0, 1.0, n=2).system("traj")
+    ref = controlarm.quintic(0.0, 1.0, t0=0.0, tf=1.0, n=2).system(name="traj")
     assert ref.ninputs == 0
     assert ref.output_labels[:2] == ["q_ref[0]", "q_ref[1]"]
     assert_allclose(ref.output(0.5, [], []), [0.5, 0.5, 1.875, 1.875, 0, 0], atol=1e-12)
@@ -210,7 +210,7 @@ def test_smoothed_controller_is_close_but_differentiable():
         (lambda arm: controlarm.pd([1, 2, 3], [4, 5, 6]), ("kp", "kd")),
         (lambda arm: controlarm.pid([1, 2, 3], 7, [4, 5, 6]), ("kp", "ki", "kd")),
         (
-            lambda arm: controlarm.fuzzy_pd([1, 2, 3], [4, 5, 6], [8, 9, 10]),
+            lambda arm: controlarm.fuzzy_pd([1, 2, 3], [4, 5, 6], ku=[8, 9, 10]),
             ("kp", "kd", "ku"),
         ),
         (lambda arm: controlarm.computed_torque(arm, [1, 2, 3], [4, 5, 6]), ("kp", "kd")),

@@ -76,7 +76,7 @@ def test_any_two_input_fis_replaces_the_default():
         outputs=(Variable("u", (-1, 1), (MembershipFunction("lin", "linear", (1.0, 0.0, 0.0)),)),),
         rules=(Rule((1, 0), (1,)), Rule((2, 0), (1,))),
     )
-    ctrl = controlarm.fuzzy_pd(1.0, 1.0, 10.0, fis, n=1)
+    ctrl = controlarm.fuzzy_pd(1.0, 1.0, ku=10.0, fis=fis, n=1)
     # linear output u = e on the (clipped) error, whichever rule fires
     assert law(ctrl, [0.3], [0.0], [0.0]) == pytest.approx(3.0)
     one_input = FIS(
@@ -87,4 +87,4 @@ def test_any_two_input_fis_replaces_the_default():
         rules=(Rule((1,), (1,)),),
     )
     with pytest.raises(ValueError, match="two inputs and one output"):
-        controlarm.fuzzy_pd(1.0, 1.0, 1.0, one_input, n=1)
+        controlarm.fuzzy_pd(1.0, 1.0, ku=1.0, fis=one_input, n=1)

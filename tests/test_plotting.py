@@ -104,7 +104,7 @@ def test_torques(results, tmp_path):
 
 def test_step_metrics_marks(results, tmp_path):
     resp = results["PD"]
-    fig = plot_step_metrics(resp, step_metrics(resp))
+    fig = plot_step_metrics(resp, metrics=step_metrics(resp))
     assert len(fig.axes) == 3
     labels = _labels(fig.axes[0])
     for name in ("Response", "Target", "Settling band", "Rise", "Peak", "Settling time"):
@@ -119,13 +119,13 @@ def test_step_metrics_marks(results, tmp_path):
     t = np.linspace(0.0, 3.0, 301)
     y = 1 - np.exp(-2 * t)
     one = step_metrics(y, t, reference=1.0)
-    fig = plot_step_metrics(y, one, timepts=t)
+    fig = plot_step_metrics(y, metrics=one, timepts=t)
     assert [ax.get_title() for ax in fig.axes] == ["Link 1"]
-    fig = plot_step_metrics(y, one[0], timepts=t)
+    fig = plot_step_metrics(y, metrics=one[0], timepts=t)
     assert len(fig.axes) == 1
     # A response that never rises has no rise marks and no settling time line.
     flat = step_metrics(0.5 * y, t, reference=1.0)
-    labels = _labels(plot_step_metrics(0.5 * y, flat, timepts=t).axes[0])
+    labels = _labels(plot_step_metrics(0.5 * y, metrics=flat, timepts=t).axes[0])
     assert "Rise" not in labels
     assert "Settling time" not in labels
 
@@ -139,7 +139,7 @@ def test_errors(results):
         plot_responses(results["PD"])
     t = np.linspace(0.0, 1.0, 11)
     with pytest.raises(ValueError, match="timepts is required"):
-        plot_step_metrics(t, step_metrics(t, t, reference=1.0))
+        plot_step_metrics(t, metrics=step_metrics(t, t, reference=1.0))
 
 
 def test_pyplot_option(results):

@@ -222,3 +222,73 @@ def test_factory_rejects_unknown_keyword(name, factory_calls):
     args, kwargs = factory_calls[name]
     with pytest.raises(TypeError, match="not_an_option"):
         getattr(controlarm, name)(*args, **kwargs, not_an_option=1)
+
+
+# -- required inputs positional, options keyword-only ------------------------------------
+
+KEYWORD_ONLY_MODULES = (
+    "controlarm",
+    "controlarm.controllers",
+    "controlarm.arm",
+    "controlarm.analysis",
+    "controlarm.plotting",
+    "controlarm.report",
+    "controlarm.fuzzy",
+    "controlarm.metrics",
+)
+
+# Parameters with a default that keep their place, and why: an optional *input* (the
+# arm itself, the controller to wrap, the time axis of sampled data) or a signature
+# that python-control or DESIGN.md fixes.
+POSITIONAL_WITH_DEFAULT = {
+    "planar_arm": {"params"},  # DESIGN: planar_arm(params=None, *, name, model)
+    "simulate": {"inputs", "initial_state", "params"},  # input_output_response's order
+    "simulate_batch": {"inputs", "initial_state", "params"},
+    "default_ku": {"arm"},  # the arm it is computed for (Table 2 by default)
+    "open_loop_response": {"arm"},  # the arm that falls (Table 2 by default)
+    "gravity_compensation": {"controller"},  # the controller it wraps (none: g(q) alone)
+    "step": {"amplitude"},  # the step itself (1 by default)
+    "step_metrics": {"timepts"},  # the time axis of array data: stepinfo(y, t)
+}
+
+
+def _public_functions() -> list[tuple[str, object]]:
+    seen: set[int] = set()
+    out = []
+    for modname in KEYWORD_ONLY_MODULES:
+        mod = importlib.import_module(modname)
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if not inspect.isfunction(obj) or id(obj) in seen:
+                continue
+            seen.add(id(obj))
+            out.append((name, obj))
+    return out
+
+
+PUBLIC_FUNCTIONS = _public_functions()
+
+
+@pytest.mark.parametrize(("name", "fn"), PUBLIC_FUNCTIONS, ids=[n for n, _ in PUBLIC_FUNCTIONS])
+def test_options_are_keyword_only(name, fn):
+    sig = inspect.signature(fn)
+    positional_options = {
+        p.name
+        for p in sig.parameters.values()
+        if p.kind is p.POSITIONAL_OR_KEYWORD and p.default is not p.empty
+    }
+    extra = positional_options - POSITIONAL_WITH_DEFAULT.get(name, set())
+    assert not extra, f"{name}{sig}: options {sorted(extra)} can be passed by position"
+
+
+@pytest.mark.parametrize(
+    ("cls", "required"),
+    [
+        (controlarm.ArmParams, ("masses", "lengths", "inertias")),
+        (controlarm.StepEnvelope, ()),
+    ],
+    ids=["ArmParams", "StepEnvelope"],
+)
+def test_value_classes_take_their_options_by_keyword(cls, required):
+    params = inspect.signature(cls).parameters.values()
+    assert tuple(p.name for p in params if p.kind is p.POSITIONAL_OR_KEYWORD) == required

@@ -139,13 +139,13 @@ def test_csv_reads_back(comparison, metrics):
 
 
 def test_render_dispatch_and_errors(metrics):
-    assert render(metrics, "markdown") == to_markdown(metrics)
-    assert render(metrics, "json") == to_json(metrics)
-    assert render(metrics, "csv") == to_csv(metrics)
+    assert render(metrics, format="markdown") == to_markdown(metrics)
+    assert render(metrics, format="json") == to_json(metrics)
+    assert render(metrics, format="csv") == to_csv(metrics)
     assert render(metrics) == to_text(metrics)
     assert to_text(metrics[0]) == to_text(metrics[:1])
     with pytest.raises(ValueError, match="did you mean 'json'"):
-        render(metrics, "jsn")  # type: ignore[arg-type]
+        render(metrics, format="jsn")  # type: ignore[arg-type]
     with pytest.raises(
         TypeError, match="expected a StepMetrics, LinkMetrics or Comparison, got dict"
     ):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import KW_ONLY, dataclass, field, fields
 
 import numpy as np
 
@@ -76,6 +76,7 @@ class ArmParams:
     masses: tuple[float, ...]
     lengths: tuple[float, ...]
     inertias: tuple[float, ...]
+    _: KW_ONLY
     gravity: float = 9.81
     friction: tuple[float, ...] | float = 0.0
     payload: float = 0.0

@@ -139,6 +139,7 @@ class ControllerIOSystem(CasadiIOSystem):
         n: int,
         options: Mapping[str, Any],
         factory: Callable[..., ControllerIOSystem],
+        *,
         tunable: Sequence[str] = (),
     ):
         known = [s.key for s in block.params]

@@ -67,9 +67,9 @@ def default_ku(arm: ArmLike | None = None) -> np.ndarray:
 def fuzzy_pd(
     kp: Any,
     kd: Any,
+    *,
     ku: Any = None,
     fis: Any = None,
-    *,
     n: int | None = None,
     name: str = "fuzzy_pd",
     clip_inputs: bool = True,

@@ -105,7 +105,7 @@ class Reference:
                 U[row] = by_name[base][i]
         return U
 
-    def system(self, name: str = "reference") -> CasadiIOSystem:
+    def system(self, *, name: str = "reference") -> CasadiIOSystem:
         """The reference as a python-control block with no inputs.
 
         Outputs ``q_ref[i]``, ``qd_ref[i]``, ``qdd_ref[i]``.
@@ -147,7 +147,7 @@ def _ref(kind: str, n: int, **values: Sequence[float]) -> Reference:
 
 
 def step(
-    amplitude: Any = 1.0, step_time: Any = 0.0, *, initial: Any = 0.0, n: int | None = None
+    amplitude: Any = 1.0, *, step_time: Any = 0.0, initial: Any = 0.0, n: int | None = None
 ) -> Reference:
     """A step per link: ``initial`` before ``step_time``, ``initial + amplitude`` from it.
 
@@ -186,7 +186,7 @@ def step(
 
 
 def ramp(
-    slope: Any, start_time: Any = 0.0, *, initial: Any = 0.0, n: int | None = None
+    slope: Any, *, start_time: Any = 0.0, initial: Any = 0.0, n: int | None = None
 ) -> Reference:
     """A ramp per link: ``initial + slope (t - start_time)`` after ``start_time``.
 
@@ -222,7 +222,7 @@ def ramp(
 
 
 def quintic(
-    q0: Any, qf: Any, t0: float = 0.0, tf: float = 1.0, *, n: int | None = None
+    q0: Any, qf: Any, *, t0: float = 0.0, tf: float = 1.0, n: int | None = None
 ) -> Reference:
     """A smooth point-to-point move from ``q0`` to ``qf`` over ``[t0, tf]``.
 
@@ -246,7 +246,7 @@ def quintic(
     Examples
     --------
     >>> import controlarm
-    >>> ref = controlarm.quintic(0.0, 1.0, 0.0, 2.0, n=1)
+    >>> ref = controlarm.quintic(0.0, 1.0, t0=0.0, tf=2.0, n=1)
     >>> ref([0.0, 1.0, 2.0]).ravel().round(3).tolist()
     [0.0, 0.5, 1.0]
     """

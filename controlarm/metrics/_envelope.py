@@ -32,7 +32,7 @@ class EnvelopeSegment:
     side: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StepEnvelope:
     """Step-response requirements drawn as an envelope, as Simulink Design Optimization does.
 

@@ -41,7 +41,7 @@ def scenario_inputs(problem: TuningProblem, scenario: Scenario, timepts: np.ndar
     q0 = np.array(scenario.initial)
     qf = q0 + np.array(scenario.amplitude)
     if problem.reference == "quintic":
-        return quintic(q0, qf, 0.0, problem.reference_time)(timepts)
+        return quintic(q0, qf, t0=0.0, tf=problem.reference_time)(timepts)
     return np.repeat(qf[:, None], timepts.size, axis=1)
 
 
