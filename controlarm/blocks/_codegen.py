@@ -7,23 +7,37 @@ compiled into a shared library named after the SHA-256 of the source and the
 compiler flags, and loaded with :func:`casadi.external`. A second run finds
 the library and does not compile again. Without a compiler the function is
 returned unchanged (the CasADi virtual machine) after a one-line notice.
+
+The cache says the truth about what it holds: each library has a sidecar
+``.sha256`` with the checksum of its bytes, written after a complete build;
+a library whose checksum does not match (cut short, overwritten, a build
+killed midway) is rebuilt, never loaded. When the cache cannot be written
+(a read-only HOME, a full disk) the function runs on the CasADi virtual
+machine after a one-line :class:`CodegenWarning`. The cache is kept within
+:data:`CACHE_LIMIT` bytes, least recently used libraries first out, and
+:func:`clear_cache` empties it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
 
 __all__ = [
+    "CACHE_LIMIT",
     "CodegenWarning",
     "cache_dir",
+    "clear_cache",
     "compile_function",
     "compile_source",
     "find_compiler",
@@ -33,13 +47,25 @@ __all__ = [
 CACHE_DIR = Path.home() / ".cache" / "controlarm"
 """Where compiled libraries are kept (tests may point it elsewhere)."""
 
+CACHE_LIMIT = 512 * 2**20
+"""Largest total size of the cached libraries, bytes; beyond it the least
+recently used ones are removed after a build."""
+
 _DEFAULT_FLAGS = ("-O1", "-shared", "-fPIC")
+_BUILD_PREFIX = "build-"  # scratch directories of builds under way
+_STALE = 3600.0  # a build directory this old (s) was left by a killed build
 _loaded: dict[str, ca.Function] = {}
 _notified = False
+_unwritable_notified = False
 
 
 class CodegenWarning(RuntimeWarning):
-    """No C compiler was found; the CasADi virtual machine is used instead."""
+    """No C compiler was found, or the cache cannot be written: the CasADi
+    virtual machine is used instead (same results, slower)."""
+
+
+class CacheUnwritableError(OSError):
+    """The code cache cannot be written (read-only, full, not a directory)."""
 
 
 def find_compiler() -> str | None:
@@ -55,6 +81,67 @@ def cache_dir() -> Path:
     """The directory of compiled libraries (created on demand)."""
     CACHE_DIR.mkdir(parents=True, exist_ok=True)
     return CACHE_DIR
+
+
+def clear_cache() -> int:
+    """Remove every compiled library (and leftovers of builds) from the cache; bytes freed."""
+    freed = 0
+    if not CACHE_DIR.is_dir():
+        return 0
+    for path in CACHE_DIR.iterdir():
+        try:
+            if path.is_dir():
+                freed += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+                shutil.rmtree(path, ignore_errors=True)
+            elif path.suffix in (".so", ".sha256") or path.name.endswith(".tmp"):
+                freed += path.stat().st_size
+                path.unlink()
+        except OSError:
+            continue
+    _loaded.clear()
+    return freed
+
+
+def _checksum(lib: Path) -> str:
+    return hashlib.sha256(lib.read_bytes()).hexdigest()
+
+
+def _valid(lib: Path) -> bool:
+    """Whether ``lib`` is a complete build: its checksum is the one written after it."""
+    try:
+        expected = lib.with_suffix(".sha256").read_text().strip()
+        return lib.stat().st_size > 0 and _checksum(lib) == expected
+    except OSError:
+        return False
+
+
+def _tidy(directory: Path, keep: Path) -> None:
+    """Remove leftovers of killed builds and keep the cache within :data:`CACHE_LIMIT`."""
+    now = time.time()
+    libs = []
+    for path in directory.iterdir():
+        try:
+            st = path.stat()
+            if (
+                path.is_dir()
+                and path.name.startswith(_BUILD_PREFIX)
+                and now - st.st_mtime > _STALE
+            ):
+                shutil.rmtree(path, ignore_errors=True)
+            elif path.suffix == ".so":
+                libs.append((st.st_atime, st.st_size, path))
+        except OSError:
+            continue
+    total = sum(size for _, size, _ in libs)
+    for _, size, path in sorted(libs):  # least recently used first
+        if total <= CACHE_LIMIT:
+            break
+        if path == keep:
+            continue
+        for p in (path, path.with_suffix(".sha256")):
+            p.unlink(missing_ok=True)
+        _loaded.pop(str(path), None)
+        total -= size
 
 
 def generated_source(write) -> str:
@@ -97,10 +184,20 @@ def compile_keyed(name: str, key: str, source, flags: tuple[str, ...] = _DEFAULT
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc, clang) is on the PATH")
     key = hashlib.sha256("\0".join([key, cc, *flags]).encode()).hexdigest()[:24]
-    lib = cache_dir() / f"{name}_{key}.so"
-    if not lib.exists():
-        src = source()
-        with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+    try:
+        directory = cache_dir()
+    except OSError as exc:
+        msg = f"the code cache {CACHE_DIR} cannot be created: {exc}"
+        raise CacheUnwritableError(msg) from None
+    lib = directory / f"{name}_{key}.so"
+    if _valid(lib):
+        with contextlib.suppress(OSError):  # used now (atime): evicted last; mtime kept
+            os.utime(lib, ns=(time.time_ns(), lib.stat().st_mtime_ns))
+        return lib
+    _loaded.pop(str(lib), None)  # a damaged or missing entry: build it (again)
+    src = source()
+    try:
+        with tempfile.TemporaryDirectory(dir=directory, prefix=_BUILD_PREFIX) as tmp:
             c_file = Path(tmp, f"{name}.c")
             c_file.write_text(src)
             out = Path(tmp, lib.name)
@@ -115,7 +212,15 @@ def compile_keyed(name: str, key: str, source, flags: tuple[str, ...] = _DEFAULT
                     f"compiling {name} failed ({cc} exit {proc.returncode}): "
                     f"{proc.stderr.strip()[:500]}"
                 )
-            os.replace(out, lib)  # atomic: a concurrent run sees all or nothing
+            digest = Path(tmp, lib.with_suffix(".sha256").name)
+            digest.write_text(_checksum(out))
+            # library first, then its checksum: a reader never trusts a partial pair
+            os.replace(out, lib)
+            os.replace(digest, lib.with_suffix(".sha256"))
+    except OSError as exc:
+        msg = f"the code cache {directory} cannot be written: {exc}"
+        raise CacheUnwritableError(msg) from None
+    _tidy(directory, keep=lib)
     return lib
 
 
@@ -156,9 +261,36 @@ def compile_function(
             )
             _notified = True
         return fn
-    lib = compile_source(fn.name(), _source(fn, with_jacobian), flags)
+    try:
+        lib = compile_source(fn.name(), _source(fn, with_jacobian), flags)
+    except CacheUnwritableError as exc:
+        if enabled:
+            raise
+        _notify_unwritable(exc)
+        return fn
     if str(lib) in _loaded:
         return _loaded[str(lib)]
     ext = ca.external(fn.name(), str(lib))
     _loaded[str(lib)] = ext
     return ext
+
+
+def _notify_unwritable(exc: OSError) -> None:
+    global _unwritable_notified
+    if not _unwritable_notified:
+        warnings.warn(
+            f"controlarm: {exc}; using the CasADi virtual machine (slower, same results)",
+            CodegenWarning,
+            stacklevel=4,
+        )
+        _unwritable_notified = True
+
+
+def compiled_or_none(build: Callable[[], Path]) -> Path | None:
+    """``build()`` (a :func:`compile_keyed` call), or None after a one-line notice when
+    the cache cannot be written, for callers that then use the virtual machine."""
+    try:
+        return build()
+    except CacheUnwritableError as exc:
+        _notify_unwritable(exc)
+        return None

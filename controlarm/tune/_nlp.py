@@ -28,7 +28,13 @@ import numpy as np
 from .._closed_loop import closed_loop
 from ..arm import planar_arm
 from ..blocks import SymbolicBlock, compile_system
-from ..blocks._codegen import compile_function, compile_keyed, find_compiler, generated_source
+from ..blocks._codegen import (
+    compile_function,
+    compile_keyed,
+    compiled_or_none,
+    find_compiler,
+    generated_source,
+)
 from ..simulation._integrators import rk4_step
 from ._gains import GainCoding
 from ._problem import TuningProblem
@@ -237,7 +243,9 @@ def ipopt_solver(
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
     key = ca.__version__ + repr(derivatives) + problem.serialize()
-    lib = compile_keyed("tune_nlp", key, source)
+    lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
+    if lib is None:  # the cache cannot be written: the virtual machine
+        return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
     return ca.nlpsol("tune", "ipopt", str(lib), opts), True
 
 
