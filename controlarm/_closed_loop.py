@@ -31,8 +31,8 @@ class ClosedLoop(ct.InterconnectedSystem):
 
 
 def closed_loop(
-    arm: Any,
-    controller: Any,
+    arm: ct.InputOutputSystem,
+    controller: ct.InputOutputSystem,
     *,
     disturbance: bool = False,
     name: str = "closed_loop",

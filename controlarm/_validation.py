@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ._typing import PerLink
+
 __all__ = [
     "as_per_link",
     "check_finite",
@@ -60,7 +62,7 @@ def check_finite(name: str, value: float) -> float:
 
 def as_per_link(
     name: str,
-    value: Any,
+    value: PerLink,
     n: int | None = None,
     *,
     minimum: float | None = None,

@@ -17,14 +17,14 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from controlarm._typing import PerLink
+from controlarm._typing import ArrayLike, PerLink
 from controlarm._validation import as_per_link, renamed_keywords
 from controlarm.metrics import LinkMetrics, StepEnvelope, StepMetrics, step_metrics
 from controlarm.metrics._signals import _joint_outputs, _response_arrays
 
 if TYPE_CHECKING:
+    import control as ct
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
@@ -126,7 +126,7 @@ def _draw_envelope(ax: Axes, env: StepEnvelope, link: LinkMetrics, end_time: flo
 
 
 def plot_responses(
-    results: Mapping[str, Any],
+    results: Mapping[str, ct.TimeResponseData],
     *,
     links: Sequence[int] | None = None,
     layout: Layout = "rows",
@@ -230,7 +230,7 @@ def _bottom_axes(grid: tuple[list[Figure], list[Axes]], layout: Layout) -> list[
 
 @renamed_keywords(limits="tau_max")
 def plot_torques(
-    results: Mapping[str, Any],
+    results: Mapping[str, ct.TimeResponseData],
     *,
     links: Sequence[int] | None = None,
     layout: Layout = "rows",
@@ -287,7 +287,7 @@ def plot_torques(
 
 
 def plot_step_metrics(
-    response_or_array: Any,
+    response_or_array: ct.TimeResponseData | ArrayLike,
     *,
     metrics: StepMetrics | LinkMetrics | None = None,
     timepts: ArrayLike | None = None,

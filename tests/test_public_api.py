@@ -292,3 +292,54 @@ def test_options_are_keyword_only(name, fn):
 def test_value_classes_take_their_options_by_keyword(cls, required):
     params = inspect.signature(cls).parameters.values()
     assert tuple(p.name for p in params if p.kind is p.POSITIONAL_OR_KEYWORD) == required
+
+
+# -- signatures say what they expect: controlarm._typing's aliases, not Any ---------------
+
+# Parameters annotated Any because they take anything.
+ANY_ALLOWED = {("jsonable", "value")}
+
+# The packages whose signatures use controlarm._typing. Not walked: controlarm.fuzzy,
+# whose functions take floats, numpy arrays and CasADi expressions alike (as MATLAB's
+# do), and controlarm.simulation and controlarm.blocks, whose own owners type them.
+TYPED_PACKAGES = (
+    "controlarm.controllers",
+    "controlarm.arm",
+    "controlarm.analysis",
+    "controlarm.plotting",
+    "controlarm.report",
+    "controlarm.metrics",
+    "controlarm.tune",
+    "controlarm._closed_loop",
+)
+TYPED_FUNCTIONS = [
+    (name, fn)
+    for name, fn in [
+        *PUBLIC_FUNCTIONS,
+        *((n, getattr(controlarm.tune, n)) for n in ("minimum_time", "tune", "verify", "main")),
+    ]
+    if fn.__module__.startswith(TYPED_PACKAGES)
+]
+
+
+@pytest.mark.parametrize(("name", "fn"), TYPED_FUNCTIONS, ids=[n for n, _ in TYPED_FUNCTIONS])
+def test_public_signatures_say_what_they_expect(name, fn):
+    params = inspect.signature(fn).parameters.values()
+    untyped = [p.name for p in params if p.annotation is p.empty]
+    anything = [
+        p.name for p in params if p.annotation == "Any" and (name, p.name) not in ANY_ALLOWED
+    ]
+    assert not untyped, f"{name}: parameters {untyped} have no type hint"
+    assert not anything, (
+        f"{name}: parameters {anything} are annotated Any (see controlarm._typing)"
+    )
+
+
+def test_aliases_are_documented():
+    import controlarm._typing as typing_mod
+
+    assert set(typing_mod.__all__) == {"ArmLike", "ArrayLike", "Gains", "PerLink"}
+    assert inspect.signature(controlarm.pd).parameters["kp"].annotation == "PerLink"
+    assert inspect.signature(controlarm.pd).parameters["arm"].annotation == "ArmLike | None"
+    for alias in ("PerLink", "ArmLike", "Gains"):
+        assert f":data:`{alias}`" in typing_mod.__doc__

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..arm import PlanarArm
 from ..simulation import SimulationError, simulate
 
 __all__ = ["AuditResult", "audit_model"]
@@ -90,7 +91,7 @@ class AuditResult:
 
 
 def audit_model(
-    arm,
+    arm: PlanarArm,
     *,
     n_samples: int = 500,
     seed: int = 0,

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import control as ct
 import numpy as np
 
-from .._typing import ArmLike
+from .._typing import ArmLike, PerLink
 from .._validation import renamed_keywords
 from ..arm import ArmParams, PlanarArm, planar_arm
 from ..simulation import simulate
@@ -24,7 +24,7 @@ def open_loop_response(
     *,
     duration: float = 5.0,
     dt: float = 0.001,
-    initial_angles: Any = 0.0,
+    initial_angles: PerLink = 0.0,
 ) -> ct.TimeResponseData:
     """Release the arm at rest with zero torque and let it fall (Figure 3).
 

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
+from .._typing import ArrayLike
 from .._validation import did_you_mean
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._lagrange import ArmModel, lagrange_model, theta_symbols
@@ -97,7 +96,7 @@ class PlanarArm(CasadiIOSystem):
         super().__init__(_arm_block(model, params, name))
 
     # -- numeric model terms ---------------------------------------------
-    def _eval(self, fn: ca.Function, *args: Any, matrix: bool = False) -> np.ndarray:
+    def _eval(self, fn: ca.Function, *args: ArrayLike, matrix: bool = False) -> np.ndarray:
         """Evaluate ``fn(*args, theta)``; one point (n,) or N points (N, n)."""
         arrays = []
         for name, a in zip(fn.name_in()[:-1], args, strict=True):
@@ -122,11 +121,11 @@ class PlanarArm(CasadiIOSystem):
         out = out.reshape(nrow, N, ncol).transpose(1, 0, 2)
         return out if matrix else out.reshape(N, nrow * ncol)
 
-    def mass_matrix(self, q: Any) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Inertia matrix ``M(q)``, shape (n, n) (or (N, n, n))."""
         return self._eval(self.model.mass_matrix, q, matrix=True)
 
-    def coriolis_matrix(self, q: Any, qd: Any) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Coriolis and centrifugal matrix ``C(q, qd)`` (Christoffel form), (n, n)."""
         if self.model.coriolis_matrix is None:
             raise NotImplementedError(
@@ -134,32 +133,32 @@ class PlanarArm(CasadiIOSystem):
             )
         return self._eval(self.model.coriolis_matrix, q, qd, matrix=True)
 
-    def coriolis_vector(self, q: Any, qd: Any) -> np.ndarray:
+    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Coriolis and centrifugal torques ``C(q, qd) qd``, shape (n,)."""
         return self._eval(self.model.coriolis_vector, q, qd)
 
-    def gravity(self, q: Any) -> np.ndarray:
+    def gravity(self, q: ArrayLike) -> np.ndarray:
         """Gravity torques ``g(q)``, N m, shape (n,)."""
         return self._eval(self.model.gravity, q)
 
-    def forward_dynamics(self, q: Any, qd: Any, tau: Any) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """Joint accelerations ``M^-1 (tau - C qd - g - B qd)`` (a linear solve), (n,)."""
         return self._eval(self.model.forward_dynamics, q, qd, tau)
 
-    def inverse_dynamics(self, q: Any, qd: Any, qdd: Any) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """Joint torques ``M qdd + C qd + g + B qd``, N m, shape (n,)."""
         return self._eval(self.model.inverse_dynamics, q, qd, qdd)
 
-    def energy(self, q: Any, qd: Any) -> np.ndarray:
+    def energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Total mechanical energy (kinetic plus potential), J; a scalar array."""
         out = self._eval(self.model.energy, q, qd)
         return out.reshape(()) if np.ndim(q) == 1 and np.ndim(qd) == 1 else out.ravel()
 
-    def joint_positions(self, q: Any) -> np.ndarray:
+    def joint_positions(self, q: ArrayLike) -> np.ndarray:
         """Positions (x, y) of the end of each link, m, shape (2, n)."""
         return self._eval(self.model.joint_positions, q, matrix=True)
 
-    def tip_jacobian(self, q: Any) -> np.ndarray:
+    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Jacobian of the tip position with respect to ``q``, shape (2, n)."""
         return self._eval(self.model.tip_jacobian, q, matrix=True)
 

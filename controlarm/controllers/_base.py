@@ -9,6 +9,7 @@ from typing import Any, NoReturn
 import casadi as ca
 import numpy as np
 
+from .._typing import PerLink
 from .._validation import as_per_link
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ..blocks._ops import clip
@@ -44,7 +45,7 @@ class ControllerOptions(dict):
         raise KeyError(key)
 
 
-def link_count(n: int | None, **gains: Any) -> int:
+def link_count(n: int | None, **gains: PerLink | None) -> int:
     """Number of links from per-link gains (or ``n`` when all are scalars)."""
     sizes = {k: np.size(v) for k, v in gains.items() if v is not None and np.ndim(v) > 0}
     distinct = set(sizes.values())
@@ -215,13 +216,13 @@ def make_controller(
     sig: ControllerSignals,
     *,
     params: Mapping[str, ca.SX],
-    defaults: Mapping[str, Any],
+    defaults: Mapping[str, PerLink],
     docs: Mapping[str, str],
     u: ca.SX,
     states: Sequence[str] = (),
     x: ca.SX | None = None,
     xdot: Callable[[ca.SX, ca.SX, Mapping[str, ca.SX]], ca.SX] | None = None,
-    tau_max: Any = None,
+    tau_max: PerLink | None = None,
     smooth: float = 0.0,
     doc: str = "",
 ) -> tuple[SymbolicBlock, ca.SX]:

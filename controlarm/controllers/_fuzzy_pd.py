@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
-from .._typing import ArmLike
+from .._typing import ArmLike, PerLink
 from .._validation import as_per_link, renamed_keywords
 from ..arm import ArmParams, PlanarArm
 from ..blocks._ops import clip
@@ -65,15 +63,15 @@ def default_ku(arm: ArmLike | None = None) -> np.ndarray:
 
 
 def fuzzy_pd(
-    kp: Any,
-    kd: Any,
+    kp: PerLink,
+    kd: PerLink,
     *,
-    ku: Any = None,
-    fis: Any = None,
+    ku: PerLink | None = None,
+    fis: FIS | None = None,
     n: int | None = None,
     name: str = "fuzzy_pd",
     clip_inputs: bool = True,
-    tau_max: Any = None,
+    tau_max: PerLink | None = None,
     arm: ArmLike | None = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:

@@ -6,6 +6,7 @@ from typing import Any
 
 import casadi as ca
 
+from .._typing import ArmLike, PerLink
 from .._validation import as_per_link
 from ._base import ControllerIOSystem, ControllerSignals, make_controller
 from ._model_terms import controller_model, gravity_terms
@@ -14,11 +15,11 @@ __all__ = ["computed_torque", "gravity_compensation"]
 
 
 def gravity_compensation(
-    arm: Any,
+    arm: ArmLike,
     controller: ControllerIOSystem | None = None,
     *,
     name: str | None = None,
-    tau_max: Any = None,
+    tau_max: PerLink | None = None,
 ) -> ControllerIOSystem:
     r"""Gravity feed-forward ``g(q)``, alone or added to a PD or PID controller.
 
@@ -77,7 +78,9 @@ def gravity_compensation(
     return _gravity_only(arm, name or "gravity", tau_max, 0.0)
 
 
-def _gravity_only(arm: Any, name: str, tau_max: Any, smooth: float) -> ControllerIOSystem:
+def _gravity_only(
+    arm: ArmLike, name: str, tau_max: PerLink | None, smooth: float
+) -> ControllerIOSystem:
     model, *_ = controller_model(arm)
     sig = ControllerSignals.create(model.n)
     g, params, defaults = gravity_terms(arm, sig.q)
@@ -102,12 +105,12 @@ def _gravity_only(arm: Any, name: str, tau_max: Any, smooth: float) -> Controlle
 
 
 def computed_torque(
-    arm: Any,
-    kp: Any,
-    kd: Any,
+    arm: ArmLike,
+    kp: PerLink,
+    kd: PerLink,
     *,
     name: str = "computed_torque",
-    tau_max: Any = None,
+    tau_max: PerLink | None = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Computed-torque (inverse dynamics) control with the controller's own arm model.

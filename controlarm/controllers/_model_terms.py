@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
+from .._typing import ArmLike
 from ..arm import ArmModel, ArmParams, PlanarArm, lagrange_model
 from ..arm._lagrange import theta_symbols
 
@@ -14,7 +13,7 @@ __all__ = ["controller_model"]
 
 
 def controller_model(
-    source: Any,
+    source: ArmLike,
 ) -> tuple[ArmModel, dict[str, ca.SX], dict[str, np.ndarray], ca.SX]:
     """The model a controller believes in, with its parameters as symbols.
 
@@ -47,7 +46,9 @@ def controller_model(
     return model, keyed, defaults, ca.vertcat(*syms.values())
 
 
-def gravity_terms(source: Any, q: ca.SX) -> tuple[ca.SX, dict[str, ca.SX], dict[str, np.ndarray]]:
+def gravity_terms(
+    source: ArmLike, q: ca.SX
+) -> tuple[ca.SX, dict[str, ca.SX], dict[str, np.ndarray]]:
     """``g(q)`` of the controller's model, its parameter symbols and defaults."""
     model, params, defaults, theta = controller_model(source)
     if model.n != q.numel():

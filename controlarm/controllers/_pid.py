@@ -7,6 +7,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._typing import ArmLike, PerLink
 from .._validation import as_per_link, did_you_mean, renamed_keywords
 from ..blocks._ops import smooth_abs, step_gate
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
@@ -28,19 +29,19 @@ def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 def _build(
     kind: str,
-    kp: Any,
-    ki: Any,
-    kd: Any,
+    kp: PerLink,
+    ki: PerLink | None,
+    kd: PerLink,
     *,
     n: int | None,
     name: str,
     derivative: str,
-    filter_time: Any,
-    tau_max: Any,
+    filter_time: PerLink,
+    tau_max: PerLink | None,
     anti_windup: str,
-    kb: Any,
-    setpoint_weight: Any,
-    arm: Any,
+    kb: PerLink | None,
+    setpoint_weight: PerLink,
+    arm: ArmLike | None,
     smooth: float,
 ) -> ControllerIOSystem:
     n = link_count(n, kp=kp, ki=ki, kd=kd)
@@ -173,19 +174,19 @@ def _build(
 
 @renamed_keywords(gravity="arm")
 def pid(
-    kp: Any,
-    ki: Any,
-    kd: Any,
+    kp: PerLink,
+    ki: PerLink,
+    kd: PerLink,
     *,
     n: int | None = None,
     name: str = "pid",
     derivative: str = "measurement",
-    filter_time: Any = 0.01,
-    tau_max: Any = None,
+    filter_time: PerLink = 0.01,
+    tau_max: PerLink | None = None,
     anti_windup: str = "none",
-    kb: Any = None,
-    setpoint_weight: Any = 1.0,
-    arm: Any = None,
+    kb: PerLink | None = None,
+    setpoint_weight: PerLink = 1.0,
+    arm: ArmLike | None = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Decentralised PID controller, one loop per link (the paper's eq. 19).
@@ -276,16 +277,16 @@ def pid(
 
 @renamed_keywords(gravity="arm")
 def pd(
-    kp: Any,
-    kd: Any,
+    kp: PerLink,
+    kd: PerLink,
     *,
     n: int | None = None,
     name: str = "pd",
     derivative: str = "measurement",
-    filter_time: Any = 0.01,
-    tau_max: Any = None,
-    setpoint_weight: Any = 1.0,
-    arm: Any = None,
+    filter_time: PerLink = 0.01,
+    tau_max: PerLink | None = None,
+    setpoint_weight: PerLink = 1.0,
+    arm: ArmLike | None = None,
     smooth: float = 0.0,
 ) -> ControllerIOSystem:
     r"""Decentralised PD controller, one loop per link (the paper's eq. 18).

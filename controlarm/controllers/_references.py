@@ -10,13 +10,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
+from .._typing import ArrayLike, PerLink
 from .._validation import as_per_link, check_finite
 from ..blocks import CasadiIOSystem, SymbolicBlock
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["Reference", "quintic", "ramp", "step"]
 
@@ -77,17 +81,17 @@ class Reference:
             ["q_ref", "qd_ref", "qdd_ref"],
         )
 
-    def evaluate(self, timepts: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, timepts: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sample the reference: three arrays of shape (n, N)."""
         T = np.asarray(timepts, dtype=float).ravel()
         out = self.function().map(T.size)(T[None, :])
         return tuple(np.array(o).reshape(self.n, T.size) for o in out)
 
-    def __call__(self, timepts: Any) -> np.ndarray:
+    def __call__(self, timepts: ArrayLike) -> np.ndarray:
         """``q_ref`` at ``timepts``, shape (n, N)."""
         return self.evaluate(timepts)[0]
 
-    def inputs_for(self, sys: Any, timepts: Any) -> np.ndarray:
+    def inputs_for(self, sys: ct.InputOutputSystem, timepts: ArrayLike) -> np.ndarray:
         """The input array of ``sys`` over ``timepts``: references by label, others zero.
 
         Fills ``q_ref[i]``, ``qd_ref[i]`` and ``qdd_ref[i]``; any other input
@@ -130,7 +134,7 @@ class Reference:
         return CasadiIOSystem(block)
 
 
-def _n(n: int | None, *values: Any) -> int:
+def _n(n: int | None, *values: PerLink) -> int:
     sizes = {np.size(v) for v in values if np.ndim(v) > 0}
     if len(sizes) > 1:
         raise ValueError(f"per-link values must have the same length, got lengths {sorted(sizes)}")
@@ -147,7 +151,11 @@ def _ref(kind: str, n: int, **values: Sequence[float]) -> Reference:
 
 
 def step(
-    amplitude: Any = 1.0, *, step_time: Any = 0.0, initial: Any = 0.0, n: int | None = None
+    amplitude: PerLink = 1.0,
+    *,
+    step_time: PerLink = 0.0,
+    initial: PerLink = 0.0,
+    n: int | None = None,
 ) -> Reference:
     """A step per link: ``initial`` before ``step_time``, ``initial + amplitude`` from it.
 
@@ -186,7 +194,7 @@ def step(
 
 
 def ramp(
-    slope: Any, *, start_time: Any = 0.0, initial: Any = 0.0, n: int | None = None
+    slope: PerLink, *, start_time: PerLink = 0.0, initial: PerLink = 0.0, n: int | None = None
 ) -> Reference:
     """A ramp per link: ``initial + slope (t - start_time)`` after ``start_time``.
 
@@ -222,7 +230,7 @@ def ramp(
 
 
 def quintic(
-    q0: Any, qf: Any, *, t0: float = 0.0, tf: float = 1.0, n: int | None = None
+    q0: PerLink, qf: PerLink, *, t0: float = 0.0, tf: float = 1.0, n: int | None = None
 ) -> Reference:
     """A smooth point-to-point move from ``q0`` to ``qf`` over ``[t0, tf]``.
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,6 +13,9 @@ from .._validation import did_you_mean
 from ._options import Band
 from ._step import step_metrics
 from ._types import METRIC_NAMES, LinkMetrics, StepMetrics, _check_metric_name, _nan_key
+
+if TYPE_CHECKING:
+    import control as ct
 
 #: Default rows of :func:`compare`, those of the paper's Tables 4-6.
 COMPARE_METRICS: tuple[str, ...] = (
@@ -98,7 +101,7 @@ class Comparison:
 
 
 def compare(
-    results: Mapping[str, Any],
+    results: Mapping[str, ct.TimeResponseData | StepMetrics | LinkMetrics],
     *,
     published: Mapping[str, Sequence[Mapping[str, float | None]]] | None = None,
     metrics: Sequence[str] = COMPARE_METRICS,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -13,9 +13,12 @@ from ._options import Band, _check_band, _check_rise_limits, _check_threshold
 from ._signals import _signals_from
 from ._types import LinkMetrics, StepMetrics
 
+if TYPE_CHECKING:
+    import control as ct
+
 
 def step_metrics(
-    data: Any,
+    data: ct.TimeResponseData | ArrayLike,
     timepts: ArrayLike | None = None,
     *,
     reference: ArrayLike | None = None,

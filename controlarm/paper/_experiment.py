@@ -13,15 +13,14 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
 
 import control as ct
 import numpy as np
 
 from .._closed_loop import closed_loop
 from ..analysis import AuditResult, audit_model, open_loop_response
-from ..arm import planar_arm
-from ..controllers import PAPER_GAINS, fuzzy_pd, pd, pid, step
+from ..arm import PlanarArm, planar_arm
+from ..controllers import PAPER_GAINS, ControllerIOSystem, fuzzy_pd, pd, pid, step
 from ..metrics import Comparison, StepMetrics, compare, step_metrics
 from ..simulation import SimulationError, simulate
 from ._constants import ATOL, RTOL, STEP_AMPLITUDE, published_values
@@ -30,7 +29,7 @@ from ._narrative import _assumptions, _bullets, _differences, _Facts
 __all__ = ["PaperReproduction", "paper_controllers", "reproduce"]
 
 
-def paper_controllers() -> dict[str, Any]:
+def paper_controllers() -> dict[str, ControllerIOSystem]:
     """PID, PD and FLC with Table 3's gains, as :func:`reproduce` runs them.
 
     PID and PD take the derivative on the measurement and have no torque
@@ -126,13 +125,15 @@ def _time_grid(duration: float, dt: float) -> np.ndarray:
     return np.linspace(0.0, duration, intervals + 1)
 
 
-def _step_response(arm: Any, controller: Any, timepts: np.ndarray) -> ct.TimeResponseData:
+def _step_response(
+    arm: PlanarArm, controller: ControllerIOSystem, timepts: np.ndarray
+) -> ct.TimeResponseData:
     loop = closed_loop(arm, controller)
     reference = step(STEP_AMPLITUDE, n=arm.n_links)
     return simulate(loop, timepts, reference.inputs_for(loop, timepts), 0.0, rtol=RTOL, atol=ATOL)
 
 
-def _printed_model_run(controller: Any, timepts: np.ndarray) -> str:
+def _printed_model_run(controller: ControllerIOSystem, timepts: np.ndarray) -> str:
     try:
         _step_response(planar_arm(model="paper"), controller, timepts)
     except SimulationError as exc:

@@ -12,12 +12,12 @@ import re
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import control as ct
 import numpy as np
 
 from ..analysis import AuditResult
+from ..arm import PlanarArm
 from ..metrics import Comparison, StepMetrics
 from ._constants import ATOL, PUBLISHED_TABLES, RTOL, STEP_AMPLITUDE, TABLE_4
 
@@ -28,7 +28,7 @@ __all__: list[str] = []  # package-private helpers only, used by _experiment and
 class _Facts:
     """The numbers the assumptions and differences quote."""
 
-    arm: Any
+    arm: PlanarArm
     duration: float
     dt: float
     responses: Mapping[str, ct.TimeResponseData]

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._typing import PerLink
 from .._validation import renamed_keywords
 from ..arm import ArmParams, lagrange_model
 
@@ -42,8 +43,8 @@ class MinimumTime:
 @renamed_keywords(params="arm", torque_limit="tau_max")
 def minimum_time(
     arm: ArmParams,
-    q0,
-    qf,
+    q0: PerLink,
+    qf: PerLink,
     tau_max: float,
     *,
     intervals: int = 60,

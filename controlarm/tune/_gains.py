@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from .._typing import ArrayLike, Gains
 
 __all__ = ["GainCoding"]
 
@@ -48,7 +49,7 @@ class GainCoding:
         """Number of decision variables."""
         return len(self.keys) * self.n
 
-    def decode(self, z: Any) -> dict[str, tuple[float, ...]]:
+    def decode(self, z: ArrayLike) -> dict[str, tuple[float, ...]]:
         """Per-link gains of a vector (its first :attr:`size` entries)."""
         g = np.exp(np.asarray(z, float)[: self.size])
         n = self.n
@@ -56,7 +57,7 @@ class GainCoding:
             k: tuple(float(v) for v in g[j * n : (j + 1) * n]) for j, k in enumerate(self.keys)
         }
 
-    def encode(self, gains: Mapping[str, Any]) -> np.ndarray:
+    def encode(self, gains: Gains) -> np.ndarray:
         """The vector of per-link gains (a scalar is used for every link)."""
         return np.log(
             np.concatenate(

@@ -13,8 +13,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from .._typing import Gains
 from ..arm import ArmParams
 from ..controllers import (
     PAPER_GAINS,
@@ -30,8 +31,6 @@ if TYPE_CHECKING:  # the problem refers to the kinds: annotations only
     from ._problem import TuningProblem
 
 __all__ = ["CONTROLLERS", "KINDS", "ControllerKind"]
-
-Gains = Mapping[str, Any]
 
 
 @dataclass(frozen=True)

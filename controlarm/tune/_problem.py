@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._typing import Gains
 from .._validation import did_you_mean
 from ..arm import ArmParams
 from ..blocks import CasadiIOSystem
@@ -451,7 +452,7 @@ class TuningProblem:
         return GainCoding.from_bounds(keys, self.arm.n_links, {k: self.bounds.of(k) for k in keys})
 
     def controller_for(
-        self, gains: Mapping[str, Any] | None = None, smooth: float = 0.0
+        self, gains: Gains | None = None, smooth: float = 0.0
     ) -> ControllerIOSystem:
         """The controller with ``gains`` (default: placeholders, the middle of the
         bounds), exact or with its non-smooth parts smoothed (width ``smooth``).

@@ -10,18 +10,21 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._closed_loop import closed_loop
+from .._closed_loop import ClosedLoop, closed_loop
+from .._typing import Gains
 from ..arm import planar_arm
 from ..controllers import ControllerIOSystem, quintic
 from ..metrics import LinkMetrics, StepMetrics, step_metrics
 from ..simulation import SimulationError, simulate, simulate_batch
 from ._problem import Requirements, Scenario, TuningProblem
 from ._result import RequirementCheck
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = [
     "exact_loops",
@@ -45,7 +48,7 @@ def scenario_inputs(problem: TuningProblem, scenario: Scenario, timepts: np.ndar
     return np.repeat(qf[:, None], timepts.size, axis=1)
 
 
-def gain_params(ctrl: ControllerIOSystem, gains: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def gain_params(ctrl: ControllerIOSystem, gains: Gains) -> dict[str, np.ndarray]:
     """Gains as the controller block's parameters: one compiled loop serves every candidate."""
     return {f"{ctrl.name}.{k}": np.asarray(v, float) for k, v in gains.items()}
 
@@ -62,14 +65,14 @@ def _grid(problem: TuningProblem, dt: float) -> np.ndarray:
     return np.linspace(0.0, duration, round(duration / dt) + 1)
 
 
-def _initial_state(loop: Any, scenario: Scenario) -> np.ndarray:
+def _initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     x0 = np.zeros(loop.nstates)
     x0[: len(scenario.initial)] = scenario.initial
     return x0
 
 
 def verify(
-    problem: TuningProblem, gains: Mapping[str, Any], *, dt: float = 0.001
+    problem: TuningProblem, gains: Gains, *, dt: float = 0.001
 ) -> tuple[tuple[StepMetrics | None, ...], tuple[RequirementCheck, ...]]:
     """Simulate the exact closed loop (real saturation, no smoothing) and check requirements.
 
@@ -104,7 +107,9 @@ def verify(
     return tuple(metrics), tuple(checks)
 
 
-def _scenario_metrics(problem: TuningProblem, sc: Scenario, resp: Any) -> StepMetrics:
+def _scenario_metrics(
+    problem: TuningProblem, sc: Scenario, resp: ct.TimeResponseData
+) -> StepMetrics:
     """Step metrics of one scenario's response, measured against its step."""
     return step_metrics(
         resp,
@@ -162,7 +167,7 @@ def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
 
 
 def monte_carlo(
-    problem: TuningProblem, gains: Mapping[str, Any], samples: int, variation: float
+    problem: TuningProblem, gains: Gains, samples: int, variation: float
 ) -> dict[str, Any]:
     """Seeded random arms: the fraction on which every requirement still holds.
 
