@@ -123,3 +123,15 @@ def test_tune_command_config_controller_flc_is_a_usage_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "'flc' is now 'fuzzy_pd'" in err
+
+
+def test_tuner_results_are_named_by_kind(tmp_path):
+    from controlarm.tune import TuningProblem
+    from controlarm.tune._cli import _outputs
+
+    problem = TuningProblem(controller="fuzzy_pd")
+    assert problem.name == "fuzzy_pd"  # gains.toml table, report.json key
+    assert problem.label == "FLC"  # report headings
+    assert tmp_path / "response_fuzzy_pd.png" in _outputs(tmp_path, [problem.name])
+    assert problem.controller_for().name == "fuzzy_pd"
+    assert "fuzzy_pd.ku" in problem.controller_for().params
