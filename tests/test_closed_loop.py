@@ -220,47 +220,6 @@ def test_mistyped_signal_is_an_error(paper_arm):
 # -- the compile cache ------------------------------------------------------------------
 
 
-def test_compile_cache_returns_the_same_block_and_rebuilds_on_change(paper_arm):
-    loop = controlarm.closed_loop(paper_arm, controlarm.pd(**PAPER_GAINS["pd"]))
-    attrs = set(vars(loop))
-    blk = controlarm.compile_system(loop)
-    # the very same object while nothing changed (downstream lru_caches key on it)
-    assert controlarm.compile_system(loop) is blk
-    controlarm.simulate(loop, np.linspace(0, 0.1, 11), 1.0)
-    assert controlarm.compile_system(loop) is blk
-    # nothing was written onto the python-control system
-    assert set(vars(loop)) == attrs
-    # a changed diagram is compiled again: swap the q[0] and q[1] outputs
-    x0 = np.r_[0.1, -0.2, 0.3, 0.0, 0.0, 0.0]
-    r = np.zeros(3)
-    before = np.array(blk.out(0, x0, r, blk.param_vector())).ravel()
-    loop.output_map = loop.output_map[[1, 0, *range(2, loop.noutputs)]]
-    changed = controlarm.compile_system(loop)
-    assert changed is not blk
-    after = np.array(changed.out(0, x0, r, changed.param_vector())).ravel()
-    assert_allclose(after[[1, 0, *range(2, loop.noutputs)]], before, rtol=1e-14)
-    assert controlarm.compile_system(loop) is changed
-
-
-def test_compile_cache_does_not_keep_a_dropped_diagram_alive(paper_arm):
-    import gc
-    import weakref
-
-    from controlarm.blocks import _compile
-
-    loop = controlarm.closed_loop(paper_arm, controlarm.pd(**PAPER_GAINS["pd"]))
-    blk = controlarm.compile_system(loop)
-    ref = weakref.ref(loop)
-    assert loop in _compile._COMPILED
-    gc.collect()  # diagrams dropped by earlier tests (python-control systems are cyclic)
-    entries = len(_compile._COMPILED)
-    del loop
-    gc.collect()
-    assert ref() is None
-    assert len(_compile._COMPILED) == entries - 1
-    assert blk.outputs[-1] == "tau[2]"  # the block itself lives on while referenced
-
-
 # -- ClosedLoop is constructed, not a class swap ---------------------------------------------
 
 

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, given, settings
 
 import controlarm.fuzzy as fz
 from controlarm.fuzzy import FISFormatError
-from tests.test_fuzzy_strategies import systems
+from tests.fuzzy.test_strategies import systems
 
 PAPER_FILE = Path(fz.__file__).parents[1] / "data" / "paper_flc.fis"
-SHARED_FILE = Path(__file__).parents[2] / "shared" / "data" / "paper_flc.fis"
+SHARED_FILE = Path(__file__).parents[3] / "shared" / "data" / "paper_flc.fis"
 PAPER_TEXT = PAPER_FILE.read_text(encoding="utf-8")
 
 

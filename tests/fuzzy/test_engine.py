@@ -18,10 +18,10 @@ from numpy.testing import assert_allclose
 
 import controlarm.fuzzy as fz
 from controlarm.fuzzy import FIS, MembershipFunction, Rule, Variable
-from tests.test_fuzzy_strategies import MF_TYPES, PARAMS, systems
+from tests.fuzzy.test_strategies import MF_TYPES, PARAMS, systems
 
 MF = MembershipFunction
-REF_CSV = Path(__file__).parents[2] / "shared" / "data" / "paper_flc_ref.csv"
+REF_CSV = Path(__file__).parents[3] / "shared" / "data" / "paper_flc_ref.csv"
 PAPER = fz.paper_fis()
 PAPER_F = fz.casadi_function(PAPER)
 POINT = st.floats(-1e4, 1e4, allow_nan=False)

@@ -23,7 +23,7 @@ MODULES = [
     "controlarm.fuzzy._plot",
 ]
 PUBLIC_FUNCTIONS = [name for name in fz.__all__ if inspect.isfunction(getattr(fz, name))]
-BENCH = Path(__file__).parents[1] / "benchmarks" / "bench_fuzzy.py"
+BENCH = Path(__file__).parents[2] / "benchmarks" / "bench_fuzzy.py"
 
 
 @pytest.mark.parametrize("module", MODULES)

@@ -10,8 +10,7 @@ from scipy.integrate import solve_ivp
 
 import controlarm
 from controlarm import ArmParams
-
-from ._sympy_arm import sympy_arm3
+from tests._sympy_arm import sympy_arm3
 
 
 def random_params(n: int, rng: np.random.Generator) -> ArmParams:
