@@ -52,6 +52,19 @@ def _controller_name(text: str) -> str:
     return text
 
 
+def _dask_client(address: str) -> Any:
+    """A client of the running Dask scheduler at ``address``, or a UsageError saying why not."""
+    try:
+        from distributed import Client  # the optional extra, imported only for --dask
+    except ImportError:
+        raise UsageError("--dask needs the Dask extra: pip install 'controlarm[dask]'") from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
+
+
 def _outputs(out: Path, controllers: list[str]) -> list[Path]:
     files = [out / "gains.toml", out / "report.md", out / "report.json"]
     return files + [out / f"response_{c}.png" for c in controllers]
@@ -134,6 +147,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="random arms (+-10 %% parameters) to check the tuned gains on "
         "(default 50; 0 to skip)",
     )
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run the Monte Carlo check on the Dask scheduler at ADDRESS "
+        "(e.g. tcp://host:8786; needs controlarm[dask])",
+    )
     parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     try:
@@ -176,6 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise UsageError(
                     f"{existing[0]} exists; use --force to overwrite results in {out}"
                 )
+        client = _dask_client(args.dask) if args.dask else None
     except (UsageError, ValueError, TypeError) as exc:
         return usage_error(_PROG, exc)
 
@@ -198,12 +218,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                     progress=progress,
                     monte_carlo=args.monte_carlo,
                     bound=not args.no_bound,
+                    executor=client,
                 )
             )
     except KeyboardInterrupt:
         progress("interrupted")
         if not results:
             return 1
+    finally:
+        if client is not None:
+            client.close()
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     print(render_results(results, args.format))
     if out is not None:

@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -92,9 +93,10 @@ class _Candidate:
 class _Tuning:
     """One call of :func:`tune`: its stages and what they share."""
 
-    def __init__(self, problem: TuningProblem, say: Callable[[str], None]):
+    def __init__(self, problem: TuningProblem, say: Callable[[str], None], executor: Any = None):
         self.problem = problem
         self.say = say
+        self.executor = executor
         self.t0 = time.perf_counter()
         self.runs: list[TuningRun] = []
         self.best: _Candidate | None = None
@@ -215,7 +217,7 @@ class _Tuning:
         gains = best.run.gains
         base_g = p.baseline_gains()
         base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
-        mc = monte_carlo(p, gains, samples, variation) if samples else None
+        mc = monte_carlo(p, gains, samples, variation, executor=self.executor) if samples else None
         mt = None
         if bound:
             sc = p.scenarios[0]
@@ -354,6 +356,7 @@ def tune(
     monte_carlo: int = 0,
     variation: float = 0.1,
     bound: bool = True,
+    executor: Any = None,
 ) -> TuningResult:
     """Tune a controller's gains against requirements with CasADi and IPOPT.
 
@@ -381,6 +384,9 @@ def tune(
         Relative parameter spread of the Monte Carlo check.
     bound : bool
         Also solve the minimum-time problem of the first scenario.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Where the Monte Carlo batch runs (default: forked workers on this
+        machine); the fraction does not depend on it.
 
     Returns
     -------
@@ -405,7 +411,7 @@ def tune(
         raise TypeError(
             f"problem must be a TuningProblem or a controller name, got {type(problem).__name__}"
         )
-    tuning = _Tuning(problem, progress or _progress_none)
+    tuning = _Tuning(problem, progress or _progress_none, executor)
     tuning.build()
     starts = tuning.global_stage()
     try:

@@ -111,12 +111,16 @@ def _scenario_metrics(
     problem: TuningProblem, sc: Scenario, resp: ct.TimeResponseData
 ) -> StepMetrics:
     """Step metrics of one scenario's response, measured against its step."""
+    return _step_metrics(problem.requirements, sc, resp)
+
+
+def _step_metrics(req: Requirements, sc: Scenario, resp: ct.TimeResponseData) -> StepMetrics:
     return step_metrics(
         resp,
         reference=np.array(sc.initial) + np.array(sc.amplitude),
         yinit=np.array(sc.initial),
         step_time=0.0,
-        settling_threshold=problem.requirements.settling_band,
+        settling_threshold=req.settling_band,
     )
 
 
@@ -166,14 +170,31 @@ def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
     return max(lm.settling_time for m in metrics for lm in m)
 
 
+def _requirements_hold(
+    req: Requirements, scenario: Scenario, n: int, resp: ct.TimeResponseData
+) -> bool:
+    """Whether every requirement holds on one response: a batch summary, run in the
+    workers (its arguments are plain values, so it travels to any executor)."""
+    checks = requirement_checks(req, _step_metrics(req, scenario, resp), scenario.name, n)
+    return all(c.holds for c in checks)
+
+
 def monte_carlo(
-    problem: TuningProblem, gains: Gains, samples: int, variation: float
+    problem: TuningProblem,
+    gains: Gains,
+    samples: int,
+    variation: float,
+    *,
+    executor: Any = None,
 ) -> dict[str, Any]:
     """Seeded random arms: the fraction on which every requirement still holds.
 
     Masses, inertias and lengths are varied by ``+-variation``, a payload of
     up to ``variation`` times the last mass added; the first scenario is
-    simulated on each (one batch over the exact compiled loop).
+    simulated on each (one batch over the exact compiled loop, checked in
+    the workers: only a yes or no per arm comes back). ``executor``: where
+    the batch runs (a Dask ``distributed.Client``, see
+    :func:`~controlarm.simulate_batch`); the fraction does not depend on it.
     """
     rng = np.random.default_rng(problem.solver.seed + 1)
     req = problem.requirements
@@ -205,15 +226,11 @@ def monte_carlo(
         _initial_state(loop, sc),
         params=params,
         errors="mask",  # an arm whose simulation fails counts as failing the requirements
+        executor=executor,
+        summary=functools.partial(_requirements_hold, req, sc, n),
+        progress=False,
     )
-    ok = sum(
-        not failed
-        and all(
-            c.holds
-            for c in requirement_checks(req, _scenario_metrics(problem, sc, resp), sc.name, n)
-        )
-        for resp, failed in zip(batch, batch.failed, strict=True)
-    )
+    ok = sum(bool(holds) for holds in batch.summaries)  # None (failed) counts as False
     return {
         "samples": samples,
         "fraction": ok / samples,
