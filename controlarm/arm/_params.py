@@ -10,10 +10,25 @@ import numpy as np
 
 from .._validation import did_you_mean
 
-__all__ = ["ArmParams"]
+__all__ = ["PARAM_BOUNDS", "ArmParams"]
+
+PARAM_BOUNDS: dict[str, tuple[float, bool]] = {
+    "m": (0.0, True),
+    "L": (0.0, True),
+    "J": (0.0, False),
+    "b": (0.0, False),
+    "payload": (0.0, False),
+}
+"""Bounds ``(minimum, strict)`` of the arm block's parameters, as ArmParams checks them.
+
+Overrides through ``params=`` are held to the same bounds (``g`` is any finite value).
+"""
 
 
 def _per_link(name: str, value: Sequence[float], *, positive: bool) -> tuple[float, ...]:
+    if isinstance(value, str | bytes):
+        # a string iterates over its characters: "111" would be three 1.0 masses
+        raise ValueError(f"{name} must be a sequence of numbers, one per link, got {value!r}")
     try:
         values = tuple(float(v) for v in value)
     except TypeError:

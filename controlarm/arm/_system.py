@@ -10,7 +10,7 @@ from .._validation import did_you_mean
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._lagrange import ArmModel, lagrange_model, theta_symbols
 from ._paper import paper_model
-from ._params import ArmParams
+from ._params import PARAM_BOUNDS, ArmParams
 
 __all__ = ["PlanarArm", "arm_labels", "planar_arm"]
 
@@ -57,6 +57,7 @@ def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
         outputs=labels["q"] + labels["qd"],
         states=labels["q"] + labels["qd"],
         docs=_PARAM_DOCS,
+        bounds=PARAM_BOUNDS,
         doc=f"{n}-link planar arm ({model.kind} model)",
     )
 

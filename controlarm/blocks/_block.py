@@ -40,11 +40,38 @@ class ParamSpec:
         Default value; its length is the parameter's size.
     doc : str
         One-line description with units, shown in error messages and docs.
+    minimum : float or None
+        Lower bound on every entry that overrides are checked against (the
+        factory's own check), or None for no bound (gains: a negative gain is
+        a legitimate experiment).
+    strict : bool
+        Whether the bound is strict (``> minimum``) or not (``>= minimum``).
     """
 
     key: str
     default: tuple[float, ...]
     doc: str = ""
+    minimum: float | None = None
+    strict: bool = False
+
+    def check(self, label: str, values: np.ndarray) -> None:
+        """Raise ``ValueError`` naming ``label`` if an entry is below the bound."""
+        if self.minimum is None:
+            return
+        low = values <= self.minimum if self.strict else values < self.minimum
+        if np.any(low):
+            i = int(np.argmax(low))
+            rel = ">" if self.strict else ">="
+            what = (
+                "positive"
+                if self.strict and self.minimum == 0
+                else ("non-negative" if self.minimum == 0 else f"{rel} {self.minimum}")
+            )
+            desc = f" ({self.doc})" if self.doc else ""
+            raise ValueError(
+                f"parameter {label!r}{desc} must be {what}, got {values.tolist()} "
+                f"(entry {i}: {values[i]})"
+            )
 
     @property
     def size(self) -> int:
@@ -103,14 +130,19 @@ class SymbolicBlock:
         outputs: Sequence[str],
         states: Sequence[str],
         docs: Mapping[str, str] | None = None,
+        bounds: Mapping[str, tuple[float, bool]] | None = None,
         doc: str = "",
     ) -> SymbolicBlock:
         """Build a block from CasADi expressions.
 
         ``p`` maps each parameter key to its symbol (a column vector); the
         block's parameter vector is their concatenation in mapping order.
+        ``bounds`` maps a key to ``(minimum, strict)``: overrides of that
+        parameter are checked as the factory checks its default.
         """
         docs = docs or {}
+        bounds = bounds or {}
+        bounds = {k: b for k, b in bounds.items() if k in p}  # only the parameters present
         specs = []
         for key, sym in p.items():
             default = tuple(float(v) for v in np.ravel(defaults[key]))
@@ -119,7 +151,10 @@ class SymbolicBlock:
                     f"default for parameter {key!r} has {len(default)} entries, "
                     f"its symbol {sym.numel()}"
                 )
-            specs.append(ParamSpec(key, default, docs.get(key, "")))
+            minimum, strict = bounds.get(key, (None, False))
+            spec = ParamSpec(key, default, docs.get(key, ""), minimum, strict)
+            spec.check(key, np.asarray(default))
+            specs.append(spec)
         pvec = ca.vertcat(*p.values()) if p else ca.SX(0, 1)
         if x.numel() == 0:
             x = ca.SX(0, 1)
@@ -209,6 +244,13 @@ class SymbolicBlock:
             has the parameter's size.
         strict : bool
             Reject keys that belong to no parameter of this block.
+
+        Raises
+        ------
+        ValueError
+            For an unknown key (with ``strict``), a value of the wrong size,
+            NaN or infinity, or one outside the parameter's bound (a negative
+            mass, a negative torque limit), naming the key.
         """
         p = (
             np.concatenate([np.asarray(s.default, float) for s in self.params])
@@ -218,6 +260,7 @@ class SymbolicBlock:
         if not params:
             return p
         slices = self.param_slices()
+        specs = {self.param_key(s.key): s for s in self.params}
         if strict:
             reject_unknown("parameter key", params, slices)
         for key, value in params.items():
@@ -232,6 +275,7 @@ class SymbolicBlock:
                 raise ValueError(f"parameter {key!r} must have {size} entries, got {arr.size}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"parameter {key!r} must be finite, got {arr.tolist()}")
+            specs[key].check(key, arr)
             p[sl] = arr
         return p
 

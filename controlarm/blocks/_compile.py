@@ -156,7 +156,7 @@ def _compile_interconnect(sys: ct.InterconnectedSystem) -> SymbolicBlock:
                     "give the blocks different names"
                 )
             owner[key] = sub.name
-            specs.append(ParamSpec(key, spec.default, spec.doc))
+            specs.append(ParamSpec(key, spec.default, spec.doc, spec.minimum, spec.strict))
 
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", sys.nstates)

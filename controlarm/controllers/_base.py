@@ -11,6 +11,7 @@ import numpy as np
 
 from .._typing import PerLink
 from .._validation import as_per_link
+from ..arm._params import PARAM_BOUNDS
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ..blocks._ops import clip
 
@@ -224,6 +225,7 @@ def make_controller(
     xdot: Callable[[ca.SX, ca.SX, Mapping[str, ca.SX]], ca.SX] | None = None,
     tau_max: PerLink | None = None,
     smooth: float = 0.0,
+    bounds: Mapping[str, tuple[float, bool]] | None = None,
     doc: str = "",
 ) -> tuple[SymbolicBlock, ca.SX]:
     """Assemble a controller block from its unsaturated law ``u``.
@@ -231,9 +233,14 @@ def make_controller(
     With ``tau_max`` the output is ``clip(u, -tau_max, tau_max)`` and
     ``tau_max`` becomes a parameter; ``xdot(u, tau, params)`` gives the state
     derivatives from the unsaturated and the applied torque (anti-windup) and
-    all parameter symbols (``tau_max`` included).
+    all parameter symbols (``tau_max`` included). ``bounds`` maps parameter
+    keys to ``(minimum, strict)``, the checks the factory applied to their
+    defaults, so that overrides get them too; ``tau_max`` (positive) and the
+    ``model_*`` parameters (as the arm's) are bounded here.
     """
     params = dict(params)
+    bounds = dict(bounds or {})
+    bounds |= {f"model_{k}": b for k, b in PARAM_BOUNDS.items() if f"model_{k}" in params}
     defaults = dict(defaults)
     docs = dict(docs)
     if tau_max is not None:
@@ -241,6 +248,7 @@ def make_controller(
         params["tau_max"] = lim
         defaults["tau_max"] = as_per_link("tau_max", tau_max, sig.n, minimum=0, strict=True)
         docs["tau_max"] = "torque limit per joint, N m"
+        bounds["tau_max"] = (0.0, True)
         tau = clip(u, -lim, lim, smooth)
     else:
         tau = u
@@ -260,6 +268,7 @@ def make_controller(
         outputs=[f"tau[{i}]" for i in range(sig.n)],
         states=states,
         docs=docs,
+        bounds=bounds,
         doc=doc,
     )
     return block, tau

@@ -139,6 +139,7 @@ def _build(
         xdot=xdot,
         tau_max=tau_max,
         smooth=smooth,
+        bounds={"filter_time": (0.0, True), "kb": (0.0, False)},
         doc=f"{kind.upper()} controller, {n} links",
     )
     options = {

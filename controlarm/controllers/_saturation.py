@@ -61,6 +61,7 @@ def saturation(
         outputs=[f"{outputs}[{i}]" for i in range(n)],
         states=[],
         docs={"tau_max": "saturation limit per channel"},
+        bounds={"tau_max": (0.0, True)},
         doc="saturation",
     )
     return CasadiIOSystem(block)

@@ -215,6 +215,8 @@ def test_arm_composes_with_interconnect(paper_arm):
         ({"gravity": float("nan")}, r"gravity must be finite, got nan"),
         ({"payload": -1.0}, r"payload must be finite and non-negative, got -1.0"),
         ({"lengths": []}, r"at least one entry"),
+        ({"masses": "111"}, r"masses must be a sequence of numbers, one per link, got '111'"),
+        ({"inertias": b"000"}, r"inertias must be a sequence of numbers"),
     ],
 )
 def test_bad_params_are_rejected(changes, match):
