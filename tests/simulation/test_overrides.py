@@ -48,16 +48,16 @@ def test_batch_and_python_control_reject_it_too(loop, params, match):
 def test_model_parameters_of_a_controller_are_bounded_as_the_arm():
     arm = controlarm.planar_arm()
     loop = controlarm.closed_loop(arm, controlarm.pd(**PAPER_GAINS["pd"], arm=arm))
-    with pytest.raises(ValueError, match="'pd.model_m'.*positive"):
+    with pytest.raises(ValueError, match=r"'pd.model_m'.*positive"):
         controlarm.simulate(loop, T, 1.0, params={"pd.model_m": [1, -1, 1]})
 
 
 def test_pid_filter_time_and_saturation_block_are_bounded():
     ctrl = controlarm.pid(**PAPER_GAINS["pid"], derivative="error", filter_time=0.01)
-    with pytest.raises(ValueError, match="'pid.filter_time'.*positive"):
+    with pytest.raises(ValueError, match=r"'pid.filter_time'.*positive"):
         ctrl.block.param_vector({"pid.filter_time": 0.0})
     sat = controlarm.saturation(10.0, n=3)
-    with pytest.raises(ValueError, match="'sat.tau_max'.*positive"):
+    with pytest.raises(ValueError, match=r"'sat.tau_max'.*positive"):
         sat.block.param_vector({"sat.tau_max": -1.0})
 
 
