@@ -12,7 +12,7 @@ from . import (
 )
 from ._closed_loop import ClosedLoop, closed_loop
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
-from .arm import ArmParams, PlanarArm, planar_arm
+from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
@@ -53,6 +53,7 @@ __all__ = [
     "SymbolicBlock",
     "TuningProblem",
     "TuningResult",
+    "UrdfArm",
     "audit_model",
     "closed_loop",
     "compare",
@@ -75,4 +76,5 @@ __all__ = [
     "step",
     "step_metrics",
     "tune",
+    "urdf_arm",
 ]

@@ -14,13 +14,18 @@ from ._lagrange import ArmModel, lagrange_model
 from ._paper import paper_model
 from ._params import ArmParams
 from ._system import PlanarArm, arm_labels, planar_arm
+from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
 
 __all__ = [
     "ArmModel",
     "ArmParams",
     "PlanarArm",
+    "UrdfArm",
+    "UrdfError",
     "arm_labels",
     "lagrange_model",
     "paper_model",
     "planar_arm",
+    "sample_urdf",
+    "urdf_arm",
 ]

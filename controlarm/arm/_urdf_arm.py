@@ -1,0 +1,369 @@
+"""A serial arm read from URDF as a python-control ``NonlinearIOSystem``.
+
+The dynamics are Featherstone's recursions in CasADi (:mod:`._spatial`)
+over the chain that :func:`~._urdf.read_urdf` reads, with the physical
+parameters as symbols: the block's parameters ``m`` (mass of each moving
+body, fixed children merged), ``c`` (its centre of mass, 3 per body, in the
+body frame), ``I`` (its inertia about the centre of mass, 6 per body:
+``ixx, ixy, ixz, iyy, iyz, izz``), ``b`` (viscous joint damping), ``payload``
+(a point mass at the tip) and ``g`` (the gravity vector in the base frame).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .._typing import ArrayLike
+from .._validation import did_you_mean
+from ..blocks import CasadiIOSystem, SymbolicBlock
+from ._lagrange import ArmModel
+from ._spatial import Body, crba, forward_kinematics, ldl_solve, point_mass, rnea
+from ._system import PlanarArm, arm_labels
+from ._urdf import UrdfChain, UrdfError, read_urdf
+
+__all__ = ["UrdfArm", "UrdfError", "sample_urdf", "urdf_arm", "urdf_model"]
+
+SAMPLES = ("planar3", "arm6", "arm7")
+
+
+def sample_urdf(name: str) -> Path:
+    """Path of a URDF shipped with controlarm.
+
+    ``"planar3"`` is the paper's arm (reproduces :func:`~controlarm.planar_arm`),
+    ``"arm6"`` a 6-joint arm (UR5-like geometry), ``"arm7"`` a 7-joint arm
+    (Panda-like geometry) with a two-finger hand, read with ``tip_link="hand"``.
+
+    Examples
+    --------
+    >>> from controlarm.arm import sample_urdf
+    >>> sample_urdf("arm6").name
+    'arm6.urdf'
+    """
+    if name not in SAMPLES:
+        raise ValueError(
+            f"no sample URDF {name!r}; choose one of {SAMPLES}{did_you_mean(name, SAMPLES)}"
+        )
+    return Path(str(resources.files("controlarm"))) / "data" / "urdf" / f"{name}.urdf"
+
+
+_PARAM_DOCS = {
+    "m": "mass of each moving body (fixed children merged), kg",
+    "c": "centre of mass of each body in its frame (x, y, z per body), m",
+    "I": "inertia of each body about its centre of mass (ixx, ixy, ixz, iyy, iyz, izz), kg m^2",
+    "b": "viscous joint damping, N m s/rad (N s/m for prismatic joints)",
+    "payload": "point mass at the tip, kg",
+    "g": "gravity vector in the base frame, m/s^2",
+}
+_SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def theta_symbols(n: int) -> dict[str, ca.SX]:
+    """Symbols of a URDF arm's physical parameters (see the module docstring)."""
+    return {
+        "m": ca.SX.sym("m", n),
+        "c": ca.SX.sym("c", 3 * n),
+        "I": ca.SX.sym("I", 6 * n),
+        "b": ca.SX.sym("b", n),
+        "payload": ca.SX.sym("payload", 1),
+        "g": ca.SX.sym("g", 3),
+    }
+
+
+def theta_values(
+    chain: UrdfChain, gravity: Sequence[float], payload: float
+) -> dict[str, np.ndarray]:
+    """The chain's numbers keyed as :func:`theta_symbols`."""
+    return {
+        "m": np.array([b.mass for b in chain.bodies]),
+        "c": np.concatenate([b.com for b in chain.bodies]),
+        "I": np.concatenate([[b.inertia[i, j] for i, j in _SYM] for b in chain.bodies]),
+        "b": np.array(chain.damping, dtype=float),
+        "payload": np.array([float(payload)]),
+        "g": np.array(gravity, dtype=float),
+    }
+
+
+def _inertias(chain: UrdfChain, theta: dict[str, ca.SX]) -> list:
+    n = chain.n
+    out = []
+    for i in range(n):
+        v = theta["I"][6 * i : 6 * i + 6]
+        Ic = ca.vertcat(
+            ca.horzcat(v[0], v[1], v[2]),
+            ca.horzcat(v[1], v[3], v[4]),
+            ca.horzcat(v[2], v[4], v[5]),
+        )
+        out.append(Body(theta["m"][i], theta["c"][3 * i : 3 * i + 3], Ic).spatial())
+    tip = ca.DM(chain.tip_offset[:3, 3])
+    out[-1] = tuple(a + b for a, b in zip(out[-1], point_mass(theta["payload"], tip), strict=True))
+    return out
+
+
+def _christoffel(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """``C`` with ``C_kj = sum_i 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i``."""
+    n = q.numel()
+    J = ca.jacobian(ca.vec(M), q)  # row k + n j holds dM_kj / dq
+    C = ca.SX(n, n)
+    for k in range(n):
+        for j in range(n):
+            c = 0
+            for i in range(n):
+                c = c + 0.5 * (J[k + n * j, i] + J[k + n * i, j] - J[i + n * j, k]) * qd[i]
+            C[k, j] = c
+    return C
+
+
+def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
+    """The symbolic model of a chain, and its tip pose ``(q, theta) -> T`` (4 x 4).
+
+    Returns an :class:`ArmModel` of kind ``"urdf"`` whose ``joint_positions``
+    are the origins of the moving joints and the tip, in the base frame
+    (3 x (n + 1)), and whose ``tip_jacobian`` is the geometric Jacobian of the
+    tip in the base frame, linear velocity rows first (6 x n).
+    """
+    n = chain.n
+    q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
+    theta = theta_symbols(n)
+    th = ca.vertcat(*theta.values())
+    inertias = _inertias(chain, theta)
+    joints = chain.joints
+    zero = ca.SX.zeros(n)
+    M = crba(joints, inertias, q)
+    Cqd = rnea(joints, inertias, q, qd, zero, None)
+    g = rnea(joints, inertias, q, zero, zero, theta["g"])
+    h = rnea(joints, inertias, q, qd, zero, theta["g"])
+    friction = theta["b"] * qd
+    acc = ldl_solve(M, tau - h - friction)
+    poses = forward_kinematics(joints, q)
+    Rt = chain.tip_offset[:3, :3]
+    tip_R = poses[-1][0] @ ca.DM(Rt)
+    tip_p = poses[-1][1] + poses[-1][0] @ ca.DM(chain.tip_offset[:3, 3])
+    potential = -theta["payload"] * ca.dot(theta["g"], tip_p)
+    for i, (R, p) in enumerate(poses):
+        potential = potential - theta["m"][i] * ca.dot(
+            theta["g"], p + R @ theta["c"][3 * i : 3 * i + 3]
+        )
+    energy = 0.5 * ca.dot(qd, M @ qd) + potential
+    positions = ca.horzcat(*[p for _, p in poses], tip_p)
+    # geometric Jacobian: d tip / dq, and the angular velocity per joint rate
+    ang = []
+    for i, joint in enumerate(joints):
+        R = poses[i][0]
+        ang.append(R @ ca.DM(joint.axis) if joint.kind == "revolute" else ca.SX.zeros(3))
+    jac = ca.vertcat(ca.jacobian(tip_p, q), ca.horzcat(*ang))
+    C = _christoffel(M, q, qd)
+    fn = ca.Function
+    model = ArmModel(
+        n=n,
+        kind="urdf",
+        mass_matrix=fn("M", [q, th], [M], ["q", "theta"], ["M"]),
+        coriolis_matrix=fn("C", [q, qd, th], [C], ["q", "qd", "theta"], ["C"]),
+        coriolis_vector=fn("Cqd", [q, qd, th], [Cqd], ["q", "qd", "theta"], ["Cqd"]),
+        gravity=fn("g", [q, th], [g], ["q", "theta"], ["g"]),
+        forward_dynamics=fn("fd", [q, qd, tau, th], [acc], ["q", "qd", "tau", "theta"], ["qdd"]),
+        inverse_dynamics=fn(
+            "id",
+            [q, qd, qdd, th],
+            [rnea(joints, inertias, q, qd, qdd, theta["g"]) + friction],
+            ["q", "qd", "qdd", "theta"],
+            ["tau"],
+        ),
+        energy=fn("E", [q, qd, th], [energy], ["q", "qd", "theta"], ["E"]),
+        joint_positions=fn("P", [q, th], [positions], ["q", "theta"], ["P"]),
+        tip_jacobian=fn("Jtip", [q, th], [jac], ["q", "theta"], ["J"]),
+    )
+    pose = ca.vertcat(ca.horzcat(tip_R, tip_p), ca.DM([[0, 0, 0, 1]]))
+    return model, fn("T", [q, th], [pose], ["q", "theta"], ["T"])
+
+
+def _arm_block(
+    model: ArmModel, defaults: dict[str, np.ndarray], name: str, doc: str
+) -> SymbolicBlock:
+    n = model.n
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", 2 * n)
+    tau = ca.SX.sym("tau", n)
+    theta = theta_symbols(n)
+    q, qd = x[:n], x[n:]
+    qdd = model.forward_dynamics(q, qd, tau, ca.vertcat(*theta.values()))
+    labels = arm_labels(n)
+    return SymbolicBlock.from_expressions(
+        name,
+        t=t,
+        x=x,
+        u=tau,
+        p=theta,
+        defaults=defaults,
+        xdot=ca.vertcat(qd, qdd),
+        y=x,
+        inputs=labels["tau"],
+        outputs=labels["q"] + labels["qd"],
+        states=labels["q"] + labels["qd"],
+        docs=_PARAM_DOCS,
+        bounds={"m": (0.0, True), "b": (0.0, False), "payload": (0.0, False)},
+        doc=doc,
+    )
+
+
+class UrdfArm(CasadiIOSystem):
+    """A serial arm read from URDF as a ``control.NonlinearIOSystem``.
+
+    Created by :func:`urdf_arm`; see there for the signals. The numeric
+    methods take arrays of shape (n,), or (N, n) for N points at once, and
+    use the parameters the arm was built with (:attr:`theta`).
+
+    Attributes
+    ----------
+    chain : UrdfChain
+        What was read from the URDF.
+    model : ArmModel
+        The symbolic model (CasADi functions of ``(..., theta)``).
+    n_links : int
+        Number of moving joints.
+    joint_names : tuple of str
+        The URDF's names of the moving joints, in chain order from the base.
+    link_names : tuple of str
+        The link each joint moves.
+    base_link, tip_link : str
+    lower, upper : ndarray (n,)
+        Joint position limits, rad or m (``-inf``/``inf`` for continuous joints).
+    velocity_limit, effort_limit : ndarray (n,)
+        From ``<limit>`` (``inf`` where absent).
+    damping, friction : ndarray (n,)
+        From ``<dynamics>``; the damping is the block's ``b``, the Coulomb
+        friction is kept for reference and not modelled (a non-smooth term).
+    """
+
+    def __init__(self, chain: UrdfChain, gravity: Sequence[float], payload: float, name: str):
+        self.chain = chain
+        self.model, self._tip_pose = urdf_model(chain)
+        self.n_links = chain.n
+        self.joint_names = chain.joint_names
+        self.link_names = chain.link_names
+        self.base_link = chain.base_link
+        self.tip_link = chain.tip_link
+        self.lower, self.upper = chain.lower.copy(), chain.upper.copy()
+        self.velocity_limit, self.effort_limit = chain.velocity.copy(), chain.effort.copy()
+        self.damping, self.friction = chain.damping.copy(), chain.friction.copy()
+        self._values = theta_values(chain, gravity, payload)
+        self._theta = np.concatenate(list(self._values.values()))
+        doc = (
+            f"{chain.n}-joint arm {chain.name!r} from URDF ({chain.base_link} to {chain.tip_link})"
+        )
+        super().__init__(_arm_block(self.model, self._values, name, doc))
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The physical parameter vector the numeric methods pass to the model."""
+        return self._theta.copy()
+
+    def theta_values(self) -> dict[str, np.ndarray]:
+        """The physical parameters by key (``m``, ``c``, ``I``, ``b``, ``payload``, ``g``)."""
+        return {k: v.copy() for k, v in self._values.items()}
+
+    _eval = PlanarArm._eval
+    mass_matrix = PlanarArm.mass_matrix
+    coriolis_matrix = PlanarArm.coriolis_matrix
+    coriolis_vector = PlanarArm.coriolis_vector
+    gravity = PlanarArm.gravity
+    inverse_dynamics = PlanarArm.inverse_dynamics
+    energy = PlanarArm.energy
+
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
+        """Joint accelerations solving ``M qdd = tau - C qd - g - B qd`` (``L D L'``), (n,)."""
+        return self._eval(self.model.forward_dynamics, q, qd, tau)
+
+    def joint_positions(self, q: ArrayLike) -> np.ndarray:
+        """Origins of the moving joints, then the tip, in the base frame, m, (3, n + 1)."""
+        return self._eval(self.model.joint_positions, q, matrix=True)
+
+    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Geometric Jacobian of the tip in the base frame, (6, n): linear rows first."""
+        return self._eval(self.model.tip_jacobian, q, matrix=True)
+
+    def tip_pose(self, q: ArrayLike) -> np.ndarray:
+        """Homogeneous pose of the tip link in the base frame, (4, 4)."""
+        return self._eval(self._tip_pose, q, matrix=True)
+
+
+def urdf_arm(
+    path_or_xml: str | os.PathLike | bytes,
+    *,
+    name: str = "arm",
+    base_link: str | None = None,
+    tip_link: str | None = None,
+    gravity: Sequence[float] = (0.0, 0.0, -9.81),
+    payload: float = 0.0,
+) -> UrdfArm:
+    """Create a fixed-base serial arm from a URDF as a ``NonlinearIOSystem``.
+
+    Revolute, continuous and prismatic joints move; fixed joints are merged
+    into their parent's inertia; meshes are neither needed nor loaded. The
+    equations of motion ``M(q) qdd + C(q, qd) qd + g(q) + B qd = tau`` come
+    from Featherstone's composite-rigid-body and recursive Newton-Euler
+    algorithms written in CasADi, with the forward dynamics a written-out
+    ``L D L'`` solve.
+
+    Parameters
+    ----------
+    path_or_xml : str, path or bytes
+        A URDF file, or its XML text.
+    name : str
+        System name; its parameters are keyed ``"<name>.m"``, ``"<name>.c"``,
+        ``"<name>.I"``, ``"<name>.b"``, ``"<name>.payload"``, ``"<name>.g"``
+        and can be changed per simulation (Monte Carlo over masses).
+    base_link : str, optional
+        The fixed base; default the URDF's root link.
+    tip_link : str, optional
+        The end of the chain; needed when the tree branches into several
+        moving sub-chains (the other branches are then locked at zero and
+        merged). Default: the end of the only chain, through fixed joints.
+    gravity : sequence of 3 floats
+        Gravity vector in the base frame, m/s^2.
+    payload : float
+        Point mass at the tip link's origin, kg (>= 0).
+
+    Returns
+    -------
+    UrdfArm
+        Inputs ``tau[i]``; outputs ``q[i]`` then ``qd[i]``; states ``q[i]``
+        then ``qd[i]``; ``i`` from 0 in chain order (``joint_names``).
+
+    Raises
+    ------
+    UrdfError
+        (a ``ValueError``) for a URDF that is not XML or not a modellable
+        serial chain, naming the element; see :func:`read_urdf`.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> arm = controlarm.urdf_arm(controlarm.arm.sample_urdf("planar3"))
+    >>> arm.joint_names
+    ('joint1', 'joint2', 'joint3')
+    >>> arm.gravity([0, 0, 0]).round(3)
+    array([29.43 , 14.715,  4.905])
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    try:
+        gvec = np.array(gravity, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise ValueError(f"gravity must be 3 numbers (a vector), got {gravity!r}") from None
+    if not np.all(np.isfinite(gvec)):
+        raise ValueError(f"gravity must be finite, got {gvec.tolist()}")
+    try:
+        payload = float(payload)
+    except (TypeError, ValueError):
+        raise ValueError(f"payload must be a number, got {payload!r}") from None
+    if not math.isfinite(payload) or payload < 0:
+        raise ValueError(f"payload must be finite and non-negative, got {payload}")
+    chain = read_urdf(path_or_xml, base_link=base_link, tip_link=tip_link)
+    return UrdfArm(chain, gvec, payload, name)
