@@ -252,6 +252,14 @@ class SolverOptions:
         again from there, as long as that helps.
     codegen : bool or None
         Generated C for the NLP (None: where a compiler exists).
+    horizon_cap : float
+        Verification for all time: each scenario is simulated until its
+        state is within ``convergence_tol`` of the loop's equilibrium, for at
+        most this long, s (default 60); a loop not converged by then fails.
+    convergence_tol : float
+        How close to the equilibrium counts as there: every state within
+        this fraction of its scale (the largest step, or the equilibrium
+        value where larger), default 1e-4.
     """
 
     duration: float = 5.0
@@ -269,6 +277,8 @@ class SolverOptions:
     smooth: float | None = None
     margin: float | None = None
     codegen: bool | None = None
+    horizon_cap: float = 60.0
+    convergence_tol: float = 1e-4
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -278,7 +288,7 @@ class SolverOptions:
             )
         if self.robust not in ("sum", "worst"):
             raise ValueError(f"robust must be 'sum' or 'worst', got {self.robust!r}")
-        for name in ("duration", "dt", "constraint_dt"):
+        for name in ("duration", "dt", "constraint_dt", "horizon_cap"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
@@ -291,6 +301,12 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= (0 if name == "settling_iterations" else 1)):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if self.horizon_cap < self.duration:
+            raise ValueError(
+                f"horizon_cap must be at least duration, got {self.horizon_cap} < {self.duration}"
+            )
+        if not 0 < self.convergence_tol < 0.01:
+            raise ValueError(f"convergence_tol must be in (0, 0.01), got {self.convergence_tol!r}")
         if self.margin is not None and not 0 <= self.margin < 0.5:
             raise ValueError(f"margin must be in [0, 0.5), got {self.margin!r}")
         if self.smooth is not None and not self.smooth > 0:

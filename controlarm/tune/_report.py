@@ -43,9 +43,37 @@ def _link_rows(res: TuningResult, i: int) -> list[tuple[str, str, str]]:
                 _num(getattr(tuned, attr)) if tuned else "failed",
             )
         )
+    eq = res.equilibria[0] if res.equilibria else None
+    if eq is not None:  # the steady state is the equilibrium's, and when it is reached
+        rows.append(("Equilibrium error (%)", "", _num(eq.error_percent[i])))
     if res.bound is not None:
         rows.append(("Minimum-time bound (s)", _num(res.bound.time), _num(res.bound.time)))
     return rows
+
+
+def _equilibrium_lines(res: TuningResult) -> list[str]:
+    """For all time: each scenario's equilibrium, stability and time to reach it."""
+    out = []
+    for eq in res.equilibria:
+        if not eq.found:
+            out.append(f"For all time ({eq.scenario}): {eq.message}.")
+            continue
+        err = ", ".join(f"{v:.3g}" for v in eq.error_percent)
+        stab = (
+            f"locally exponentially stable, slowest time constant {eq.time_constant:.3g} s"
+            if eq.stable
+            else "NOT locally exponentially stable"
+        )
+        reach = (
+            f"reached within {eq.tolerance:g} (relative) at {eq.converged_at:.3g} s"
+            if eq.converged
+            else f"not reached by the {eq.cap:g} s cap"
+        )
+        out.append(
+            f"For all time ({eq.scenario}): equilibrium error [{err}] % of the step; {stab}; "
+            f"{reach}; simulated {eq.horizon:.3g} s."
+        )
+    return out
 
 
 def _gain_line(gains: dict[str, Sequence[float]]) -> str:
@@ -78,12 +106,14 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
                 else "n/a (Table 3 is for the 3-link arm)"
             )
         )
+        out += _equilibrium_lines(res)
         if res.monte_carlo:
             mc = res.monte_carlo
+            horizon = f", whole response over {mc['horizon']:.3g} s" if "horizon" in mc else ""
             out.append(
                 f"Monte Carlo: requirements hold on {100 * mc['fraction']:.0f} % of "
                 f"{mc['samples']} arms with parameters varied by +-"
-                f"{100 * mc['variation']:.0f} % (seed {mc['seed']})."
+                f"{100 * mc['variation']:.0f} % (seed {mc['seed']}{horizon})."
             )
         out.append("")
         n = len(res.verified[0]) if res.verified[0] is not None else 0
@@ -107,17 +137,18 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
         for c in res.checks:
             cells = (
                 c.requirement,
-                str(c.link),
+                str(c.link) if c.link else "loop",
                 c.scenario,
                 _num(c.value),
                 _num(c.limit),
                 "yes" if c.holds else "NO",
                 "yes" if c.binds else "",
             )
+            where = f"Link {c.link}" if c.link else "loop"
             out.append(
                 "| " + " | ".join(cells) + " |"
                 if md
-                else f"  {cells[0]:<20} Link {cells[1]}  {cells[2]:<10} {cells[3]:>9} "
+                else f"  {cells[0]:<28} {where:<8} {cells[2]:<10} {cells[3]:>9} "
                 f"<= {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
                 f"{'  (binds)' if c.binds else ''}"
             )
@@ -149,6 +180,7 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
                 ],
                 "requirements": [c.__dict__ for c in res.checks],
                 "monte_carlo": res.monte_carlo,
+                "equilibria": [eq.as_dict() for eq in res.equilibria],
                 "runs": [dataclasses.asdict(r) for r in res.runs],
             }
         )

@@ -7,6 +7,7 @@ from typing import Any
 
 from ..metrics import StepMetrics
 from ._bound import MinimumTime
+from ._equilibrium import Equilibrium
 from ._problem import TuningProblem
 
 __all__ = ["RequirementCheck", "TuningResult", "TuningRun"]
@@ -121,6 +122,11 @@ class TuningResult:
     monte_carlo : dict or None
         ``{"samples", "fraction", "seed", "variation"}`` of the robustness check.
     problem : TuningProblem
+    equilibria : tuple of Equilibrium
+        Per scenario: where the exact loop comes to rest with the tuned
+        gains, its eigenvalues and slowest time constant, and when it got
+        there (the verification runs until then, see
+        :func:`~controlarm.tune.verify`).
     """
 
     controller: str
@@ -141,6 +147,7 @@ class TuningResult:
     runs: tuple[TuningRun, ...] = field(default=())
     monte_carlo: dict[str, Any] | None = None
     problem: TuningProblem | None = None
+    equilibria: tuple[Equilibrium, ...] = ()
 
     @property
     def worst_settling_time(self) -> float:

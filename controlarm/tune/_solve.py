@@ -13,6 +13,7 @@ import functools
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +26,7 @@ from ._bound import minimum_time
 from ._nlp import build_nlp, compiled_evaluator, ipopt_solver
 from ._problem import TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
-from ._verify import monte_carlo, verify, worst_settling
+from ._verify import monte_carlo, verify, verify_all_time, worst_settling
 
 __all__ = ["tune"]
 
@@ -225,6 +226,7 @@ class _Tuning:
             qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
             mt = _bound_of(sc.arm or p.arm, sc.initial, qf, p.requirements.tau_max)
         failed = [c for c in best.checks if not c.holds]
+        equilibria = verify_all_time(p, gains).equilibria
         status = "interrupted" if self.interrupted else best.run.status
         return TuningResult(
             controller=p.name,
@@ -232,7 +234,7 @@ class _Tuning:
             objective=float(best.run.objective),
             success=bool(not failed and not self.interrupted),
             status=status,
-            message=self._message(failed, status),
+            message=self._message(failed, status, equilibria),
             iterations=int(sum(r.iterations for r in self.runs)),
             wall_time=time.perf_counter() - self.t0,
             compile_time=self.compile_time,
@@ -245,16 +247,23 @@ class _Tuning:
             runs=tuple(self.runs),
             monte_carlo=mc,
             problem=p,
+            equilibria=equilibria,
         )
 
-    def _message(self, failed: list[RequirementCheck], status: str) -> str:
-        if failed:
-            worst = max(failed, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+    def _message(self, failed: list[RequirementCheck], status: str, equilibria=()) -> str:
+        wrong = [e.message for e in equilibria if e.message]
+        rows = [c for c in failed if c.link != 0]  # link 0: the loop's all-time rows
+        if rows:
+            worst = max(rows, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+            also = f"; and {wrong[0]}" if wrong else ""
             return (
                 f"requirement not met: {worst.requirement} on Link {worst.link}"
-                f" ({worst.scenario}) is {worst.value:.4g}, limit {worst.limit:.4g}; these "
-                "are the least-violating gains found"
+                f" ({worst.scenario}) is {worst.value:.4g}, limit {worst.limit:.4g}{also}; "
+                "these are the least-violating gains found"
             )
+        if wrong or failed:  # not at rest by the cap, or not stable
+            why = wrong[0] if wrong else f"{failed[0].requirement} fails"
+            return f"requirement not met: {why}; these are the best gains found"
         if self.interrupted:
             return "interrupted; the best gains so far meet every requirement"
         settling = self.best.run.worst_settling
@@ -356,7 +365,7 @@ def tune(
     monte_carlo: int = 0,
     variation: float = 0.1,
     bound: bool = True,
-    executor: Any = None,
+    executor: Executor | None = None,
 ) -> TuningResult:
     """Tune a controller's gains against requirements with CasADi and IPOPT.
 

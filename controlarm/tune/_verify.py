@@ -8,8 +8,10 @@ serves every candidate, the gains passed as block parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,9 +19,18 @@ import numpy as np
 from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import Gains
 from ..arm import planar_arm
+from ..blocks import compile_system
 from ..controllers import ControllerIOSystem, quintic
 from ..metrics import LinkMetrics, StepMetrics, step_metrics
 from ..simulation import SimulationError, simulate, simulate_batch
+from ._equilibrium import (
+    Equilibrium,
+    converged_at,
+    distance,
+    find_equilibrium,
+    slowest_time_constant,
+    state_scale,
+)
 from ._problem import Requirements, Scenario, TuningProblem
 from ._result import RequirementCheck
 
@@ -27,12 +38,14 @@ if TYPE_CHECKING:
     import control as ct
 
 __all__ = [
+    "Verification",
     "exact_loops",
     "gain_params",
     "monte_carlo",
     "requirement_checks",
     "scenario_inputs",
     "verify",
+    "verify_all_time",
     "worst_settling",
 ]
 
@@ -71,10 +84,38 @@ def _initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
     return x0
 
 
+@dataclass(frozen=True)
+class Verification:
+    """The exact check of one gain set, for all time.
+
+    Attributes
+    ----------
+    metrics : tuple of StepMetrics or None
+        One per scenario, over the whole simulated run (None where the
+        simulation failed).
+    checks : tuple of RequirementCheck
+        The requirement table, with each scenario's equilibrium rows.
+    equilibria : tuple of Equilibrium
+        One per scenario.
+    """
+
+    metrics: tuple[StepMetrics | None, ...]
+    checks: tuple[RequirementCheck, ...]
+    equilibria: tuple[Equilibrium, ...]
+
+
 def verify(
     problem: TuningProblem, gains: Gains, *, dt: float = 0.001
 ) -> tuple[tuple[StepMetrics | None, ...], tuple[RequirementCheck, ...]]:
-    """Simulate the exact closed loop (real saturation, no smoothing) and check requirements.
+    """Check requirements on the exact closed loop (real saturation, no smoothing), for all time.
+
+    For each scenario: the loop's equilibrium under the final reference, its
+    local exponential stability (eigenvalues of the exact Jacobian), and a
+    simulation until the state is within ``solver.convergence_tol`` of the
+    equilibrium, at most ``solver.horizon_cap`` seconds; the requirements
+    are checked over that whole run and the steady-state error is the
+    equilibrium's (see :func:`verify_all_time`, which also returns the
+    equilibria).
 
     Parameters
     ----------
@@ -90,21 +131,120 @@ def verify(
         One per scenario (None where the simulation failed).
     checks : tuple of RequirementCheck
     """
+    v = verify_all_time(problem, gains, dt=dt)
+    return v.metrics, v.checks
+
+
+def verify_all_time(problem: TuningProblem, gains: Gains, *, dt: float = 0.001) -> Verification:
+    """:func:`verify` with the equilibria: a :class:`Verification`."""
+    key = tuple((k, tuple(float(x) for x in np.ravel(v))) for k, v in gains.items())
+    return _verify_cached(problem, key, dt)
+
+
+@functools.lru_cache(maxsize=64)
+def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verification:
+    gains = {k: np.array(v) for k, v in key}
     ctrl, loops = exact_loops(problem)
     params = gain_params(ctrl, gains)
-    T = _grid(problem, dt)
-    metrics, checks = [], []
+    metrics, checks, equilibria = [], [], []
     for sc, loop in zip(problem.scenarios, loops, strict=True):
-        try:
-            resp = simulate(
-                loop, T, scenario_inputs(problem, sc, T), _initial_state(loop, sc), params
-            )
-            m = _scenario_metrics(problem, sc, resp)
-        except SimulationError:
-            m = None
+        resp, eq = _run_to_rest(problem, sc, loop, params, dt)
+        m = None if resp is None else _scenario_metrics(problem, sc, resp)
         metrics.append(m)
-        checks += requirement_checks(problem.requirements, m, sc.name, problem.arm.n_links)
-    return tuple(metrics), tuple(checks)
+        equilibria.append(eq)
+        checks += requirement_checks(problem.requirements, m, sc.name, problem.arm.n_links, eq)
+    return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
+
+
+def _simulate(problem, sc, loop, params, T):
+    try:
+        return simulate(loop, T, scenario_inputs(problem, sc, T), _initial_state(loop, sc), params)
+    except SimulationError:
+        return None
+
+
+def _run_to_rest(
+    problem: TuningProblem,
+    sc: Scenario,
+    loop: ClosedLoop,
+    params: dict[str, np.ndarray],
+    dt: float,
+) -> tuple[ct.TimeResponseData | None, Equilibrium]:
+    """Simulate the window, find the equilibrium, then simulate until the state is there
+    (the horizon from the slowest time constant, doubled while short, up to the cap)."""
+    opts = problem.solver
+    cap, tol = opts.horizon_cap, opts.convergence_tol
+    n = problem.arm.n_links
+    amp = np.array(sc.amplitude)
+    ref = np.array(sc.initial) + amp
+    block = compile_system(loop)
+    p = block.param_vector(params)
+    T = _grid(problem, dt)
+    u = scenario_inputs(problem, sc, T[-1:])[:, -1]
+    resp = _simulate(problem, sc, loop, params, T)
+    guess = np.zeros(block.nstates)
+    guess[:n] = ref
+    guesses = [guess] if resp is None else [np.asarray(resp.states)[:, -1], guess]
+    x_eq, eig = find_equilibrium(block, u, p, guesses)
+
+    def result(found, stable, tc, conv, horizon, message, x=None):
+        x = np.full(block.nstates, math.nan) if x is None else x
+        err = ref - x[:n]
+        return Equilibrium(
+            sc.name,
+            found,
+            tuple(float(v) for v in x),
+            tuple(float(v) for v in err),
+            tuple(float(v) for v in 100 * np.abs(err) / np.abs(amp)),
+            tuple(complex(z) for z in eig),
+            stable,
+            tc,
+            conv,
+            horizon,
+            cap,
+            tol,
+            message,
+        )
+
+    if x_eq is None:
+        msg = (
+            f"no equilibrium of the closed loop found ({sc.name}): its state equation "
+            "has no root near where the simulation ends"
+        )
+        return resp, result(False, False, math.inf, math.inf, T[-1], msg)
+    stable, tc = slowest_time_constant(eig)
+    if not stable:
+        worst = eig[np.argmax(eig.real)]
+        msg = (
+            f"the equilibrium of the closed loop ({sc.name}) is not locally exponentially "
+            f"stable: the exact Jacobian has an eigenvalue {worst.real:.4g}"
+            f"{worst.imag:+.4g}j (real part >= 0)"
+        )
+        return resp, result(True, False, math.inf, math.inf, T[-1], msg, x_eq)
+    scale = state_scale(x_eq, amp)
+    while resp is not None:
+        X = np.asarray(resp.states)
+        t_conv = converged_at(T, X, x_eq, scale, tol)
+        if math.isfinite(t_conv) or T[-1] >= cap:
+            break
+        # exponential decay from where the run ends: the time to the tolerance, with room
+        d = distance(X[:, -1], x_eq, scale)
+        need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
+        horizon = min(cap, max(need, 2 * T[-1]))
+        T = np.linspace(0.0, horizon, round(horizon / dt) + 1)
+        resp = _simulate(problem, sc, loop, params, T)
+    if resp is None:
+        msg = f"the simulation of the closed loop ({sc.name}) failed before {T[-1]:g} s"
+        return None, result(True, True, tc, math.inf, T[-1], msg, x_eq)
+    if not math.isfinite(t_conv):
+        d = distance(np.asarray(resp.states)[:, -1], x_eq, scale)
+        msg = (
+            f"the closed loop ({sc.name}) has not converged to its equilibrium by the "
+            f"{cap:g} s cap: its state is still {d:.3g} (relative) away, tolerance {tol:g}; "
+            f"slowest time constant {tc:.4g} s"
+        )
+        return resp, result(True, True, tc, math.inf, T[-1], msg, x_eq)
+    return resp, result(True, True, tc, t_conv, T[-1], "", x_eq)
 
 
 def _scenario_metrics(
@@ -125,34 +265,53 @@ def _step_metrics(req: Requirements, sc: Scenario, resp: ct.TimeResponseData) ->
 
 
 def requirement_checks(
-    req: Requirements, m: StepMetrics | None, scenario: str, n: int
+    req: Requirements,
+    m: StepMetrics | None,
+    scenario: str,
+    n: int,
+    eq: Equilibrium | None = None,
 ) -> list[RequirementCheck]:
-    """The requirement table of one scenario (a failed simulation fails everything)."""
+    """The requirement table of one scenario (a failed simulation fails everything).
+
+    With the scenario's equilibrium ``eq``: the steady-state error is the
+    equilibrium's, and two rows for the whole loop (link 0) say that the
+    equilibrium is locally exponentially stable (its slowest time constant
+    at most the cap) and that the loop reached it within the cap.
+    """
     out = []
+
+    def row(name, link, value, limit):
+        holds = value <= limit * (1 + 1e-9) + 1e-12
+        binds = holds and value >= limit * (1 - _BIND)
+        out.append(
+            RequirementCheck(
+                name, link, scenario, float(value), float(limit), bool(holds), bool(binds)
+            )
+        )
+
+    if eq is not None:
+        row("slowest time constant (s)", 0, eq.time_constant if eq.stable else math.inf, eq.cap)
+        row("converged to equilibrium (s)", 0, eq.converged_at, eq.cap)
     for i in range(n):
         lm = None if m is None else m[i]
 
         def get(attr: str, lm: LinkMetrics | None = lm) -> float:
             return math.inf if lm is None else getattr(lm, attr)
 
+        sse = _sse_percent(lm)
+        if eq is not None:
+            sse = eq.error_percent[i] if eq.found and eq.converged else math.inf
         rows = [
             ("overshoot (%)", get("overshoot"), req.overshoot),
             ("undershoot (%)", get("undershoot"), req.undershoot),
             ("rise to 90 % (s)", get("rise_start_time") + get("rise_time"), req.rise_time),
             ("settling time (s)", get("settling_time"), req.settling_time),
-            ("steady-state error (%)", _sse_percent(lm), req.steady_state_error),
+            ("steady-state error (%)", sse, req.steady_state_error),
             ("peak torque (N m)", get("peak_torque"), req.tau_max),
         ]
         for name, value, limit in rows:
-            if limit is None:
-                continue
-            holds = value <= limit * (1 + 1e-9) + 1e-12
-            binds = holds and value >= limit * (1 - _BIND)
-            out.append(
-                RequirementCheck(
-                    name, i + 1, scenario, float(value), float(limit), bool(holds), bool(binds)
-                )
-            )
+            if limit is not None:
+                row(name, i + 1, value, limit)
     return out
 
 
@@ -170,13 +329,36 @@ def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
     return max(lm.settling_time for m in metrics for lm in m)
 
 
-def _requirements_hold(
-    req: Requirements, scenario: Scenario, n: int, resp: ct.TimeResponseData
-) -> bool:
-    """Whether every requirement holds on one response: a batch summary, run in the
-    workers (its arguments are plain values, so it travels to any executor)."""
+def _whole_response(
+    req: Requirements, scenario: Scenario, n: int, tol: float, resp: ct.TimeResponseData
+) -> tuple[bool, np.ndarray, float]:
+    """A batch summary, run in the workers (plain arguments, so it travels to any
+    executor): whether every envelope requirement (all but the steady-state error,
+    which is the equilibrium's) holds over the whole run, the final outputs, and
+    the time from which the outputs stay within ``tol`` of them (scale: the largest
+    step for ``q`` and ``qd``, the torque limit for ``tau``)."""
+    req = dataclasses.replace(req, steady_state_error=None)
     checks = requirement_checks(req, _step_metrics(req, scenario, resp), scenario.name, n)
-    return all(c.holds for c in checks)
+    Y = np.asarray(resp.outputs)
+    amp = float(np.max(np.abs(scenario.amplitude)))
+    labels = list(resp.output_labels)
+    scale = np.array([req.tau_max if lab.startswith("tau") else amp for lab in labels])
+    t = np.asarray(resp.time)
+    return all(c.holds for c in checks), Y[:, -1].copy(), converged_at(t, Y, Y[:, -1], scale, tol)
+
+
+def _arm_params(base, rng, variation: float) -> Any:
+    n = base.n_links
+
+    def f():
+        return rng.uniform(1 - variation, 1 + variation, n)
+
+    return base.replace(
+        masses=np.array(base.masses) * f(),
+        inertias=np.array(base.inertias) * f(),
+        lengths=np.array(base.lengths) * f(),
+        payload=float(rng.uniform(0, variation * base.masses[-1])),
+    )
 
 
 def monte_carlo(
@@ -187,38 +369,48 @@ def monte_carlo(
     *,
     executor: Any = None,
 ) -> dict[str, Any]:
-    """Seeded random arms: the fraction on which every requirement still holds.
+    """Seeded random arms: the fraction on which every requirement still holds, for all time.
 
     Masses, inertias and lengths are varied by ``+-variation``, a payload of
     up to ``variation`` times the last mass added; the first scenario is
-    simulated on each (one batch over the exact compiled loop, checked in
-    the workers: only a yes or no per arm comes back). ``executor``: where
-    the batch runs (a Dask ``distributed.Client``, see
-    :func:`~controlarm.simulate_batch`); the fraction does not depend on it.
+    checked on each as :func:`verify` checks it: the arm's equilibrium (here,
+    in this process) must be locally exponentially stable with its error
+    within the steady-state requirement, and the simulation (one batch over
+    the exact compiled loop, checked in the workers: a yes or no, the final
+    outputs and their settling time per arm come back) must meet every
+    envelope over the whole run and end at that equilibrium: ``q``, ``qd``
+    and ``tau`` within ``solver.convergence_tol``. The run lasts twice the
+    time the nominal arm takes to reach its equilibrium (at least the
+    window, at most ``solver.horizon_cap``); an arm not at rest by then
+    fails. ``executor``: where the batch runs (a Dask ``distributed.Client``,
+    see :func:`~controlarm.simulate_batch`); the fraction does not depend on it.
     """
     rng = np.random.default_rng(problem.solver.seed + 1)
+    opts = problem.solver
     req = problem.requirements
     base = problem.arm
     n = base.n_links
     ctrl, loops = exact_loops(problem)
     loop = loops[0]  # every arm parameter is overridden below
-    T = _grid(problem, 0.001)
     sc = problem.scenarios[0]
-    params = []
+    nominal = verify_all_time(problem, gains).equilibria[0]
+    reach = nominal.converged_at if nominal.converged else opts.horizon_cap
+    horizon = float(min(opts.horizon_cap, max(opts.duration, 2.0 * reach)))
+    T = np.linspace(0.0, horizon, round(horizon / 0.001) + 1)
+    block = compile_system(loop)
+    u = scenario_inputs(problem, sc, T[-1:])[:, -1]
+    amp = np.array(sc.amplitude)
+    params, rest = [], []
+    guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(block.nstates - n)]
     for _ in range(samples):
-
-        def f():
-            return rng.uniform(1 - variation, 1 + variation, n)
-
-        arm = base.replace(
-            masses=np.array(base.masses) * f(),
-            inertias=np.array(base.inertias) * f(),
-            lengths=np.array(base.lengths) * f(),
-            payload=float(rng.uniform(0, variation * base.masses[-1])),
-        )
-        params.append(
-            {f"arm.{k}": v for k, v in arm.as_vectors().items()} | gain_params(ctrl, gains)
-        )
+        arm = _arm_params(base, rng, variation)
+        pk = {f"arm.{k}": v for k, v in arm.as_vectors().items()} | gain_params(ctrl, gains)
+        params.append(pk)
+        x_eq, eig = find_equilibrium(block, u, block.param_vector(pk), [guess])
+        stable = x_eq is not None and slowest_time_constant(eig)[0]
+        y_eq = None if x_eq is None else np.array(block.out(0.0, x_eq, u, block.param_vector(pk)))
+        sse = math.inf if x_eq is None else float(np.max(100 * np.abs(u - x_eq[:n]) / np.abs(amp)))
+        rest.append((stable, None if y_eq is None else y_eq.ravel(), sse))
     batch = simulate_batch(
         loop,
         T,
@@ -227,13 +419,31 @@ def monte_carlo(
         params=params,
         errors="mask",  # an arm whose simulation fails counts as failing the requirements
         executor=executor,
-        summary=functools.partial(_requirements_hold, req, sc, n),
+        summary=functools.partial(_whole_response, req, sc, n, opts.convergence_tol),
         progress=False,
     )
-    ok = sum(bool(holds) for holds in batch.summaries)  # None (failed) counts as False
+    labels = list(block.outputs)
+    scale = np.array(
+        [req.tau_max if lab.startswith("tau") else np.max(np.abs(amp)) for lab in labels]
+    )
+    ok = unstable = unsettled = 0
+    for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True):
+        if summary is None or not stable:  # a failed simulation fails
+            unstable += summary is not None
+            continue
+        envelopes, y_end, t_rest = summary
+        at_rest = math.isfinite(t_rest) and bool(
+            np.all(np.abs(y_end - y_eq) <= opts.convergence_tol * scale)
+        )
+        unsettled += not at_rest
+        sse_ok = req.steady_state_error is None or sse <= req.steady_state_error * (1 + 1e-9)
+        ok += bool(envelopes and at_rest and sse_ok)
     return {
         "samples": samples,
         "fraction": ok / samples,
         "seed": problem.solver.seed + 1,
         "variation": variation,
+        "horizon": horizon,
+        "unstable": unstable,
+        "not_at_rest": unsettled,
     }

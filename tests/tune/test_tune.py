@@ -67,6 +67,8 @@ def test_tight_overshoot_bound_is_met_by_exact_simulation(pd_result):
         "overshoot (%)",
         "undershoot (%)",
         "peak torque (N m)",
+        "slowest time constant (s)",  # the whole loop (link 0): for all time
+        "converged to equilibrium (s)",
     }
 
 
