@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..arm import PlanarArm
+from ..arm import PlanarArm, UrdfArm
 from ..simulation import SimulationError, simulate
 
 __all__ = ["AuditResult", "audit_model"]
@@ -34,7 +34,7 @@ class AuditResult:
     ok : bool
         True when every check passed.
     model : str
-        The model audited (``"lagrange"`` or ``"paper"``).
+        The model audited (``"lagrange"``, ``"paper"`` or ``"urdf"``).
     n_samples : int
         Number of random poses sampled.
     symmetry_error : float
@@ -91,7 +91,7 @@ class AuditResult:
 
 
 def audit_model(
-    arm: PlanarArm,
+    arm: PlanarArm | UrdfArm,
     *,
     n_samples: int = 500,
     seed: int = 0,
@@ -104,8 +104,9 @@ def audit_model(
 
     Parameters
     ----------
-    arm : PlanarArm
-        From :func:`controlarm.planar_arm` (either model).
+    arm : PlanarArm or UrdfArm
+        From :func:`controlarm.planar_arm` (either model) or
+        :func:`controlarm.urdf_arm`.
     n_samples : int
         Random poses (``q`` uniform in [-pi, pi], ``qd`` standard normal).
     seed : int
@@ -153,7 +154,7 @@ def audit_model(
     scale = ca.fabs(ca.dot(qd, M @ qd)) + 1
     f = ca.Function("skew", [q, qd, th], [resid / scale]).map(n_samples)
     skew = float(
-        np.max(np.abs(np.array(f(Q.T, Qd.T, np.repeat(arm._theta[:, None], n_samples, axis=1)))))
+        np.max(np.abs(np.array(f(Q.T, Qd.T, np.repeat(arm.theta[:, None], n_samples, axis=1)))))
     )
 
     # unforced, frictionless run from rest at q = 0

@@ -96,6 +96,11 @@ class PlanarArm(CasadiIOSystem):
         self._theta = np.concatenate(list(params.as_vectors().values()))
         super().__init__(_arm_block(model, params, name))
 
+    @property
+    def theta(self) -> np.ndarray:
+        """The physical parameter vector the numeric methods pass to the model."""
+        return self._theta.copy()
+
     # -- numeric model terms ---------------------------------------------
     def _eval(self, fn: ca.Function, *args: ArrayLike, matrix: bool = False) -> np.ndarray:
         """Evaluate ``fn(*args, theta)``; one point (n,) or N points (N, n)."""

@@ -112,7 +112,7 @@ def _xml_bytes(source: Any) -> tuple[bytes, str]:
     """The document's bytes and a label for messages."""
     if isinstance(source, bytes):
         return source, "the URDF text"
-    if isinstance(source, str) and source.lstrip().startswith("<"):
+    if isinstance(source, str) and "<" in source:  # markup, not a file name
         return source.encode(), "the URDF text"
     if isinstance(source, str | os.PathLike):
         path = Path(source)
@@ -252,7 +252,7 @@ def read_urdf(
         stack.extend(j.child for j in children[name])
     unreached = [name for name in links if name not in reachable]
     if unreached:
-        loop = [parent_of[name].name for name in unreached if name in parent_of]
+        loop = sorted(parent_of[name].name for name in unreached if name in parent_of)
         raise UrdfError(f"the joints {loop} form a loop (links {unreached} have no root)")
     if base_link is None:
         if len(roots) != 1:

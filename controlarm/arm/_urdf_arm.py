@@ -219,6 +219,17 @@ class UrdfArm(CasadiIOSystem):
     methods take arrays of shape (n,), or (N, n) for N points at once, and
     use the parameters the arm was built with (:attr:`theta`).
 
+    Parameters
+    ----------
+    chain : UrdfChain
+        The chain read by :func:`~controlarm.arm._urdf.read_urdf`.
+    gravity : sequence of 3 floats
+        Gravity vector in the base frame, m/s^2 (the default of ``"<name>.g"``).
+    payload : float
+        Point mass at the tip, kg (the default of ``"<name>.payload"``).
+    name : str
+        System name.
+
     Attributes
     ----------
     chain : UrdfChain

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 
 from .._typing import ArmLike
-from ..arm import ArmModel, ArmParams, PlanarArm, lagrange_model
+from ..arm import ArmModel, ArmParams, PlanarArm, UrdfArm, lagrange_model
 from ..arm._lagrange import theta_symbols
 
 __all__ = ["controller_model"]
@@ -19,7 +19,7 @@ def controller_model(
 
     Parameters
     ----------
-    source : PlanarArm or ArmParams
+    source : PlanarArm, UrdfArm or ArmParams
         The arm whose model the controller uses. Its parameter values become
         the controller's own parameters ``model_m``, ``model_L``, ... so a
         model mismatch can be studied without touching the plant.
@@ -30,6 +30,12 @@ def controller_model(
         The symbolic model; parameter symbols keyed ``model_*``; their
         default values; the stacked vector to pass to the model's functions.
     """
+    if isinstance(source, UrdfArm):
+        values = source.theta_values()
+        syms = {k: ca.SX.sym(k, v.size) for k, v in values.items()}
+        keyed = {f"model_{k}": v for k, v in syms.items()}
+        defaults = {f"model_{k}": v for k, v in values.items()}
+        return source.model, keyed, defaults, ca.vertcat(*syms.values())
     if isinstance(source, PlanarArm):
         if source.model.kind != "lagrange":
             raise ValueError("a controller's model must be the derived (lagrange) model")
@@ -37,7 +43,9 @@ def controller_model(
     elif isinstance(source, ArmParams):
         params = source
     else:
-        raise TypeError(f"the model must be a PlanarArm or ArmParams, got {type(source).__name__}")
+        raise TypeError(
+            f"the model must be a PlanarArm, UrdfArm or ArmParams, got {type(source).__name__}"
+        )
     model = lagrange_model(params.n_links)
     syms = theta_symbols(params.n_links)
     values = params.as_vectors()
