@@ -10,8 +10,12 @@ kinetic and potential energies follow, and automatic differentiation gives
 * ``g(q)``, the gradient of the potential energy;
 
 and the equations of motion ``M qdd + C qd + g + B qd = tau`` (``B`` the
-viscous friction). The physical parameters are symbols too, so one compiled
-function serves every :class:`~controlarm.ArmParams` of the same link count.
+viscous friction). What the simulator compiles stays small as links are
+added: ``C qd`` in the dynamics comes from derivatives of the kinetic energy
+(``O(n^2)`` of them, not the ``n^3`` Christoffel terms) and the accelerations
+from an LDL^T solve of ``M`` (:func:`solve_spd`). The physical parameters
+are symbols too, so one compiled function serves every
+:class:`~controlarm.ArmParams` of the same link count.
 """
 
 from __future__ import annotations
@@ -90,6 +94,43 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
     return ca.vertcat(*xs), ca.vertcat(*ys), absang
 
 
+def solve_spd(M: ca.SX, b: ca.SX) -> ca.SX:
+    """``M^-1 b`` for a symmetric positive definite ``M`` by an LDL^T factorisation.
+
+    Written out in SX without pivoting (a positive definite matrix needs
+    none): about ``n^3/6`` operations on the entries of ``M``, each used once,
+    then two triangular solves. ``ca.solve`` of a symbolic matrix expands a
+    QR factorisation with square roots instead, whose expression (and its
+    Jacobian, which CVODES needs compiled) grows much faster with ``n``.
+    """
+    n = M.size1()
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d = d - L[j][k] ** 2 * D[k]
+        D[j] = d
+        for i in range(j + 1, n):
+            v = M[i, j]
+            for k in range(j):
+                v = v - L[i][k] * L[j][k] * D[k]
+            L[i][j] = v / d
+    z = [None] * n  # L z = b
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v = v - L[i][k] * z[k]
+        z[i] = v
+    x = [None] * n  # D L^T x = z
+    for i in reversed(range(n)):
+        v = z[i] / D[i]
+        for k in range(i + 1, n):
+            v = v - L[k][i] * x[k]
+        x[i] = v
+    return ca.vertcat(*x)
+
+
 def finish_model(
     n: int,
     kind: str,
@@ -102,14 +143,21 @@ def finish_model(
     C: ca.SX | None,
     energy: ca.SX,
     positions: ca.SX,
+    *,
+    spd: bool = False,
 ) -> ArmModel:
-    """Wrap the model's core expressions into functions (shared by both kinds)."""
+    """Wrap the model's core expressions into functions (shared by both kinds).
+
+    ``spd``: ``M`` is positive definite (the derived model), so the forward
+    dynamics solve by :func:`solve_spd`; otherwise (the printed model, whose
+    ``M`` is indefinite) by CasADi's general symbolic solve.
+    """
     th = ca.vertcat(*theta.values())
     tau = ca.SX.sym("tau", n)
     qdd = ca.SX.sym("qdd", n)
     friction = theta["b"] * qd
     rhs = tau - Cqd - g - friction
-    acc = ca.solve(M, rhs)
+    acc = solve_spd(M, rhs) if spd else ca.solve(M, rhs)
     tip = positions[:, n - 1]
     fn = ca.Function
     return ArmModel(
@@ -181,7 +229,11 @@ def lagrange_model(n: int) -> ArmModel:
                 c = c + 0.5 * (dM[j][k, i] + dM[i][k, j] - dM[j][i, k]) * qd[i]
             C[k, j] = c
     g = ca.gradient(potential, q)
+    # C qd for the dynamics straight from the Lagrangian, d/dt(dT/dqd) - M qdd - dT/dq:
+    # equal to the Christoffel form's C @ qd, with an expression of O(n^2) derivatives
+    # instead of O(n^3) (C itself is kept for coriolis_matrix and the audit)
+    Cqd = ca.jtimes(ca.gradient(kinetic, qd), q, qd) - ca.gradient(kinetic, q)
     positions = ca.horzcat(x, y).T
     return finish_model(
-        n, "lagrange", q, qd, theta, M, C @ qd, g, C, kinetic + potential, positions
+        n, "lagrange", q, qd, theta, M, Cqd, g, C, kinetic + potential, positions, spd=True
     )

@@ -16,6 +16,12 @@ killed midway) is rebuilt, never loaded. When the cache cannot be written
 machine after a one-line :class:`CodegenWarning`. The cache is kept within
 :data:`CACHE_LIMIT` bytes, least recently used libraries first out, and
 :func:`clear_cache` empties it.
+
+Size: C source above :data:`OPTIMIZE_LIMIT` is compiled without optimisation
+(the compiler's time, not the code's, is what grows with a long arm), with a
+one-line :class:`CodegenNotice` while it builds; above :data:`SOURCE_LIMIT` it
+is not compiled at all and the virtual machine runs it, after a one-line
+:class:`CodegenWarning`.
 """
 
 from __future__ import annotations
@@ -35,6 +41,9 @@ import casadi as ca
 
 __all__ = [
     "CACHE_LIMIT",
+    "OPTIMIZE_LIMIT",
+    "SOURCE_LIMIT",
+    "CodegenNotice",
     "CodegenWarning",
     "cache_dir",
     "clear_cache",
@@ -51,7 +60,18 @@ CACHE_LIMIT = 512 * 2**20
 """Largest total size of the cached libraries, bytes; beyond it the least
 recently used ones are removed after a build."""
 
+OPTIMIZE_LIMIT = 256 * 2**10
+"""C source larger than this (bytes) is compiled without optimisation (``-O0``):
+the C compiler's register allocation grows much faster than linearly on the
+long straight-line functions CasADi generates (7 links: 11 s at ``-O1``, under
+1 s at ``-O0``), and the code it gives is barely slower there."""
+
+SOURCE_LIMIT = 16 * 2**20
+"""C source larger than this (bytes) is not compiled at all: the function runs
+on the CasADi virtual machine after a one-line :class:`CodegenWarning`."""
+
 _DEFAULT_FLAGS = ("-O1", "-shared", "-fPIC")
+_LARGE_FLAGS = ("-O0", "-shared", "-fPIC")
 _BUILD_PREFIX = "build-"  # scratch directories of builds under way
 _STALE = 3600.0  # a build directory this old (s) was left by a killed build
 _loaded: dict[str, ca.Function] = {}
@@ -62,6 +82,11 @@ _unwritable_notified = False
 class CodegenWarning(RuntimeWarning):
     """No C compiler was found, or the cache cannot be written: the CasADi
     virtual machine is used instead (same results, slower)."""
+
+
+class CodegenNotice(UserWarning):
+    """A large function is being compiled now (once; cached afterwards). Nothing
+    is wrong: the notice says why the first run takes longer."""
 
 
 class CacheUnwritableError(OSError):
@@ -167,19 +192,29 @@ def _source(fn: ca.Function, with_jacobian: bool) -> str:
     return generated_source(write)
 
 
-def compile_source(name: str, src: str, flags: tuple[str, ...] = _DEFAULT_FLAGS) -> Path:
+def compile_source(
+    name: str, src: str, flags: tuple[str, ...] = _DEFAULT_FLAGS, *, notice: str | None = None
+) -> Path:
     """Compile C source into a shared library cached by content; its path.
 
     Raises ``RuntimeError`` when there is no compiler or compilation fails.
     """
-    return compile_keyed(name, src, lambda: src, flags)
+    return compile_keyed(name, src, lambda: src, flags, notice=notice)
 
 
-def compile_keyed(name: str, key: str, source, flags: tuple[str, ...] = _DEFAULT_FLAGS) -> Path:
+def compile_keyed(
+    name: str,
+    key: str,
+    source,
+    flags: tuple[str, ...] = _DEFAULT_FLAGS,
+    *,
+    notice: str | None = None,
+) -> Path:
     """Like :func:`compile_source`, cached by ``key``: any text that
     determines the source. ``source()`` makes the C text and is called only
     when the library is not in the cache, so a hit costs neither code
-    generation nor what precedes it."""
+    generation nor what precedes it. ``notice``: a :class:`CodegenNotice`
+    issued when, and only when, the library is built."""
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc, clang) is on the PATH")
@@ -196,6 +231,8 @@ def compile_keyed(name: str, key: str, source, flags: tuple[str, ...] = _DEFAULT
         return lib
     _loaded.pop(str(lib), None)  # a damaged or missing entry: build it (again)
     src = source()
+    if notice:
+        warnings.warn(notice, CodegenNotice, stacklevel=4)
     try:
         with tempfile.TemporaryDirectory(dir=directory, prefix=_BUILD_PREFIX) as tmp:
             c_file = Path(tmp, f"{name}.c")
@@ -261,8 +298,32 @@ def compile_function(
             )
             _notified = True
         return fn
+    src = _source(fn, with_jacobian)
+    size = len(src)
+    if size > SOURCE_LIMIT:
+        if enabled:
+            raise RuntimeError(
+                f"codegen=True but {fn.name()} is {size / 2**20:.1f} MB of C, above "
+                f"controlarm.blocks._codegen.SOURCE_LIMIT ({SOURCE_LIMIT / 2**20:.0f} MB)"
+            )
+        warnings.warn(
+            f"controlarm: {fn.name()} is {size / 2**20:.1f} MB of C, too large to compile "
+            f"(SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); using the CasADi virtual machine "
+            "(slower, same results)",
+            CodegenWarning,
+            stacklevel=3,
+        )
+        return fn
+    notice = None
+    if size > OPTIMIZE_LIMIT:
+        if flags == _DEFAULT_FLAGS:
+            flags = _LARGE_FLAGS
+        notice = (
+            f"controlarm: compiling {fn.name()} ({size / 2**20:.1f} MB of C, {flags[0]}); "
+            "this is done once, then cached"
+        )
     try:
-        lib = compile_source(fn.name(), _source(fn, with_jacobian), flags)
+        lib = compile_source(fn.name(), src, flags, notice=notice)
     except CacheUnwritableError as exc:
         if enabled:
             raise

@@ -260,3 +260,55 @@ def test_payload_adds_tip_mass():
     q = np.array([0.3, -0.4, 0.5])
     assert_allclose(heavy.mass_matrix(q), same.mass_matrix(q), rtol=1e-14)
     assert_allclose(heavy.gravity(q), same.gravity(q), rtol=1e-14)
+
+
+def test_solve_spd_is_a_linear_solve():
+    import casadi as ca
+
+    from controlarm.arm._lagrange import solve_spd
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 4, 9):
+        A = rng.normal(size=(n, n))
+        M = A @ A.T + n * np.eye(n)
+        b = rng.normal(size=n)
+        Ms, bs = ca.SX.sym("M", n, n), ca.SX.sym("b", n)
+        f = ca.Function("f", [Ms, bs], [solve_spd(Ms, bs)])
+        assert_allclose(np.array(f(M, b)).ravel(), np.linalg.solve(M, b), rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [7, 10])
+def test_dynamics_of_a_long_arm_stay_small(n):
+    # what the simulator compiles is the forward dynamics and its Jacobian (for CVODES);
+    # an expanded symbolic solve made them grow about as n^4 (7 links: 18,656 operations
+    # for qdd, 10 links: minutes of C compiler); an LDL^T solve and C qd from the
+    # Lagrangian's derivatives keep them near n^3
+    import casadi as ca
+
+    from controlarm.arm import lagrange_model
+    from controlarm.arm._lagrange import theta_symbols
+
+    model = lagrange_model(n)
+    fd = model.forward_dynamics
+    assert fd.n_instructions() < 5 * n**3  # 10 links: 3,400 (68,116 before)
+    q, qd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "tau"))
+    th = ca.vertcat(*theta_symbols(n).values())
+    qdd = fd(q, qd, tau, th)
+    jac = ca.Function("j", [q, qd, tau, th], [ca.jacobian(qdd, ca.vertcat(q, qd))])
+    assert jac.n_instructions() < 60 * n**3  # 10 links: 47,705 (941,093 before)
+
+
+@pytest.mark.filterwarnings("ignore::controlarm.blocks._codegen.CodegenNotice")
+def test_a_seven_link_loop_compiles_and_agrees_with_the_virtual_machine(tmp_path, monkeypatch):
+    from controlarm.blocks import _codegen
+
+    if _codegen.find_compiler() is None:
+        pytest.skip("needs a C compiler")
+    monkeypatch.setattr(_codegen, "CACHE_DIR", tmp_path)
+    n = 7
+    arm = controlarm.planar_arm(ArmParams(masses=[1.0] * n, lengths=[0.5] * n, inertias=[0.1] * n))
+    loop = controlarm.closed_loop(arm, controlarm.pid(kp=[50.0] * n, ki=[10.0] * n, kd=[20.0] * n))
+    T = np.linspace(0, 1, 101)
+    c = controlarm.simulate(loop, T, 0.5, rtol=1e-10, atol=1e-10)
+    vm = controlarm.simulate(loop, T, 0.5, rtol=1e-10, atol=1e-10, codegen=False)
+    assert_allclose(c.outputs, vm.outputs, atol=1e-7)

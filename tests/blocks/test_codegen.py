@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -106,3 +107,36 @@ def test_a_library_cut_short_breaks_no_later_run(tmp_path):
     assert again.returncode == 0, again.stderr
     assert float(again.stdout) == pytest.approx(2 * np.sin(0.5), rel=1e-15)
     assert again.stdout == first.stdout
+
+
+def test_a_large_source_is_compiled_unoptimised_with_a_notice(cache, monkeypatch):
+    monkeypatch.setattr(_codegen, "OPTIMIZE_LIMIT", 100)  # every source is "large"
+    calls = []
+    real_run = _codegen.subprocess.run
+
+    def run(cmd, **kw):
+        calls.append(cmd)
+        return real_run(cmd, **kw)
+
+    monkeypatch.setattr(_codegen.subprocess, "run", run)
+    with pytest.warns(_codegen.CodegenNotice, match=r"compiling large .*MB of C, -O0.*once"):
+        fn = _codegen.compile_function(_fn("large"))
+    _check(fn)
+    assert calls[0][1] == "-O0"
+    monkeypatch.setattr(_codegen, "_loaded", {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a cache hit builds nothing and says nothing
+        _check(_codegen.compile_function(_fn("large")))
+    assert len(calls) == 1
+
+
+def test_a_source_above_the_limit_runs_on_the_virtual_machine(cache, monkeypatch):
+    monkeypatch.setattr(_codegen, "SOURCE_LIMIT", 100)
+    fn = _fn("huge")
+    with pytest.warns(_codegen.CodegenWarning, match=r"huge is .*too large.*virtual machine"):
+        out = _codegen.compile_function(fn)
+    assert out is fn
+    _check(out)
+    assert not cache.exists() or not list(cache.glob("huge_*"))  # nothing built
+    with pytest.raises(RuntimeError, match=r"codegen=True but huge is .*SOURCE_LIMIT"):
+        _codegen.compile_function(fn, enabled=True)
