@@ -394,3 +394,45 @@ def test_bad_arguments():
         sample_urdf("arm8")
     with pytest.raises(ValueError, match=r"parameter 'arm\.m'.*must be positive"):
         urdf_arm(sample_urdf("planar3")).block.param_vector({"arm.m": [1, -1, 1]})
+
+
+@pytest.mark.slow
+def test_batch_over_payloads_matches_the_planar_arm(planar3):
+    """Monte Carlo over a block parameter: the URDF arm's payload is the planar arm's."""
+    payloads = [0.0, 0.5, 1.0]
+    timepts = np.linspace(0.0, 1.0, 101)
+
+    def loop(arm):
+        return controlarm.closed_loop(arm, controlarm.pid(100.0, 20.0, 20.0, n=3))
+
+    tol = {"rtol": 1e-10, "atol": 1e-12}
+    batch = controlarm.simulate_batch(
+        loop(planar3),
+        timepts,
+        0.5,
+        params=[{"arm.payload": p} for p in payloads],
+        workers=1,
+        **tol,
+    )
+    for p, resp in zip(payloads, batch, strict=True):
+        ref = controlarm.simulate(
+            loop(controlarm.planar_arm(ArmParams.paper().replace(payload=p))), timepts, 0.5, **tol
+        )
+        # two CVODES runs at 1e-10: they agree far inside 1e-6
+        assert_allclose(resp.outputs, ref.outputs, rtol=1e-7, atol=1e-7)
+
+
+def test_composes_with_interconnect_and_fuzzy_pd(planar3):
+    import control as ct
+
+    ctrl = controlarm.fuzzy_pd(20.0, 5.0, ku=[120.0, 60.0, 20.0])
+    loop = ct.interconnect(
+        [planar3, ctrl],
+        inplist=ctrl.input_labels[:3],
+        outlist=planar3.output_labels,
+        outputs=planar3.output_labels,
+        name="loop",
+    )
+    resp = controlarm.simulate(loop, np.linspace(0.0, 0.5, 51), 0.2)
+    assert resp.output_labels == planar3.output_labels
+    assert np.all(np.isfinite(resp.outputs))
