@@ -1,4 +1,5 @@
 """The PID loop wired by hand with ``control.interconnect``, as a Simulink diagram.
+================================================================================
 
 Two python-control blocks, the arm and the PID, joined twice: once with
 explicit named connections (every wire written out, as in a Simulink
@@ -68,7 +69,7 @@ def by_name_diagram(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     parser.add_argument("out", nargs="?", default="compose_by_hand.png", help="PNG file to write")
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -117,4 +118,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # not SystemExit(0): the docs' gallery runs this block in the build's process
+    if status := main():
+        raise SystemExit(status)

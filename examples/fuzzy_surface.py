@@ -1,4 +1,5 @@
 """Control surface of the paper's fuzzy PD law (Table 1 rules, Sugeno).
+====================================================================
 
 Reads the packaged ``paper_flc.fis`` (MATLAB format), checks it equals
 :func:`controlarm.fuzzy.paper_fis`, prints a few evaluations and plots the
@@ -25,7 +26,7 @@ from controlarm.fuzzy import evalfis, paper_fis, plot_surface, read_fis
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     parser.add_argument("out", nargs="?", default="fuzzy_surface.png", help="PNG file to write")
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -50,4 +51,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # not SystemExit(0): the docs' gallery runs this block in the build's process
+    if status := main():
+        raise SystemExit(status)

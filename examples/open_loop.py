@@ -1,4 +1,5 @@
 """Open-loop response of the paper's arm (its Figure 3).
+=====================================================
 
 The arm is released at rest from q = 0 (all links horizontal) with zero joint
 torque and falls under gravity as a frictionless pendulum chain. Writes
@@ -43,4 +44,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # not SystemExit(0): the docs' gallery runs this block in the build's process
+    if status := main():
+        raise SystemExit(status)

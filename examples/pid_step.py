@@ -1,4 +1,5 @@
 """Closed loop with the paper's PID gains (Table 3): unit steps, step metrics, a plot.
+===================================================================================
 
 The 3-link arm (Table 2, the derived model) under the decentralised PID of
 eq. 19 with the gains of Table 3, unit steps on all links at t = 0, 5 s. The
@@ -26,7 +27,7 @@ REQUIREMENTS = StepEnvelope(overshoot=5.0, rise_time=1.0, settling_time=3.0)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     parser.add_argument("out", nargs="?", default="pid_step.png", help="PNG file to write")
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -50,4 +51,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # not SystemExit(0): the docs' gallery runs this block in the build's process
+    if status := main():
+        raise SystemExit(status)

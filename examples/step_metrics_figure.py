@@ -1,4 +1,5 @@
 """Step metrics drawn on a response: rise, peak and settling marked per link.
+==========================================================================
 
 The 3-link arm under the paper's PD gains (Table 3) with gravity
 compensation (``tau = PD + g(q)``), unit steps at t = 0: a response that
@@ -22,7 +23,7 @@ from controlarm.plotting import plot_step_metrics
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     parser.add_argument(
         "out", nargs="?", default="step_metrics_figure.png", help="PNG file to write"
     )
@@ -50,4 +51,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # not SystemExit(0): the docs' gallery runs this block in the build's process
+    if status := main():
+        raise SystemExit(status)
