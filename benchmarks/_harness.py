@@ -1,4 +1,9 @@
-"""Timing helpers shared by the benchmarks: best-of-k wall times and ratio tables."""
+"""Timing helpers shared by the benchmarks: best-of-k wall times and ratio tables.
+
+A table is printed for people (``print_table``) and kept for machines
+(``table_dict``: the same rows as plain JSON values, which ``run_all.py``
+writes to ``benchmarks.json`` and the documentation renders as HTML tables).
+"""
 
 from __future__ import annotations
 
@@ -35,6 +40,23 @@ class Row:
         """How many times faster ours is (baseline time / our time)."""
         return self.baseline / self.ours
 
+    @property
+    def internal(self) -> bool:
+        """True when the baseline is controlarm itself (``"the same ..."``), not an alternative."""
+        return self.baseline_name.startswith("the same")
+
+    def as_dict(self) -> dict[str, object]:
+        """The row as JSON values: times in seconds, the speed-up, the baseline's name."""
+        return {
+            "what": self.what,
+            "ours_s": self.ours,
+            "baseline_s": self.baseline,
+            "speedup": self.ratio,
+            "baseline": self.baseline_name,
+            "target": self.target,
+            "internal": self.internal,
+        }
+
 
 def _fmt(seconds: float) -> str:
     if seconds < 1e-3:
@@ -51,6 +73,11 @@ def machine() -> str:
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}"
     )
+
+
+def table_dict(title: str, rows: list[Row], *, note: str = "") -> dict[str, object]:
+    """One printed table as JSON values: its title, an optional note, its rows."""
+    return {"title": title, "note": note, "rows": [r.as_dict() for r in rows]}
 
 
 def print_table(title: str, rows: list[Row]) -> None:
