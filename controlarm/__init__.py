@@ -12,6 +12,7 @@ from . import (
 )
 from ._closed_loop import ClosedLoop, closed_loop
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
+from .animation import animate
 from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
@@ -54,6 +55,7 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "UrdfArm",
+    "animate",
     "audit_model",
     "closed_loop",
     "compare",

@@ -1,0 +1,101 @@
+"""Drawing and animating arms: the figure follows the arm's own kinematics."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib import animation
+from numpy.testing import assert_allclose
+
+import controlarm
+from controlarm.animation import arm_points, draw_arm
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture(scope="module")
+def planar_step():
+    arm = controlarm.planar_arm()
+    loop = controlarm.closed_loop(arm, controlarm.pid(**controlarm.PAPER_GAINS["pid"]))
+    return arm, controlarm.simulate(loop, np.linspace(0.0, 1.0, 201), [1.0, 0.5, -0.5])
+
+
+def test_planar_points_are_the_link_ends():
+    arm = controlarm.planar_arm()
+    q = np.array([0.3, -0.2, 0.5])
+    pts = arm_points(arm, q)
+    assert pts.shape == (4, 2)
+    phi = np.cumsum(q)
+    ends = np.cumsum(0.5 * np.column_stack([np.cos(phi), np.sin(phi)]), axis=0)
+    assert_allclose(pts[1:], ends, atol=1e-14)
+    assert_allclose(pts[0], [0.0, 0.0])
+
+
+def test_urdf_points_are_3d_and_end_at_the_tip():
+    pytest.importorskip("yourdfpy")
+    arm = controlarm.urdf_arm(controlarm.arm.sample_urdf("arm6"))
+    q = np.linspace(-1, 1, 6)
+    pts = arm_points(arm, q)
+    assert pts.shape == (8, 3)
+    assert_allclose(pts[-1], arm.tip_pose(q)[:3, 3], atol=1e-14)
+    ax = draw_arm(arm, q, reference=np.zeros(6), title="arm6")
+    assert ax.name == "3d"
+    assert [line.get_label() for line in ax.get_lines()] == ["arm", "reference"]
+
+
+def test_draw_planar_with_reference():
+    arm = controlarm.planar_arm()
+    ax = draw_arm(arm, [0.1, 0.2, 0.3], reference=[1.0, 0.0, 0.0])
+    arm_line, ref_line = ax.get_lines()
+    assert_allclose(np.column_stack(arm_line.get_data()), arm_points(arm, [0.1, 0.2, 0.3]))
+    assert_allclose(np.column_stack(ref_line.get_data()), arm_points(arm, [1.0, 0.0, 0.0]))
+
+
+def test_animation_follows_the_response(planar_step, tmp_path):
+    arm, resp = planar_step
+    out = tmp_path / "step.gif"
+    anim = controlarm.animate(resp, arm, fps=10, filename=out)
+    assert isinstance(anim, animation.FuncAnimation)
+    assert out.read_bytes()[:6] == b"GIF89a"
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.n_frames == 11  # 1 s at 10 frames per second, both ends
+    # the last frame draws the final pose and the reference from the loop's q_ref inputs
+    anim2 = controlarm.animate(resp, arm, fps=10)
+    anim2._func(10)
+    ax = anim2._fig.axes[0]
+    arm_line, ref_line = ax.get_lines()
+    assert_allclose(np.column_stack(arm_line.get_data()), arm_points(arm, resp.outputs[:3, -1]))
+    assert_allclose(np.column_stack(ref_line.get_data()), arm_points(arm, [1.0, 0.5, -0.5]))
+    assert "t = 1.00 s" in ax.get_title()
+    anim2.save(str(tmp_path / "again.gif"), writer=animation.PillowWriter(fps=10))
+
+
+def test_mp4_needs_ffmpeg(planar_step, tmp_path):
+    arm, resp = planar_step
+    if animation.writers.is_available("ffmpeg"):
+        controlarm.animate(resp, arm, fps=5, filename=tmp_path / "step.mp4")
+        assert (tmp_path / "step.mp4").stat().st_size > 0
+    else:
+        with pytest.raises(RuntimeError, match="needs ffmpeg"):
+            controlarm.animate(resp, arm, filename=tmp_path / "step.mp4")
+
+
+def test_bad_arguments(planar_step, tmp_path):
+    arm, resp = planar_step
+    with pytest.raises(ValueError, match=r"end in \.gif or \.mp4"):
+        controlarm.animate(resp, arm, filename=tmp_path / "step.png")
+    with pytest.raises(ValueError, match="fps must be a positive integer"):
+        controlarm.animate(resp, arm, fps=0)
+    with pytest.raises(ValueError, match="speed must be a positive number"):
+        controlarm.animate(resp, arm, speed=-1)
+    other = controlarm.planar_arm(controlarm.ArmParams([1, 1], [0.5, 0.5], [0.1, 0.1]))
+    wrong = controlarm.simulate(other, np.linspace(0, 0.1, 11), 0.0)
+    with pytest.raises(ValueError, match=r"no outputs q\[0\] \.\.\. q\[2\]"):
+        controlarm.animate(wrong, arm)  # a 2-link response for the 3-link arm
