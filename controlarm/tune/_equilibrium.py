@@ -26,7 +26,15 @@ import numpy as np
 
 from ..blocks import SymbolicBlock
 
-__all__ = ["Equilibrium", "converged_at", "find_equilibrium", "state_scale"]
+__all__ = [
+    "Equilibrium",
+    "converged_at",
+    "distance",
+    "find_equilibrium",
+    "newton",
+    "slowest_time_constant",
+    "state_scale",
+]
 
 _NEWTON_ITER = 60
 _RESIDUAL_TOL = 1e-10  # on the state derivative (rad/s, rad/s^2, ...)
@@ -122,7 +130,7 @@ def _residual(block: SymbolicBlock) -> ca.Function:
     return ca.Function("equilibrium_residual", [x, u, p], [f, ca.jacobian(f, x)])
 
 
-def _newton(F: ca.Function, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+def newton(F: ca.Function, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     """Damped Newton on ``F(x, u, p)[0] = 0`` from ``x`` (None: no root reached)."""
 
     def res(z):
@@ -158,7 +166,7 @@ def find_equilibrium(
     and the eigenvalues of the exact Jacobian there (empty if none was found)."""
     F = _residual(block)
     for g in guesses:
-        x = _newton(F, np.asarray(g, float).copy(), u, p)
+        x = newton(F, np.asarray(g, float).copy(), u, p)
         if x is not None:
             J = np.array(F(x, u, p)[1])
             return x, np.linalg.eigvals(J)

@@ -36,6 +36,7 @@ from ..blocks._codegen import (
     generated_source,
 )
 from ..simulation._integrators import rk4_step
+from ._equilibrium import newton
 from ._gains import GainCoding
 from ._problem import TuningProblem
 from ._verify import scenario_inputs
@@ -76,6 +77,11 @@ class ShootingNLP:
     lbx: np.ndarray
     ubx: np.ndarray
     block: SymbolicBlock
+    lbg: np.ndarray
+    merit_rows: np.ndarray
+    eq_slices: tuple[slice, ...]
+    final: ca.Function
+    eq_residual: ca.Function
 
     @property
     def n_gain(self) -> int:
@@ -93,6 +99,24 @@ class ShootingNLP:
             else (self.grid >= settling_time).astype(float)
         )
         return np.r_[np.tile(active, n_scenarios), margin]
+
+    def with_equilibria(self, x: np.ndarray) -> np.ndarray:
+        """``x`` with its equilibrium variables set where the smoothed loop comes to rest
+        for its gains (Newton from the state at the end of the window), so that IPOPT
+        starts on the equilibrium constraints."""
+        x = np.array(x, float)
+        if not self.eq_slices:
+            return x
+        xg = x[: self.eq_slices[0].start]
+        guess = np.array(self.final(xg)).ravel(order="F")
+
+        def F(z, u, p):
+            return self.eq_residual(xg, z)
+
+        root = newton(F, guess, None, None)
+        z = guess if root is None else root
+        x[self.eq_slices[0].start : self.eq_slices[-1].stop] = z
+        return x
 
 
 @functools.lru_cache(maxsize=8)
@@ -126,7 +150,12 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     F = _step_function(block, float(opts.dt)).mapaccum("shoot", N, [0], [0])
 
     robust_worst = opts.robust == "worst" and len(problem.scenarios) > 1
-    x = ca.MX.sym("x", coding.size + (1 if robust_worst else 0))
+    nx, S = block.nstates, len(problem.scenarios)
+    n_head = coding.size + (1 if robust_worst else 0)
+    xg = ca.MX.sym("x", n_head)  # gains [, epigraph]
+    xe_all = ca.MX.sym("x_eq", nx * S)  # then each scenario's equilibrium
+    x = ca.vertcat(xg, xe_all)
+    eq_slices = tuple(slice(n_head + s * nx, n_head + (s + 1) * nx) for s in range(S))
     gains = coding.symbolic(x)
     settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
     m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
@@ -135,6 +164,14 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     saturated = f"{ctrl.name}.tau_max" in slices
     if robust_worst:
         lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
+    lbx, ubx = np.r_[lbx, np.full(nx * S, -np.inf)], np.r_[ubx, np.full(nx * S, np.inf)]
+    finals, residuals, equality, merit = [], [], [], []
+
+    def add(rows, label, count, *, eq=False, in_merit=True):
+        cons.append(rows)
+        names.extend([label] * count)
+        equality.extend([eq] * count)
+        merit.extend([in_merit] * count)
 
     objectives, cons, names = [], [], []
     margin = 1.0 - m
@@ -151,7 +188,25 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         U = scenario_inputs(problem, sc, tgrid)
         x0 = np.zeros(block.nstates)
         x0[:n] = sc.initial
-        _, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, N), U)
+        X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, N), U)
+        xT = X[:, -1]
+        finals.append(xT)
+        # for all time: the loop's equilibrium under the final reference, a variable
+        # tied by f(x_eq) = 0, and the state at the end of the window close to it
+        xe = xe_all[s_idx * nx : (s_idx + 1) * nx]
+        u_end = ca.DM(U[:, -1])
+        fe = block.rhs(0.0, xe, u_end, P)
+        residuals.append(fe)
+        amp_max = float(np.max(np.abs(sc.amplitude)))
+        sc2 = amp_max**2 + xe**2
+        label_s = f" ({sc.name})" if len(problem.scenarios) > 1 else ""
+        add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
+        add(
+            (xT - xe) ** 2 / sc2 - opts.terminal_tol**2,
+            f"terminal state{label_s}",
+            nx,
+            in_merit=False,
+        )
         q = Y[qi, :]
         tau = Y[ti, :]
         amp = np.array(sc.amplitude)
@@ -169,19 +224,23 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * opts.dt
         objectives.append(sc.weight * J)
         pc = prog[:, cidx]
+        G = grid.size
         act = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
+        qe = scale[:, 0] * (xe[:n] - ca.DM(sc.initial))  # the equilibrium's progress
         for i in range(n):
             label = f"Link {i + 1}" + (f" ({sc.name})" if len(problem.scenarios) > 1 else "")
             if req.overshoot is not None:
-                cons.append(pc[i, :].T - (1 + margin * req.overshoot / 100))
-                names += [f"overshoot {label}"] * grid.size
+                add(pc[i, :].T - (1 + margin * req.overshoot / 100), f"overshoot {label}", G)
+                add(qe[i] - (1 + margin * req.overshoot / 100), f"overshoot {label}", 1)
             if req.undershoot is not None:
-                cons.append(-pc[i, :].T - margin * req.undershoot / 100)
-                names += [f"undershoot {label}"] * grid.size
+                add(-pc[i, :].T - margin * req.undershoot / 100, f"undershoot {label}", G)
             if req.rise_time is not None:
                 late = grid >= req.rise_time
-                cons.append(0.9 + 0.1 * m - pc[i, np.flatnonzero(late)].T)
-                names += [f"rise time {label}"] * int(late.sum())
+                add(
+                    0.9 + 0.1 * m - pc[i, np.flatnonzero(late)].T,
+                    f"rise time {label}",
+                    int(late.sum()),
+                )
             if opts.minimize_settling or req.settling_time is not None:
                 band = margin * req.settling_band
                 fixed = (
@@ -190,27 +249,50 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                     else (grid >= req.settling_time).astype(float)
                 )
                 active = ca.fmax(act, ca.DM(fixed).T)
-                cons.append((active * (pc[i, :] - 1 - band)).T)
-                cons.append((active * (1 - band - pc[i, :])).T)
-                names += [f"settling {label}"] * (2 * grid.size)
+                add((active * (pc[i, :] - 1 - band)).T, f"settling {label}", G)
+                add((active * (1 - band - pc[i, :])).T, f"settling {label}", G)
+                # the band holds for all time: the equilibrium is inside it
+                add(ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]), f"settling {label}", 2)
             if not saturated:
-                cons.append((tau[i, cidx] ** 2).T / req.tau_max**2 - 1)
-                names += [f"torque {label}"] * grid.size
+                add((tau[i, cidx] ** 2).T / req.tau_max**2 - 1, f"torque {label}", G)
             if req.steady_state_error is not None:
                 sse = margin * req.steady_state_error / 100
-                cons.append(ca.vertcat(prog[i, -1] - 1 - sse, 1 - sse - prog[i, -1]))
-                names += [f"steady-state error {label}"] * 2
+                add(
+                    ca.vertcat(qe[i] - 1 - sse, 1 - sse - qe[i]),
+                    f"steady-state error {label}",
+                    2,
+                )
     if robust_worst:
-        f = x[-1]
-        cons += [Jk - x[-1] for Jk in objectives]
-        names += [f"objective bound ({sc.name})" for sc in problem.scenarios]
+        f = xg[n_head - 1]
+        for Jk, sc in zip(objectives, problem.scenarios, strict=True):
+            add(Jk - f, f"objective bound ({sc.name})", 1)
     else:
         f = sum(objectives)
     g = ca.vertcat(*cons)
     p = ca.vertcat(settle, m)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
-    return ShootingNLP(nlp, evaluate, names, grid, coding, lbx, ubx, block)
+    final = ca.Function("final_states", [xg], [ca.vertcat(*finals)])
+    res = ca.vertcat(*residuals)
+    eq_residual = ca.Function(
+        "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
+    )
+    lbg = np.where(np.array(equality, bool), 0.0, -np.inf)
+    return ShootingNLP(
+        nlp,
+        evaluate,
+        names,
+        grid,
+        coding,
+        lbx,
+        ubx,
+        block,
+        lbg,
+        np.array(merit, bool),
+        eq_slices,
+        final,
+        eq_residual,
+    )
 
 
 def ipopt_solver(

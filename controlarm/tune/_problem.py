@@ -252,6 +252,14 @@ class SolverOptions:
         again from there, as long as that helps.
     codegen : bool or None
         Generated C for the NLP (None: where a compiler exists).
+    terminal_tol : float
+        Inside the NLP, for all time: the loop's equilibrium under the final
+        reference is a variable (``f(x_eq) = 0``), the requirements apply
+        to it, and every state at the end of the window must be within this
+        fraction of its scale of it (default 1e-2; 1e-3 left IPOPT at its
+        iteration limit on the default PD, with 80 and 250 iterations), so
+        that IPOPT cannot win with a response still moving when the window
+        ends.
     horizon_cap : float
         Verification for all time: each scenario is simulated until its
         state is within ``convergence_tol`` of the loop's equilibrium, for at
@@ -277,6 +285,7 @@ class SolverOptions:
     smooth: float | None = None
     margin: float | None = None
     codegen: bool | None = None
+    terminal_tol: float = 1e-2
     horizon_cap: float = 60.0
     convergence_tol: float = 1e-4
 
@@ -305,6 +314,8 @@ class SolverOptions:
             raise ValueError(
                 f"horizon_cap must be at least duration, got {self.horizon_cap} < {self.duration}"
             )
+        if not 0 < self.terminal_tol < 0.5:
+            raise ValueError(f"terminal_tol must be in (0, 0.5), got {self.terminal_tol!r}")
         if not 0 < self.convergence_tol < 0.01:
             raise ValueError(f"convergence_tol must be in (0, 0.01), got {self.convergence_tol!r}")
         if self.margin is not None and not 0 <= self.margin < 0.5:

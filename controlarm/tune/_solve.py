@@ -143,14 +143,18 @@ class _Tuning:
             Z[0] = np.clip(nlp.coding.encode(baseline), lo, hi)
         extra = nlp.nlp["x"].numel() - nlp.n_gain
         Zx = np.hstack([Z, np.zeros((opts.samples, extra))])
+        # each point's own equilibrium (Newton on the smoothed loop), so that the
+        # terminal rows of the merit say how far from rest each response ends
+        Zx = np.array([nlp.with_equilibria(z) for z in Zx])
         p_free = nlp.parameter(None, len(self.problem.scenarios), self.margin)
         f_all, g_all = (np.array(v) for v in self.evaluator(Zx.T, p_free))
         f_all = f_all.ravel()
-        viol = np.maximum(g_all, 0).max(axis=0) if self.ng else np.zeros(opts.samples)
+        rows = nlp.merit_rows  # the equilibrium variables are not set here: their rows wait
+        viol = np.maximum(g_all[rows], 0).max(axis=0) if rows.any() else np.zeros(opts.samples)
         merit = np.where(np.isfinite(f_all), f_all, 1e12) + 1e3 * viol
         order = np.argsort(merit)
         self.say(f"  global stage: {opts.samples} points, best merit {merit[order[0]]:.4g}")
-        return [Zx[k] for k in order[: opts.starts]]
+        return [nlp.with_equilibria(Zx[k]) for k in order[: opts.starts]]
 
     # -- stage 3: local starts -------------------------------------------------------------
     def local_starts(self, starts: list[np.ndarray]) -> None:
@@ -303,9 +307,10 @@ class _Tuning:
         nlp = self.nlp
         self.recorder.iterations = 0
         p = nlp.parameter(settling, len(self.problem.scenarios), self.margin)
-        sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, ubg=0, p=p)
+        sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
         st = self.solver.stats()
-        gmax = float(np.max(np.array(sol["g"]))) if self.ng else 0.0
+        gv = np.array(sol["g"]).ravel()
+        gmax = float(np.max(np.maximum(gv, nlp.lbg - gv))) if self.ng else 0.0
         return self._candidate(
             np.array(sol["x"]).ravel(),
             label,

@@ -136,3 +136,69 @@ def test_monte_carlo_checks_the_whole_response():
     assert stable["fraction"] == 1.0  # a well-damped PD: overshoot-free on every arm
     unstable = monte_carlo(p, {"kp": [200.0], "kd": [-1.0]}, 8, 0.1)
     assert unstable["fraction"] == 0.0
+
+
+FAST = SolverOptions(
+    duration=2.0,
+    dt=0.002,
+    constraint_dt=0.02,
+    samples=12,
+    max_iter=80,
+    settling_iterations=1,
+    horizon_cap=30.0,
+)
+
+
+def small(controller, **req) -> TuningProblem:
+    from controlarm.tune import Bounds
+
+    return TuningProblem(
+        controller=controller,
+        arm=ONE,
+        scenarios=(Scenario(amplitude=(1.0,), initial=(0.0,)),),
+        requirements=Requirements(**({"tau_max": 20.0} | req)),
+        bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
+        solver=FAST,
+    )
+
+
+def test_the_nlp_equilibrium_is_the_exact_loops():
+    from controlarm.tune._nlp import build_nlp
+
+    p = small("pid", steady_state_error=0.5)
+    nlp = build_nlp(p)
+    gains = {"kp": [60.0], "ki": [30.0], "kd": [8.0]}
+    x = nlp.with_equilibria(np.r_[nlp.coding.encode(gains), np.zeros(len(nlp.lbx) - 3)])
+    exact = verify_all_time(p, gains).equilibria[0]
+    # the NLP's loop is smoothed (0.1 N m): its rest point moves by ~1e-5 relative,
+    # ten times less than the convergence tolerance of the exact check
+    assert_allclose(x[nlp.eq_slices[0]], exact.state, rtol=p.solver.convergence_tol, atol=1e-9)
+    _f, g = (np.array(v).ravel() for v in nlp.evaluate(x, nlp.parameter(None, 1, 0.0)))
+    eq_rows = [k for k, name in enumerate(nlp.constraint_names) if name == "equilibrium"]
+    assert len(eq_rows) == nlp.block.nstates
+    assert_allclose(g[eq_rows], 0.0, atol=1e-9)
+
+
+def test_a_tuned_pid_meets_the_steady_state_requirement_for_all_time():
+    res = tune_small("pid", steady_state_error=0.5)
+    assert res.success, res.message
+    eq = res.equilibria[0]
+    assert eq.ok, eq.message
+    # independently: 30 s of the exact loop; the error ends within 0.1 % of the step
+    ctrl = controlarm.pid(
+        res.gains["kp"], res.gains["ki"], res.gains["kd"], tau_max=20.0, anti_windup="conditional"
+    )
+    loop = controlarm.closed_loop(controlarm.planar_arm(ONE), ctrl)
+    T = np.linspace(0, 30, 30001)
+    resp = controlarm.simulate(loop, T, 1.0)
+    q = resp.outputs[0]
+    assert abs(1.0 - q[-1]) <= 1e-3
+    assert q.max() <= 1.0 + 0.02 + 1e-9  # overshoot within 2 % over the whole 30 s
+    settle = res.verified[0][0].settling_time
+    assert np.all(np.abs(q[settle + 1e-9 <= T] - 1.0) <= 0.02 + 1e-9)
+
+
+def tune_small(controller, **req):
+    from controlarm.tune import tune
+
+    return tune(small(controller, **req), bound=False)
