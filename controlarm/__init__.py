@@ -11,6 +11,7 @@ from . import (
     tune,  # the package, callable as the function tune(problem)
 )
 from ._closed_loop import ClosedLoop, closed_loop
+from ._export import CExport, export_c
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
 from .animation import animate
 from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
@@ -18,9 +19,11 @@ from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
+    DiscreteController,
     Reference,
     computed_torque,
     default_ku,
+    discretize,
     fuzzy_pd,
     gravity_compensation,
     pd,
@@ -31,7 +34,7 @@ from .controllers import (
     step,
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
-from .simulation import BatchResponse, SimulationError, simulate, simulate_batch
+from .simulation import BatchResponse, SampledLoop, SimulationError, simulate, simulate_batch
 from .tune import TuningProblem, TuningResult
 
 __version__ = "0.1.0"
@@ -41,13 +44,16 @@ __all__ = [
     "ArmParams",
     "AuditResult",
     "BatchResponse",
+    "CExport",
     "CasadiIOSystem",
     "ClosedLoop",
     "Comparison",
     "ControllerIOSystem",
+    "DiscreteController",
     "LinkMetrics",
     "PlanarArm",
     "Reference",
+    "SampledLoop",
     "SimulationError",
     "StepEnvelope",
     "StepMetrics",
@@ -62,6 +68,8 @@ __all__ = [
     "compile_system",
     "computed_torque",
     "default_ku",
+    "discretize",
+    "export_c",
     "fuzzy",
     "fuzzy_pd",
     "gravity_compensation",

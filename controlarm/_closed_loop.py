@@ -9,6 +9,8 @@ import control as ct
 
 from ._validation import reject_unknown
 from .blocks._compile import check_connected
+from .controllers._discrete import DiscreteController
+from .simulation._hybrid import SampledLoop, sampled_loop
 
 __all__ = ["ClosedLoop", "check_connected", "closed_loop"]
 
@@ -36,7 +38,7 @@ def closed_loop(
     *,
     disturbance: bool = False,
     name: str = "closed_loop",
-) -> ClosedLoop:
+) -> ClosedLoop | SampledLoop:
     """Close the loop around an arm, wiring signals by name like Simulink blocks.
 
     The controller's ``tau[i]`` drive the arm; the arm's ``q[i]`` and
@@ -62,7 +64,12 @@ def closed_loop(
         A ``control.InterconnectedSystem``: inputs ``q_ref[i]`` (then
         ``qd_ref[i]``, ``qdd_ref[i]`` if the controller uses them, then
         ``d[i]``), outputs ``q[i]``, ``qd[i]``, ``tau[i]`` (the controller's
-        torque), states the arm's then the controller's.
+        torque), states the arm's then the controller's. For a sampled
+        controller (``dt=``, :func:`~controlarm.discretize`) a
+        :class:`~controlarm.SampledLoop` with the same labels, which
+        :func:`~controlarm.simulate` runs as a sampled-data loop
+        (``control.interconnect`` refuses to mix a continuous arm and a
+        discrete controller: "Systems have incompatible timebases").
 
     Raises
     ------
@@ -84,6 +91,13 @@ def closed_loop(
             raise TypeError(f"{role} must be a python-control system, got {type(sys).__name__}")
     if arm.name == controller.name:
         raise ValueError(f"arm and controller have the same name {arm.name!r}; rename one")
+    if isinstance(controller, DiscreteController):
+        if disturbance:
+            raise ValueError(
+                "disturbance=True is not available with a sampled controller "
+                f"({controller.name!r}, dt = {controller.dt})"
+            )
+        return sampled_loop(arm, controller, name=name)
     n = sum(1 for s in arm.input_labels if s.startswith("tau["))
     taus = [f"tau[{i}]" for i in range(n)]
     fed_back = set(arm.output_labels)

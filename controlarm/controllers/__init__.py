@@ -3,6 +3,7 @@ saturation and references. Every controller has inputs ``q_ref[i]``, ``q[i]``,
 ``qd[i]`` and outputs ``tau[i]``, so :func:`controlarm.closed_loop` takes any."""
 
 from ._base import ControllerIOSystem
+from ._discrete import INTEGRATORS, DiscreteController, discretize
 from ._fuzzy_pd import default_ku, fuzzy_pd
 from ._model_based import computed_torque, gravity_compensation
 from ._paper_gains import PAPER_GAINS
@@ -11,11 +12,14 @@ from ._references import Reference, quintic, ramp, step
 from ._saturation import saturation
 
 __all__ = [
+    "INTEGRATORS",
     "PAPER_GAINS",
     "ControllerIOSystem",
+    "DiscreteController",
     "Reference",
     "computed_torque",
     "default_ku",
+    "discretize",
     "fuzzy_pd",
     "gravity_compensation",
     "pd",

@@ -11,6 +11,7 @@ from ..arm import ArmParams, PlanarArm
 from ..blocks._ops import clip
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
+from ._discrete import DiscreteController, discretize
 
 __all__ = ["default_ku", "fuzzy_pd"]
 
@@ -74,7 +75,8 @@ def fuzzy_pd(
     tau_max: PerLink | None = None,
     arm: ArmLike | None = None,
     smooth: float = 0.0,
-) -> ControllerIOSystem:
+    dt: float | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""Fuzzy PD controller per link: a two-input Sugeno FIS between gains.
 
     ::
@@ -126,6 +128,9 @@ def fuzzy_pd(
         takes pd and pid only).
     smooth : float
         Smoothing width of the clipping (optimisers only).
+    dt : float, optional
+        Sample time, s: the law evaluated every ``dt``, the torque held; a
+        :class:`~controlarm.DiscreteController` (see :func:`~controlarm.discretize`).
 
     Returns
     -------
@@ -201,7 +206,7 @@ def fuzzy_pd(
         "arm": arm,
         "smooth": smooth,
     }
-    return ControllerIOSystem(
+    ctrl = ControllerIOSystem(
         block,
         n,
         {
@@ -213,3 +218,4 @@ def fuzzy_pd(
         lambda **ch: fuzzy_pd(**(args | ch)),
         tunable=("kp", "kd", "ku"),
     )
+    return ctrl if dt is None else discretize(ctrl, dt)

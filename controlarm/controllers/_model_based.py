@@ -9,6 +9,7 @@ import casadi as ca
 from .._typing import ArmLike, PerLink
 from .._validation import as_per_link
 from ._base import ControllerIOSystem, ControllerSignals, make_controller
+from ._discrete import DiscreteController, discretize
 from ._model_terms import controller_model, gravity_terms
 
 __all__ = ["computed_torque", "gravity_compensation"]
@@ -16,11 +17,12 @@ __all__ = ["computed_torque", "gravity_compensation"]
 
 def gravity_compensation(
     arm: ArmLike,
-    controller: ControllerIOSystem | None = None,
+    controller: ControllerIOSystem | DiscreteController | None = None,
     *,
     name: str | None = None,
     tau_max: PerLink | None = None,
-) -> ControllerIOSystem:
+    dt: float | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""Gravity feed-forward ``g(q)``, alone or added to a PD or PID controller.
 
     With a ``controller`` (from :func:`pd` or :func:`pid`) the result is that
@@ -36,12 +38,15 @@ def gravity_compensation(
     arm : PlanarArm or ArmParams
         Model of the gravity torques; its values become the controller's
         parameters ``"<name>.model_m"``, ``"<name>.model_L"``, ...
-    controller : ControllerIOSystem, optional
-        A :func:`pd` or :func:`pid` controller.
+    controller : ControllerIOSystem or DiscreteController, optional
+        A :func:`pd` or :func:`pid` controller; a sampled one stays sampled
+        (same sample time and options).
     name : str, optional
         Block name (default: the controller's name, or ``"gravity"``).
     tau_max : float or sequence, optional
         Torque limit of the feed-forward alone (a controller keeps its own).
+    dt : float, optional
+        Sample time, s: the result sampled (see :func:`~controlarm.discretize`).
 
     Returns
     -------
@@ -56,6 +61,17 @@ def gravity_compensation(
     >>> ctrl.options["gravity_compensation"]
     True
     """
+    if isinstance(controller, DiscreteController):
+        if dt is not None and dt != controller.dt:
+            raise ValueError(
+                f"controller {controller.name!r} is sampled at dt = {controller.dt}; "
+                f"dt = {dt} disagrees (change it with controller.with_options(dt=...))"
+            )
+        sampling = controller.sampling
+        cont = gravity_compensation(arm, controller.continuous, name=name, tau_max=tau_max)
+        return discretize(cont, **sampling)
+    if dt is not None:
+        return discretize(gravity_compensation(arm, controller, name=name, tau_max=tau_max), dt)
     if controller is not None:
         # pd and pid add the feed-forward themselves (their arm=); a fuzzy_pd's arm= only
         # sets its default output gain, so it must not be rebuilt with one here
@@ -112,7 +128,8 @@ def computed_torque(
     name: str = "computed_torque",
     tau_max: PerLink | None = None,
     smooth: float = 0.0,
-) -> ControllerIOSystem:
+    dt: float | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""Computed-torque (inverse dynamics) control with the controller's own arm model.
 
     ::
@@ -137,6 +154,9 @@ def computed_torque(
         Torque limit per joint, N m.
     smooth : float
         Smoothing width of the limit (optimisers only).
+    dt : float, optional
+        Sample time, s: the law evaluated every ``dt``, the torque held (see
+        :func:`~controlarm.discretize`).
 
     Returns
     -------
@@ -179,10 +199,11 @@ def computed_torque(
         doc="computed-torque controller",
     )
     args = {"arm": arm, "kp": kp, "kd": kd, "name": name, "tau_max": tau_max, "smooth": smooth}
-    return ControllerIOSystem(
+    ctrl = ControllerIOSystem(
         block,
         n,
         {"computed_torque": True, "saturation": tau_max is not None},
         lambda **ch: computed_torque(**(args | ch)),
         tunable=("kp", "kd"),
     )
+    return ctrl if dt is None else discretize(ctrl, dt)

@@ -11,6 +11,7 @@ from .._typing import ArmLike, PerLink
 from .._validation import as_per_link, did_you_mean, renamed_keywords
 from ..blocks._ops import smooth_abs, step_gate
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
+from ._discrete import DiscreteController, discretize
 from ._model_terms import gravity_terms
 
 __all__ = ["pd", "pid"]
@@ -189,7 +190,8 @@ def pid(
     setpoint_weight: PerLink = 1.0,
     arm: ArmLike | None = None,
     smooth: float = 0.0,
-) -> ControllerIOSystem:
+    dt: float | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""Decentralised PID controller, one loop per link (the paper's eq. 19).
 
     With the defaults the law is exactly the textbook PID with the derivative
@@ -242,6 +244,11 @@ def pid(
     smooth : float
         Width of smooth approximations of the limit and the anti-windup
         switch, for optimisers only; 0 (default) is the exact law.
+    dt : float, optional
+        Sample time, s: the law updated every ``dt`` with the torque held
+        (forward-Euler integrator, as MATLAB's discrete PID block:
+        ``z_{k+1} = z_k + dt e_k``); a :class:`~controlarm.DiscreteController`.
+        Other sampling options: :func:`~controlarm.discretize`.
 
     Returns
     -------
@@ -258,7 +265,7 @@ def pid(
     >>> sorted(ctrl.params)
     ['pid.kd', 'pid.ki', 'pid.kp', 'pid.setpoint_weight']
     """
-    return _build(
+    ctrl = _build(
         "pid",
         kp,
         ki,
@@ -274,6 +281,7 @@ def pid(
         arm=arm,
         smooth=smooth,
     )
+    return ctrl if dt is None else discretize(ctrl, dt)
 
 
 @renamed_keywords(gravity="arm")
@@ -289,7 +297,8 @@ def pd(
     setpoint_weight: PerLink = 1.0,
     arm: ArmLike | None = None,
     smooth: float = 0.0,
-) -> ControllerIOSystem:
+    dt: float | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""Decentralised PD controller, one loop per link (the paper's eq. 18).
 
     With the defaults::
@@ -304,7 +313,7 @@ def pd(
     ----------
     kp, kd : float or sequence of float
         Gains per link, N m/rad and N m s/rad.
-    n, name, derivative, filter_time, tau_max, setpoint_weight, arm, smooth
+    n, name, derivative, filter_time, tau_max, setpoint_weight, arm, smooth, dt
         As for :func:`pid`.
 
     Returns
@@ -319,7 +328,7 @@ def pd(
     >>> ctrl.nstates, ctrl.noutputs
     (0, 3)
     """
-    return _build(
+    ctrl = _build(
         "pd",
         kp,
         None,
@@ -335,3 +344,4 @@ def pd(
         arm=arm,
         smooth=smooth,
     )
+    return ctrl if dt is None else discretize(ctrl, dt)

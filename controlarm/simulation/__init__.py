@@ -19,6 +19,7 @@ Layout: ``_inputs`` (grid, inputs and state checked and shaped),
 
 from ._api import simulate
 from ._batch import CHUNK, STACK, BatchResponse, simulate_batch
+from ._hybrid import SampledLoop
 from ._methods import CVODES, METHODS, RK4
 from ._runner import RUNNERS, RunnerPool, SimulationError
 
@@ -31,6 +32,7 @@ __all__ = [
     "STACK",
     "BatchResponse",
     "RunnerPool",
+    "SampledLoop",
     "SimulationError",
     "simulate",
     "simulate_batch",

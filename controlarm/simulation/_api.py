@@ -9,6 +9,7 @@ import control as ct
 import numpy as np
 
 from ..blocks import compile_system
+from ._hybrid import SampledLoop, simulate_sampled
 from ._inputs import as_grid, as_inputs, as_state, input_segments
 from ._methods import CVODES, RK4, method_options
 from ._runner import RUNNERS, Stack, run_stack
@@ -88,6 +89,11 @@ def simulate(
     >>> resp.outputs.shape, resp.output_labels[:3]
     ((6, 101), ['q[0]', 'q[1]', 'q[2]'])
     """
+    if isinstance(sys, SampledLoop):  # a continuous arm and a sampled controller
+        return simulate_sampled(
+            sys, timepts, inputs, initial_state, params, method=method, rtol=rtol, atol=atol,
+            substeps=substeps, max_steps=max_steps, codegen=codegen,
+        )  # fmt: skip
     block = compile_system(sys)
     T = as_grid(timepts)
     N = T.size

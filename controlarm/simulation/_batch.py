@@ -11,6 +11,7 @@ import control as ct
 import numpy as np
 
 from ..blocks import SymbolicBlock, compile_system
+from ._hybrid import SampledLoop, simulate_sampled_batch
 from ._inputs import as_grid, as_inputs, as_state, input_segments
 from ._methods import CVODES, method_options
 from ._parallel import Failure, Shipped, run_forked, run_on_executor, shared_array, ship
@@ -352,6 +353,14 @@ def simulate_batch(
     >>> len(batch), batch.outputs.shape
     (3, (3, 9, 201))
     """
+    if isinstance(sys, SampledLoop):  # a continuous arm and a sampled controller
+        if workers not in (None, 1) or executor is not None:
+            raise ValueError("a sampled-data loop's batch runs in this process: no workers")
+        return simulate_sampled_batch(
+            sys, timepts, inputs, initial_state, params, method=method, rtol=rtol, atol=atol,
+            max_steps=max_steps, errors=errors, return_states=return_states, summary=summary,
+            codegen=codegen,
+        )  # fmt: skip
     block = compile_system(sys)
     T = as_grid(timepts)
     N = T.size

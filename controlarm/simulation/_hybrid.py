@@ -1,0 +1,455 @@
+"""Sampled-data loops: a continuous arm, a controller updated at sample instants.
+
+python-control cannot simulate such a loop as one system: ``control.interconnect``
+of a continuous arm and a discrete controller raises ``ValueError: Systems have
+incompatible timebases`` (every subsystem must share one ``dt``), and
+``input_output_response`` of a discrete system steps only on its own sample
+grid. :func:`controlarm.closed_loop` therefore returns a :class:`SampledLoop`
+for a :class:`~controlarm.controllers.DiscreteController`, which
+:func:`controlarm.simulate` and :func:`controlarm.simulate_batch` run here:
+
+* at each instant ``t_k = t_0 + k dt`` the controller reads ``q(t_k)``,
+  ``qd(t_k)`` and the reference ``q_ref(t_k)`` (inputs linearly interpolated
+  from the user's grid), gives ``tau_k`` and steps its state;
+* the arm is integrated from ``t_k`` to ``t_{k+1}`` with ``tau_k`` held
+  (CVODES restarted at every instant, or ``substeps`` RK4 steps);
+* one compiled per-sample step function does both, mapped over all samples
+  with CasADi's ``mapaccum``: one call for the whole run.
+
+The outputs ``q[i]``, ``qd[i]``, ``tau[i]`` are returned at the user's
+``timepts``, which must be sample instants (``tau`` is the torque held from
+that instant on).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from types import SimpleNamespace
+from typing import Any
+
+import casadi as ca
+import control as ct
+import numpy as np
+
+from .._validation import reject_unknown
+from ..blocks import SymbolicBlock, compile_system
+from ..blocks._block import function_name
+from ..blocks._codegen import compile_function
+from ..controllers._discrete import DiscreteController
+from ._inputs import as_grid, as_inputs, as_state
+from ._methods import CVODES, RK4, Method, method_options
+from ._runner import SimulationError
+
+__all__ = [
+    "SampledLoop",
+    "arm_interval",
+    "sample_instants",
+    "sampled_loop",
+    "simulate_sampled",
+    "simulate_sampled_batch",
+]
+
+
+class SampledLoop:
+    """An arm (continuous) and a :class:`DiscreteController` in closed loop.
+
+    Made by :func:`controlarm.closed_loop`; simulated by
+    :func:`controlarm.simulate` and :func:`controlarm.simulate_batch`. Labelled
+    as the continuous loop: inputs ``q_ref[i]`` (and ``qd_ref[i]``,
+    ``qdd_ref[i]`` for computed torque), outputs ``q[i]``, ``qd[i]``,
+    ``tau[i]``, states the arm's then the controller's.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        The arm, a continuous-time controlarm system with inputs ``tau[i]``.
+    controller : DiscreteController
+        The sampled controller.
+    name : str
+        Name of the loop.
+
+    Attributes
+    ----------
+    dt : float
+        The controller's sample time, s.
+    input_labels, output_labels, state_labels : list of str
+    params : dict
+        Default parameters of both, keyed as theirs (``"arm.m"``, ``"pid.kp"``...).
+    """
+
+    def __init__(self, arm: ct.InputOutputSystem, controller: DiscreteController, name: str):
+        self.arm = arm
+        self.controller = controller
+        self.name = name
+        self.arm_block = compile_system(arm)
+        self.ctrl_block = controller.sampled_block
+        self.dt = float(controller.dt)
+        ab, cb = self.arm_block, self.ctrl_block
+        n = sum(1 for s in ab.inputs if s.startswith("tau["))
+        taus = [f"tau[{i}]" for i in range(n)]
+        if n == 0 or list(ab.inputs) != taus:
+            raise ValueError(
+                f"arm {arm.name!r} must have inputs tau[i] only, has {list(ab.inputs)}"
+            )
+        missing = [s for s in taus if s not in cb.outputs]
+        if missing:
+            raise ValueError(
+                f"controller {controller.name!r} must output {taus}, has {list(cb.outputs)}"
+            )
+        u = ca.SX.sym("u", ab.ninputs)
+        ya = ab.out(ca.SX.sym("t"), ca.SX.sym("x", ab.nstates), u, ca.SX.sym("p", ab.nparams))
+        if ca.depends_on(ya, u):
+            raise ValueError(
+                f"arm {arm.name!r} has outputs that depend on its torque directly: a "
+                "sampled controller reads them at the instant the torque changes"
+            )
+        self.n_links = n
+        self.external = [s for s in cb.inputs if s not in ab.outputs]
+        unknown = [
+            s for s in self.external if s.split("[")[0] not in ("q_ref", "qd_ref", "qdd_ref")
+        ]
+        if unknown:
+            raise ValueError(
+                f"controller input(s) {unknown} match no arm output ({list(ab.outputs)}) "
+                "and are not references q_ref/qd_ref/qdd_ref"
+            )
+        self.input_labels = list(self.external)
+        self.output_labels = [f"q[{i}]" for i in range(n)] + [f"qd[{i}]" for i in range(n)] + taus
+        # as control.interconnect names the states of a diagram: "<system>_<state>"
+        self.state_labels = [f"{arm.name}_{s}" for s in ab.states] + [
+            f"{controller.name}_{s}" for s in cb.states
+        ]
+        self.ninputs = len(self.input_labels)
+        self.noutputs = len(self.output_labels)
+        self.nstates = len(self.state_labels)
+        dup = set(ab.param_keys) & set(cb.param_keys)
+        if dup:
+            raise ValueError(f"arm and controller share parameter key(s) {sorted(dup)}")
+        self.params = ab.default_params() | cb.default_params()
+
+    def __repr__(self) -> str:
+        return (
+            f"<SampledLoop {self.name}: {self.arm.name} (continuous) + "
+            f"{self.controller.name} (dt = {self.dt} s)>"
+        )
+
+    def _shape(self) -> SimpleNamespace:
+        """What the input and state checks read (labels and sizes)."""
+        return SimpleNamespace(
+            inputs=tuple(self.input_labels),
+            ninputs=self.ninputs,
+            states=tuple(self.state_labels),
+            nstates=self.nstates,
+        )
+
+    def param_vectors(self, params: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's and the controller's parameter vectors; an unknown key is an error."""
+        if params:
+            reject_unknown("parameter key", params, self.params)
+        return (
+            self.arm_block.param_vector(params, strict=False),
+            self.ctrl_block.param_vector(params, strict=False),
+        )
+
+
+def sampled_loop(
+    arm: ct.InputOutputSystem, controller: DiscreteController, *, name: str = "closed_loop"
+) -> SampledLoop:
+    """The sampled-data loop of ``arm`` and ``controller`` (see :class:`SampledLoop`)."""
+    return SampledLoop(arm, controller, name)
+
+
+def sample_instants(T: np.ndarray, dt: float) -> np.ndarray:
+    """Indices ``k`` with ``T = T[0] + k dt``; ``ValueError`` for a time off the sample grid."""
+    k = (T - T[0]) / dt
+    idx = np.rint(k)
+    off = np.abs(k - idx) > 1e-9 * np.maximum(1.0, np.abs(k))
+    if np.any(off):
+        i = int(np.argmax(off))
+        raise ValueError(
+            f"timepts must be sample instants timepts[0] + k dt of the controller "
+            f"(dt = {dt} s): timepts[{i}] = {T[i]} is {k[i]:.6g} samples after timepts[0]"
+        )
+    return idx.astype(int)
+
+
+@functools.lru_cache(maxsize=32)
+def arm_interval(
+    arm: SymbolicBlock, dt: float, options: Method, codegen: bool | None
+) -> ca.Function:
+    """``interval(x, tau, p) -> xf``: the arm over one sample time with ``tau`` held."""
+    x = ca.SX.sym("x", arm.nstates)
+    tau = ca.SX.sym("tau", arm.ninputs)
+    p = ca.SX.sym("p", arm.nparams)
+    if isinstance(options, RK4):
+        h = dt / options.substeps
+        xk = x
+        for j in range(options.substeps):
+            t = j * h
+            k1 = arm.rhs(t, xk, tau, p)
+            k2 = arm.rhs(t + h / 2, xk + h / 2 * k1, tau, p)
+            k3 = arm.rhs(t + h / 2, xk + h / 2 * k2, tau, p)
+            k4 = arm.rhs(t + h, xk + h * k3, tau, p)
+            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        fn = ca.Function(
+            function_name(arm.name, f"held_rk4x{options.substeps}"),
+            [x, tau, p],
+            [xk],
+            ["x", "tau", "p"],
+            ["xf"],
+        )
+        return compile_function(fn, enabled=codegen)
+    t = ca.SX.sym("t")
+    ode = compile_function(
+        ca.Function(
+            function_name(arm.name, "held_ode"),
+            [x, ca.vertcat(tau, p), t],
+            [arm.rhs(t, x, tau, p)],
+            ["x", "p", "t"],
+            ["ode"],
+        ),
+        with_jacobian=True,
+        enabled=codegen,
+    )
+    xm = ca.MX.sym("x", arm.nstates)
+    pm = ca.MX.sym("p", arm.ninputs + arm.nparams)
+    tm = ca.MX.sym("t")
+    opts = {
+        "reltol": options.rtol,
+        "abstol": options.atol,
+        "max_num_steps": options.max_steps,
+        "disable_internal_warnings": True,
+        "regularity_check": False,
+        "show_eval_warnings": False,
+    }
+    integ = ca.integrator(
+        "held", "cvodes", {"x": xm, "p": pm, "t": tm, "ode": ode(xm, pm, tm)}, 0.0, dt, opts
+    )
+    del ode  # the integrator keeps its own reference
+    xs = ca.MX.sym("x", arm.nstates)
+    ts = ca.MX.sym("tau", arm.ninputs)
+    ps = ca.MX.sym("p", arm.nparams)
+    xf = integ(x0=xs, p=ca.vertcat(ts, ps))["xf"]
+    return ca.Function("held_cvodes", [xs, ts, ps], [xf], ["x", "tau", "p"], ["xf"])
+
+
+@functools.lru_cache(maxsize=32)
+def _loop_functions(
+    arm: SymbolicBlock,
+    ctrl: SymbolicBlock,
+    external: tuple[str, ...],
+    dt: float,
+    options: Method,
+    codegen: bool | None,
+) -> tuple[ca.Function, ca.Function]:
+    """``sample(x, r, pa, pc) -> (x_next, y)`` and ``outputs(x, r, pa, pc) -> y``."""
+    interval = arm_interval(arm, dt, options, codegen)
+    nxa = arm.nstates
+    x = ca.MX.sym("x", nxa + ctrl.nstates)
+    r = ca.MX.sym("r", len(external))
+    pa = ca.MX.sym("pa", arm.nparams)
+    pc = ca.MX.sym("pc", ctrl.nparams)
+    xa, xc = x[:nxa], x[nxa:]
+    ya = arm.out(0, xa, ca.MX.zeros(arm.ninputs), pa)
+    sig = {s: ya[i] for i, s in enumerate(arm.outputs)}
+    sig |= {s: r[i] for i, s in enumerate(external)}
+    uc = ca.vertcat(*[sig[s] for s in ctrl.inputs])
+    tau_all = ctrl.out(0, xc, uc, pc)
+    tau = ca.vertcat(*[tau_all[ctrl.outputs.index(s)] for s in arm.inputs])
+    xc_next = ctrl.rhs(0, xc, uc, pc)
+    n = arm.ninputs
+    y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
+    xa_next = interval(xa, tau, pa)
+    sample = ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa_next, xc_next), y])
+    outputs = ca.Function("outputs", [x, r, pa, pc], [y])
+    return sample, outputs
+
+
+def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[..., tuple]:
+    sample, outputs = _loop_functions(
+        loop.arm_block,
+        loop.ctrl_block,
+        tuple(loop.external),
+        loop.dt,
+        options,
+        codegen,
+    )
+
+    def run(x0: np.ndarray, R: np.ndarray, pa: np.ndarray, pc: np.ndarray):
+        K = R.shape[1] - 1
+        X = np.empty((x0.size, K + 1))
+        Y = np.empty((loop.noutputs, K + 1))
+        X[:, 0] = x0
+        if K:
+            run_all = _mapped(sample, K)
+            Xs, Ys = run_all(x0, R[:, :K], pa, pc)
+            X[:, 1:] = np.asarray(Xs)
+            Y[:, :K] = np.asarray(Ys)
+        Y[:, K] = np.asarray(outputs(X[:, K], R[:, K], pa, pc)).ravel()
+        return X, Y
+
+    return run
+
+
+@functools.lru_cache(maxsize=32)
+def _mapped(sample: ca.Function, K: int) -> ca.Function:
+    return sample.mapaccum("run", K, 1, {})
+
+
+def _prepare(loop: SampledLoop, timepts: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    T = as_grid(timepts)
+    idx = sample_instants(T, loop.dt)
+    ts = T[0] + loop.dt * np.arange(idx[-1] + 1)
+    return T, idx, ts
+
+
+def _sampled_inputs(U: np.ndarray, T: np.ndarray, ts: np.ndarray) -> np.ndarray:
+    return np.array([np.interp(ts, T, row) for row in U]).reshape(U.shape[0], ts.size)
+
+
+def _check(X: np.ndarray, loop: SampledLoop, ts: np.ndarray, where: str = "") -> None:
+    bad = ~np.isfinite(X) | (np.abs(X) > 1e8)
+    if np.any(bad):
+        i, k = np.argwhere(bad)[0]
+        raise SimulationError(
+            f"sampled-data simulation{where} diverged: state {loop.state_labels[i]} is "
+            f"{X[i, k]} at t = {ts[k]:.6g} s"
+        )
+
+
+def _options(method: Any, rtol: Any, atol: Any, substeps: Any, max_steps: Any) -> Method:
+    return method_options(method, rtol=rtol, atol=atol, max_steps=max_steps, substeps=substeps)
+
+
+def simulate_sampled(
+    loop: SampledLoop,
+    timepts: Any,
+    inputs: Any = 0,
+    initial_state: Any = 0,
+    params: Mapping[str, Any] | None = None,
+    *,
+    method: str | CVODES | RK4 = "cvodes",
+    rtol: float | None = None,
+    atol: float | None = None,
+    substeps: int | None = None,
+    max_steps: int | None = None,
+    codegen: bool | None = None,
+) -> ct.TimeResponseData:
+    """:func:`controlarm.simulate` of a :class:`SampledLoop` (same arguments)."""
+    options = _options(method, rtol, atol, substeps, max_steps)
+    T, idx, ts = _prepare(loop, timepts)
+    shape = loop._shape()
+    U = as_inputs(inputs, shape, T.size)
+    X0 = as_state(initial_state, shape)
+    pa, pc = loop.param_vectors(params)
+    R = _sampled_inputs(U, T, ts)
+    X, Y = _run(loop, options, codegen)(X0, R, pa, pc)
+    _check(X, loop, ts)
+    return ct.TimeResponseData(
+        T,
+        Y[:, idx],
+        X[:, idx],
+        U,
+        params=dict(params or {}),
+        output_labels=list(loop.output_labels),
+        input_labels=list(loop.input_labels),
+        state_labels=list(loop.state_labels),
+        sysname=loop.name,
+        title=f"Input/output response for {loop.name}",
+        issiso=False,
+    )
+
+
+def simulate_sampled_batch(
+    loop: SampledLoop,
+    timepts: Any,
+    inputs: Any = 0,
+    initial_state: Any = 0,
+    params: Sequence[Mapping[str, Any]] | None = None,
+    *,
+    method: str | CVODES | RK4 = "cvodes",
+    rtol: float | None = None,
+    atol: float | None = None,
+    max_steps: int | None = None,
+    errors: str = "raise",
+    return_states: bool = False,
+    summary: Callable[[ct.TimeResponseData], Any] | None = None,
+    codegen: bool | None = None,
+) -> Any:
+    """:func:`controlarm.simulate_batch` of a :class:`SampledLoop`, in this process.
+
+    Each simulation is one call of the same compiled run (nothing is rebuilt
+    between them); the results are those of :func:`simulate_sampled`.
+    """
+    from ._batch import ERRORS, BatchResponse, _batch_size
+
+    if errors not in ERRORS:
+        raise ValueError(f"errors must be one of {ERRORS}, got {errors!r}")
+    options = _options(method, rtol, atol, None, max_steps)
+    T, idx, ts = _prepare(loop, timepts)
+    shape = loop._shape()
+    N = T.size
+    U_in = np.asarray(inputs, dtype=float)
+    X_in = np.asarray(initial_state, dtype=float)
+    B = _batch_size(
+        None if params is None else len(params),
+        U_in.shape[0] if U_in.ndim == 3 else None,
+        X_in.shape[0] if X_in.ndim == 2 else None,
+    )
+    params = tuple(dict(p) for p in params) if params is not None else ({},) * B
+    if U_in.ndim == 3:
+        U = np.stack([as_inputs(u, shape, N) for u in U_in])
+    else:
+        U = np.broadcast_to(as_inputs(U_in, shape, N), (B, loop.ninputs, N))
+    X0 = (
+        np.stack([as_state(x, shape) for x in X_in])
+        if X_in.ndim == 2
+        else np.repeat(as_state(initial_state, shape)[None], B, axis=0)
+    )
+    vectors = [loop.param_vectors(p) for p in params]  # every key checked before the work
+    run = _run(loop, options, codegen)
+    keep = summary is None
+    Y = np.full((B, loop.noutputs, N), np.nan) if keep else None
+    X = np.full((B, loop.nstates, N), np.nan) if keep and return_states else None
+    reasons: list[str | None] = [None] * B
+    summaries: list[Any] = [None] * B
+    for b in range(B):
+        R = _sampled_inputs(U[b], T, ts)
+        Xb, Yb = run(X0[b], R, *vectors[b])
+        try:
+            _check(Xb, loop, ts, f" (simulation {b})")
+        except SimulationError as exc:
+            if errors == "raise":
+                raise
+            reasons[b] = str(exc)
+            continue
+        if keep:
+            Y[b] = Yb[:, idx]
+            if X is not None:
+                X[b] = Xb[:, idx]
+        else:
+            resp = ct.TimeResponseData(
+                T,
+                Yb[:, idx],
+                Xb[:, idx],
+                U[b],
+                output_labels=list(loop.output_labels),
+                input_labels=list(loop.input_labels),
+                state_labels=list(loop.state_labels),
+                sysname=loop.name,
+            )
+            summaries[b] = summary(resp)
+    return BatchResponse(
+        T,
+        Y,
+        X,
+        U,
+        params,
+        tuple(loop.output_labels),
+        tuple(loop.state_labels),
+        tuple(loop.input_labels),
+        loop.name,
+        tuple(reasons),
+        None if keep else tuple(summaries),
+    )

@@ -1,0 +1,120 @@
+"""Sampled-data loops: the arm integrated between sample instants, the controller at them.
+
+The reference is a loop stepped by hand: the arm integrated by scipy's
+``solve_ivp`` between samples from its numeric ``forward_dynamics``, the PID
+stepped in plain Python exactly as issue 14 writes it.
+"""
+
+import control as ct
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import controlarm
+
+DT = 0.002
+GAINS = {"kp": [150.0, 120.0, 80.0], "ki": [80.0, 60.0, 40.0], "kd": [40.0, 15.0, 10.0]}
+TAU_MAX = 40.0
+
+
+def hand_stepped(arm, q_ref, K, dt, *, kp, ki, kd, tau_max, anti_windup):
+    """The PID of issue 14 in plain Python, the arm by scipy between samples."""
+    kp, ki, kd = (np.asarray(g, float) for g in (kp, ki, kd))
+    n = kp.size
+    x = np.zeros(2 * n)
+    z = np.zeros(n)
+    qs, taus = [], []
+    for _ in range(K + 1):
+        q, qd = x[:n], x[n:]
+        e = q_ref - q
+        u = kp * e + ki * z - kd * qd
+        tau = np.clip(u, -tau_max, tau_max)
+        qs.append(q.copy())
+        taus.append(tau)
+        if anti_windup:
+            hold = (np.abs(u) > tau_max) & (e * u > 0)
+            z = z + np.where(hold, 0.0, dt * e)
+        else:
+            z = z + dt * e
+        sol = solve_ivp(
+            lambda t, s, tau=tau: np.concatenate([s[n:], arm.forward_dynamics(s[:n], s[n:], tau)]),
+            (0.0, dt),
+            x,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-13,
+        )
+        x = sol.y[:, -1]
+    return np.array(qs).T, np.array(taus).T
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return controlarm.planar_arm()
+
+
+@pytest.mark.parametrize("anti_windup", ["none", "conditional"])
+def test_agrees_with_a_hand_stepped_loop(arm, anti_windup):
+    K = 150  # 0.3 s: the torque saturates at first, then leaves the limit
+    ctrl = controlarm.pid(**GAINS, tau_max=TAU_MAX, anti_windup=anti_windup, dt=DT)
+    loop = controlarm.closed_loop(arm, ctrl)
+    T = DT * np.arange(K + 1)
+    q_ref = np.array([0.5, -0.4, 0.3])
+    resp = controlarm.simulate(loop, T, q_ref, method="cvodes", rtol=1e-11, atol=1e-13)
+    q, tau = hand_stepped(
+        arm, q_ref, K, DT, **GAINS, tau_max=TAU_MAX, anti_windup=anti_windup != "none"
+    )
+    assert np.any(np.abs(tau) == TAU_MAX)  # the limit is exercised
+    np.testing.assert_allclose(resp.outputs[:3], q, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(resp.outputs[6:], tau, atol=1e-4, rtol=0)
+
+
+def test_rk4_and_cvodes_agree(arm):
+    ctrl = controlarm.pid(**GAINS, tau_max=TAU_MAX, dt=DT)
+    loop = controlarm.closed_loop(arm, ctrl)
+    T = np.linspace(0, 0.5, 51)
+    a = controlarm.simulate(loop, T, 0.5, method="cvodes", rtol=1e-10, atol=1e-12)
+    b = controlarm.simulate(loop, T, 0.5, method="rk4", substeps=4)
+    np.testing.assert_allclose(a.outputs[:6], b.outputs[:6], atol=1e-7)
+
+
+def test_labels_and_states(arm):
+    loop = controlarm.closed_loop(arm, controlarm.pid(**GAINS, dt=DT))
+    assert isinstance(loop, controlarm.SampledLoop)
+    resp = controlarm.simulate(loop, np.linspace(0, 0.1, 11), 0.2, method="rk4")
+    assert resp.input_labels == ["q_ref[0]", "q_ref[1]", "q_ref[2]"]
+    assert resp.output_labels[-3:] == ["tau[0]", "tau[1]", "tau[2]"]
+    cont = controlarm.closed_loop(arm, controlarm.pid(**GAINS))
+    assert resp.state_labels == cont.state_labels  # as control.interconnect names them
+    assert resp.outputs.shape == (9, 11)
+    assert resp.states[6, 0] == 0.0
+
+
+def test_interconnect_refuses_mixed_timebases(arm):
+    ctrl = controlarm.pid(**GAINS, dt=DT)
+    with pytest.raises(ValueError, match="incompatible timebases"):
+        ct.interconnect([arm, ctrl], inplist=["pid.q_ref[0]"], outlist=["arm.q[0]"])
+
+
+def test_grid_off_the_sample_instants_is_an_error(arm):
+    loop = controlarm.closed_loop(arm, controlarm.pd(50.0, 10.0, n=3, dt=0.01))
+    with pytest.raises(ValueError, match=r"sample instants.*dt = 0.01"):
+        controlarm.simulate(loop, np.linspace(0, 0.1, 16), 0.1)
+
+
+def test_unknown_parameter_key_is_named(arm):
+    loop = controlarm.closed_loop(arm, controlarm.pd(50.0, 10.0, n=3, dt=0.01))
+    with pytest.raises(ValueError, match=r"pd\.kpp"):
+        controlarm.simulate(loop, np.linspace(0, 0.1, 11), 0.1, params={"pd.kpp": 1.0})
+
+
+def test_batch_agrees_with_single_runs(arm):
+    loop = controlarm.closed_loop(arm, controlarm.pid(**GAINS, tau_max=TAU_MAX, dt=DT))
+    T = DT * np.arange(101)
+    params = [{"pid.kp": [k, k, k]} for k in (60.0, 90.0, 150.0)]
+    batch = controlarm.simulate_batch(loop, T, 0.4, params=params, return_states=True)
+    assert batch.outputs.shape == (3, 9, 101)
+    for k, p in enumerate(params):
+        single = controlarm.simulate(loop, T, 0.4, params=p)
+        np.testing.assert_array_equal(batch.outputs[k], single.outputs)
+        np.testing.assert_array_equal(batch.states[k], single.states)
