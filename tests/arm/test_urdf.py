@@ -152,6 +152,8 @@ def test_against_pinocchio(which, request):
         assert rel(g[k], gp) < 1e-9
         assert rel(Cqd[k], hp - gp) < 1e-9
         assert rel(acc[k], ap) < 1e-9
+        tau = pin.rnea(model, data, qp, Qd[k], acc[k]) + arm.damping * Qd[k]
+        assert rel(arm.inverse_dynamics(Q[k], Qd[k], acc[k]), tau) < 1e-9
         pin.framesForwardKinematics(model, data, qp)
         tip = data.oMf[model.getFrameId(arm.tip_link)]
         assert_allclose(arm.tip_pose(Q[k])[:3, 3], tip.translation, atol=1e-12)
@@ -249,10 +251,34 @@ def test_locked_side_branch_adds_its_mass(arm7):
 
 # -- through the toolbox ------------------------------------------------------
 @pytest.mark.slow
-def test_audit_passes(arm6):
-    result = controlarm.audit_model(arm6, n_samples=100, duration=1.0)
+@pytest.mark.parametrize("which", ["arm6", "arm7"])
+def test_audit_passes(which, request):
+    """M SPD, dM/dt - 2C skew, energy conserved without input and damping."""
+    result = controlarm.audit_model(request.getfixturevalue(which), n_samples=100, duration=1.0)
     assert result.ok, result.summary()
     assert result.model == "urdf"
+
+
+def chain_of(n):
+    """An n-joint chain with tilted joint frames, axes and inertial frames."""
+    xml = '<robot name="chain"><link name="l0"/>'
+    for i in range(1, n + 1):
+        axis = ["0 0 1", "0 1 0", "1 0 0"][i % 3]
+        xml += (
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<origin xyz="0.1 0.02 0.2" rpy="0.1 0.2 0.3"/><axis xyz="{axis}"/></joint>'
+            f'<link name="l{i}"><inertial><origin xyz="0.05 0.01 0.1" rpy="0.3 0 0"/>'
+            '<mass value="1"/><inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.03" iyz="0" '
+            'izz="0.01"/></inertial></link>'
+        )
+    return xml + "</robot>"
+
+
+def test_expression_grows_polynomially():
+    """The forward dynamics grows like n^2 (CRBA) plus n^3 / 6 (the solve), no faster."""
+    sizes = {n: urdf_arm(chain_of(n)).model.forward_dynamics.n_nodes() for n in (5, 10, 20)}
+    assert sizes[10] / sizes[5] < 2**2.5
+    assert sizes[20] / sizes[10] < 2**2.5
 
 
 @pytest.mark.slow
