@@ -13,7 +13,6 @@ import casadi as ca
 import numpy as np
 
 from ._typing import PerLink
-from .blocks._codegen import generated_source
 from .controllers._discrete import DiscreteController
 
 __all__ = ["CExport", "export_c"]
@@ -54,12 +53,12 @@ def _law_source(ctrl: DiscreteController, name: str, p: np.ndarray) -> tuple[str
         name, [x, u], [blk.rhs(0, x, u, pc), blk.out(0, x, u, pc)], ["x", "u"], ["x_next", "tau"]
     )
 
-    def write(filename: str) -> None:
-        cg = ca.CodeGenerator(filename, {"with_header": False, "casadi_real": "double"})
+    # CasADi names its helpers after the file: <prefix>_law_fabs, ..., none left unprefixed
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
         cg.add(law)
-        cg.generate()
-
-    return generated_source(write), law
+        cg.generate(tmp + os.sep)
+        return Path(tmp, f"{name}.c").read_text(), law
 
 
 def _header(prefix: str, guard: str, n: int, nx: int, dt: float, doc: str) -> str:
