@@ -35,6 +35,12 @@ def arm7():
     return urdf_arm(sample_urdf("arm7"), tip_link="hand")
 
 
+@pytest.fixture(scope="module")
+def arm7_finger():
+    """Eight joints, the last prismatic: the chain to one finger, the other locked."""
+    return urdf_arm(sample_urdf("arm7"), tip_link="left_finger")
+
+
 def states(n, seed=SEED, count=N_STATES):
     rng = np.random.default_rng(seed)
     return (
@@ -128,10 +134,10 @@ def rel(got, want):
     return np.max(np.abs(got - want)) / max(np.max(np.abs(want)), 1e-300)
 
 
-@pytest.mark.parametrize("which", ["arm6", "arm7"])
+@pytest.mark.parametrize("which", ["arm6", "arm7", "arm7_finger"])
 def test_against_pinocchio(which, request):
     arm = request.getfixturevalue(which)
-    pin, model, data = pinocchio_model(arm, sample_urdf(which))
+    pin, model, data = pinocchio_model(arm, sample_urdf(which.split("_")[0]))
     Q, Qd, T = states(arm.n_links)
     M, Cqd, g, acc = (
         arm.mass_matrix(Q),
