@@ -12,7 +12,8 @@ for a :class:`~controlarm.controllers.DiscreteController`, which
   ``qd(t_k)`` and the reference ``q_ref(t_k)`` (inputs linearly interpolated
   from the user's grid), gives ``tau_k`` and steps its state;
 * the arm is integrated from ``t_k`` to ``t_{k+1}`` with ``tau_k`` held
-  (CVODES restarted at every instant, or ``substeps`` RK4 steps);
+  (CVODES, Adams with functional iteration, restarted at every instant, or
+  ``substeps`` RK4 steps);
 * one compiled per-sample step function does both, mapped over all samples
   with CasADi's ``mapaccum``: one call for the whole run.
 
@@ -215,7 +216,13 @@ def arm_interval(
     xm = ca.MX.sym("x", arm.nstates)
     pm = ca.MX.sym("p", arm.ninputs + arm.nparams)
     tm = ca.MX.sym("t")
+    # Between two samples the arm runs open loop with the torque held: not stiff (the
+    # feedback gains act at the instants only), and every interval is a fresh start.
+    # Adams with functional iteration needs no Jacobian and no linear solve, and
+    # reaches the tolerance in fewer steps than BDF from a restart.
     opts = {
+        "linear_multistep_method": "adams",
+        "nonlinear_solver_iteration": "functional",
         "reltol": options.rtol,
         "abstol": options.atol,
         "max_num_steps": options.max_steps,
