@@ -223,7 +223,8 @@ def read_urdf(
         On text that is not XML, an unknown or unsupported joint type, a loop
         or a link with two parents, a branch into two moving sub-chains
         without ``tip_link``, a moving body without mass, a negative mass or
-        an inertia tensor that is not positive definite; the message names
+        an inertia tensor that is not positive definite (an all-zero tensor
+        with a positive mass is a point mass and accepted); the message names
         the link or joint.
     """
     data, label = _xml_bytes(source)
