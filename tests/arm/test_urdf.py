@@ -468,3 +468,18 @@ def test_composes_with_interconnect_and_fuzzy_pd(planar3):
     resp = controlarm.simulate(loop, np.linspace(0.0, 0.5, 51), 0.2)
     assert resp.output_labels == planar3.output_labels
     assert np.all(np.isfinite(resp.outputs))
+
+
+def test_meshes_are_neither_needed_nor_loaded():
+    visual = (
+        '<visual><geometry><mesh filename="package://nowhere/meshes/link.stl"/></geometry>'
+        '</visual><collision><geometry><mesh filename="/no/such/file.dae"/></geometry>'
+        "</collision>"
+    )
+    xml = chain_xml(
+        inertial='<inertial><mass value="1"/>'
+        '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>' + visual
+    )
+    arm = urdf_arm(xml, gravity=(0, 0, 0))
+    assert arm.joint_names == ("j1",)
+    assert_allclose(arm.mass_matrix([0.3]), [[1.0]])
