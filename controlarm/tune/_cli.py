@@ -2,7 +2,9 @@
 
 Exit codes: 0 when every requirement holds for every tuned controller, 1
 when the job ran but a requirement fails or the solver failed, 2 for bad
-usage or a bad configuration (a one-line message, no traceback). The parser
+usage or a bad configuration (a one-line message, no traceback), 130 when
+interrupted (Ctrl-C stops the whole run; the results so far are still
+written, marked as interrupted). The parser
 lives here rather than in ``__main__.py`` so that the package can export
 :func:`main` without importing ``controlarm.tune.__main__``.
 """
@@ -12,7 +14,6 @@ from __future__ import annotations
 import argparse
 import ast
 import io
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,6 +23,7 @@ from .._cli import Parser, UsageError, usage_error, write_atomic
 from ._kinds import CONTROLLERS, KINDS, renamed_kind_message
 from ._plots import plot_result
 from ._problem import TuningProblem, read_settings
+from ._progress import Progress
 from ._report import gains_toml, render_results
 from ._solve import tune
 
@@ -199,10 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError, TypeError) as exc:
         return usage_error(_PROG, exc)
 
-    def progress(msg: str) -> None:
-        if not args.quiet:
-            print(msg, file=sys.stderr, flush=True)
-
+    progress = Progress(problems, "quiet" if args.quiet else "auto")
     lim = problems[0].requirements.tau_max
     progress(
         f"controlarm.tune: {', '.join(KINDS[n].label for n in names)} on the "
@@ -210,27 +209,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     t0 = time.perf_counter()
     results = []
+    interrupted = False
     try:
         for problem in problems:
-            results.append(
-                tune(
-                    problem,
-                    progress=progress,
-                    monte_carlo=args.monte_carlo,
-                    bound=not args.no_bound,
-                    executor=client,
-                )
+            res = tune(
+                problem,
+                progress=progress,
+                monte_carlo=args.monte_carlo,
+                bound=not args.no_bound,
+                executor=client,
             )
+            results.append(res)
+            progress.finished()
+            if res.status == "interrupted":  # Ctrl-C stops the run, not one controller
+                interrupted = True
+                break
     except KeyboardInterrupt:
-        progress("interrupted")
-        if not results:
-            return 1
+        interrupted = True
     finally:
+        progress.close()
         if client is not None:
             client.close()
+    if interrupted:
+        progress("interrupted")
+        if not results:
+            return 130
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     print(render_results(results, args.format))
     if out is not None:
         for path in _write_results(out, results):
             progress(f"wrote {path}")
+    if interrupted:
+        return 130  # as a shell reports SIGINT
     return 0 if all(r.success for r in results) and len(results) == len(problems) else 1

@@ -251,8 +251,14 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 active = ca.fmax(act, ca.DM(fixed).T)
                 add((active * (pc[i, :] - 1 - band)).T, f"settling {label}", G)
                 add((active * (1 - band - pc[i, :])).T, f"settling {label}", G)
-                # the band holds for all time: the equilibrium is inside it
-                add(ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]), f"settling {label}", 2)
+                # where a settling bound applies, the band holds for all time: the
+                # equilibrium is inside it
+                end = active[:, -1]
+                add(
+                    end * ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]),
+                    f"settling {label}",
+                    2,
+                )
             if not saturated:
                 add((tau[i, cidx] ** 2).T / req.tau_max**2 - 1, f"torque {label}", G)
             if req.steady_state_error is not None:

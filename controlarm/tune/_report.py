@@ -89,6 +89,8 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
     for res in results:
         label = res.problem.label if res.problem else res.controller.upper()
         title = f"{label}: {res.message}"
+        if not res.success:
+            title = f"{label} (NOT A TUNED RESULT, {res.status}): {res.message}"
         out.append(f"## {title}" if md else title)
         out.append("")
         lim = res.problem.requirements.tau_max if res.problem else float("nan")
@@ -97,6 +99,9 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             f"{res.wall_time:.1f} s ({res.compile_time:.1f} s building and compiling), "
             f"status {res.status}."
         )
+        if res.timings:
+            parts = [f"{k} {v:.1f}" for k, v in res.timings.items() if k != "total"]
+            out.append(f"Where the time went (s): {', '.join(parts)}.")
         out.append(f"Tuned gains: {_gain_line(res.gains)}")
         out.append(
             "Table 3 gains: "
@@ -181,6 +186,7 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
                 "requirements": [c.__dict__ for c in res.checks],
                 "monte_carlo": res.monte_carlo,
                 "equilibria": [eq.as_dict() for eq in res.equilibria],
+                "timings": res.timings,
                 "runs": [dataclasses.asdict(r) for r in res.runs],
             }
         )
@@ -191,6 +197,8 @@ def gains_toml(results: Sequence[TuningResult]) -> str:
     """``gains.toml``: a table per controller with per-link arrays."""
     lines = ["# gains tuned by python -m controlarm.tune", ""]
     for res in results:
+        if not res.success:  # the file says so, where the gains are read
+            lines.append(f"# NOT A TUNED RESULT ({res.status}): {res.message}")
         lines.append(f"[{res.controller}]")
         for k, vals in res.gains.items():
             lines.append(f"{k} = [{', '.join(repr(float(v)) for v in vals)}]")

@@ -127,6 +127,11 @@ class TuningResult:
         gains, its eigenvalues and slowest time constant, and when it got
         there (the verification runs until then, see
         :func:`~controlarm.tune.verify`).
+    timings : dict of str to float
+        Where the wall time went, s: ``"build and compile"``, ``"global
+        stage"``, ``"IPOPT"``, ``"exact verification"``, ``"baseline
+        verification"``, ``"Monte Carlo"``, ``"minimum-time bound"`` and
+        ``"total"`` (stages that did not run are absent).
     """
 
     controller: str
@@ -148,6 +153,7 @@ class TuningResult:
     monte_carlo: dict[str, Any] | None = None
     problem: TuningProblem | None = None
     equilibria: tuple[Equilibrium, ...] = ()
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def worst_settling_time(self) -> float:

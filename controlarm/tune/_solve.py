@@ -9,6 +9,7 @@ verified by exact simulation and recorded as a :class:`TuningRun`.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import time
@@ -31,6 +32,7 @@ from ._verify import monte_carlo, verify, verify_all_time, worst_settling
 __all__ = ["tune"]
 
 _MAX_MARGIN = 0.05
+_CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _STEP = 0.85  # settling search: each step down asks for 15 % less
 
 
@@ -46,6 +48,7 @@ class _Recorder(ca.Callback):
         self.nx, self.ng = nx, ng
         self.last_x: np.ndarray | None = None
         self.iterations = 0
+        self.interrupted = False
         self.construct("recorder", {})
 
     def get_n_in(self):
@@ -71,9 +74,19 @@ class _Recorder(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        self.last_x = np.array(arg[0]).ravel()
+        # CasADi turns an exception raised here into a solver failure: a Ctrl-C is
+        # remembered instead, IPOPT asked to stop (a non-zero return), and the run
+        # interrupted once the solver has returned
+        try:
+            self.record(arg[0])
+        except KeyboardInterrupt:
+            self.interrupted = True
+        return [1 if self.interrupted else 0]
+
+    def record(self, x) -> None:
+        """Remember an iterate."""
+        self.last_x = np.array(x).ravel()
         self.iterations += 1
-        return [0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,6 +112,10 @@ class _Tuning:
         self.say = say
         self.executor = executor
         self.t0 = time.perf_counter()
+        # where the time goes, s: each stage's wall time (IPOPT's share and the exact
+        # verification's share of the stages that solve are counted apart)
+        self.timings: dict[str, float] = {}
+        self.ipopt_iterations: list[int] = []
         self.runs: list[TuningRun] = []
         self.best: _Candidate | None = None
         self.interrupted = False
@@ -122,6 +139,7 @@ class _Tuning:
         )
         self.evaluator = compiled_evaluator(self.nlp, p.solver.samples, p.solver.codegen)
         self.compile_time = time.perf_counter() - self.t0
+        self.timings["build and compile"] = self.compile_time
         self.say(
             f"  built in {self.compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})"
         )
@@ -130,6 +148,10 @@ class _Tuning:
     def global_stage(self) -> list[np.ndarray]:
         """A seeded Latin hypercube in log gains (Table 3 one of its points), ranked by the
         NLP's merit; the best points are the local starts."""
+        with self._timed("global stage"):
+            return self._global_stage()
+
+    def _global_stage(self) -> list[np.ndarray]:
         opts, nlp = self.problem.solver, self.nlp
         rng = np.random.default_rng(opts.seed)
         lo, hi = nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain]
@@ -221,14 +243,23 @@ class _Tuning:
             raise KeyboardInterrupt("tuning interrupted before any point was evaluated")
         gains = best.run.gains
         base_g = p.baseline_gains()
-        base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
-        mc = monte_carlo(p, gains, samples, variation, executor=self.executor) if samples else None
+        with self._timed("baseline verification"):
+            base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
+        if self.interrupted:  # a Ctrl-C stops the run: no Monte Carlo, no bound
+            samples, bound = 0, False
+        with self._timed("Monte Carlo"):
+            mc = (
+                monte_carlo(p, gains, samples, variation, executor=self.executor)
+                if samples
+                else None
+            )
         mt = None
         if bound:
             sc = p.scenarios[0]
             self.say("  minimum-time bound ...")
             qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
-            mt = _bound_of(sc.arm or p.arm, sc.initial, qf, p.requirements.tau_max)
+            with self._timed("minimum-time bound"):
+                mt = _bound_of(sc.arm or p.arm, sc.initial, qf, p.requirements.tau_max)
         failed = [c for c in best.checks if not c.holds]
         equilibria = verify_all_time(p, gains).equilibria
         status = "interrupted" if self.interrupted else best.run.status
@@ -236,7 +267,7 @@ class _Tuning:
             controller=p.name,
             gains=gains,
             objective=float(best.run.objective),
-            success=bool(not failed and not self.interrupted),
+            success=bool(not failed and not self.interrupted and self._converged()),
             status=status,
             message=self._message(failed, status, equilibria),
             iterations=int(sum(r.iterations for r in self.runs)),
@@ -252,6 +283,7 @@ class _Tuning:
             monte_carlo=mc,
             problem=p,
             equilibria=equilibria,
+            timings=dict(self.timings) | {"total": time.perf_counter() - self.t0},
         )
 
     def _message(self, failed: list[RequirementCheck], status: str, equilibria=()) -> str:
@@ -271,12 +303,23 @@ class _Tuning:
         if self.interrupted:
             return "interrupted; the best gains so far meet every requirement"
         settling = self.best.run.worst_settling
-        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        if not self._converged():
             return (
-                f"IPOPT stopped with {status}; the best point found meets every requirement "
-                f"(worst-link settling time {settling:.3f} s)"
+                f"IPOPT stopped with {status} before converging: not a tuned result; the "
+                f"point it stopped at meets every requirement in the exact check "
+                f"(worst-link settling time {settling:.3f} s) but is not optimal"
+            )
+        if status not in _CONVERGED:  # a settling-search step past the feasible end
+            return (
+                f"every requirement holds; worst-link settling time {settling:.3f} s (found "
+                f"by a settling-search step that IPOPT ended with {status}; verified exactly)"
             )
         return f"every requirement holds; worst-link settling time {settling:.3f} s"
+
+    def _converged(self) -> bool:
+        """IPOPT converged on a local start (the settling search's steps may end
+        infeasible: that is how it finds how far the bound goes)."""
+        return any(r.status in _CONVERGED for r in self.runs if r.settling_bound is None)
 
     # -- one IPOPT run, verified -----------------------------------------------------------
     def _run(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
@@ -307,7 +350,13 @@ class _Tuning:
         nlp = self.nlp
         self.recorder.iterations = 0
         p = nlp.parameter(settling, len(self.problem.scenarios), self.margin)
-        sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
+        with self._timed("IPOPT"):
+            try:
+                sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
+            except KeyboardInterrupt:  # between callbacks
+                self.recorder.interrupted = True
+            if self.recorder.interrupted:
+                raise KeyboardInterrupt
         st = self.solver.stats()
         gv = np.array(sol["g"]).ravel()
         gmax = float(np.max(np.maximum(gv, nlp.lbg - gv))) if self.ng else 0.0
@@ -333,7 +382,8 @@ class _Tuning:
     ) -> _Candidate:
         """Verify a point by exact simulation, rank it and record its run."""
         gains = self.nlp.coding.decode(x)
-        metrics, checks = verify(self.problem, gains)
+        with self._timed("exact verification"):
+            metrics, checks = verify(self.problem, gains)
         holds = all(c.holds for c in checks)
         worst = worst_settling(metrics)
         nfail = sum(not c.holds for c in checks)
@@ -357,6 +407,14 @@ class _Tuning:
         )
         self.runs.append(run)
         return _Candidate(run, x, metrics, checks, score)
+
+    @contextlib.contextmanager
+    def _timed(self, stage: str):
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[stage] = self.timings.get(stage, 0.0) + time.perf_counter() - t
 
     def _keep_if_better(self, cand: _Candidate) -> None:
         if self.best is None or cand.score < self.best.score:

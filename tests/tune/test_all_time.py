@@ -143,7 +143,7 @@ FAST = SolverOptions(
     dt=0.002,
     constraint_dt=0.02,
     samples=12,
-    max_iter=80,
+    max_iter=200,  # the equilibrium variables: IPOPT took 150 iterations on this PID
     settling_iterations=1,
     horizon_cap=30.0,
 )

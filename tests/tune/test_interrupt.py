@@ -1,0 +1,93 @@
+"""A Ctrl-C stops a run and says so; an unconverged solve is not called a tuned result."""
+
+from __future__ import annotations
+
+import io
+import tomllib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from controlarm.tune import _solve, tune
+from controlarm.tune.__main__ import main
+from controlarm.tune._progress import Progress
+from controlarm.tune._report import gains_toml
+
+from .test_tune import small
+
+CONFIG = (
+    'controller = "pd"\n'
+    "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
+    "[requirements]\ntau_max = 20.0\n"
+    "[bounds]\nkp = [1.0, 500.0]\nkd = [0.1, 50.0]\n"
+    "[solver]\nduration = 2.0\ndt = 0.002\nconstraint_dt = 0.02\nsamples = 12\n"
+    "starts = 1\nmax_iter = 60\nsettling_iterations = 1\n"
+    "[[scenarios]]\namplitude = [1.0]\ninitial = [0.0]\n"
+)
+
+
+@pytest.fixture
+def ctrl_c_at_iteration_3(monkeypatch):
+    """A KeyboardInterrupt inside IPOPT's iteration callback, as a Ctrl-C delivers it."""
+    real = _solve._Recorder.record
+    seen = []
+
+    def record(self, x):
+        seen.append(1)
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+        real(self, x)
+
+    monkeypatch.setattr(_solve._Recorder, "record", record)
+    return seen
+
+
+def test_ctrl_c_inside_ipopt_stops_the_run(ctrl_c_at_iteration_3):
+    lines = []
+    res = tune(small("pd"), bound=False, monte_carlo=4, progress=lines.append)
+    assert res.status == "interrupted"
+    assert not res.success
+    assert len(ctrl_c_at_iteration_3) == 3  # IPOPT stopped at once, no further solve
+    assert len(res.runs) == 1
+    assert res.monte_carlo is None  # the run stops: no Monte Carlo after a Ctrl-C
+    assert any("interrupted" in line for line in lines)
+    assert all(np.isfinite(v) for vals in res.gains.values() for v in vals)
+    assert "NOT A TUNED RESULT (interrupted)" in gains_toml([res])
+    tomllib.loads(gains_toml([res]))  # still readable
+
+
+def test_cli_exits_130_on_ctrl_c(tmp_path, capsys, ctrl_c_at_iteration_3):
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(CONFIG)
+    assert main(["--config", str(cfg), "--monte-carlo", "0", "--no-bound", "--quiet"]) == 130
+
+
+def test_an_iteration_limit_is_not_a_tuned_result():
+    p = small("pd")
+    res = tune(replace(p, solver=replace(p.solver, max_iter=3)), bound=False)
+    assert res.status == "Maximum_Iterations_Exceeded"
+    assert not res.success
+    assert "not a tuned result" in res.message or "requirement not met" in res.message
+    assert "every requirement holds" not in res.message
+
+
+def test_progress_lines_when_not_a_terminal_and_none_when_quiet():
+    problems = [small("pd"), small("pid")]
+    out = io.StringIO()
+    sink = Progress(problems, "auto", out)  # a StringIO is no terminal: plain lines
+    sink("  built in 1.0 s")
+    sink.finished()
+    assert out.getvalue() == "  built in 1.0 s\n"
+    quiet = io.StringIO()
+    Progress(problems, "quiet", quiet)("  built in 1.0 s")
+    assert quiet.getvalue() == ""
+    bar = io.StringIO()
+    sink = Progress(problems, "bar", bar)
+    sink("  built in 1.0 s")
+    sink("  global stage: 12 points")
+    assert "PD: IPOPT" in bar.getvalue()
+    sink.finished()
+    sink.finished()
+    sink.close()
+    assert sink.done == sum(sink.per)
