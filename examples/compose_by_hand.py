@@ -1,5 +1,5 @@
-"""The PID loop wired by hand with ``control.interconnect``, as a Simulink diagram.
-================================================================================
+"""The PID loop wired by hand with ``control.interconnect``, as a Simulink diagram
+===============================================================================
 
 Two python-control blocks, the arm and the PID, joined twice: once with
 explicit named connections (every wire written out, as in a Simulink

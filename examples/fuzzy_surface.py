@@ -1,5 +1,5 @@
-"""Control surface of the paper's fuzzy PD law (Table 1 rules, Sugeno).
-====================================================================
+"""Control surface of the paper's fuzzy PD law (Table 1 rules, Sugeno)
+===================================================================
 
 Reads the packaged ``paper_flc.fis`` (MATLAB format), checks it equals
 :func:`controlarm.fuzzy.paper_fis`, prints a few evaluations and plots the

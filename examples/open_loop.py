@@ -1,5 +1,5 @@
-"""Open-loop response of the paper's arm (its Figure 3).
-=====================================================
+"""Open-loop response of the paper's arm (its Figure 3)
+====================================================
 
 The arm is released at rest from q = 0 (all links horizontal) with zero joint
 torque and falls under gravity as a frictionless pendulum chain. Writes

@@ -1,5 +1,5 @@
-"""Closed loop with the paper's PID gains (Table 3): unit steps, step metrics, a plot.
-===================================================================================
+"""Closed loop with the paper's PID gains (Table 3): unit steps, step metrics, a plot
+==================================================================================
 
 The 3-link arm (Table 2, the derived model) under the decentralised PID of
 eq. 19 with the gains of Table 3, unit steps on all links at t = 0, 5 s. The

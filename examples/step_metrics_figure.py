@@ -1,5 +1,5 @@
-"""Step metrics drawn on a response: rise, peak and settling marked per link.
-==========================================================================
+"""Step metrics drawn on a response: rise, peak and settling marked per link
+=========================================================================
 
 The 3-link arm under the paper's PD gains (Table 3) with gravity
 compensation (``tau = PD + g(q)``), unit steps at t = 0: a response that
