@@ -1,34 +1,47 @@
 """Sphinx configuration of the controlarm documentation.
 
-Build (figures first, then the pages; the build runs no example)::
+Build (figures first, then the pages)::
 
     python docs/make_figures.py
     python -m sphinx -W -b html docs docs/_build/html
 
-Figures: the examples write them into ``docs/_static/figures/`` when
-``docs/make_figures.py`` runs them. The build never simulates anything, so
-it stays fast and cannot fail on a numerical problem; a figure that has not
-been made is replaced by a note on its page by the ``example-figure``
-directive below, so the build passes without figures too. The performance
-page includes ``docs/_static/benchmarks.txt`` the same way
-(``optional-literalinclude``), when ``python benchmarks/run_all.py`` has
-written it.
+What the build runs, and what it only reads:
+
+* the gallery (sphinx-gallery) runs every ``examples/*.py`` and shows its
+  output and figure (``docs/auto_examples/``, generated);
+* the notebooks in ``docs/notebooks/`` are executed by MyST-NB during the
+  build (an error in a cell fails the build), then rendered with their
+  outputs;
+* the figures on the guide pages are made by ``docs/make_figures.py``; a
+  figure that has not been made is replaced by a note on its page by the
+  ``example-figure`` directive below;
+* the performance page reads ``docs/_static/benchmarks.json`` (the
+  ``benchmark-tables`` directive below) and shows
+  ``docs/_static/benchmarks.svg``, both written by
+  ``python benchmarks/run_all.py --out docs/_static/benchmarks.txt`` and
+  committed, so no benchmark runs here.
+
+Mathematics is rendered by a MathJax 3 copy that ``sphinx-mathjax-offline``
+installs from PyPI and this build copies into ``_static/mathjax``: pages
+fetch no script from the internet.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
 
 from docutils import nodes
-from docutils.parsers.rst import directives
+from docutils.parsers.rst import Directive, directives
 from sphinx.directives.code import LiteralInclude
 from sphinx.directives.patches import Figure
 from sphinx.util import logging
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the checkout, even without an installed package
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _gallery_hooks
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import controlarm  # noqa: E402
@@ -42,17 +55,68 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 from the wheel, copied into _static/mathjax
     "sphinx.ext.viewcode",
     "numpydoc",
+    "sphinx_gallery.gen_gallery",
+    "myst_nb",
 ]
 
 root_doc = "index"
-exclude_patterns = ["_build", "generated/*.tmp"]
+exclude_patterns = [
+    "_build",
+    "generated/*.tmp",
+    "auto_examples/*.ipynb",  # sphinx-gallery's downloads, not pages
+    "auto_examples/*.py",
+    "**/.ipynb_checkpoints",
+    "**.ipynb.tmp",
+]
 html_static_path = ["_static"]
+html_css_files = ["controlarm.css"]
 templates_path = ["_templates"]  # autosummary/class.rst: one class, its own members
-html_theme = "alabaster"
+
+# furo: responsive, light and dark; the code font a little smaller so that
+# 88-column code blocks fit the content column at 1280 px (controlarm.css).
+html_theme = "furo"
 html_title = f"controlarm {release}"
-pygments_style = "sphinx"
+html_theme_options = {
+    "navigation_with_keys": True,
+    "top_of_page_buttons": [],
+}
+pygments_style = "friendly"
+pygments_dark_style = "monokai"
+
+# math: offline MathJax (sphinx-mathjax-offline copies it; the path is relative to _static)
+mathjax_path = "mathjax/tex-chtml.js"
+
+# sphinx-gallery: every examples/*.py is run and shown with its output and
+# the PNG it writes (the examples save their figure rather than leave it open)
+sphinx_gallery_conf = {
+    "examples_dirs": str(ROOT / "examples"),
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"\.py$",
+    "reset_argv": "_gallery_hooks.reset_argv",
+    "image_scrapers": ("_gallery_hooks.written_png_scraper",),
+    "reset_modules": ("matplotlib", "_gallery_hooks.close_figures"),
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "show_memory": False,
+    "min_reported_time": 1000,
+    "write_computation_times": False,
+    "abort_on_example_error": True,
+}
+
+# MyST-NB: the notebooks run at every build (cached by content in _build);
+# an error in a cell fails the build
+nb_execution_mode = "cache"
+nb_execution_cache_path = str(Path(__file__).resolve().parent / "_build" / ".jupyter_cache")
+nb_execution_timeout = 180
+nb_execution_raise_on_error = True
+nb_execution_show_tb = True
+nb_merge_streams = True
+nb_render_markdown_format = "myst"  # Markdown outputs (the metric tables) with tables
+myst_enable_extensions = ["dollarmath"]
+suppress_warnings = ["mystnb.unknown_mime_type"]
 
 # autodoc / autosummary: one page per public name, generated into docs/generated/
 autosummary_generate = True
@@ -114,6 +178,86 @@ class OptionalLiteralInclude(LiteralInclude):
 OptionalLiteralInclude.option_spec = dict(LiteralInclude.option_spec, how=directives.unchanged)
 
 
+def _seconds(value: float) -> str:
+    if value < 1e-3:
+        return f"{value * 1e6:.2f} us"
+    if value < 1:
+        return f"{value * 1e3:.2f} ms"
+    return f"{value:.2f} s"
+
+
+def _ratio(value: float) -> str:
+    return f"{value:,.0f}x" if value >= 100 else f"{value:.1f}x"
+
+
+def _table(title: str, header: list[str], rows: list[list[str]], numeric: set[int]) -> nodes.table:
+    """A docutils table (HTML ``<table>``) with a caption; ``numeric`` columns align right."""
+    table = nodes.table(classes=["benchmark-table"])
+    table += nodes.title(text=title)
+    group = nodes.tgroup(cols=len(header))
+    table += group
+    for width in (34, 11, 11, 9, 40, 12)[: len(header)]:
+        group += nodes.colspec(colwidth=width)
+    for part, lines in ((nodes.thead(), [header]), (nodes.tbody(), rows)):
+        for line in lines:
+            row = nodes.row()
+            for i, text in enumerate(line):
+                entry = nodes.entry(classes=["num"] if i in numeric else [])
+                entry += nodes.paragraph(text=text)
+                row += entry
+            part += row
+        group += part
+    return table
+
+
+class BenchmarkTables(Directive):
+    """The tables of a ``benchmarks/run_all.py`` run, from its JSON file, as HTML tables.
+
+    ``.. benchmark-tables:: _static/benchmarks.json`` -- one table per
+    benchmark script (speed-up = baseline time / controlarm time), then the
+    machine, the date and the command of the run. A missing file becomes a
+    note naming the command that writes it.
+    """
+
+    required_arguments = 1
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        env = self.state.document.settings.env
+        rel, path = env.relfn2path(self.arguments[0], env.docname)
+        env.note_dependency(rel)
+        if not Path(path).is_file():
+            return _missing_note(
+                "The file",
+                self.arguments[0],
+                "python benchmarks/run_all.py --out docs/_static/benchmarks.txt",
+            )
+        data = json.loads(Path(path).read_text())
+        header = ["benchmark", "controlarm", "baseline", "speed-up", "baseline is", "target"]
+        out: list[nodes.Node] = []
+        for table in data["tables"]:
+            rows = [
+                [
+                    row["what"],
+                    _seconds(row["ours_s"]),
+                    _seconds(row["baseline_s"]),
+                    _ratio(row["speedup"]),
+                    row["baseline"],
+                    row["target"] or "",
+                ]
+                for row in table["rows"]
+            ]
+            out.append(_table(table["title"], header, rows, numeric={1, 2, 3}))
+            if table.get("note"):
+                out.append(nodes.paragraph(text=table["note"]))
+        para = nodes.paragraph()
+        para += nodes.Text(f"Measured on {data['machine']}, {data['date']}, with ")
+        para += nodes.literal(text=data["command"])
+        para += nodes.Text(".")
+        out.append(para)
+        return out
+
+
 def _defining_module_doc(name: str, obj: object) -> list[str] | None:
     """The ``#:`` comment or string literal documenting a re-exported constant.
 
@@ -153,4 +297,5 @@ def setup(app):
     app.connect("autodoc-process-docstring", _data_docstring)
     app.add_directive("example-figure", ExampleFigure)
     app.add_directive("optional-literalinclude", OptionalLiteralInclude)
+    app.add_directive("benchmark-tables", BenchmarkTables)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -6,9 +6,11 @@ Run this before building the documentation::
     python -m sphinx -W -b html docs docs/_build/html
 
 Each ``examples/NAME.py`` has ``main(argv)`` taking the output path; its
-figure becomes ``docs/_static/figures/NAME.png``, which the pages show. The
-build itself runs no example: a figure that was not made is replaced by a
-note on its page (see ``docs/conf.py``), so the build passes either way.
+figure becomes ``docs/_static/figures/NAME.png``, which the guide pages show
+beside their text. (The gallery runs the examples once more during the
+build, sphinx-gallery's way; these copies are the ones the guide pages
+embed.) A figure that was not made is replaced by a note on its page (see
+``docs/conf.py``), so the build passes either way.
 
 Usage: ``python docs/make_figures.py [--out DIR] [NAME ...]`` (default: every
 example).
