@@ -17,11 +17,11 @@ machine after a one-line :class:`CodegenWarning`. The cache is kept within
 :data:`CACHE_LIMIT` bytes, least recently used libraries first out, and
 :func:`clear_cache` empties it.
 
-Size: C source above :data:`OPTIMIZE_LIMIT` is compiled without optimisation
-(the compiler's time, not the code's, is what grows with a long arm), with a
-one-line :class:`CodegenNotice` while it builds; above :data:`SOURCE_LIMIT` it
-is not compiled at all and the virtual machine runs it, after a one-line
-:class:`CodegenWarning`.
+Size: a function with more live values than :data:`OPTIMIZE_LIMIT` is compiled
+without optimisation (the compiler's time, not the code's, is what grows with
+a long arm), with a one-line :class:`CodegenNotice` while it builds; C source
+above :data:`SOURCE_LIMIT` is not compiled at all and the virtual machine runs
+it, after a one-line :class:`CodegenWarning`.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ __all__ = [
     "cache_dir",
     "clear_cache",
     "compile_function",
+    "compile_functions",
     "compile_source",
     "find_compiler",
     "generated_source",
@@ -60,11 +61,14 @@ CACHE_LIMIT = 512 * 2**20
 """Largest total size of the cached libraries, bytes; beyond it the least
 recently used ones are removed after a build."""
 
-OPTIMIZE_LIMIT = 256 * 2**10
-"""C source larger than this (bytes) is compiled without optimisation (``-O0``):
-the C compiler's register allocation grows much faster than linearly on the
-long straight-line functions CasADi generates (7 links: 11 s at ``-O1``, under
-1 s at ``-O0``), and the code it gives is barely slower there."""
+OPTIMIZE_LIMIT = 2000
+"""A function whose evaluation needs more work variables than this (CasADi's
+``sz_w``, of the function or its Jacobian: how many values are live at once) is
+compiled without optimisation (``-O0``). The C compiler's register allocation
+grows much faster than linearly with that number on the long straight-line
+functions CasADi generates (a 7-link arm's Jacobian, 2,632: 11 s at ``-O1``,
+under 1 s at ``-O0``) while the code it gives is barely slower (about 1.4x);
+a batch stack of small systems (3 links, 8 copies: 1,062) stays optimised."""
 
 SOURCE_LIMIT = 16 * 2**20
 """C source larger than this (bytes) is not compiled at all: the function runs
@@ -127,6 +131,12 @@ def clear_cache() -> int:
     return freed
 
 
+def _forget(lib: Path) -> None:
+    """Drop the loaded functions of ``lib`` (one, or several by ``"<lib>:<name>"``)."""
+    for key in [k for k in _loaded if k == str(lib) or k.startswith(f"{lib}:")]:
+        del _loaded[key]
+
+
 def _checksum(lib: Path) -> str:
     return hashlib.sha256(lib.read_bytes()).hexdigest()
 
@@ -165,7 +175,7 @@ def _tidy(directory: Path, keep: Path) -> None:
             continue
         for p in (path, path.with_suffix(".sha256")):
             p.unlink(missing_ok=True)
-        _loaded.pop(str(path), None)
+        _forget(path)
         total -= size
 
 
@@ -182,11 +192,14 @@ def generated_source(write) -> str:
 
 
 def _source(fn: ca.Function, with_jacobian: bool) -> str:
+    return _source_of([fn, fn.jacobian()] if with_jacobian else [fn])
+
+
+def _source_of(fns: list[ca.Function]) -> str:
     def write(filename: str) -> None:
         cg = ca.CodeGenerator(filename, {"with_header": False})
-        cg.add(fn)
-        if with_jacobian:
-            cg.add(fn.jacobian())
+        for f in fns:
+            cg.add(f)
         cg.generate()
 
     return generated_source(write)
@@ -229,7 +242,7 @@ def compile_keyed(
         with contextlib.suppress(OSError):  # used now (atime): evicted last; mtime kept
             os.utime(lib, ns=(time.time_ns(), lib.stat().st_mtime_ns))
         return lib
-    _loaded.pop(str(lib), None)  # a damaged or missing entry: build it (again)
+    _forget(lib)  # a damaged or missing entry: build it (again)
     src = source()
     if notice:
         warnings.warn(notice, CodegenNotice, stacklevel=4)
@@ -298,8 +311,10 @@ def compile_function(
             )
             _notified = True
         return fn
-    src = _source(fn, with_jacobian)
+    fns = [fn, fn.jacobian()] if with_jacobian else [fn]
+    src = _source_of(fns)
     size = len(src)
+    work = max(f.sz_w() for f in fns)
     if size > SOURCE_LIMIT:
         if enabled:
             raise RuntimeError(
@@ -315,12 +330,11 @@ def compile_function(
         )
         return fn
     notice = None
-    if size > OPTIMIZE_LIMIT:
-        if flags == _DEFAULT_FLAGS:
-            flags = _LARGE_FLAGS
+    if work > OPTIMIZE_LIMIT and flags == _DEFAULT_FLAGS:
+        flags = _LARGE_FLAGS
         notice = (
-            f"controlarm: compiling {fn.name()} ({size / 2**20:.1f} MB of C, {flags[0]}); "
-            "this is done once, then cached"
+            f"controlarm: compiling {fn.name()} ({size / 2**20:.1f} MB of C, {work} work "
+            f"variables, {flags[0]}); this is done once, then cached"
         )
     try:
         lib = compile_source(fn.name(), src, flags, notice=notice)
@@ -334,6 +348,35 @@ def compile_function(
     ext = ca.external(fn.name(), str(lib))
     _loaded[str(lib)] = ext
     return ext
+
+
+def compile_functions(
+    fns: list[ca.Function], *, name: str, enabled: bool | None = None
+) -> list[ca.Function]:
+    """Several functions compiled into one library (one compiler run), loaded each.
+
+    As :func:`compile_function` for each of ``fns`` (no Jacobians), in the
+    same order; the functions themselves where nothing is compiled.
+    """
+    if enabled is False:
+        return list(fns)
+    if find_compiler() is None:
+        return [compile_function(f, enabled=enabled) for f in fns]  # its notice or error
+
+    try:
+        lib = compile_source(name, _source_of(fns))
+    except CacheUnwritableError as exc:
+        if enabled:
+            raise
+        _notify_unwritable(exc)
+        return list(fns)
+    out = []
+    for f in fns:
+        key = f"{lib}:{f.name()}"
+        if key not in _loaded:
+            _loaded[key] = ca.external(f.name(), str(lib))
+        out.append(_loaded[key])
+    return out
 
 
 def _notify_unwritable(exc: OSError) -> None:

@@ -15,16 +15,26 @@ integrates them together as one ODE.
 from __future__ import annotations
 
 import functools
+import threading
+from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
 
 from ..blocks import SymbolicBlock
 from ..blocks._block import function_name
-from ..blocks._codegen import compile_function
+from ..blocks._codegen import compile_function, compile_functions
 from ._methods import CVODES
 
-__all__ = ["cvodes_integrator", "ode_function", "output_map", "rk4_interval", "rk4_step"]
+__all__ = [
+    "OUTPUT_CHUNK",
+    "chunk_sizes",
+    "cvodes_integrator",
+    "ode_function",
+    "output_maps",
+    "rk4_interval",
+    "rk4_step",
+]
 
 
 def _slices(n: int, stack: int) -> list[slice]:
@@ -108,7 +118,48 @@ def ode_function(block: SymbolicBlock, codegen: bool | None, stack: int = 1) -> 
     return compile_function(fn, with_jacobian=True, enabled=codegen)
 
 
-@functools.lru_cache(maxsize=32)
+INTEGRATOR_CACHE_BYTES = 64 * 2**20
+"""Memory the integrators kept between calls may hold (at most 32 of them).
+An integrator keeps buffers of its grid's length: its output times, its key
+(the grid's bytes) and work of the states and inputs at every output time, about
+75 MB for a 3-link PID loop on 1,000,000 points; beyond the limit the least
+recently used are dropped (a runner that uses one keeps it alive)."""
+
+
+def _integrator_bytes(key: tuple) -> int:
+    """Estimated memory of :func:`cvodes_integrator` for ``key`` (its arguments)."""
+    block, grid, _options, _codegen, constant, stack = (*key, None, None, None, False, 1)[:6]
+    per_point = 2 + stack * (block.nstates + (0 if constant else 2 * block.ninputs))
+    return len(grid) * per_point
+
+
+def _grid_cache(fn):
+    """An lru cache of ``fn(block, grid, ...)`` bounded in memory (and in number, 32)."""
+    entries: OrderedDict[tuple, ca.Function] = OrderedDict()
+    lock = threading.Lock()
+
+    @functools.wraps(fn)
+    def cached(block, grid: bytes, *args):
+        key = (block, grid, *args)
+        with lock:
+            if key in entries:
+                entries.move_to_end(key)
+                return entries[key]
+        value = fn(block, grid, *args)
+        with lock:
+            entries[key] = value
+            total = sum(_integrator_bytes(k) for k in entries)
+            while len(entries) > 1 and (total > INTEGRATOR_CACHE_BYTES or len(entries) > 32):
+                old, _ = entries.popitem(last=False)
+                total -= _integrator_bytes(old)
+        return value
+
+    cached.cache_clear = entries.clear
+    cached.cache_len = entries.__len__
+    return cached
+
+
+@_grid_cache
 def cvodes_integrator(
     block: SymbolicBlock,
     grid: bytes,
@@ -150,15 +201,35 @@ def cvodes_integrator(
     return ca.integrator("cvodes", "cvodes", dae, float(T[0]), T[1:], opts)
 
 
-@functools.lru_cache(maxsize=64)
-def output_map(block: SymbolicBlock, N: int, codegen: bool | None, stack: int = 1) -> ca.Function:
-    """All outputs at the ``N`` points of a grid, in one compiled call.
+OUTPUT_CHUNK = 4096
+"""Points per call of the output function: a long grid is evaluated in chunks of
+this many points (and a shorter tail padded to a power of two, at least
+:data:`_SMALLEST_CHUNK`), so the compiled output functions do not depend on the
+grid's length: one small library per system, whatever grids it runs on."""
 
-    ``y(t, x, u, p)`` mapped over the grid with ``p`` shared by all points:
-    takes the grid ``t`` (1, N), the states (nstates, N) and the inputs
-    (ninputs, N), returns (noutputs, N); with ``stack`` copies of the
-    system, their states, inputs, parameters and outputs are concatenated
-    per point. Outputs that are states cost a copy in C.
+_SMALLEST_CHUNK = 64
+
+
+def chunk_sizes() -> tuple[int, ...]:
+    """The sizes of the compiled output maps: powers of two up to :data:`OUTPUT_CHUNK`."""
+    sizes, n = [], _SMALLEST_CHUNK
+    while n < OUTPUT_CHUNK:
+        sizes.append(n)
+        n *= 2
+    return (*sizes, OUTPUT_CHUNK)
+
+
+@functools.lru_cache(maxsize=64)
+def output_maps(
+    block: SymbolicBlock, codegen: bool | None, stack: int = 1
+) -> dict[int, ca.Function]:
+    """The outputs at ``size`` points in one compiled call, for each size of :func:`chunk_sizes`.
+
+    ``y(t, x, u, p)`` mapped over the points with ``p`` shared by all: takes
+    ``t`` (1, size), the states (nstates, size) and the inputs (ninputs,
+    size), returns (noutputs, size); with ``stack`` copies of the system,
+    their states, inputs, parameters and outputs are concatenated per point.
+    All sizes are compiled into one library.
     """
     nx, nu, npar = block.nstates, block.ninputs, block.nparams
     t = ca.SX.sym("t")
@@ -172,5 +243,7 @@ def output_map(block: SymbolicBlock, N: int, codegen: bool | None, stack: int = 
         )
     ]
     y = ca.Function("y", [t, x, u, p], [ca.vertcat(*ys)], ["t", "x", "u", "p"], ["y"])
-    name = function_name(block.name, f"outputs{N}" + ("" if stack == 1 else f"x{stack}"))
-    return compile_function(y.map(name, "serial", N, [3], [], {}), enabled=codegen)
+    base = function_name(block.name, "outputs" + ("" if stack == 1 else f"x{stack}"))
+    maps = [y.map(f"{base}_{n}", "serial", n, [3], [], {}) for n in chunk_sizes()]
+    compiled = compile_functions(maps, name=base, enabled=codegen)
+    return {m.size2_out(0): f for m, f in zip(maps, compiled, strict=True)}

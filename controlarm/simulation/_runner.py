@@ -20,7 +20,7 @@ import numpy as np
 
 from ..blocks import SymbolicBlock
 from ..blocks._buffer import BoundFunction
-from ._integrators import cvodes_integrator, output_map, rk4_interval
+from ._integrators import chunk_sizes, cvodes_integrator, output_maps, rk4_interval
 from ._methods import CVODES, RK4, Method
 
 __all__ = [
@@ -117,17 +117,20 @@ class Runner:
             self.p = np.zeros((K, npar))
         if self._integrate is not None:
             self._integrate.res("xf", self.XT[1:])
-        self._outputs = BoundFunction(output_map(block, N, codegen, K))
-        self._outputs.arg("t", self.T)
-        self._outputs.arg("x", self.XT)
-        self._outputs.arg("u", self.UT)
-        self._outputs.arg("p", self.p)
-        self._outputs.res("y", self.YT)
+        self._outputs = ChunkedOutputs(
+            output_maps(block, codegen, K), self.T, self.XT, self.UT, self.p, self.YT
+        )
 
     @property
     def nbytes(self) -> int:
         """Memory held by the runner's buffers."""
-        return self.XT.nbytes + self.YT.nbytes + self.UT.nbytes + 2 * self.T.nbytes
+        return (
+            self.XT.nbytes
+            + self.YT.nbytes
+            + self.UT.nbytes
+            + 2 * self.T.nbytes
+            + self._outputs.nbytes
+        )
 
     def __call__(
         self,
@@ -161,6 +164,59 @@ class Runner:
             nx = self.x0.shape[1]
             for k in range(K):
                 X[k] = self.XT[:, k * nx : (k + 1) * nx].T
+
+
+class ChunkedOutputs:
+    """The outputs over a grid from compiled maps of a few fixed sizes.
+
+    Full chunks of the largest size read the runner's arrays in place (their
+    rows are contiguous); the tail is copied into scratch arrays of the
+    smallest size that holds it, evaluated, and copied back. The compiled
+    functions do not depend on the grid's length, so a new grid compiles
+    nothing and no library or buffer of its size is kept.
+    """
+
+    def __init__(self, maps, T, XT, UT, p, YT):
+        self.T, self.XT, self.UT, self.YT = T, XT, UT, YT
+        N = T.size
+        self.chunk = max(maps)
+        self.full = N // self.chunk
+        self.tail = N - self.full * self.chunk
+        self._full = BoundFunction(maps[self.chunk]) if self.full else None
+        if self._full is not None:
+            self._full.arg(3, p)
+        self._tail = None
+        if self.tail:
+            size = min(n for n in chunk_sizes() if n >= self.tail and n in maps)
+            self._scratch = [np.zeros((size, *a.shape[1:])) for a in (T, XT, UT, YT)]
+            self._tail = BoundFunction(maps[size])
+            for i, a in enumerate(self._scratch[:3]):
+                self._tail.arg(i, a)
+            self._tail.arg(3, p)
+            self._tail.res(0, self._scratch[3])
+
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in self._scratch) if self._tail is not None else 0
+
+    def eval(self) -> None:
+        """Fill ``YT`` from ``T``, ``XT``, ``UT`` and ``p``."""
+        f, c = self._full, self.chunk
+        for k in range(self.full):
+            rows = slice(k * c, (k + 1) * c)
+            f.arg(0, self.T[rows])
+            f.arg(1, self.XT[rows])
+            f.arg(2, self.UT[rows])
+            f.res(0, self.YT[rows])
+            f.eval()
+        if self._tail is not None:
+            n = self.tail
+            t, x, u, y = self._scratch
+            t[:n] = self.T[-n:]
+            x[:n] = self.XT[-n:]
+            u[:n] = self.UT[-n:]
+            self._tail.eval()
+            self.YT[-n:] = y[:n]
 
 
 class RunnerPool:

@@ -110,7 +110,7 @@ def test_a_library_cut_short_breaks_no_later_run(tmp_path):
 
 
 def test_a_large_source_is_compiled_unoptimised_with_a_notice(cache, monkeypatch):
-    monkeypatch.setattr(_codegen, "OPTIMIZE_LIMIT", 100)  # every source is "large"
+    monkeypatch.setattr(_codegen, "OPTIMIZE_LIMIT", 0)  # every function is "large"
     calls = []
     real_run = _codegen.subprocess.run
 
@@ -119,7 +119,7 @@ def test_a_large_source_is_compiled_unoptimised_with_a_notice(cache, monkeypatch
         return real_run(cmd, **kw)
 
     monkeypatch.setattr(_codegen.subprocess, "run", run)
-    with pytest.warns(_codegen.CodegenNotice, match=r"compiling large .*MB of C, -O0.*once"):
+    with pytest.warns(_codegen.CodegenNotice, match=r"compiling large .*work variables, -O0"):
         fn = _codegen.compile_function(_fn("large"))
     _check(fn)
     assert calls[0][1] == "-O0"
