@@ -155,6 +155,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="run the Monte Carlo check on the Dask scheduler at ADDRESS "
         "(e.g. tcp://host:8786; needs controlarm[dask])",
     )
+    parser.add_argument(
+        "--robust",
+        type=float,
+        metavar="V",
+        help="tune for arms within +-V of the nominal (e.g. 0.1: masses, lengths and "
+        "inertias +-10 %%; the heavy and light corners as scenarios, the worst one counts)",
+    )
     parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     try:
@@ -186,6 +193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             else [controller or args.controller]
         )
         problems = [TuningProblem.from_settings(settings, controller=name) for name in names]
+        if args.robust is not None:
+            problems = [p.robust(args.robust) for p in problems]
         if args.monte_carlo < 0:
             raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
         out = Path(args.out) if args.out else None
@@ -216,6 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 problem,
                 progress=progress,
                 monte_carlo=args.monte_carlo,
+                variation=0.1 if args.robust is None else args.robust,
                 bound=not args.no_bound,
                 executor=client,
             )

@@ -451,6 +451,45 @@ class TuningProblem:
                     f"entries, the arm {n} links"
                 )
 
+    def robust(self, variation: float) -> TuningProblem:
+        """This problem tuned for arms within ``+-variation`` of its own.
+
+        Each scenario is joined by the two corners of the box: every link's
+        mass, length and inertia ``1 + variation`` times the nominal with a
+        payload of ``variation`` times the last mass (heavy), and ``1 -
+        variation`` times without one (light); the scenarios are combined by
+        the worst one (``solver.robust = "worst"``). The Monte Carlo check
+        stays independent of these scenarios (random arms, its own seed).
+
+        Examples
+        --------
+        >>> from controlarm.tune import TuningProblem
+        >>> [sc.name for sc in TuningProblem(controller="pd").robust(0.1).scenarios]
+        ['step', 'step, heavy +10%', 'step, light -10%']
+        """
+        v = float(variation)
+        if not (math.isfinite(v) and 0 < v < 0.5):
+            raise ValueError(f"robust variation must be in (0, 0.5), got {variation!r}")
+        added = []
+        for sc in self.scenarios:
+            base = sc.arm or self.arm
+            for name, f, payload in (
+                (f"heavy +{100 * v:g}%", 1 + v, v * base.masses[-1]),
+                (f"light -{100 * v:g}%", 1 - v, 0.0),
+            ):
+                arm = base.replace(
+                    masses=[m * f for m in base.masses],
+                    lengths=[x * f for x in base.lengths],
+                    inertias=[x * f for x in base.inertias],
+                    payload=base.payload + payload,
+                )
+                added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
+        return replace(
+            self,
+            scenarios=(*self.scenarios, *added),
+            solver=replace(self.solver, robust="worst"),
+        )
+
     @property
     def kind(self) -> ControllerKind | None:
         """The registry entry of the controller kind (None for a controller system)."""

@@ -202,3 +202,16 @@ def tune_small(controller, **req):
     from controlarm.tune import tune
 
     return tune(small(controller, **req), bound=False)
+
+
+def test_robust_tuning_raises_the_pass_rate_on_random_arms():
+    from controlarm.tune import tune
+
+    p = small("pd", overshoot=2.0, undershoot=2.0)
+    nominal = tune(p, bound=False, monte_carlo=20, variation=0.2)
+    robust = tune(p.robust(0.2), bound=False, monte_carlo=20, variation=0.2)
+    assert robust.success, robust.message
+    assert {c.scenario for c in robust.checks} == {"step", "step, heavy +20%", "step, light -20%"}
+    # the same 20 random arms (the check's own seed, not the corners)
+    assert robust.monte_carlo["fraction"] > nominal.monte_carlo["fraction"]
+    assert robust.monte_carlo["fraction"] >= 0.95
