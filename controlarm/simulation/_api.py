@@ -80,6 +80,9 @@ def simulate(
     SimulationError
         If the integrator fails or a state becomes non-finite or exceeds
         1e8 in magnitude; the message gives the time and the signal.
+    KeyboardInterrupt
+        On Ctrl-C, within a right-hand-side evaluation of CVODES (never
+        reported as a failure of the system).
 
     Examples
     --------

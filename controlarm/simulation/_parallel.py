@@ -107,42 +107,66 @@ def run_forked(
     forked workers; return what the runs return (lists), concatenated.
 
     Whatever the workers write into :func:`shared_array` memory is seen by
-    the parent; their return values come back through a pipe."""
+    the parent; their return values come back through a pipe. An interrupt,
+    in the parent or in a worker, terminates every worker still running and
+    raises ``KeyboardInterrupt`` here."""
     if workers == 1:
         return run(items)
     ctx = mp.get_context("fork")
     procs, pipes = [], []
-    for w in range(workers):
-        recv, send = ctx.Pipe(duplex=False)
-
-        def target(part=items[w::workers], send=send):
-            try:
-                send.send(("ok", run(part)))
-            except BaseException as exc:  # report to the parent, never hang it
-                send.send(("error", (type(exc).__name__, str(exc), traceback.format_exc())))
-
-        proc = ctx.Process(target=target, daemon=True)
-        proc.start()
-        send.close()  # only the worker writes: a worker that dies closes the pipe
-        procs.append(proc)
-        pipes.append(recv)
     errors, results = [], []
-    for proc, recv in zip(procs, pipes, strict=True):
-        try:
-            kind, payload = recv.recv()
-        except EOFError:
-            kind, payload = "error", ("RuntimeError", "a worker process died without a result", "")
-        proc.join()
-        if kind == "ok":
-            results += payload
-        else:
-            errors.append(payload)
+    try:
+        for w in range(workers):
+            recv, send = ctx.Pipe(duplex=False)
+
+            def target(part=items[w::workers], send=send):
+                try:
+                    send.send(("ok", run(part)))
+                except BaseException as exc:  # report to the parent, never hang it
+                    send.send(("error", (type(exc).__name__, str(exc), traceback.format_exc())))
+
+            proc = ctx.Process(target=target, daemon=True)
+            proc.start()
+            send.close()  # only the worker writes: a worker that dies closes the pipe
+            procs.append(proc)
+            pipes.append(recv)
+        for proc, recv in zip(procs, pipes, strict=True):
+            try:
+                kind, payload = recv.recv()
+            except EOFError:
+                kind, payload = (
+                    "error",
+                    ("RuntimeError", "a worker process died without a result", ""),
+                )
+            if kind == "error" and payload[0] == "KeyboardInterrupt":
+                raise KeyboardInterrupt  # a worker was interrupted: stop the others now
+            proc.join()
+            if kind == "ok":
+                results += payload
+            else:
+                errors.append(payload)
+    except BaseException:
+        # an interrupt (or any error) in the parent: no worker is left running
+        _stop(procs)
+        raise
     if errors:
         name, text, _ = errors[0]
         if name == "SimulationError":
             raise SimulationError(text)
         raise RuntimeError(f"a batch worker failed: {name}: {text}")
     return results
+
+
+def _stop(procs: Sequence[Any]) -> None:
+    """Terminate the workers still running and reap them (killed if they linger)."""
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(timeout=2)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
 
 def run_on_executor(

@@ -21,6 +21,7 @@ import numpy as np
 from ..blocks import SymbolicBlock
 from ..blocks._buffer import BoundFunction
 from ._integrators import chunk_sizes, cvodes_integrator, output_maps, rk4_interval
+from ._interrupt import interruptible
 from ._methods import CVODES, RK4, Method
 
 __all__ = [
@@ -157,7 +158,8 @@ class Runner:
                 self._ab[:] = [s[1][:, 0] for s in stack.segments]
             else:
                 self._ab[:] = np.stack([s[1] for s in stack.segments], axis=2).transpose(1, 2, 0)
-            self._integrate.eval()
+            with interruptible():
+                self._integrate.eval()
         self._outputs.eval()
         np.copyto(Y.reshape(-1, self.YT.shape[0]), self.YT.T)
         if X is not None:
@@ -407,7 +409,8 @@ def _cvodes_failure(runner: Runner, stack: Stack, exc: Exception) -> str:
         mid = (good + bad) // 2
         F = cvodes_integrator(block, T[:mid].tobytes(), short, runner.codegen)
         try:
-            last = np.array(F(x0=X0, u=ab[:, : mid - 1], p=p)["xf"])[:, -1]
+            with interruptible():
+                last = np.array(F(x0=X0, u=ab[:, : mid - 1], p=p)["xf"])[:, -1]
             good = mid
         except RuntimeError:
             bad = mid

@@ -1,0 +1,105 @@
+"""Ctrl-C stops a simulation with KeyboardInterrupt, never a failure report or a bisection."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import controlarm
+from controlarm import PAPER_GAINS
+from controlarm.simulation import simulate_batch
+from controlarm.simulation._interrupt import interruptible
+
+pytestmark = pytest.mark.skipif(
+    threading.current_thread() is not threading.main_thread(), reason="signals: main thread"
+)
+
+# inputs that change at every point: CVODES restarts 200,000 times, a run of many seconds
+T_LONG = np.linspace(0, 2000, 200_001)
+U_LONG = np.tile(0.5 * np.sin(T_LONG), (3, 1))
+
+
+@pytest.fixture(scope="module")
+def loop():
+    sys = controlarm.closed_loop(controlarm.planar_arm(), controlarm.pid(**PAPER_GAINS["pid"]))
+    T = np.linspace(0, 1, 101)
+    controlarm.simulate(sys, T, np.tile(np.sin(T), (3, 1)))  # compiled before the clock runs
+    return sys
+
+
+def _interrupt_after(delay: float) -> tuple[threading.Timer, list[float]]:
+    sent: list[float] = []
+
+    def fire():
+        sent.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(delay, fire)
+    timer.start()
+    return timer, sent
+
+
+def _interrupted(run) -> float:
+    """Run ``run()`` with a SIGINT 0.5 s in; it must raise KeyboardInterrupt. The latency."""
+
+    def run_then_wait():
+        run()
+        time.sleep(5)  # finished before the signal (a very fast machine): let it land here
+
+    timer, sent = _interrupt_after(0.5)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_then_wait()
+    finally:
+        timer.cancel()
+    return time.perf_counter() - sent[0]
+
+
+def test_simulate_of_a_long_grid_stops_with_keyboard_interrupt(loop, capfd):
+    latency = _interrupted(lambda: controlarm.simulate(loop, T_LONG, U_LONG))
+    print(f"simulate interrupted after {latency:.3f} s")  # measured, not asserted
+    # the next run is unaffected: the same answer as ever
+    T = np.linspace(0, 1, 101)
+    a = controlarm.simulate(loop, T, 1.0)
+    b = controlarm.simulate(controlarm.closed_loop(*loop.syslist), T, 1.0)
+    np.testing.assert_allclose(a.outputs, b.outputs, rtol=1e-10, atol=1e-12)
+
+
+def test_simulate_batch_in_process_stops_with_keyboard_interrupt(loop):
+    latency = _interrupted(
+        lambda: simulate_batch(loop, T_LONG, U_LONG, params=[{}, {}], workers=1)
+    )
+    print(f"simulate_batch(workers=1) interrupted after {latency:.3f} s")
+
+
+def test_forked_batch_leaves_no_worker_behind(loop):
+    # the signal reaches the parent only (as from another process, or Jupyter's interrupt)
+    latency = _interrupted(
+        lambda: simulate_batch(loop, T_LONG, U_LONG, params=[{}] * 16, workers=2)
+    )
+    print(f"simulate_batch(workers=2) interrupted after {latency:.3f} s")
+    assert mp.active_children() == []
+
+
+def test_interruptible_turns_a_swallowed_interrupt_into_keyboard_interrupt():
+    # CasADi runs Python's handler inside its callback, swallows the KeyboardInterrupt and
+    # fails with a RuntimeError: that failure must come out as the interrupt it was
+    def casadi_like():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            pass  # what CasADi does with it
+        raise RuntimeError("CVode returned CV_RHSFUNC_FAIL")
+
+    with pytest.raises(KeyboardInterrupt), interruptible():
+        casadi_like()
+    with pytest.raises(RuntimeError, match="a real failure"), interruptible():
+        raise RuntimeError("a real failure")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
