@@ -118,3 +118,18 @@ def test_batch_agrees_with_single_runs(arm):
         single = controlarm.simulate(loop, T, 0.4, params=p)
         np.testing.assert_array_equal(batch.outputs[k], single.outputs)
         np.testing.assert_array_equal(batch.states[k], single.states)
+
+
+def test_converges_to_the_continuous_loop_at_first_order(arm):
+    # sampling with a zero-order hold and forward Euler is first order in dt
+    T = np.linspace(0, 0.5, 11)
+    cont = controlarm.simulate(
+        controlarm.closed_loop(arm, controlarm.pid(**GAINS)), T, 0.3, rtol=1e-11, atol=1e-13
+    )
+    errors = []
+    for dt in (1e-3, 2.5e-4):
+        loop = controlarm.closed_loop(arm, controlarm.pid(**GAINS, dt=dt))
+        resp = controlarm.simulate(loop, T, 0.3, method="rk4")
+        errors.append(np.abs(resp.outputs[:3] - cont.outputs[:3]).max())
+    assert errors[0] < 1e-2
+    assert 3.0 < errors[0] / errors[1] < 5.0  # a quarter of the sample time, a quarter the error
