@@ -11,7 +11,7 @@ from typing import Any
 from ..report import jsonable
 from ._result import TuningResult
 
-__all__ = ["gains_toml", "render_results", "results_json"]
+__all__ = ["comparison", "gains_toml", "render_results", "results_json"]
 
 _ROWS = (
     ("rise_time", "Rise time (s)"),
@@ -86,6 +86,10 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
         return json.dumps(results_json(results), indent=2)
     md = fmt == "markdown"
     out: list[str] = []
+    if len(results) > 1:
+        cmp = comparison(results)
+        if cmp:
+            out += [*cmp, ""]
     for res in results:
         label = res.problem.label if res.problem else res.controller.upper()
         title = f"{label}: {res.message}"
@@ -159,6 +163,60 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             )
         out.append("")
     return "\n".join(out)
+
+
+def _summary(res: TuningResult) -> str:
+    eq = res.equilibria[0] if res.equilibria else None
+    verdict = "meets every requirement" if res.requirements_hold else "fails"
+    worst = _num(res.worst_settling_time) if res.verified and res.verified[0] else "n/a"
+    if eq is None or not eq.found:
+        return f"{verdict}; worst-link settling {worst} s; no equilibrium found"
+    reach = (
+        f"at rest at {_num(eq.converged_at, 3)} s"
+        if eq.converged
+        else (f"not at rest by the {eq.cap:g} s cap")
+    )
+    return (
+        f"{verdict}; worst-link settling {worst} s; equilibrium error at most "
+        f"{_num(max(eq.error_percent), 3)} % of the step; slowest time constant "
+        f"{_num(eq.time_constant, 3)} s, {reach}"
+    )
+
+
+def comparison(results: Sequence[TuningResult]) -> list[str]:
+    """The PD-versus-PID answer, when a run tuned both: each one's verdict for all
+    time, and whether the PID's integral acts (a PID whose slowest mode is far
+    slower than the cap is a PD with a drifting integrator)."""
+    by = {r.controller: r for r in results}
+    if "pd" not in by or "pid" not in by:
+        return []
+    pd, pid = by["pd"], by["pid"]
+    out = [
+        "PD versus PID (exact loop, checked for all time):",
+        f"  PD:  {_summary(pd)}.",
+        f"  PID: {_summary(pid)}.",
+    ]
+    eq = pid.equilibria[0] if pid.equilibria else None
+    if eq is not None and eq.found and eq.stable:
+        ki = pid.gains.get("ki", ())
+        if eq.converged:
+            out.append(
+                "  The PID's integral acts: it removes the offset and the loop is at rest "
+                f"within {_num(eq.converged_at, 3)} s."
+            )
+        else:
+            out.append(
+                f"  The PID's integral does not act within the {eq.cap:g} s cap (slowest "
+                f"time constant {_num(eq.time_constant, 3)} s, ki = "
+                f"[{', '.join(_num(v, 3) for v in ki)}]): within these bounds this PID is "
+                "a PD whose integrator drifts."
+            )
+    if not pd.requirements_hold and not pid.requirements_hold:
+        out.append(
+            "  Neither meets the requirements within the bounds given; gravity "
+            "compensation (--set gravity_compensation=true) is the structure to try."
+        )
+    return out
 
 
 def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:

@@ -215,3 +215,20 @@ def test_robust_tuning_raises_the_pass_rate_on_random_arms():
     # the same 20 random arms (the check's own seed, not the corners)
     assert robust.monte_carlo["fraction"] > nominal.monte_carlo["fraction"]
     assert robust.monte_carlo["fraction"] >= 0.95
+
+
+def test_the_report_answers_pd_versus_pid():
+    from controlarm.tune._report import comparison, render_results
+
+    pd_res = tune_small("pd", steady_state_error=0.5)
+    pid_res = tune_small("pid", steady_state_error=0.5)
+    lines = comparison([pd_res, pid_res])
+    assert lines[0].startswith("PD versus PID")
+    assert any(line.startswith("  PID:") for line in lines)
+    assert any("integral acts" in line for line in lines)
+    assert "PD versus PID" in render_results([pd_res, pid_res])
+    # a PID that is not at rest by the cap is named a PD with a drifting integrator
+    eq = replace(pid_res.equilibria[0], converged_at=math.inf)
+    drifting = replace(pid_res, equilibria=(eq,))
+    assert any("does not act" in line for line in comparison([pd_res, drifting]))
+    assert comparison([pd_res]) == []
