@@ -104,7 +104,13 @@ def _batch_size(*sizes: int | None) -> int:
     given = {s for s in sizes if s is not None}
     if len(given) > 1:
         raise ValueError(f"batched arguments disagree on the batch size: {sorted(given)}")
-    return given.pop() if given else 1
+    size = given.pop() if given else 1
+    if size < 1:
+        raise ValueError(
+            "simulate_batch needs at least one simulation: params, inputs (3-D) or "
+            "initial_state (2-D) has no entries"
+        )
+    return size
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,7 +28,26 @@ def as_grid(timepts: Any) -> np.ndarray:
 
 
 def as_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
-    """Inputs as an array (ninputs, N): a scalar or a vector is held over the grid."""
+    """Inputs as an array (ninputs, N): a scalar or a vector is held over the grid.
+
+    Raises ``ValueError`` for a wrong shape or a NaN or infinite entry (named
+    by its input and grid point: it would otherwise surface as an
+    integration failure that looks like a diverging system).
+    """
+    return _finite_inputs(_shaped_inputs(inputs, block, N), block)
+
+
+def _finite_inputs(U: np.ndarray, block: SymbolicBlock) -> np.ndarray:
+    if U.size and not np.all(np.isfinite(U)):
+        i, k = (int(v[0]) for v in np.nonzero(~np.isfinite(U)))
+        raise ValueError(
+            f"inputs must be finite: input {block.inputs[i]!r} is {U[i, k]} at point {k} of "
+            "the grid"
+        )
+    return U
+
+
+def _shaped_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
     nu = block.ninputs
     U = np.asarray(inputs, dtype=float)
     if U.ndim == 0:
@@ -57,12 +76,16 @@ def as_state(initial_state: Any, block: SymbolicBlock) -> np.ndarray:
         initial_state = np.concatenate([np.ravel(v) for v in initial_state])
     X0 = np.asarray(initial_state, dtype=float)
     if X0.ndim == 0:
-        return np.full(nx, float(X0))
+        X0 = np.full(nx, float(X0))
     if X0.size != nx:
         raise ValueError(
             f"initial_state must have {nx} entries (states {list(block.states)}), got {X0.size}"
         )
-    return X0.ravel()
+    X0 = X0.ravel()
+    if not np.all(np.isfinite(X0)):
+        i = int(np.argmax(~np.isfinite(X0)))
+        raise ValueError(f"initial_state must be finite: state {block.states[i]!r} is {X0[i]}")
+    return X0
 
 
 def input_segments(T: np.ndarray, U: np.ndarray) -> tuple[bool, np.ndarray]:

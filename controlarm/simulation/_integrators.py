@@ -128,7 +128,9 @@ recently used are dropped (a runner that uses one keeps it alive)."""
 
 def _integrator_bytes(key: tuple) -> int:
     """Estimated memory of :func:`cvodes_integrator` for ``key`` (its arguments)."""
-    block, grid, _options, _codegen, constant, stack = (*key, None, None, None, False, 1)[:6]
+    block, grid, *rest = key  # (block, grid, options[, codegen[, constant[, stack]]])
+    constant = rest[2] if len(rest) > 2 else False
+    stack = rest[3] if len(rest) > 3 else 1
     per_point = 2 + stack * (block.nstates + (0 if constant else 2 * block.ninputs))
     return len(grid) * per_point
 
