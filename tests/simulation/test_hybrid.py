@@ -133,3 +133,28 @@ def test_converges_to_the_continuous_loop_at_first_order(arm):
         errors.append(np.abs(resp.outputs[:3] - cont.outputs[:3]).max())
     assert errors[0] < 1e-2
     assert 3.0 < errors[0] / errors[1] < 5.0  # a quarter of the sample time, a quarter the error
+
+
+def test_batch_takes_per_simulation_inputs_and_states(arm):
+    loop = controlarm.closed_loop(arm, controlarm.pd(80.0, 20.0, n=3, dt=0.01))
+    T = np.linspace(0, 0.5, 51)
+    U = np.stack([np.full((3, 51), a) for a in (0.1, 0.2)])
+    X0 = np.zeros((2, 6))
+    X0[1, 0] = 0.05
+    batch = controlarm.simulate_batch(loop, T, U, X0)
+    for k in range(2):
+        single = controlarm.simulate(loop, T, U[k], X0[k])
+        np.testing.assert_array_equal(batch[k].outputs, single.outputs)
+    summaries = controlarm.simulate_batch(
+        loop, T, U, X0, summary=lambda r: float(r.outputs[0, -1])
+    ).summaries
+    assert summaries == (batch.outputs[0, 0, -1], batch.outputs[1, 0, -1])
+
+
+def test_what_a_sampled_loop_does_not_take(arm):
+    ctrl = controlarm.pd(80.0, 20.0, n=3, dt=0.01)
+    with pytest.raises(ValueError, match="disturbance"):
+        controlarm.closed_loop(arm, ctrl, disturbance=True)
+    loop = controlarm.closed_loop(arm, ctrl)
+    with pytest.raises(ValueError, match="in this process"):
+        controlarm.simulate_batch(loop, np.linspace(0, 0.1, 11), 0.1, workers=2)
