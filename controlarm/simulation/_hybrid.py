@@ -3,9 +3,12 @@
 python-control cannot simulate such a loop as one system: ``control.interconnect``
 of a continuous arm and a discrete controller raises ``ValueError: Systems have
 incompatible timebases`` (every subsystem must share one ``dt``), and
-``input_output_response`` of a discrete system steps only on its own sample
-grid. :func:`controlarm.closed_loop` therefore returns a :class:`SampledLoop`
-for a :class:`~controlarm.controllers.DiscreteController`, which
+``input_output_response`` of a discrete system steps it once per point of
+``timepts``, which must be ``dt`` apart ("Time steps `T` must be equal to
+sampling time"). Without controlarm the loop is Python: the arm stepped by
+``input_output_response`` over each sample with the torque held.
+:func:`controlarm.closed_loop` therefore returns a :class:`SampledLoop` for a
+:class:`~controlarm.controllers.DiscreteController`, which
 :func:`controlarm.simulate` and :func:`controlarm.simulate_batch` run here:
 
 * at each instant ``t_k = t_0 + k dt`` the controller reads ``q(t_k)``,
