@@ -19,6 +19,7 @@ import difflib
 import math
 import os
 import re
+import stat
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -480,6 +481,11 @@ def parse_fis(text: str, *, source: str = "<string>") -> FIS:
     return _Parser(text, source).parse()
 
 
+MAX_FIS_BYTES = 16 * 2**20
+"""Largest ``.fis`` file :func:`read_fis` reads (bytes); a larger one is refused
+before it is read, instead of parsing for minutes into gigabytes."""
+
+
 def read_fis(path: str | os.PathLike[str]) -> FIS:
     """Read a MATLAB ``.fis`` file (as written by MATLAB or fuzzylite).
 
@@ -496,7 +502,7 @@ def read_fis(path: str | os.PathLike[str]) -> FIS:
     ------
     FISFormatError
         If the file is malformed; the message names the line and what was
-        expected.
+        expected. Also for a file larger than :data:`MAX_FIS_BYTES`.
     FileNotFoundError
         If there is no such file.
 
@@ -508,6 +514,15 @@ def read_fis(path: str | os.PathLike[str]) -> FIS:
     True
     """
     p = Path(path)
+    size = p.stat().st_size
+    if size > MAX_FIS_BYTES:
+        raise FISFormatError(
+            f"file is {size / 2**20:.1f} MB, larger than a FIS file can sensibly be "
+            f"(the limit is {MAX_FIS_BYTES / 2**20:.0f} MB; a FIS of 5 inputs with 7 sets "
+            "each and every rule is under 1 MB); not read",
+            line=None,
+            source=str(p),
+        )
     data = p.read_bytes()
     try:
         text = data.decode("utf-8-sig")
@@ -628,7 +643,11 @@ def write_fis(fis: FIS, path: str | os.PathLike[str], *, overwrite: bool = False
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
+        try:  # a replaced file keeps its permissions; a new one is readable by all
+            mode = stat.S_IMODE(target.stat().st_mode)
+        except OSError:
+            mode = 0o644
+        os.chmod(tmp, mode)
         if overwrite:
             os.replace(tmp, target)
         else:

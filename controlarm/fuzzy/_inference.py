@@ -307,12 +307,40 @@ def _infer(
 # --- public entry points ---------------------------------------------------
 
 
-def _check_num_points(num_points: Any) -> int:
+MAX_NUM_POINTS = 1_000_000
+"""Most samples of a Mamdani output range (``num_points``) evaluated numerically."""
+
+MAX_CASADI_NUM_POINTS = 10_000
+"""Most samples of a Mamdani output range in a CasADi expression (one node per
+sample and rule)."""
+
+MAX_MAMDANI_BYTES = 2 * 2**30
+"""Most memory a numeric Mamdani evaluation may take for its sampled outputs;
+:func:`evalfis` refuses a call that would need more, before starting it."""
+
+
+def _check_num_points(num_points: Any, limit: int = MAX_NUM_POINTS) -> int:
     if isinstance(num_points, bool) or not isinstance(num_points, (int, np.integer)):
         raise ValueError(f"num_points must be an integer >= 2, got {num_points!r}")
     if num_points < 2:
         raise ValueError(f"num_points must be an integer >= 2, got {num_points!r}")
+    if num_points > limit:
+        raise ValueError(
+            f"num_points must be at most {limit:,} (each Mamdani output is sampled at "
+            f"num_points points; MATLAB's default is 101), got {int(num_points):,}"
+        )
     return int(num_points)
+
+
+def _check_mamdani_memory(n: int, num_points: int) -> None:
+    """Refuse up front an evaluation whose sampled outputs would not fit in memory."""
+    need = 4 * 8 * n * num_points  # the aggregate and a few rule grids of (n, num_points)
+    if need > MAX_MAMDANI_BYTES:
+        raise ValueError(
+            f"evaluating {n:,} points of a Mamdani FIS with num_points={num_points:,} needs "
+            f"about {need / 2**30:.1f} GB (limit {MAX_MAMDANI_BYTES / 2**30:.0f} GB); "
+            "evaluate fewer points per call or use a smaller num_points"
+        )
 
 
 def _warn_unfired(plan: _Plan, fired: list[Any], n_points: int) -> None:
@@ -346,8 +374,10 @@ def evalfis(
         For a single-input FIS, shape ``(N,)`` is N points and a scalar is one
         point. Values are not clipped to the input ranges; NaN is rejected.
     num_points : int, default 101
-        Samples of each Mamdani output range (MATLAB's ``NumSamplePoints``);
-        unused by Sugeno systems.
+        Samples of each Mamdani output range (MATLAB's ``NumSamplePoints``),
+        at most :data:`MAX_NUM_POINTS`; a call whose samples would need more
+        than :data:`MAX_MAMDANI_BYTES` is refused before it starts. Unused by
+        Sugeno systems.
     warn_no_rule : bool, default False
         Warn (:class:`NoRuleFiredWarning`) when no rule fires for an output at
         some point; the output is then the middle of its range either way.
@@ -393,6 +423,8 @@ def evalfis(
         row, col = np.argwhere(np.isnan(x))[0]
         raise ValueError(f"inputs must not be NaN; got NaN at point {row}, input {col}")
     n = x.shape[0]
+    if not plan.sugeno:
+        _check_mamdani_memory(n, num_points)
     xs = [np.ascontiguousarray(x[:, j]) for j in range(n_in)]
     with np.errstate(over="ignore"):
         values, fired = _infer(plan, xs, NUMPY, num_points)
@@ -525,7 +557,7 @@ def evalfis_casadi(fis: FIS, inputs: Any, *, num_points: int = DEFAULT_NUM_POINT
     0.125
     """
     plan = _plan_of(fis)
-    num_points = _check_num_points(num_points)
+    num_points = _check_num_points(num_points, MAX_CASADI_NUM_POINTS)
     xs, sym = _casadi_inputs(fis, inputs)
     values, _ = _infer(plan, xs, CASADI, num_points)
     return ca.vertcat(*[sym(v) for v in values])
