@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import json
 import os
+import shutil
+import tempfile
 from dataclasses import fields
 from pathlib import Path
 from types import MappingProxyType
@@ -226,10 +228,15 @@ def _existing(out: Path) -> list[Path]:
 def write_results(
     rep: PaperReproduction, out: str | os.PathLike[str], *, force: bool = False
 ) -> tuple[Path, ...]:
-    """Write the figures, ``report.md`` and ``report.json`` into ``out``.
+    """Write the figures, ``report.md`` and ``report.json`` into ``out``, as a set.
 
-    Every file is written to a temporary file in ``out`` and moved into
-    place with :func:`os.replace`, so a reader never sees a partial file.
+    Every file is first written in full into a staging directory inside
+    ``out`` (same file system); only when all of them are written are they
+    moved into place with :func:`os.replace` (renames, which need no space).
+    A failure while writing (a full disk, an interrupt) removes the staging
+    directory and leaves ``out`` as it was: never new figures beside the
+    previous run's reports. Files in ``out`` that are not outputs are never
+    touched.
 
     Parameters
     ----------
@@ -260,8 +267,14 @@ def write_results(
     contents["report.md"] = to_markdown(rep).encode()
     contents["report.json"] = to_json(rep).encode()
     out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name in FILES:
-        write_atomic(out / name, contents[name], force=force)
-        written.append(out / name)
-    return tuple(written)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    try:
+        for name in FILES:
+            write_atomic(staging / name, contents[name])
+        if not force and (existing := _existing(out)):  # appeared while we worked
+            raise FileExistsError(f"{existing[0]} exists; pass --force to overwrite it")
+        for name in FILES:
+            os.replace(staging / name, out / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return tuple(out / name for name in FILES)

@@ -294,3 +294,35 @@ def test_docstring_examples():
     result = doctest.testmod(paper_module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0
     assert result.failed == 0
+
+
+def test_force_writes_the_set_or_nothing(tmp_path, rep, monkeypatch):
+    import errno
+
+    from controlarm.paper import _render
+    from controlarm.paper._render import write_results
+
+    out = tmp_path / "results"
+    write_results(rep, out)
+    (out / "notes.txt").write_text("not an output")
+    before = _snapshot(out)
+    real = _render.write_atomic
+    calls = []
+
+    def disk_full_at_the_third(path, data, **kw):
+        calls.append(path.name)
+        if len(calls) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, data, **kw)
+
+    monkeypatch.setattr(_render, "write_atomic", disk_full_at_the_third)
+    with pytest.raises(OSError, match="No space left"):
+        write_results(rep, out, force=True)
+    # the previous run's files untouched (not two new figures beside old reports), no staging
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in out.iterdir()) == sorted([*FILES, "notes.txt"])
+    monkeypatch.setattr(_render, "write_atomic", real)
+    written = write_results(rep, out, force=True)
+    assert [p.name for p in written] == list(FILES)
+    assert all((out / n).stat().st_mtime_ns >= before[n][1] for n in FILES)
+    assert (out / "notes.txt").read_text() == "not an output"
