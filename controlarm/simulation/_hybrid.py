@@ -147,6 +147,31 @@ class SampledLoop:
             nstates=self.nstates,
         )
 
+    def sample_function(
+        self, method: str | CVODES | RK4 = "rk4", *, codegen: bool | None = None
+    ) -> ca.Function:
+        """One sample of the loop as a CasADi function: ``(x, r, pa, pc) -> (x_next, y)``.
+
+        ``x`` the loop's state at an instant (arm then controller), ``r`` the
+        references there, ``pa``, ``pc`` the arm's and the controller's
+        parameter vectors (:meth:`param_vectors`); ``y`` the outputs at the
+        instant, ``x_next`` the state at the next one. Its fixed points are the
+        loop's equilibria, and the eigenvalues of ``d x_next / d x`` there say
+        whether it is stable at this sample time (inside the unit circle).
+        With ``codegen=False`` (and RK4) it is differentiable to any order.
+
+        Parameters
+        ----------
+        method : {"rk4", "cvodes"} or RK4 or CVODES
+            How the arm is integrated over the sample (default one RK4 step).
+        codegen : bool, optional
+            As for :func:`controlarm.simulate`.
+        """
+        options = _options(method, None, None, None, None)
+        return _loop_functions(
+            self.arm_block, self.ctrl_block, tuple(self.external), self.dt, options, codegen
+        )[0]
+
     def param_vectors(self, params: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
         """The arm's and the controller's parameter vectors; an unknown key is an error."""
         if params:

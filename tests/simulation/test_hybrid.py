@@ -5,6 +5,7 @@ The reference is a loop stepped by hand: the arm integrated by scipy's
 stepped in plain Python exactly as issue 14 writes it.
 """
 
+import casadi
 import control as ct
 import numpy as np
 import pytest
@@ -158,3 +159,30 @@ def test_what_a_sampled_loop_does_not_take(arm):
     loop = controlarm.closed_loop(arm, ctrl)
     with pytest.raises(ValueError, match="in this process"):
         controlarm.simulate_batch(loop, np.linspace(0, 0.1, 11), 0.1, workers=2)
+
+
+def test_sample_map_fixed_point_and_stability(arm):
+    # the PID's equilibrium q = q_ref, qd = 0, ki z = g(q_ref) is a fixed point of one
+    # sample; stable (eigenvalues inside the unit circle) at 2 ms, not at 30 ms
+    q_ref = np.array([0.5, -0.4, 0.3])
+    x_eq = np.r_[q_ref, np.zeros(3), arm.gravity(q_ref) / np.array(GAINS["ki"])]
+    radius = {}
+    for dt in (0.002, 0.03):
+        loop = controlarm.closed_loop(arm, controlarm.pid(**GAINS, dt=dt))
+        sample = loop.sample_function(controlarm.simulation.RK4(8), codegen=False)
+        pa, pc = loop.param_vectors(None)
+        x = casadi.MX.sym("x", loop.nstates)
+        jac = casadi.Function("jacobian_x", [x], [casadi.jacobian(sample(x, q_ref, pa, pc)[0], x)])
+        x_next = np.asarray(sample(x_eq, q_ref, pa, pc)[0]).ravel()
+        np.testing.assert_allclose(x_next, x_eq, atol=1e-12)
+        radius[dt] = np.abs(np.linalg.eigvals(np.asarray(jac(x_eq)))).max()
+    assert radius[0.002] < 1.0
+    assert radius[0.03] > 1.0
+    # and the simulation says the same: 1 mrad off the equilibrium, back at 2 ms, away at 30 ms
+    x0 = x_eq + np.r_[1e-3, np.zeros(8)]
+    for dt, settles in ((0.002, True), (0.03, False)):
+        loop = controlarm.closed_loop(arm, controlarm.pid(**GAINS, dt=dt))
+        resp = controlarm.simulate(
+            loop, dt * np.arange(round(3 / dt) + 1), q_ref, x0, method="rk4"
+        )
+        assert (np.abs(resp.outputs[:3, -1] - q_ref).max() < 1e-3) == settles
