@@ -201,8 +201,18 @@ class ControllerIOSystem(CasadiIOSystem):
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_options(self, **changes: Any) -> ControllerIOSystem:
-        """The same controller rebuilt with some factory arguments changed."""
-        return self._factory(**changes)
+        """The same controller rebuilt with some factory arguments changed.
+
+        ``dt=`` (a sample time, s) gives the rebuilt controller sampled, as
+        :func:`~controlarm.discretize` does.
+        """
+        dt = changes.pop("dt", None)
+        ctrl = self._factory(**changes)
+        if dt is None:
+            return ctrl
+        from ._discrete import discretize  # the sampled law builds on this module
+
+        return discretize(ctrl, dt)
 
     def smoothed(self, smooth: float) -> ControllerIOSystem:
         """The same controller with its non-smooth parts smoothed (width ``smooth``).

@@ -146,3 +146,12 @@ def test_model_based_controllers_take_a_sample_time():
     assert ctc.input_labels[3] == "qd_ref[0]"
     with pytest.raises(ValueError, match=r"dt = 0\.01 disagrees"):
         controlarm.gravity_compensation(arm, controlarm.pd(1.0, 1.0, n=3, dt=DT), dt=0.01)
+
+
+def test_a_continuous_controller_rebuilt_with_a_sample_time():
+    cont = controlarm.pid(**GAINS, tau_max=30.0)
+    for dt in (0.001, 0.01):
+        sampled = cont.with_options(dt=dt)
+        assert sampled.dt == dt
+        assert sampled.continuous.options == cont.options
+    assert cont.with_options(kp=1.0, dt=0.002).gains["kp"].tolist() == [1.0, 1.0, 1.0]
