@@ -13,7 +13,8 @@ objective or its time budget (``--budget`` times our wall time) runs out.
 Ours is timed twice: compiling everything from scratch (an empty cache),
 then with the compiled code cached, as on every later run.
 
-Run: ``python benchmarks/bench_tune.py [--budget 30]``
+Run: ``python benchmarks/bench_tune.py [--budget 30]``; ``--stages [pd pid fuzzy_pd]``
+prints instead where the time of a default run goes, stage by stage.
 """
 
 from __future__ import annotations
@@ -132,8 +133,34 @@ def run(budget: float) -> list[Row]:
     ]
 
 
+def stages(controllers: list[str], monte_carlo: int) -> None:
+    """Where the time of a default run goes: each controller's stages (TuningResult.timings)
+    and IPOPT's iterations, with the machine's load average, printed as a table."""
+    import os
+
+    from controlarm.tune import tune
+
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    results = [tune(c, monte_carlo=monte_carlo) for c in controllers]
+    keys = sorted({k for r in results for k in r.timings}, key=lambda k: k == "total")
+    print(f"{'stage (s)':<24}" + "".join(f"{r.controller:>10}" for r in results))
+    for k in keys:
+        print(f"{k:<24}" + "".join(f"{r.timings.get(k, 0.0):>10.1f}" for r in results))
+    print(f"{'IPOPT iterations':<24}" + "".join(f"{r.iterations:>10d}" for r in results))
+    print(f"{'requirements hold':<24}" + "".join(f"{r.success!s:>10}" for r in results))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--stages",
+        nargs="*",
+        metavar="CONTROLLER",
+        help="instead: where the time of a default run goes, per stage "
+        "(default controllers pd pid fuzzy_pd)",
+    )
+    parser.add_argument("--monte-carlo", type=int, default=50, help="with --stages")
     parser.add_argument(
         "--budget",
         type=float,
@@ -141,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         help="baseline time budget, in multiples of our wall time",
     )
     args = parser.parse_args(argv)
+    if args.stages is not None:
+        stages(args.stages or ["pd", "pid", "fuzzy_pd"], args.monte_carlo)
+        return 0
     print_table("Tuning: CasADi/IPOPT vs derivative-free search", run(args.budget))
     return 0
 

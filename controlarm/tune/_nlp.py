@@ -36,7 +36,7 @@ from ..blocks._codegen import (
     generated_source,
 )
 from ..simulation._integrators import rk4_step
-from ._equilibrium import newton
+from ._equilibrium import _residual, newton
 from ._gains import GainCoding
 from ._problem import TuningProblem
 from ._verify import scenario_inputs
@@ -44,6 +44,7 @@ from ._verify import scenario_inputs
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
 _CLAMP = 1e3
+_NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,9 +154,13 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     nx, S = block.nstates, len(problem.scenarios)
     n_head = coding.size + (1 if robust_worst else 0)
     xg = ca.MX.sym("x", n_head)  # gains [, epigraph]
-    xe_all = ca.MX.sym("x_eq", nx * S)  # then each scenario's equilibrium
+    n_eq = nx * S if opts.equilibrium == "variable" else 0
+    xe_all = ca.MX.sym("x_eq", n_eq)  # then each scenario's equilibrium, if variables
     x = ca.vertcat(xg, xe_all)
-    eq_slices = tuple(slice(n_head + s * nx, n_head + (s + 1) * nx) for s in range(S))
+    eq_slices = tuple(
+        slice(n_head + s * nx, n_head + (s + 1) * nx) for s in range(S if n_eq else 0)
+    )
+    residual = _residual(block)
     gains = coding.symbolic(x)
     settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
     m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
@@ -164,7 +169,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     saturated = f"{ctrl.name}.tau_max" in slices
     if robust_worst:
         lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
-    lbx, ubx = np.r_[lbx, np.full(nx * S, -np.inf)], np.r_[ubx, np.full(nx * S, np.inf)]
+    lbx, ubx = np.r_[lbx, np.full(n_eq, -np.inf)], np.r_[ubx, np.full(n_eq, np.inf)]
     finals, residuals, equality, merit = [], [], [], []
 
     def add(rows, label, count, *, eq=False, in_merit=True):
@@ -191,16 +196,27 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, N), U)
         xT = X[:, -1]
         finals.append(xT)
-        # for all time: the loop's equilibrium under the final reference, a variable
-        # tied by f(x_eq) = 0, and the state at the end of the window close to it
-        xe = xe_all[s_idx * nx : (s_idx + 1) * nx]
+        # for all time: the loop's equilibrium under the final reference, and the
+        # state at the end of the window close to it
         u_end = ca.DM(U[:, -1])
-        fe = block.rhs(0.0, xe, u_end, P)
-        residuals.append(fe)
+        if opts.equilibrium == "variable":  # a variable tied by f(x_eq) = 0
+            xe = xe_all[s_idx * nx : (s_idx + 1) * nx]
+            fe = block.rhs(0.0, xe, u_end, P)
+            residuals.append(fe)
+        else:  # Newton steps from where the window ends, unrolled in the graph
+            xe = xT
+            for _ in range(_NEWTON_STEPS):
+                fe, Je = residual(xe, u_end, P)
+                xe = xe - ca.solve(Je, fe)
+            fe = None
         amp_max = float(np.max(np.abs(sc.amplitude)))
         sc2 = amp_max**2 + xe**2
         label_s = f" ({sc.name})" if len(problem.scenarios) > 1 else ""
-        add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
+        if fe is not None:
+            add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
+        # (no row asks Newton's residual to vanish: a squared residual has no gradient
+        # where it holds, and IPOPT then stalled at its iteration limit; from within
+        # terminal_tol of rest four steps converge, and the exact check has the last word)
         add(
             (xT - xe) ** 2 / sc2 - opts.terminal_tol**2,
             f"terminal state{label_s}",
@@ -234,6 +250,16 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 add(qe[i] - (1 + margin * req.overshoot / 100), f"overshoot {label}", 1)
             if req.undershoot is not None:
                 add(-pc[i, :].T - margin * req.undershoot / 100, f"undershoot {label}", G)
+            if opts.minimize_settling or req.settling_time is not None:
+                # a settling time exists only if the response settles: for all time,
+                # its equilibrium is inside the band (without this IPOPT found a window
+                # ending near an unstable equilibrium of the default PD, 102 % error)
+                band = margin * req.settling_band
+                add(
+                    ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]),
+                    f"equilibrium in band {label}",
+                    2,
+                )
             if req.rise_time is not None:
                 late = grid >= req.rise_time
                 add(
@@ -251,14 +277,6 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 active = ca.fmax(act, ca.DM(fixed).T)
                 add((active * (pc[i, :] - 1 - band)).T, f"settling {label}", G)
                 add((active * (1 - band - pc[i, :])).T, f"settling {label}", G)
-                # where a settling bound applies, the band holds for all time: the
-                # equilibrium is inside it
-                end = active[:, -1]
-                add(
-                    end * ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]),
-                    f"settling {label}",
-                    2,
-                )
             if not saturated:
                 add((tau[i, cidx] ** 2).T / req.tau_max**2 - 1, f"torque {label}", G)
             if req.steady_state_error is not None:
@@ -279,7 +297,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
     final = ca.Function("final_states", [xg], [ca.vertcat(*finals)])
-    res = ca.vertcat(*residuals)
+    res = ca.vertcat(*residuals) if residuals else ca.MX(0, 1)
     eq_residual = ca.Function(
         "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
     )

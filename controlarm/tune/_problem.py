@@ -260,6 +260,13 @@ class SolverOptions:
         iteration limit on the default PD, with 80 and 250 iterations), so
         that IPOPT cannot win with a response still moving when the window
         ends.
+    equilibrium : {"newton", "variable"}
+        How the NLP knows each scenario's equilibrium: ``"newton"``
+        (default), four Newton steps on the exact Jacobian from the state at
+        the end of the window, unrolled in the expression graph (no extra
+        variables); ``"variable"``, decision variables tied to the gains by
+        equality constraints ``f(x_eq) = 0``, which IPOPT solved worse (see
+        the tuning page).
     horizon_cap : float
         Verification for all time: each scenario is simulated until its
         state is within ``convergence_tol`` of the loop's equilibrium, for at
@@ -286,6 +293,7 @@ class SolverOptions:
     margin: float | None = None
     codegen: bool | None = None
     terminal_tol: float = 1e-2
+    equilibrium: str = "newton"
     horizon_cap: float = 60.0
     convergence_tol: float = 1e-4
 
@@ -313,6 +321,10 @@ class SolverOptions:
         if self.horizon_cap < self.duration:
             raise ValueError(
                 f"horizon_cap must be at least duration, got {self.horizon_cap} < {self.duration}"
+            )
+        if self.equilibrium not in ("newton", "variable"):
+            raise ValueError(
+                f"equilibrium must be 'newton' or 'variable', got {self.equilibrium!r}"
             )
         if not 0 < self.terminal_tol < 0.5:
             raise ValueError(f"terminal_tol must be in (0, 0.5), got {self.terminal_tol!r}")

@@ -166,6 +166,7 @@ def test_the_nlp_equilibrium_is_the_exact_loops():
     from controlarm.tune._nlp import build_nlp
 
     p = small("pid", steady_state_error=0.5)
+    p = replace(p, solver=replace(p.solver, equilibrium="variable"))
     nlp = build_nlp(p)
     gains = {"kp": [60.0], "ki": [30.0], "kd": [8.0]}
     x = nlp.with_equilibria(np.r_[nlp.coding.encode(gains), np.zeros(len(nlp.lbx) - 3)])

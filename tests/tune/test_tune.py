@@ -198,6 +198,8 @@ def test_robust_tuning_over_scenarios_meets_requirements_in_each():
             Scenario(amplitude=(0.5,), initial=(0.2,), arm=heavy, name="payload"),
         ),
         solver=replace(FAST, robust="worst"),
+        # with the payload a PD needs kp > 500 to come to rest inside the 2 % band
+        bounds=Bounds(kp=(1.0, 3000.0), kd=(0.1, 50.0)),
     )
     res = tune(problem, bound=False, monte_carlo=8)
     assert {c.scenario for c in res.checks} == {"nominal", "payload"}
