@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -38,7 +39,8 @@ def as_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
 
 
 def _finite_inputs(U: np.ndarray, block: SymbolicBlock) -> np.ndarray:
-    if U.size and not np.all(np.isfinite(U)):
+    # a sum is cheaper than isfinite over the grid; only a non-finite sum is looked at closely
+    if U.size and not math.isfinite(U.sum()) and not np.all(np.isfinite(U)):
         i, k = (int(v[0]) for v in np.nonzero(~np.isfinite(U)))
         raise ValueError(
             f"inputs must be finite: input {block.inputs[i]!r} is {U[i, k]} at point {k} of "
@@ -82,7 +84,7 @@ def as_state(initial_state: Any, block: SymbolicBlock) -> np.ndarray:
             f"initial_state must have {nx} entries (states {list(block.states)}), got {X0.size}"
         )
     X0 = X0.ravel()
-    if not np.all(np.isfinite(X0)):
+    if not math.isfinite(X0.sum()) and not np.all(np.isfinite(X0)):
         i = int(np.argmax(~np.isfinite(X0)))
         raise ValueError(f"initial_state must be finite: state {block.states[i]!r} is {X0[i]}")
     return X0

@@ -12,10 +12,8 @@ so a long grid stops within milliseconds.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import threading
-from collections.abc import Iterator
 
 __all__ = ["Interrupt", "interruptible"]
 
@@ -27,8 +25,7 @@ class Interrupt:
         self.hit = False
 
 
-@contextlib.contextmanager
-def interruptible() -> Iterator[Interrupt]:
+class interruptible:  # noqa: N801 (used as a context manager, like contextlib's)
     """Notice SIGINT during the block; raise ``KeyboardInterrupt`` at its end if one came.
 
     The previous handler still runs (it raises ``KeyboardInterrupt`` by
@@ -37,26 +34,31 @@ def interruptible() -> Iterator[Interrupt]:
     wrapped. A ``RuntimeError`` raised by the block after an interrupt
     becomes ``KeyboardInterrupt``.
     """
-    state = Interrupt()
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.getsignal(signal.SIGINT)
-    if not callable(previous):
-        yield state
-        return
 
-    def handler(signum, frame):
-        state.hit = True
-        previous(signum, frame)
+    __slots__ = ("_previous", "state")
 
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield state
-    except RuntimeError:
-        if state.hit:
+    def __init__(self) -> None:
+        self.state = Interrupt()
+        self._previous = None
+
+    def __enter__(self) -> Interrupt:
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            if callable(previous):
+                self._previous = previous
+                state = self.state
+
+                def handler(signum, frame):
+                    state.hit = True
+                    previous(signum, frame)
+
+                signal.signal(signal.SIGINT, handler)
+        return self.state
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        if self._previous is None:
+            return False
+        signal.signal(signal.SIGINT, self._previous)
+        if self.state.hit and (kind is None or issubclass(kind, RuntimeError)):
             raise KeyboardInterrupt from None
-        raise
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if state.hit:
-        raise KeyboardInterrupt
+        return False

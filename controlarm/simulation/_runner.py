@@ -171,54 +171,64 @@ class Runner:
 class ChunkedOutputs:
     """The outputs over a grid from compiled maps of a few fixed sizes.
 
-    Full chunks of the largest size read the runner's arrays in place (their
-    rows are contiguous); the tail is copied into scratch arrays of the
-    smallest size that holds it, evaluated, and copied back. The compiled
+    Each call reads the runner's arrays in place and writes the outputs in
+    place (their rows are contiguous): full chunks of the largest size, then
+    the tail as the last rows of the grid by the smallest map that covers it
+    (overlapping the previous chunk, whose rows it computes again to the same
+    values); a grid shorter than the smallest map goes through scratch
+    arrays. Every call is bound once, when the runner is built. The compiled
     functions do not depend on the grid's length, so a new grid compiles
-    nothing and no library or buffer of its size is kept.
+    nothing and no library of its size is kept.
     """
 
     def __init__(self, maps, T, XT, UT, p, YT):
         self.T, self.XT, self.UT, self.YT = T, XT, UT, YT
         N = T.size
-        self.chunk = max(maps)
-        self.full = N // self.chunk
-        self.tail = N - self.full * self.chunk
-        self._full = BoundFunction(maps[self.chunk]) if self.full else None
-        if self._full is not None:
-            self._full.arg(3, p)
-        self._tail = None
-        if self.tail:
-            size = min(n for n in chunk_sizes() if n >= self.tail and n in maps)
-            self._scratch = [np.zeros((size, *a.shape[1:])) for a in (T, XT, UT, YT)]
-            self._tail = BoundFunction(maps[size])
-            for i, a in enumerate(self._scratch[:3]):
-                self._tail.arg(i, a)
-            self._tail.arg(3, p)
-            self._tail.res(0, self._scratch[3])
+        chunk = max(maps)
+        full = N // chunk
+        tail = N - full * chunk
+        self._calls: list[BoundFunction] = []
+        self._scratch: list[np.ndarray] = []
+        for k in range(full):
+            self._calls.append(self._bind(maps[chunk], slice(k * chunk, (k + 1) * chunk), p))
+        if tail:
+            size = min(n for n in chunk_sizes() if n >= tail and n in maps)
+            if size <= N:
+                self._calls.append(self._bind(maps[size], slice(N - size, N), p))
+            else:  # a grid shorter than the smallest map
+                self._scratch = [np.zeros((size, *a.shape[1:])) for a in (T, XT, UT, YT)]
+                f = BoundFunction(maps[size])
+                for i, a in enumerate(self._scratch[:3]):
+                    f.arg(i, a)
+                f.arg(3, p)
+                f.res(0, self._scratch[3])
+                self._tail = f
+
+    def _bind(self, fn, rows: slice, p: np.ndarray) -> BoundFunction:
+        f = BoundFunction(fn)
+        f.arg(0, self.T[rows])
+        f.arg(1, self.XT[rows])
+        f.arg(2, self.UT[rows])
+        f.arg(3, p)
+        f.res(0, self.YT[rows])
+        return f
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in self._scratch) if self._tail is not None else 0
+        return sum(a.nbytes for a in self._scratch)
 
     def eval(self) -> None:
         """Fill ``YT`` from ``T``, ``XT``, ``UT`` and ``p``."""
-        f, c = self._full, self.chunk
-        for k in range(self.full):
-            rows = slice(k * c, (k + 1) * c)
-            f.arg(0, self.T[rows])
-            f.arg(1, self.XT[rows])
-            f.arg(2, self.UT[rows])
-            f.res(0, self.YT[rows])
+        for f in self._calls:
             f.eval()
-        if self._tail is not None:
-            n = self.tail
+        if self._scratch:
+            n = self.T.size
             t, x, u, y = self._scratch
-            t[:n] = self.T[-n:]
-            x[:n] = self.XT[-n:]
-            u[:n] = self.UT[-n:]
+            t[:n] = self.T
+            x[:n] = self.XT
+            u[:n] = self.UT
             self._tail.eval()
-            self.YT[-n:] = y[:n]
+            self.YT[:] = y[:n]
 
 
 class RunnerPool:
