@@ -141,7 +141,8 @@ def page_height(browser: str, page: Path, width: int) -> int:
 
 
 def default_pages(html: Path) -> list[Path]:
-    pages = sorted(p for p in html.glob("*.html") if p.name not in ("genindex.html", "search.html"))
+    skip = ("genindex.html", "search.html")
+    pages = sorted(p for p in html.glob("*.html") if p.name not in skip)
     pages += sorted((html / "auto_examples").glob("*.html"))
     pages += sorted((html / "notebooks").glob("*.html"))
     return [p for p in pages if p.name != "py-modindex.html"]
