@@ -12,9 +12,10 @@ import numpy as np
 
 from ..blocks import SymbolicBlock, compile_system
 from ._hybrid import SampledLoop, simulate_sampled_batch
-from ._inputs import as_grid, as_inputs, as_state, input_segments
+from ._inputs import as_grid, input_segments
 from ._methods import CVODES, method_options
 from ._parallel import Failure, Shipped, run_forked, run_on_executor, shared_array, ship
+from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import RUNNERS, Stack, run_stack
 
 __all__ = ["CHUNK", "STACK", "BatchResponse", "simulate_batch"]
@@ -26,91 +27,6 @@ that each one's error test is at least as strict as alone)."""
 
 CHUNK = 16
 """Stacks per task that :func:`simulate_batch` hands to an executor."""
-
-ERRORS = ("raise", "mask")
-
-
-@dataclass(frozen=True, eq=False)
-class BatchResponse:
-    """Responses of one system to many parameter sets, inputs or initial states.
-
-    Attributes
-    ----------
-    time : ndarray (N,)
-    outputs : ndarray (B, noutputs, N) or None
-        None when the batch kept ``summaries`` instead.
-    states : ndarray (B, nstates, N) or None
-        Only with ``return_states=True`` (and no summary).
-    inputs : ndarray (B, ninputs, N)
-    params : tuple of dict
-        The parameter overrides of each simulation.
-    output_labels, state_labels, input_labels : tuple of str
-    sysname : str
-    errors : tuple of (str or None)
-        Why each simulation failed (``errors="mask"``), None where it did not.
-    failed : ndarray of bool (B,)
-        Which simulations failed (their rows are NaN).
-    summaries : tuple or None
-        With ``summary=``: its value for each simulation (None where it failed).
-
-    Indexing gives the k-th response as a ``control.TimeResponseData``, so
-    :func:`controlarm.step_metrics` and plots take it unchanged.
-    """
-
-    time: np.ndarray
-    outputs: np.ndarray | None
-    states: np.ndarray | None
-    inputs: np.ndarray
-    params: tuple[dict, ...]
-    output_labels: tuple[str, ...]
-    state_labels: tuple[str, ...]
-    input_labels: tuple[str, ...]
-    sysname: str
-    errors: tuple[str | None, ...] = ()
-    summaries: tuple[Any, ...] | None = None
-
-    @property
-    def failed(self) -> np.ndarray:
-        """Which simulations failed (``errors="mask"``); their rows are NaN."""
-        if not self.errors:
-            return np.zeros(len(self), dtype=bool)
-        return np.array([e is not None for e in self.errors], dtype=bool)
-
-    def __len__(self) -> int:
-        return len(self.params)
-
-    def __getitem__(self, k: int) -> ct.TimeResponseData:
-        if self.outputs is None:
-            raise TypeError("this batch kept its summaries, not the responses (summary=...)")
-        k = range(len(self))[k]
-        return ct.TimeResponseData(
-            self.time,
-            self.outputs[k],
-            None if self.states is None else self.states[k],
-            self.inputs[k],
-            params=self.params[k],
-            output_labels=list(self.output_labels),
-            input_labels=list(self.input_labels),
-            state_labels=list(self.state_labels) if self.states is not None else None,
-            sysname=self.sysname,
-            title=f"Input/output response for {self.sysname}",
-        )
-
-    def __iter__(self):
-        return (self[k] for k in range(len(self)))
-
-
-def _batch_size(*sizes: int | None) -> int:
-    given = {s for s in sizes if s is not None}
-    if len(given) > 1:
-        raise ValueError(f"batched arguments disagree on the batch size: {sorted(given)}")
-    size = given.pop() if given else 1
-    if size < 1:
-        raise ValueError(
-            "simulate_batch needs at least one simulation: params, inputs (3-D) or "
-            "initial_state (2-D) has no entries"
-        )
-    return size
 
 
 @dataclass(frozen=True, eq=False)
@@ -384,29 +300,12 @@ def simulate_batch(
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    U_in = np.asarray(inputs, dtype=float)
-    X_in = np.asarray(initial_state, dtype=float)
-    B = _batch_size(
-        None if params is None else len(params),
-        U_in.shape[0] if U_in.ndim == 3 else None,
-        X_in.shape[0] if X_in.ndim == 2 else None,
-    )
-    params = tuple(dict(p) for p in params) if params is not None else ({},) * B
+    B, params, U, U_shared, X0 = batch_arguments(block, N, inputs, initial_state, params)
     P = (
         np.column_stack([block.param_vector(p) for p in params])
         if block.nparams
         else np.zeros((0, B))
     )
-    if U_in.ndim == 3:
-        U = np.stack([as_inputs(u, block, N) for u in U_in])
-        U_shared = None
-    else:
-        U_shared = as_inputs(U_in, block, N)
-        U = np.broadcast_to(U_shared, (B, block.ninputs, N))
-    if X_in.ndim == 2:
-        X0 = np.column_stack([as_state(x, block) for x in X_in])
-    else:
-        X0 = np.repeat(as_state(initial_state, block)[:, None], B, axis=1)
     shared = U_shared is not None
     if shared:
         segments = [input_segments(T, U_shared)] * B
@@ -414,7 +313,7 @@ def simulate_batch(
     else:
         segments = [input_segments(T, u) for u in U]
         per_sim = list(U)
-    batch = _Batch(block, T, options, codegen, per_sim, segments, X0.T, P.T, shared)
+    batch = _Batch(block, T, options, codegen, per_sim, segments, X0, P.T, shared)
     ny, nx = block.noutputs, block.nstates
     starts = range(0, B, STACK)
     job = _Job(return_states, errors == "mask", summary)

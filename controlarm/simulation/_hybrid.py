@@ -43,6 +43,7 @@ from ..blocks._codegen import compile_function
 from ..controllers._discrete import DiscreteController
 from ._inputs import as_grid, as_inputs, as_state
 from ._methods import CVODES, RK4, Method, method_options
+from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import SimulationError
 
 __all__ = [
@@ -417,31 +418,13 @@ def simulate_sampled_batch(
     Each simulation is one call of the same compiled run (nothing is rebuilt
     between them); the results are those of :func:`simulate_sampled`.
     """
-    from ._batch import ERRORS, BatchResponse, _batch_size
-
     if errors not in ERRORS:
         raise ValueError(f"errors must be one of {ERRORS}, got {errors!r}")
     options = _options(method, rtol, atol, None, max_steps)
     T, idx, ts = _prepare(loop, timepts)
     shape = loop._shape()
     N = T.size
-    U_in = np.asarray(inputs, dtype=float)
-    X_in = np.asarray(initial_state, dtype=float)
-    B = _batch_size(
-        None if params is None else len(params),
-        U_in.shape[0] if U_in.ndim == 3 else None,
-        X_in.shape[0] if X_in.ndim == 2 else None,
-    )
-    params = tuple(dict(p) for p in params) if params is not None else ({},) * B
-    if U_in.ndim == 3:
-        U = np.stack([as_inputs(u, shape, N) for u in U_in])
-    else:
-        U = np.broadcast_to(as_inputs(U_in, shape, N), (B, loop.ninputs, N))
-    X0 = (
-        np.stack([as_state(x, shape) for x in X_in])
-        if X_in.ndim == 2
-        else np.repeat(as_state(initial_state, shape)[None], B, axis=0)
-    )
+    B, params, U, _, X0 = batch_arguments(shape, N, inputs, initial_state, params)
     vectors = [loop.param_vectors(p) for p in params]  # every key checked before the work
     run = _run(loop, options, codegen)
     keep = summary is None
