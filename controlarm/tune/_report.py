@@ -120,7 +120,8 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             mc = res.monte_carlo
             horizon = f", whole response over {mc['horizon']:.3g} s" if "horizon" in mc else ""
             out.append(
-                f"Monte Carlo: requirements hold on {100 * mc['fraction']:.0f} % of "
+                f"Monte Carlo: requirements hold on {round(mc['fraction'] * mc['samples'])} "
+                f"({100 * mc['fraction']:.1f} %) of "
                 f"{mc['samples']} arms with parameters varied by +-"
                 f"{100 * mc['variation']:.0f} % (seed {mc['seed']}{horizon})."
             )
