@@ -130,7 +130,7 @@ def _run_stacks(
     keep = job.summary is None
     pad_Y = np.empty((STACK, ny, N))
     pad_X = np.empty((STACK, nx, N)) if job.return_states else None
-    part = _Part(Y, X, [], {})
+    part = _Part(None, None, [], {})  # the signals are in Y and X, not sent back
     for j, c in enumerate(starts):
         stack = batch.stack(c)
         n = min(STACK, B - c)
@@ -179,7 +179,9 @@ def _simulate_chunk(block: Shipped, task: tuple[_Batch, _Job]) -> _Part:
         return _run_stacks(batch, range(0, B, STACK), job)
     Y = np.empty((B, batch.block.noutputs, N))
     X = np.empty((B, batch.block.nstates, N)) if job.return_states else None
-    return _run_stacks(batch, range(0, B, STACK), job, Y, X)
+    part = _run_stacks(batch, range(0, B, STACK), job, Y, X)
+    part.Y, part.X = Y, X  # an executor's task returns its signals
+    return part
 
 
 def simulate_batch(
