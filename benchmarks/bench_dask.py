@@ -143,7 +143,7 @@ def run(arms: int = 100_000) -> list[Row]:
             print(
                 f"  {arms} arms (+-10 %), summary per arm: Dask {arms / t_dask:.0f} arms/s "
                 f"({t_dask:.1f} s), local {arms / t_local:.0f} arms/s ({t_local:.1f} s); "
-                f"{ok} simulated, the rest failed"
+                f"{ok} simulated, {arms - ok} failed"
             )
             rows.append(
                 Row(f"{arms} arms Monte Carlo, Dask", t_dask, t_local, "local forked path")
