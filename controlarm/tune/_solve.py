@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +40,30 @@ _STEP = 0.85  # settling search: each step down asks for 15 % less
 
 def _progress_none(msg: str) -> None:
     """Default progress sink: say nothing."""
+
+
+@contextlib.contextmanager
+def _ctrl_c_sets(recorder: _Recorder) -> Iterator[None]:
+    """While IPOPT runs, a Ctrl-C only sets ``recorder.interrupted``.
+
+    CasADi checks for signals itself while IPOPT evaluates the NLP and turns
+    Python's KeyboardInterrupt into a failed solve ("NonIpopt_Exception_Thrown"),
+    after which the run would go on as if the bound were infeasible. With this
+    handler nothing is raised inside the solver: the iteration callback asks
+    IPOPT to stop at its next iteration, and the tuner stops once it returns.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        recorder.interrupted = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class _Recorder(ca.Callback):
@@ -350,13 +376,13 @@ class _Tuning:
         nlp = self.nlp
         self.recorder.iterations = 0
         p = nlp.parameter(settling, len(self.problem.scenarios), self.margin)
-        with self._timed("IPOPT"):
+        with self._timed("IPOPT"), _ctrl_c_sets(self.recorder):
             try:
                 sol = self.solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
             except KeyboardInterrupt:  # between callbacks
                 self.recorder.interrupted = True
-            if self.recorder.interrupted:
-                raise KeyboardInterrupt
+        if self.recorder.interrupted:
+            raise KeyboardInterrupt
         st = self.solver.stats()
         gv = np.array(sol["g"]).ravel()
         gmax = float(np.max(np.maximum(gv, nlp.lbg - gv))) if self.ng else 0.0

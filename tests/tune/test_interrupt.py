@@ -91,3 +91,38 @@ def test_progress_lines_when_not_a_terminal_and_none_when_quiet():
     sink.finished()
     sink.close()
     assert sink.done == sum(sink.per)
+
+
+def test_a_real_ctrl_c_stops_the_command_with_exit_130(tmp_path):
+    """SIGINT to ``python -m controlarm.tune`` while IPOPT runs: CasADi would turn it
+    into a failed solve and the run would go on; it must stop, say so and exit 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(
+        CONFIG.replace("max_iter = 60", "max_iter = 3000").replace(
+            "settling_iterations = 1", "settling_iterations = 12"
+        )
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "controlarm.tune", "--config", str(cfg)]
+    proc = subprocess.Popen(
+        [*cmd, "--monte-carlo", "0", "--no-bound", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    lines = []
+    for line in proc.stderr:  # wait until the settling search runs IPOPT
+        lines.append(line)
+        if line.strip().startswith("start 1/1"):
+            break
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    rest = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, "".join(lines) + rest
+    assert "interrupted" in rest
+    assert "NOT A TUNED RESULT" in (out / "gains.toml").read_text()
