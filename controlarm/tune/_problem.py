@@ -33,6 +33,7 @@ __all__ = [
 ]
 
 OBJECTIVES = ("itae", "iae", "ise")
+ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
 RENAMED = {"torque_limit": "tau_max"}
 """Settings renamed for one word per thing across the API: old -> new."""
 
@@ -439,6 +440,16 @@ class TuningProblem:
         object.__setattr__(self, "scenarios", tuple(fixed))
         if self.reference not in ("step", "quintic"):
             raise ValueError(f"reference must be 'step' or 'quintic', got {self.reference!r}")
+        if self.anti_windup not in ANTI_WINDUP:
+            raise ValueError(
+                f"anti_windup must be one of {ANTI_WINDUP}, got {self.anti_windup!r}"
+                f"{did_you_mean(str(self.anti_windup), ANTI_WINDUP)}"
+            )
+        if self.gravity_compensation and self.name == "fuzzy_pd":
+            raise ValueError(
+                "gravity_compensation=True is for the pd and pid kinds; the fuzzy PD takes "
+                "no feed-forward (its output gain ku is sized for gravity)"
+            )
         if not self.reference_time > 0:
             raise ValueError(f"reference_time must be positive, got {self.reference_time!r}")
 

@@ -371,3 +371,14 @@ def test_tune_is_the_package_and_the_function():
     assert package.tune is tune
     with pytest.raises(TypeError, match="problem must be a TuningProblem"):
         controlarm.tune(42)
+
+
+def test_structural_options_are_checked_when_the_problem_is_made(capsys):
+    with pytest.raises(ValueError, match=r"anti_windup must be one of .*got 'foo'"):
+        TuningProblem(anti_windup="foo")
+    with pytest.raises(ValueError, match="gravity_compensation=True is for the pd and pid"):
+        TuningProblem(controller="fuzzy_pd", gravity_compensation=True)
+    assert main(["--set", "anti_windup=foo", "--controller", "pid"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "anti_windup must be one of" in err[0]
