@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from ._linalg import solve_spd
+
 __all__ = ["ArmModel", "lagrange_model", "theta_symbols"]
 
 
@@ -92,43 +94,6 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
         ys.append(y)
         absang.append(phi)
     return ca.vertcat(*xs), ca.vertcat(*ys), absang
-
-
-def solve_spd(M: ca.SX, b: ca.SX) -> ca.SX:
-    """``M^-1 b`` for a symmetric positive definite ``M`` by an LDL^T factorisation.
-
-    Written out in SX without pivoting (a positive definite matrix needs
-    none): about ``n^3/6`` operations on the entries of ``M``, each used once,
-    then two triangular solves. ``ca.solve`` of a symbolic matrix expands a
-    QR factorisation with square roots instead, whose expression (and its
-    Jacobian, which CVODES needs compiled) grows much faster with ``n``.
-    """
-    n = M.size1()
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d = d - L[j][k] ** 2 * D[k]
-        D[j] = d
-        for i in range(j + 1, n):
-            v = M[i, j]
-            for k in range(j):
-                v = v - L[i][k] * L[j][k] * D[k]
-            L[i][j] = v / d
-    z = [None] * n  # L z = b
-    for i in range(n):
-        v = b[i]
-        for k in range(i):
-            v = v - L[i][k] * z[k]
-        z[i] = v
-    x = [None] * n  # D L^T x = z
-    for i in reversed(range(n)):
-        v = z[i] / D[i]
-        for k in range(i + 1, n):
-            v = v - L[k][i] * x[k]
-        x[i] = v
-    return ca.vertcat(*x)
 
 
 def finish_model(

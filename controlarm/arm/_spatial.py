@@ -36,7 +36,6 @@ __all__ = [
     "Joint",
     "crba",
     "forward_kinematics",
-    "ldl_solve",
     "point_mass",
     "rnea",
 ]
@@ -258,37 +257,3 @@ def forward_kinematics(joints: Sequence[Joint], q: ca.SX) -> list[tuple[ca.SX, c
         R = R @ E.T
         poses.append((R, p))
     return poses
-
-
-def ldl_solve(M: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve ``M x = b`` for a symmetric positive definite ``M`` by ``L D L'``.
-
-    Written out entry by entry so that the expression grows like ``n^3``
-    (shared subexpressions), never a symbolic inverse.
-    """
-    n = M.size1()
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d = d - L[j][k] * L[j][k] * D[k]
-        D[j] = d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k] * D[k]
-            L[i][j] = s / d
-    y = [None] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - L[i][k] * y[k]
-        y[i] = s
-    x = [None] * n
-    for i in range(n - 1, -1, -1):
-        s = y[i] / D[i]
-        for k in range(i + 1, n):
-            s = s - L[k][i] * x[k]
-        x[i] = s
-    return ca.vertcat(*x)

@@ -24,7 +24,8 @@ from .._typing import ArrayLike
 from .._validation import did_you_mean
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._lagrange import ArmModel
-from ._spatial import Body, crba, forward_kinematics, ldl_solve, point_mass, rnea
+from ._linalg import solve_spd
+from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
 from ._system import PlanarArm, arm_labels
 from ._urdf import UrdfChain, UrdfError, read_urdf
 
@@ -140,7 +141,7 @@ def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
     g = rnea(joints, inertias, q, zero, zero, theta["g"])
     h = rnea(joints, inertias, q, qd, zero, theta["g"])
     friction = theta["b"] * qd
-    acc = ldl_solve(M, tau - h - friction)
+    acc = solve_spd(M, tau - h - friction)
     poses = forward_kinematics(joints, q)
     Rt = chain.tip_offset[:3, :3]
     tip_R = poses[-1][0] @ ca.DM(Rt)

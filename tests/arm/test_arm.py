@@ -265,7 +265,7 @@ def test_payload_adds_tip_mass():
 def test_solve_spd_is_a_linear_solve():
     import casadi as ca
 
-    from controlarm.arm._lagrange import solve_spd
+    from controlarm.arm._linalg import solve_spd
 
     rng = np.random.default_rng(7)
     for n in (1, 2, 4, 9):
