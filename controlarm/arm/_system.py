@@ -34,15 +34,24 @@ def arm_labels(n: int) -> dict[str, list[str]]:
     }
 
 
-def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
+def arm_block(
+    model: ArmModel,
+    theta: dict[str, ca.SX],
+    defaults: dict[str, np.ndarray],
+    *,
+    name: str,
+    doc: str,
+    docs: dict[str, str],
+    bounds: dict[str, tuple[float, bool]],
+) -> SymbolicBlock:
+    """The block of an arm model: states ``q``, ``qd``, inputs ``tau``, outputs the states,
+    parameters ``theta`` (the model's physical parameters, keyed as its derivation)."""
     n = model.n
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", 2 * n)
     tau = ca.SX.sym("tau", n)
-    theta = theta_symbols(n)
-    th = ca.vertcat(*theta.values())
     q, qd = x[:n], x[n:]
-    qdd = model.forward_dynamics(q, qd, tau, th)
+    qdd = model.forward_dynamics(q, qd, tau, ca.vertcat(*theta.values()))
     labels = arm_labels(n)
     return SymbolicBlock.from_expressions(
         name,
@@ -50,15 +59,27 @@ def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
         x=x,
         u=tau,
         p=theta,
-        defaults=params.as_vectors(),
+        defaults=defaults,
         xdot=ca.vertcat(qd, qdd),
         y=x,
         inputs=labels["tau"],
         outputs=labels["q"] + labels["qd"],
         states=labels["q"] + labels["qd"],
+        docs=docs,
+        bounds=bounds,
+        doc=doc,
+    )
+
+
+def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
+    return arm_block(
+        model,
+        theta_symbols(model.n),
+        params.as_vectors(),
+        name=name,
+        doc=f"{model.n}-link planar arm ({model.kind} model)",
         docs=_PARAM_DOCS,
         bounds=PARAM_BOUNDS,
-        doc=f"{n}-link planar arm ({model.kind} model)",
     )
 
 

@@ -26,7 +26,7 @@ from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._lagrange import ArmModel
 from ._linalg import solve_spd
 from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
-from ._system import PlanarArm, arm_labels
+from ._system import PlanarArm, arm_block
 from ._urdf import UrdfChain, UrdfError, read_urdf
 
 __all__ = ["UrdfArm", "UrdfError", "sample_urdf", "urdf_arm", "urdf_model"]
@@ -187,29 +187,14 @@ def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
 def _arm_block(
     model: ArmModel, defaults: dict[str, np.ndarray], name: str, doc: str
 ) -> SymbolicBlock:
-    n = model.n
-    t = ca.SX.sym("t")
-    x = ca.SX.sym("x", 2 * n)
-    tau = ca.SX.sym("tau", n)
-    theta = theta_symbols(n)
-    q, qd = x[:n], x[n:]
-    qdd = model.forward_dynamics(q, qd, tau, ca.vertcat(*theta.values()))
-    labels = arm_labels(n)
-    return SymbolicBlock.from_expressions(
-        name,
-        t=t,
-        x=x,
-        u=tau,
-        p=theta,
-        defaults=defaults,
-        xdot=ca.vertcat(qd, qdd),
-        y=x,
-        inputs=labels["tau"],
-        outputs=labels["q"] + labels["qd"],
-        states=labels["q"] + labels["qd"],
+    return arm_block(
+        model,
+        theta_symbols(model.n),
+        defaults,
+        name=name,
+        doc=doc,
         docs=_PARAM_DOCS,
         bounds={"m": (0.0, True), "b": (0.0, False), "payload": (0.0, False)},
-        doc=doc,
     )
 
 
