@@ -21,6 +21,7 @@ from ..controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
     default_ku,
+    discretize,
     fuzzy_pd,
     gravity_compensation,
     pd,
@@ -72,21 +73,36 @@ def _feedforward(problem: TuningProblem) -> ArmParams | None:
     return problem.arm if problem.gravity_compensation else None
 
 
+def _sampled(problem: TuningProblem, ctrl: ControllerIOSystem) -> ControllerIOSystem:
+    """The controller at the problem's sample time (itself when continuous)."""
+    return ctrl if problem.sample_time is None else discretize(ctrl, problem.sample_time)
+
+
 def _build_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
     lim = problem.requirements.tau_max
-    return pd(g["kp"], g["kd"], tau_max=lim, arm=_feedforward(problem), smooth=smooth)
+    ctrl = pd(
+        g["kp"],
+        g["kd"],
+        tau_max=lim,
+        arm=_feedforward(problem),
+        derivative=problem.derivative,
+        smooth=smooth,
+    )
+    return _sampled(problem, ctrl)
 
 
 def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
-    return pid(
+    ctrl = pid(
         g["kp"],
         g["ki"],
         g["kd"],
         tau_max=problem.requirements.tau_max,
         anti_windup=problem.anti_windup,
         arm=_feedforward(problem),
+        derivative=problem.derivative,
         smooth=smooth,
     )
+    return _sampled(problem, ctrl)
 
 
 def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
@@ -94,7 +110,7 @@ def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> Controll
         g["kp"], g["kd"], ku=g["ku"], tau_max=problem.requirements.tau_max, smooth=smooth
     )
     arm = _feedforward(problem)
-    return ctrl if arm is None else gravity_compensation(arm, ctrl)
+    return _sampled(problem, ctrl if arm is None else gravity_compensation(arm, ctrl))
 
 
 def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:

@@ -21,6 +21,7 @@ from .._validation import did_you_mean
 from ..arm import ArmParams
 from ..blocks import CasadiIOSystem
 from ..controllers import ControllerIOSystem
+from ..controllers._discrete import check_dt
 from ._gains import GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, renamed_kind_message
 
@@ -34,6 +35,7 @@ __all__ = [
 
 OBJECTIVES = ("itae", "iae", "ise")
 ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
+DERIVATIVE = ("measurement", "error")  # as the pd and pid factories take
 RENAMED = {"torque_limit": "tau_max"}
 """Settings renamed for one word per thing across the API: old -> new."""
 
@@ -369,6 +371,16 @@ class TuningProblem:
         over ``reference_time`` (the requirements still refer to the step).
     reference_time : float
         Duration of the quintic move, s.
+    derivative : {"measurement", "error"}
+        Where the PD and PID kinds take their derivative: ``-kd qd`` on the
+        measurement (default; no kick on a step), or ``kd s / (T_f s + 1)``
+        on the error (``T_f`` = 10 ms), which a PID needs to track a moving
+        reference without lag (kinds pd and pid only).
+    sample_time : float, optional
+        Sample time of the controller, s (None, the default: continuous
+        time). The kinds are built with ``dt=sample_time`` (forward-Euler
+        integrator, the torque held between samples) for tuning and
+        verification alike.
     tunable : tuple of str, optional
         The controller parameters to tune (keys without the block name, one
         value per link, each with bounds in ``bounds``). Default: the kind's
@@ -395,6 +407,8 @@ class TuningProblem:
     anti_windup: str = "conditional"
     reference: str = "step"
     reference_time: float = 1.0
+    derivative: str = "measurement"
+    sample_time: float | None = None
     tunable: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
@@ -452,6 +466,25 @@ class TuningProblem:
             )
         if not self.reference_time > 0:
             raise ValueError(f"reference_time must be positive, got {self.reference_time!r}")
+        if self.derivative not in DERIVATIVE:
+            raise ValueError(
+                f"derivative must be one of {DERIVATIVE}, got {self.derivative!r}"
+                f"{did_you_mean(str(self.derivative), DERIVATIVE)}"
+            )
+        if self.derivative != "measurement" and self.name == "fuzzy_pd":
+            raise ValueError(
+                "derivative='error' is for the pd and pid kinds; the fuzzy PD's inputs are "
+                "the error and the joint velocity"
+            )
+        if self.sample_time is not None:
+            try:
+                dt = check_dt(self.sample_time)
+            except ValueError:
+                raise ValueError(
+                    "sample_time (the controller's sample time, s) must be a positive finite "
+                    f"number or None, got {self.sample_time!r}"
+                ) from None
+            object.__setattr__(self, "sample_time", dt)
 
     def _check_system(self, n: int) -> None:
         sys = self.controller
@@ -614,7 +647,8 @@ class TuningProblem:
         array ``[[scenarios]]`` (keys of :class:`Scenario`, plus ``payload``
         and ``mass_scale`` of the scenario's arm) and top-level keys
         ``controller``, ``gravity_compensation``, ``anti_windup``,
-        ``reference``, ``reference_time``. ``controller`` overrides the
+        ``reference``, ``reference_time``, ``derivative``, ``sample_time``.
+        ``controller`` overrides the
         file's (they must agree if both are given).
 
         Raises
@@ -656,7 +690,15 @@ class TuningProblem:
 
 
 _SECTIONS = ("arm", "requirements", "bounds", "solver")
-_TOP = ("controller", "gravity_compensation", "anti_windup", "reference", "reference_time")
+_TOP = (
+    "controller",
+    "gravity_compensation",
+    "anti_windup",
+    "reference",
+    "reference_time",
+    "derivative",
+    "sample_time",
+)
 _SCENARIO_ARM = ("payload", "mass_scale")
 
 
