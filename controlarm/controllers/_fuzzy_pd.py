@@ -7,7 +7,7 @@ import numpy as np
 
 from .._typing import ArmLike, PerLink
 from .._validation import as_per_link, renamed_keywords
-from ..arm import ArmParams, PlanarArm
+from ..arm import ArmParams, PlanarArm, UrdfArm
 from ..blocks._ops import clip
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
@@ -16,28 +16,142 @@ from ._discrete import DiscreteController, discretize
 __all__ = ["default_ku", "fuzzy_pd"]
 
 
+#: Gravity torques of a URDF arm are sampled at this many random poses in its joint range
+#: (seeded: the same default on every run), then refined by a bounded local search.
+_KU_SAMPLES = 4096
+#: The planar default's margin over the largest gravity torque (see :func:`default_ku`).
+_KU_MARGIN = 4.0
+
+
+def _joint_box(arm: UrdfArm) -> tuple[np.ndarray, np.ndarray]:
+    """The joint range searched for the worst gravity torque: the URDF's limits.
+
+    A revolute joint without limits (a continuous joint) spans one turn,
+    ``[-pi, pi]`` (gravity is periodic in it); a prismatic joint without a
+    finite limit is taken at 0 on that side.
+    """
+    lower, upper = arm.lower.astype(float), arm.upper.astype(float)
+    revolute = np.array([j.kind == "revolute" for j in arm.chain.joints])
+    open_lo, open_hi = ~np.isfinite(lower), ~np.isfinite(upper)
+    lower[open_lo] = np.where(revolute[open_lo], -np.pi, 0.0)
+    upper[open_hi] = np.where(revolute[open_hi], np.pi, 0.0)
+    return lower, np.maximum(lower, upper)
+
+
+def _gravity_envelope(arm: UrdfArm, *, samples: int = _KU_SAMPLES, seed: int = 0) -> np.ndarray:
+    """The largest gravity torque ``max_q |g_i(q)|`` of each joint over its range, N m.
+
+    ``g(q)`` is the arm's own :meth:`~controlarm.UrdfArm.gravity` (its
+    masses, payload and gravity vector as built). It is evaluated at the zero
+    pose (clipped into the range), the middle of the range and ``samples``
+    seeded uniform random poses in the box of :func:`_joint_box`; from the
+    worst sample of each joint a bounded quasi-Newton search (L-BFGS-B, the
+    gradient from CasADi) climbs to the local maximum. On the paper's arm
+    this finds the stretched pose exactly; on ``arm6`` and ``arm7`` the
+    refinement adds under 1 % to the best sample.
+    """
+    from scipy.optimize import minimize
+
+    n = arm.n_links
+    lower, upper = _joint_box(arm)
+    rng = np.random.default_rng(seed)
+    Q = np.vstack(
+        [
+            np.clip(np.zeros(n), lower, upper),
+            (lower + upper) / 2,
+            lower + (upper - lower) * rng.random((samples, n)),
+        ]
+    )
+    G = np.asarray(arm.gravity(Q)).reshape(len(Q), n)
+    q = ca.SX.sym("q", n)
+    g = arm.model.gravity(q, ca.DM(arm.theta))
+    fun = ca.Function("g_and_jacobian", [q], [g, ca.jacobian(g, q)])
+    best = np.abs(G).max(axis=0)
+    for i in range(n):
+        k = int(np.argmax(np.abs(G[:, i])))
+        sign = 1.0 if G[k, i] >= 0 else -1.0
+
+        def negative(x: np.ndarray, i: int = i, sign: float = sign) -> tuple[float, np.ndarray]:
+            gi, J = fun(x)
+            return -sign * float(gi[i]), -sign * np.asarray(J[i, :]).ravel()
+
+        res = minimize(
+            negative,
+            Q[k],
+            jac=True,
+            method="L-BFGS-B",
+            bounds=list(zip(lower, upper, strict=True)),
+        )
+        best[i] = max(best[i], abs(float(res.fun)))
+    return best
+
+
+def _urdf_ku(arm: UrdfArm) -> np.ndarray:
+    G = _gravity_envelope(arm)
+    carried = np.maximum.accumulate(G[::-1])[::-1]  # max over the joint and those beyond it
+    ku = np.minimum(_KU_MARGIN * carried, arm.effort_limit)
+    unloaded = ~(carried > 1e-9 * max(1.0, float(G.max())))
+    for i in np.flatnonzero(unloaded):
+        if not np.isfinite(arm.effort_limit[i]):
+            raise ValueError(
+                f"give ku: gravity never loads joint {arm.joint_names[i]!r} or those beyond it "
+                "and the URDF gives it no effort limit, so there is nothing to size its "
+                "default output gain from"
+            )
+        ku[i] = arm.effort_limit[i]
+    return ku
+
+
 @renamed_keywords(params="arm")
-def default_ku(arm: ArmLike | None = None) -> np.ndarray:
+def default_ku(arm: ArmLike | UrdfArm | None = None) -> np.ndarray:
     """Default output gain: four times the largest gravity torque of each joint, N m.
 
-    The largest ``|g_i(q)|`` is reached with the arm stretched horizontally
-    (every link's mass at its farthest), ``g_i = g sum_{k >= i} m_k
-    (L_i + ... + L_k)``. With the error input saturated and the arm at rest
-    the paper's FIS gives 0.5, so ``ku = 2 max|g_i|`` is the smallest gain
-    that holds the arm against gravity in its worst pose, and it could not
-    lift it from there. The default is twice that: holding the worst pose
-    takes half of the available torque, the other half accelerates. For
-    Table 2 this is (117.72, 58.86, 19.62) N m.
+    **Planar arm.** The largest ``|g_i(q)|`` is reached with the arm
+    stretched horizontally (every link's mass at its farthest), ``g_i = g
+    sum_{k >= i} m_k (L_i + ... + L_k)``. With the error input saturated and
+    the arm at rest the paper's FIS gives 0.5, so ``ku = 2 max|g_i|`` is the
+    smallest gain that holds the arm against gravity in its worst pose, and
+    it could not lift it from there. The default is twice that: holding the
+    worst pose takes half of the available torque, the other half
+    accelerates. For Table 2 this is (117.72, 58.86, 19.62) N m.
+
+    **URDF arm** (:func:`~controlarm.urdf_arm`). The same margin over the
+    largest gravity torque ``G_i = max |g_i(q)|`` over the joint's URDF range,
+    found numerically from the arm's own ``gravity(q)``: 4096 seeded random
+    poses in the joint limits (plus the zero pose), each joint's worst one
+    refined by a bounded local search (continuous joints span one turn).
+    Then, in this order:
+
+    * a joint moves every joint beyond it, so its gain is at least theirs:
+      ``ku_i = 4 max_{k >= i} G_k``. This leaves a chain whose gravity
+      torques fall towards the tip (the planar arm) unchanged, and gives a
+      base joint about a vertical axis, which gravity never loads, the gain
+      of the shoulder it carries;
+    * not above the URDF's effort limit: ``ku_i = min(ku_i, effort_i)``
+      (where the limit is below ``2 G_i`` the arm cannot be held in its
+      worst pose, as the motor cannot);
+    * a joint that no gravity torque reaches, at it or beyond it (gravity
+      off, or a last joint rolling about a vertical axis), gets its effort
+      limit; without one, this raises ``ValueError``: give ``ku``.
+
+    For the ``planar3`` URDF (the paper's arm, effort limits 100 N m) this is
+    (100, 58.86, 19.62) N m.
 
     Parameters
     ----------
-    arm : PlanarArm or ArmParams, optional
+    arm : PlanarArm, UrdfArm or ArmParams, optional
         The arm (default Table 2).
 
     Returns
     -------
     ndarray (n,)
         Output gain per link, N m.
+
+    Raises
+    ------
+    ValueError
+        For a URDF arm with a joint that gravity does not load and that has
+        no effort limit.
 
     Examples
     --------
@@ -46,7 +160,12 @@ def default_ku(arm: ArmLike | None = None) -> np.ndarray:
     [117.72, 58.86, 19.62]
     >>> controlarm.default_ku(controlarm.planar_arm()).round(2).tolist()
     [117.72, 58.86, 19.62]
+    >>> urdf = controlarm.urdf_arm(controlarm.arm.sample_urdf("planar3"))
+    >>> controlarm.default_ku(urdf).round(2).tolist()
+    [100.0, 58.86, 19.62]
     """
+    if isinstance(arm, UrdfArm):
+        return _urdf_ku(arm)
     if arm is None:
         p = ArmParams.paper()
     elif isinstance(arm, PlanarArm):
@@ -54,13 +173,16 @@ def default_ku(arm: ArmLike | None = None) -> np.ndarray:
     elif isinstance(arm, ArmParams):
         p = arm
     else:
-        raise TypeError(f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__}")
+        raise TypeError(
+            f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__} "
+            "(a UrdfArm is accepted too)"
+        )
     m = np.array(p.masses, float)
     m[-1] += p.payload
     L = np.array(p.lengths, float)
     n = len(L)
     reach = np.array([[L[i : k + 1].sum() if k >= i else 0.0 for k in range(n)] for i in range(n)])
-    return 4.0 * abs(p.gravity) * reach @ m
+    return _KU_MARGIN * abs(p.gravity) * reach @ m
 
 
 def fuzzy_pd(
@@ -101,7 +223,8 @@ def fuzzy_pd(
     * ``ku``, the output gain: the FIS gives at most 1 N m, which cannot hold
       the 29 N m of gravity at link 1. The default is :func:`default_ku`,
       four times the largest gravity torque of each joint (twice the
-      smallest gain that holds the arm in its worst pose).
+      smallest gain that holds the arm in its worst pose); for a URDF arm
+      over its joint range, and not above its effort limits.
     * ``clip_inputs`` (on by default): MATLAB's ``evalfis`` does not clip
       inputs, and outside [-2, 2] the paper's triangles fire no rule, so with
       ``kp = 20`` an error above 0.1 rad would give the mid-range output 0.
@@ -115,17 +238,18 @@ def fuzzy_pd(
     fis : FIS, optional
         Any FIS with two inputs and one output (default the paper's).
     n : int, optional
-        Number of links when the gains are scalars.
+        Number of links when the gains are scalars (default the number of
+        joints of ``arm`` when it is given).
     name : str
         Block name; parameters ``"<name>.kp"``, ``"<name>.kd"``, ``"<name>.ku"``
         (and ``"<name>.tau_max"``).
     clip_inputs : bool
     tau_max : float or sequence, optional
         Torque limit per joint, N m.
-    arm : PlanarArm or ArmParams, optional
-        The arm whose gravity sets the default ``ku`` (default Table 2); it
-        is not a feed-forward (:func:`~controlarm.gravity_compensation`
-        takes pd and pid only).
+    arm : PlanarArm, UrdfArm or ArmParams, optional
+        The arm whose gravity (and, for a URDF arm, effort limits) sets the
+        default ``ku`` (default Table 2); it is not a feed-forward
+        (:func:`~controlarm.gravity_compensation` takes pd and pid only).
     smooth : float
         Smoothing width of the clipping (optimisers only).
     dt : float, optional
@@ -157,6 +281,8 @@ def fuzzy_pd(
             f"fis must have two inputs and one output, got {len(fis.inputs)} and "
             f"{len(fis.outputs)}"
         )
+    if n is None and arm is not None and all(np.ndim(v) == 0 for v in (kp, kd, ku)):
+        n = arm.n_links
     n = link_count(n, kp=kp, kd=kd, ku=ku)
     if ku is None:
         ku_default = default_ku(arm)
