@@ -7,7 +7,7 @@ not depend on the simulator it feeds.
 * :func:`audit_model` (:class:`AuditResult`): is a model a valid mechanical
   system (``M`` symmetric positive definite, ``dM/dt - 2C`` skew-symmetric,
   energy conserved without input and friction)?
-* :func:`open_loop_response` and :func:`plot_open_loop`: the arm released at
+* :func:`open_loop_response` and :func:`plot_open_loop`: an arm (planar or URDF) released at
   rest with zero torque (the paper's Figure 3).
 """
 

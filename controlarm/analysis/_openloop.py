@@ -1,4 +1,4 @@
-"""The open-loop response of the paper's Figure 3."""
+"""The open-loop response of the paper's Figure 3, for any arm model."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 
 from .._typing import ArmLike, PerLink
 from .._validation import renamed_keywords
-from ..arm import ArmParams, PlanarArm, planar_arm
+from ..arm import ArmParams, PlanarArm, UrdfArm, planar_arm
 from ..simulation import simulate
 
 if TYPE_CHECKING:
@@ -20,7 +20,7 @@ __all__ = ["open_loop_response", "plot_open_loop"]
 
 @renamed_keywords(params="arm")
 def open_loop_response(
-    arm: ArmLike | None = None,
+    arm: ArmLike | UrdfArm | None = None,
     *,
     duration: float = 5.0,
     dt: float = 0.001,
@@ -28,17 +28,25 @@ def open_loop_response(
 ) -> ct.TimeResponseData:
     """Release the arm at rest with zero torque and let it fall (Figure 3).
 
+    The arm moves under gravity alone, with its own joint damping (none for
+    the planar arm unless its :class:`~controlarm.ArmParams` has friction):
+    without damping its energy :meth:`~controlarm.UrdfArm.energy` stays
+    constant, which is how the tests check it. Joint limits are not
+    modelled: a URDF arm falls through them as through no stop.
+
     Parameters
     ----------
-    arm : PlanarArm or ArmParams, optional
-        The arm (a system from :func:`controlarm.planar_arm`, simulated as it
-        is, or its parameters); default Table 2.
+    arm : PlanarArm, UrdfArm or ArmParams, optional
+        The arm (a system from :func:`controlarm.planar_arm` or
+        :func:`controlarm.urdf_arm`, simulated as it is, with the parameters
+        it was built with, or a planar arm's parameters); default Table 2.
     duration : float
         Simulated time, s.
     dt : float
         Output grid spacing, s.
     initial_angles : float or array_like
-        Joint angles at release, rad (default 0: the arm horizontal).
+        Joint positions at release, rad (m for a prismatic joint); default 0:
+        the planar arm horizontal, a URDF arm at its zero pose.
 
     Returns
     -------
@@ -51,17 +59,33 @@ def open_loop_response(
     >>> resp = open_loop_response(duration=1.0, dt=0.01)
     >>> resp.outputs.shape
     (6, 101)
+    >>> import controlarm
+    >>> arm6 = controlarm.urdf_arm(controlarm.arm.sample_urdf("arm6"))
+    >>> resp = open_loop_response(arm6, duration=0.5, dt=0.01)
+    >>> resp.output_labels[:2], resp.outputs.shape
+    (['q[0]', 'q[1]'], (12, 51))
     """
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration}")
     if not (np.isfinite(dt) and 0 < dt <= duration):
         raise ValueError(f"dt must be in (0, duration], got {dt}")
-    if not isinstance(arm, PlanarArm):
+    if not isinstance(arm, PlanarArm | UrdfArm):
         if arm is not None and not isinstance(arm, ArmParams):
-            raise TypeError(f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__}")
+            raise TypeError(
+                f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__} "
+                "(a UrdfArm is accepted too)"
+            )
         arm = planar_arm(arm)
     n = arm.n_links
-    q0 = np.broadcast_to(np.asarray(initial_angles, dtype=float), (n,))
+    try:
+        q0 = np.broadcast_to(np.asarray(initial_angles, dtype=float), (n,))
+    except ValueError:
+        raise ValueError(
+            f"initial_angles must be a number or {n} numbers (one per joint), "
+            f"got {np.shape(initial_angles)}"
+        ) from None
+    if not np.all(np.isfinite(q0)):
+        raise ValueError(f"initial_angles must be finite, got {q0.tolist()}")
     timepts = np.linspace(0.0, duration, round(duration / dt) + 1)
     return simulate(arm, timepts, 0.0, np.concatenate([q0, np.zeros(n)]))
 
