@@ -31,6 +31,7 @@ from ._cli import main
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._problem import Bounds, Requirements, Scenario, SolverOptions, TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
+from ._sampled import SampleTimeStudy, sample_time_study
 from ._solve import tune
 from ._verify import verify
 
@@ -42,6 +43,7 @@ __all__ = [
     "MinimumTime",
     "RequirementCheck",
     "Requirements",
+    "SampleTimeStudy",
     "Scenario",
     "SolverOptions",
     "TuningProblem",
@@ -49,6 +51,7 @@ __all__ = [
     "TuningRun",
     "main",
     "minimum_time",
+    "sample_time_study",
     "tune",
     "verify",
 ]

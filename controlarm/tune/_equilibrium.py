@@ -10,6 +10,19 @@ real part) and reports the slowest time constant ``1 / min(-Re lambda)``.
 The verification then simulates until the state is within a stated
 tolerance of the equilibrium (see :func:`converged_at`), up to a stated cap.
 
+A sampled-data loop (:class:`~controlarm.SampledLoop`: the controller's law
+updated every ``dt``, its torque held, the arm integrated in between) is a
+map from one sample instant to the next, ``x_{k+1} = F(x_k)``. Its rest
+point is a fixed point of ``F`` (a damped Newton on ``F(x) - x`` with the
+exact Jacobian ``dF/dx - I``), it is locally exponentially stable when every
+eigenvalue of ``dF/dx`` lies inside the unit circle, ``|lambda| < 1``, and
+its slowest time constant is ``-dt / ln max |lambda|``. ``F`` integrates the
+arm over the sample with RK4 steps of at most 0.5 ms (between instants the
+arm runs open loop with the torque held: smooth, its linearisation at rest
+has frequencies of a few rad/s, so the map's Jacobian is exact to far below
+the tolerances here); a fixed point does not depend on the integrator at all
+(the arm is at rest with ``tau = g(q)`` held), see :class:`LoopRest`.
+
 For a PD the equilibrium is ``kp e = g(q)`` (a static error that holds
 gravity); for a PID with working integral action ``e = 0`` with the
 integrator state holding gravity, ``ki z = g(q_ref)``.
@@ -20,17 +33,23 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..blocks import SymbolicBlock
+from ..blocks import SymbolicBlock, compile_system
+from ..simulation import RK4
+from ..simulation._hybrid import SampledLoop
 
 __all__ = [
     "Equilibrium",
+    "LoopRest",
     "converged_at",
     "distance",
     "find_equilibrium",
+    "fixed_point_residual",
+    "map_substeps",
     "newton",
     "slowest_time_constant",
     "state_scale",
@@ -39,6 +58,7 @@ __all__ = [
 _NEWTON_ITER = 60
 _RESIDUAL_TOL = 1e-10  # on the state derivative (rad/s, rad/s^2, ...)
 _STABLE = -1e-9  # a real part above this is not exponential stability
+_MAP_STEP = 5e-4  # longest RK4 step of the per-sample map of a sampled loop, s
 
 
 @dataclass(frozen=True)
@@ -57,12 +77,16 @@ class Equilibrium:
     error_percent : tuple of float
         ``|error|`` in % of the step, per link (the steady-state error).
     eigenvalues : tuple of complex
-        Of the exact Jacobian ``df/dx`` at the equilibrium.
+        Of the exact Jacobian ``df/dx`` at the equilibrium; for a sampled
+        loop (``sample_time`` set) of the per-sample map's ``dF/dx`` at its
+        fixed point (multipliers: stable inside the unit circle).
     stable : bool
-        Every eigenvalue has a negative real part (below -1e-9 1/s).
+        Every eigenvalue has a negative real part (below -1e-9 1/s); for a
+        sampled loop every ``|lambda| < 1`` (``ln |lambda| / dt`` below
+        -1e-9 1/s).
     time_constant : float
-        Slowest closed-loop time constant ``1 / min(-Re lambda)``, s (inf
-        when not stable).
+        Slowest closed-loop time constant ``1 / min(-Re lambda)``, s, or
+        ``-dt / ln max |lambda|`` for a sampled loop (inf when not stable).
     converged_at : float
         Time from which the simulated state stays within ``tolerance`` of
         the equilibrium, s (inf: not by ``horizon``).
@@ -75,6 +99,8 @@ class Equilibrium:
     message : str
         Empty when the loop converges to a stable equilibrium; else what
         is wrong, in one sentence.
+    sample_time : float or None
+        The controller's sample time, s (None: a continuous-time loop).
     """
 
     scenario: str
@@ -90,6 +116,7 @@ class Equilibrium:
     cap: float
     tolerance: float
     message: str
+    sample_time: float | None = None
 
     @property
     def converged(self) -> bool:
@@ -117,6 +144,7 @@ class Equilibrium:
             "cap": self.cap,
             "tolerance": self.tolerance,
             "message": self.message,
+            "sample_time": self.sample_time,
         }
 
 
@@ -130,8 +158,15 @@ def _residual(block: SymbolicBlock) -> ca.Function:
     return ca.Function("equilibrium_residual", [x, u, p], [f, ca.jacobian(f, x)])
 
 
-def newton(F: ca.Function, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray | None:
-    """Damped Newton on ``F(x, u, p)[0] = 0`` from ``x`` (None: no root reached)."""
+def newton(
+    F: ca.Function,
+    x: np.ndarray,
+    u: np.ndarray,
+    p: np.ndarray,
+    tol: float = _RESIDUAL_TOL,
+) -> np.ndarray | None:
+    """Damped Newton on ``F(x, u, p)[0] = 0`` from ``x`` (None: no root reached);
+    converged when ``|F| <= tol``."""
 
     def res(z):
         f, J = F(z, u, p)
@@ -142,7 +177,7 @@ def newton(F: ca.Function, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.nd
         nf = np.linalg.norm(f)
         if not np.isfinite(nf):
             return None
-        if nf <= _RESIDUAL_TOL:
+        if nf <= tol:
             return x
         dx = np.linalg.lstsq(J, -f, rcond=None)[0]
         a = 1.0
@@ -153,7 +188,7 @@ def newton(F: ca.Function, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.nd
                 break
             a *= 0.5
         x, f, J = xn, fn, Jn
-    return x if np.linalg.norm(f) <= _RESIDUAL_TOL else None
+    return x if np.linalg.norm(f) <= tol else None
 
 
 def find_equilibrium(
@@ -173,10 +208,27 @@ def find_equilibrium(
     return None, np.zeros(0, complex)
 
 
-def slowest_time_constant(eigenvalues: np.ndarray) -> tuple[bool, float]:
-    """(locally exponentially stable, slowest time constant in s)."""
+def slowest_time_constant(
+    eigenvalues: np.ndarray, sample_time: float | None = None
+) -> tuple[bool, float]:
+    """(locally exponentially stable, slowest time constant in s).
+
+    Continuous (``sample_time=None``): eigenvalues of ``df/dx``, stable when
+    every real part is below -1e-9 1/s, time constant ``1 / min(-Re lambda)``.
+    Sampled: eigenvalues of the per-sample map's ``dF/dx``, stable when every
+    ``ln |lambda| / dt`` is below -1e-9 1/s (inside the unit circle), time
+    constant ``-dt / ln max |lambda|`` (0 for a map whose every eigenvalue is 0).
+    """
     if eigenvalues.size == 0:
         return True, 0.0  # a static loop
+    if sample_time is not None:
+        radius = float(np.max(np.abs(eigenvalues)))
+        if radius == 0.0:
+            return True, 0.0  # deadbeat
+        rate = math.log(radius) / sample_time if math.isfinite(radius) else math.inf
+        if not rate < _STABLE:
+            return False, math.inf
+        return True, 1.0 / -rate
     worst = float(np.max(eigenvalues.real))
     if not worst < _STABLE:
         return False, math.inf
@@ -206,3 +258,114 @@ def converged_at(
 def distance(states_end: np.ndarray, x_eq: np.ndarray, scale: np.ndarray) -> float:
     """Scaled distance of a state from the equilibrium."""
     return float(np.max(np.abs(states_end - x_eq) / scale))
+
+
+def map_substeps(sample_time: float, step: float) -> int:
+    """RK4 steps per sample so that each is at most ``step``: ``ceil(dt / step)``
+    (the step then divides the sample time exactly: ``dt / substeps``)."""
+    return max(1, math.ceil(sample_time / step - 1e-9))
+
+
+@functools.lru_cache(maxsize=16)
+def fixed_point_residual(loop: SampledLoop, step: float = _MAP_STEP) -> ca.Function:
+    """``(x, r, p) -> (F(x) - x, dF/dx - I)`` of a sampled loop's per-sample map, exact.
+
+    ``F`` is :meth:`~controlarm.SampledLoop.sample_function` with the arm
+    integrated by ``map_substeps(dt, step)`` RK4 steps; ``p`` is the arm's
+    parameter vector followed by the controller's (:meth:`LoopRest.param_vector`).
+    """
+    F = loop.sample_function(RK4(map_substeps(loop.dt, step)), codegen=False)
+    na, nc = loop.arm_block.nparams, loop.ctrl_block.nparams
+    x = ca.MX.sym("x", loop.nstates)
+    r = ca.MX.sym("r", loop.ninputs)
+    p = ca.MX.sym("p", na + nc)
+    xn = F(x, r, p[:na], p[na:])[0]
+    fn = ca.Function(
+        "fixed_point_residual",
+        [x, r, p],
+        [xn - x, ca.jacobian(xn, x) - ca.DM.eye(loop.nstates)],
+    )
+    return fn.expand()
+
+
+class LoopRest:
+    """Where a closed loop comes to rest, asked the same way of a continuous loop (a root
+    of ``f(x) = 0``) and of a sampled-data loop (a fixed point of ``x_{k+1} = F(x_k)``).
+
+    Parameters
+    ----------
+    loop : ClosedLoop or SampledLoop
+        The exact closed loop.
+
+    Attributes
+    ----------
+    sample_time : float or None
+        The controller's sample time (None: continuous).
+    nstates : int
+    output_labels : list of str
+        ``q[i]``, ``qd[i]``, ``tau[i]``, ... in the order of :meth:`outputs`.
+    """
+
+    def __init__(self, loop: Any):
+        self.loop = loop
+        if isinstance(loop, SampledLoop):
+            self.sample_time: float | None = loop.dt
+            self.nstates = loop.nstates
+            self.output_labels = list(loop.output_labels)
+            self._F = fixed_point_residual(loop)
+            self._y = loop.sample_function(RK4(1), codegen=False)
+        else:
+            self.sample_time = None
+            self.block = compile_system(loop)
+            self.nstates = self.block.nstates
+            self.output_labels = list(self.block.outputs)
+
+    def param_vector(self, params: dict[str, Any] | None) -> np.ndarray:
+        """The loop's parameter vector (sampled: the arm's, then the controller's)."""
+        if self.sample_time is None:
+            return self.block.param_vector(params)
+        return np.concatenate(self.loop.param_vectors(params))
+
+    def find(
+        self, u: np.ndarray, p: np.ndarray, guesses: list[np.ndarray]
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """The rest point near the first guess that reaches one, and the eigenvalues of
+        the exact Jacobian there (``df/dx``, or the map's ``dF/dx``; empty if none)."""
+        if self.sample_time is None:
+            return find_equilibrium(self.block, u, p, guesses)
+        # |F(x) - x| is about dt |f|: the continuous tolerance per sample
+        tol = max(_RESIDUAL_TOL * self.sample_time, 1e-13)
+        for g in guesses:
+            x = newton(self._F, np.asarray(g, float).copy(), u, p, tol)
+            if x is not None:
+                J = np.array(self._F(x, u, p)[1]) + np.eye(self.nstates)
+                return x, np.linalg.eigvals(J)
+        return None, np.zeros(0, complex)
+
+    def stability(self, eigenvalues: np.ndarray) -> tuple[bool, float]:
+        """:func:`slowest_time_constant` at this loop's sample time."""
+        return slowest_time_constant(eigenvalues, self.sample_time)
+
+    def outputs(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The loop's outputs at state ``x`` (sampled: at a sample instant)."""
+        if self.sample_time is None:
+            return np.array(self.block.out(0.0, x, u, p)).ravel()
+        na = self.loop.arm_block.nparams
+        return np.array(self._y(x, u, p[:na], p[na:])[1]).ravel()
+
+    def unstable_message(self, scenario: str, eigenvalues: np.ndarray) -> str:
+        """Why the rest point is not locally exponentially stable, with the worst eigenvalue."""
+        if self.sample_time is None:
+            worst = eigenvalues[np.argmax(eigenvalues.real)]
+            return (
+                f"the equilibrium of the closed loop ({scenario}) is not locally exponentially "
+                f"stable: the exact Jacobian has an eigenvalue {worst.real:.4g}"
+                f"{worst.imag:+.4g}j (real part >= 0)"
+            )
+        worst = eigenvalues[np.argmax(np.abs(eigenvalues))]
+        return (
+            f"the equilibrium of the sampled loop ({scenario}) is not locally exponentially "
+            f"stable at the sample time {self.sample_time:g} s: the per-sample map's exact "
+            f"Jacobian has an eigenvalue {worst.real:.4g}{worst.imag:+.4g}j with "
+            f"|lambda| = {abs(worst):.4g} (>= 1)"
+        )

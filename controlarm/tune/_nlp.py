@@ -10,6 +10,20 @@ about 10-15 s. A 1 ms step keeps RK4 stable up to ``kd / lambda_min(M)``
 about 2700 1/s, beyond the default gain bounds. Non-finite states are clamped
 so an unstable iterate gives a large objective, not NaN.
 
+At a sample time (``problem.sample_time`` set) the loop is a sampled-data
+loop and the shooting follows it: the controller's law (smoothed, as in
+continuous time) is evaluated once per sample and its torque held, the arm
+integrated between samples by ``m = ceil(sample_time / dt)`` RK4 steps of
+``sample_time / m`` (``solver.dt`` itself when it divides the sample time,
+otherwise the largest step below it that does; one step of the sample time
+when that is shorter than ``solver.dt``), mapped over the samples with
+``mapaccum``. The outputs, the objective and the constraints are taken at
+the sample instants, and the equilibrium is the fixed point of the
+per-sample map ``x_{k+1} = F(x_k)``: Newton on a residual with exactly
+F's fixed points as roots (the arm at rest under the held torque, the
+controller's state unchanged by its update), cheaper to differentiate than
+``F(x) - x`` (see :func:`_sampled`).
+
 Envelope constraints are pointwise on a coarser grid (``constraint_dt``);
 the settling bound enters as a 0/1 parameter per grid point and the
 constraint margin as a parameter too, so tightening the one or widening the
@@ -35,8 +49,9 @@ from ..blocks._codegen import (
     find_compiler,
     generated_source,
 )
+from ..simulation import RK4, SampledLoop
 from ..simulation._integrators import rk4_step
-from ._equilibrium import _residual, newton
+from ._equilibrium import _residual, map_substeps, newton
 from ._gains import GainCoding
 from ._problem import TuningProblem
 from ._verify import scenario_inputs
@@ -66,8 +81,12 @@ class ShootingNLP:
     coding : GainCoding
         How the first variables of ``x`` map to the gains.
     lbx, ubx : ndarray
-    block : SymbolicBlock
-        The compiled (smoothed) closed loop.
+    block : SymbolicBlock or SampledLoop
+        The compiled (smoothed) closed loop, or the (smoothed) sampled-data
+        loop when the problem has a sample time.
+    step : float
+        Time between the shooting's outputs, s: ``solver.dt``, or the sample
+        time.
     """
 
     nlp: dict
@@ -77,12 +96,13 @@ class ShootingNLP:
     coding: GainCoding
     lbx: np.ndarray
     ubx: np.ndarray
-    block: SymbolicBlock
+    block: SymbolicBlock | SampledLoop
     lbg: np.ndarray
     merit_rows: np.ndarray
     eq_slices: tuple[slice, ...]
     final: ca.Function
     eq_residual: ca.Function
+    step: float = 0.0
 
     @property
     def n_gain(self) -> int:
@@ -120,6 +140,91 @@ class ShootingNLP:
         return x
 
 
+def _clamped(xn):
+    return ca.fmin(ca.fmax(ca.if_else(xn == xn, xn, _CLAMP), -_CLAMP), _CLAMP)
+
+
+@dataclass(frozen=True, eq=False)
+class _Shooting:
+    """What the NLP integrates, continuous or sampled, behind one face.
+
+    ``step(x, t, p, u) -> (x_next, y)`` advances by ``h`` seconds (``solver.dt``, or one
+    sample); ``residual(x, u, p) -> (r, dr/dx)`` has the loop's rest points as its roots
+    (``f(x)``, or for a sampled loop the fixed points of its per-sample map: the arm's
+    state derivative under the held torque, then the controller's state change per
+    sample over the sample time; rates, as ``f``), ``rate(x, u, p)``
+    is ``r`` alone; ``p`` is the loop's parameter vector, laid out by ``slices`` and
+    filled by ``vector``.
+    """
+
+    loop: Any
+    h: float
+    step: ca.Function
+    residual: ca.Function
+    rate: Any
+    nstates: int
+    outputs: tuple[str, ...]
+    slices: dict[str, slice]
+    vector: Any
+
+
+def _continuous(loop: Any, dt: float) -> _Shooting:
+    block = compile_system(loop)
+    return _Shooting(
+        block,
+        dt,
+        _step_function(block, dt),
+        _residual(block),
+        lambda x, u, p: block.rhs(0.0, x, u, p),
+        block.nstates,
+        tuple(block.outputs),
+        block.param_slices(),
+        block.param_vector,
+    )
+
+
+def _sampled(loop: SampledLoop, dt: float) -> _Shooting:
+    """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps."""
+    Ts = loop.dt
+    F = loop.sample_function(RK4(map_substeps(Ts, dt)), codegen=False)
+    na, nc = loop.arm_block.nparams, loop.ctrl_block.nparams
+    x = ca.SX.sym("x", loop.nstates)
+    t = ca.SX.sym("t")
+    p = ca.SX.sym("p", na + nc)
+    r = ca.SX.sym("u", loop.ninputs)
+    xn, y = F(x, r, p[:na], p[na:])
+    step = ca.Function(
+        "sample_shoot", [x, t, p, r], [_clamped(xn), y], ["x", "t", "p", "u"], ["xn", "y"]
+    )
+    # The fixed points of F, as the roots of a residual without the arm's integration:
+    # F(x) = x exactly when the arm is at rest under the torque held from x (its state
+    # derivative is zero) and the controller's update leaves its state unchanged. Newton
+    # on this residual reaches F's fixed point with the derivatives of one evaluation of
+    # the arm, not of the sample's RK4 steps (with dF/dx unrolled in the graph the
+    # 2-link test problem at 4 ms generated 4.1 MB of C and took 140 s to build and
+    # compile, against 0.85 MB and 7 s); the exact check uses F itself.
+    nxa = loop.arm_block.nstates
+    taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
+    tau = ca.vertcat(*[y[i] for i in taus])
+    at_rest = loop.arm_block.rhs(0.0, x[:nxa], tau, p[:na])
+    g = ca.vertcat(at_rest, (xn[nxa:] - x[nxa:]) / Ts)
+    residual = ca.Function("fixed_point_residual", [x, r, p], [g, ca.jacobian(g, x)])
+    slices = dict(loop.arm_block.param_slices())
+    slices |= {
+        k: slice(na + sl.start, na + sl.stop) for k, sl in loop.ctrl_block.param_slices().items()
+    }
+
+    def vector(params):
+        return np.concatenate(loop.param_vectors(params))
+
+    def rate(x, u, p):
+        return residual(x, u, p)[0]
+
+    return _Shooting(
+        loop, Ts, step, residual, rate, loop.nstates, tuple(loop.output_labels), slices, vector
+    )
+
+
 @functools.lru_cache(maxsize=8)
 def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
     step = rk4_step(block)
@@ -127,8 +232,7 @@ def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
     t = ca.SX.sym("t")
     p = ca.SX.sym("p", block.nparams)
     u = ca.SX.sym("u", block.ninputs)
-    xn = step(x, u, u, t, dt, p)
-    xn = ca.fmin(ca.fmax(ca.if_else(xn == xn, xn, _CLAMP), -_CLAMP), _CLAMP)
+    xn = _clamped(step(x, u, u, t, dt, p))
     y = block.out(t, x, u, p)
     return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
 
@@ -141,17 +245,22 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     coding = problem.coding()
     ctrl = problem.controller_for(smooth=problem.smooth)
     loop = closed_loop(planar_arm(problem.arm), ctrl)
-    block = compile_system(loop)
-    slices = block.param_slices()
-    N = round(opts.duration / opts.dt)
-    every = max(1, round(opts.constraint_dt / opts.dt))
-    tgrid = np.arange(N) * opts.dt
+    if isinstance(loop, SampledLoop):
+        shoot = _sampled(loop, float(opts.dt))
+    else:
+        shoot = _continuous(loop, float(opts.dt))
+    block = shoot.loop
+    slices = shoot.slices
+    h = shoot.h
+    N = round(opts.duration / h)
+    every = max(1, round(opts.constraint_dt / h))
+    tgrid = np.arange(N) * h
     cidx = np.arange(0, N, every)
     grid = tgrid[cidx]
-    F = _step_function(block, float(opts.dt)).mapaccum("shoot", N, [0], [0])
+    F = shoot.step.mapaccum("shoot", N, [0], [0])
 
     robust_worst = opts.robust == "worst" and len(problem.scenarios) > 1
-    nx, S = block.nstates, len(problem.scenarios)
+    nx, S = shoot.nstates, len(problem.scenarios)
     n_head = coding.size + (1 if robust_worst else 0)
     xg = ca.MX.sym("x", n_head)  # gains [, epigraph]
     n_eq = nx * S if opts.equilibrium == "variable" else 0
@@ -160,7 +269,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     eq_slices = tuple(
         slice(n_head + s * nx, n_head + (s + 1) * nx) for s in range(S if n_eq else 0)
     )
-    residual = _residual(block)
+    residual = shoot.residual
     gains = coding.symbolic(x)
     settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
     m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
@@ -180,18 +289,16 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
 
     objectives, cons, names = [], [], []
     margin = 1.0 - m
-    qi = [block.outputs.index(f"q[{i}]") for i in range(n)]
-    ti = [block.outputs.index(f"tau[{i}]") for i in range(n)]
+    qi = [shoot.outputs.index(f"q[{i}]") for i in range(n)]
+    ti = [shoot.outputs.index(f"tau[{i}]") for i in range(n)]
     for s_idx, sc in enumerate(problem.scenarios):
-        p0 = block.param_vector(
-            {f"arm.{k}": v for k, v in (sc.arm or problem.arm).as_vectors().items()}
-        )
+        p0 = shoot.vector({f"arm.{k}": v for k, v in (sc.arm or problem.arm).as_vectors().items()})
         P = ca.MX(p0)
         for k, g in gains.items():
             sl = slices[f"{ctrl.name}.{k}"]
             P[sl.start : sl.stop] = g
         U = scenario_inputs(problem, sc, tgrid)
-        x0 = np.zeros(block.nstates)
+        x0 = np.zeros(nx)
         x0[:n] = sc.initial
         X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, N), U)
         xT = X[:, -1]
@@ -201,7 +308,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         u_end = ca.DM(U[:, -1])
         if opts.equilibrium == "variable":  # a variable tied by f(x_eq) = 0
             xe = xe_all[s_idx * nx : (s_idx + 1) * nx]
-            fe = block.rhs(0.0, xe, u_end, P)
+            fe = shoot.rate(xe, u_end, P)
             residuals.append(fe)
         else:  # Newton steps from where the window ends, unrolled in the graph
             xe = xT
@@ -236,8 +343,8 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             crit = ca.sqrt(err**2 + 1e-8)
         else:
             crit = err**2
-        J = ca.sum2(ca.sum1(crit)) * opts.dt
-        J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * opts.dt
+        J = ca.sum2(ca.sum1(crit)) * h
+        J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * h
         objectives.append(sc.weight * J)
         pc = prog[:, cidx]
         G = grid.size
@@ -316,6 +423,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         eq_slices,
         final,
         eq_residual,
+        h,
     )
 
 

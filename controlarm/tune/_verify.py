@@ -4,6 +4,14 @@
 exact closed loop (real saturation, no smoothing) and measured with the
 same step metrics as every report. One compiled exact loop per scenario
 serves every candidate, the gains passed as block parameters.
+
+With ``problem.sample_time`` set the exact loop is a sampled-data loop
+(:class:`~controlarm.SampledLoop`): :func:`controlarm.simulate` runs it (the
+controller updated at the sample instants, the arm integrated by CVODES in
+between with the torque held), its rest point is the fixed point of the
+per-sample map and its stability that of the map's Jacobian (see
+:mod:`._equilibrium`), and the responses are measured at the sample
+instants (the output grid ``dt`` rounded to a whole number of samples).
 """
 
 from __future__ import annotations
@@ -19,16 +27,14 @@ import numpy as np
 from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import Gains
 from ..arm import planar_arm
-from ..blocks import compile_system
 from ..controllers import ControllerIOSystem, quintic
 from ..metrics import LinkMetrics, StepMetrics, step_metrics
-from ..simulation import SimulationError, simulate, simulate_batch
+from ..simulation import SampledLoop, SimulationError, simulate, simulate_batch
 from ._equilibrium import (
     Equilibrium,
+    LoopRest,
     converged_at,
     distance,
-    find_equilibrium,
-    slowest_time_constant,
     state_scale,
 )
 from ._problem import Requirements, Scenario, TuningProblem
@@ -73,9 +79,28 @@ def exact_loops(problem: TuningProblem):
     return ctrl, [closed_loop(planar_arm(sc.arm or problem.arm), ctrl) for sc in problem.scenarios]
 
 
-def _grid(problem: TuningProblem, dt: float) -> np.ndarray:
-    duration = problem.solver.duration
-    return np.linspace(0.0, duration, round(duration / dt) + 1)
+def _output_step(loop: ClosedLoop | SampledLoop, dt: float) -> float:
+    """The output grid's step: ``dt``, or for a sampled loop the nearest whole number
+    of samples (at least one: its outputs exist at the sample instants)."""
+    if not isinstance(loop, SampledLoop):
+        return dt
+    return loop.dt * max(1, round(dt / loop.dt))
+
+
+def _grid_to(loop: ClosedLoop | SampledLoop, horizon: float, dt: float) -> np.ndarray:
+    """Output times from 0 to ``horizon`` (a sampled loop's: sample instants, the last
+    at or after ``horizon``)."""
+    if not isinstance(loop, SampledLoop):
+        return np.linspace(0.0, horizon, round(horizon / dt) + 1)
+    step = _output_step(loop, dt)
+    return step * np.arange(math.ceil(horizon / step - 1e-9) + 1)
+
+
+def _grid(problem: TuningProblem, dt: float, loop: ClosedLoop | SampledLoop | None = None):
+    if loop is None:
+        duration = problem.solver.duration
+        return np.linspace(0.0, duration, round(duration / dt) + 1)
+    return _grid_to(loop, problem.solver.duration, dt)
 
 
 def _initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
@@ -123,7 +148,8 @@ def verify(
     gains : dict
         Per-link gains by name (``{"kp": [...], ...}``).
     dt : float
-        Output grid of the simulation, s.
+        Output grid of the simulation, s (with ``problem.sample_time`` set:
+        rounded to a whole number of samples, at least one).
 
     Returns
     -------
@@ -177,18 +203,18 @@ def _run_to_rest(
     n = problem.arm.n_links
     amp = np.array(sc.amplitude)
     ref = np.array(sc.initial) + amp
-    block = compile_system(loop)
-    p = block.param_vector(params)
-    T = _grid(problem, dt)
+    rest = LoopRest(loop)
+    p = rest.param_vector(params)
+    T = _grid(problem, dt, loop)
     u = scenario_inputs(problem, sc, T[-1:])[:, -1]
     resp = _simulate(problem, sc, loop, params, T)
-    guess = np.zeros(block.nstates)
+    guess = np.zeros(rest.nstates)
     guess[:n] = ref
     guesses = [guess] if resp is None else [np.asarray(resp.states)[:, -1], guess]
-    x_eq, eig = find_equilibrium(block, u, p, guesses)
+    x_eq, eig = rest.find(u, p, guesses)
 
     def result(found, stable, tc, conv, horizon, message, x=None):
-        x = np.full(block.nstates, math.nan) if x is None else x
+        x = np.full(rest.nstates, math.nan) if x is None else x
         err = ref - x[:n]
         return Equilibrium(
             sc.name,
@@ -204,6 +230,7 @@ def _run_to_rest(
             cap,
             tol,
             message,
+            rest.sample_time,
         )
 
     if x_eq is None:
@@ -212,14 +239,9 @@ def _run_to_rest(
             "has no root near where the simulation ends"
         )
         return resp, result(False, False, math.inf, math.inf, T[-1], msg)
-    stable, tc = slowest_time_constant(eig)
+    stable, tc = rest.stability(eig)
     if not stable:
-        worst = eig[np.argmax(eig.real)]
-        msg = (
-            f"the equilibrium of the closed loop ({sc.name}) is not locally exponentially "
-            f"stable: the exact Jacobian has an eigenvalue {worst.real:.4g}"
-            f"{worst.imag:+.4g}j (real part >= 0)"
-        )
+        msg = rest.unstable_message(sc.name, eig)
         return resp, result(True, False, math.inf, math.inf, T[-1], msg, x_eq)
     scale = state_scale(x_eq, amp)
     while resp is not None:
@@ -231,7 +253,7 @@ def _run_to_rest(
         d = distance(X[:, -1], x_eq, scale)
         need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
         horizon = min(cap, max(need, 2 * T[-1]))
-        T = np.linspace(0.0, horizon, round(horizon / dt) + 1)
+        T = _grid_to(loop, horizon, dt)
         resp = _simulate(problem, sc, loop, params, T)
     if resp is None:
         msg = f"the simulation of the closed loop ({sc.name}) failed before {T[-1]:g} s"
@@ -384,6 +406,10 @@ def monte_carlo(
     window, at most ``solver.horizon_cap``); an arm not at rest by then
     fails. ``executor``: where the batch runs (a Dask ``distributed.Client``,
     see :func:`~controlarm.simulate_batch`); the fraction does not depend on it.
+    With ``problem.sample_time`` set the loops are sampled-data loops: each
+    arm's rest point is the fixed point of its per-sample map, stable inside
+    the unit circle, and the batch runs in this process (``executor`` must
+    be None: ``ValueError`` otherwise).
     """
     rng = np.random.default_rng(problem.solver.seed + 1)
     opts = problem.solver
@@ -393,24 +419,32 @@ def monte_carlo(
     ctrl, loops = exact_loops(problem)
     loop = loops[0]  # every arm parameter is overridden below
     sc = problem.scenarios[0]
+    sampled = isinstance(loop, SampledLoop)
+    if sampled and executor is not None:
+        raise ValueError(
+            f"the Monte Carlo check of a sampled-data loop (sample_time = "
+            f"{problem.sample_time:g} s) runs in this process: executor= is not available "
+            "for it (simulate_batch runs a SampledLoop's batch without workers)"
+        )
     nominal = verify_all_time(problem, gains).equilibria[0]
     reach = nominal.converged_at if nominal.converged else opts.horizon_cap
     horizon = float(min(opts.horizon_cap, max(opts.duration, 2.0 * reach)))
-    T = np.linspace(0.0, horizon, round(horizon / 0.001) + 1)
-    block = compile_system(loop)
+    T = _grid_to(loop, horizon, 0.001)
+    at_rest = LoopRest(loop)
     u = scenario_inputs(problem, sc, T[-1:])[:, -1]
     amp = np.array(sc.amplitude)
     params, rest = [], []
-    guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(block.nstates - n)]
+    guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(at_rest.nstates - n)]
     for _ in range(samples):
         arm = _arm_params(base, rng, variation)
         pk = {f"arm.{k}": v for k, v in arm.as_vectors().items()} | gain_params(ctrl, gains)
         params.append(pk)
-        x_eq, eig = find_equilibrium(block, u, block.param_vector(pk), [guess])
-        stable = x_eq is not None and slowest_time_constant(eig)[0]
-        y_eq = None if x_eq is None else np.array(block.out(0.0, x_eq, u, block.param_vector(pk)))
+        pv = at_rest.param_vector(pk)
+        x_eq, eig = at_rest.find(u, pv, [guess])
+        stable = x_eq is not None and at_rest.stability(eig)[0]
+        y_eq = None if x_eq is None else at_rest.outputs(x_eq, u, pv)
         sse = math.inf if x_eq is None else float(np.max(100 * np.abs(u - x_eq[:n]) / np.abs(amp)))
-        rest.append((stable, None if y_eq is None else y_eq.ravel(), sse))
+        rest.append((stable, y_eq, sse))
     batch = simulate_batch(
         loop,
         T,
@@ -422,7 +456,7 @@ def monte_carlo(
         summary=functools.partial(_whole_response, req, sc, n, opts.convergence_tol),
         progress=False,
     )
-    labels = list(block.outputs)
+    labels = at_rest.output_labels
     scale = np.array(
         [req.tau_max if lab.startswith("tau") else np.max(np.abs(amp)) for lab in labels]
     )
