@@ -5,12 +5,21 @@ kinematics: a planar arm (:func:`~controlarm.planar_arm`, positions 2 x n)
 in its plane, a URDF arm (:func:`~controlarm.urdf_arm`, positions
 3 x (n + 1)) in 3-D. Nothing here computes kinematics of its own.
 
+* :func:`draw_arm`: one pose (and a reference pose, dashed);
+* :func:`animate`: a ``FuncAnimation`` along a simulated response;
+* :func:`save_animation`: that animation written to a ``.gif`` (pillow) or
+  ``.mp4`` (ffmpeg) file, atomically and, unless asked, never over an
+  existing file: what the command lines' ``--out`` use.
+
 matplotlib is imported when a function runs, not with the package.
 """
 
 from __future__ import annotations
 
 import os
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +27,7 @@ import numpy as np
 
 from ._typing import ArrayLike
 
-__all__ = ["animate", "arm_points", "draw_arm"]
+__all__ = ["animate", "arm_points", "draw_arm", "save_animation"]
 
 
 def arm_points(arm: Any, q: ArrayLike) -> np.ndarray:
@@ -66,7 +75,8 @@ def _setup_axes(ax: Any, dim: int, points: np.ndarray) -> Any:
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig = plt.figure(figsize=(5, 5))
+        # constrained: the 2-D axis labels inside the figure; mplot3d places its own
+        fig = plt.figure(figsize=(5, 5), layout=None if dim == 3 else "constrained")
         ax = fig.add_subplot(projection="3d" if dim == 3 else None)
     lo, hi = points.min(axis=0), points.max(axis=0)
     centre = (lo + hi) / 2
@@ -210,20 +220,47 @@ def animate(
     b'GIF89a'
     """
     from matplotlib import animation
-    from matplotlib import pyplot as plt
 
-    n = arm.n_links
+    _check_timing(fps, speed)
+    if filename is not None:
+        _check_suffix(filename, "filename")
+    scene = _scene(response, arm, reference=reference, fps=fps, speed=speed, title=title)
+    anim = animation.FuncAnimation(
+        scene.fig, scene.update, frames=scene.frames, interval=1000 / fps, blit=False, repeat=False
+    )
+    if filename is not None:
+        _write(scene, Path(filename), fps=fps, dpi=None, force=True)
+    return anim
+
+
+def _check_timing(fps: Any, speed: Any) -> None:
     if not (isinstance(fps, int) and fps > 0):
         raise ValueError(f"fps must be a positive integer, got {fps!r}")
     if not (isinstance(speed, int | float) and np.isfinite(speed) and speed > 0):
         raise ValueError(f"speed must be a positive number, got {speed!r}")
-    suffix = None
-    if filename is not None:
-        suffix = Path(filename).suffix.lower()
-        if suffix not in (".gif", ".mp4"):
-            raise ValueError(f"filename must end in .gif or .mp4, got {str(filename)!r}")
-        if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError("writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """A figure ready to animate: ``update(k)`` poses frame ``k`` of ``frames``."""
+
+    fig: Any
+    ax: Any
+    frames: int
+    update: Callable[[int], list[Any]]
+    moving: tuple[Any, ...]  # the artists update changes (the lines and the title)
+
+
+def _scene(
+    response: Any,
+    arm: Any,
+    *,
+    reference: ArrayLike | None,
+    fps: int,
+    speed: float,
+    title: str | None,
+) -> _Scene:
+    n = arm.n_links
     Q = _joint_angles(response, n, "q")
     if Q is None:
         raise ValueError(
@@ -242,28 +279,208 @@ def animate(
     pts = [arm_points(arm, Qf[:, k]) for k in range(frames)]
     refs = [] if Rf is None else [arm_points(arm, Rf[:, k]) for k in range(frames)]
     ax = _setup_axes(None, pts[0].shape[1], np.vstack(pts + refs))
-    fig = ax.figure
     arm_line = _line(ax, pts[0], **_ARM)
     ref_line = _line(ax, refs[0], **_REF) if refs else None
     ax.legend(loc="upper right")
     ax.set_title((title + "\n" if title else "") + f"t = {tf[0]:.2f} s")
+    lines = [arm_line] if ref_line is None else [arm_line, ref_line]
 
     def update(k: int) -> list[Any]:
         _set(arm_line, pts[k])
         if ref_line is not None:
             _set(ref_line, refs[k])
         ax.set_title((title + "\n" if title else "") + f"t = {tf[k]:.2f} s")
-        return [arm_line] if ref_line is None else [arm_line, ref_line]
+        return lines
 
-    anim = animation.FuncAnimation(
-        fig, update, frames=frames, interval=1000 / fps, blit=False, repeat=False
-    )
-    if filename is not None:
-        writer = (
-            animation.PillowWriter(fps=fps)
-            if suffix == ".gif"
-            else animation.FFMpegWriter(fps=fps)
+    return _Scene(ax.figure, ax, frames, update, (*lines, ax.title))
+
+
+def _gif_frames(scene: _Scene, dpi: float | None) -> list[Any]:
+    """Every frame as a pillow image: the still parts drawn once, the moving ones blitted.
+
+    matplotlib's own ``Animation.save`` redraws the whole figure twice per
+    frame (axes, ticks, legend: 50-150 ms each); here the figure is drawn
+    once without the moving artists, and each frame restores that
+    background and draws only the lines and the title on it. The frames
+    share one palette, taken from the first (which has every colour the
+    figure uses): quantising each frame on its own is most of the time a
+    GIF takes to write.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    fig, ax = scene.fig, scene.ax
+    if dpi is not None:
+        fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)  # Agg, whatever the backend: no display needed
+    canvas.draw()  # the layout, with the moving artists in it, then kept
+    fig.set_layout_engine("none")
+    for artist in scene.moving:
+        artist.set_animated(True)  # left out of the background
+    try:
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        images: list[Any] = []
+        for k in range(scene.frames):
+            canvas.restore_region(background)
+            scene.update(k)
+            for artist in scene.moving:
+                ax.draw_artist(artist)
+            rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")
+            if not images:
+                palette = rgb.quantize(255)  # median cut, once: white stays white
+            images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+    finally:
+        for artist in scene.moving:
+            artist.set_animated(False)
+    return images
+
+
+def _check_suffix(path: str | os.PathLike, what: str) -> str:
+    """``.gif`` or ``.mp4`` (with ffmpeg on the PATH), else the error that says which."""
+    from matplotlib import animation
+
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"{what} must end in .gif or .mp4, got {str(path)!r}")
+    if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
+        raise RuntimeError(
+            f"writing {str(path)!r} needs ffmpeg on the PATH (matplotlib's FFMpegWriter), "
+            "which was not found; install ffmpeg or write a .gif instead"
         )
-        anim.save(str(filename), writer=writer)
-        plt.close(fig)
-    return anim
+    return suffix
+
+
+def _exists_error(path: Path) -> FileExistsError:
+    return FileExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+
+
+def _write(scene: _Scene, path: Path, *, fps: int, dpi: float | None, force: bool) -> None:
+    """Render ``scene`` into ``path`` through a temporary file beside it; close its figure.
+
+    ``.gif``: the frames of :func:`_gif_frames` saved by pillow (looping, one
+    frame every ``1 / fps`` s). ``.mp4``: matplotlib's ``FFMpegWriter``, one
+    full draw per frame. The temporary file keeps the suffix (ffmpeg reads
+    the format from it). Without ``force`` an existing ``path`` raises
+    ``FileExistsError``, checked before rendering and again before the rename.
+    """
+    from matplotlib import animation
+    from matplotlib import pyplot as plt
+
+    try:
+        suffix = _check_suffix(path, "path")
+        if not force and path.exists():
+            raise _exists_error(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
+        try:
+            if suffix == ".gif":
+                first, *rest = _gif_frames(scene, dpi)
+                first.save(
+                    tmp,
+                    format="GIF",
+                    save_all=True,
+                    append_images=rest,
+                    duration=round(1000 / fps),
+                    loop=0,
+                )
+            else:
+                writer = animation.FFMpegWriter(fps=fps)
+                with writer.saving(scene.fig, str(tmp), dpi=dpi or scene.fig.dpi):
+                    for k in range(scene.frames):
+                        scene.update(k)
+                        writer.grab_frame()
+            if not force and path.exists():  # appeared while we rendered
+                raise _exists_error(path)
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+    finally:
+        plt.close(scene.fig)
+
+
+def save_animation(
+    path: str | os.PathLike,
+    response: Any,
+    arm: Any,
+    *,
+    reference: ArrayLike | None = None,
+    fps: int = 10,
+    speed: float = 1.0,
+    dpi: float = 72,
+    title: str | None = None,
+    force: bool = False,
+) -> Path:
+    """Write the animation of an arm along a response to a ``.gif`` or ``.mp4`` file.
+
+    :func:`animate`, saved with the writer the suffix names: ``.gif`` with
+    pillow, ``.mp4`` with ffmpeg (which must be on the PATH). The file is
+    written to a temporary file in the same directory and renamed into place,
+    so it appears whole or not at all; an existing file is kept unless
+    ``force``. The defaults keep it small and quick: 10 frames per simulated
+    second, 72 dpi (a 5 x 5 in figure, 360 x 360 pixels); the paper's 5 s
+    step takes about two seconds to write.
+
+    Parameters
+    ----------
+    path : str or path
+        The file, ending in ``.gif`` or ``.mp4``; its directory is created.
+    response : control.TimeResponseData
+        From :func:`~controlarm.simulate`, with outputs ``q[i]`` (and, for
+        the reference, inputs ``q_ref[i]``), as for :func:`animate`.
+    arm : PlanarArm or UrdfArm
+        The arm that was simulated.
+    reference : array_like (n,), optional
+        A fixed reference pose instead of the response's ``q_ref[i]``.
+    fps : int
+        Frames per second of animation (the response is resampled to them).
+    speed : float
+        Simulated seconds per second of animation.
+    dpi : float
+        Resolution of the frames.
+    title : str, optional
+        Axes title, above the time.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    FileExistsError
+        If ``path`` exists and ``force`` is false (nothing rendered).
+    ValueError
+        For a suffix other than ``.gif`` or ``.mp4``, a response without the
+        arm's ``q[i]``, or a bad ``fps`` or ``speed``.
+    RuntimeError
+        For ``.mp4`` when ffmpeg is not on the PATH (the message names it).
+
+    Examples
+    --------
+    >>> import numpy as np, controlarm, tempfile, pathlib
+    >>> from controlarm.animation import save_animation
+    >>> arm = controlarm.planar_arm()
+    >>> loop = controlarm.closed_loop(arm, controlarm.pid(**controlarm.PAPER_GAINS["pid"]))
+    >>> resp = controlarm.simulate(loop, np.linspace(0, 1, 101), 1.0)
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "step.gif"
+    >>> save_animation(out, resp, arm).read_bytes()[:6]
+    b'GIF89a'
+    >>> save_animation(out, resp, arm)
+    Traceback (most recent call last):
+    ...
+    FileExistsError: ... exists; pass --force (force=True) to overwrite it
+    """
+    path = Path(path)
+    _check_suffix(path, "path")
+    if not force and path.exists():
+        raise _exists_error(path)
+    _check_timing(fps, speed)
+    if not (isinstance(dpi, int | float) and np.isfinite(dpi) and dpi > 0):
+        raise ValueError(f"dpi must be a positive number, got {dpi!r}")
+    scene = _scene(response, arm, reference=reference, fps=fps, speed=speed, title=title)
+    _write(scene, path, fps=fps, dpi=dpi, force=force)
+    return path

@@ -99,3 +99,111 @@ def test_bad_arguments(planar_step, tmp_path):
     wrong = controlarm.simulate(other, np.linspace(0, 0.1, 11), 0.0)
     with pytest.raises(ValueError, match=r"no outputs q\[0\] \.\.\. q\[2\]"):
         controlarm.animate(wrong, arm)  # a 2-link response for the 3-link arm
+
+
+# -- writing the animation: save_animation --------------------------------------------
+
+
+def _listing(directory):
+    return sorted(p.name for p in directory.iterdir())
+
+
+def test_save_animation_writes_a_small_gif_atomically(planar_step, tmp_path):
+    from PIL import Image
+
+    from controlarm.animation import save_animation
+
+    arm, resp = planar_step
+    out = tmp_path / "sub" / "step.gif"
+    assert save_animation(out, resp, arm, title="PID") == out  # the directory is created
+    assert out.read_bytes()[:6] == b"GIF89a"
+    with Image.open(out) as im:
+        assert im.n_frames == 11  # 1 s at the default 10 frames per second
+        assert im.size == (360, 360)  # 5 x 5 in at the default 72 dpi
+        assert im.info["duration"] == 100
+    assert _listing(out.parent) == ["step.gif"]  # no temporary file left
+    assert plt.get_fignums() == []  # its figure closed
+
+
+def test_save_animation_never_overwrites_without_force(planar_step, tmp_path):
+    from controlarm.animation import save_animation
+
+    arm, resp = planar_step
+    out = tmp_path / "step.gif"
+    out.write_bytes(b"previous")
+    with pytest.raises(FileExistsError, match=r"step\.gif exists; pass --force"):
+        save_animation(out, resp, arm)
+    assert out.read_bytes() == b"previous"
+    save_animation(out, resp, arm, force=True)
+    assert out.read_bytes()[:6] == b"GIF89a"
+    assert _listing(tmp_path) == ["step.gif"]
+
+
+def test_a_failed_write_leaves_nothing(planar_step, tmp_path, monkeypatch):
+    from controlarm import animation as module
+
+    arm, resp = planar_step
+    real = module._gif_frames
+
+    def interrupted(scene, dpi):
+        real(scene, dpi)
+        raise KeyboardInterrupt  # after the frames, while the file would be written
+
+    monkeypatch.setattr(module, "_gif_frames", interrupted)
+    out = tmp_path / "step.gif"
+    out.write_bytes(b"previous")
+    with pytest.raises(KeyboardInterrupt):
+        module.save_animation(out, resp, arm, force=True)
+    assert out.read_bytes() == b"previous"  # the old file whole, no temporary beside it
+    assert _listing(tmp_path) == ["step.gif"]
+    assert plt.get_fignums() == []
+
+
+def test_blitted_frames_are_the_full_drawing(planar_step):
+    """Each frame redrawn whole looks like the frame the writer blitted (no stale pixels)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from controlarm.animation import _gif_frames, _scene
+
+    arm, resp = planar_step
+    scene = _scene(resp, arm, reference=None, fps=10, speed=1.0, title="PID")
+    frames = _gif_frames(scene, 72)
+    canvas = FigureCanvasAgg(scene.fig)
+    for k in (0, 4, 10):
+        scene.update(k)
+        canvas.draw()
+        full = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+        blitted = np.asarray(frames[k].convert("RGB")).astype(int)
+        assert full.shape == blitted.shape
+        # only the palette's rounding differs; the previous frame's arm would be ~1 %
+        assert np.mean(np.abs(full - blitted).max(axis=2) > 48) < 2e-4, k
+
+
+def test_save_animation_of_a_urdf_arm_in_3d(tmp_path):
+    pytest.importorskip("yourdfpy")
+    from controlarm.animation import save_animation
+
+    arm = controlarm.urdf_arm(controlarm.arm.sample_urdf("arm6"))
+    resp = controlarm.open_loop_response(arm, duration=0.5, dt=0.01)
+    out = save_animation(tmp_path / "fall.gif", resp, arm, reference=np.zeros(6), fps=8)
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.n_frames == 5  # 0.5 s at 8 frames per second, both ends
+
+
+def test_save_animation_picks_the_writer_from_the_suffix(planar_step, tmp_path, monkeypatch):
+    from controlarm.animation import save_animation
+
+    arm, resp = planar_step
+    with pytest.raises(ValueError, match=r"path must end in \.gif or \.mp4, got '.*step\.png'"):
+        save_animation(tmp_path / "step.png", resp, arm)
+    with pytest.raises(ValueError, match="dpi must be a positive number"):
+        save_animation(tmp_path / "step.gif", resp, arm, dpi=0)
+    if animation.writers.is_available("ffmpeg"):
+        out = save_animation(tmp_path / "step.mp4", resp, arm, fps=5)
+        assert out.stat().st_size > 0
+    monkeypatch.setattr(animation.writers, "is_available", lambda name: False)
+    with pytest.raises(RuntimeError, match="needs ffmpeg on the PATH"):
+        save_animation(tmp_path / "none.mp4", resp, arm)
+    assert not (tmp_path / "none.mp4").exists()

@@ -13,8 +13,10 @@ and FLC (Figures 8-10), Tables 4-6 recomputed beside the published values,
 the audit of the printed and of the derived model, the assumptions the paper
 leaves open, and why our figures differ from the published ones.  It writes
 nothing; :func:`to_text`, :func:`to_markdown`, :func:`to_json` and
-:func:`figures` render it, :func:`write_results` writes the files, and
-:func:`main` is the command line::
+:func:`figures` render it, :func:`write_results` writes the files (the
+figures, the reports and an animation of the PID's step, ``step.gif``, with
+``step.mp4`` where ffmpeg is installed), and :func:`main` is the command
+line::
 
     python -m controlarm.paper [--out DIR] [--duration S] [--dt S] [--force]
 
@@ -40,11 +42,12 @@ from ._constants import (
     published_values,
 )
 from ._experiment import PaperReproduction, paper_controllers, reproduce
-from ._render import FILES, figures, to_json, to_markdown, to_text, write_results
+from ._render import FILES, OPTIONAL_FILES, figures, to_json, to_markdown, to_text, write_results
 
 __all__ = [
     "CONTROLLERS",
     "FILES",
+    "OPTIONAL_FILES",
     "PAPER_GAINS",
     "PUBLISHED_TABLES",
     "STEP_AMPLITUDE",

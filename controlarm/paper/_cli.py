@@ -28,7 +28,8 @@ def _parser() -> Parser:
         description=(
             "Reproduce the paper's Figures 3, 8-10 and Tables 4-6 on the correct (Lagrangian) "
             "model with Table 3's gains, beside the published values, with the audit of the "
-            "printed model."
+            "printed model; writes the figures, the reports and an animation of the PID's step "
+            "(step.gif, and step.mp4 where ffmpeg is installed)."
         ),
     )
     parser.add_argument(

@@ -3,7 +3,8 @@
 :func:`to_text`, :func:`to_markdown`, :func:`to_json` and :func:`figures`
 format what :func:`reproduce` computed (no computation beyond formatting);
 :func:`write_results` writes the :data:`FILES` into a directory, each one
-atomically.
+atomically, with the animation of the PID's step (``step.gif``, and
+``step.mp4`` where ffmpeg is installed).
 """
 
 from __future__ import annotations
@@ -32,7 +33,15 @@ from ._narrative import _bullets
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["FILES", "figures", "to_json", "to_markdown", "to_text", "write_results"]
+__all__ = [
+    "FILES",
+    "OPTIONAL_FILES",
+    "figures",
+    "to_json",
+    "to_markdown",
+    "to_text",
+    "write_results",
+]
 
 #: Files :func:`write_results` writes, and the paper's item each reproduces.
 FILES = MappingProxyType(
@@ -42,10 +51,19 @@ FILES = MappingProxyType(
         "link2.png": "Figure 9",
         "link3.png": "Figure 10",
         "torques.png": "joint torques (not in the paper)",
+        "step.gif": "the arm moving: the PID's unit step, reference dashed (not in the paper)",
         "report.md": "Tables 4-6, audit, assumptions (Markdown)",
         "report.json": "Tables 4-6, audit, assumptions (JSON)",
     }
 )
+
+#: Written beside :data:`FILES` only where ffmpeg is on the PATH.
+OPTIONAL_FILES = MappingProxyType({"step.mp4": "the same animation as MP4 (where ffmpeg exists)"})
+
+#: The response the animation shows, and how: 10 frames per simulated second at 72 dpi
+#: (51 frames of 360 x 360 pixels for the paper's 5 s; about 1 s to write, about 60 kB).
+_ANIMATED = "PID"
+_ANIMATION = {"fps": 10, "speed": 1.0, "dpi": 72}
 
 
 def _link_comparison(c: Comparison, i: int) -> Comparison:
@@ -133,7 +151,9 @@ def to_markdown(rep: PaperReproduction, *, precision: int = 4) -> str:
         out += [f"### {_table_caption(i)}", *lines, ""]
     out += ["## Figures", ""]
     out += [
-        f"- {item}: ![{name}]({name})" for name, item in FILES.items() if name.endswith(".png")
+        f"- {item}: ![{name}]({name})"
+        for name, item in FILES.items()
+        if name.endswith((".png", ".gif"))
     ]
     out += ["", "## Model audit", ""]
     for audit in (rep.audit_paper, rep.audit_lagrange):
@@ -187,6 +207,7 @@ def to_json(rep: PaperReproduction, *, indent: int | None = 2) -> str:
         "assumptions": list(rep.assumptions),
         "differences": list(rep.differences),
         "files": dict(FILES),
+        "optional_files": dict(OPTIONAL_FILES),
         "timings": jsonable(rep.timings),
     }
     return json.dumps(doc, indent=indent, allow_nan=False)
@@ -221,15 +242,43 @@ def _png_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
+def _outputs() -> tuple[str, ...]:
+    """The files :func:`write_results` writes here: :data:`FILES`, and the MP4 with ffmpeg."""
+    # lazy: only writing needs matplotlib, so controlarm's import does not add it
+    from matplotlib import animation
+
+    mp4 = animation.writers.is_available("ffmpeg")
+    return (*FILES, *(OPTIONAL_FILES if mp4 else ()))
+
+
 def _existing(out: Path) -> list[Path]:
-    return [out / name for name in FILES if (out / name).exists()]
+    return [out / name for name in _outputs() if (out / name).exists()]
+
+
+def _write_animation(rep: PaperReproduction, path: Path) -> None:
+    """The arm along the PID's step, the reference pose (``q_ref``) dashed, into ``path``."""
+    # lazy: the paper's arm only for its kinematics, matplotlib only when writing
+    from ..animation import save_animation
+    from ..arm import planar_arm
+
+    save_animation(
+        path,
+        rep.responses[_ANIMATED],
+        planar_arm(),
+        title=f"{_ANIMATED}, unit steps, Table 3 gains",
+        force=True,  # into the staging directory; the set is checked before
+        **_ANIMATION,
+    )
 
 
 def write_results(
     rep: PaperReproduction, out: str | os.PathLike[str], *, force: bool = False
 ) -> tuple[Path, ...]:
-    """Write the figures, ``report.md`` and ``report.json`` into ``out``, as a set.
+    """Write the figures, the animation, ``report.md`` and ``report.json`` into ``out``, as a set.
 
+    The animation is the arm along the PID's unit step with the reference
+    pose dashed (:func:`controlarm.animation.save_animation`): ``step.gif``,
+    and ``step.mp4`` too where ffmpeg is on the PATH (:data:`OPTIONAL_FILES`).
     Every file is first written in full into a staging directory inside
     ``out`` (same file system); only when all of them are written are they
     moved into place with :func:`os.replace` (renames, which need no space).
@@ -249,7 +298,7 @@ def write_results(
     Returns
     -------
     tuple of Path
-        The files written, in the order of :data:`FILES`.
+        The files written, in the order of :data:`FILES` (then the MP4).
 
     Raises
     ------
@@ -266,15 +315,19 @@ def write_results(
     contents = {name: _png_bytes(fig) for name, fig in figures(rep).items()}
     contents["report.md"] = to_markdown(rep).encode()
     contents["report.json"] = to_json(rep).encode()
+    names = _outputs()
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
     try:
-        for name in FILES:
-            write_atomic(staging / name, contents[name])
+        for name in names:
+            if name.startswith("step."):
+                _write_animation(rep, staging / name)
+            else:
+                write_atomic(staging / name, contents[name])
         if not force and (existing := _existing(out)):  # appeared while we worked
             raise FileExistsError(f"{existing[0]} exists; pass --force to overwrite it")
-        for name in FILES:
+        for name in names:
             os.replace(staging / name, out / name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    return tuple(out / name for name in FILES)
+    return tuple(out / name for name in names)

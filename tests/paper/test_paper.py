@@ -30,6 +30,13 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FAST = ["--dt", "0.005", "--duration", "3"]
 
 
+def _outputs():
+    """What the command writes here: FILES, and step.mp4 where ffmpeg exists."""
+    from controlarm.paper._render import _outputs
+
+    return _outputs()
+
+
 @pytest.fixture(scope="module")
 def rep():
     """The reproduction over the paper's 5 s, on a coarse output grid."""
@@ -202,7 +209,9 @@ def test_markdown_has_a_table_per_link_with_published_columns(rep):
 
 
 def _snapshot(out):
-    return {name: ((out / name).read_bytes(), (out / name).stat().st_mtime_ns) for name in FILES}
+    return {
+        name: ((out / name).read_bytes(), (out / name).stat().st_mtime_ns) for name in _outputs()
+    }
 
 
 def test_cli_writes_every_file_and_never_overwrites_without_force(tmp_path, capsys):
@@ -213,12 +222,15 @@ def test_cli_writes_every_file_and_never_overwrites_without_force(tmp_path, caps
     assert "PID (published)" in printed
     assert "paper model: FAIL" in printed
 
-    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
-    for name in FILES:
+    assert sorted(p.name for p in out.iterdir()) == sorted(_outputs())
+    assert "step.gif" in FILES
+    for name in _outputs():
         data = (out / name).read_bytes()
         assert data, name
         if name.endswith(".png"):
             assert data.startswith(PNG_SIGNATURE), name
+        if name.endswith(".gif"):
+            assert data.startswith(b"GIF89a"), name
     md = (out / "report.md").read_text()
     headers = [line for line in md.splitlines() if line.startswith("| Metric |")]
     assert len(headers) == 3
@@ -244,7 +256,7 @@ def test_cli_writes_every_file_and_never_overwrites_without_force(tmp_path, caps
 
     assert main(["--out", str(out), *FAST, "--force"]) == 0
     capsys.readouterr()
-    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)  # no temp files left
+    assert sorted(p.name for p in out.iterdir()) == sorted(_outputs())  # no temp files left
 
 
 @pytest.mark.parametrize(
@@ -320,9 +332,55 @@ def test_force_writes_the_set_or_nothing(tmp_path, rep, monkeypatch):
         write_results(rep, out, force=True)
     # the previous run's files untouched (not two new figures beside old reports), no staging
     assert _snapshot(out) == before
-    assert sorted(p.name for p in out.iterdir()) == sorted([*FILES, "notes.txt"])
+    assert sorted(p.name for p in out.iterdir()) == sorted([*_outputs(), "notes.txt"])
     monkeypatch.setattr(_render, "write_atomic", real)
     written = write_results(rep, out, force=True)
-    assert [p.name for p in written] == list(FILES)
-    assert all((out / n).stat().st_mtime_ns >= before[n][1] for n in FILES)
+    assert [p.name for p in written] == list(_outputs())
+    assert all((out / n).stat().st_mtime_ns >= before[n][1] for n in _outputs())
     assert (out / "notes.txt").read_text() == "not an output"
+
+
+# -- the animation of the step --------------------------------------------------------
+
+
+def test_the_animation_shows_the_pid_step_with_its_reference(tmp_path, rep):
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from controlarm.animation import _scene, arm_points
+    from controlarm.paper._render import _write_animation
+
+    out = tmp_path / "step.gif"
+    _write_animation(rep, out)
+    with Image.open(out) as im:
+        assert im.n_frames == 51  # the 5 s step at 10 frames per second, both ends
+        assert im.size == (360, 360)
+    # what it draws: the PID's response, and the reference pose from its q_ref inputs
+    arm, resp = controlarm.planar_arm(), rep.responses["PID"]
+    scene = _scene(resp, arm, reference=None, fps=10, speed=1.0, title=None)
+    arm_line, ref_line = scene.update(50)
+    np.testing.assert_allclose(
+        np.column_stack(arm_line.get_data()), arm_points(arm, _final(resp, "q")), atol=1e-12
+    )
+    np.testing.assert_allclose(np.column_stack(ref_line.get_data()), arm_points(arm, [1, 1, 1]))
+    assert "t = 5.00 s" in scene.ax.get_title()
+    plt.close(scene.fig)
+
+
+def test_an_existing_animation_blocks_the_run_without_force(tmp_path, capsys):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "step.gif").write_bytes(b"previous")
+    assert main(["--out", str(out), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "step.gif exists; pass --force" in err
+    assert sorted(p.name for p in out.iterdir()) == ["step.gif"]  # nothing written
+    assert (out / "step.gif").read_bytes() == b"previous"
+
+
+def test_the_report_links_the_animation(rep):
+    md = to_markdown(rep)
+    assert "![step.gif](step.gif)" in md
+    doc = json.loads(paper_module.to_json(rep))
+    assert "step.gif" in doc["files"]
+    assert doc["optional_files"] == {"step.mp4": paper_module.OPTIONAL_FILES["step.mp4"]}
