@@ -33,6 +33,7 @@ other does not rebuild the problem.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,6 +61,8 @@ __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
 _CLAMP = 1e3
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
+_SQUARINGS = 10  # the sampled stability guard: ||J^1024|| ...
+_GROWTH = 1e3  # ... at most this (transient growth of a stable loop)
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +169,7 @@ class _Shooting:
     outputs: tuple[str, ...]
     slices: dict[str, slice]
     vector: Any
+    rest_jacobian: ca.Function | None = None
 
 
 def _continuous(loop: Any, dt: float) -> _Shooting:
@@ -221,8 +225,72 @@ def _sampled(loop: SampledLoop, dt: float) -> _Shooting:
         return residual(x, u, p)[0]
 
     return _Shooting(
-        loop, Ts, step, residual, rate, loop.nstates, tuple(loop.output_labels), slices, vector
+        loop,
+        Ts,
+        step,
+        residual,
+        rate,
+        loop.nstates,
+        tuple(loop.output_labels),
+        slices,
+        vector,
+        _rest_jacobian(loop, x, r, p, xn, tau),
     )
+
+
+def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
+    """``(x, r, p) -> dF/dx`` of the per-sample map at a rest point, from the arm's
+    linearisation (no derivative of the sample's integration).
+
+    At rest the arm's state is constant over the sample, so the sample's effect on a
+    perturbation is the zero-order-hold discretisation of the linearised arm
+    ``A = df/dx_arm``, ``B = df/dtau``: ``Phi = exp(A dt)``, ``Gamma = int_0^dt exp(A s) ds B``
+    (Taylor to 4th order, which is what one RK4 step of the linear arm gives; the
+    arm's ``|A dt|`` is a few 1e-2 at rest: errors near 1e-9), with the torque and
+    the controller's update differentiated exactly.
+    """
+    arm = loop.arm_block
+    Ts, nxa, na = loop.dt, arm.nstates, arm.nparams
+    xa = ca.SX.sym("xa", nxa)
+    ts = ca.SX.sym("tau", arm.ninputs)
+    f = arm.rhs(0.0, xa, ts, p[:na])
+    lin = ca.Function("arm_linear", [xa, ts, p], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
+    A, B = lin(x[:nxa], tau, p)
+    Ah = A * Ts
+    eye = ca.SX.eye(nxa)
+    term, phi, series = eye, eye, eye
+    for k in range(1, 5):  # Phi = sum (A dt)^k / k!,  Gamma = dt sum (A dt)^k / (k+1)! B
+        term = ca.mtimes(term, Ah) / k
+        phi = phi + term
+        if k < 4:
+            series = series + term / (k + 1)
+    gamma = Ts * ca.mtimes(series, B)
+    K = ca.jacobian(tau, x)  # the held torque's dependence on the state at the instant
+    top = ca.horzcat(phi, ca.SX.zeros(nxa, x.numel() - nxa)) + ca.mtimes(gamma, K)
+    J = ca.vertcat(top, ca.jacobian(xn[nxa:], x))
+    return ca.Function("rest_jacobian", [x, r, p], [J])
+
+
+def _stability_row(J, sample_time: float):
+    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^10`` samples, ``C = 1e3``), in 1/s.
+
+    A smooth guard against the per-sample map's instability, which the exact
+    check rejects but a response bounded by the torque limit hides from the
+    envelopes (IPOPT ended the default PD at 2 ms at an unstable point, ``|lambda|
+    = 1.08``, after 80 iterations). ``log ||J^k|| / k`` tends to ``log max |lambda|``;
+    computed by repeated squaring, normalised at each step so that nothing
+    overflows: the row is ``(log ||J^k|| - log C) / (k dt)``, the decay rate of the
+    slowest mode less an allowance for transient growth (a loop with ``|lambda| =
+    1.01`` violates it, one whose slowest mode has a 60 s time constant meets it).
+    """
+    norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
+    log_norm, Q = ca.log(norm0), J / norm0
+    for _ in range(_SQUARINGS):
+        Q = ca.mtimes(Q, Q)
+        nq = ca.sqrt(ca.sumsqr(Q) + 1e-300)
+        log_norm, Q = 2 * log_norm + ca.log(nq), Q / nq
+    k = 2**_SQUARINGS
+    return (log_norm - math.log(_GROWTH)) / (k * sample_time)
 
 
 @functools.lru_cache(maxsize=8)
@@ -319,6 +387,12 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         amp_max = float(np.max(np.abs(sc.amplitude)))
         sc2 = amp_max**2 + xe**2
         label_s = f" ({sc.name})" if len(problem.scenarios) > 1 else ""
+        if shoot.rest_jacobian is not None:
+            add(
+                _stability_row(shoot.rest_jacobian(xe, u_end, P), h),
+                f"sampled stability{label_s}",
+                1,
+            )
         if fe is not None:
             add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
         # (no row asks Newton's residual to vanish: a squared residual has no gradient
