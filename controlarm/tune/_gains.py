@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -21,28 +21,54 @@ class GainCoding:
     one entry per link: ``[log kp_1 .. log kp_n, log kd_1 .. log kd_n]``.
     Logarithms make the search scale-free and keep every gain positive.
 
+    A key may instead be coded as a ratio: with ``ratios = {"ki": "kp"}`` the
+    entries of ``ki`` are ``log(kp / ki)``, the logarithm of the integral
+    time ``T_i`` of the PID's standard form, so that bounds on ``T_i`` (an
+    integral that acts within a stated time) are bounds of the vector. The
+    ratio's key must come before the coded key in ``keys``.
+
     Attributes
     ----------
     keys : tuple of str
     n : int
         Entries per key (links).
     lower, upper : ndarray
-        Bounds of the vector (logarithms of the gain bounds).
+        Bounds of the vector (logarithms of the gain, or ratio, bounds).
+    ratios : dict
+        ``{key: over}``: ``key`` is coded as ``log(over / key)``.
     """
 
     keys: tuple[str, ...]
     n: int
     lower: np.ndarray
     upper: np.ndarray
+    ratios: Mapping[str, str] = field(default_factory=dict)
 
     @classmethod
     def from_bounds(
-        cls, keys: Sequence[str], n: int, bounds: Mapping[str, tuple[float, float]]
+        cls,
+        keys: Sequence[str],
+        n: int,
+        bounds: Mapping[str, tuple[float, float]],
+        ratios: Mapping[str, str] | None = None,
     ) -> GainCoding:
-        """The coding of ``keys`` with ``n`` links; ``bounds[key]`` is (low, high) > 0."""
+        """The coding of ``keys`` with ``n`` links; ``bounds[key]`` is (low, high) > 0
+        (of ``over / key`` for a key in ``ratios``)."""
+        ratios = dict(ratios or {})
+        for key, over in ratios.items():
+            if key not in keys or over not in keys or keys.index(over) > keys.index(key):
+                raise ValueError(f"ratio {over}/{key}: both must be keys, {over!r} first")
         lo = np.concatenate([np.full(n, np.log(bounds[k][0])) for k in keys])
         hi = np.concatenate([np.full(n, np.log(bounds[k][1])) for k in keys])
-        return cls(tuple(keys), int(n), lo, hi)
+        return cls(tuple(keys), int(n), lo, hi, ratios)
+
+    def _gains(self, logs: dict, exp: Callable) -> dict:
+        """Gains from the vector's per-key logarithms (ratios resolved in key order)."""
+        out = {}
+        for k in self.keys:
+            over = self.ratios.get(k)
+            out[k] = exp(logs[k]) if over is None else out[over] / exp(logs[k])
+        return out
 
     @property
     def size(self) -> int:
@@ -51,18 +77,19 @@ class GainCoding:
 
     def decode(self, z: ArrayLike) -> dict[str, tuple[float, ...]]:
         """Per-link gains of a vector (its first :attr:`size` entries)."""
-        g = np.exp(np.asarray(z, float)[: self.size])
+        z = np.asarray(z, float)[: self.size]
         n = self.n
-        return {
-            k: tuple(float(v) for v in g[j * n : (j + 1) * n]) for j, k in enumerate(self.keys)
-        }
+        logs = {k: z[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}
+        return {k: tuple(float(v) for v in g) for k, g in self._gains(logs, np.exp).items()}
 
     def encode(self, gains: Gains) -> np.ndarray:
         """The vector of per-link gains (a scalar is used for every link)."""
-        return np.log(
-            np.concatenate(
-                [np.broadcast_to(np.asarray(gains[k], float), (self.n,)) for k in self.keys]
-            )
+        g = {k: np.broadcast_to(np.asarray(gains[k], float), (self.n,)) for k in self.keys}
+        return np.concatenate(
+            [
+                np.log(g[k]) if k not in self.ratios else np.log(g[self.ratios[k]] / g[k])
+                for k in self.keys
+            ]
         )
 
     def middle(self) -> dict[str, tuple[float, ...]]:
@@ -71,6 +98,5 @@ class GainCoding:
 
     def symbolic(self, x: ca.MX) -> dict[str, ca.MX]:
         """The gains as CasADi expressions of the decision vector ``x``."""
-        g = ca.exp(x[: self.size])
         n = self.n
-        return {k: g[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}
+        return self._gains({k: x[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}, ca.exp)

@@ -11,7 +11,7 @@ problem may also bring its own controller system instead (see
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
@@ -58,6 +58,10 @@ class ControllerKind:
     baseline : callable
         ``baseline(arm) -> dict``: the reference gains to compare with
         (Table 3's for the paper's 3-link arm, else empty).
+    defaults : mapping
+        Settings of this kind's default problem (dotted keys, as
+        :meth:`TuningProblem.from_settings` takes them) where they differ
+        from every kind's: the PID's steady-state requirement.
     """
 
     name: str
@@ -67,6 +71,7 @@ class ControllerKind:
     smooth: float
     margin: float
     baseline: Callable[[ArmParams], dict[str, tuple[float, ...]]]
+    defaults: Mapping[str, object] = field(default_factory=dict)
 
 
 def _feedforward(problem: TuningProblem) -> ArmParams | None:
@@ -129,8 +134,17 @@ def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams
 KINDS: Mapping[str, ControllerKind] = MappingProxyType(
     {
         "pd": ControllerKind("pd", "PD", ("kp", "kd"), _build_pd, 0.1, 0.005, _table3("pd", "PD")),
+        # a PID is for the offset a PD leaves: its default problem asks the error at
+        # rest to be within 0.1 % of the step, which only integral action meets
         "pid": ControllerKind(
-            "pid", "PID", ("kp", "ki", "kd"), _build_pid, 0.1, 0.005, _table3("pid", "PID")
+            "pid",
+            "PID",
+            ("kp", "ki", "kd"),
+            _build_pid,
+            0.1,
+            0.005,
+            _table3("pid", "PID"),
+            MappingProxyType({"requirements.steady_state_error": 0.1}),
         ),
         # the fuzzy PD's clipped inputs span [-1, 1]: IPOPT does not solve it with the
         # narrower smoothing (every start stopped at the iteration limit), and its

@@ -135,15 +135,25 @@ class Bounds:
         Derivative gain (N m s/rad for PD/PID, s/rad for the fuzzy PD's input).
     ku : (float, float)
         The fuzzy controller's output gain, N m.
+    integral_time : (float, float) or None
+        The PID kind's integral time ``T_i = kp / ki``, s (default 0.01 to
+        2): the tuner searches ``kp`` and ``T_i`` (the PID's standard form)
+        and ``ki = kp / T_i``, so that the integral acts within about the
+        settling time; a PID whose ``T_i`` is hours is a PD whose integrator
+        drifts. With it the ``ki`` bounds are not used; None searches ``ki``
+        within ``ki`` instead.
     """
 
     kp: tuple[float, float] = (1.0, 3000.0)
     ki: tuple[float, float] = (0.1, 3000.0)
     kd: tuple[float, float] = (0.1, 500.0)
     ku: tuple[float, float] = (1.0, 500.0)
+    integral_time: tuple[float, float] | None = (0.01, 2.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
+            if getattr(self, f.name) is None and f.name == "integral_time":
+                continue
             lo, hi = (float(v) for v in getattr(self, f.name))
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
                 raise ValueError(
@@ -459,7 +469,7 @@ class TuningProblem:
                 f"anti_windup must be one of {ANTI_WINDUP}, got {self.anti_windup!r}"
                 f"{did_you_mean(str(self.anti_windup), ANTI_WINDUP)}"
             )
-        if self.gravity_compensation and self.name == "fuzzy_pd":
+        if self.gravity_compensation and self.kind is KINDS["fuzzy_pd"]:
             raise ValueError(
                 "gravity_compensation=True is for the pd and pid kinds; the fuzzy PD takes "
                 "no feed-forward (its output gain ku is sized for gravity)"
@@ -471,7 +481,7 @@ class TuningProblem:
                 f"derivative must be one of {DERIVATIVE}, got {self.derivative!r}"
                 f"{did_you_mean(str(self.derivative), DERIVATIVE)}"
             )
-        if self.derivative != "measurement" and self.name == "fuzzy_pd":
+        if self.derivative != "measurement" and self.kind is KINDS["fuzzy_pd"]:
             raise ValueError(
                 "derivative='error' is for the pd and pid kinds; the fuzzy PD's inputs are "
                 "the error and the joint velocity"
@@ -553,13 +563,28 @@ class TuningProblem:
 
     @property
     def name(self) -> str:
-        """The controller's name in results: the kind, or the system's name."""
-        return self.controller if self.kind is not None else self.controller.name
+        """The controller's name in results: the kind (``"pid_quintic"`` when it tracks the
+        quintic move, ``"pd_gc"`` with gravity compensation), or the system's name."""
+        if self.kind is None:
+            return self.controller.name
+        return self.controller + "".join(suffix for suffix, _ in self._variant())
 
     @property
     def label(self) -> str:
-        """The controller's name in reports (PD, PID, FLC, or the system's name)."""
-        return self.kind.label if self.kind is not None else self.controller.name
+        """The controller's name in reports (PD, PID, FLC, ``PID, quintic move 1.5 s``, or
+        the system's name)."""
+        if self.kind is None:
+            return self.controller.name
+        return ", ".join([self.kind.label, *(words for _, words in self._variant())])
+
+    def _variant(self) -> list[tuple[str, str]]:
+        """How this problem's structure differs from its kind's default: (suffix, words)."""
+        out = []
+        if self.gravity_compensation:
+            out.append(("_gc", "gravity compensation"))
+        if self.reference == "quintic":
+            out.append(("_quintic", f"quintic move {self.reference_time:g} s"))
+        return out
 
     @property
     def gain_keys(self) -> tuple[str, ...]:
@@ -569,9 +594,20 @@ class TuningProblem:
         return self.kind.gains
 
     def coding(self) -> GainCoding:
-        """How the gains map to the optimiser's vector."""
+        """How the gains map to the optimiser's vector (the PID kind's ``ki`` as its
+        integral time ``kp / ki`` within ``bounds.integral_time``, when both are tuned)."""
         keys = self.gain_keys
-        return GainCoding.from_bounds(keys, self.arm.n_links, {k: self.bounds.of(k) for k in keys})
+        bounds = {k: self.bounds.of(k) for k in keys}
+        ratios = {}
+        if (
+            self.kind is not None
+            and self.controller == "pid"
+            and self.bounds.integral_time is not None
+            and {"kp", "ki"} <= set(keys)
+        ):
+            ratios = {"ki": "kp"}
+            bounds["ki"] = self.bounds.integral_time
+        return GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios)
 
     def controller_for(
         self, gains: Gains | None = None, smooth: float = 0.0
@@ -664,7 +700,9 @@ class TuningProblem:
         cls, settings: Mapping[str, Any], *, controller: str | None = None
     ) -> TuningProblem:
         """A problem from dotted settings (``{"requirements.undershoot": 10}``, ``"scenarios"``
-        a list of tables), on the paper's arm with unit steps unless they say otherwise."""
+        a list of tables), on the paper's arm with unit steps unless they say otherwise, and
+        the kind's own defaults (:attr:`ControllerKind.defaults`: the PID's default problem
+        asks for a steady-state error of at most 0.1 % of the step) where they are silent."""
         settings = dict(settings)
         given = settings.pop("controller", None)
         if (renamed := renamed_kind_message(given)) is not None:
@@ -674,6 +712,8 @@ class TuningProblem:
                 f"controller {controller!r} conflicts with the settings' controller = {given!r}"
             )
         controller = controller or given or "pid"
+        if controller in KINDS:  # the kind's default problem, where the settings are silent
+            settings = {**KINDS[controller].defaults, **settings}
         scen = settings.pop("scenarios", None)
         arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
         rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}

@@ -4,12 +4,15 @@
 turns those lines into a tqdm bar with the stage and the time left (the
 steps of a run: building, the global stage, each IPOPT start, each step of
 the settling search, and the verified result, per controller), or passes
-them through as lines when the output is not a terminal.
+them through as lines when the output is not a terminal. Problems tuned at
+the same time (``--jobs``) each report through their own sink,
+:meth:`Progress.of`; the bar then names the stage of each one running.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import IO
 
 from ._problem import TuningProblem
@@ -47,8 +50,10 @@ class Progress:
         self.mode = mode
         self.per = [3 + p.solver.starts + p.solver.settling_iterations for p in problems]
         self.labels = [p.label for p in problems]
-        self.k = 0  # the problem being tuned
-        self.done = 0
+        self.k = 0  # the problem being tuned, when they are tuned one after the other
+        self.steps = [0] * len(problems)  # steps done, per problem
+        self.stages: dict[int, str] = {}  # what each running problem is doing
+        self.tagged = False  # lines name their problem (set when problems run at once)
         self.bar = None
         if mode == "bar":
             from tqdm.auto import tqdm
@@ -59,40 +64,67 @@ class Progress:
                 bar_format="{desc:<28}{percentage:3.0f}%|{bar}| {elapsed}<{remaining}",
                 dynamic_ncols=True,
             )
-            self._stage("building")
 
-    def _stage(self, what: str) -> None:
-        if self.bar is not None and self.k < len(self.labels):
-            self.bar.set_description_str(f"{self.labels[self.k]}: {what}")
+    @property
+    def done(self) -> int:
+        """Steps done over the whole run."""
+        return sum(self.steps)
+
+    def _stage(self, k: int, what: str) -> None:
+        if k >= len(self.labels):
+            return
+        self.stages[k] = what
+        if self.bar is not None:
+            self.bar.set_description_str(
+                " | ".join(f"{self.labels[j]}: {s}" for j, s in sorted(self.stages.items()))
+            )
+
+    def of(self, k: int) -> Callable[[str], None]:
+        """The sink of problem ``k`` (for problems tuned at the same time)."""
+        return lambda msg: self.line(msg, k)
 
     def __call__(self, msg: str) -> None:
-        """One line from the tuner (or the command line)."""
+        """One line from the tuner of the current problem (or from the command line)."""
+        self.line(msg, self.k)
+
+    def line(self, msg: str, k: int) -> None:
+        """One line from the tuner of problem ``k``."""
         if self.mode == "quiet":
             return
+        if self.tagged and k < len(self.labels):
+            msg = f"[{self.labels[k]}] {msg.strip()}"
         if self.bar is None:
             print(msg, file=self.stream, flush=True)
             return
         self.bar.write(msg, file=self.stream)
+        text = (msg.split("] ", 1)[1] if self.tagged and "] " in msg else msg).strip()
+        if k not in self.stages and text.startswith("building"):
+            self._stage(k, "building")
         for prefix, nxt in _STEPS:
-            if msg.startswith(prefix):
-                self._advance(1)
-                self._stage(nxt)
+            if text.startswith(prefix.strip()):
+                self._advance(k, 1)
+                self._stage(k, nxt)
                 break
 
-    def _advance(self, n: int) -> None:
-        cap = sum(self.per[: self.k + 1]) - 1  # the result step closes each problem
-        step = max(0, min(n, cap - self.done))
-        self.done += step
+    def _advance(self, k: int, n: int) -> None:
+        cap = self.per[k] - 1  # the result step closes each problem
+        step = max(0, min(n, cap - self.steps[k]))
+        self.steps[k] += step
         self.bar.update(step)
 
-    def finished(self) -> None:
-        """One problem is done: the bar moves to its end."""
+    def finished(self, k: int | None = None) -> None:
+        """Problem ``k`` (default: the current one) is done: its steps are all counted."""
+        k = self.k if k is None else k
+        if k < len(self.per):
+            if self.bar is not None:
+                self.bar.update(self.per[k] - self.steps[k])
+            self.steps[k] = self.per[k]
+        self.stages.pop(k, None)
         if self.bar is not None:
-            end = sum(self.per[: self.k + 1])
-            self.bar.update(end - self.done)
-            self.done = end
-        self.k += 1
-        self._stage("building")
+            self.bar.set_description_str(
+                " | ".join(f"{self.labels[j]}: {s}" for j, s in sorted(self.stages.items()))
+            )
+        self.k = k + 1
 
     def close(self) -> None:
         if self.bar is not None:

@@ -186,17 +186,22 @@ def _summary(res: TuningResult) -> str:
 
 def comparison(results: Sequence[TuningResult]) -> list[str]:
     """The PD-versus-PID answer, when a run tuned both: each one's verdict for all
-    time, and whether the PID's integral acts (a PID whose slowest mode is far
-    slower than the cap is a PD with a drifting integrator)."""
+    time, whether the PID's integral acts (a PID whose slowest mode is far slower
+    than the cap is a PD with a drifting integrator), and, where the run tuned it,
+    the PID tracking the quintic move (the structure that meets the requirements
+    when the PID on the step cannot)."""
     by = {r.controller: r for r in results}
     if "pd" not in by or "pid" not in by:
         return []
     pd, pid = by["pd"], by["pid"]
+    smooth = by.get("pid_quintic")
     out = [
         "PD versus PID (exact loop, checked for all time):",
         f"  PD:  {_summary(pd)}.",
         f"  PID: {_summary(pid)}.",
     ]
+    if smooth is not None:
+        out.append(f"  {smooth.problem.label}: {_summary(smooth)}.")
     eq = pid.equilibria[0] if pid.equilibria else None
     if eq is not None and eq.found and eq.stable:
         ki = pid.gains.get("ki", ())
@@ -212,10 +217,62 @@ def comparison(results: Sequence[TuningResult]) -> list[str]:
                 f"[{', '.join(_num(v, 3) for v in ki)}]): within these bounds this PID is "
                 "a PD whose integrator drifts."
             )
-    if not pd.requirements_hold and not pid.requirements_hold:
+    out += _answer(pd, pid, smooth)
+    return out
+
+
+def _failing(res: TuningResult) -> str:
+    """The requirement a result misses most, in words (relative excess)."""
+    rows = [c for c in res.checks if not c.holds]
+    if not rows:
+        return "none"
+    c = max(rows, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+    where = f"link {c.link}" if c.link else "the loop"
+    return f"{c.requirement} on {where} is {_num(c.value)} (limit {_num(c.limit)})"
+
+
+def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) -> list[str]:
+    """The answer in one paragraph: which meets the requirements, and why the others not."""
+    out = []
+    sse = pid.problem.requirements.steady_state_error if pid.problem else None
+    need = f" and an error at rest of at most {sse:g} % of the step" if sse else ""
+    if pid.requirements_hold:
+        out.append(f"  Answer: the PID on the step meets every requirement{need}.")
+    else:
+        out.append(
+            f"  Answer: no PID on the step within the bounds meets the requirements{need}; "
+            f"the closest gains found miss {_failing(pid)}. On a step the integral winds up "
+            "on the large error of the transient and overshoots, or, kept slow enough not "
+            "to, does not act."
+        )
+    if smooth is not None:
+        if smooth.requirements_hold:
+            out.append(
+                f"  The structure that meets them: {smooth.problem.label} (derivative on "
+                f"the error): worst-link settling {_num(smooth.worst_settling_time, 3)} s, "
+                "no offset at rest (the integral holds gravity)."
+            )
+        else:
+            out.append(
+                f"  {smooth.problem.label} does not meet them either: it misses "
+                f"{_failing(smooth)}."
+            )
+    if pd.requirements_hold:
+        eq = pd.equilibria[0] if pd.equilibria else None
+        off = f" (offset at rest up to {_num(max(eq.error_percent), 3)} %)" if eq else ""
+        out.append(
+            f"  The PD meets the step requirements{off}"
+            + (
+                f", but not an error at rest of {sse:g} %: it has no integral."
+                if sse and eq and max(eq.error_percent) > sse
+                else "."
+            )
+        )
+    elif not pid.requirements_hold and (smooth is None or not smooth.requirements_hold):
         out.append(
             "  Neither meets the requirements within the bounds given; gravity "
-            "compensation (--set gravity_compensation=true) is the structure to try."
+            "compensation (--set gravity_compensation=true) or the quintic move "
+            "(--controller pid_quintic) is the structure to try."
         )
     return out
 

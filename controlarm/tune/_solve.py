@@ -343,8 +343,11 @@ class _Tuning:
         return f"every requirement holds; worst-link settling time {settling:.3f} s"
 
     def _converged(self) -> bool:
-        """IPOPT converged on a local start (the settling search's steps may end
-        infeasible: that is how it finds how far the bound goes)."""
+        """IPOPT converged on a local start, or on the settling-search step whose point
+        is the result (a KKT point of the NLP with that bound); the search's other steps
+        may end infeasible: that is how it finds how far the bound goes."""
+        if self.best is not None and self.best.run.status in _CONVERGED:
+            return True
         return any(r.status in _CONVERGED for r in self.runs if r.settling_bound is None)
 
     # -- one IPOPT run, verified -----------------------------------------------------------

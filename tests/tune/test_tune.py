@@ -314,7 +314,8 @@ def test_any_controller_system_tunes_by_parameter_names():
 
 
 def test_gain_coding_is_log_scale_key_by_key_and_inverts():
-    coding = small("pid").coding()
+    p = small("pid")
+    coding = replace(p, bounds=replace(p.bounds, integral_time=None)).coding()  # plain ki
     gains = {"kp": (3.0,), "ki": (0.5,), "kd": (7.0,)}
     z = coding.encode(gains)
     np.testing.assert_allclose(z, np.log([3.0, 0.5, 7.0]))

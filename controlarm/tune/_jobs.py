@@ -1,0 +1,138 @@
+"""Several tuning problems at once, one process each (``python -m controlarm.tune --jobs``).
+
+IPOPT and the compiled NLP run on one core; the default run tunes four
+problems, so on a machine with two cores two of them at a time take about
+half the time. Each problem runs in a forked process (it inherits the
+imported modules and the code cache), reports its progress lines and its
+result through a queue, and is otherwise the same call of
+:func:`~controlarm.tune.tune` as in one process. A Ctrl-C reaches every
+process of the run: each returns its best point so far, marked
+interrupted, and problems not yet started are not started.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import queue
+import traceback
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from ._problem import TuningProblem
+from ._result import TuningResult
+
+__all__ = ["TuningJobError", "run_problems"]
+
+
+class TuningJobError(RuntimeError):
+    """A problem's process failed (an exception, or it died); the message says which."""
+
+
+def _child(k: int, problem: TuningProblem, out: Any, run: Callable) -> None:
+    try:
+        res = run(problem, lambda msg: out.put(("say", k, msg)))
+        out.put(("done", k, res))
+    except KeyboardInterrupt:
+        out.put(("interrupted", k, None))
+    except BaseException:
+        out.put(("error", k, traceback.format_exc()))
+
+
+def run_problems(
+    problems: Sequence[TuningProblem],
+    run: Callable[[TuningProblem, Callable[[str], None]], TuningResult],
+    *,
+    jobs: int,
+    sink: Callable[[int], Callable[[str], None]],
+    finished: Callable[[int], None],
+) -> tuple[list[TuningResult | None], bool]:
+    """Run ``run(problem, say)`` for every problem, ``jobs`` at a time.
+
+    Parameters
+    ----------
+    problems : sequence of TuningProblem
+    run : callable
+        ``run(problem, say) -> TuningResult``, e.g. :func:`~controlarm.tune.tune`
+        with the run's options.
+    jobs : int
+        Problems at once (1: one after the other in this process).
+    sink : callable
+        ``sink(k)`` -> the progress callable of problem ``k``.
+    finished : callable
+        Called with ``k`` when problem ``k`` is done.
+
+    Returns
+    -------
+    results : list
+        One per problem, in order (None where it did not run).
+    interrupted : bool
+        Whether a Ctrl-C stopped the run.
+
+    Raises
+    ------
+    TuningJobError
+        When a problem's process raised or died; the message names the problem.
+    """
+    results: list[TuningResult | None] = [None] * len(problems)
+    if jobs <= 1 or len(problems) <= 1:
+        for k, problem in enumerate(problems):
+            try:
+                results[k] = run(problem, sink(k))
+            except KeyboardInterrupt:
+                return results, True
+            finished(k)
+            if results[k].status == "interrupted":  # Ctrl-C stops the run
+                return results, True
+        return results, False
+
+    ctx = multiprocessing.get_context("fork")
+    out = ctx.Queue()
+    waiting = list(range(len(problems)))
+    running: dict[int, Any] = {}
+    interrupted = False
+    failure: str | None = None
+
+    def start() -> None:
+        while waiting and len(running) < jobs and not interrupted and failure is None:
+            k = waiting.pop(0)
+            proc = ctx.Process(target=_child, args=(k, problems[k], out, run), daemon=False)
+            proc.start()
+            running[k] = proc
+
+    def settle(kind: str, k: int, value: Any) -> None:
+        nonlocal interrupted, failure
+        if kind == "say":
+            sink(k)(value)
+            return
+        running.pop(k).join()
+        if kind == "done":
+            results[k] = value
+            finished(k)
+            if value.status == "interrupted":
+                interrupted = True
+        elif kind == "interrupted":
+            interrupted = True
+        else:
+            failure = failure or f"tuning {problems[k].label} failed:\n{value}"
+
+    start()
+    while running:
+        try:
+            kind, k, value = out.get(timeout=0.5)
+        except queue.Empty:
+            for k, proc in list(running.items()):
+                if not proc.is_alive() and out.empty():
+                    running.pop(k)
+                    failure = failure or (
+                        f"the process tuning {problems[k].label} died (exit code {proc.exitcode})"
+                    )
+            start()
+            continue
+        except KeyboardInterrupt:  # every process of the run got it: collect their points
+            interrupted = True
+            continue
+        settle(kind, k, value)
+        start()
+    if failure is not None:
+        raise TuningJobError(failure)
+    return results, interrupted
