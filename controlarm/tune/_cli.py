@@ -20,16 +20,19 @@ import os
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .._cli import Parser, UsageError, usage_error, write_atomic
+from .._export import export_c
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, renamed_kind_message
-from ._plots import plot_result
+from ._plots import plot_result, save_result_animation
 from ._problem import TuningProblem, read_settings
 from ._progress import Progress
 from ._report import gains_toml, render_results
+from ._sampled import sample_time_study
 from ._solve import tune
 
 __all__ = ["main"]
@@ -98,9 +101,28 @@ def _dask_client(address: str) -> Any:
         raise UsageError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
 
 
+def _check_writable(directory: Path, flag: str) -> None:
+    """Create ``directory`` (and its parents) now, so that a run never ends unable to
+    write; a UsageError naming the flag and the reason when that fails."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{flag} {directory} cannot be created: {exc.strerror}") from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {directory} is not writable")
+
+
 def _outputs(out: Path, controllers: list[str]) -> list[Path]:
     files = [out / "gains.toml", out / "report.md", out / "report.json"]
-    return files + [out / f"response_{c}.png" for c in controllers]
+    return (
+        files
+        + [out / f"response_{c}.png" for c in controllers]
+        + [out / f"step_{c}.gif" for c in controllers]
+    )
+
+
+def _exports(directory: Path, controllers: list[str]) -> list[Path]:
+    return [directory / f"controlarm_{c}{ext}" for c in controllers for ext in (".c", ".h")]
 
 
 def _write_results(out: Path, results) -> list[Path]:
@@ -112,13 +134,28 @@ def _write_results(out: Path, results) -> list[Path]:
     )
     write_atomic(out / "report.json", render_results(results, "json"))
     written += [out / "gains.toml", out / "report.md", out / "report.json"]
+    import matplotlib.pyplot as plt  # lazy: only --out draws
+
     for res in results:
         fig = plot_result(res)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
         path = out / f"response_{res.controller}.png"
         write_atomic(path, buf.getvalue())
         written.append(path)
+        # the arm moving along the tuned step (the existing file was checked before tuning)
+        written.append(save_result_animation(res, out / f"step_{res.controller}.gif", force=True))
+    return written
+
+
+def _write_exports(directory: Path, results, force: bool) -> list[Path]:
+    """The tuned sampled controllers as C (``controlarm_<name>.c`` and ``.h``)."""
+    written = []
+    for res in results:
+        ctrl = res.problem.controller_for(res.gains)
+        exp = export_c(ctrl, directory, prefix=f"controlarm_{res.controller}", force=force)
+        written += [Path(exp.source), Path(exp.header)]
     return written
 
 
@@ -204,6 +241,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="problems tuned at the same time, one process each (default: 2, or 1 on one "
         "core; 1 with --dask)",
     )
+    parser.add_argument(
+        "--sample-time",
+        type=float,
+        metavar="DT",
+        help="tune the controllers at this sample time, s (e.g. 0.002: the law updated "
+        "every 2 ms, the torque held); the report then shows the tuned gains at 1, 2, 5 "
+        "and 10 ms",
+    )
+    parser.add_argument(
+        "--sample-study",
+        action="store_true",
+        help="check the tuned gains at sample times 1, 2, 5 and 10 ms (on with --sample-time)",
+    )
+    parser.add_argument(
+        "--export-c",
+        metavar="DIR",
+        help="write each tuned sampled controller as C99 into DIR (controlarm_<name>.c "
+        "and .h; needs --sample-time; never overwrites without --force)",
+    )
     parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     try:
@@ -221,6 +277,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             settings[key.strip()] = _value(value)
         if args.seed is not None:
             settings["solver.seed"] = args.seed
+        if args.sample_time is not None:
+            settings["sample_time"] = args.sample_time
         controller = settings.pop("controller", None)
         if (renamed := renamed_kind_message(controller)) is not None:
             raise UsageError(f"config: {renamed}")
@@ -252,6 +310,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise UsageError(
                     f"{existing[0]} exists; use --force to overwrite results in {out}"
                 )
+        exports = Path(args.export_c) if args.export_c else None
+        if exports is not None:
+            if any(p.sample_time is None for p in problems):
+                raise UsageError(
+                    "--export-c writes sampled controllers: give their sample time with "
+                    "--sample-time (e.g. 0.002)"
+                )
+            if exports.exists() and not exports.is_dir():
+                raise UsageError(f"--export-c {exports} exists and is not a directory")
+            if not args.force:
+                existing = [p for p in _exports(exports, [p.name for p in problems]) if p.exists()]
+                if existing:
+                    raise UsageError(
+                        f"{existing[0]} exists; use --force to overwrite the export in {exports}"
+                    )
+            _check_writable(exports, "--export-c")
+        if out is not None:
+            _check_writable(out, "--out")
         client = _dask_client(args.dask) if args.dask else None
     except (UsageError, ValueError, TypeError) as exc:
         return usage_error(_PROG, exc)
@@ -267,8 +343,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     progress.tagged = jobs > 1
     t0 = time.perf_counter()
 
+    study = args.sample_study or args.sample_time is not None
+
     def run(problem: TuningProblem, say) -> Any:
-        return tune(
+        res = tune(
             problem,
             progress=say,
             monte_carlo=args.monte_carlo,
@@ -276,6 +354,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             bound=not args.no_bound,
             executor=client,
         )
+        if study and res.status != "interrupted":
+            say("  sample-time study (1, 2, 5, 10 ms) ...")
+            times = sorted({0.001, 0.002, 0.005, 0.01, problem.sample_time or 0.001})
+            res = replace(res, sample_study=sample_time_study(problem, res.gains, times))
+        return res
 
     try:
         found, interrupted = run_problems(
@@ -297,6 +380,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(render_results(results, args.format))
     if out is not None:
         for path in _write_results(out, results):
+            progress(f"wrote {path}")
+    if exports is not None:
+        for path in _write_exports(exports, results, args.force):
             progress(f"wrote {path}")
     if interrupted:
         return 130  # as a shell reports SIGINT

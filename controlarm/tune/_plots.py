@@ -1,33 +1,52 @@
-"""The plot of a tuning result: tuned and Table 3 responses with the requirement envelopes."""
+"""The plot and the animation of a tuning result: tuned and Table 3 responses with the
+requirement envelopes, over the whole run to rest."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..arm import planar_arm
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
 from ._result import TuningResult
-from ._verify import exact_loops, gain_params, scenario_inputs
+from ._verify import _grid_to, _initial_state, exact_loops, gain_params, scenario_inputs
 
 if TYPE_CHECKING:
+    import control as ct
     from matplotlib.figure import Figure
 
-__all__ = ["plot_result"]
+__all__ = ["plot_result", "result_responses", "save_result_animation"]
 
 
-def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
-    """Per-link responses of the tuned and the Table 3 gains (first scenario), with envelopes."""
-    from ..plotting import plot_responses  # lazy: importing controlarm needs no matplotlib
+def _horizon(res: TuningResult) -> float:
+    """The window, or longer: until the tuned loop is at rest (with a second to spare),
+    or as far as the verification simulated when it is not."""
+    T = res.problem.solver.duration
+    eq = res.equilibria[0] if res.equilibria else None
+    if eq is None or not eq.found:
+        return T
+    if math.isfinite(eq.converged_at):
+        return max(T, min(eq.converged_at + 1.0, eq.horizon))
+    return max(T, eq.horizon)
 
+
+def result_responses(
+    res: TuningResult, *, dt: float = 0.001, horizon: float | None = None
+) -> dict[str, ct.TimeResponseData]:
+    """The exact loop's responses of the first scenario with the tuned gains (``"tuned"``)
+    and the baseline gains (``"Table 3"`` or ``"given"``), until the tuned loop is at rest
+    (or until ``horizon``, s)."""
     problem = res.problem
     sc = problem.scenarios[0]
-    T = np.linspace(0, problem.solver.duration, round(problem.solver.duration / dt) + 1)
     ctrl, loops = exact_loops(problem)
     loop = loops[0]
-    x0 = np.zeros(loop.nstates)
-    x0[: problem.arm.n_links] = sc.initial
+    T = _grid_to(loop, _horizon(res) if horizon is None else horizon, dt)
+    x0 = _initial_state(loop, sc)
     responses = {}
     baseline = "Table 3" if problem.kind is not None else "given"
     for label, gains in (("tuned", res.gains), (baseline, res.baseline_gains)):
@@ -39,6 +58,16 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
             )
         except SimulationError:
             continue
+    return responses
+
+
+def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
+    """Per-link responses of the tuned and the Table 3 gains (first scenario), with envelopes,
+    from the step until the tuned loop is at rest."""
+    from ..plotting import plot_responses  # lazy: importing controlarm needs no matplotlib
+
+    problem = res.problem
+    responses = result_responses(res, dt=dt)
     req = problem.requirements
     settle = req.settling_time or res.worst_settling_time
     env = StepEnvelope(
@@ -53,3 +82,20 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
         f"{problem.label} tuned against the requirements (torque limit {req.tau_max:g} N m)"
     )
     return fig
+
+
+def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = False) -> Path:
+    """Write the arm moving along the tuned step (first scenario, the step's pose as the
+    reference) to ``path`` (``.gif``, or ``.mp4`` where ffmpeg exists), atomically: the
+    window of the problem, or until at rest where that is sooner."""
+    from ..animation import save_animation  # lazy: matplotlib
+
+    problem = res.problem
+    sc = problem.scenarios[0]
+    horizon = min(problem.solver.duration, _horizon(res))
+    resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]
+    arm = planar_arm(sc.arm or problem.arm)
+    target = np.array(sc.initial) + np.array(sc.amplitude)
+    return save_animation(
+        path, resp, arm, reference=target, title=f"{problem.label}, tuned", force=force
+    )

@@ -584,6 +584,9 @@ class TuningProblem:
             out.append(("_gc", "gravity compensation"))
         if self.reference == "quintic":
             out.append(("_quintic", f"quintic move {self.reference_time:g} s"))
+        if self.sample_time is not None:
+            ms = f"{1e3 * self.sample_time:g}"
+            out.append((f"_{ms}ms", f"sampled at {ms} ms"))
         return out
 
     @property

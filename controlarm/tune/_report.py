@@ -163,6 +163,10 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
                 f"{'  (binds)' if c.binds else ''}"
             )
         out.append("")
+        if res.sample_study is not None:
+            out.append("### Sample time\n" if md else "Sample time:")
+            out.append(res.sample_study.render("markdown" if md else "text"))
+            out.append("")
     return "\n".join(out)
 
 
@@ -304,6 +308,7 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
                 "equilibria": [eq.as_dict() for eq in res.equilibria],
                 "timings": res.timings,
                 "runs": [dataclasses.asdict(r) for r in res.runs],
+                "sample_study": None if res.sample_study is None else res.sample_study.as_dict(),
             }
         )
     return out

@@ -132,6 +132,10 @@ class TuningResult:
         stage"``, ``"IPOPT"``, ``"exact verification"``, ``"baseline
         verification"``, ``"Monte Carlo"``, ``"minimum-time bound"`` and
         ``"total"`` (stages that did not run are absent).
+    sample_study : SampleTimeStudy or None
+        The tuned gains checked in continuous time and at 1, 2, 5 and 10 ms
+        (:func:`~controlarm.tune.sample_time_study`), where the run asked for
+        it (``--sample-time``, ``--sample-study``).
     """
 
     controller: str
@@ -154,6 +158,7 @@ class TuningResult:
     problem: TuningProblem | None = None
     equilibria: tuple[Equilibrium, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
+    sample_study: Any = None
 
     @property
     def worst_settling_time(self) -> float:

@@ -193,3 +193,58 @@ def test_problems_at_once_return_in_order_and_name_a_failure():
 def test_cli_jobs_and_structure_choices():
     assert main(["--jobs", "0", "--quiet"]) == 2
     assert main(["--controller", "pid_quintc"]) == 2
+
+
+SMALL_TOML = (
+    "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
+    "[requirements]\ntau_max = 20.0\n"
+    "[bounds]\nkp = [1.0, 500.0]\nkd = [0.1, 50.0]\n"
+    "[solver]\nduration = 2.0\ndt = 0.002\nconstraint_dt = 0.02\nsamples = 12\n"
+    "starts = 1\nmax_iter = 60\nsettling_iterations = 1\n"
+    "[[scenarios]]\namplitude = [1.0]\ninitial = [0.0]\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--export-c", "{tmp}/c"], "--export-c writes sampled controllers"),
+        (["--sample-time", "-0.002"], "sample_time (the controller's sample time, s)"),
+        (["--sample-time", "0.002", "--export-c", "{tmp}/file"], "is not a directory"),
+    ],
+)
+def test_cli_sample_time_and_export_usage_errors(tmp_path, capsys, extra, message):
+    (tmp_path / "file").write_text("x")
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL_TOML)
+    argv = ["--config", str(cfg), "--controller", "pd", "--quiet"]
+    argv += [a.replace("{tmp}", str(tmp_path)) for a in extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert message in err[0]
+
+
+def test_cli_tunes_at_a_sample_time_and_writes_the_c_the_plot_and_the_animation(tmp_path, capsys):
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL_TOML)
+    out, exports = tmp_path / "out", tmp_path / "c"
+    argv = ["--config", str(cfg), "--controller", "pd", "--sample-time", "0.002"]
+    argv += ["--monte-carlo", "0", "--no-bound", "--quiet", "--out", str(out)]
+    argv += ["--export-c", str(exports)]
+    assert main(argv) == 0
+    report = capsys.readouterr().out
+    assert "PD, sampled at 2 ms: every requirement holds" in report
+    assert "Sample-time study" in report
+    for name in ("response_pd_2ms.png", "step_pd_2ms.gif", "report.md"):
+        assert (out / name).stat().st_size > 0
+    source = (exports / "controlarm_pd_2ms.c").read_text()
+    assert "controlarm_pd_2ms_step" in source
+    # the export is the tuned controller: its gains are in the C
+    import tomllib
+
+    kp = tomllib.loads((out / "gains.toml").read_text())["pd_2ms"]["kp"][0]
+    assert f"{kp:.16e}" in source  # CasADi writes constants as %.16e
+    # an existing export is kept without --force
+    assert main(argv) == 2
+    assert "exists; use --force" in capsys.readouterr().err
