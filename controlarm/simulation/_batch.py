@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import control as ct
@@ -14,7 +14,15 @@ from ..blocks import SymbolicBlock, compile_system
 from ._hybrid import SampledLoop, simulate_sampled_batch
 from ._inputs import as_grid, input_segments
 from ._methods import CVODES, method_options
-from ._parallel import Failure, Shipped, run_forked, run_on_executor, shared_array, ship
+from ._parallel import (
+    Failure,
+    Shipped,
+    executor_slots,
+    run_forked,
+    run_on_executor,
+    shared_array,
+    ship,
+)
 from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import RUNNERS, Stack, run_stack
 
@@ -26,7 +34,8 @@ one CVODES instance (tolerances divided by the square root of the count, so
 that each one's error test is at least as strict as alone)."""
 
 CHUNK = 16
-"""Stacks per task that :func:`simulate_batch` hands to an executor."""
+"""Stacks per task, at most, that :func:`simulate_batch` hands to an executor
+(fewer when the batch would otherwise give a worker fewer than four tasks)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,20 +72,57 @@ class _Batch:
             [f" (simulation {self.first + k})" for k in ks],
         )
 
-    def part(self, c: int, n: int) -> _Batch:
-        """Simulations ``c`` to ``c + n`` as a batch of their own (for an executor)."""
+    def chunk(self, c: int, n: int) -> _Chunk:
+        """Simulations ``c`` to ``c + n``, as a task on an executor carries them."""
         s = slice(c, c + n)
-        return _Batch(
-            self.block,
-            self.T,
-            self.method,
-            self.codegen,
-            list(self.inputs[s]),
-            list(self.segments[s]),
+        own = not self.shared_inputs
+        return _Chunk(
+            self.first + c,
             self.x0[s],
             self.p[s],
-            self.shared_inputs,
-            self.first + c,
+            list(self.inputs[s]) if own else None,
+            list(self.segments[s]) if own else None,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _Common:
+    """What every chunk of a batch on an executor needs, scattered to the workers once:
+    the system, the grid, the solver, the job, and the inputs when they are shared."""
+
+    block: Shipped
+    T: np.ndarray
+    method: CVODES
+    codegen: bool | None
+    job: _Job
+    inputs: np.ndarray | None
+    segments: tuple[bool, np.ndarray] | None
+
+
+@dataclass(frozen=True, eq=False)
+class _Chunk:
+    """The simulations of one task: where they start, their rows, their own inputs."""
+
+    first: int
+    x0: np.ndarray
+    p: np.ndarray
+    inputs: list[np.ndarray] | None  # None: the shared ones of _Common
+    segments: list[tuple[bool, np.ndarray]] | None
+
+    def batch(self, common: _Common) -> _Batch:
+        n = self.x0.shape[0]
+        shared = self.inputs is None
+        return _Batch(
+            common.block.load(),
+            common.T,
+            common.method,
+            common.codegen,
+            [common.inputs] * n if shared else self.inputs,
+            [common.segments] * n if shared else self.segments,
+            self.x0,
+            self.p,
+            shared,
+            self.first,
         )
 
 
@@ -170,18 +216,24 @@ def _run_stacks(
     return part
 
 
-def _simulate_chunk(block: Shipped, task: tuple[_Batch, _Job]) -> _Part:
-    """An executor's task: every stack of a part of a batch, its results returned."""
-    chunk, job = task
-    batch = replace(chunk, block=block.load())
+def _simulate_chunk(common: _Common, chunk: _Chunk) -> _Part:
+    """An executor's task: every stack of a part of a batch, its results returned
+    (the signals as one contiguous block of rows, written in place)."""
+    batch, job = chunk.batch(common), common.job
     B, N = len(batch), batch.T.size
     if job.summary is not None:
         return _run_stacks(batch, range(0, B, STACK), job)
-    Y = np.empty((B, batch.block.noutputs, N))
-    X = np.empty((B, batch.block.nstates, N)) if job.return_states else None
+    Y = shared_array((B, batch.block.noutputs, N))  # not np.empty: see shared_array
+    X = shared_array((B, batch.block.nstates, N)) if job.return_states else None
     part = _run_stacks(batch, range(0, B, STACK), job, Y, X)
     part.Y, part.X = Y, X  # an executor's task returns its signals
     return part
+
+
+def _chunk_stacks(stacks: int, slots: int) -> int:
+    """Stacks per task: at most :data:`CHUNK`, fewer so that every slot gets about
+    four tasks (a batch of 400 on two workers is 8 tasks, not 3 and a remainder)."""
+    return max(1, min(CHUNK, -(-stacks // (4 * slots))))
 
 
 def simulate_batch(
@@ -234,9 +286,12 @@ def simulate_batch(
     executor : concurrent.futures.Executor, optional
         Run the stacks on this executor instead (any object with
         ``submit(fn, *args)`` returning a future, such as a Dask
-        ``distributed.Client``), in chunks of :data:`CHUNK` stacks; each
-        chunk carries the compiled system and returns its results, gathered
-        in order. Not together with ``workers``.
+        ``distributed.Client``), in chunks of up to :data:`CHUNK` stacks. The
+        compiled system, the grid and shared inputs go to every worker once;
+        each chunk carries its own rows and returns its results as one block,
+        gathered in order (from a Dask cluster straight from the workers,
+        unless the client was made with ``direct_to_workers=False``). Not
+        together with ``workers``.
     errors : {"raise", "mask"}
         ``"raise"`` (default): a failed simulation raises
         :class:`SimulationError` naming it. ``"mask"``: its rows are NaN,
@@ -323,13 +378,22 @@ def simulate_batch(
     failures: list[Failure] = []
     summaries: dict[int, Any] = {}
     if executor is not None:
-        size = CHUNK * STACK
+        size = _chunk_stacks(len(starts), executor_slots(executor)) * STACK
         firsts = range(0, B, size)
-        tasks = [(replace(batch.part(c, size), block=None), job) for c in firsts]
+        common = _Common(
+            ship(block),
+            T,
+            options,
+            codegen,
+            job,
+            U_shared if shared else None,
+            segments[0] if shared else None,
+        )
+        tasks = [batch.chunk(c, size) for c in firsts]
         names = [f"simulations {c} to {min(c + size, B) - 1}" for c in firsts]
-        if summary is None:
-            Y = np.empty((B, ny, N))
-            X = np.empty((B, nx, N)) if return_states else None
+        if summary is None:  # not np.empty: see shared_array
+            Y = shared_array((B, ny, N))
+            X = shared_array((B, nx, N)) if return_states else None
 
         def collect(k: int, part: _Part) -> None:
             c = firsts[k]
@@ -340,7 +404,7 @@ def simulate_batch(
             failures.extend(part.failures)
             summaries.update(part.summaries)
 
-        run_on_executor(executor, _simulate_chunk, ship(block), tasks, names, collect, progress)
+        run_on_executor(executor, _simulate_chunk, common, tasks, names, collect, progress)
     else:
         nw = max(1, min(workers or os.cpu_count() or 1, len(starts)))
         if summary is None:

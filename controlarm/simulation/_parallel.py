@@ -19,6 +19,7 @@ import functools
 import hashlib
 import mmap
 import multiprocessing as mp
+import os
 import pickle
 import sys
 import threading
@@ -34,7 +35,15 @@ import numpy as np
 from ..blocks import SymbolicBlock
 from ._runner import SimulationError
 
-__all__ = ["Shipped", "is_dask_client", "run_forked", "run_on_executor", "shared_array", "ship"]
+__all__ = [
+    "Shipped",
+    "executor_slots",
+    "is_dask_client",
+    "run_forked",
+    "run_on_executor",
+    "shared_array",
+    "ship",
+]
 
 _KEEP = 8  # blocks a worker process keeps
 _loaded: OrderedDict[str, SymbolicBlock] = OrderedDict()
@@ -89,11 +98,14 @@ Failure = tuple[int, str]
 
 
 def shared_array(shape: tuple[int, ...]) -> np.ndarray:
-    """A numpy array that forked worker processes can write into.
+    """A numpy array in anonymous shared memory, which forked workers can write into.
 
-    Anonymous shared memory also for one worker: on this kind of machine its
-    pages fault in several times faster than ``np.empty``'s (0.16 s against
-    0.9 s for the 360 MB of 1000 responses of 5001 points).
+    Also for one worker and for the results of an executor's chunks: numpy
+    asks the kernel for transparent huge pages for every array above 4 MB,
+    and with THP defragmentation on request (``madvise``, common on Linux
+    VMs) a fault may stall on memory compaction. Copying 737 MB into a fresh
+    ``np.empty`` took 0.9 to 5.0 s (0.5 to 2.5 s CPU) on this machine,
+    into this memory 0.9 to 1.3 s (0.4 to 0.6 s CPU).
     """
     size = int(np.prod(shape))
     buf = mmap.mmap(-1, max(1, size * 8))
@@ -169,6 +181,18 @@ def _stop(procs: Sequence[Any]) -> None:
             proc.join()
 
 
+def executor_slots(executor: Any) -> int:
+    """How many tasks ``executor`` runs at once: a Dask cluster's threads, a pool's
+    workers (the cores of this machine when it does not say)."""
+    if is_dask_client(executor):
+        try:
+            return max(1, sum(executor.nthreads().values()))
+        except Exception:  # a cluster that does not answer: submit will say why
+            return 1
+    n = getattr(executor, "_max_workers", None)  # ThreadPool- and ProcessPoolExecutor
+    return n if isinstance(n, int) and n > 0 else os.cpu_count() or 1
+
+
 def run_on_executor(
     executor: Any,
     task: Callable[..., Any],
@@ -185,6 +209,11 @@ def run_on_executor(
     once). ``names`` say what each chunk holds, for the error raised when a
     worker died running it. ``progress``: a bar on stderr (None: when
     stderr is a terminal; needs tqdm).
+
+    A Dask client fetches the results of all the chunks finished so far in
+    one gather, straight from the workers that hold them (not relayed by
+    the scheduler, which would move every byte twice), unless the client
+    was made with ``direct_to_workers=False``.
     """
     submit = getattr(executor, "submit", None)
     if not callable(submit):
@@ -196,30 +225,20 @@ def run_on_executor(
     if dask:
         shared = executor.scatter(shared, broadcast=True, hash=False)
         futures = [executor.submit(task, shared, c, pure=False) for c in chunks]
+        index = {f.key: k for k, f in enumerate(futures)}
     else:
         futures = [submit(task, shared, c) for c in chunks]
-    index = {id(f): k for k, f in enumerate(futures)}
+        index = {id(f): k for k, f in enumerate(futures)}
     bar = _bar(len(futures), progress)
     try:
-        for f in _as_completed(futures, dask):
-            k = index[id(f)]
-            try:
-                result = f.result()
-            except BrokenProcessPool:
-                raise RuntimeError(
-                    f"a worker process died while running {names[k]}; the executor is broken"
-                ) from None
-            except Exception as exc:
-                if type(exc).__name__ == "KilledWorker":  # Dask gave up on the chunk
-                    raise RuntimeError(
-                        f"the Dask workers running {names[k]} died ({exc}); see their logs"
-                    ) from None
-                raise
-            collect(k, result)
-            if dask:
-                f.release()  # the cluster may drop its copy
-            if bar is not None:
-                bar.update(1)
+        if dask:
+            _gather_dask(executor, futures, index, names, collect, bar)
+        else:
+            for f in cf.as_completed(futures):
+                k = index[id(f)]
+                collect(k, _result(f, [names[k]]))
+                if bar is not None:
+                    bar.update(1)
     finally:
         if bar is not None:
             bar.close()
@@ -227,12 +246,47 @@ def run_on_executor(
             f.cancel()
 
 
-def _as_completed(futures: list[Any], dask: bool):
-    if dask:
-        from distributed import as_completed  # only with a Dask client, which brings it
+def _gather_dask(client, futures, index, names, collect, bar) -> None:
+    """Collect the chunks on a Dask cluster, in batches of those finished so far."""
+    from distributed import as_completed  # only with a Dask client, which brings it
 
-        return as_completed(futures)
-    return cf.as_completed(futures)
+    direct = getattr(client, "direct_to_workers", None)
+    direct = True if direct is None else direct
+    for done in as_completed(futures).batches():
+        for f in done:
+            if f.status != "finished":
+                _result(f, [names[index[f.key]]])  # raises what the chunk raised
+        ks = [index[f.key] for f in done]
+        try:
+            results = client.gather(done, direct=direct)
+        except Exception as exc:
+            _reraise(exc, [names[k] for k in ks])
+        for f, k, result in zip(done, ks, results, strict=True):
+            collect(k, result)
+            f.release()  # the cluster may drop its copy
+        if bar is not None:
+            bar.update(len(done))
+
+
+def _result(f: Any, names: Sequence[str]) -> Any:
+    try:
+        return f.result()
+    except Exception as exc:
+        _reraise(exc, names)
+
+
+def _reraise(exc: Exception, names: Sequence[str]):
+    """Raise ``exc``, or for a worker that died, an error that names its chunks."""
+    what = " and ".join(names)
+    if isinstance(exc, BrokenProcessPool):
+        raise RuntimeError(
+            f"a worker process died while running {what}; the executor is broken"
+        ) from None
+    if type(exc).__name__ == "KilledWorker":  # Dask gave up on the chunk
+        raise RuntimeError(
+            f"the Dask workers running {what} died ({exc}); see their logs"
+        ) from None
+    raise exc
 
 
 def _bar(total: int, progress: bool | None):
