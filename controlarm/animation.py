@@ -16,9 +16,11 @@ matplotlib is imported when a function runs, not with the package.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -295,45 +297,105 @@ def _scene(
     return _Scene(ax.figure, ax, frames, update, (*lines, ax.title))
 
 
-def _gif_frames(scene: _Scene, dpi: float | None) -> list[Any]:
-    """Every frame as a pillow image: the still parts drawn once, the moving ones blitted.
+def _frames(scene: _Scene, dpi: float | None) -> Iterator[np.ndarray]:
+    """Every frame as RGBA pixels (h, w, 4): the still parts drawn once, the moving ones blitted.
 
     matplotlib's own ``Animation.save`` redraws the whole figure twice per
     frame (axes, ticks, legend: 50-150 ms each); here the figure is drawn
     once without the moving artists, and each frame restores that
-    background and draws only the lines and the title on it. The frames
-    share one palette, taken from the first (which has every colour the
-    figure uses): quantising each frame on its own is most of the time a
-    GIF takes to write.
+    background and draws only the lines and the title on it. Each array is
+    a view of the canvas, valid until the next frame is asked for.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
 
     fig, ax = scene.fig, scene.ax
     if dpi is not None:
         fig.set_dpi(dpi)
     canvas = FigureCanvasAgg(fig)  # Agg, whatever the backend: no display needed
-    canvas.draw()  # the layout, with the moving artists in it, then kept
+    # the layout, with the moving artists in it, then kept; this draw also starts the
+    # FuncAnimation of animate() on this figure (matplotlib warns when one is deleted
+    # unstarted)
+    canvas.draw()
     fig.set_layout_engine("none")
     for artist in scene.moving:
         artist.set_animated(True)  # left out of the background
     try:
         canvas.draw()
         background = canvas.copy_from_bbox(fig.bbox)
-        images: list[Any] = []
         for k in range(scene.frames):
             canvas.restore_region(background)
             scene.update(k)
             for artist in scene.moving:
                 ax.draw_artist(artist)
-            rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")
-            if not images:
-                palette = rgb.quantize(255)  # median cut, once: white stays white
-            images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+            yield np.asarray(canvas.buffer_rgba())
     finally:
         for artist in scene.moving:
             artist.set_animated(False)
-    return images
+
+
+def _save_gif(frames: Iterator[np.ndarray], path: Path, fps: int, target: Path) -> None:
+    """A looping GIF with pillow, every frame on the first frame's palette.
+
+    The first frame has every colour the figure uses; quantising each frame
+    on its own would be most of the time the GIF takes to write.
+    """
+    from PIL import Image
+
+    images: list[Any] = []
+    for rgba in frames:
+        rgb = Image.fromarray(rgba).convert("RGB")
+        if not images:
+            palette = rgb.quantize(255)  # median cut, once
+        images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+    first, *rest = images
+    first.save(
+        path, format="GIF", save_all=True, append_images=rest, duration=round(1000 / fps), loop=0
+    )
+
+
+def _save_mp4(frames: Iterator[np.ndarray], path: Path, fps: int, target: Path) -> None:
+    """An H.264 MP4: the raw frames piped to ffmpeg, as matplotlib's FFMpegWriter does.
+
+    ``path`` is the file ffmpeg writes, ``target`` the one an error names.
+    """
+    from matplotlib import animation
+
+    proc = None
+    try:
+        for rgba in frames:
+            if proc is None:
+                h, w = rgba.shape[:2]
+                # the arguments of FFMpegWriter, with odd sizes padded (yuv420p needs even)
+                args = [
+                    animation.FFMpegWriter.bin_path(),
+                    *("-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}"),
+                    *("-pix_fmt", "rgba", "-r", str(fps), "-loglevel", "error", "-i", "pipe:"),
+                    *("-vcodec", "h264", "-pix_fmt", "yuv420p"),
+                    *("-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-y", str(path)),
+                ]
+                proc = subprocess.Popen(
+                    args,
+                    stdin=subprocess.PIPE,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.PIPE,
+                )
+            try:
+                proc.stdin.write(rgba.tobytes())  # type: ignore[union-attr]  # stdin=PIPE
+            except BrokenPipeError:
+                break  # ffmpeg stopped: its message below
+        if proc is None:
+            return
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            lines = err.decode(errors="replace").strip().splitlines()
+            raise RuntimeError(
+                f"ffmpeg failed writing {target} (exit {proc.returncode}): "
+                + (lines[-1] if lines else "no message")
+            )
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def _check_suffix(path: str | os.PathLike, what: str) -> str:
@@ -345,8 +407,9 @@ def _check_suffix(path: str | os.PathLike, what: str) -> str:
         raise ValueError(f"{what} must end in .gif or .mp4, got {str(path)!r}")
     if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
         raise RuntimeError(
-            f"writing {str(path)!r} needs ffmpeg on the PATH (matplotlib's FFMpegWriter), "
-            "which was not found; install ffmpeg or write a .gif instead"
+            f"writing {str(path)!r} needs ffmpeg on the PATH (as matplotlib's "
+            "animation.ffmpeg_path names it), which was not found; install ffmpeg or "
+            "write a .gif instead"
         )
     return suffix
 
@@ -358,13 +421,12 @@ def _exists_error(path: Path) -> FileExistsError:
 def _write(scene: _Scene, path: Path, *, fps: int, dpi: float | None, force: bool) -> None:
     """Render ``scene`` into ``path`` through a temporary file beside it; close its figure.
 
-    ``.gif``: the frames of :func:`_gif_frames` saved by pillow (looping, one
-    frame every ``1 / fps`` s). ``.mp4``: matplotlib's ``FFMpegWriter``, one
-    full draw per frame. The temporary file keeps the suffix (ffmpeg reads
-    the format from it). Without ``force`` an existing ``path`` raises
-    ``FileExistsError``, checked before rendering and again before the rename.
+    The frames of :func:`_frames`, saved by pillow (``.gif``, looping, one
+    frame every ``1 / fps`` s) or piped to ffmpeg (``.mp4``). The temporary
+    file keeps the suffix (ffmpeg reads the format from it). Without
+    ``force`` an existing ``path`` raises ``FileExistsError``, checked before
+    rendering and again before the rename.
     """
-    from matplotlib import animation
     from matplotlib import pyplot as plt
 
     try:
@@ -374,22 +436,9 @@ def _write(scene: _Scene, path: Path, *, fps: int, dpi: float | None, force: boo
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
         try:
-            if suffix == ".gif":
-                first, *rest = _gif_frames(scene, dpi)
-                first.save(
-                    tmp,
-                    format="GIF",
-                    save_all=True,
-                    append_images=rest,
-                    duration=round(1000 / fps),
-                    loop=0,
-                )
-            else:
-                writer = animation.FFMpegWriter(fps=fps)
-                with writer.saving(scene.fig, str(tmp), dpi=dpi or scene.fig.dpi):
-                    for k in range(scene.frames):
-                        scene.update(k)
-                        writer.grab_frame()
+            save = _save_gif if suffix == ".gif" else _save_mp4
+            with contextlib.closing(_frames(scene, dpi)) as frames:
+                save(frames, tmp, fps, path)
             if not force and path.exists():  # appeared while we rendered
                 raise _exists_error(path)
             os.replace(tmp, path)

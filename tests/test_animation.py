@@ -143,13 +143,15 @@ def test_a_failed_write_leaves_nothing(planar_step, tmp_path, monkeypatch):
     from controlarm import animation as module
 
     arm, resp = planar_step
-    real = module._gif_frames
+    real = module._frames
 
     def interrupted(scene, dpi):
-        real(scene, dpi)
-        raise KeyboardInterrupt  # after the frames, while the file would be written
+        for k, frame in enumerate(real(scene, dpi)):
+            if k == 5:
+                raise KeyboardInterrupt  # half-way through, while the file is written
+            yield frame
 
-    monkeypatch.setattr(module, "_gif_frames", interrupted)
+    monkeypatch.setattr(module, "_frames", interrupted)
     out = tmp_path / "step.gif"
     out.write_bytes(b"previous")
     with pytest.raises(KeyboardInterrupt):
@@ -163,20 +165,20 @@ def test_blitted_frames_are_the_full_drawing(planar_step):
     """Each frame redrawn whole looks like the frame the writer blitted (no stale pixels)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from controlarm.animation import _gif_frames, _scene
+    from controlarm.animation import _frames, _scene
 
     arm, resp = planar_step
     scene = _scene(resp, arm, reference=None, fps=10, speed=1.0, title="PID")
-    frames = _gif_frames(scene, 72)
+    frames = [rgba[..., :3].astype(int) for rgba in _frames(scene, 72)]
+    assert len(frames) == 11
+    assert frames[0].shape == (360, 360, 3)
     canvas = FigureCanvasAgg(scene.fig)
     for k in (0, 4, 10):
         scene.update(k)
         canvas.draw()
         full = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
-        blitted = np.asarray(frames[k].convert("RGB")).astype(int)
-        assert full.shape == blitted.shape
-        # only the palette's rounding differs; the previous frame's arm would be ~1 %
-        assert np.mean(np.abs(full - blitted).max(axis=2) > 48) < 2e-4, k
+        assert_allclose(frames[k], full, atol=0)  # the same pixels
+    assert np.mean(np.abs(frames[10] - frames[0]).max(axis=2) > 48) > 0.005  # it moved
 
 
 def test_save_animation_of_a_urdf_arm_in_3d(tmp_path):
@@ -207,3 +209,21 @@ def test_save_animation_picks_the_writer_from_the_suffix(planar_step, tmp_path, 
     with pytest.raises(RuntimeError, match="needs ffmpeg on the PATH"):
         save_animation(tmp_path / "none.mp4", resp, arm)
     assert not (tmp_path / "none.mp4").exists()
+
+
+def test_a_failing_ffmpeg_is_an_error_and_leaves_nothing(planar_step, tmp_path, monkeypatch):
+    """ffmpeg found but failing (here: the command ``false``) names it, writes nothing."""
+    import shutil
+
+    from controlarm.animation import save_animation
+
+    false = shutil.which("false")
+    if false is None:
+        pytest.skip("no 'false' command")
+    arm, resp = planar_step
+    monkeypatch.setattr(animation.writers, "is_available", lambda name: True)
+    monkeypatch.setattr(animation.FFMpegWriter, "bin_path", classmethod(lambda cls: false))
+    with pytest.raises(RuntimeError, match=r"ffmpeg failed writing .*step\.mp4 \(exit 1\)"):
+        save_animation(tmp_path / "step.mp4", resp, arm)
+    assert _listing(tmp_path) == []
+    assert plt.get_fignums() == []
