@@ -61,8 +61,8 @@ __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
 _CLAMP = 1e3
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
-_SQUARINGS = 10  # the sampled stability guard: ||J^1024|| ...
-_GROWTH = 1e3  # ... at most this (transient growth of a stable loop)
+_SQUARINGS = 14  # the sampled stability guard: ||J^16384|| ...
+_GROWTH = 10.0  # ... at most this (transient growth of a stable loop)
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,16 +272,19 @@ def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
 
 
 def _stability_row(J, sample_time: float):
-    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^10`` samples, ``C = 1e3``), in 1/s.
+    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^14`` samples, ``C = 10``), in 1/s.
 
     A smooth guard against the per-sample map's instability, which the exact
     check rejects but a response bounded by the torque limit hides from the
-    envelopes (IPOPT ended the default PD at 2 ms at an unstable point, ``|lambda|
-    = 1.08``, after 80 iterations). ``log ||J^k|| / k`` tends to ``log max |lambda|``;
-    computed by repeated squaring, normalised at each step so that nothing
-    overflows: the row is ``(log ||J^k|| - log C) / (k dt)``, the decay rate of the
-    slowest mode less an allowance for transient growth (a loop with ``|lambda| =
-    1.01`` violates it, one whose slowest mode has a 60 s time constant meets it).
+    envelopes (without it IPOPT ended the default PD at 2 ms at an unstable
+    point, ``|lambda| = 1.08``, after 80 iterations; with ``k = 2^10``, ``C = 1e3``,
+    which lets ``|lambda|`` reach 1.0067, the default PID at 2 ms at 1.039).
+    ``log ||J^k|| / k`` tends to ``log max |lambda|``; it is computed by repeated
+    squaring, normalised at each step so that nothing overflows: the row is
+    ``(log ||J^k|| - log C) / (k dt)``, the decay rate of the slowest mode less an
+    allowance for transient growth (``|lambda|`` above about 1.00014 violates it;
+    a loop whose slowest mode has a 60 s time constant meets it unless its
+    transient grows more than about tenfold).
     """
     norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
     log_norm, Q = ca.log(norm0), J / norm0
@@ -388,8 +391,17 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         sc2 = amp_max**2 + xe**2
         label_s = f" ({sc.name})" if len(problem.scenarios) > 1 else ""
         if shoot.rest_jacobian is not None:
+            # the rest point of the guard by Newton from rest at the reference, not from
+            # where the window ends: an unstable loop ends in a limit cycle bounded by the
+            # torque limit, and Newton from there gave a guard row of 3 to 10 1/s for
+            # loops whose |lambda| was 1.3-1.8 (200-300 1/s at 2 ms)
+            xs = ca.DM.zeros(nx)
+            xs[:n] = np.array(sc.initial) + np.array(sc.amplitude)
+            for _ in range(_NEWTON_STEPS):
+                fs, Js = residual(xs, u_end, P)
+                xs = xs - ca.solve(Js, fs)
             add(
-                _stability_row(shoot.rest_jacobian(xe, u_end, P), h),
+                _stability_row(shoot.rest_jacobian(xs, u_end, P), h),
                 f"sampled stability{label_s}",
                 1,
             )
