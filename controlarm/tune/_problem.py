@@ -618,13 +618,22 @@ class TuningProblem:
         """The controller with ``gains`` (default: placeholders, the middle of the
         bounds), exact or with its non-smooth parts smoothed (width ``smooth``).
 
-        The NLP and the verification pass the gains as block parameters
-        (``"<name>.kp"``), so one controller serves every candidate.
+        A kind's gains that ``tunable`` leaves out keep their baseline value
+        (Table 3's, the fuzzy PD's default ``ku``), or the geometric middle of
+        their bounds where there is none. The NLP and the verification pass
+        the tuned gains as block parameters (``"<name>.kp"``), so one
+        controller serves every candidate.
         """
         if self.kind is None:
             sys = self.controller
             return sys.smoothed(smooth) if smooth and hasattr(sys, "smoothed") else sys
         g = self.coding().middle() if gains is None else dict(gains)
+        if missing := [k for k in self.kind.gains if k not in g]:
+            base = self.kind.baseline(self.arm)
+            n = self.arm.n_links
+            for k in missing:
+                lo, hi = self.bounds.of(k)
+                g[k] = base.get(k, (math.sqrt(lo * hi),) * n)
         return self.kind.build(self, g, smooth)
 
     def baseline_gains(self) -> dict[str, tuple[float, ...]]:

@@ -99,6 +99,18 @@ def test_structures_are_named_and_checked():
     assert any(label.startswith("xf[") for label in ctrl.state_labels)  # the filter
 
 
+def test_a_kinds_gains_left_out_of_tunable_keep_their_baseline():
+    paper = TuningProblem(controller="pid", tunable=("kp", "kd"))
+    ctrl = paper.controller_for({"kp": (50.0,) * 3, "kd": (5.0,) * 3})
+    assert_allclose(ctrl.params["pid.ki"], controlarm.PAPER_GAINS["pid"]["ki"])
+    fuzzy = TuningProblem(controller="fuzzy_pd", tunable=("kp", "kd"))
+    ctrl = fuzzy.controller_for({"kp": (5.0,) * 3, "kd": (1.0,) * 3})
+    assert_allclose(ctrl.params["fuzzy_pd.ku"], controlarm.default_ku(ArmParams.paper()))
+    # no baseline (not the paper's arm): the middle of the bounds
+    one = small("pid", tunable=("kp", "kd")).controller_for({"kp": (5.0,), "kd": (1.0,)})
+    assert_allclose(one.params["pid.ki"], np.sqrt(0.1 * 500.0))
+
+
 def test_the_pid_kinds_default_problem_asks_for_no_offset_at_rest():
     assert TuningProblem.from_settings({}, controller="pid").requirements.steady_state_error == 0.1
     assert TuningProblem.from_settings({}, controller="pd").requirements.steady_state_error is None
