@@ -351,6 +351,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
     lbx, ubx = np.r_[lbx, np.full(n_eq, -np.inf)], np.r_[ubx, np.full(n_eq, np.inf)]
     finals, residuals, equality, merit = [], [], [], []
+    stable_at_rest = []  # sampled: each scenario's stability rows, for the barrier
 
     def add(rows, label, count, *, eq=False, in_merit=True):
         cons.append(rows)
@@ -400,11 +401,16 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             for _ in range(_NEWTON_STEPS):
                 fs, Js = residual(xs, u_end, P)
                 xs = xs - ca.solve(Js, fs)
-            add(
-                _stability_row(shoot.rest_jacobian(xs, u_end, P), h),
-                f"sampled stability{label_s}",
-                1,
-            )
+            Jr = shoot.rest_jacobian(xs, u_end, P)
+            # and of (J - I/2) / (3/2), whose spectral radius is below 1 whenever J's is:
+            # it shrinks the slow modes near +1 (to 1/3), so that the fast modes near -1
+            # (the velocity loops at the sample rate, kd dt / M near 2) lead the row
+            # before they cross the circle; on the row of J alone the slow modes hid them
+            # until they were past it, and IPOPT stepped over the edge
+            shifted = (Jr - 0.5 * ca.DM.eye(nx)) / 1.5
+            rows = ca.vertcat(_stability_row(Jr, h), _stability_row(shifted, h))
+            add(rows, f"sampled stability{label_s}", 2)
+            stable_at_rest.append(rows)
         if fe is not None:
             add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
         # (no row asks Newton's residual to vanish: a squared residual has no gradient
@@ -485,6 +491,15 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             add(Jk - f, f"objective bound ({sc.name})", 1)
     else:
         f = sum(objectives)
+    if stable_at_rest:
+        # a barrier: the objective is NaN where a stability row is violated, so that
+        # IPOPT's line search cuts back a step that would leave the stable region
+        # instead of taking it (IPOPT may violate a constraint on the way; outside the
+        # stable region the responses ring at the sample rate, bounded by the torque
+        # limit, and no derivative leads back: with the rows alone IPOPT crossed the
+        # edge within 25 iterations on the default PD at 2 ms and ended outside it)
+        worst = ca.mmax(ca.vertcat(*stable_at_rest))
+        f = f + ca.if_else(worst <= 0, 0.0, np.nan)
     g = ca.vertcat(*cons)
     p = ca.vertcat(settle, m)
     nlp = {"x": x, "p": p, "f": f, "g": g}
