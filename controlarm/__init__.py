@@ -13,7 +13,7 @@ from . import (
 from ._closed_loop import ClosedLoop, closed_loop
 from ._export import CExport, export_c
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
-from .animation import animate
+from .animation import animate, draw_arm, save_animation
 from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
@@ -68,6 +68,7 @@ __all__ = [
     "compile_system",
     "computed_torque",
     "default_ku",
+    "draw_arm",
     "discretize",
     "export_c",
     "fuzzy",
@@ -81,6 +82,7 @@ __all__ = [
     "quintic",
     "ramp",
     "saturation",
+    "save_animation",
     "simulate",
     "simulate_batch",
     "step",
