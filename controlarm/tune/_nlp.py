@@ -22,7 +22,13 @@ the sample instants, and the equilibrium is the fixed point of the
 per-sample map ``x_{k+1} = F(x_k)``: Newton on a residual with exactly
 F's fixed points as roots (the arm at rest under the held torque, the
 controller's state unchanged by its update), cheaper to differentiate than
-``F(x) - x`` (see :func:`_sampled`).
+``F(x) - x`` (see :func:`_sampled`). A sampled loop can also lose stability
+at the sample rate (the velocity loops once ``kd dt / M`` nears 2), and
+outside its stable region a response rings, bounded by the torque limit,
+with no derivative that leads back: two smooth rows keep every spectral
+radius of the per-sample map's Jacobian at rest below about 1 (see
+:func:`_stability_row`), and the objective is NaN where they are violated,
+so that IPOPT's line search cuts a step back instead of leaving the region.
 
 Envelope constraints are pointwise on a coarser grid (``constraint_dt``);
 the settling bound enters as a 0/1 parameter per grid point and the

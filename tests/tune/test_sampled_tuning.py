@@ -230,3 +230,25 @@ def test_monte_carlo_on_sampled_loops():
     assert bad["fraction"] == 0.0
     with pytest.raises(ValueError, match="runs in this process"):
         monte_carlo(p, gains, samples=2, variation=0.1, executor=object())
+
+
+def test_the_nlp_stability_rows_follow_the_spectral_radius_and_bar_instability():
+    p = problem("pd", sample_time=0.02)
+    nlp = build_nlp(p)
+    rows = [k for k, name in enumerate(nlp.constraint_names) if name == "sampled stability"]
+    assert len(rows) == 2
+    k_dt = 2**14 * 0.02
+    for gains, stable in (
+        ({"kp": [200.0], "kd": [20.0]}, True),
+        ({"kp": [400.0], "kd": [40.0]}, False),
+    ):
+        x = nlp.coding.encode(gains)
+        f, g = (np.array(v).ravel() for v in nlp.evaluate(x, nlp.parameter(None, 1, 0.0)))
+        eq = verify_all_time(p, gains).equilibria[0]
+        radius = max(abs(z) for z in eq.eigenvalues)
+        # log ||J^k|| / (k dt) -> log max |lambda| / dt, less the allowance log(10) / (k dt);
+        # they differ by log(||eigenvectors||) / (k dt): within log(100) / (k dt)
+        expected = math.log(radius) / 0.02 - math.log(10.0) / k_dt
+        assert g[rows[0]] == pytest.approx(expected, abs=math.log(100.0) / k_dt)
+        assert (g[rows] <= 0).all() == stable == eq.stable
+        assert np.isfinite(f) == stable  # the barrier: NaN outside the stable region
