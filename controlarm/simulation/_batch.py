@@ -18,6 +18,7 @@ from ._parallel import (
     Failure,
     Shipped,
     executor_slots,
+    private_array,
     run_forked,
     run_on_executor,
     shared_array,
@@ -26,7 +27,7 @@ from ._parallel import (
 from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import RUNNERS, Stack, run_stack
 
-__all__ = ["CHUNK", "STACK", "BatchResponse", "simulate_batch"]
+__all__ = ["CHUNK", "RESULT_BYTES", "STACK", "BatchResponse", "simulate_batch"]
 
 STACK = 8
 """Simulations that :func:`simulate_batch` integrates together, as one ODE in
@@ -35,7 +36,14 @@ that each one's error test is at least as strict as alone)."""
 
 CHUNK = 16
 """Stacks per task, at most, that :func:`simulate_batch` hands to an executor
-(fewer when the batch would otherwise give a worker fewer than four tasks)."""
+(fewer when the batch would otherwise give a worker fewer than four tasks, or
+the task's signals exceed :data:`RESULT_BYTES`)."""
+
+RESULT_BYTES = 24 * 2**20
+"""The signals one executor task sends back, at most (unless one stack is more):
+64 five-second responses of 5001 points, 23 MB. Measured on a loopback Dask
+cluster, 2000 of them: 46 MB a task took 6.4 CPU s, 23 MB 5.5 and 11.5 MB 5.8
+(the local forked path 4.5)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,17 +231,24 @@ def _simulate_chunk(common: _Common, chunk: _Chunk) -> _Part:
     B, N = len(batch), batch.T.size
     if job.summary is not None:
         return _run_stacks(batch, range(0, B, STACK), job)
-    Y = shared_array((B, batch.block.noutputs, N))  # not np.empty: see shared_array
-    X = shared_array((B, batch.block.nstates, N)) if job.return_states else None
+    # np.empty: a task's signals are at most RESULT_BYTES, below glibc's largest
+    # mmap threshold, so the memory of the tasks before is reused, not faulted in
+    Y = np.empty((B, batch.block.noutputs, N))
+    X = np.empty((B, batch.block.nstates, N)) if job.return_states else None
     part = _run_stacks(batch, range(0, B, STACK), job, Y, X)
     part.Y, part.X = Y, X  # an executor's task returns its signals
     return part
 
 
-def _chunk_stacks(stacks: int, slots: int) -> int:
+def _chunk_stacks(stacks: int, slots: int, stack_bytes: int) -> int:
     """Stacks per task: at most :data:`CHUNK`, fewer so that every slot gets about
-    four tasks (a batch of 400 on two workers is 8 tasks, not 3 and a remainder)."""
-    return max(1, min(CHUNK, -(-stacks // (4 * slots))))
+    four tasks (a batch of 400 on two workers is 8 tasks, not 3 and a remainder),
+    and, for a task that sends its signals back (``stack_bytes`` a stack), at
+    most :data:`RESULT_BYTES` of them."""
+    n = min(CHUNK, -(-stacks // (4 * slots)))
+    if stack_bytes:
+        n = min(n, RESULT_BYTES // stack_bytes)
+    return max(1, n)
 
 
 def simulate_batch(
@@ -378,7 +393,8 @@ def simulate_batch(
     failures: list[Failure] = []
     summaries: dict[int, Any] = {}
     if executor is not None:
-        size = _chunk_stacks(len(starts), executor_slots(executor)) * STACK
+        stack_bytes = 0 if summary is not None else STACK * N * 8 * (ny + nx * return_states)
+        size = _chunk_stacks(len(starts), executor_slots(executor), stack_bytes) * STACK
         firsts = range(0, B, size)
         common = _Common(
             ship(block),
@@ -391,15 +407,17 @@ def simulate_batch(
         )
         tasks = [batch.chunk(c, size) for c in firsts]
         names = [f"simulations {c} to {min(c + size, B) - 1}" for c in firsts]
-        if summary is None:  # not np.empty: see shared_array
-            Y = shared_array((B, ny, N))
-            X = shared_array((B, nx, N)) if return_states else None
 
         def collect(k: int, part: _Part) -> None:
+            nonlocal Y, X
             c = firsts[k]
             if part.Y is not None:
+                if Y is None:  # now, not before the tasks go out: this takes a while
+                    Y = private_array((B, ny, N))
                 Y[c : c + len(part.Y)] = part.Y
             if part.X is not None:
+                if X is None:
+                    X = private_array((B, nx, N))
                 X[c : c + len(part.X)] = part.X
             failures.extend(part.failures)
             summaries.update(part.summaries)

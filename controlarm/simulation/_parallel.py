@@ -39,6 +39,7 @@ __all__ = [
     "Shipped",
     "executor_slots",
     "is_dask_client",
+    "private_array",
     "run_forked",
     "run_on_executor",
     "shared_array",
@@ -100,15 +101,32 @@ Failure = tuple[int, str]
 def shared_array(shape: tuple[int, ...]) -> np.ndarray:
     """A numpy array in anonymous shared memory, which forked workers can write into.
 
-    Also for one worker and for the results of an executor's chunks: numpy
-    asks the kernel for transparent huge pages for every array above 4 MB,
-    and with THP defragmentation on request (``madvise``, common on Linux
-    VMs) a fault may stall on memory compaction. Copying 737 MB into a fresh
-    ``np.empty`` took 0.9 to 5.0 s (0.5 to 2.5 s CPU) on this machine,
-    into this memory 0.9 to 1.3 s (0.4 to 0.6 s CPU).
+    Also for one worker: numpy asks the kernel for transparent huge pages
+    for every array above 4 MB, and with THP defragmentation on request
+    (``madvise``, common on Linux VMs) a fault may stall on memory
+    compaction. Copying 737 MB into a fresh ``np.empty`` took 0.9 to 5.0 s
+    (0.5 to 2.5 s CPU) on this machine, into this memory 0.9 to 1.3 s (0.4
+    to 0.6 s CPU).
     """
     size = int(np.prod(shape))
     buf = mmap.mmap(-1, max(1, size * 8))
+    return np.frombuffer(buf, dtype=float, count=size).reshape(shape)
+
+
+def private_array(shape: tuple[int, ...]) -> np.ndarray:
+    """A numpy array in private anonymous memory, its pages faulted in by one system
+    call (``MAP_POPULATE``) and without huge pages (see :func:`shared_array`).
+
+    For the output of a batch on an executor, which only this process writes:
+    copying 720 MB into it took 0.27 CPU s on this machine, against 0.41 s
+    for :func:`shared_array` and 0.47 to 2.5 s for ``np.empty``.
+    """
+    size = int(np.prod(shape))
+    flags = getattr(mmap, "MAP_PRIVATE", None)
+    if flags is None:  # no POSIX mmap flags (Windows)
+        return np.empty(shape)
+    flags |= mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
+    buf = mmap.mmap(-1, max(1, size * 8), flags=flags)
     return np.frombuffer(buf, dtype=float, count=size).reshape(shape)
 
 
