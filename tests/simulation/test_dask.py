@@ -81,6 +81,26 @@ def test_results_on_a_cluster_equal_the_local_ones(client, loop):
         assert_array_equal(summed.summaries[k], peak(local[k]))
 
 
+@pytest.mark.parametrize("direct", [None, False])
+def test_own_inputs_and_states_on_a_cluster_equal_the_local_ones(client, loop, direct):
+    """Inputs and initial states per simulation travel in the tasks, the states come
+    back; a client made with direct_to_workers=False has the results relayed by the
+    scheduler (None: simulate_batch fetches them from the workers)."""
+    T = np.linspace(0, 0.5, 501)
+    B = 70  # tasks of 16 on two workers (about four each), the last a padded stack of 6
+    rng = np.random.default_rng(4)
+    U = rng.uniform(0.5, 1.5, (B, 3, 1)) * np.ones((1, 1, T.size))
+    X0 = np.zeros((B, loop.nstates))
+    X0[:, :3] = rng.uniform(-0.1, 0.1, (B, 3))
+    kw = {"params": _params(B, seed=5), "return_states": True}
+    local = controlarm.simulate_batch(loop, T, U, X0, workers=1, **kw)
+    with distributed.Client(client.scheduler.address, direct_to_workers=direct) as c:
+        remote = controlarm.simulate_batch(loop, T, U, X0, executor=c, **kw)
+    assert_array_equal(remote.outputs, local.outputs)
+    assert_array_equal(remote.states, local.states)
+    assert_array_equal(remote.inputs, local.inputs)
+
+
 def test_a_failure_on_the_cluster_names_the_simulation(client, loop):
     params = _params(10)
     params[3] = {"pid.kp": [-5000.0] * 3}
