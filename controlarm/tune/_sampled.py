@@ -149,6 +149,7 @@ class SampleTimeStudy:
         of the per-sample map (sampled rows), whether every requirement holds,
         and the first failing requirement with its value and limit. A line
         under the table says from which sample time the gains fail.
+        ``|lambda|`` within 1e-4 of 1 is written ``1 - 3.4e-07``.
         """
         if fmt not in FORMATS:
             raise ValueError(f"fmt must be one of {FORMATS}, got {fmt!r}")
@@ -168,7 +169,7 @@ class SampleTimeStudy:
                 _num(r.worst_settling, 3, fixed=True),
                 _num(r.worst_overshoot, 2, fixed=True),
                 _num(r.time_constant, 3),
-                "-" if r.spectral_radius is None else _num(r.spectral_radius, 6, fixed=True),
+                _radius(r.spectral_radius),
                 "hold" if r.holds else "FAIL",
                 _failing(r.failing, several),
             ]
@@ -239,6 +240,16 @@ def _num(v: float, digits: int, *, fixed: bool = False) -> str:
     if math.isinf(v):
         return "inf"
     return f"{v:.{digits}f}" if fixed else f"{v:.{digits}g}"
+
+
+def _radius(r: float | None) -> str:
+    """``|lambda|`` to 6 decimals; within 1e-4 of 1 as ``1 - 3.4e-07`` (six decimals
+    would print a 5000 s mode at 2 ms as 1.000000)."""
+    if r is None:
+        return "-"
+    if math.isfinite(r) and 0 < abs(1.0 - r) < 1e-4:
+        return f"1 {'-' if r < 1 else '+'} {abs(1.0 - r):.2g}"
+    return _num(r, 6, fixed=True)
 
 
 def _failing(c: RequirementCheck | None, several: bool) -> str:
