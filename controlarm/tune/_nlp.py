@@ -67,8 +67,10 @@ __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
 _CLAMP = 1e3
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
-_SQUARINGS = 14  # the sampled stability guard: ||J^16384|| ...
+_SQUARINGS = 20  # the sampled stability guard: ||J^(2^20)|| ...
+_FAST_SQUARINGS = 14  # ... and ||((J - I/2) / (3/2))^(2^14)|| ...
 _GROWTH = 10.0  # ... at most this (transient growth of a stable loop)
+_FAST_DECAY = 5.0  # the fast modes decay by e^-5 within the window, at least
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,28 +279,27 @@ def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
     return ca.Function("rest_jacobian", [x, r, p], [J])
 
 
-def _stability_row(J, sample_time: float):
-    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^14`` samples, ``C = 10``), in 1/s.
+def _stability_row(J, sample_time: float, squarings: int = _SQUARINGS):
+    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^squarings`` samples, ``C = 10``), in 1/s.
 
     A smooth guard against the per-sample map's instability, which the exact
     check rejects but a response bounded by the torque limit hides from the
     envelopes (without it IPOPT ended the default PD at 2 ms at an unstable
-    point, ``|lambda| = 1.08``, after 80 iterations; with ``k = 2^10``, ``C = 1e3``,
-    which lets ``|lambda|`` reach 1.0067, the default PID at 2 ms at 1.039).
-    ``log ||J^k|| / k`` tends to ``log max |lambda|``; it is computed by repeated
-    squaring, normalised at each step so that nothing overflows: the row is
-    ``(log ||J^k|| - log C) / (k dt)``, the decay rate of the slowest mode less an
-    allowance for transient growth (``|lambda|`` above about 1.00014 violates it;
-    a loop whose slowest mode has a 60 s time constant meets it unless its
-    transient grows more than about tenfold).
+    point, ``|lambda| = 1.08``, after 80 iterations). ``log ||J^k|| / k`` tends to
+    ``log max |lambda|``; it is computed by repeated squaring, normalised at each
+    step so that nothing overflows: the row is ``(log ||J^k|| - log C) / (k dt)``,
+    the growth rate of the slowest mode less an allowance ``log C / k`` per sample
+    for transient growth (2e-6 with ``k = 2^20``: ``|lambda|`` above 1 + 2e-6
+    violates it; with ``k = 2^14`` and 200 iterations IPOPT ended the default PD
+    at 2 ms at ``|lambda| = 1 + 7.7e-5``, inside that allowance).
     """
     norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
     log_norm, Q = ca.log(norm0), J / norm0
-    for _ in range(_SQUARINGS):
+    for _ in range(squarings):
         Q = ca.mtimes(Q, Q)
         nq = ca.sqrt(ca.sumsqr(Q) + 1e-300)
         log_norm, Q = 2 * log_norm + ca.log(nq), Q / nq
-    k = 2**_SQUARINGS
+    k = 2**squarings
     return (log_norm - math.log(_GROWTH)) / (k * sample_time)
 
 
@@ -412,9 +413,15 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             # it shrinks the slow modes near +1 (to 1/3), so that the fast modes near -1
             # (the velocity loops at the sample rate, kd dt / M near 2) lead the row
             # before they cross the circle; on the row of J alone the slow modes hid them
-            # until they were past it, and IPOPT stepped over the edge
+            # until they were past it, and IPOPT stepped over the edge. These modes
+            # ring at the sample rate: they must decay by e^-5 within the window
+            # (|lambda + 1/2| / (3/2) = exp(-dt / tau) with tau <= duration / 5; near
+            # -1 that is |lambda| <= 1 - 1.5 dt / tau, 0.997 at 2 ms for a 5 s window)
             shifted = (Jr - 0.5 * ca.DM.eye(nx)) / 1.5
-            rows = ca.vertcat(_stability_row(Jr, h), _stability_row(shifted, h))
+            rows = ca.vertcat(
+                _stability_row(Jr, h),
+                _stability_row(shifted, h, _FAST_SQUARINGS) + _FAST_DECAY / opts.duration,
+            )
             add(rows, f"sampled stability{label_s}", 2)
             stable_at_rest.append(rows)
         if fe is not None:

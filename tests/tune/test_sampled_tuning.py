@@ -237,7 +237,7 @@ def test_the_nlp_stability_rows_follow_the_spectral_radius_and_bar_instability()
     nlp = build_nlp(p)
     rows = [k for k, name in enumerate(nlp.constraint_names) if name == "sampled stability"]
     assert len(rows) == 2
-    k_dt = 2**14 * 0.02
+    k_dt = 2**20 * 0.02
     for gains, stable in (
         ({"kp": [200.0], "kd": [20.0]}, True),
         ({"kp": [400.0], "kd": [40.0]}, False),
@@ -247,8 +247,9 @@ def test_the_nlp_stability_rows_follow_the_spectral_radius_and_bar_instability()
         eq = verify_all_time(p, gains).equilibria[0]
         radius = max(abs(z) for z in eq.eigenvalues)
         # log ||J^k|| / (k dt) -> log max |lambda| / dt, less the allowance log(10) / (k dt);
-        # they differ by log(||eigenvectors||) / (k dt): within log(100) / (k dt)
+        # the NLP's J is the rest-point linearisation of the smoothed loop (4th-order
+        # hold): within 1e-2 1/s of the exact map's, 2e-4 of |lambda| at 20 ms
         expected = math.log(radius) / 0.02 - math.log(10.0) / k_dt
-        assert g[rows[0]] == pytest.approx(expected, abs=math.log(100.0) / k_dt)
+        assert g[rows[0]] == pytest.approx(expected, abs=1e-2)
         assert (g[rows] <= 0).all() == stable == eq.stable
         assert np.isfinite(f) == stable  # the barrier: NaN outside the stable region
