@@ -15,10 +15,13 @@ points), each simulation with its own gains. In one run, on this machine:
    involved (the client with its scheduler and nannies, the workers, the
    forked children), which other jobs disturb less than wall time;
 2. what moving the full responses costs at the least: the bytes per
-   simulation, and raw loopback TCP (no Dask) sending those bytes in the
-   tasks' messages into fresh buffers copied into one output array, as the
-   client must; its CPU time added to the local path's gives a bound on the
-   share of the local throughput any loopback cluster can reach on two cores;
+   simulation, and raw loopback TCP (no Dask, no Python objects) sending
+   those bytes in the tasks' messages into fresh buffers copied into one
+   output array, as the client must. Its CPU time, less what the local path
+   spends writing its own output into shared memory, added to the local
+   path's CPU time bounds the share of the local throughput that any
+   loopback cluster can reach on two cores; a second bound adds Dask's own
+   cost, as the summary rounds measure it;
 3. the throughput of a 100,000-arm Monte Carlo (masses, lengths and inertias
    varied by +-10 %, a summary per arm) through the cluster and locally
    (``--arms``, default 100000; 0 skips it).
@@ -148,6 +151,19 @@ def _loopback(total: int, message: int) -> tuple[float, float, float]:
     return wall, recv_cpu, cpu(resource.RUSAGE_CHILDREN) - kids0
 
 
+def _shared_fill(n: int, piece: int) -> float:
+    """CPU time to write ``n`` floats into fresh shared memory, ``piece`` at a time, as
+    the local forked path writes its output."""
+    from controlarm.simulation._parallel import shared_array
+
+    src = np.ones(piece)
+    c0 = time.process_time()
+    out = shared_array((n,))
+    for k in range(0, n, piece):
+        out[k : k + piece] = src[: n - k]
+    return time.process_time() - c0
+
+
 def run(arms: int = 100_000, repeat: int = 5) -> list[Row]:
     import distributed
 
@@ -226,14 +242,20 @@ def run(arms: int = 100_000, repeat: int = 5) -> list[Row]:
         per_sim = loop.noutputs * T.size * 8
         message = (RESULT_BYTES // (STACK * per_sim)) * STACK * per_sim
         wall, rc, sc = min((_loopback(B * per_sim, message) for _ in range(3)), key=sum)
-        lc = np.median([c for _, c in runs["full responses", "local"]])
+        own = min(_shared_fill(B * per_sim // 8, message // 8) for _ in range(3))
+        med = {key: np.median([c for _, c in v]) for key, v in runs.items()}
+        lc = med["full responses", "local"]
+        fixed = med["summary per run", "dask"] - med["summary per run", "local"]
+        least = rc + sc - own  # the local path writes its output too, into shared memory
         print(
             f"Moving the full responses: {per_sim} bytes a simulation, {B * per_sim / 1e6:.0f} MB "
             f"for 2000. Raw loopback TCP (no Dask, {message / 1e6:.0f} MB messages into fresh "
             f"buffers, copied into one array): {B * per_sim / wall / 1e9:.2f} GB/s, CPU "
-            f"{rc:.2f} s receiving + {sc:.2f} s sending. With the local path's {lc:.2f} CPU s, "
-            f"two cores reach at most {lc / (lc + rc + sc):.0%} of the local throughput "
-            f"through any loopback cluster."
+            f"{rc:.2f} s receiving + {sc:.2f} s sending, less the {own:.2f} s the local path "
+            f"spends writing its shared output: {least:.2f} CPU s more than the local "
+            f"path's {lc:.2f}, so at most {lc / (lc + least):.0%} of its throughput on two "
+            f"cores for any loopback cluster; with Dask's own cost as the summary rounds "
+            f"measure it ({fixed:.2f} CPU s), at most {lc / (lc + least + max(fixed, 0)):.0%}."
         )
         if arms:
             mc = _arms(arms)
