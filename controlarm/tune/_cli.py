@@ -26,6 +26,7 @@ from typing import Any
 
 from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
+from ..arm import UrdfArm
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, renamed_kind_message
 from ._plots import plot_result, save_result_animation
@@ -99,6 +100,14 @@ def _dask_client(address: str) -> Any:
     except (OSError, TimeoutError, ValueError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UsageError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
+
+
+def _arm_words(problem: TuningProblem) -> str:
+    arm = problem.arm
+    if isinstance(arm, UrdfArm):
+        joints = ", ".join(arm.joint_names)
+        return f"the {arm.n_links}-joint URDF arm {arm.chain.name!r} ({joints})"
+    return f"the {arm.n_links}-link arm"
 
 
 def _check_writable(directory: Path, flag: str) -> None:
@@ -177,7 +186,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = Parser(
         prog=_PROG,
-        description="Tune PD, PID and fuzzy PD gains of the 3-link arm against step-response "
+        description="Tune PD, PID and fuzzy PD gains of the paper's 3-link arm (or any serial "
+        "arm from a URDF file) against step-response "
         "requirements (overshoot, undershoot, rise and settling envelopes, torque "
         "limit) with CasADi and IPOPT, verify them by exact simulation and compare "
         "them with the paper's Table 3.",
@@ -242,6 +252,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "core; 1 with --dask)",
     )
     parser.add_argument(
+        "--urdf",
+        metavar="FILE",
+        help="tune on the serial arm of this URDF file instead of the paper's arm (the "
+        "default step within its joint limits, its effort limits as the torque limits)",
+    )
+    parser.add_argument(
+        "--tip-link",
+        metavar="LINK",
+        help="the URDF link where the chain ends (where the tree branches, e.g. at a gripper)",
+    )
+    parser.add_argument(
         "--sample-time",
         type=float,
         metavar="DT",
@@ -279,6 +300,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             settings["solver.seed"] = args.seed
         if args.sample_time is not None:
             settings["sample_time"] = args.sample_time
+        if args.urdf is not None:
+            settings["urdf"] = args.urdf
+        if args.tip_link is not None:
+            settings["urdf_tip_link"] = args.tip_link
         controller = settings.pop("controller", None)
         if (renamed := renamed_kind_message(controller)) is not None:
             raise UsageError(f"config: {renamed}")
@@ -333,11 +358,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return usage_error(_PROG, exc)
 
     progress = Progress(problems, "quiet" if args.quiet else "auto")
-    lim = problems[0].requirements.tau_max
+    lim = problems[0].requirements.tau_text
     jobs = 1 if client is not None else min(args.jobs, len(problems))
     progress(
         f"controlarm.tune: {'; '.join(p.label for p in problems)} on the "
-        f"{problems[0].arm.n_links}-link arm; torque limit {lim:g} N m per joint"
+        f"{_arm_words(problems[0])}; torque limit {lim} per joint"
         + (f"; {jobs} at a time" if jobs > 1 else "")
     )
     progress.tagged = jobs > 1

@@ -120,7 +120,7 @@ def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> Controll
 
 def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
     def baseline(arm: ArmParams) -> dict[str, tuple[float, ...]]:
-        if arm.n_links != 3:  # Table 3 is for the paper's 3-link arm
+        if not isinstance(arm, ArmParams) or arm.n_links != 3:  # Table 3: the paper's arm
             return {}
         gains = {k: tuple(v) for k, v in PAPER_GAINS[name].items()}
         if with_ku:  # the paper gives no output gain: the default one

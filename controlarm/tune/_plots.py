@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..arm import planar_arm
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
+from ._problem import arm_system
 from ._result import TuningResult
 from ._verify import _grid_to, _initial_state, exact_loops, gain_params, scenario_inputs
 
@@ -78,9 +78,7 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
         settling_threshold=req.settling_band,
     )
     fig = plot_responses(responses, envelopes=env)
-    fig.suptitle(
-        f"{problem.label} tuned against the requirements (torque limit {req.tau_max:g} N m)"
-    )
+    fig.suptitle(f"{problem.label} tuned against the requirements (torque limit {req.tau_text})")
     return fig
 
 
@@ -94,7 +92,7 @@ def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = 
     sc = problem.scenarios[0]
     horizon = min(problem.solver.duration, _horizon(res))
     resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]
-    arm = planar_arm(sc.arm or problem.arm)
+    arm = arm_system(sc.arm or problem.arm)
     target = np.array(sc.initial) + np.array(sc.amplitude)
     return save_animation(
         path, resp, arm, reference=target, title=f"{problem.label}, tuned", force=force

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._typing import Gains
 from .._validation import did_you_mean
-from ..arm import ArmParams
+from ..arm import ArmParams, UrdfArm, planar_arm, urdf_arm
 from ..blocks import CasadiIOSystem
 from ..controllers import ControllerIOSystem
 from ..controllers._discrete import check_dt
@@ -77,11 +77,11 @@ class Requirements:
         Largest error at the end of the run, % of the step (None, the
         default: no bound; a PID tuned without one may leave an offset inside
         the settling band and use little integral action).
-    tau_max : float
-        Largest joint torque, N m (default 100), the word the controllers
-        use for their limit. Every problem has one: without it the gains run
-        to their bounds. A controller with a saturation block at this limit
-        meets it by construction.
+    tau_max : float or tuple of float
+        Largest joint torque, N m (default 100), one value or one per joint,
+        the word the controllers use for their limit. Every problem has one:
+        without it the gains run to their bounds. A controller with a
+        saturation block at this limit meets it by construction.
     torque_limit : None
         The old name of ``tau_max``; giving it is an error that says so.
     """
@@ -91,7 +91,7 @@ class Requirements:
     rise_time: float | None = None
     settling_time: float | None = None
     settling_band: float = 0.02
-    tau_max: float = 100.0
+    tau_max: float | tuple[float, ...] = 100.0
     steady_state_error: float | None = None
     torque_limit: InitVar[None] = None
 
@@ -109,13 +109,28 @@ class Requirements:
         band = _positive_or_none("settling_band", self.settling_band)
         if band is None or not 0 < band < 1:
             raise ValueError(f"settling_band must be in (0, 1), got {self.settling_band!r}")
-        lim = _positive_or_none("tau_max", self.tau_max)
-        if lim is None or lim <= 0:
+        values = np.ravel(np.asarray(self.tau_max, dtype=object))
+        lims = [_positive_or_none("tau_max", v) for v in values]
+        if not lims or any(v is None or v <= 0 for v in lims):
             raise ValueError(
-                f"tau_max must be positive (every problem has one), got {self.tau_max!r}"
+                f"tau_max must be positive (every problem has one), one value or one per "
+                f"joint, got {self.tau_max!r}"
             )
         object.__setattr__(self, "settling_band", band)
-        object.__setattr__(self, "tau_max", lim)
+        object.__setattr__(self, "tau_max", lims[0] if np.ndim(self.tau_max) == 0 else tuple(lims))
+
+    def tau_limits(self, n: int) -> np.ndarray:
+        """``tau_max`` per joint, shape (n,) (a scalar is every joint's)."""
+        if isinstance(self.tau_max, tuple):
+            return np.array(self.tau_max, float)
+        return np.full(n, float(self.tau_max))
+
+    @property
+    def tau_text(self) -> str:
+        """The torque limit in words: ``"100 N m"``, ``"[150, 150, 28] N m"``."""
+        if isinstance(self.tau_max, tuple):
+            return "[" + ", ".join(f"{v:g}" for v in self.tau_max) + "] N m"
+        return f"{self.tau_max:g} N m"
 
 
 @dataclass(frozen=True)
@@ -173,6 +188,79 @@ class Bounds:
 
 
 @dataclass(frozen=True)
+class ArmVariant:
+    """A URDF arm with other physical parameters: the same block, other values.
+
+    A scenario of a URDF problem (a heavier or lighter arm, a payload) and a
+    Monte Carlo draw keep the arm's kinematics and change its block
+    parameters (``m``, ``c``, ``I``, ``b``, ``payload``, ``g``; see
+    :func:`~controlarm.urdf_arm`).
+
+    Parameters
+    ----------
+    arm : UrdfArm
+    values : tuple of (str, tuple of float)
+        The parameters that differ, by key without the block name.
+    name : str
+    """
+
+    arm: UrdfArm
+    values: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    name: str = "variant"
+
+    @classmethod
+    def scaled(
+        cls, arm: UrdfArm, factor: float, payload: float = 0.0, name: str = "variant"
+    ) -> ArmVariant:
+        """Every link's mass and inertia times ``factor`` and ``payload`` kg more at the tip."""
+        th = arm.theta_values()
+        vals = {
+            "m": th["m"] * factor,
+            "I": th["I"] * factor,
+            "payload": th["payload"] + payload,
+        }
+        return cls(arm, tuple((k, tuple(float(x) for x in v)) for k, v in vals.items()), name)
+
+    @property
+    def n_links(self) -> int:
+        return self.arm.n_links
+
+
+def _is_urdf(arm: Any) -> bool:
+    return isinstance(arm, UrdfArm | ArmVariant)
+
+
+def arm_system(arm: ArmParams | UrdfArm | ArmVariant) -> Any:
+    """The arm block of a problem's or a scenario's arm (named ``"arm"``)."""
+    if isinstance(arm, ArmParams):
+        return planar_arm(arm)
+    return arm.arm if isinstance(arm, ArmVariant) else arm
+
+
+def arm_values(arm: ArmParams | UrdfArm | ArmVariant) -> dict[str, np.ndarray]:
+    """The arm block's parameter values, keyed ``"arm.<key>"``."""
+    if isinstance(arm, ArmParams):
+        return {f"arm.{k}": np.asarray(v, float) for k, v in arm.as_vectors().items()}
+    base = arm.arm if isinstance(arm, ArmVariant) else arm
+    vals = {f"arm.{k}": v for k, v in base.theta_values().items()}
+    if isinstance(arm, ArmVariant):
+        vals.update({f"arm.{k}": np.array(v) for k, v in arm.values})
+    return vals
+
+
+def urdf_step(arm: UrdfArm) -> Scenario:
+    """The default step of a URDF arm, within its joint limits: from 0 (or the middle of
+    the range where 0 is outside it) by ``min(0.5, range / 4)`` per joint, upwards unless
+    that leaves the range."""
+    lo, hi = np.asarray(arm.lower, float), np.asarray(arm.upper, float)
+    q0 = np.where((lo <= 0) & (hi >= 0), 0.0, 0.5 * (lo + hi))
+    span = np.where(np.isfinite(hi - lo), 0.25 * (hi - lo), 0.5)
+    amp = np.minimum(0.5, span)
+    amp = np.where(q0 + amp <= hi, amp, -amp)
+    return Scenario(amplitude=tuple(amp), initial=tuple(q0), name="step")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One step experiment: an arm, a step per link, a weight.
 
@@ -182,8 +270,9 @@ class Scenario:
         Step of each joint at t = 0, rad, from rest at ``initial``.
     initial : tuple of float
         Initial joint angles, rad.
-    arm : ArmParams or None
-        The arm in this scenario (None: the problem's arm), e.g. with a
+    arm : ArmParams, ArmVariant or None
+        The arm in this scenario (None: the problem's arm; an
+        :class:`ArmVariant` of a URDF problem's arm), e.g. with a
         payload or a 10 % heavier link.
     weight : float
         Weight of this scenario's objective in a sum.
@@ -192,7 +281,7 @@ class Scenario:
 
     amplitude: tuple[float, ...] = (1.0, 1.0, 1.0)
     initial: tuple[float, ...] = (0.0, 0.0, 0.0)
-    arm: ArmParams | None = None
+    arm: ArmParams | ArmVariant | None = None
     weight: float = 1.0
     name: str = "step"
 
@@ -364,8 +453,11 @@ class TuningProblem:
         or any controller system (e.g. ``controlarm.pid(..., tau_max=100)``)
         whose parameters ``tunable`` are tuned; its other parameters stay as
         they are.
-    arm : ArmParams
-        The nominal arm (default Table 2).
+    arm : ArmParams or UrdfArm
+        The nominal arm (default Table 2), or a serial arm read from URDF
+        (:func:`~controlarm.urdf_arm`; see :meth:`for_urdf` for its defaults:
+        a step within the joint limits, the URDF's effort limits as
+        ``tau_max``).
     requirements : Requirements
     bounds : Bounds
     scenarios : tuple of Scenario
@@ -408,7 +500,7 @@ class TuningProblem:
     """
 
     controller: str | CasadiIOSystem = "pid"
-    arm: ArmParams = field(default_factory=ArmParams.paper)
+    arm: ArmParams | UrdfArm = field(default_factory=ArmParams.paper)
     requirements: Requirements = field(default_factory=Requirements)
     bounds: Bounds = field(default_factory=Bounds)
     scenarios: tuple[Scenario, ...] = (Scenario(),)
@@ -422,9 +514,21 @@ class TuningProblem:
     tunable: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arm, ArmParams):
-            raise TypeError(f"arm must be an ArmParams, got {type(self.arm).__name__}")
+        if not isinstance(self.arm, ArmParams | UrdfArm):
+            raise TypeError(
+                f"arm must be an ArmParams or a UrdfArm (controlarm.urdf_arm), got "
+                f"{type(self.arm).__name__}"
+            )
+        if isinstance(self.arm, UrdfArm) and self.arm.name != "arm":
+            raise ValueError(
+                f"the URDF arm must be named 'arm' (its parameters are 'arm.m', ...), got "
+                f"{self.arm.name!r}"
+            )
         n = self.arm.n_links
+        if len(self.requirements.tau_limits(n)) != n:
+            raise ValueError(
+                f"requirements.tau_max has {len(self.requirements.tau_max)} entries for {n} joints"
+            )
         if isinstance(self.controller, CasadiIOSystem):
             self._check_system(n)
         elif (renamed := renamed_kind_message(self.controller)) is not None:
@@ -447,6 +551,8 @@ class TuningProblem:
         for key in self.gain_keys:
             self.bounds.of(key)
         scenarios = tuple(self.scenarios)
+        if isinstance(self.arm, UrdfArm) and scenarios == (Scenario(),):
+            scenarios = (urdf_step(self.arm),)  # the default step, within the joint limits
         if not scenarios:
             raise ValueError("scenarios must hold at least one scenario")
         fixed = []
@@ -460,6 +566,11 @@ class TuningProblem:
                     )
             if sc.arm is not None and sc.arm.n_links != n:
                 raise ValueError(f"scenario {sc.name!r}: its arm has a different link count")
+            if sc.arm is not None and _is_urdf(sc.arm) != _is_urdf(self.arm):
+                raise ValueError(
+                    f"scenario {sc.name!r}: a URDF problem's scenarios take an ArmVariant of "
+                    "its arm, a planar problem's an ArmParams"
+                )
             fixed.append(sc)
         object.__setattr__(self, "scenarios", tuple(fixed))
         if self.reference not in ("step", "quintic"):
@@ -517,6 +628,37 @@ class TuningProblem:
                     f"entries, the arm {n} links"
                 )
 
+    @classmethod
+    def for_urdf(
+        cls, arm: str | Path | UrdfArm, *, tip_link: str | None = None, **fields_: Any
+    ) -> TuningProblem:
+        """A problem on a URDF arm with the defaults of its file.
+
+        ``arm`` is a :class:`~controlarm.UrdfArm` or a URDF path (read with
+        :func:`~controlarm.urdf_arm`, up to ``tip_link`` where the tree
+        branches). Unless given: the scenario is
+        :func:`urdf_step` (a step within the joint limits), and
+        ``requirements.tau_max`` is the URDF's effort limit of each joint
+        (100 N m where the URDF gives none). Other fields as the constructor.
+
+        Examples
+        --------
+        >>> from controlarm.tune import TuningProblem
+        >>> from controlarm.arm import sample_urdf
+        >>> p = TuningProblem.for_urdf(sample_urdf("arm6"), controller="pd")
+        >>> p.requirements.tau_max
+        (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+        """
+        if not isinstance(arm, UrdfArm):
+            arm = urdf_arm(arm, name="arm", tip_link=tip_link)
+        effort = np.asarray(arm.effort_limit, float)
+        limits = tuple(float(v) if np.isfinite(v) and v > 0 else 100.0 for v in effort)
+        req = fields_.pop("requirements", None)
+        if req is None:
+            req = Requirements(tau_max=limits)
+        fields_.setdefault("scenarios", (urdf_step(arm),))
+        return cls(arm=arm, requirements=req, **fields_)
+
     def robust(self, variation: float) -> TuningProblem:
         """This problem tuned for arms within ``+-variation`` of its own.
 
@@ -539,6 +681,16 @@ class TuningProblem:
         added = []
         for sc in self.scenarios:
             base = sc.arm or self.arm
+            if _is_urdf(base):  # masses and inertias (the URDF fixes the geometry)
+                urdf = base.arm if isinstance(base, ArmVariant) else base
+                last = float(urdf.theta_values()["m"][-1])
+                for name, f, payload in (
+                    (f"heavy +{100 * v:g}%", 1 + v, v * last),
+                    (f"light -{100 * v:g}%", 1 - v, 0.0),
+                ):
+                    arm = ArmVariant.scaled(urdf, f, payload, name)
+                    added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
+                continue
             for name, f, payload in (
                 (f"heavy +{100 * v:g}%", 1 + v, v * base.masses[-1]),
                 (f"light -{100 * v:g}%", 1 - v, 0.0),
@@ -727,15 +879,28 @@ class TuningProblem:
         if controller in KINDS:  # the kind's default problem, where the settings are silent
             settings = {**KINDS[controller].defaults, **settings}
         scen = settings.pop("scenarios", None)
+        urdf = settings.pop("urdf", None)
+        tip = settings.pop("urdf_tip_link", None)
         arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
         rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}
-        arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
-        n = arm.n_links
-        problem = cls(
-            controller=controller,
-            arm=arm,
-            scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
-        )
+        if urdf is not None:
+            if arm_changes:
+                raise ValueError(
+                    f"the arm is read from the URDF {str(urdf)!r}: [arm] settings "
+                    f"{sorted(arm_changes)} do not apply to it"
+                )
+            try:
+                problem = cls.for_urdf(urdf, tip_link=tip, controller=controller)
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"urdf {str(urdf)!r}: {exc}") from None
+        else:
+            arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
+            n = arm.n_links
+            problem = cls(
+                controller=controller,
+                arm=arm,
+                scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
+            )
         if scen is not None:
             problem = replace(problem, scenarios=_scenarios(scen, problem.arm))
         return problem.with_changes(rest)
@@ -744,6 +909,8 @@ class TuningProblem:
 _SECTIONS = ("arm", "requirements", "bounds", "solver")
 _TOP = (
     "controller",
+    "urdf",
+    "urdf_tip_link",
     "gravity_compensation",
     "anti_windup",
     "reference",
@@ -784,7 +951,7 @@ def read_settings(path: str | Path) -> dict[str, Any]:
     return settings
 
 
-def _scenarios(tables: Any, arm: ArmParams) -> tuple[Scenario, ...]:
+def _scenarios(tables: Any, arm: ArmParams | UrdfArm) -> tuple[Scenario, ...]:
     """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm."""
     if not isinstance(tables, list) or not all(isinstance(s, dict) for s in tables):
         raise ValueError("config [[scenarios]] must be an array of tables")
@@ -798,12 +965,17 @@ def _scenarios(tables: Any, arm: ArmParams) -> tuple[Scenario, ...]:
                 f"scenario {k + 1}: unknown key(s) {sorted(bad)}; "
                 f"known: {sorted(known | set(_SCENARIO_ARM))}"
             )
-        own = arm
-        if "payload" in s:
-            own = own.replace(payload=s.pop("payload"))
-        if "mass_scale" in s:
-            scale = float(s.pop("mass_scale"))
-            own = own.replace(masses=[m * scale for m in own.masses])
         s.setdefault("name", f"scenario {k + 1}")
-        built.append(Scenario(**s, arm=own if own != arm else None))
+        own = arm
+        if isinstance(arm, UrdfArm):  # the URDF's masses and inertias scaled, a payload
+            if "payload" in s or "mass_scale" in s:
+                scale, payload = float(s.pop("mass_scale", 1.0)), float(s.pop("payload", 0.0))
+                own = ArmVariant.scaled(arm, scale, payload, s["name"])
+        else:
+            if "payload" in s:
+                own = own.replace(payload=s.pop("payload"))
+            if "mass_scale" in s:
+                scale = float(s.pop("mass_scale"))
+                own = own.replace(masses=[m * scale for m in own.masses])
+        built.append(Scenario(**s, arm=own if own is not arm and own != arm else None))
     return tuple(built)

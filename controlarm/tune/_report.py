@@ -97,9 +97,9 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             title = f"{label} (NOT A TUNED RESULT, {res.status}): {res.message}"
         out.append(f"## {title}" if md else title)
         out.append("")
-        lim = res.problem.requirements.tau_max if res.problem else float("nan")
+        lim = res.problem.requirements.tau_text if res.problem else "n/a"
         out.append(
-            f"Torque limit {lim:g} N m per joint; {res.iterations} IPOPT iterations, "
+            f"Torque limit {lim} per joint; {res.iterations} IPOPT iterations, "
             f"{res.wall_time:.1f} s ({res.compile_time:.1f} s building and compiling), "
             f"status {res.status}."
         )

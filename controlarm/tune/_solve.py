@@ -155,7 +155,7 @@ class _Tuning:
             f"building the {p.label} tuning problem "
             f"({len(p.gain_keys) * p.arm.n_links} gains, "
             f"{len(p.scenarios)} scenario(s), torque limit "
-            f"{p.requirements.tau_max:g} N m)"
+            f"{p.requirements.tau_text})"
         )
         self.nlp = build_nlp(p)
         self.ng = self.nlp.nlp["g"].numel()
@@ -280,12 +280,13 @@ class _Tuning:
                 else None
             )
         mt = None
-        if bound:
+        if bound and isinstance(p.arm, ArmParams):  # the bound's model is the planar one
             sc = p.scenarios[0]
             self.say("  minimum-time bound ...")
             qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
+            lim = p.requirements.tau_limits(p.arm.n_links)
             with self._timed("minimum-time bound"):
-                mt = _bound_of(sc.arm or p.arm, sc.initial, qf, p.requirements.tau_max)
+                mt = _bound_of(sc.arm or p.arm, sc.initial, qf, float(min(lim)))
         failed = [c for c in best.checks if not c.holds]
         equilibria = verify_all_time(p, gains).equilibria
         status = "interrupted" if self.interrupted else best.run.status
