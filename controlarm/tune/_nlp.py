@@ -47,7 +47,6 @@ import casadi as ca
 import numpy as np
 
 from .._closed_loop import closed_loop
-from ..arm import planar_arm
 from ..blocks import SymbolicBlock, compile_system
 from ..blocks._codegen import (
     compile_function,
@@ -60,7 +59,7 @@ from ..simulation import RK4, SampledLoop
 from ..simulation._integrators import rk4_step
 from ._equilibrium import _residual, map_substeps, newton
 from ._gains import GainCoding
-from ._problem import TuningProblem
+from ._problem import TuningProblem, arm_system, arm_values
 from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
@@ -320,9 +319,10 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     opts = problem.solver
     req = problem.requirements
     n = problem.arm.n_links
+    tau_lim = req.tau_limits(n)
     coding = problem.coding()
     ctrl = problem.controller_for(smooth=problem.smooth)
-    loop = closed_loop(planar_arm(problem.arm), ctrl)
+    loop = closed_loop(arm_system(problem.arm), ctrl)
     if isinstance(loop, SampledLoop):
         shoot = _sampled(loop, float(opts.dt))
     else:
@@ -371,7 +371,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     qi = [shoot.outputs.index(f"q[{i}]") for i in range(n)]
     ti = [shoot.outputs.index(f"tau[{i}]") for i in range(n)]
     for s_idx, sc in enumerate(problem.scenarios):
-        p0 = shoot.vector({f"arm.{k}": v for k, v in (sc.arm or problem.arm).as_vectors().items()})
+        p0 = shoot.vector(arm_values(sc.arm or problem.arm))
         P = ca.MX(p0)
         for k, g in gains.items():
             sl = slices[f"{ctrl.name}.{k}"]
@@ -490,7 +490,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 add((active * (pc[i, :] - 1 - band)).T, f"settling {label}", G)
                 add((active * (1 - band - pc[i, :])).T, f"settling {label}", G)
             if not saturated:
-                add((tau[i, cidx] ** 2).T / req.tau_max**2 - 1, f"torque {label}", G)
+                add((tau[i, cidx] ** 2).T / tau_lim[i] ** 2 - 1, f"torque {label}", G)
             if req.steady_state_error is not None:
                 sse = margin * req.steady_state_error / 100
                 add(

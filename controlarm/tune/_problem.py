@@ -253,8 +253,10 @@ def urdf_step(arm: UrdfArm) -> Scenario:
     the range where 0 is outside it) by ``min(0.5, range / 4)`` per joint, upwards unless
     that leaves the range."""
     lo, hi = np.asarray(arm.lower, float), np.asarray(arm.upper, float)
-    q0 = np.where((lo <= 0) & (hi >= 0), 0.0, 0.5 * (lo + hi))
-    span = np.where(np.isfinite(hi - lo), 0.25 * (hi - lo), 0.5)
+    finite = np.isfinite(lo) & np.isfinite(hi)  # continuous joints have no range
+    mid = np.where(finite, 0.5 * (np.where(finite, lo, 0) + np.where(finite, hi, 0)), 0.0)
+    q0 = np.where((lo <= 0) & (hi >= 0), 0.0, mid)
+    span = np.where(finite, 0.25 * np.where(finite, hi - lo, 0.0), 0.5)
     amp = np.minimum(0.5, span)
     amp = np.where(q0 + amp <= hi, amp, -amp)
     return Scenario(amplitude=tuple(amp), initial=tuple(q0), name="step")

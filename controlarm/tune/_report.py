@@ -39,7 +39,7 @@ def _link_rows(res: TuningResult, i: int) -> list[tuple[str, str, str]]:
         rows.append(
             (
                 label,
-                _num(getattr(base, attr)) if base else "failed",
+                _num(getattr(base, attr)) if base else ("failed" if res.baseline_gains else "n/a"),
                 _num(getattr(tuned, attr)) if tuned else "failed",
             )
         )
@@ -112,7 +112,7 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             + (
                 _gain_line(res.baseline_gains)
                 if res.baseline_gains
-                else "n/a (Table 3 is for the 3-link arm)"
+                else "n/a (Table 3 is for the paper's planar 3-link arm)"
             )
         )
         out += _equilibrium_lines(res)
@@ -232,7 +232,7 @@ def _failing(res: TuningResult) -> str:
         return "none"
     c = max(rows, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
     where = f"link {c.link}" if c.link else "the loop"
-    return f"{c.requirement} on {where} is {_num(c.value)} (limit {_num(c.limit)})"
+    return f"{c.requirement} on {where}: {_num(c.value)}, limit {_num(c.limit)}"
 
 
 def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) -> list[str]:
@@ -245,9 +245,9 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
     else:
         out.append(
             f"  Answer: no PID on the step within the bounds meets the requirements{need}; "
-            f"the closest gains found miss {_failing(pid)}. On a step the integral winds up "
-            "on the large error of the transient and overshoots, or, kept slow enough not "
-            "to, does not act."
+            f"the closest gains found miss most on {_failing(pid)}. On a step the integral "
+            "winds up on the large error of the transient and overshoots, or, kept slow "
+            "enough not to, does not act."
         )
     if smooth is not None:
         if smooth.requirements_hold:
@@ -258,7 +258,7 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
             )
         else:
             out.append(
-                f"  {smooth.problem.label} does not meet them either: it misses "
+                f"  {smooth.problem.label} does not meet them either: it misses most on "
                 f"{_failing(smooth)}."
             )
     if pd.requirements_hold:

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import Gains
-from ..arm import planar_arm
+from ..arm import UrdfArm
 from ..controllers import ControllerIOSystem, quintic
 from ..metrics import LinkMetrics, StepMetrics, step_metrics
 from ..simulation import SampledLoop, SimulationError, simulate, simulate_batch
@@ -37,7 +37,7 @@ from ._equilibrium import (
     distance,
     state_scale,
 )
-from ._problem import Requirements, Scenario, TuningProblem
+from ._problem import ArmVariant, Requirements, Scenario, TuningProblem, arm_system, arm_values
 from ._result import RequirementCheck
 
 if TYPE_CHECKING:
@@ -76,7 +76,7 @@ def gain_params(ctrl: ControllerIOSystem, gains: Gains) -> dict[str, np.ndarray]
 def exact_loops(problem: TuningProblem):
     """The exact controller (placeholder gains) and one closed loop per scenario."""
     ctrl = problem.controller_for()
-    return ctrl, [closed_loop(planar_arm(sc.arm or problem.arm), ctrl) for sc in problem.scenarios]
+    return ctrl, [closed_loop(arm_system(sc.arm or problem.arm), ctrl) for sc in problem.scenarios]
 
 
 def _output_step(loop: ClosedLoop | SampledLoop, dt: float) -> float:
@@ -314,6 +314,7 @@ def requirement_checks(
     if eq is not None:
         row("slowest time constant (s)", 0, eq.time_constant if eq.stable else math.inf, eq.cap)
         row("converged to equilibrium (s)", 0, eq.converged_at, eq.cap)
+    tau_lim = req.tau_limits(n)
     for i in range(n):
         lm = None if m is None else m[i]
 
@@ -329,7 +330,7 @@ def requirement_checks(
             ("rise to 90 % (s)", get("rise_start_time") + get("rise_time"), req.rise_time),
             ("settling time (s)", get("settling_time"), req.settling_time),
             ("steady-state error (%)", sse, req.steady_state_error),
-            ("peak torque (N m)", get("peak_torque"), req.tau_max),
+            ("peak torque (N m)", get("peak_torque"), float(tau_lim[i])),
         ]
         for name, value, limit in rows:
             if limit is not None:
@@ -364,17 +365,31 @@ def _whole_response(
     Y = np.asarray(resp.outputs)
     amp = float(np.max(np.abs(scenario.amplitude)))
     labels = list(resp.output_labels)
-    scale = np.array([req.tau_max if lab.startswith("tau") else amp for lab in labels])
+    scale = np.array([_tau_scale(req, n, lab) if lab.startswith("tau") else amp for lab in labels])
     t = np.asarray(resp.time)
     return all(c.holds for c in checks), Y[:, -1].copy(), converged_at(t, Y, Y[:, -1], scale, tol)
 
 
+def _tau_scale(req: Requirements, n: int, label: str) -> float:
+    """The torque limit of output ``tau[i]`` (its scale in the at-rest test)."""
+    return float(req.tau_limits(n)[int(label[label.index("[") + 1 : label.index("]")])])
+
+
 def _arm_params(base, rng, variation: float) -> Any:
+    """A random arm within ``+-variation`` of ``base``: the planar arm's masses, inertias
+    and lengths; a URDF arm's masses and inertias (its geometry is the file's), each link
+    by its own factor; a payload of up to ``variation`` times the last mass."""
     n = base.n_links
 
     def f():
         return rng.uniform(1 - variation, 1 + variation, n)
 
+    if isinstance(base, UrdfArm):
+        th = base.theta_values()
+        m, inertia = th["m"] * f(), th["I"] * np.repeat(f(), 6)
+        payload = float(rng.uniform(0, variation * th["m"][-1]))
+        values = {"m": m, "I": inertia, "payload": th["payload"] + payload}
+        return ArmVariant(base, tuple((k, tuple(map(float, v))) for k, v in values.items()))
     return base.replace(
         masses=np.array(base.masses) * f(),
         inertias=np.array(base.inertias) * f(),
@@ -437,7 +452,7 @@ def monte_carlo(
     guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(at_rest.nstates - n)]
     for _ in range(samples):
         arm = _arm_params(base, rng, variation)
-        pk = {f"arm.{k}": v for k, v in arm.as_vectors().items()} | gain_params(ctrl, gains)
+        pk = arm_values(arm) | gain_params(ctrl, gains)
         params.append(pk)
         pv = at_rest.param_vector(pk)
         x_eq, eig = at_rest.find(u, pv, [guess])
@@ -458,7 +473,10 @@ def monte_carlo(
     )
     labels = at_rest.output_labels
     scale = np.array(
-        [req.tau_max if lab.startswith("tau") else np.max(np.abs(amp)) for lab in labels]
+        [
+            _tau_scale(req, n, lab) if lab.startswith("tau") else np.max(np.abs(amp))
+            for lab in labels
+        ]
     )
     ok = unstable = unsettled = 0
     for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True):
