@@ -361,7 +361,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     lim = problems[0].requirements.tau_text
     jobs = 1 if client is not None else min(args.jobs, len(problems))
     progress(
-        f"controlarm.tune: {'; '.join(p.label for p in problems)} on the "
+        f"controlarm.tune: {'; '.join(p.label for p in problems)} on "
         f"{_arm_words(problems[0])}; torque limit {lim} per joint"
         + (f"; {jobs} at a time" if jobs > 1 else "")
     )
