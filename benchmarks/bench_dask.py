@@ -28,6 +28,13 @@ points), each simulation with its own gains. In one run, on this machine:
 
 Run: ``python benchmarks/bench_dask.py [--arms 100000] [--repeat 5]`` (needs
 ``controlarm[dask]`` and psutil, which distributed brings).
+
+Last measured 2026-12-16 06:28 UTC, the machine shared with other jobs (load
+average 1.9 to 3.0 on its 2 cores): full responses, Dask 788/s against 967/s
+locally, 81 % (median of the rounds 80 %; CPU 5.73 against 4.32 s); with a
+summary 952/s against 876/s; the floor from raw loopback TCP 93 %, 87 % with
+Dask's own cost; 100,000 arms 1017/s on the cluster, 719/s locally (one run
+each, the load rising). The whole output is on docs/distributed.rst.
 """
 
 from __future__ import annotations

@@ -6,10 +6,12 @@ shared memory (:func:`shared_array`); nothing is pickled but the failure
 reports. :func:`run_on_executor` hands chunks to any object with
 ``submit(fn, *args)`` returning a future (a ``concurrent.futures.Executor``,
 or a Dask ``distributed.Client``): each chunk carries its part of the batch
-and returns its results, which are gathered in order. The system itself
-travels as a :class:`Shipped` block, unpickled once per worker process and
-kept there (keyed by its content), so its compiled functions and runners
-serve every later chunk; a Dask client scatters it to the workers once.
+and returns its results, which are gathered in order (from a Dask cluster
+straight from the workers, all the chunks finished so far in one gather).
+The system itself travels as a :class:`Shipped` block, unpickled once per
+worker process and kept there (keyed by its content), so its compiled
+functions and runners serve every later chunk; a Dask client scatters it,
+with what every chunk shares, to the workers once.
 """
 
 from __future__ import annotations
