@@ -353,6 +353,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_writable(exports, "--export-c")
         if out is not None:
             _check_writable(out, "--out")
+        if args.dask and args.sample_time is not None and args.monte_carlo:
+            raise UsageError(
+                "--dask runs the Monte Carlo of continuous-time loops; a sampled-data loop's "
+                "batch runs in this process: drop --dask or --sample-time (or --monte-carlo 0)"
+            )
         client = _dask_client(args.dask) if args.dask else None
     except (UsageError, ValueError, TypeError) as exc:
         return usage_error(_PROG, exc)

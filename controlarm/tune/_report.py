@@ -59,8 +59,16 @@ def _equilibrium_lines(res: TuningResult) -> list[str]:
             out.append(f"For all time ({eq.scenario}): {eq.message}.")
             continue
         err = ", ".join(f"{v:.3g}" for v in eq.error_percent)
+        sampled = getattr(eq, "sample_time", None) is not None
+        radius = max((abs(z) for z in eq.eigenvalues), default=float("nan"))
+        where = (
+            f" (eigenvalues of the per-sample map inside the unit circle, max |lambda| = "
+            f"{radius:.6g})"
+            if sampled and eq.stable
+            else ""
+        )
         stab = (
-            f"locally exponentially stable, slowest time constant {eq.time_constant:.3g} s"
+            f"locally exponentially stable{where}, slowest time constant {eq.time_constant:.3g} s"
             if eq.stable
             else "NOT locally exponentially stable"
         )

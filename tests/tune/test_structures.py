@@ -223,6 +223,7 @@ SMALL_TOML = (
         (["--export-c", "{tmp}/c"], "--export-c writes sampled controllers"),
         (["--sample-time", "-0.002"], "sample_time (the controller's sample time, s)"),
         (["--sample-time", "0.002", "--export-c", "{tmp}/file"], "is not a directory"),
+        (["--sample-time", "0.002", "--dask", "tcp://127.0.0.1:9"], "--dask runs the Monte Carlo"),
     ],
 )
 def test_cli_sample_time_and_export_usage_errors(tmp_path, capsys, extra, message):
