@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,8 @@ import numpy as np
 from .._closed_loop import closed_loop
 from ..blocks import SymbolicBlock, compile_system
 from ..blocks._codegen import (
+    SOURCE_LIMIT,
+    CodegenWarning,
     compile_function,
     compile_keyed,
     compiled_or_none,
@@ -565,16 +568,54 @@ def ipopt_solver(
 
     def source() -> str:  # CasADi's derivatives of the NLP, as C (about 1.5 s)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
-        return generated_source(solver.generate_dependencies)
+        src = generated_source(solver.generate_dependencies)
+        if len(src) > _LARGE_NLP:
+            raise _LargeSourceError(src)
+        return src
 
     # keyed by the NLP itself (its serialised expression graph, 40 ms), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
     key = ca.__version__ + repr(derivatives) + problem.serialize()
-    lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
+    try:
+        lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
+    except _LargeSourceError as exc:
+        big = exc.source
+        # a large NLP (a 6-joint URDF arm's is 28 MB of C: gcc -O1 took over ten minutes):
+        # without optimisation, and above SOURCE_LIMIT not at all (the virtual machine)
+        size = len(big)
+        if size > SOURCE_LIMIT:
+            warnings.warn(
+                f"controlarm: the tuning NLP is {size / 2**20:.1f} MB of C, too large to "
+                f"compile (SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); IPOPT evaluates it "
+                "in the CasADi virtual machine (slower per iteration, no compile)",
+                CodegenWarning,
+                stacklevel=2,
+            )
+            return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
+        notice = (
+            f"controlarm: compiling the tuning NLP ({size / 2**20:.1f} MB of C, -O0); this "
+            "is done once, then cached"
+        )
+        lib = compiled_or_none(
+            lambda: compile_keyed("tune_nlp", key, lambda: big, _LARGE_FLAGS_NLP, notice=notice)
+        )
     if lib is None:  # the cache cannot be written: the virtual machine
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
     return ca.nlpsol("tune", "ipopt", str(lib), opts), True
+
+
+_LARGE_NLP = 12 * 2**20
+"""C source above this size (bytes) is compiled without optimisation (``-O0``)."""
+_LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
+
+
+class _LargeSourceError(Exception):
+    """The NLP's C is large: compile it with other flags, or not at all."""
+
+    def __init__(self, source: str):
+        super().__init__(f"{len(source)} bytes of C")
+        self.source = source
 
 
 def compiled_evaluator(nlp: ShootingNLP, samples: int, codegen: bool | None) -> ca.Function:
