@@ -70,6 +70,10 @@ that it tracks the move without lag, and the integral holds gravity without the
 overshoot that winding up on a step's large error causes."""
 
 ALL = ("pd", "pid", "fuzzy_pd", "pid_quintic")
+_START = {"pid_quintic": 0, "pd": 1, "fuzzy_pd": 2, "pid": 3}
+"""The order the default run starts them in, two at a time: the longest first (measured with
+the code cached: pid_quintic 59 s, PD 52 s, FLC 30 s, PID 22 s), so that neither core waits
+at the end (89 s rather than 111 s for the four)."""
 """What ``--controller all`` (the default) tunes: the paper's three on its step, and
 the PID structure that meets the requirements."""
 
@@ -392,7 +396,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         found, interrupted = run_problems(
-            problems, run, jobs=jobs, sink=progress.of, finished=progress.finished
+            problems,
+            run,
+            jobs=jobs,
+            sink=progress.of,
+            finished=progress.finished,
+            order=sorted(range(len(problems)), key=lambda k: _START.get(problems[k].name, 9)),
         )
     except TuningJobError as exc:
         print(f"{_PROG}: error: {exc}", file=sys.stderr)

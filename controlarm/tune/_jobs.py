@@ -45,6 +45,7 @@ def run_problems(
     jobs: int,
     sink: Callable[[int], Callable[[str], None]],
     finished: Callable[[int], None],
+    order: Sequence[int] | None = None,
 ) -> tuple[list[TuningResult | None], bool]:
     """Run ``run(problem, say)`` for every problem, ``jobs`` at a time.
 
@@ -60,6 +61,10 @@ def run_problems(
         ``sink(k)`` -> the progress callable of problem ``k``.
     finished : callable
         Called with ``k`` when problem ``k`` is done.
+    order : sequence of int, optional
+        The order in which the problems start when several run at once
+        (longest first keeps both cores busy to the end); the results keep
+        the problems' order.
 
     Returns
     -------
@@ -87,7 +92,9 @@ def run_problems(
 
     ctx = multiprocessing.get_context("fork")
     out = ctx.Queue()
-    waiting = list(range(len(problems)))
+    waiting = list(range(len(problems)) if order is None else order)
+    if sorted(waiting) != list(range(len(problems))):
+        raise ValueError(f"order must be a permutation of the problems, got {order!r}")
     running: dict[int, Any] = {}
     interrupted = False
     failure: str | None = None

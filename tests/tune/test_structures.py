@@ -192,6 +192,13 @@ def test_problems_at_once_return_in_order_and_name_a_failure():
     assert len({r.pid for r in results} | {os.getpid()}) >= 3  # in processes of their own
     assert sorted(done) == [0, 1, 2]
     assert "[PID, quintic move 1.5 s] building" in stream.getvalue()
+    # started in another order, returned in theirs
+    results, _ = run_problems(
+        problems, _fake_run, jobs=2, sink=sink.of, finished=done.append, order=[2, 0, 1]
+    )
+    assert [r.controller for r in results] == ["pd", "pid", "pid_quintic"]
+    with pytest.raises(ValueError, match="permutation"):
+        run_problems(problems, _fake_run, jobs=2, sink=sink.of, finished=done.append, order=[0])
     with pytest.raises(TuningJobError, match="tuning FLC failed"):
         run_problems(
             [_problem("fuzzy_pd", {}), *problems[:1]],
