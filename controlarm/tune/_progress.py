@@ -84,14 +84,15 @@ class Progress:
         return lambda msg: self.line(msg, k)
 
     def __call__(self, msg: str) -> None:
-        """One line from the tuner of the current problem (or from the command line)."""
-        self.line(msg, self.k)
+        """One line from the tuner of the current problem, or from the command line (never
+        tagged with a problem)."""
+        self.line(msg, self.k, tag=False)
 
-    def line(self, msg: str, k: int) -> None:
+    def line(self, msg: str, k: int, *, tag: bool = True) -> None:
         """One line from the tuner of problem ``k``."""
         if self.mode == "quiet":
             return
-        if self.tagged and k < len(self.labels):
+        if tag and self.tagged and k < len(self.labels):
             msg = f"[{self.labels[k]}] {msg.strip()}"
         if self.bar is None:
             print(msg, file=self.stream, flush=True)
