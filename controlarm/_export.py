@@ -12,6 +12,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ._cli import write_atomic
 from ._typing import PerLink
 from .controllers._discrete import DiscreteController
 
@@ -152,17 +153,6 @@ void {prefix}_step(const double *q_ref, const double *q, const double *qd, doubl
 """
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def export_c(
     controller: DiscreteController,
     directory: str | os.PathLike,
@@ -276,8 +266,8 @@ def export_c(
                 f"export_c would overwrite {', '.join(existing)}; give force=True to replace it"
             )
     try:
-        _write_atomic(h_path, header)
-        _write_atomic(c_path, source)
+        write_atomic(h_path, header)  # the umask's mode, as every output of the package
+        write_atomic(c_path, source)
     except OSError as exc:
         raise OSError(f"export_c cannot write to {str(d)!r}: {exc.strerror or exc}") from None
     return CExport(c_path, h_path, prefix, n, nx, controller.dt)
