@@ -11,12 +11,12 @@ from numpy.testing import assert_allclose
 from scipy.optimize import fsolve
 
 import controlarm
-from controlarm import ArmParams
 from controlarm.tune import Requirements, Scenario, SolverOptions, TuningProblem, verify
 from controlarm.tune._verify import monte_carlo, verify_all_time
 
-TWO = ArmParams(masses=[1.0, 0.5], lengths=[0.5, 0.4], inertias=[0.05, 0.02])
-ONE = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
+from . import _small
+from ._small import ONE, TWO
+
 SOLVER = SolverOptions(duration=2.0, dt=0.002, constraint_dt=0.02, horizon_cap=20.0)
 
 
@@ -138,28 +138,12 @@ def test_monte_carlo_checks_the_whole_response():
     assert unstable["fraction"] == 0.0
 
 
-FAST = SolverOptions(
-    duration=2.0,
-    dt=0.002,
-    constraint_dt=0.02,
-    samples=12,
-    max_iter=200,  # the equilibrium variables: IPOPT took 150 iterations on this PID
-    settling_iterations=1,
-    horizon_cap=30.0,
-)
+# the equilibrium variables: IPOPT took 150 iterations on this PID
+FAST = replace(_small.FAST, max_iter=200, horizon_cap=30.0)
 
 
 def small(controller, **req) -> TuningProblem:
-    from controlarm.tune import Bounds
-
-    return TuningProblem(
-        controller=controller,
-        arm=ONE,
-        scenarios=(Scenario(amplitude=(1.0,), initial=(0.0,)),),
-        requirements=Requirements(**({"tau_max": 20.0} | req)),
-        bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
-        solver=FAST,
-    )
+    return _small.small(controller, solver=FAST, **req)
 
 
 def test_the_nlp_equilibrium_is_the_exact_loops():

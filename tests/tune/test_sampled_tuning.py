@@ -14,14 +14,11 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
 import controlarm
-from controlarm import ArmParams
 from controlarm.simulation import RK4
 from controlarm.tune import (
-    Bounds,
     Requirements,
     SampleTimeStudy,
     Scenario,
-    SolverOptions,
     TuningProblem,
     sample_time_study,
     tune,
@@ -30,17 +27,10 @@ from controlarm.tune._equilibrium import slowest_time_constant
 from controlarm.tune._nlp import build_nlp
 from controlarm.tune._verify import monte_carlo, verify_all_time
 
-ONE = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
-TWO = ArmParams(masses=[1.0, 0.5], lengths=[0.5, 0.4], inertias=[0.05, 0.02])
-FAST = SolverOptions(
-    duration=1.5,
-    dt=0.002,
-    constraint_dt=0.02,
-    samples=12,
-    max_iter=60,
-    settling_iterations=1,
-    horizon_cap=20.0,
-)
+from . import _small
+from ._small import BOUNDS, ONE, TWO
+
+FAST = replace(_small.FAST, duration=1.5, horizon_cap=20.0)
 
 
 def problem(controller="pd", arm=ONE, sample_time=None, **req) -> TuningProblem:
@@ -50,7 +40,7 @@ def problem(controller="pd", arm=ONE, sample_time=None, **req) -> TuningProblem:
         arm=arm,
         scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
         requirements=Requirements(**({"tau_max": 20.0} | req)),
-        bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
+        bounds=BOUNDS,
         solver=FAST,
         sample_time=sample_time,
     )

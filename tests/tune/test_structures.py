@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm import ArmParams
-from controlarm.tune import Bounds, Requirements, Scenario, SolverOptions, TuningProblem, tune
+from controlarm.tune import TuningProblem, tune
 from controlarm.tune.__main__ import main
 from controlarm.tune._cli import ALL, STRUCTURES, _answered, _problem
 from controlarm.tune._gains import GainCoding
@@ -24,28 +24,15 @@ from controlarm.tune._jobs import TuningJobError, run_problems
 from controlarm.tune._progress import Progress
 from controlarm.tune._report import comparison
 
-ONE = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
-FAST = SolverOptions(
-    duration=2.5,
-    dt=0.002,
-    constraint_dt=0.02,
-    samples=12,
-    starts=1,
-    max_iter=60,
-    settling_iterations=1,
-)
+from . import _small
+from ._small import ONE
+
+FAST = replace(_small.FAST, duration=2.5)
 
 
 def small(controller: str, **changes) -> TuningProblem:
-    return TuningProblem(
-        controller=controller,
-        arm=ONE,
-        scenarios=(Scenario(amplitude=(1.0,), initial=(0.0,)),),
-        requirements=Requirements(tau_max=20.0, steady_state_error=0.1),
-        bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
-        solver=FAST,
-        **changes,
-    )
+    """The shared small problem, 2.5 s, no offset at rest allowed, fields ``changes``."""
+    return replace(_small.small(controller, solver=FAST, steady_state_error=0.1), **changes)
 
 
 def test_the_integral_time_coding_inverts_and_matches_its_symbolic_form():

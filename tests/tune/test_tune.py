@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import controlarm
-from controlarm import ArmParams
 from controlarm.tune import (
     Bounds,
     Requirements,
@@ -22,28 +21,7 @@ from controlarm.tune import (
 )
 from controlarm.tune.__main__ import main
 
-# one link, 2 s, coarse grids: small enough for CI, the same machinery as the default
-ONE = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
-FAST = SolverOptions(
-    duration=2.0,
-    dt=0.002,
-    constraint_dt=0.02,
-    samples=12,
-    starts=1,
-    max_iter=60,
-    settling_iterations=1,
-)
-
-
-def small(controller="pd", **req) -> TuningProblem:
-    return TuningProblem(
-        controller=controller,
-        arm=ONE,
-        scenarios=(Scenario(amplitude=(1.0,), initial=(0.0,)),),
-        requirements=Requirements(**({"tau_max": 20.0} | req)),
-        bounds=Bounds(kp=(1.0, 500.0), ki=(0.1, 500.0), kd=(0.1, 50.0)),
-        solver=FAST,
-    )
+from ._small import FAST, ONE, small
 
 
 @pytest.fixture(scope="module")

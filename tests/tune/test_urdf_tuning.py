@@ -8,12 +8,13 @@ import pytest
 from numpy.testing import assert_allclose
 
 import controlarm
-from controlarm import ArmParams
 from controlarm.arm import sample_urdf
-from controlarm.tune import Bounds, Requirements, Scenario, SolverOptions, TuningProblem, tune
+from controlarm.tune import Requirements, Scenario, TuningProblem, tune
 from controlarm.tune.__main__ import main
 from controlarm.tune._problem import ArmVariant
 from controlarm.tune._verify import verify_all_time
+
+from ._small import BOUNDS, FAST, ONE
 
 # the planar 1-link arm of the tests (1 kg at the end of a 0.5 m link, J = 0.05 kg m^2), as
 # planar3.urdf writes the paper's arm: in the vertical x-z plane, turning about -y
@@ -33,17 +34,6 @@ PENDULUM = """<?xml version="1.0"?>
   </link>
 </robot>
 """
-ONE = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
-FAST = SolverOptions(
-    duration=2.0,
-    dt=0.002,
-    constraint_dt=0.02,
-    samples=12,
-    starts=1,
-    max_iter=60,
-    settling_iterations=1,
-)
-BOUNDS = Bounds(kp=(1.0, 500.0), kd=(0.1, 50.0))
 
 
 def test_the_pendulum_urdf_is_the_planar_one_link_arm():
