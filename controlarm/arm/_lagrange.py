@@ -21,6 +21,7 @@ are symbols too, so one compiled function serves every
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -110,20 +111,28 @@ def finish_model(
     positions: ca.SX,
     *,
     spd: bool = False,
+    bias: ca.SX | None = None,
+    inverse: Callable[[ca.SX], ca.SX] | None = None,
+    jacobian: ca.SX | None = None,
 ) -> ArmModel:
-    """Wrap the model's core expressions into functions (shared by both kinds).
+    """Wrap the model's core expressions into functions (shared by every kind).
 
-    ``spd``: ``M`` is positive definite (the derived model), so the forward
-    dynamics solve by :func:`solve_spd`; otherwise (the printed model, whose
-    ``M`` is indefinite) by CasADi's general symbolic solve.
+    ``spd``: ``M`` is positive definite (the derived and the URDF models), so
+    the forward dynamics solve by :func:`solve_spd`; otherwise (the printed
+    model, whose ``M`` is indefinite) by CasADi's general symbolic solve.
+    A model with its own algorithms gives them: ``bias``, ``C qd + g`` in one
+    expression (default their sum); ``inverse(qdd)``, the torque without the
+    friction (default ``M qdd + C qd + g``); ``jacobian``, the tip's (default
+    ``d positions[:, n - 1] / dq``).
     """
     th = ca.vertcat(*theta.values())
     tau = ca.SX.sym("tau", n)
     qdd = ca.SX.sym("qdd", n)
     friction = theta["b"] * qd
-    rhs = tau - Cqd - g - friction
+    rhs = tau - Cqd - g - friction if bias is None else tau - bias - friction
     acc = solve_spd(M, rhs) if spd else ca.solve(M, rhs)
-    tip = positions[:, n - 1]
+    torque = M @ qdd + Cqd + g if inverse is None else inverse(qdd)
+    jac = ca.jacobian(positions[:, n - 1], q) if jacobian is None else jacobian
     fn = ca.Function
     return ArmModel(
         n=n,
@@ -138,13 +147,13 @@ def finish_model(
         inverse_dynamics=fn(
             "id",
             [q, qd, qdd, th],
-            [M @ qdd + Cqd + g + friction],
+            [torque + friction],
             ["q", "qd", "qdd", "theta"],
             ["tau"],
         ),
         energy=fn("E", [q, qd, th], [energy], ["q", "qd", "theta"], ["E"]),
         joint_positions=fn("P", [q, th], [positions], ["q", "theta"], ["P"]),
-        tip_jacobian=fn("Jtip", [q, th], [ca.jacobian(tip, q)], ["q", "theta"], ["J"]),
+        tip_jacobian=fn("Jtip", [q, th], [jac], ["q", "theta"], ["J"]),
     )
 
 

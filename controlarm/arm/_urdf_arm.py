@@ -23,8 +23,7 @@ import numpy as np
 from .._typing import ArrayLike
 from .._validation import did_you_mean
 from ..blocks import CasadiIOSystem, SymbolicBlock
-from ._lagrange import ArmModel
-from ._linalg import solve_spd
+from ._lagrange import ArmModel, finish_model
 from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
 from ._system import PlanarArm, arm_block
 from ._urdf import UrdfChain, UrdfError, read_urdf
@@ -130,7 +129,7 @@ def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
     tip in the base frame, linear velocity rows first (6 x n).
     """
     n = chain.n
-    q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     theta = theta_symbols(n)
     th = ca.vertcat(*theta.values())
     inertias = _inertias(chain, theta)
@@ -140,8 +139,6 @@ def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
     Cqd = rnea(joints, inertias, q, qd, zero, None)
     g = rnea(joints, inertias, q, zero, zero, theta["g"])
     h = rnea(joints, inertias, q, qd, zero, theta["g"])
-    friction = theta["b"] * qd
-    acc = solve_spd(M, tau - h - friction)
     poses = forward_kinematics(joints, q)
     Rt = chain.tip_offset[:3, :3]
     tip_R = poses[-1][0] @ ca.DM(Rt)
@@ -160,26 +157,24 @@ def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
         ang.append(R @ ca.DM(joint.axis) if joint.kind == "revolute" else ca.SX.zeros(3))
     jac = ca.vertcat(ca.jacobian(tip_p, q), ca.horzcat(*ang))
     C = _christoffel(M, q, qd)
-    fn = ca.Function
-    model = ArmModel(
-        n=n,
-        kind="urdf",
-        mass_matrix=fn("M", [q, th], [M], ["q", "theta"], ["M"]),
-        coriolis_matrix=fn("C", [q, qd, th], [C], ["q", "qd", "theta"], ["C"]),
-        coriolis_vector=fn("Cqd", [q, qd, th], [Cqd], ["q", "qd", "theta"], ["Cqd"]),
-        gravity=fn("g", [q, th], [g], ["q", "theta"], ["g"]),
-        forward_dynamics=fn("fd", [q, qd, tau, th], [acc], ["q", "qd", "tau", "theta"], ["qdd"]),
-        inverse_dynamics=fn(
-            "id",
-            [q, qd, qdd, th],
-            [rnea(joints, inertias, q, qd, qdd, theta["g"]) + friction],
-            ["q", "qd", "qdd", "theta"],
-            ["tau"],
-        ),
-        energy=fn("E", [q, qd, th], [energy], ["q", "qd", "theta"], ["E"]),
-        joint_positions=fn("P", [q, th], [positions], ["q", "theta"], ["P"]),
-        tip_jacobian=fn("Jtip", [q, th], [jac], ["q", "theta"], ["J"]),
+    model = finish_model(
+        n,
+        "urdf",
+        q,
+        qd,
+        theta,
+        M,
+        Cqd,
+        g,
+        C,
+        energy,
+        positions,
+        spd=True,
+        bias=h,  # C qd + g in one RNEA pass
+        inverse=lambda qdd: rnea(joints, inertias, q, qd, qdd, theta["g"]),
+        jacobian=jac,
     )
+    fn = ca.Function
     pose = ca.vertcat(ca.horzcat(tip_R, tip_p), ca.DM([[0, 0, 0, 1]]))
     return model, fn("T", [q, th], [pose], ["q", "theta"], ["T"])
 
