@@ -429,10 +429,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _answered(results) -> bool:
-    """Every controller kind of the run has gains that meet every requirement: each
-    result succeeded, except that a PID on the step may fail where the PID tracking the
-    quintic move (the structure the default run shows for it) succeeded."""
-    ok = {r.controller: r.success for r in results}
-    if ok.get("pid_quintic") and "pid" in ok:
-        ok["pid"] = True
+    """Every controller kind of the run has gains that meet every requirement in at least
+    one of its structures (the default run's PID on the step may fail where the PID
+    tracking the quintic move succeeded)."""
+    ok: dict[str, bool] = {}
+    for r in results:
+        kind = r.problem.controller if r.problem is not None else r.controller
+        key = kind if isinstance(kind, str) else r.controller  # a system: its own name
+        ok[key] = ok.get(key, False) or r.success
     return all(ok.values())

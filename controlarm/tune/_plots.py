@@ -84,13 +84,14 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
 
 def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = False) -> Path:
     """Write the arm moving along the tuned step (first scenario, the step's pose as the
-    reference) to ``path`` (``.gif``, or ``.mp4`` where ffmpeg exists), atomically: the
-    window of the problem, or until at rest where that is sooner."""
+    reference) to ``path`` (``.gif``, or ``.mp4`` where ffmpeg exists), atomically, over
+    the problem's window (the plot runs on until the loop is at rest; a film of a minute
+    at rest would say nothing more)."""
     from ..animation import save_animation  # lazy: matplotlib
 
     problem = res.problem
     sc = problem.scenarios[0]
-    horizon = min(problem.solver.duration, _horizon(res))
+    horizon = problem.solver.duration
     resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]
     arm = arm_system(sc.arm or problem.arm)
     target = np.array(sc.initial) + np.array(sc.amplitude)

@@ -74,6 +74,10 @@ class Progress:
         if k >= len(self.labels):
             return
         self.stages[k] = what
+        self._describe()
+
+    def _describe(self) -> None:
+        """The bar's description: the stage of each problem running."""
         if self.bar is not None:
             self.bar.set_description_str(
                 " | ".join(f"{self.labels[j]}: {s}" for j, s in sorted(self.stages.items()))
@@ -121,10 +125,7 @@ class Progress:
                 self.bar.update(self.per[k] - self.steps[k])
             self.steps[k] = self.per[k]
         self.stages.pop(k, None)
-        if self.bar is not None:
-            self.bar.set_description_str(
-                " | ".join(f"{self.labels[j]}: {s}" for j, s in sorted(self.stages.items()))
-            )
+        self._describe()
         self.k = k + 1
 
     def close(self) -> None:
