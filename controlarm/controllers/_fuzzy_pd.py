@@ -8,7 +8,7 @@ import numpy as np
 from .._typing import ArmLike, PerLink
 from .._validation import as_per_link, renamed_keywords
 from ..arm import ArmParams, PlanarArm, UrdfArm
-from ..blocks._ops import clip
+from ..blocks._ops import clip_c1
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
 from ._discrete import DiscreteController, discretize
@@ -251,7 +251,9 @@ def fuzzy_pd(
         default ``ku`` (default Table 2); it is not a feed-forward
         (:func:`~controlarm.gravity_compensation` takes pd and pid only).
     smooth : float
-        Smoothing width of the clipping (optimisers only).
+        Smoothing width of the clipping (optimisers only): the input clipping
+        is exact except within ``smooth`` (at most a quarter of the range) of
+        the range's ends, the torque limit's as in :func:`pd`.
     dt : float, optional
         Sample time, s: the law evaluated every ``dt``, the torque held; a
         :class:`~controlarm.DiscreteController` (see :func:`~controlarm.discretize`).
@@ -305,8 +307,9 @@ def fuzzy_pd(
     x2 = params["kd"] * (-sig.qd)
     if clip_inputs:
         (a1, b1), (a2, b2) = fis.inputs[0].range, fis.inputs[1].range
-        x1 = clip(x1, a1, b1, smooth)
-        x2 = clip(x2, a2, b2, smooth)
+        # smoothed (optimisers) only near the range's ends: the same rest point
+        x1 = clip_c1(x1, a1, b1, min(smooth, (b1 - a1) / 4))
+        x2 = clip_c1(x2, a2, b2, min(smooth, (b2 - a2) / 4))
     out = ca.vertcat(*[evalfis_casadi(fis, [x1[i], x2[i]])[0] for i in range(n)])
     u = params["ku"] * out
     block, _ = make_controller(

@@ -70,10 +70,10 @@ that it tracks the move without lag, and the integral holds gravity without the
 overshoot that winding up on a step's large error causes."""
 
 ALL = ("pd", "pid", "fuzzy_pd", "pid_quintic")
-_START = {"pid_quintic": 0, "pd": 1, "fuzzy_pd": 2, "pid": 3}
+_START = {"fuzzy_pd": 0, "pid_quintic": 1, "pd": 2, "pid": 3}
 """The order the default run starts them in, two at a time: the longest first (measured with
-the code cached: pid_quintic 59 s, PD 52 s, FLC 30 s, PID 22 s), so that neither core waits
-at the end (89 s rather than 111 s for the four)."""
+the code cached, tuning alone: FLC 54 s, pid_quintic 45 s, PD 36 s, PID 17 s), so that
+neither core waits long at the end."""
 """What ``--controller all`` (the default) tunes: the paper's three on its step, and
 the PID structure that meets the requirements."""
 

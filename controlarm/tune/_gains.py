@@ -27,6 +27,12 @@ class GainCoding:
     integral that acts within a stated time) are bounds of the vector. The
     ratio's key must come before the coded key in ``keys``.
 
+    A key may also be coded as a product: with ``scales = {"kp": ("ku", s)}``
+    the entries of ``kp`` are ``log(s * ku * kp)``. The fuzzy PD's ``ku * kp *
+    s``, with ``s`` the slope of its FIS at the origin, is the proportional
+    gain of its linear region, and bounds on it are bounds on the loop's
+    stiffness, whatever the split between input and output scaling.
+
     Attributes
     ----------
     keys : tuple of str
@@ -36,6 +42,8 @@ class GainCoding:
         Bounds of the vector (logarithms of the gain, or ratio, bounds).
     ratios : dict
         ``{key: over}``: ``key`` is coded as ``log(over / key)``.
+    scales : dict
+        ``{key: (by, s)}``: ``key`` is coded as ``log(s * by * key)``.
     """
 
     keys: tuple[str, ...]
@@ -43,6 +51,7 @@ class GainCoding:
     lower: np.ndarray
     upper: np.ndarray
     ratios: Mapping[str, str] = field(default_factory=dict)
+    scales: Mapping[str, tuple[str, float]] = field(default_factory=dict)
 
     @classmethod
     def from_bounds(
@@ -51,24 +60,36 @@ class GainCoding:
         n: int,
         bounds: Mapping[str, tuple[float, float]],
         ratios: Mapping[str, str] | None = None,
+        scales: Mapping[str, tuple[str, float]] | None = None,
     ) -> GainCoding:
         """The coding of ``keys`` with ``n`` links; ``bounds[key]`` is (low, high) > 0
-        (of ``over / key`` for a key in ``ratios``)."""
+        (of ``over / key`` for a key in ``ratios``, of ``s * by * key`` for one in
+        ``scales``)."""
         ratios = dict(ratios or {})
+        scales = {k: (by, float(f)) for k, (by, f) in (scales or {}).items()}
         for key, over in ratios.items():
             if key not in keys or over not in keys or keys.index(over) > keys.index(key):
                 raise ValueError(f"ratio {over}/{key}: both must be keys, {over!r} first")
+        for key, (by, factor) in scales.items():
+            if key not in keys or by not in keys or by in ratios or by in scales:
+                raise ValueError(f"product {by}*{key}: both must be keys, {by!r} coded alone")
+            if not factor > 0:
+                raise ValueError(f"product {by}*{key}: the factor must be positive, got {factor}")
         lo = np.concatenate([np.full(n, np.log(bounds[k][0])) for k in keys])
         hi = np.concatenate([np.full(n, np.log(bounds[k][1])) for k in keys])
-        return cls(tuple(keys), int(n), lo, hi, ratios)
+        return cls(tuple(keys), int(n), lo, hi, ratios, scales)
 
     def _gains(self, logs: dict, exp: Callable) -> dict:
-        """Gains from the vector's per-key logarithms (ratios resolved in key order)."""
-        out = {}
+        """Gains from the vector's per-key logarithms (the keys coded alone first, then
+        ratios in key order and products)."""
+        out = {k: exp(logs[k]) for k in self.keys if k not in self.ratios and k not in self.scales}
         for k in self.keys:
-            over = self.ratios.get(k)
-            out[k] = exp(logs[k]) if over is None else out[over] / exp(logs[k])
-        return out
+            if k in self.ratios:
+                out[k] = out[self.ratios[k]] / exp(logs[k])
+            elif k in self.scales:
+                by, factor = self.scales[k]
+                out[k] = exp(logs[k]) / (factor * out[by])
+        return {k: out[k] for k in self.keys}
 
     @property
     def size(self) -> int:
@@ -85,12 +106,16 @@ class GainCoding:
     def encode(self, gains: Gains) -> np.ndarray:
         """The vector of per-link gains (a scalar is used for every link)."""
         g = {k: np.broadcast_to(np.asarray(gains[k], float), (self.n,)) for k in self.keys}
-        return np.concatenate(
-            [
-                np.log(g[k]) if k not in self.ratios else np.log(g[self.ratios[k]] / g[k])
-                for k in self.keys
-            ]
-        )
+
+        def coded(k: str) -> np.ndarray:
+            if k in self.ratios:
+                return np.log(g[self.ratios[k]] / g[k])
+            if k in self.scales:
+                by, factor = self.scales[k]
+                return np.log(factor * g[by] * g[k])
+            return np.log(g[k])
+
+        return np.concatenate([coded(k) for k in self.keys])
 
     def middle(self) -> dict[str, tuple[float, ...]]:
         """The geometric middle of the bounds: placeholder gains."""

@@ -10,10 +10,13 @@ problem may also bring its own controller system instead (see
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from .._typing import Gains
 from ..arm import ArmParams
@@ -27,6 +30,7 @@ from ..controllers import (
     pd,
     pid,
 )
+from ..fuzzy import evalfis, paper_fis
 
 if TYPE_CHECKING:  # the problem refers to the kinds: annotations only
     from ._problem import TuningProblem
@@ -62,6 +66,12 @@ class ControllerKind:
         Settings of this kind's default problem (dotted keys, as
         :meth:`TuningProblem.from_settings` takes them) where they differ
         from every kind's: the PID's steady-state requirement.
+    max_iter : int
+        Default IPOPT iteration limit per run.
+    products : callable
+        ``products() -> {key: (by, s)}``: gains the optimiser codes, and bounds,
+        as the product ``s * by * key`` (see :class:`GainCoding`): the fuzzy
+        PD's linear-region gains.
     """
 
     name: str
@@ -72,6 +82,8 @@ class ControllerKind:
     margin: float
     baseline: Callable[[ArmParams], dict[str, tuple[float, ...]]]
     defaults: Mapping[str, object] = field(default_factory=dict)
+    max_iter: int = 80
+    products: Callable[[], Mapping[str, tuple[str, float]]] = dict
 
 
 def _feedforward(problem: TuningProblem) -> ArmParams | None:
@@ -118,6 +130,23 @@ def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> Controll
     return _sampled(problem, ctrl if arm is None else gravity_compensation(arm, ctrl))
 
 
+@functools.cache
+def _fuzzy_products() -> Mapping[str, tuple[str, float]]:
+    """The fuzzy PD's linear-region gains: ``ku kp s1`` and ``ku kd s2``, ``s`` the
+    slopes of its FIS at the origin (central differences; 1/2 for the paper's).
+
+    Near rest the fuzzy PD is a PD with these gains, and bounds on them keep the
+    loop as stiff as a PD's within its bounds: searched as ``kp``, ``kd`` and ``ku``
+    apart, IPOPT went where ``ku kd / 2`` reached 2100 N m s/rad, a closed-loop pole
+    at -5800 1/s and beyond the stability of the NLP's 1 ms RK4 (-2785 1/s), whose
+    gradients then grew without bound (every run ended Restoration_Failed).
+    """
+    h = 1e-4
+    y = evalfis(paper_fis(), np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]]))
+    s1, s2 = (y[0] - y[1]) / (2 * h), (y[2] - y[3]) / (2 * h)
+    return MappingProxyType({"kp": ("ku", float(s1)), "kd": ("ku", float(s2))})
+
+
 def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
     def baseline(arm: ArmParams) -> dict[str, tuple[float, ...]]:
         if not isinstance(arm, ArmParams) or arm.n_links != 3:  # Table 3: the paper's arm
@@ -146,9 +175,9 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             _table3("pid", "PID"),
             MappingProxyType({"requirements.steady_state_error": 0.1}),
         ),
-        # the fuzzy PD's clipped inputs span [-1, 1]: IPOPT does not solve it with the
-        # narrower smoothing (every start stopped at the iteration limit), and its
-        # smoothed clipping differs more from the exact one (a wider margin)
+        # the fuzzy PD's clipped inputs span [-1, 1], smoothed within 0.5 of their ends
+        # (exact near rest); its smoothed clipping differs more from the exact one (a
+        # wider margin), and from the default start IPOPT took 138 iterations
         "fuzzy_pd": ControllerKind(
             "fuzzy_pd",
             "FLC",
@@ -157,6 +186,8 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             1.0,
             0.02,
             _table3("fuzzy_pd", "FLC", with_ku=True),
+            max_iter=150,
+            products=_fuzzy_products,
         ),
     }
 )

@@ -333,25 +333,28 @@ class SolverOptions:
         Points of the global first stage (seeded Latin hypercube in log gains).
     seed : int
         Seed of the first stage.
-    max_iter : int
-        IPOPT iterations per run.
+    max_iter : int, optional
+        IPOPT iterations per run. Default (None): 80; 150 for the fuzzy PD,
+        whose first solve took 138 iterations from the default start.
     minimize_settling : bool
         After the first solve, tighten a common settling-time bound while the
         problem stays feasible (bisection), to find the gains that settle the
         worst link soonest within the requirements.
     settling_iterations : int
-        Bisection steps of that search.
+        Solves of that search (fewer when a step gains less than 0.1 %).
     smooth : float, optional
         Smoothing width of saturation, anti-windup and clipping inside the
-        NLP. Default (None): 0.1 N m for PD and PID; 1.0 for the fuzzy PD,
-        whose clipped inputs span [-1, 1] and which IPOPT does not solve
-        with the narrower width (every start stopped at the iteration limit).
+        NLP. Default (None): 0.1 N m for PD and PID; 1.0 for the fuzzy PD
+        (its input clipping, which spans [-1, 1], smoothed only within 0.5
+        of the range's ends, so that near rest the NLP's loop is the exact
+        one; see :func:`~controlarm.fuzzy_pd`).
     margin : float, optional
         Fraction by which envelope bounds are tightened inside the NLP; the
         exact verification uses the requirements themselves. Default (None):
         0.005 for PD and PID (a 2 % overshoot bound becomes 1.99 %), 0.02
         for the fuzzy PD, whose smoothed clipping differs more from the
-        exact one. When the exact loop misses a requirement that the NLP
+        exact one (with 0.005 its exact loop missed a requirement and the
+        margin widened to 4.5 %). When the exact loop misses a requirement that the NLP
         met, the margin is widened (x3, up to 5 %) and the problem solved
         again from there, as long as that helps.
     codegen : bool or None
@@ -390,7 +393,7 @@ class SolverOptions:
     starts: int = 1
     samples: int = 64
     seed: int = 0
-    max_iter: int = 80
+    max_iter: int | None = None
     minimize_settling: bool = True
     settling_iterations: int = 4
     smooth: float | None = None
@@ -420,6 +423,8 @@ class SolverOptions:
             )
         for name in ("starts", "samples", "max_iter", "settling_iterations"):
             v = getattr(self, name)
+            if name == "max_iter" and v is None:
+                continue
             if not (isinstance(v, int) and v >= (0 if name == "settling_iterations" else 1)):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if self.horizon_cap < self.duration:
@@ -752,7 +757,9 @@ class TuningProblem:
 
     def coding(self) -> GainCoding:
         """How the gains map to the optimiser's vector (the PID kind's ``ki`` as its
-        integral time ``kp / ki`` within ``bounds.integral_time``, when both are tuned)."""
+        integral time ``kp / ki`` within ``bounds.integral_time``, when both are tuned;
+        the fuzzy PD's ``kp`` and ``kd`` as its linear-region gains ``ku kp s``, with
+        ``s`` the FIS's slope at the origin, within ``bounds.kp`` and ``bounds.kd``)."""
         keys = self.gain_keys
         bounds = {k: self.bounds.of(k) for k in keys}
         ratios = {}
@@ -764,7 +771,21 @@ class TuningProblem:
         ):
             ratios = {"ki": "kp"}
             bounds["ki"] = self.bounds.integral_time
-        return GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios)
+        products = self.kind.products() if self.kind is not None else {}
+        scales = {k: v for k, v in products.items() if k in keys and v[0] in keys}
+        coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales)
+        fixed = {k: v for k, v in products.items() if k in keys and v[0] not in keys}
+        if not fixed:
+            return coding
+        # the other factor is not tuned: the product's bounds are per-link bounds of the key
+        n = coding.n
+        lo, hi = coding.lower.copy(), coding.upper.copy()
+        for k, (by, factor) in fixed.items():
+            j = keys.index(k)
+            other = np.asarray(self._untuned(by), float)
+            lo[j * n : (j + 1) * n] -= np.log(factor * other)
+            hi[j * n : (j + 1) * n] -= np.log(factor * other)
+        return replace(coding, lower=lo, upper=hi)
 
     def controller_for(
         self, gains: Gains | None = None, smooth: float = 0.0
@@ -782,13 +803,17 @@ class TuningProblem:
             sys = self.controller
             return sys.smoothed(smooth) if smooth and hasattr(sys, "smoothed") else sys
         g = self.coding().middle() if gains is None else dict(gains)
-        if missing := [k for k in self.kind.gains if k not in g]:
-            base = self.kind.baseline(self.arm)
-            n = self.arm.n_links
-            for k in missing:
-                lo, hi = self.bounds.of(k)
-                g[k] = base.get(k, (math.sqrt(lo * hi),) * n)
+        for k in self.kind.gains:
+            if k not in g:
+                g[k] = self._untuned(k)
         return self.kind.build(self, g, smooth)
+
+    def _untuned(self, key: str) -> tuple[float, ...]:
+        """A kind's gain that ``tunable`` leaves out: its baseline value, or the
+        geometric middle of its bounds where there is none."""
+        lo, hi = self.bounds.of(key)
+        n = self.arm.n_links
+        return tuple(self.kind.baseline(self.arm).get(key, (math.sqrt(lo * hi),) * n))
 
     def baseline_gains(self) -> dict[str, tuple[float, ...]]:
         """The gains the tuned ones are compared with: Table 3's for a kind on the
@@ -814,6 +839,13 @@ class TuningProblem:
         if self.solver.margin is not None:
             return float(self.solver.margin)
         return self.kind.margin if self.kind is not None else 0.005
+
+    @property
+    def max_iter(self) -> int:
+        """IPOPT's iteration limit per run: ``solver.max_iter`` or the controller's default."""
+        if self.solver.max_iter is not None:
+            return int(self.solver.max_iter)
+        return self.kind.max_iter if self.kind is not None else 80
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
         """Apply dotted overrides such as ``{"requirements.undershoot": 10}``."""

@@ -35,7 +35,8 @@ __all__ = ["tune"]
 
 _MAX_MARGIN = 0.05
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-_STEP = 0.85  # settling search: each step down asks for 15 % less
+_STEP = 0.92  # settling search: each step down asks for 8 % less
+_PROGRESS = 1e-3  # ... and a step that gains less than 0.1 % ends it
 
 
 def _progress_none(msg: str) -> None:
@@ -161,7 +162,7 @@ class _Tuning:
         self.ng = self.nlp.nlp["g"].numel()
         self.recorder = _Recorder(self.nlp.nlp["x"].numel(), self.ng)
         self.solver, compiled = ipopt_solver(
-            self.nlp, max_iter=p.solver.max_iter, codegen=p.solver.codegen, callback=self.recorder
+            self.nlp, max_iter=p.max_iter, codegen=p.solver.codegen, callback=self.recorder
         )
         self.evaluator = compiled_evaluator(self.nlp, p.solver.samples, p.solver.codegen)
         self.compile_time = time.perf_counter() - self.t0
@@ -241,8 +242,14 @@ class _Tuning:
                 f"  settling bound {target:.3f} s: {r.status}, worst settling "
                 f"{r.worst_settling:.3f} s, requirements {'hold' if r.holds else 'FAIL'}"
             )
-            if r.holds and r.worst_settling < hi_t:
+            if r.holds and r.worst_settling < hi_t * (1 - _PROGRESS):
                 self.best = cand
+            elif r.holds:  # the NLP met its bound, the exact loop did not follow: its
+                # resolution (the constraint grid, the smoothing); a tighter bound
+                # repeated the same point (measured on the fuzzy PD: 0.732 s three times)
+                if r.worst_settling < hi_t:
+                    self.best = cand
+                break
             else:
                 failed_at = target
 
