@@ -8,6 +8,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from ..report import jsonable
 from ._result import TuningResult
 
@@ -88,6 +90,40 @@ def _gain_line(gains: dict[str, Sequence[float]]) -> str:
     return ", ".join(f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]" for k, vals in gains.items())
 
 
+def at_bounds(res: TuningResult) -> list[str]:
+    """What the search found at a bound of its box, e.g. ``"ku (links 1, 2) at its upper
+    bound 500"``: there the optimum may lie beyond, and the bound is part of the answer."""
+    if res.problem is None:
+        return []
+    coding = res.problem.coding()
+    z = coding.encode(res.gains)
+    n = coding.n
+    out = []
+    for j, key in enumerate(coding.keys):
+        if key in coding.ratios:
+            name = f"T_i = {coding.ratios[key]}/{key}"
+        elif key in coding.scales:
+            by, factor = coding.scales[key]
+            name = f"the linear-region gain {factor:g} {by} {key}"
+        else:
+            name = key
+        for side, bound, gap in (
+            ("lower", coding.lower, z - coding.lower),
+            ("upper", coding.upper, coding.upper - z),
+        ):
+            links = [i for i in range(n) if gap[j * n + i] < _AT_BOUND]
+            if links:
+                where = ", ".join(str(i + 1) for i in links)
+                value = ", ".join(dict.fromkeys(f"{np.exp(bound[j * n + i]):.4g}" for i in links))
+                s = "s" if len(links) > 1 else ""
+                out.append(f"{name} (link{s} {where}) at its {side} bound {value}")
+    return out
+
+
+_AT_BOUND = 1e-3
+"""A searched quantity within 0.1 % of a bound of the box is at it."""
+
+
 def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
     """The before/after tables per link, the requirement table and the gains."""
     if fmt == "json":
@@ -115,6 +151,10 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             parts = [f"{k} {v:.1f}" for k, v in res.timings.items() if k != "total"]
             out.append(f"Where the time went (s): {', '.join(parts)}.")
         out.append(f"Tuned gains: {_gain_line(res.gains)}")
+        if edges := at_bounds(res):
+            out.append(
+                f"At a bound of the search (the optimum may lie beyond): {'; '.join(edges)}."
+            )
         out.append(
             "Table 3 gains: "
             + (
@@ -296,6 +336,7 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
         out[res.controller] = jsonable(
             {
                 "gains": {k: list(v) for k, v in res.gains.items()},
+                "at_bounds": at_bounds(res),
                 "baseline_gains": {k: list(v) for k, v in res.baseline_gains.items()},
                 "success": res.success,
                 "status": res.status,

@@ -120,3 +120,26 @@ def test_a_small_fuzzy_pd_problem_is_tuned():
     # at least as good as the start: the settling search did not lose ground
     start = res.runs[0]
     assert res.worst_settling_time <= start.worst_settling + 1e-9 or not start.holds
+
+
+def test_the_report_names_what_the_search_left_at_a_bound():
+    from types import SimpleNamespace
+
+    from controlarm.tune._report import at_bounds
+
+    pd = TuningProblem(controller="pd")
+    inside = {"kp": (100.0, 200.0, 300.0), "kd": (10.0, 20.0, 30.0)}
+    assert at_bounds(SimpleNamespace(problem=pd, gains=inside)) == []
+    edge = {"kp": (3000.0, 200.0, 1.0), "kd": (10.0, 20.0, 30.0)}
+    assert at_bounds(SimpleNamespace(problem=pd, gains=edge)) == [
+        "kp (link 3) at its lower bound 1",
+        "kp (link 1) at its upper bound 3000",
+    ]
+    fuzzy = TuningProblem(controller="fuzzy_pd")
+    # ku kd / 2 = 500 on links 1 and 2: the linear region's damping at its bound
+    g = {"kp": (2.0, 2.0, 2.0), "kd": (2.0, 4.0, 0.1), "ku": (500.0, 250.0, 100.0)}
+    assert at_bounds(SimpleNamespace(problem=fuzzy, gains=g)) == [
+        "the linear-region gain 0.5 ku kd (links 1, 2) at its upper bound 500",
+        "ku (link 1) at its upper bound 500",
+    ]
+    assert at_bounds(SimpleNamespace(problem=None, gains=g)) == []
