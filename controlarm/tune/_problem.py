@@ -143,11 +143,13 @@ class Bounds:
     Parameters
     ----------
     kp : (float, float)
-        Proportional gain (N m/rad for PD/PID, 1/rad for the fuzzy PD's input).
+        Proportional gain, N m/rad. For the fuzzy PD, the proportional gain of
+        its linear region, ``ku kp s1`` (``s1`` the FIS's slope at the
+        origin, 1/2 for the paper's): its ``kp`` (1/rad) follows from ``ku``.
     ki : (float, float)
         Integral gain, N m/(rad s) (PID only).
     kd : (float, float)
-        Derivative gain (N m s/rad for PD/PID, s/rad for the fuzzy PD's input).
+        Derivative gain, N m s/rad; for the fuzzy PD, ``ku kd s2`` likewise.
     ku : (float, float)
         The fuzzy controller's output gain, N m.
     integral_time : (float, float) or None
