@@ -25,6 +25,16 @@ T_LONG = np.linspace(0, 2000, 200_001)
 U_LONG = np.tile(0.5 * np.sin(T_LONG), (3, 1))
 
 
+@pytest.fixture(autouse=True)
+def _python_handles_ctrl_c():
+    """Python's own SIGINT handler for each test, whatever the run inherited: a job
+    started in the background by a non-interactive shell has SIGINT ignored, and
+    then no KeyboardInterrupt ever comes (all four tests failed that way)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 @pytest.fixture(scope="module")
 def loop():
     sys = controlarm.closed_loop(controlarm.planar_arm(), controlarm.pid(**PAPER_GAINS["pid"]))
