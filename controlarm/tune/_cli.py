@@ -71,8 +71,8 @@ overshoot that winding up on a step's large error causes."""
 
 ALL = ("pd", "pid", "fuzzy_pd", "pid_quintic")
 _START = {"fuzzy_pd": 0, "pid_quintic": 1, "pd": 2, "pid": 3}
-"""The order the default run starts them in, two at a time: the longest first (measured with
-the code cached, tuning alone: FLC 54 s, pid_quintic 45 s, PD 36 s, PID 17 s), so that
+"""The order the default run starts them in, two at a time: the two longest first (measured with
+the code cached: FLC 43 s, pid_quintic 46 s, PD 37 s, PID 17 s, each with its checks), so that
 neither core waits long at the end."""
 """What ``--controller all`` (the default) tunes: the paper's three on its step, and
 the PID structure that meets the requirements."""

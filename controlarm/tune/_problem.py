@@ -343,7 +343,7 @@ class SolverOptions:
         problem stays feasible (bisection), to find the gains that settle the
         worst link soonest within the requirements.
     settling_iterations : int
-        Solves of that search (fewer when a step gains less than 0.1 %).
+        Solves of that search (fewer when a step gains less than 0.5 %).
     smooth : float, optional
         Smoothing width of saturation, anti-windup and clipping inside the
         NLP. Default (None): 0.1 N m for PD and PID; 1.0 for the fuzzy PD

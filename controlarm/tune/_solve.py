@@ -36,7 +36,7 @@ __all__ = ["tune"]
 _MAX_MARGIN = 0.05
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _STEP = 0.92  # settling search: each step down asks for 8 % less
-_PROGRESS = 1e-3  # ... and a step that gains less than 0.1 % ends it
+_PROGRESS = 5e-3  # ... and a step that gains less than 0.5 % ends it
 
 
 def _progress_none(msg: str) -> None:
