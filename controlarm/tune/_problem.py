@@ -356,9 +356,9 @@ class SolverOptions:
         0.005 for PD and PID (a 2 % overshoot bound becomes 1.99 %), 0.02
         for the fuzzy PD, whose smoothed clipping differs more from the
         exact one (with 0.005 its exact loop missed a requirement and the
-        margin widened to 4.5 %). When the exact loop misses a requirement that the NLP
-        met, the margin is widened (x3, up to 5 %) and the problem solved
-        again from there, as long as that helps.
+        margin widened to 4.5 %). When the exact loop misses a requirement
+        that the NLP met, the margin is widened (x3, up to 5 %) and the
+        problem solved again from there, as long as that helps.
     codegen : bool or None
         Generated C for the NLP (None: where a compiler exists).
     terminal_tol : float
