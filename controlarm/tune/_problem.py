@@ -211,17 +211,19 @@ class ArmVariant:
     name: str = "variant"
 
     @classmethod
+    def of(cls, arm: UrdfArm, values: Mapping[str, Any], name: str = "variant") -> ArmVariant:
+        """The variant with ``values`` (arrays by key) in place of the arm's own."""
+        items = tuple((k, tuple(float(x) for x in np.ravel(v))) for k, v in values.items())
+        return cls(arm, items, name)
+
+    @classmethod
     def scaled(
         cls, arm: UrdfArm, factor: float, payload: float = 0.0, name: str = "variant"
     ) -> ArmVariant:
         """Every link's mass and inertia times ``factor`` and ``payload`` kg more at the tip."""
         th = arm.theta_values()
-        vals = {
-            "m": th["m"] * factor,
-            "I": th["I"] * factor,
-            "payload": th["payload"] + payload,
-        }
-        return cls(arm, tuple((k, tuple(float(x) for x in v)) for k, v in vals.items()), name)
+        vals = {"m": th["m"] * factor, "I": th["I"] * factor, "payload": th["payload"] + payload}
+        return cls.of(arm, vals, name)
 
     @property
     def n_links(self) -> int:

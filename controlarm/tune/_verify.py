@@ -363,16 +363,18 @@ def _whole_response(
     req = dataclasses.replace(req, steady_state_error=None)
     checks = requirement_checks(req, _step_metrics(req, scenario, resp), scenario.name, n)
     Y = np.asarray(resp.outputs)
-    amp = float(np.max(np.abs(scenario.amplitude)))
-    labels = list(resp.output_labels)
-    scale = np.array([_tau_scale(req, n, lab) if lab.startswith("tau") else amp for lab in labels])
+    scale = _output_scale(req, n, scenario.amplitude, resp.output_labels)
     t = np.asarray(resp.time)
     return all(c.holds for c in checks), Y[:, -1].copy(), converged_at(t, Y, Y[:, -1], scale, tol)
 
 
-def _tau_scale(req: Requirements, n: int, label: str) -> float:
-    """The torque limit of output ``tau[i]`` (its scale in the at-rest test)."""
-    return float(req.tau_limits(n)[int(label[label.index("[") + 1 : label.index("]")])])
+def _output_scale(req: Requirements, n: int, amplitude, labels) -> np.ndarray:
+    """Each output's scale in the at-rest test: the joint's torque limit for ``tau[i]``,
+    the largest step for the others."""
+    lim, amp = req.tau_limits(n), float(np.max(np.abs(amplitude)))
+    return np.array(
+        [float(lim[int(lab[4:-1])]) if lab.startswith("tau[") else amp for lab in labels]
+    )
 
 
 def _arm_params(base, rng, variation: float) -> Any:
@@ -389,7 +391,7 @@ def _arm_params(base, rng, variation: float) -> Any:
         m, inertia = th["m"] * f(), th["I"] * np.repeat(f(), 6)
         payload = float(rng.uniform(0, variation * th["m"][-1]))
         values = {"m": m, "I": inertia, "payload": th["payload"] + payload}
-        return ArmVariant(base, tuple((k, tuple(map(float, v))) for k, v in values.items()))
+        return ArmVariant.of(base, values)
     return base.replace(
         masses=np.array(base.masses) * f(),
         inertias=np.array(base.inertias) * f(),
@@ -471,13 +473,7 @@ def monte_carlo(
         summary=functools.partial(_whole_response, req, sc, n, opts.convergence_tol),
         progress=False,
     )
-    labels = at_rest.output_labels
-    scale = np.array(
-        [
-            _tau_scale(req, n, lab) if lab.startswith("tau") else np.max(np.abs(amp))
-            for lab in labels
-        ]
-    )
+    scale = _output_scale(req, n, amp, at_rest.output_labels)
     ok = unstable = unsettled = 0
     for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True):
         if summary is None or not stable:  # a failed simulation fails
