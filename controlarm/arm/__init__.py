@@ -10,6 +10,7 @@ The analyses that simulate an arm (the audit, the open-loop response) live
 in :mod:`controlarm.analysis`, above the simulator.
 """
 
+from ._chain import LinkInertia, SerialChain
 from ._lagrange import ArmModel, lagrange_model
 from ._paper import paper_model
 from ._params import ArmParams
@@ -19,7 +20,9 @@ from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
 __all__ = [
     "ArmModel",
     "ArmParams",
+    "LinkInertia",
     "PlanarArm",
+    "SerialChain",
     "UrdfArm",
     "UrdfError",
     "arm_labels",

@@ -1,7 +1,7 @@
 """Reading a fixed-base serial chain from URDF.
 
 The XML is parsed by yourdfpy (meshes neither needed nor loaded) after a
-strict XML check, and turned into a :class:`UrdfChain`: the moving joints
+strict XML check, and turned into a :class:`~controlarm.arm.SerialChain`: the moving joints
 from the base to the tip, each with the rigid body it carries. Fixed joints
 are merged: a link attached by fixed joints to a moving body adds its mass
 and inertia to that body; fixed joints between two moving joints fold into
@@ -16,15 +16,15 @@ from __future__ import annotations
 import io
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._chain import LinkInertia, SerialChain
 from ._spatial import Joint
 
-__all__ = ["UrdfChain", "UrdfError", "read_urdf"]
+__all__ = ["UrdfError", "read_urdf"]
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _KNOWN = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
@@ -32,80 +32,6 @@ _KNOWN = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
 
 class UrdfError(ValueError):
     """A URDF that is not a serial chain controlarm can model; the message names the element."""
-
-
-@dataclass(frozen=True)
-class LinkInertia:
-    """Mass, centre of mass and inertia about it, in some body frame."""
-
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-
-    @staticmethod
-    def zero() -> LinkInertia:
-        return LinkInertia(0.0, np.zeros(3), np.zeros((3, 3)))
-
-    def moved(self, T: np.ndarray) -> LinkInertia:
-        """The same body seen from a frame in which its frame has pose ``T``."""
-        R, p = T[:3, :3], T[:3, 3]
-        return LinkInertia(self.mass, R @ self.com + p, R @ self.inertia @ R.T)
-
-    def __add__(self, other: LinkInertia) -> LinkInertia:
-        m = self.mass + other.mass
-        if m == 0:
-            return LinkInertia.zero()
-        c = (self.mass * self.com + other.mass * other.com) / m
-        out = np.zeros((3, 3))
-        for part in (self, other):
-            d = part.com - c
-            out += part.inertia + part.mass * (d @ d * np.eye(3) - np.outer(d, d))
-        return LinkInertia(m, c, out)
-
-
-@dataclass(frozen=True)
-class UrdfChain:
-    """A serial chain read from URDF, in chain order from the base.
-
-    Attributes
-    ----------
-    name : str
-        The robot's name.
-    base_link, tip_link : str
-    joint_names, link_names : tuple of str
-        The moving joints and the link each one moves (the body it carries).
-    joints : tuple of Joint
-        Their kinematics.
-    bodies : tuple of LinkInertia
-        Merged inertia of each moving body, in its frame.
-    tip_offset : ndarray (4, 4)
-        Pose of the tip link in the last moving body's frame.
-    lower, upper, velocity, effort, damping, friction : ndarray (n,)
-        Joint limits (``-inf``/``inf`` where absent, continuous joints
-        unbounded), viscous damping and Coulomb friction from ``<dynamics>``.
-    types : tuple of str
-        The URDF joint types (``revolute``, ``continuous``, ``prismatic``).
-    """
-
-    name: str
-    base_link: str
-    tip_link: str
-    joint_names: tuple[str, ...]
-    link_names: tuple[str, ...]
-    types: tuple[str, ...]
-    joints: tuple[Joint, ...]
-    bodies: tuple[LinkInertia, ...]
-    tip_offset: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-    damping: np.ndarray
-    friction: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return len(self.joints)
 
 
 def _xml_bytes(source: Any) -> tuple[bytes, str]:
@@ -214,7 +140,7 @@ def _locked_transform(joint: Any) -> np.ndarray:
 
 def read_urdf(
     source: Any, *, base_link: str | None = None, tip_link: str | None = None
-) -> UrdfChain:
+) -> SerialChain:
     """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF.
 
     Raises
@@ -355,7 +281,7 @@ def read_urdf(
                 f"link {link_name!r}, moved by joint {joint_name!r}, has no mass: "
                 "a moving link needs an <inertial> with a positive mass"
             )
-    return UrdfChain(
+    return SerialChain(
         name=robot.name,
         base_link=base_link,
         tip_link=tip_link,

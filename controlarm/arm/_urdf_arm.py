@@ -23,10 +23,11 @@ import numpy as np
 from .._typing import ArrayLike
 from .._validation import did_you_mean
 from ..blocks import CasadiIOSystem, SymbolicBlock
+from ._chain import SerialChain
 from ._lagrange import ArmModel, finish_model
 from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
 from ._system import PlanarArm, arm_block
-from ._urdf import UrdfChain, UrdfError, read_urdf
+from ._urdf import UrdfError, read_urdf
 
 __all__ = ["UrdfArm", "UrdfError", "sample_urdf", "urdf_arm", "urdf_model"]
 
@@ -77,7 +78,7 @@ def theta_symbols(n: int) -> dict[str, ca.SX]:
 
 
 def theta_values(
-    chain: UrdfChain, gravity: Sequence[float], payload: float
+    chain: SerialChain, gravity: Sequence[float], payload: float
 ) -> dict[str, np.ndarray]:
     """The chain's numbers keyed as :func:`theta_symbols`."""
     return {
@@ -90,7 +91,7 @@ def theta_values(
     }
 
 
-def _inertias(chain: UrdfChain, theta: dict[str, ca.SX]) -> list:
+def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list:
     n = chain.n
     out = []
     for i in range(n):
@@ -120,7 +121,7 @@ def _christoffel(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
-def urdf_model(chain: UrdfChain) -> tuple[ArmModel, ca.Function]:
+def urdf_model(chain: SerialChain) -> tuple[ArmModel, ca.Function]:
     """The symbolic model of a chain, and its tip pose ``(q, theta) -> T`` (4 x 4).
 
     Returns an :class:`ArmModel` of kind ``"urdf"`` whose ``joint_positions``
@@ -202,7 +203,7 @@ class UrdfArm(CasadiIOSystem):
 
     Parameters
     ----------
-    chain : UrdfChain
+    chain : SerialChain
         The chain read by :func:`~controlarm.arm._urdf.read_urdf`.
     gravity : sequence of 3 floats
         Gravity vector in the base frame, m/s^2 (the default of ``"<name>.g"``).
@@ -213,7 +214,7 @@ class UrdfArm(CasadiIOSystem):
 
     Attributes
     ----------
-    chain : UrdfChain
+    chain : SerialChain
         What was read from the URDF.
     model : ArmModel
         The symbolic model (CasADi functions of ``(..., theta)``).
@@ -233,7 +234,7 @@ class UrdfArm(CasadiIOSystem):
         friction is kept for reference and not modelled (a non-smooth term).
     """
 
-    def __init__(self, chain: UrdfChain, gravity: Sequence[float], payload: float, name: str):
+    def __init__(self, chain: SerialChain, gravity: Sequence[float], payload: float, name: str):
         self.chain = chain
         self.model, self._tip_pose = urdf_model(chain)
         self.n_links = chain.n

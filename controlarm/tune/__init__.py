@@ -15,11 +15,14 @@ is callable). Import the pieces from here::
     from controlarm.tune import TuningProblem, Requirements, tune
 
 Layout: ``_kinds`` (the controller kinds: factory, gains, defaults,
-baseline), ``_gains`` (gains <-> the optimiser's vector), ``_problem`` (the
-problem values, TOML), ``_nlp`` (the NLP), ``_verify`` (exact verification,
-Monte Carlo), ``_solve`` (:func:`tune` in stages), ``_bound`` (the
-minimum-time bound), ``_result``, ``_report`` and ``_plots`` (rendering),
-``_cli`` (the command line, :func:`main`) and ``__main__``.
+baseline), ``_gains`` (gains and their bounds <-> the optimiser's vector),
+``_requirements`` (what the loop must do), ``_scenarios`` (the experiments
+and the arm's variants), ``_options`` (how the NLP is built and solved),
+``_problem`` (the problem), ``_settings`` (TOML and dotted overrides),
+``_nlp`` (the NLP), ``_verify`` (exact verification, Monte Carlo),
+``_solve`` (:func:`tune` in stages), ``_bound`` (the minimum-time bound),
+``_result``, ``_report`` and ``_plots`` (rendering), ``_cli`` (the command
+line, :func:`main`) and ``__main__``.
 """
 
 import inspect as _inspect
@@ -28,10 +31,14 @@ import types as _types
 
 from ._bound import MinimumTime, minimum_time
 from ._cli import main
+from ._gains import Bounds
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
-from ._problem import Bounds, Requirements, Scenario, SolverOptions, TuningProblem
+from ._options import SolverOptions
+from ._problem import TuningProblem
+from ._requirements import Requirements
 from ._result import RequirementCheck, TuningResult, TuningRun
 from ._sampled import SampleTimeStudy, sample_time_study
+from ._scenarios import Scenario
 from ._solve import tune
 from ._verify import verify
 

@@ -30,10 +30,11 @@ from ..arm import UrdfArm
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, renamed_kind_message
 from ._plots import plot_result, save_result_animation
-from ._problem import TuningProblem, read_settings
+from ._problem import TuningProblem
 from ._progress import Progress
 from ._report import gains_toml, render_results
 from ._sampled import sample_time_study
+from ._settings import read_settings
 from ._solve import tune
 
 __all__ = ["main"]

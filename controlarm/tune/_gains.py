@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import casadi as ca
 import numpy as np
 
 from .._typing import ArrayLike, Gains
+from .._validation import did_you_mean
 
-__all__ = ["GainCoding"]
+__all__ = ["Bounds", "GainCoding"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,3 +127,59 @@ class GainCoding:
         """The gains as CasADi expressions of the decision vector ``x``."""
         n = self.n
         return self._gains({k: x[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}, ca.exp)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Lower and upper bounds of each gain, the same for every link.
+
+    The optimiser works on the logarithm of the gains, so bounds are
+    positive.
+
+    Parameters
+    ----------
+    kp : (float, float)
+        Proportional gain, N m/rad. For the fuzzy PD, the proportional gain of
+        its linear region, ``ku kp s1`` (``s1`` the FIS's slope at the
+        origin, 1/2 for the paper's): its ``kp`` (1/rad) follows from ``ku``.
+    ki : (float, float)
+        Integral gain, N m/(rad s) (PID only).
+    kd : (float, float)
+        Derivative gain, N m s/rad; for the fuzzy PD, ``ku kd s2`` likewise.
+    ku : (float, float)
+        The fuzzy controller's output gain, N m.
+    integral_time : (float, float) or None
+        The PID kind's integral time ``T_i = kp / ki``, s (default 0.01 to
+        2): the tuner searches ``kp`` and ``T_i`` (the PID's standard form)
+        and ``ki = kp / T_i``, so that the integral acts within about the
+        settling time; a PID whose ``T_i`` is hours is a PD whose integrator
+        drifts. With it the ``ki`` bounds are not used; None searches ``ki``
+        within ``ki`` instead.
+    """
+
+    kp: tuple[float, float] = (1.0, 3000.0)
+    ki: tuple[float, float] = (0.1, 3000.0)
+    kd: tuple[float, float] = (0.1, 500.0)
+    ku: tuple[float, float] = (1.0, 500.0)
+    integral_time: tuple[float, float] | None = (0.01, 2.0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if getattr(self, f.name) is None and f.name == "integral_time":
+                continue
+            lo, hi = (float(v) for v in getattr(self, f.name))
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+                raise ValueError(
+                    f"bounds.{f.name} must be (low, high) with 0 < low < high, "
+                    f"got {getattr(self, f.name)!r}"
+                )
+            object.__setattr__(self, f.name, (lo, hi))
+
+    def of(self, key: str) -> tuple[float, float]:
+        """The (low, high) bounds of gain ``key``."""
+        names = [f.name for f in fields(self)]
+        if key not in names:
+            raise ValueError(
+                f"no bounds for gain {key!r}: Bounds has {names}{did_you_mean(key, names)}"
+            )
+        return getattr(self, key)

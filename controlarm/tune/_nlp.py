@@ -62,7 +62,8 @@ from ..simulation import RK4, SampledLoop
 from ..simulation._integrators import rk4_step
 from ._equilibrium import _residual, map_substeps, newton
 from ._gains import GainCoding
-from ._problem import TuningProblem, arm_system, arm_values
+from ._problem import TuningProblem
+from ._scenarios import arm_system, arm_values
 from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
-from ._problem import arm_system
 from ._result import TuningResult
+from ._scenarios import arm_system
 from ._verify import _grid_to, _initial_state, exact_loops, gain_params, scenario_inputs
 
 if TYPE_CHECKING:

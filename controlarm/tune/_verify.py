@@ -37,8 +37,10 @@ from ._equilibrium import (
     distance,
     state_scale,
 )
-from ._problem import ArmVariant, Requirements, Scenario, TuningProblem, arm_system, arm_values
+from ._problem import TuningProblem
+from ._requirements import Requirements
 from ._result import RequirementCheck
+from ._scenarios import ArmVariant, Scenario, arm_system, arm_values
 
 if TYPE_CHECKING:
     import control as ct

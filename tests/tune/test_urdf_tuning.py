@@ -11,7 +11,7 @@ import controlarm
 from controlarm.arm import sample_urdf
 from controlarm.tune import Requirements, Scenario, TuningProblem, tune
 from controlarm.tune.__main__ import main
-from controlarm.tune._problem import ArmVariant
+from controlarm.tune._scenarios import ArmVariant
 from controlarm.tune._verify import verify_all_time
 
 from ._small import BOUNDS, FAST, ONE

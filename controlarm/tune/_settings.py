@@ -1,0 +1,88 @@
+"""Settings of a tuning problem: TOML files and dotted overrides (``requirements.undershoot``)."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from .._validation import did_you_mean
+from ..arm import ArmParams, UrdfArm
+from ._scenarios import ArmVariant, Scenario
+
+__all__ = ["read_settings", "scenarios_from_tables"]
+
+_SECTIONS = ("arm", "requirements", "bounds", "solver")
+_TOP = (
+    "controller",
+    "urdf",
+    "urdf_tip_link",
+    "gravity_compensation",
+    "anti_windup",
+    "reference",
+    "reference_time",
+    "derivative",
+    "sample_time",
+)
+_SCENARIO_ARM = ("payload", "mass_scale")
+
+
+def read_settings(path: str | Path) -> dict[str, Any]:
+    """Read a TOML configuration into dotted settings (``{"requirements.undershoot": 10}``)."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"config file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"config file {str(path)!r} is a directory") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"config file {str(path)!r} is not a text file") from None
+    except OSError as exc:
+        raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+    settings: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in _SECTIONS:
+            if not isinstance(value, dict):
+                raise ValueError(f"config [{key}] must be a table")
+            for k, v in value.items():
+                settings[f"{key}.{k}"] = v
+        elif key == "scenarios" or key in _TOP:
+            settings[key] = value
+        else:
+            known = sorted([*_SECTIONS, "scenarios", *_TOP])
+            raise ValueError(f"config: unknown key {key!r}{did_you_mean(key, known)}")
+    return settings
+
+
+def scenarios_from_tables(tables: Any, arm: ArmParams | UrdfArm) -> tuple[Scenario, ...]:
+    """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm."""
+    if not isinstance(tables, list) or not all(isinstance(s, dict) for s in tables):
+        raise ValueError("config [[scenarios]] must be an array of tables")
+    known = {f.name for f in fields(Scenario)} - {"arm"}
+    built = []
+    for k, table in enumerate(tables):
+        s = dict(table)
+        bad = set(s) - known - set(_SCENARIO_ARM)
+        if bad:
+            raise ValueError(
+                f"scenario {k + 1}: unknown key(s) {sorted(bad)}; "
+                f"known: {sorted(known | set(_SCENARIO_ARM))}"
+            )
+        s.setdefault("name", f"scenario {k + 1}")
+        own = arm
+        if isinstance(arm, UrdfArm):  # the URDF's masses and inertias scaled, a payload
+            if "payload" in s or "mass_scale" in s:
+                scale, payload = float(s.pop("mass_scale", 1.0)), float(s.pop("payload", 0.0))
+                own = ArmVariant.scaled(arm, scale, payload, s["name"])
+        else:
+            if "payload" in s:
+                own = own.replace(payload=s.pop("payload"))
+            if "mass_scale" in s:
+                scale = float(s.pop("mass_scale"))
+                own = own.replace(masses=[m * scale for m in own.masses])
+        built.append(Scenario(**s, arm=own if own is not arm and own != arm else None))
+    return tuple(built)
