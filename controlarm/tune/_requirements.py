@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import InitVar, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,8 +53,6 @@ class Requirements:
         the word the controllers use for their limit. Every problem has one:
         without it the gains run to their bounds. A controller with a
         saturation block at this limit meets it by construction.
-    torque_limit : None
-        The old name of ``tau_max``; giving it is an error that says so.
     """
 
     overshoot: float | None = 2.0
@@ -64,11 +62,8 @@ class Requirements:
     settling_band: float = 0.02
     tau_max: float | tuple[float, ...] = 100.0
     steady_state_error: float | None = None
-    torque_limit: InitVar[None] = None
 
-    def __post_init__(self, torque_limit: None) -> None:
-        if torque_limit is not None:
-            raise TypeError("Requirements: torque_limit is now called tau_max")
+    def __post_init__(self) -> None:
         for name in (
             "overshoot",
             "undershoot",

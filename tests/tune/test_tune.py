@@ -328,19 +328,6 @@ def test_problem_from_toml_equals_its_settings(tmp_path):
         TuningProblem.from_toml(tmp_path / "bin.toml")
 
 
-def test_old_spellings_name_the_new_one():
-    with pytest.raises(TypeError, match="torque_limit is now called tau_max"):
-        Requirements(torque_limit=50.0)
-    with pytest.raises(
-        ValueError, match=r"'requirements\.torque_limit' is now called 'requirements\.tau_max'"
-    ):
-        TuningProblem().with_changes({"requirements.torque_limit": 50.0})
-    with pytest.raises(TypeError, match="old keyword 'params'; it is now 'arm'"):
-        minimum_time(params=ONE, q0=[0.0], qf=[1.0], tau_max=10.0)
-    with pytest.raises(TypeError, match="old keyword 'torque_limit'; it is now 'tau_max'"):
-        minimum_time(ONE, [0.0], [1.0], torque_limit=10.0)
-
-
 def test_tune_is_the_package_and_the_function():
     import controlarm.tune as package
 
