@@ -7,10 +7,8 @@ unknown names get a close-match suggestion, as CasADi does.
 from __future__ import annotations
 
 import difflib
-import functools
 import math
-from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 
@@ -21,7 +19,6 @@ __all__ = [
     "check_finite",
     "did_you_mean",
     "reject_unknown",
-    "renamed_keywords",
 ]
 
 
@@ -117,26 +114,3 @@ def as_per_link(
             )
             raise ValueError(f"{name}[{i}] (link {i + 1}) must be {rel}, got {v}")
     return arr
-
-
-def renamed_keywords(**renamed: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Reject the old name of a renamed keyword with a message naming the new one.
-
-    ``@renamed_keywords(params="arm")`` on ``f(arm=...)``: ``f(params=x)``
-    raises ``TypeError: f() got the old keyword 'params'; it is now 'arm'``.
-    The signature seen by ``inspect`` stays the function's own.
-    """
-
-    def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
-        @functools.wraps(fn)
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            for old, new in renamed.items():
-                if old in kwargs:
-                    raise TypeError(
-                        f"{fn.__name__}() got the old keyword {old!r}; it is now {new!r}"
-                    )
-            return fn(*args, **kwargs)
-
-        return wrapper
-
-    return decorate

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from controlarm._typing import ArrayLike, PerLink
-from controlarm._validation import as_per_link, renamed_keywords
+from controlarm._validation import as_per_link
 from controlarm.metrics import LinkMetrics, StepEnvelope, StepMetrics, step_metrics
 from controlarm.metrics._signals import _joint_outputs, _response_arrays
 
@@ -228,7 +228,6 @@ def _bottom_axes(grid: tuple[list[Figure], list[Axes]], layout: Layout) -> list[
     return grid[1][-1:] if layout == "rows" else grid[1]
 
 
-@renamed_keywords(limits="tau_max")
 def plot_torques(
     results: Mapping[str, ct.TimeResponseData],
     *,

@@ -343,3 +343,17 @@ def test_aliases_are_documented():
     assert inspect.signature(controlarm.pd).parameters["arm"].annotation == "ArmLike | None"
     for alias in ("PerLink", "ArmLike", "Gains"):
         assert f":data:`{alias}`" in typing_mod.__doc__
+
+
+def test_arm_like_is_a_planar_arm_or_its_params(paper_arm):
+    params = paper_arm.arm_params
+    np.testing.assert_allclose(
+        controlarm.default_ku(paper_arm), controlarm.default_ku(params), rtol=0
+    )
+    a = controlarm.open_loop_response(paper_arm, duration=0.2, dt=0.01)
+    b = controlarm.open_loop_response(arm=params, duration=0.2, dt=0.01)
+    np.testing.assert_allclose(a.outputs, b.outputs, rtol=0, atol=0)
+    with pytest.raises(TypeError, match="arm must be a PlanarArm or ArmParams, got dict"):
+        controlarm.open_loop_response({"m": 1.0})
+    with pytest.raises(TypeError, match="arm must be a PlanarArm or ArmParams, got dict"):
+        controlarm.default_ku({"m": 1.0})

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 import pytest
 
@@ -12,7 +10,6 @@ from controlarm._validation import (
     check_finite,
     did_you_mean,
     reject_unknown,
-    renamed_keywords,
 )
 
 
@@ -49,19 +46,3 @@ def test_as_per_link_broadcasts_checks_and_names_the_entry():
     with pytest.raises(ValueError, match=r"tau_max\[1\]"):
         as_per_link("tau_max", [1.0, 0.0, 1.0], 3, minimum=0, strict=True)
     np.testing.assert_array_equal(as_per_link("x", [0.0], 1, minimum=0), [0.0])
-
-
-def test_renamed_keywords_names_the_new_one_and_keeps_the_signature():
-    @renamed_keywords(params="arm")
-    def f(arm=None, *, n=1):
-        """Doc."""
-        return arm, n
-
-    assert f(arm=3) == (3, 1)
-    assert f(3, n=2) == (3, 2)
-    with pytest.raises(TypeError, match=r"f\(\) got the old keyword 'params'; it is now 'arm'"):
-        f(params=3)
-    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
-        f(bogus=1)
-    assert list(inspect.signature(f).parameters) == ["arm", "n"]
-    assert f.__doc__ == "Doc."

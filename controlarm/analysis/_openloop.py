@@ -8,7 +8,6 @@ import control as ct
 import numpy as np
 
 from .._typing import ArmLike, PerLink
-from .._validation import renamed_keywords
 from ..arm import ArmParams, PlanarArm, UrdfArm, planar_arm
 from ..simulation import simulate
 
@@ -18,7 +17,6 @@ if TYPE_CHECKING:
 __all__ = ["open_loop_response", "plot_open_loop"]
 
 
-@renamed_keywords(params="arm")
 def open_loop_response(
     arm: ArmLike | UrdfArm | None = None,
     *,

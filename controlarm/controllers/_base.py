@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NoReturn
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -17,33 +17,10 @@ from ..blocks._ops import clip
 
 __all__ = [
     "ControllerIOSystem",
-    "ControllerOptions",
     "ControllerSignals",
     "link_count",
     "make_controller",
 ]
-
-REMOVED_ATTRIBUTES = {"ku": "gains['ku']"}
-"""Attributes of a controller that one uniform view replaced: old -> what to read instead."""
-
-RENAMED_OPTIONS = {"torque_limit": "saturation"}
-"""Keys of :attr:`ControllerIOSystem.options` renamed for one word per thing: old -> new."""
-
-
-class ControllerOptions(dict):
-    """The structural options of a controller: a dict whose old keys name the new ones.
-
-    ``options["torque_limit"]`` raises ``KeyError`` saying it is now
-    ``options["saturation"]``; every other key behaves as in a dict.
-    """
-
-    def __missing__(self, key: object) -> NoReturn:
-        if key in RENAMED_OPTIONS:
-            raise KeyError(
-                f"controller option {key!r} is now {RENAMED_OPTIONS[key]!r} "
-                f"(options[{RENAMED_OPTIONS[key]!r}]: whether the output is limited to tau_max)"
-            )
-        raise KeyError(key)
 
 
 def link_count(n: int | None, **gains: PerLink | None) -> int:
@@ -152,7 +129,7 @@ class ControllerIOSystem(CasadiIOSystem):
                 f"(it has {known})"
             )
         self.n_links = n
-        self.options = ControllerOptions(options)
+        self.options = dict(options)
         self._factory = factory
         self._tunable = tuple(tunable)
         super().__init__(block)
@@ -189,16 +166,6 @@ class ControllerIOSystem(CasadiIOSystem):
             value.flags.writeable = False
             out[key] = value
         return out
-
-    def __getattr__(self, name: str) -> NoReturn:
-        # only called for a name not found the normal way: old attributes say what replaced them
-        if name in REMOVED_ATTRIBUTES:
-            raise AttributeError(
-                f"{type(self).__name__} has no attribute {name!r}: it is now "
-                f"{REMOVED_ATTRIBUTES[name]} (the gains of {self.__dict__.get('name', '?')!r}: "
-                f"{list(self.__dict__.get('_tunable', ()))})"
-            )
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_options(self, **changes: Any) -> ControllerIOSystem:
         """The same controller rebuilt with some factory arguments changed.

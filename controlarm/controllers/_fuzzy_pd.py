@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 
 from .._typing import ArmLike, PerLink
-from .._validation import as_per_link, renamed_keywords
+from .._validation import as_per_link
 from ..arm import ArmParams, PlanarArm, UrdfArm
 from ..blocks._ops import clip_c1
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
@@ -102,7 +102,6 @@ def _urdf_ku(arm: UrdfArm) -> np.ndarray:
     return ku
 
 
-@renamed_keywords(params="arm")
 def default_ku(arm: ArmLike | UrdfArm | None = None) -> np.ndarray:
     """Default output gain: four times the largest gravity torque of each joint, N m.
 

@@ -7,9 +7,6 @@ from types import MappingProxyType
 
 __all__ = ["PAPER_GAINS", "PaperGains"]
 
-RENAMED = MappingProxyType({"flc": "fuzzy_pd"})
-"""Keys of :data:`PAPER_GAINS` renamed to their factory's name: old -> new."""
-
 
 class PaperGains(Mapping[str, Mapping[str, tuple[float, ...]]]):
     """Table 3 as read-only presets, keyed by the factory that takes them.
@@ -17,8 +14,7 @@ class PaperGains(Mapping[str, Mapping[str, tuple[float, ...]]]):
     ``pid(**PAPER_GAINS["pid"])``, ``pd(**PAPER_GAINS["pd"])``,
     ``fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])`` (the paper's FLC). The fuzzy
     entry holds the input scaling gains ``kp`` and ``kd``; the paper gives no
-    output gain (see :func:`controlarm.fuzzy_pd` for the default ``ku``). An
-    old key (``"flc"``) raises ``KeyError`` naming the new one.
+    output gain (see :func:`controlarm.fuzzy_pd` for the default ``ku``).
 
     Parameters
     ----------
@@ -44,11 +40,6 @@ class PaperGains(Mapping[str, Mapping[str, tuple[float, ...]]]):
         raise AttributeError("PAPER_GAINS is read-only")
 
     def __getitem__(self, key: str) -> Mapping[str, tuple[float, ...]]:
-        if key in RENAMED:
-            raise KeyError(
-                f"PAPER_GAINS[{key!r}] is now PAPER_GAINS[{RENAMED[key]!r}] "
-                f"(keys are the factories' names: {', '.join(self._gains)})"
-            )
         return self._gains[key]
 
     def __iter__(self) -> Iterator[str]:

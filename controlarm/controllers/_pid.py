@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from .._typing import ArmLike, PerLink
-from .._validation import as_per_link, did_you_mean, renamed_keywords
+from .._validation import as_per_link, did_you_mean
 from ..blocks._ops import smooth_abs, step_gate
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
 from ._discrete import DiscreteController, discretize
@@ -165,7 +165,6 @@ def _build(
         "smooth": smooth,
     }
 
-    @renamed_keywords(gravity="arm")
     def with_options(**changes: Any) -> ControllerIOSystem:
         return _build(kind, **(args | changes))
 
@@ -174,7 +173,6 @@ def _build(
     )
 
 
-@renamed_keywords(gravity="arm")
 def pid(
     kp: PerLink,
     ki: PerLink,
@@ -284,7 +282,6 @@ def pid(
     return ctrl if dt is None else discretize(ctrl, dt)
 
 
-@renamed_keywords(gravity="arm")
 def pd(
     kp: PerLink,
     kd: PerLink,

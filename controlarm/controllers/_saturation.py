@@ -6,14 +6,13 @@ import casadi as ca
 import numpy as np
 
 from .._typing import PerLink
-from .._validation import as_per_link, renamed_keywords
+from .._validation import as_per_link
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ..blocks._ops import clip
 
 __all__ = ["saturation"]
 
 
-@renamed_keywords(limit="tau_max")
 def saturation(
     tau_max: PerLink,
     *,

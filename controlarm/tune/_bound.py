@@ -9,7 +9,6 @@ import casadi as ca
 import numpy as np
 
 from .._typing import PerLink
-from .._validation import renamed_keywords
 from ..arm import ArmParams, lagrange_model
 
 __all__ = ["MinimumTime", "minimum_time"]
@@ -40,7 +39,6 @@ class MinimumTime:
     wall_time: float
 
 
-@renamed_keywords(params="arm", torque_limit="tau_max")
 def minimum_time(
     arm: ArmParams,
     q0: PerLink,

@@ -13,7 +13,6 @@ lives here rather than in ``__main__.py`` so that the package can export
 
 from __future__ import annotations
 
-import argparse
 import ast
 import io
 import os
@@ -28,7 +27,7 @@ from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
 from ..arm import UrdfArm
 from ._jobs import TuningJobError, run_problems
-from ._kinds import CONTROLLERS, renamed_kind_message
+from ._kinds import CONTROLLERS
 from ._plots import plot_result, save_result_animation
 from ._problem import TuningProblem
 from ._progress import Progress
@@ -84,14 +83,6 @@ def _problem(name: str, settings: dict[str, Any]) -> TuningProblem:
     the user's over them)."""
     kind, own = STRUCTURES.get(name, (name, {}))
     return TuningProblem.from_settings({**own, **settings}, controller=kind)
-
-
-def _controller_name(text: str) -> str:
-    """A --controller value; an old kind name is a usage error naming the new one."""
-    renamed = renamed_kind_message(text)
-    if renamed is not None:
-        raise argparse.ArgumentTypeError(renamed)
-    return text
 
 
 def _dask_client(address: str) -> Any:
@@ -200,7 +191,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--controller",
         default="all",
-        type=_controller_name,
         choices=[*CONTROLLERS, *STRUCTURES, "all"],
         help="which controller to tune: a kind, pid_quintic (the PID tracking a quintic "
         "move to the step, derivative on the error), or all (default: pd, pid, fuzzy_pd "
@@ -310,8 +300,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.tip_link is not None:
             settings["urdf_tip_link"] = args.tip_link
         controller = settings.pop("controller", None)
-        if (renamed := renamed_kind_message(controller)) is not None:
-            raise UsageError(f"config: {renamed}")
         if controller is not None and args.controller != "all" and controller != args.controller:
             raise UsageError(
                 f"--controller {args.controller} conflicts with the config's "

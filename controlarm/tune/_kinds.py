@@ -195,13 +195,3 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
 
 CONTROLLERS = tuple(KINDS)
 """Their names: ``("pd", "pid", "fuzzy_pd")``."""
-
-RENAMED_KINDS: Mapping[str, str] = MappingProxyType({"flc": "fuzzy_pd"})
-"""Kind names renamed to their factory's name: old -> new (rejected, naming the new one)."""
-
-
-def renamed_kind_message(name: object) -> str | None:
-    """``"controller 'flc' is now 'fuzzy_pd'"`` for an old kind name, else None."""
-    if isinstance(name, str) and name in RENAMED_KINDS:
-        return f"controller {name!r} is now {RENAMED_KINDS[name]!r}"
-    return None

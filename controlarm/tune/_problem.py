@@ -23,7 +23,7 @@ from ..blocks import CasadiIOSystem
 from ..controllers import ControllerIOSystem
 from ..controllers._discrete import check_dt
 from ._gains import Bounds, GainCoding
-from ._kinds import CONTROLLERS, KINDS, ControllerKind, renamed_kind_message
+from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._options import SolverOptions
 from ._requirements import Requirements
 from ._scenarios import ArmVariant, Scenario, _is_urdf, urdf_step
@@ -33,8 +33,6 @@ __all__ = ["TuningProblem"]
 
 ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
 DERIVATIVE = ("measurement", "error")  # as the pd and pid factories take
-RENAMED = {"torque_limit": "tau_max"}
-"""Settings renamed for one word per thing across the API: old -> new."""
 
 
 @dataclass(frozen=True)
@@ -45,11 +43,9 @@ class TuningProblem:
     ----------
     controller : {"pd", "pid", "fuzzy_pd"} or ControllerIOSystem
         A controller kind the tuner builds (:data:`~controlarm.tune.KINDS`,
-        named after the factories; the old ``"flc"`` is an error naming
-        ``"fuzzy_pd"``),
-        or any controller system (e.g. ``controlarm.pid(..., tau_max=100)``)
-        whose parameters ``tunable`` are tuned; its other parameters stay as
-        they are.
+        named after the factories), or any controller system (e.g.
+        ``controlarm.pid(..., tau_max=100)``) whose parameters ``tunable`` are
+        tuned; its other parameters stay as they are.
     arm : ArmParams or UrdfArm
         The nominal arm (default Table 2), or a serial arm read from URDF
         (:func:`~controlarm.urdf_arm`; see :meth:`for_urdf` for its defaults:
@@ -128,8 +124,6 @@ class TuningProblem:
             )
         if isinstance(self.controller, CasadiIOSystem):
             self._check_system(n)
-        elif (renamed := renamed_kind_message(self.controller)) is not None:
-            raise ValueError(renamed)
         elif self.controller not in CONTROLLERS:
             raise ValueError(
                 f"controller must be one of {CONTROLLERS} or a controller system, got "
@@ -456,8 +450,6 @@ class TuningProblem:
                 raise ValueError(f"setting {head!r} has no fields")
             known = {f.name for f in fields(obj) if f.init}
             for k in sub:
-                if k in RENAMED:
-                    raise ValueError(f"setting '{head}.{k}' is now called '{head}.{RENAMED[k]}'")
                 if k not in known:
                     raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
             top[head] = obj.replace(**sub) if isinstance(obj, ArmParams) else replace(obj, **sub)
@@ -493,8 +485,6 @@ class TuningProblem:
         asks for a steady-state error of at most 0.1 % of the step) where they are silent."""
         settings = dict(settings)
         given = settings.pop("controller", None)
-        if (renamed := renamed_kind_message(given)) is not None:
-            raise ValueError(f"settings: {renamed}")
         if given is not None and controller is not None and given != controller:
             raise ValueError(
                 f"controller {controller!r} conflicts with the settings' controller = {given!r}"

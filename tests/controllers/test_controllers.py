@@ -41,6 +41,21 @@ def test_pd_law_and_presets():
         PAPER_GAINS["pid"]["kp"] = (1, 2, 3)  # read-only presets
 
 
+def test_paper_gains_are_read_only_presets_keyed_by_factory():
+    assert list(PAPER_GAINS) == ["pid", "pd", "fuzzy_pd"]
+    assert len(PAPER_GAINS) == 3
+    assert PAPER_GAINS.get("flc") is None
+    assert PAPER_GAINS["fuzzy_pd"] == {"kp": (20.0, 67.0, 65.0), "kd": (9.275, 13.275, 11.975)}
+    with pytest.raises(KeyError, match="'nope'"):
+        PAPER_GAINS["nope"]
+    with pytest.raises(TypeError):
+        PAPER_GAINS["pd"] = {}  # read-only: no item assignment
+    with pytest.raises(AttributeError, match="read-only"):
+        PAPER_GAINS._gains = {}
+    ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
+    assert sorted(ctrl.params) == ["fuzzy_pd.kd", "fuzzy_pd.kp", "fuzzy_pd.ku"]
+
+
 def test_derivative_on_error_filter_and_setpoint_weight():
     ctrl = controlarm.pid(
         10.0, 2.0, 3.0, n=2, derivative="error", filter_time=0.05, setpoint_weight=0.5
@@ -80,6 +95,7 @@ def test_gravity_compensation_adds_g(paper_arm):
     assert pdg.options["gravity_compensation"]
     # the same feed-forward given to the factory as arm=
     direct = controlarm.pd(50.0, 5.0, n=3, arm=paper_arm)
+    assert direct.options["gravity_compensation"] is True
     assert_allclose(law(direct, q + 0.1, q, np.zeros(3)), 5.0 + g, rtol=1e-13)
     pidg = controlarm.pid(50.0, 0.0, 5.0, n=3, arm=paper_arm.arm_params)
     assert_allclose(law(pidg, q + 0.1, q, np.zeros(3), np.zeros(3)), 5.0 + g, rtol=1e-13)
@@ -183,12 +199,10 @@ def test_saturation_block():
     ],
     ids=["pd", "pid", "fuzzy_pd", "computed_torque"],
 )
-def test_options_say_saturation_and_name_it_for_the_old_key(make):
+def test_options_say_saturation(make):
     ctrl = make()
     assert ctrl.options["saturation"] is True
     assert ctrl.with_options(tau_max=None).options["saturation"] is False
-    with pytest.raises(KeyError, match="'torque_limit' is now 'saturation'"):
-        ctrl.options["torque_limit"]
 
 
 def test_smoothed_controller_is_close_but_differentiable():
@@ -262,18 +276,11 @@ def test_gains_view_is_read_only_and_follows_rebuilds():
     assert ctrl.smoothed(0.1).tunable == ("kp", "kd")
 
 
-def test_ku_attribute_is_gone_and_names_gains_ku():
+def test_ku_is_read_from_gains():
     ctrl = controlarm.fuzzy_pd(**PAPER_GAINS["fuzzy_pd"])
     assert_allclose(ctrl.gains["ku"], controlarm.default_ku(), rtol=1e-15)
     assert_allclose(ctrl.with_options(ku=5.0).gains["ku"], [5.0, 5.0, 5.0], rtol=0)
     assert not hasattr(ctrl, "ku")
-    with pytest.raises(AttributeError, match=r"no attribute 'ku': it is now gains\['ku'\]"):
-        ctrl.ku  # noqa: B018
-    pd = controlarm.pd(**PAPER_GAINS["pd"])
-    with pytest.raises(AttributeError, match=r"gains\['ku'\]"):
-        pd.ku  # noqa: B018
-    with pytest.raises(AttributeError, match="object has no attribute 'kuu'"):
-        pd.kuu  # noqa: B018
 
 
 def test_default_names_are_the_factories():
