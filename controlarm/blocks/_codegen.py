@@ -191,10 +191,6 @@ def generated_source(write) -> str:
             os.chdir(cwd)
 
 
-def _source(fn: ca.Function, with_jacobian: bool) -> str:
-    return _source_of([fn, fn.jacobian()] if with_jacobian else [fn])
-
-
 def _source_of(fns: list[ca.Function]) -> str:
     def write(filename: str) -> None:
         cg = ca.CodeGenerator(filename, {"with_header": False})

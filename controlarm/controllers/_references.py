@@ -44,9 +44,6 @@ class Reference:
     n: int
     values: tuple[tuple[str, tuple[float, ...]], ...]
 
-    def _get(self, key: str) -> np.ndarray:
-        return np.array(dict(self.values)[key])
-
     def expressions(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """``q_ref``, ``qd_ref``, ``qdd_ref`` as CasADi expressions of ``t``."""
         v = {k: ca.DM(np.array(x)) for k, x in self.values}

@@ -168,7 +168,6 @@ class LinkMetrics:
 METRIC_NAMES: tuple[str, ...] = tuple(
     f.name for f in fields(LinkMetrics) if f.metadata.get("kind") == "metric"
 )
-_INPUT_NAMES = tuple(f.name for f in fields(LinkMetrics) if f.metadata.get("kind") == "input")
 _META = {f.name: f.metadata for f in fields(LinkMetrics) if f.metadata}
 
 
