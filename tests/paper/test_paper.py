@@ -311,8 +311,7 @@ def test_docstring_examples():
 def test_force_writes_the_set_or_nothing(tmp_path, rep, monkeypatch):
     import errno
 
-    from controlarm.paper import _render
-    from controlarm.paper._render import write_results
+    from controlarm.paper import _render, write_results
 
     out = tmp_path / "results"
     write_results(rep, out)

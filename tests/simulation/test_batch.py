@@ -140,8 +140,7 @@ def test_batch_on_an_executor_equals_the_local_path(pid_loop, kind):
 
 
 def test_runner_pool_is_bounded_by_memory(pid_loop):
-    from controlarm.simulation import RunnerPool
-    from controlarm.simulation._methods import CVODES
+    from controlarm.simulation import CVODES, RunnerPool
 
     block = controlarm.compile_system(pid_loop)
     pool = RunnerPool(max_bytes=3 * 2**20)
