@@ -301,7 +301,7 @@ def _frames(scene: _Scene, dpi: float | None) -> Iterator[np.ndarray]:
     """Every frame as RGBA pixels (h, w, 4): the still parts drawn once, the moving ones blitted.
 
     matplotlib's own ``Animation.save`` redraws the whole figure twice per
-    frame (axes, ticks, legend: 50-150 ms each); here the figure is drawn
+    frame (axes, ticks, legend: the costly part); here the figure is drawn
     once without the moving artists, and each frame restores that
     background and draws only the lines and the title on it. Each array is
     a view of the canvas, valid until the next frame is asked for.

@@ -66,9 +66,8 @@ OPTIMIZE_LIMIT = 2000
 ``sz_w``, of the function or its Jacobian: how many values are live at once) is
 compiled without optimisation (``-O0``). The C compiler's register allocation
 grows much faster than linearly with that number on the long straight-line
-functions CasADi generates (a 7-link arm's Jacobian, 2,632: 11 s at ``-O1``,
-under 1 s at ``-O0``) while the code it gives is barely slower (about 1.4x);
-a batch stack of small systems (3 links, 8 copies: 1,062) stays optimised."""
+functions CasADi generates, while the code it gives is barely slower; a batch
+stack of small systems stays below it, optimised."""
 
 SOURCE_LIMIT = 16 * 2**20
 """C source larger than this (bytes) is not compiled at all: the function runs

@@ -61,7 +61,7 @@ FILES = MappingProxyType(
 OPTIONAL_FILES = MappingProxyType({"step.mp4": "the same animation as MP4 (where ffmpeg exists)"})
 
 #: The response the animation shows, and how: 10 frames per simulated second at 72 dpi
-#: (51 frames of 360 x 360 pixels for the paper's 5 s; about 1 s to write, about 60 kB).
+#: (51 frames of 360 x 360 pixels for the paper's 5 s: small, and quick to write).
 _ANIMATED = "PID"
 _ANIMATION = {"fps": 10, "speed": 1.0, "dpi": 72}
 

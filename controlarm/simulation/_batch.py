@@ -41,9 +41,8 @@ the task's signals exceed :data:`RESULT_BYTES`)."""
 
 RESULT_BYTES = 24 * 2**20
 """The signals one executor task sends back, at most (unless one stack is more):
-64 five-second responses of 5001 points, 23 MB. Measured on a loopback Dask
-cluster, 2000 of them: 46 MB a task took 6.4 CPU s, 23 MB 5.5 and 11.5 MB 5.8
-(the local forked path 4.5)."""
+64 five-second responses of 5001 points, 23 MB, the task size that costs a Dask
+cluster the least CPU per response."""
 
 
 @dataclass(frozen=True, eq=False)

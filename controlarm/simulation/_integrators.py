@@ -121,9 +121,9 @@ def ode_function(block: SymbolicBlock, codegen: bool | None, stack: int = 1) -> 
 INTEGRATOR_CACHE_BYTES = 64 * 2**20
 """Memory the integrators kept between calls may hold (at most 32 of them).
 An integrator keeps buffers of its grid's length: its output times, its key
-(the grid's bytes) and work of the states and inputs at every output time, about
-75 MB for a 3-link PID loop on 1,000,000 points; beyond the limit the least
-recently used are dropped (a runner that uses one keeps it alive)."""
+(the grid's bytes) and work of the states and inputs at every output time, tens
+of MB on a grid of a million points; beyond the limit the least recently used
+are dropped (a runner that uses one keeps it alive)."""
 
 
 def _integrator_bytes(key: tuple) -> int:

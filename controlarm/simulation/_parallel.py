@@ -106,9 +106,7 @@ def shared_array(shape: tuple[int, ...]) -> np.ndarray:
     Also for one worker: numpy asks the kernel for transparent huge pages
     for every array above 4 MB, and with THP defragmentation on request
     (``madvise``, common on Linux VMs) a fault may stall on memory
-    compaction. Copying 737 MB into a fresh ``np.empty`` took 0.9 to 5.0 s
-    (0.5 to 2.5 s CPU) on this machine, into this memory 0.9 to 1.3 s (0.4
-    to 0.6 s CPU).
+    compaction, which this memory does not.
     """
     size = int(np.prod(shape))
     buf = mmap.mmap(-1, max(1, size * 8))
@@ -120,8 +118,7 @@ def private_array(shape: tuple[int, ...]) -> np.ndarray:
     call (``MAP_POPULATE``) and without huge pages (see :func:`shared_array`).
 
     For the output of a batch on an executor, which only this process writes:
-    copying 720 MB into it took 0.27 CPU s on this machine, against 0.41 s
-    for :func:`shared_array` and 0.47 to 2.5 s for ``np.empty``.
+    cheaper to fill than :func:`shared_array` or ``np.empty``.
     """
     size = int(np.prod(shape))
     flags = getattr(mmap, "MAP_PRIVATE", None)

@@ -1,14 +1,14 @@
 """The tuning NLP: single shooting through a fixed-step RK4 of the compiled loop.
 
-Why this discretisation (measured on the default PID problem, 9 gains, 5 s):
-CVODES single shooting with forward sensitivities converged to the same
-gains but ran on the CasADi virtual machine (its sensitivity equations need
-derivatives that generated code does not carry), about 36 s per solve;
-RK4 with a 1 ms step through ``mapaccum`` keeps the expression graph the size
-of one step, compiles to C in about 13 s once (then cached) and solves in
-about 10-15 s. A 1 ms step keeps RK4 stable up to ``kd / lambda_min(M)``
-about 2700 1/s, beyond the default gain bounds. Non-finite states are clamped
-so an unstable iterate gives a large objective, not NaN.
+Why this discretisation (the figures are in the design notes): CVODES single
+shooting with forward sensitivities converges to the same gains but runs on
+the CasADi virtual machine (its sensitivity equations need derivatives that
+generated code does not carry), several times slower; RK4 with a 1 ms step
+through ``mapaccum`` keeps the expression graph the size of one step and
+compiles to C once (then cached). A 1 ms step keeps RK4 stable up to
+``kd / lambda_min(M)`` about 2700 1/s, beyond the default gain bounds.
+Non-finite states are clamped so an unstable iterate gives a large
+objective, not NaN.
 
 At a sample time (``problem.sample_time`` set) the loop is a sampled-data
 loop and the shooting follows it: the controller's law (smoothed, as in
@@ -215,9 +215,8 @@ def _sampled(loop: SampledLoop, dt: float) -> _Shooting:
     # F(x) = x exactly when the arm is at rest under the torque held from x (its state
     # derivative is zero) and the controller's update leaves its state unchanged. Newton
     # on this residual reaches F's fixed point with the derivatives of one evaluation of
-    # the arm, not of the sample's RK4 steps (with dF/dx unrolled in the graph the
-    # 2-link test problem at 4 ms generated 4.1 MB of C and took 140 s to build and
-    # compile, against 0.85 MB and 7 s); the exact check uses F itself.
+    # the arm, not of the sample's RK4 steps (dF/dx unrolled in the graph makes the C
+    # several times larger and far slower to build); the exact check uses F itself.
     nxa = loop.arm_block.nstates
     taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
     tau = ca.vertcat(*[y[i] for i in taus])
@@ -287,14 +286,12 @@ def _stability_row(J, sample_time: float, squarings: int = _SQUARINGS):
 
     A smooth guard against the per-sample map's instability, which the exact
     check rejects but a response bounded by the torque limit hides from the
-    envelopes (without it IPOPT ended the default PD at 2 ms at an unstable
-    point, ``|lambda| = 1.08``, after 80 iterations). ``log ||J^k|| / k`` tends to
-    ``log max |lambda|``; it is computed by repeated squaring, normalised at each
-    step so that nothing overflows: the row is ``(log ||J^k|| - log C) / (k dt)``,
+    envelopes (without it IPOPT can end at an unstable point). ``log ||J^k|| / k``
+    tends to ``log max |lambda|``; it is computed by repeated squaring, normalised
+    at each step so that nothing overflows: the row is ``(log ||J^k|| - log C) / (k dt)``,
     the growth rate of the slowest mode less an allowance ``log C / k`` per sample
     for transient growth (2e-6 with ``k = 2^20``: ``|lambda|`` above 1 + 2e-6
-    violates it; with ``k = 2^14`` and 200 iterations IPOPT ended the default PD
-    at 2 ms at ``|lambda| = 1 + 7.7e-5``, inside that allowance).
+    violates it; a smaller ``k`` leaves an allowance that IPOPT uses).
     """
     norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
     log_norm, Q = ca.log(norm0), J / norm0
@@ -567,14 +564,14 @@ def ipopt_solver(
     # the option that decides which derivatives are generated (no exact Hessian)
     derivatives = {"ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]}
 
-    def source() -> str:  # CasADi's derivatives of the NLP, as C (about 1.5 s)
+    def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
         src = generated_source(solver.generate_dependencies)
         if len(src) > _LARGE_NLP:
             raise _LargeSourceError(src)
         return src
 
-    # keyed by the NLP itself (its serialised expression graph, 40 ms), so that a
+    # keyed by the NLP itself (its serialised expression graph, quick), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
     key = ca.__version__ + repr(derivatives) + problem.serialize()
@@ -582,7 +579,7 @@ def ipopt_solver(
         lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
     except _LargeSourceError as exc:
         big = exc.source
-        # a large NLP (a 6-joint URDF arm's is 28 MB of C: gcc -O1 took over ten minutes):
+        # a large NLP (a 6-joint URDF arm's, say: gcc -O1 takes many minutes on it):
         # without optimisation, and above SOURCE_LIMIT not at all (the virtual machine)
         size = len(big)
         if size > SOURCE_LIMIT:

@@ -32,15 +32,14 @@ class SolverOptions:
         Combine scenarios by their weighted sum or the worst one.
     starts : int
         IPOPT runs from the best points of the global first stage (default
-        1: on the default PD, PID and fuzzy problems a second start never
-        did better and cost 10-25 s).
+        1: on the default problems a second start has not done better).
     samples : int
         Points of the global first stage (seeded Latin hypercube in log gains).
     seed : int
         Seed of the first stage.
     max_iter : int, optional
         IPOPT iterations per run. Default (None): 80; 150 for the fuzzy PD,
-        whose first solve took 138 iterations from the default start.
+        which needs more from the default start.
     minimize_settling : bool
         After the first solve, tighten a common settling-time bound while the
         problem stays feasible (bisection), to find the gains that settle the
@@ -58,8 +57,7 @@ class SolverOptions:
         exact verification uses the requirements themselves. Default (None):
         0.005 for PD and PID (a 2 % overshoot bound becomes 1.99 %), 0.02
         for the fuzzy PD, whose smoothed clipping differs more from the
-        exact one (with 0.005 its exact loop missed a requirement and the
-        margin widened to 4.5 %). When the exact loop misses a requirement
+        exact one. When the exact loop misses a requirement
         that the NLP met, the margin is widened (x3, up to 5 %) and the
         problem solved again from there, as long as that helps.
     codegen : bool or None
@@ -68,17 +66,16 @@ class SolverOptions:
         Inside the NLP, for all time: the loop's equilibrium under the final
         reference is a variable (``f(x_eq) = 0``), the requirements apply
         to it, and every state at the end of the window must be within this
-        fraction of its scale of it (default 1e-2; 1e-3 left IPOPT at its
-        iteration limit on the default PD, with 80 and 250 iterations), so
-        that IPOPT cannot win with a response still moving when the window
-        ends.
+        fraction of its scale of it (default 1e-2; tighter keeps IPOPT from
+        converging), so that IPOPT cannot win with a response still moving
+        when the window ends.
     equilibrium : {"newton", "variable"}
         How the NLP knows each scenario's equilibrium: ``"newton"``
         (default), four Newton steps on the exact Jacobian from the state at
         the end of the window, unrolled in the expression graph (no extra
         variables); ``"variable"``, decision variables tied to the gains by
-        equality constraints ``f(x_eq) = 0``, which IPOPT solved worse (see
-        the tuning page).
+        equality constraints ``f(x_eq) = 0``, with which IPOPT converges
+        more slowly, or not at all on robust problems.
     horizon_cap : float
         Verification for all time: each scenario is simulated until its
         state is within ``convergence_tol`` of the loop's equilibrium, for at

@@ -221,8 +221,8 @@ class _Tuning:
     # -- stage 4: settling search ----------------------------------------------------------
     def settling_search(self) -> None:
         """Tighten a common settling-time bound while the exact loop meets every
-        requirement: step down by 15 % while that works, then bisect towards the
-        last failure."""
+        requirement: step down by 8 % (``_STEP``) while that works, then bisect
+        towards the last failure."""
         opts = self.problem.solver
         best = self.best
         if not (
@@ -246,7 +246,7 @@ class _Tuning:
                 self.best = cand
             elif r.holds:  # the NLP met its bound, the exact loop did not follow: its
                 # resolution (the constraint grid, the smoothing); a tighter bound
-                # repeated the same point (measured on the fuzzy PD: 0.732 s three times)
+                # would only repeat the same point
                 if r.worst_settling < hi_t:
                     self.best = cand
                 break
@@ -366,7 +366,7 @@ class _Tuning:
         it stays widened) and solve again from there, as long as that brings the
         exact loop closer; otherwise the margin goes back and the better point is
         kept. In the settling search a failure means the bound is too tight
-        (widening there was measured not to help)."""
+        (widening there does not help)."""
         tried: list[_Candidate] = []
         while True:
             cand = self._solve(x0, settling, label)
