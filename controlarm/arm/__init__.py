@@ -12,6 +12,7 @@ in :mod:`controlarm.analysis`, above the simulator.
 
 from ._chain import LinkInertia, SerialChain
 from ._lagrange import ArmModel, lagrange_model
+from ._mjcf import MjcfError, mjcf_arm
 from ._paper import paper_model
 from ._params import ArmParams
 from ._system import PlanarArm, arm_labels, planar_arm
@@ -21,12 +22,14 @@ __all__ = [
     "ArmModel",
     "ArmParams",
     "LinkInertia",
+    "MjcfError",
     "PlanarArm",
     "SerialChain",
     "UrdfArm",
     "UrdfError",
     "arm_labels",
     "lagrange_model",
+    "mjcf_arm",
     "paper_model",
     "planar_arm",
     "sample_urdf",
