@@ -73,8 +73,7 @@ ALL = ("pd", "pid", "fuzzy_pd", "pid_quintic")
 """What ``--controller all`` (the default) tunes: the paper's three on its step, and
 the PID structure that meets the requirements."""
 _START = {"fuzzy_pd": 0, "pid_quintic": 1, "pd": 2, "pid": 3}
-"""The order the default run starts them in, two at a time: the two longest first (measured with
-the code cached: FLC 43 s, pid_quintic 46 s, PD 37 s, PID 17 s, each with its checks), so that
+"""The order the default run starts them in, two at a time: the two longest first, so that
 neither core waits long at the end."""
 
 

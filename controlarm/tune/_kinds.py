@@ -135,11 +135,8 @@ def _fuzzy_products() -> Mapping[str, tuple[str, float]]:
     """The fuzzy PD's linear-region gains: ``ku kp s1`` and ``ku kd s2``, ``s`` the
     slopes of its FIS at the origin (central differences; 1/2 for the paper's).
 
-    Near rest the fuzzy PD is a PD with these gains, and bounds on them keep the
-    loop as stiff as a PD's within its bounds: searched as ``kp``, ``kd`` and ``ku``
-    apart, IPOPT went where ``ku kd / 2`` reached 2100 N m s/rad, a closed-loop pole
-    at -5800 1/s and beyond the stability of the NLP's 1 ms RK4 (-2785 1/s), whose
-    gradients then grew without bound (every run ended Restoration_Failed).
+    Near rest the fuzzy PD is a PD with these gains: bounds on them keep the loop as
+    stiff as a PD's within its bounds, whatever the split between ``kp`` and ``ku``.
     """
     h = 1e-4
     y = evalfis(paper_fis(), np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]]))
@@ -177,7 +174,7 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
         ),
         # the fuzzy PD's clipped inputs span [-1, 1], smoothed within 0.5 of their ends
         # (exact near rest); its smoothed clipping differs more from the exact one (a
-        # wider margin), and from the default start IPOPT took 138 iterations
+        # wider margin), and it needs more iterations from the default start
         "fuzzy_pd": ControllerKind(
             "fuzzy_pd",
             "FLC",
