@@ -14,11 +14,12 @@ from ._closed_loop import ClosedLoop, closed_loop
 from ._export import CExport, export_c
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
 from .animation import animate, draw_arm, save_animation
-from .arm import ArmParams, PlanarArm, UrdfArm, mjcf_arm, planar_arm, urdf_arm
+from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
+    ControllerSignals,
     DiscreteController,
     Reference,
     computed_torque,
@@ -26,6 +27,7 @@ from .controllers import (
     discretize,
     fuzzy_pd,
     gravity_compensation,
+    make_controller,
     pd,
     pid,
     quintic,
@@ -35,7 +37,7 @@ from .controllers import (
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
 from .simulation import BatchResponse, SampledLoop, SimulationError, simulate, simulate_batch
-from .tune import TuningProblem, TuningResult
+from .tune import LoadedController, TuningProblem, TuningResult, load_controller
 
 __version__ = "0.1.0"
 
@@ -49,8 +51,10 @@ __all__ = [
     "ClosedLoop",
     "Comparison",
     "ControllerIOSystem",
+    "ControllerSignals",
     "DiscreteController",
     "LinkMetrics",
+    "LoadedController",
     "PlanarArm",
     "Reference",
     "SampledLoop",
@@ -74,7 +78,8 @@ __all__ = [
     "fuzzy",
     "fuzzy_pd",
     "gravity_compensation",
-    "mjcf_arm",
+    "load_controller",
+    "make_controller",
     "open_loop_response",
     "pd",
     "pid",

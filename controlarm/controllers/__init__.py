@@ -2,7 +2,7 @@
 saturation and references. Every controller has inputs ``q_ref[i]``, ``q[i]``,
 ``qd[i]`` and outputs ``tau[i]``, so :func:`controlarm.closed_loop` takes any."""
 
-from ._base import ControllerIOSystem
+from ._base import ControllerIOSystem, ControllerSignals, make_controller
 from ._discrete import INTEGRATORS, DiscreteController, discretize
 from ._fuzzy_pd import default_ku, fuzzy_pd
 from ._model_based import computed_torque, gravity_compensation
@@ -15,6 +15,7 @@ __all__ = [
     "INTEGRATORS",
     "PAPER_GAINS",
     "ControllerIOSystem",
+    "ControllerSignals",
     "DiscreteController",
     "Reference",
     "computed_torque",
@@ -22,6 +23,7 @@ __all__ = [
     "discretize",
     "fuzzy_pd",
     "gravity_compensation",
+    "make_controller",
     "pd",
     "pid",
     "quintic",

@@ -44,7 +44,32 @@ def link_count(n: int | None, **gains: PerLink | None) -> int:
 
 @dataclass(frozen=True)
 class ControllerSignals:
-    """Symbols of a controller's inputs: time, reference, measured angle and rate."""
+    """Symbols of a controller's inputs: time, reference, measured angle and rate.
+
+    Make one with :meth:`create`; write the law of its symbols and hand it to
+    :func:`make_controller`, which makes them the block's inputs
+    ``q_ref[i]``, then each of ``extra`` (``qd_ref[i]``, ...), then ``q[i]``
+    and ``qd[i]``.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    t : casadi.SX
+        Time, s.
+    q_ref, q, qd : casadi.SX
+        Reference, measured joint angles and rates, ``(n, 1)`` each.
+    extra : dict of casadi.SX
+        Further reference inputs by name (``"qd_ref"``, ``"qdd_ref"``), ``(n, 1)``
+        each.
+
+    Examples
+    --------
+    >>> from controlarm import ControllerSignals
+    >>> sig = ControllerSignals.create(2, extra=("qd_ref",))
+    >>> sig.labels()
+    ['q_ref[0]', 'q_ref[1]', 'qd_ref[0]', 'qd_ref[1]', 'q[0]', 'q[1]', 'qd[0]', 'qd[1]']
+    """
 
     n: int
     t: ca.SX
@@ -55,6 +80,7 @@ class ControllerSignals:
 
     @classmethod
     def create(cls, n: int, extra: Sequence[str] = ()) -> ControllerSignals:
+        """Fresh symbols for ``n`` links, with reference inputs ``extra`` besides ``q_ref``."""
         return cls(
             n,
             ca.SX.sym("t"),
@@ -66,9 +92,11 @@ class ControllerSignals:
 
     @property
     def u(self) -> ca.SX:
+        """Every input in the block's order, stacked."""
         return ca.vertcat(self.q_ref, *self.extra.values(), self.q, self.qd)
 
     def labels(self) -> list[str]:
+        """The input labels in the block's order (``"q_ref[0]"``, ...)."""
         groups = ["q_ref", *self.extra, "q", "qd"]
         return [f"{g}[{i}]" for g in groups for i in range(self.n)]
 
@@ -205,7 +233,7 @@ def make_controller(
     bounds: Mapping[str, tuple[float, bool]] | None = None,
     doc: str = "",
 ) -> tuple[SymbolicBlock, ca.SX]:
-    """Assemble a controller block from its unsaturated law ``u``.
+    r"""Assemble a controller block from its unsaturated law ``u``.
 
     With ``tau_max`` the output is ``clip(u, -tau_max, tau_max)`` and
     ``tau_max`` becomes a parameter; ``xdot(u, tau, params)`` gives the state
@@ -214,6 +242,100 @@ def make_controller(
     keys to ``(minimum, strict)``, the checks the factory applied to their
     defaults, so that overrides get them too; ``tau_max`` (positive) and the
     ``model_*`` parameters (as the arm's) are bounded here.
+
+    To write your own controller (the factories :func:`~controlarm.pd`,
+    :func:`~controlarm.pid` and :func:`~controlarm.fuzzy_pd` are written so):
+
+    1. Write a factory ``my_law(kp, kd, *, n=None, name="my_law",
+       tau_max=None, smooth=0.0)`` that returns the system: lowercase, the
+       gains first, options keyword-only, as python-control's factories.
+    2. Make the input symbols, ``sig = ControllerSignals.create(n)``
+       (``extra=("qd_ref", "qdd_ref")`` for a law that reads the reference's
+       rate and acceleration): ``sig.t``, ``sig.q_ref``, ``sig.q``, ``sig.qd``.
+    3. Make one symbol per parameter, ``ca.SX.sym("kp", n)``, with its default
+       values (one per link) and a line of documentation each.
+    4. Write the law ``u`` as a CasADi expression of those symbols, without
+       the torque limit; with states, give their symbols ``x``, labels
+       ``states`` and ``xdot``.
+    5. Call ``block, tau = make_controller(name, sig, params=..., defaults=...,
+       docs=..., u=u, tau_max=tau_max, smooth=smooth)``: the limit, the
+       signal names and the parameter keys (``"<name>.kp"``) are added here.
+    6. Return ``ControllerIOSystem(block, n, options, factory,
+       tunable=("kp", "kd"))``: ``options`` the structural choices, for
+       reports; ``factory(**changes)`` rebuilds it with some arguments changed
+       (``lambda **c: my_law(**({"kp": kp, ...} | c))``: it gives
+       :meth:`~ControllerIOSystem.smoothed` and ``with_options``); ``tunable``
+       the gains.
+
+    The result composes with :func:`~controlarm.closed_loop`, simulates with
+    :func:`~controlarm.simulate`, samples with :func:`~controlarm.discretize`,
+    exports with :func:`~controlarm.export_c` and tunes with
+    ``TuningProblem(controller=my_law(...), tunable=("kp", "kd"))``; see
+    :doc:`/own_controller`.
+
+    Parameters
+    ----------
+    name : str
+        Block name: the prefix of its parameter keys.
+    sig : ControllerSignals
+        The input symbols the law is written in.
+    params : dict of casadi.SX
+        Parameter symbols by key (``"kp"``), ``(n, 1)`` each.
+    defaults : dict
+        Default value of each parameter, one per link.
+    docs : dict of str
+        One line of documentation per parameter.
+    u : casadi.SX
+        The law before the torque limit, ``(n, 1)``.
+    states : sequence of str
+        State labels (``"xi[0]"``, ...), as many as ``x`` has entries.
+    x : casadi.SX, optional
+        State symbols (none by default).
+    xdot : callable, optional
+        ``xdot(u, tau, params) -> casadi.SX``: the state derivatives.
+    tau_max : float or sequence, optional
+        Torque limit per joint, N m (none: the output is ``u``).
+    smooth : float
+        Width of the smoothed limit, for optimisers (0: exact).
+    bounds : dict, optional
+        ``{key: (minimum, strict)}``: the checks that overrides of a
+        parameter must pass.
+    doc : str
+        One line describing the block.
+
+    Returns
+    -------
+    block : SymbolicBlock
+        The controller's symbolic definition: inputs ``sig.labels()``,
+        outputs ``tau[i]``.
+    tau : casadi.SX
+        The output expression (``u`` limited to ``tau_max``).
+
+    Examples
+    --------
+    A PD whose proportional term acts on the error's cube root, tuned by
+    name (steps 1 to 6 above):
+
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from controlarm import ControllerIOSystem, ControllerSignals, make_controller
+    >>> def soft_pd(kp, kd, *, n=1, name="soft_pd", tau_max=None, smooth=0.0):
+    ...     sig = ControllerSignals.create(n)
+    ...     p = {"kp": ca.SX.sym("kp", n), "kd": ca.SX.sym("kd", n)}
+    ...     e = sig.q_ref - sig.q
+    ...     u = p["kp"] * ca.sign(e) * ca.fabs(e) ** (1 / 3) - p["kd"] * sig.qd
+    ...     block, _ = make_controller(
+    ...         name, sig, params=p,
+    ...         defaults={"kp": np.full(n, float(kp)), "kd": np.full(n, float(kd))},
+    ...         docs={"kp": "gain, N m/rad^(1/3)", "kd": "damping, N m s/rad"},
+    ...         u=u, tau_max=tau_max, smooth=smooth)
+    ...     args = {"kp": kp, "kd": kd, "n": n, "name": name, "tau_max": tau_max}
+    ...     return ControllerIOSystem(block, n, {"saturation": tau_max is not None},
+    ...                               lambda **c: soft_pd(**(args | c)),
+    ...                               tunable=("kp", "kd"))
+    >>> ctrl = soft_pd(20.0, 5.0, tau_max=50.0)
+    >>> ctrl.input_labels, ctrl.output_labels, sorted(ctrl.params)
+    (['q_ref[0]', 'q[0]', 'qd[0]'], ['tau[0]'], ['soft_pd.kd', 'soft_pd.kp', 'soft_pd.tau_max'])
     """
     params = dict(params)
     bounds = dict(bounds or {})

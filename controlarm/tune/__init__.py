@@ -21,7 +21,8 @@ and the arm's variants), ``_options`` (how the NLP is built and solved),
 ``_problem`` (the problem), ``_settings`` (TOML and dotted overrides),
 ``_nlp`` (the NLP), ``_verify`` (exact verification, Monte Carlo),
 ``_solve`` (:func:`tune` in stages), ``_bound`` (the minimum-time bound),
-``_result``, ``_report`` and ``_plots`` (rendering), ``_cli`` (the command
+``_result``, ``_report`` and ``_plots`` (rendering), ``_load`` (results written whole
+and :func:`load_controller`), ``_cli`` (the command
 line, :func:`main`) and ``__main__``.
 """
 
@@ -33,6 +34,7 @@ from ._bound import MinimumTime, minimum_time
 from ._cli import main
 from ._gains import Bounds
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
+from ._load import LoadedController, load_controller
 from ._options import SolverOptions
 from ._problem import TuningProblem
 from ._requirements import Requirements
@@ -47,6 +49,7 @@ __all__ = [
     "KINDS",
     "Bounds",
     "ControllerKind",
+    "LoadedController",
     "MinimumTime",
     "RequirementCheck",
     "Requirements",
@@ -56,6 +59,7 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "TuningRun",
+    "load_controller",
     "main",
     "minimum_time",
     "sample_time_study",

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ast
 import io
+import json
 import os
 import sys
 import time
@@ -27,11 +28,11 @@ from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
 from ..arm import UrdfArm
 from ._jobs import TuningJobError, run_problems
-from ._kinds import CONTROLLERS
+from ._kinds import CONTROLLERS, KINDS
 from ._plots import plot_result, save_result_animation
 from ._problem import TuningProblem
 from ._progress import Progress
-from ._report import gains_toml, render_results
+from ._report import gains_toml, render_results, results_json
 from ._sampled import sample_time_study
 from ._settings import read_settings
 from ._solve import tune
@@ -69,12 +70,21 @@ requirements still refer to the step) and its derivative acts on the error, so
 that it tracks the move without lag, and the integral holds gravity without the
 overshoot that winding up on a step's large error causes."""
 
-ALL = ("pd", "pid", "fuzzy_pd", "pid_quintic")
-"""What ``--controller all`` (the default) tunes: the paper's three on its step, and
-the PID structure that meets the requirements."""
-_START = {"fuzzy_pd": 0, "pid_quintic": 1, "pd": 2, "pid": 3}
-"""The order the default run starts them in, two at a time: the two longest first, so that
-neither core waits long at the end."""
+ALL = (*CONTROLLERS, *STRUCTURES)
+"""What ``--controller all`` (the default) tunes: every kind on its step, and the
+structures above (the PID structure that meets the requirements)."""
+
+
+def _start_rank(name: str) -> tuple[int, bool]:
+    """The costliest kinds first (:attr:`ControllerKind.effort`), a structure before its
+    kind's plain problem."""
+    kind = STRUCTURES.get(name, (name, {}))[0]
+    return (-KINDS[kind].effort, name not in STRUCTURES)
+
+
+_START = {name: rank for rank, name in enumerate(sorted(ALL, key=_start_rank))}
+"""The order the default run starts them in, two at a time, so that neither core waits
+long at the end."""
 
 
 def _problem(name: str, settings: dict[str, Any]) -> TuningProblem:
@@ -129,14 +139,15 @@ def _exports(directory: Path, controllers: list[str]) -> list[Path]:
     return [directory / f"controlarm_{c}{ext}" for c in controllers for ext in (".c", ".h")]
 
 
-def _write_results(out: Path, results) -> list[Path]:
-    """Write every result file atomically (existing ones were checked before tuning)."""
+def _write_results(out: Path, results, urdf: str | None = None) -> list[Path]:
+    """Write every result file atomically (existing ones were checked before tuning); ``urdf``
+    the file a URDF arm was read from, recorded with its sha256."""
     written = []
-    write_atomic(out / "gains.toml", gains_toml(results))
+    write_atomic(out / "gains.toml", gains_toml(results, urdf=urdf))
     write_atomic(
         out / "report.md", "# controlarm tuning report\n\n" + render_results(results, "markdown")
     )
-    write_atomic(out / "report.json", render_results(results, "json"))
+    write_atomic(out / "report.json", json.dumps(results_json(results, urdf=urdf), indent=2))
     written += [out / "gains.toml", out / "report.md", out / "report.json"]
     import matplotlib.pyplot as plt  # lazy: only --out draws
 
@@ -406,7 +417,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     print(render_results(results, args.format))
     if out is not None:
-        for path in _write_results(out, results):
+        for path in _write_results(out, results, args.urdf):
             progress(f"wrote {path}")
     if exports is not None:
         for path in _write_exports(exports, results, args.force):

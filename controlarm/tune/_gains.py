@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import casadi as ca
 import numpy as np
@@ -12,7 +13,7 @@ import numpy as np
 from .._typing import ArrayLike, Gains
 from .._validation import did_you_mean
 
-__all__ = ["Bounds", "GainCoding"]
+__all__ = ["DEFAULT_BOUNDS", "Bounds", "GainCoding"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,57 +130,134 @@ class GainCoding:
         return self._gains({k: x[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}, ca.exp)
 
 
-@dataclass(frozen=True)
-class Bounds:
-    """Lower and upper bounds of each gain, the same for every link.
+_Span = tuple[float, float]
 
-    The optimiser works on the logarithm of the gains, so bounds are
-    positive.
+DEFAULT_BOUNDS: Mapping[str, _Span] = MappingProxyType(
+    {
+        "kp": (1.0, 3000.0),
+        "ki": (0.1, 3000.0),
+        "kd": (0.1, 500.0),
+        "ku": (1.0, 500.0),
+        "integral_time": (0.01, 2.0),
+    }
+)
+"""Bounds of the gains the kinds share by name, where neither the problem nor a kind
+says otherwise (a kind declares its own, :attr:`ControllerKind.bounds`)."""
+
+
+def _span(key: str, value: object) -> _Span | None:
+    """``value`` as ``(low, high)`` with ``0 < low < high`` (None kept: a coding switched off)."""
+    if value is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        lo = hi = math.nan
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"bounds.{key} must be (low, high) with 0 < low < high, got {value!r}")
+    return (lo, hi)
+
+
+@dataclass(frozen=True, init=False)
+class Bounds(Mapping[str, "_Span | None"]):
+    """Lower and upper bounds of gains by name, the same for every link.
+
+    A mapping ``{gain: (low, high)}`` of the bounds given; a gain left out
+    gets its controller kind's default (:attr:`ControllerKind.bounds
+    <controlarm.tune.ControllerKind.bounds>`; for a controller system, the
+    shared defaults of :data:`DEFAULT_BOUNDS`). The optimiser works on the
+    logarithm of the gains, so bounds are positive. Attribute access reads
+    a bound as the problem would without a kind of its own: ``Bounds().kp``
+    is ``(1.0, 3000.0)``.
 
     Parameters
     ----------
-    kp : (float, float)
-        Proportional gain, N m/rad. For the fuzzy PD, the proportional gain of
-        its linear region, ``ku kp s1`` (``s1`` the FIS's slope at the
-        origin, 1/2 for the paper's): its ``kp`` (1/rad) follows from ``ku``.
-    ki : (float, float)
-        Integral gain, N m/(rad s) (PID only).
-    kd : (float, float)
-        Derivative gain, N m s/rad; for the fuzzy PD, ``ku kd s2`` likewise.
-    ku : (float, float)
-        The fuzzy controller's output gain, N m.
-    integral_time : (float, float) or None
-        The PID kind's integral time ``T_i = kp / ki``, s (default 0.01 to
-        2): the tuner searches ``kp`` and ``T_i`` (the PID's standard form)
-        and ``ki = kp / T_i``, so that the integral acts within about the
-        settling time; a PID whose ``T_i`` is hours is a PD whose integrator
-        drifts. With it the ``ki`` bounds are not used; None searches ``ki``
-        within ``ki`` instead.
+    table : mapping, optional
+        ``{gain: (low, high)}``; the keywords are added to it.
+    **gains : (float, float) or None
+        Bounds by gain name, e.g. ``kp=(1, 3000)``. The kinds' gains:
+        ``kp``, proportional gain, N m/rad (for the fuzzy PD, the
+        proportional gain of its linear region ``ku kp s1``, ``s1`` the FIS's
+        slope at the origin, 1/2 for the paper's; its ``kp``, 1/rad, follows
+        from ``ku``); ``ki``, integral gain, N m/(rad s); ``kd``, derivative
+        gain, N m s/rad (for the fuzzy PD ``ku kd s2`` likewise); ``ku``, the
+        fuzzy controller's output gain, N m; ``integral_time``, the PID
+        kind's ``T_i = kp / ki``, s (default 0.01 to 2): the tuner searches
+        ``kp`` and ``T_i`` (the PID's standard form) and ``ki = kp / T_i``, so
+        that the integral acts within about the settling time; with it the
+        ``ki`` bounds are not used, and None searches ``ki`` within ``ki``
+        instead. A controller system's tunable parameters take bounds under
+        their own names.
+
+    Examples
+    --------
+    >>> from controlarm.tune import Bounds
+    >>> b = Bounds(kp=(1, 10))
+    >>> b.kp, b["kp"], b.kd, dict(b)
+    ((1.0, 10.0), (1.0, 10.0), (0.1, 500.0), {'kp': (1.0, 10.0)})
     """
 
-    kp: tuple[float, float] = (1.0, 3000.0)
-    ki: tuple[float, float] = (0.1, 3000.0)
-    kd: tuple[float, float] = (0.1, 500.0)
-    ku: tuple[float, float] = (1.0, 500.0)
-    integral_time: tuple[float, float] | None = (0.01, 2.0)
+    table: tuple[tuple[str, _Span | None], ...]
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            if getattr(self, f.name) is None and f.name == "integral_time":
-                continue
-            lo, hi = (float(v) for v in getattr(self, f.name))
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-                raise ValueError(
-                    f"bounds.{f.name} must be (low, high) with 0 < low < high, "
-                    f"got {getattr(self, f.name)!r}"
-                )
-            object.__setattr__(self, f.name, (lo, hi))
+    def __init__(
+        self, table: Mapping[str, _Span | None] | None = None, **gains: _Span | None
+    ) -> None:
+        given = {**(dict(table) if table is not None else {}), **gains}
+        for key in given:
+            if not isinstance(key, str) or not key.isidentifier():
+                raise ValueError(f"bounds keys are gain names, got {key!r}")
+        items = tuple(sorted((k, _span(k, v)) for k, v in given.items()))
+        object.__setattr__(self, "table", items)
 
-    def of(self, key: str) -> tuple[float, float]:
-        """The (low, high) bounds of gain ``key``."""
-        names = [f.name for f in fields(self)]
-        if key not in names:
-            raise ValueError(
-                f"no bounds for gain {key!r}: Bounds has {names}{did_you_mean(key, names)}"
-            )
-        return getattr(self, key)
+    def __getitem__(self, key: str) -> _Span | None:
+        for k, v in self.table:
+            if k == key:
+                return v
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k, _ in self.table)
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    def __getattr__(self, name: str) -> _Span | None:
+        # only for names not found the normal way: a gain's bound, given or shared default
+        if name.startswith("_"):
+            raise AttributeError(name)
+        own = dict(self.__dict__.get("table", ()))
+        if name in own:
+            return own[name]
+        if name in DEFAULT_BOUNDS:
+            return DEFAULT_BOUNDS[name]
+        known = sorted({*own, *DEFAULT_BOUNDS})
+        raise AttributeError(
+            f"Bounds has no bounds for {name!r} (it has {known}){did_you_mean(name, known)}"
+        )
+
+    def __repr__(self) -> str:
+        return f"Bounds({', '.join(f'{k}={v!r}' for k, v in self.table)})"
+
+    def replace(self, **changes: _Span | None) -> Bounds:
+        """These bounds with some changed or added."""
+        return Bounds(self, **changes)
+
+    def of(self, key: str, defaults: Mapping[str, _Span | None] = DEFAULT_BOUNDS) -> _Span | None:
+        """The (low, high) bounds of gain ``key``: given, else ``defaults[key]``.
+
+        None where the bounds or the defaults say None (a coding switched off).
+
+        Raises
+        ------
+        ValueError
+            When neither has bounds for ``key``; the message names it.
+        """
+        if key in self:
+            return self[key]
+        if key in defaults:
+            return _span(key, defaults[key])
+        known = sorted({*self, *defaults})
+        raise ValueError(
+            f"no bounds for gain {key!r}: give Bounds({key}=(low, high)) "
+            f"(bounds known: {known}){did_you_mean(key, known)}"
+        )

@@ -1,11 +1,14 @@
 """What each controller kind the tuner knows means: one registry entry each.
 
-An entry says how to build the controller from a problem and gains (exact,
-or smoothed for the NLP), which of its parameters are the tuned gains, the
-NLP's smoothing width and constraint margin that suit it, and its baseline
+An entry says how to build the controller from an arm, gains and its
+structure options (exact, or smoothed for the NLP), which structure options
+it takes (and why it refuses others), which of its parameters are the tuned
+gains and how the optimiser codes and bounds them, the NLP's smoothing width
+and constraint margin that suit it, its default problem and its baseline
 gains (the paper's Table 3). :data:`KINDS` holds the entries by name; a
 problem may also bring its own controller system instead (see
-:class:`~controlarm.tune.TuningProblem`).
+:class:`~controlarm.tune.TuningProblem`). Nothing outside this module names
+a kind.
 """
 
 from __future__ import annotations
@@ -14,28 +17,27 @@ import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from .._typing import Gains
-from ..arm import ArmParams
+from .._validation import did_you_mean
+from ..arm import ArmParams, PlanarArm, UrdfArm
 from ..controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
+    DiscreteController,
     default_ku,
     discretize,
     fuzzy_pd,
-    gravity_compensation,
     pd,
     pid,
 )
 from ..fuzzy import evalfis, paper_fis
+from ._gains import DEFAULT_BOUNDS
 
-if TYPE_CHECKING:  # the problem refers to the kinds: annotations only
-    from ._problem import TuningProblem
-
-__all__ = ["CONTROLLERS", "KINDS", "ControllerKind"]
+__all__ = ["CONTROLLERS", "KINDS", "ControllerKind", "option_error"]
 
 
 @dataclass(frozen=True)
@@ -51,10 +53,10 @@ class ControllerKind:
         Its name in reports (the paper's: PD, PID, FLC).
     gains : tuple of str
         The tuned parameters, in the optimiser's order.
-    build : callable
-        ``build(problem, gains, smooth) -> ControllerIOSystem``: the
-        controller of a problem with per-link ``gains``, exact
-        (``smooth=0``) or with its non-smooth parts smoothed.
+    builder : callable
+        ``builder(arm, gains, *, tau_max, smooth, **options) ->
+        ControllerIOSystem``, every option of :attr:`options` given; call
+        :meth:`build`, which checks and completes the options.
     smooth : float
         Default smoothing width inside the NLP.
     margin : float
@@ -63,71 +65,197 @@ class ControllerKind:
         ``baseline(arm) -> dict``: the reference gains to compare with
         (Table 3's for the paper's 3-link arm, else empty).
     defaults : mapping
-        Settings of this kind's default problem (dotted keys, as
-        :meth:`TuningProblem.from_settings` takes them) where they differ
-        from every kind's: the PID's steady-state requirement.
+        Requirements of this kind's default problem where they differ from
+        every kind's, as dotted settings (``"requirements.<field>"``): the
+        PID's steady-state requirement. A problem made without requirements,
+        from Python or the command line, gets them.
     max_iter : int
         Default IPOPT iteration limit per run.
     products : callable
         ``products() -> {key: (by, s)}``: gains the optimiser codes, and bounds,
         as the product ``s * by * key`` (see :class:`GainCoding`): the fuzzy
         PD's linear-region gains.
+    options : mapping
+        The structure options it takes, under the factory's keyword names,
+        with the values a problem builds it with unless told otherwise
+        (``derivative``, ``filter_time``, ``gravity_compensation``,
+        ``anti_windup``).
+    refuses : mapping
+        ``{option: why}``: problem options that are an error on this kind
+        when set (the fuzzy PD's ``derivative`` and
+        ``gravity_compensation``). A problem option neither taken nor refused
+        does not apply to the kind (the PD has no integrator to hold).
+    bounds : mapping
+        Default ``(low, high)`` of its gains, and of the quantities of
+        :attr:`ratios`, where the problem's :class:`Bounds` gives none.
+    ratios : mapping
+        ``{key: (over, quantity)}``: ``key`` coded as ``log(over / key)``
+        within the bounds of ``quantity`` when both gains are tuned and that
+        bound is not None: the PID's ``ki`` as its integral time
+        ``T_i = kp / ki``.
+    effort : int
+        How long it takes to tune, relative to the other kinds: the command
+        line starts the costliest first, so that no core waits long at the end.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.tune import KINDS
+    >>> ctrl = KINDS["pid"].build(controlarm.ArmParams.paper(),
+    ...                           controlarm.PAPER_GAINS["pid"], tau_max=100.0)
+    >>> ctrl.options["anti_windup"], ctrl.options["derivative"]
+    ('conditional', 'measurement')
     """
 
     name: str
     label: str
     gains: tuple[str, ...]
-    build: Callable[[TuningProblem, Gains, float], ControllerIOSystem]
+    builder: Callable[..., ControllerIOSystem]
     smooth: float
     margin: float
-    baseline: Callable[[ArmParams], dict[str, tuple[float, ...]]]
+    baseline: Callable[[ArmParams | PlanarArm | UrdfArm], dict[str, tuple[float, ...]]]
     defaults: Mapping[str, object] = field(default_factory=dict)
     max_iter: int = 80
     products: Callable[[], Mapping[str, tuple[str, float]]] = dict
+    options: Mapping[str, object] = field(default_factory=dict)
+    refuses: Mapping[str, str] = field(default_factory=dict)
+    bounds: Mapping[str, tuple[float, float] | None] = field(default_factory=dict)
+    ratios: Mapping[str, tuple[str, str]] = field(default_factory=dict)
+    effort: int = 1
+
+    def __post_init__(self) -> None:
+        bad = [k for k in self.defaults if not k.startswith("requirements.")]
+        if bad:
+            raise ValueError(
+                f"kind {self.name!r}: defaults are requirements ('requirements.<field>'), "
+                f"got {bad}"
+            )
+        both = set(self.options) & set(self.refuses)
+        if both:
+            raise ValueError(f"kind {self.name!r} both takes and refuses {sorted(both)}")
+
+    def requirement_defaults(self) -> dict[str, object]:
+        """:attr:`defaults` as keywords of :class:`Requirements`."""
+        return {k.split(".", 1)[1]: v for k, v in self.defaults.items()}
+
+    def structure(self, **options: Any) -> dict[str, object]:
+        """Every structure option, ``options`` over the kind's own values.
+
+        Raises
+        ------
+        TypeError
+            For an option the kind does not take; the message names it and
+            the options it takes.
+        """
+        unknown = [k for k in options if k not in self.options]
+        if unknown:
+            known = tuple(self.options)
+            raise TypeError(
+                f"the {self.name} kind takes the structure options {known}, got "
+                f"{unknown[0]!r}{did_you_mean(unknown[0], known)}"
+            )
+        return {**self.options, **options}
+
+    def build(
+        self,
+        arm: ArmParams | PlanarArm | UrdfArm,
+        gains: Gains,
+        *,
+        tau_max: float | tuple[float, ...],
+        smooth: float = 0.0,
+        sample_time: float | None = None,
+        **options: Any,
+    ) -> ControllerIOSystem | DiscreteController:
+        """The controller with per-link ``gains`` on ``arm``.
+
+        Parameters
+        ----------
+        arm : ArmParams or UrdfArm
+            The arm the controller is for (its ``g(q)`` when it compensates
+            gravity).
+        gains : dict
+            Per-link values of every gain in :attr:`gains`.
+        tau_max : float or tuple of float
+            Torque limit per joint, N m.
+        smooth : float
+            Width of the smoothed non-smooth parts (0: the exact law).
+        sample_time : float, optional
+            Sample time, s: the controller sampled (``dt=`` of the
+            factories); None is continuous.
+        **options
+            Structure options of :attr:`options` (the kind's values where
+            not given).
+
+        Returns
+        -------
+        ControllerIOSystem or DiscreteController
+        """
+        full = self.structure(**options)
+        missing = [k for k in self.gains if k not in gains]
+        if missing:
+            raise ValueError(f"the {self.name} kind needs gains {self.gains}, missing {missing}")
+        g = {k: gains[k] for k in self.gains}
+        ctrl = self.builder(arm, g, tau_max=tau_max, smooth=smooth, **full)
+        return ctrl if sample_time is None else discretize(ctrl, sample_time)
 
 
-def _feedforward(problem: TuningProblem) -> ArmParams | None:
-    return problem.arm if problem.gravity_compensation else None
+def option_error(kind: ControllerKind, option: str, value: object) -> str | None:
+    """Why ``option=value`` is an error on ``kind`` (one it refuses), else None."""
+    if option not in kind.refuses:
+        return None
+    takers = " and ".join(k.name for k in KINDS.values() if option in k.options)
+    return f"{option}={value!r} is for the {takers} kinds; {kind.refuses[option]}"
 
 
-def _sampled(problem: TuningProblem, ctrl: ControllerIOSystem) -> ControllerIOSystem:
-    """The controller at the problem's sample time (itself when continuous)."""
-    return ctrl if problem.sample_time is None else discretize(ctrl, problem.sample_time)
-
-
-def _build_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
-    lim = problem.requirements.tau_max
-    ctrl = pd(
+def _build_pd(
+    arm: ArmParams | PlanarArm | UrdfArm,
+    g: Gains,
+    *,
+    tau_max: Any,
+    smooth: float,
+    derivative: str,
+    filter_time: float,
+    gravity_compensation: bool,
+) -> ControllerIOSystem:
+    return pd(
         g["kp"],
         g["kd"],
-        tau_max=lim,
-        arm=_feedforward(problem),
-        derivative=problem.derivative,
+        tau_max=tau_max,
+        arm=arm if gravity_compensation else None,
+        derivative=derivative,
+        filter_time=filter_time,
         smooth=smooth,
     )
-    return _sampled(problem, ctrl)
 
 
-def _build_pid(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
-    ctrl = pid(
+def _build_pid(
+    arm: ArmParams | PlanarArm | UrdfArm,
+    g: Gains,
+    *,
+    tau_max: Any,
+    smooth: float,
+    derivative: str,
+    filter_time: float,
+    gravity_compensation: bool,
+    anti_windup: str,
+) -> ControllerIOSystem:
+    return pid(
         g["kp"],
         g["ki"],
         g["kd"],
-        tau_max=problem.requirements.tau_max,
-        anti_windup=problem.anti_windup,
-        arm=_feedforward(problem),
-        derivative=problem.derivative,
+        tau_max=tau_max,
+        anti_windup=anti_windup,
+        arm=arm if gravity_compensation else None,
+        derivative=derivative,
+        filter_time=filter_time,
         smooth=smooth,
     )
-    return _sampled(problem, ctrl)
 
 
-def _build_fuzzy_pd(problem: TuningProblem, g: Gains, smooth: float) -> ControllerIOSystem:
-    ctrl = fuzzy_pd(
-        g["kp"], g["kd"], ku=g["ku"], tau_max=problem.requirements.tau_max, smooth=smooth
-    )
-    arm = _feedforward(problem)
-    return _sampled(problem, ctrl if arm is None else gravity_compensation(arm, ctrl))
+def _build_fuzzy_pd(
+    arm: ArmParams | PlanarArm | UrdfArm, g: Gains, *, tau_max: Any, smooth: float
+) -> ControllerIOSystem:
+    return fuzzy_pd(g["kp"], g["kd"], ku=g["ku"], tau_max=tau_max, smooth=smooth)
 
 
 @functools.cache
@@ -144,8 +272,10 @@ def _fuzzy_products() -> Mapping[str, tuple[str, float]]:
     return MappingProxyType({"kp": ("ku", float(s1)), "kd": ("ku", float(s2))})
 
 
-def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams], dict]:
-    def baseline(arm: ArmParams) -> dict[str, tuple[float, ...]]:
+def _table3(
+    name: str, label: str, with_ku: bool = False
+) -> Callable[[ArmParams | PlanarArm | UrdfArm], dict]:
+    def baseline(arm: ArmParams | PlanarArm | UrdfArm) -> dict[str, tuple[float, ...]]:
         if not isinstance(arm, ArmParams) or arm.n_links != 3:  # Table 3: the paper's arm
             return {}
         gains = {k: tuple(v) for k, v in PAPER_GAINS[name].items()}
@@ -157,9 +287,29 @@ def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmParams
     return baseline
 
 
+_PD_OPTIONS = {"derivative": "measurement", "filter_time": 0.01, "gravity_compensation": False}
+"""The pd factory's structure as the tuner builds it: derivative on the measurement (10 ms
+filter when on the error), no feed-forward."""
+
+
+def _bounds(*keys: str) -> Mapping[str, tuple[float, float]]:
+    return MappingProxyType({k: DEFAULT_BOUNDS[k] for k in keys})
+
+
 KINDS: Mapping[str, ControllerKind] = MappingProxyType(
     {
-        "pd": ControllerKind("pd", "PD", ("kp", "kd"), _build_pd, 0.1, 0.005, _table3("pd", "PD")),
+        "pd": ControllerKind(
+            "pd",
+            "PD",
+            ("kp", "kd"),
+            _build_pd,
+            0.1,
+            0.005,
+            _table3("pd", "PD"),
+            options=MappingProxyType(_PD_OPTIONS),
+            bounds=_bounds("kp", "kd"),
+            effort=2,
+        ),
         # a PID is for the offset a PD leaves: its default problem asks the error at
         # rest to be within 0.1 % of the step, which only integral action meets
         "pid": ControllerKind(
@@ -171,6 +321,10 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             0.005,
             _table3("pid", "PID"),
             MappingProxyType({"requirements.steady_state_error": 0.1}),
+            options=MappingProxyType({**_PD_OPTIONS, "anti_windup": "conditional"}),
+            bounds=_bounds("kp", "ki", "kd", "integral_time"),
+            ratios=MappingProxyType({"ki": ("kp", "integral_time")}),
+            effort=1,
         ),
         # the fuzzy PD's clipped inputs span [-1, 1], smoothed within 0.5 of their ends
         # (exact near rest); its smoothed clipping differs more from the exact one (a
@@ -185,6 +339,15 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             _table3("fuzzy_pd", "FLC", with_ku=True),
             max_iter=150,
             products=_fuzzy_products,
+            refuses=MappingProxyType(
+                {
+                    "derivative": "the fuzzy PD's inputs are the error and the joint velocity",
+                    "gravity_compensation": "the fuzzy PD takes no feed-forward (its output "
+                    "gain ku is sized for gravity)",
+                }
+            ),
+            bounds=_bounds("kp", "kd", "ku"),
+            effort=3,
         ),
     }
 )

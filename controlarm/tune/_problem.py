@@ -20,10 +20,11 @@ from .._typing import Gains
 from .._validation import did_you_mean
 from ..arm import ArmParams, UrdfArm, urdf_arm
 from ..blocks import CasadiIOSystem
-from ..controllers import ControllerIOSystem
+from ..controllers import ControllerIOSystem, DiscreteController, Reference
 from ..controllers._discrete import check_dt
-from ._gains import Bounds, GainCoding
-from ._kinds import CONTROLLERS, KINDS, ControllerKind
+from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
+from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
+from ._load import scenario_reference
 from ._options import SolverOptions
 from ._requirements import Requirements
 from ._scenarios import ArmVariant, Scenario, _is_urdf, urdf_step
@@ -51,8 +52,16 @@ class TuningProblem:
         (:func:`~controlarm.urdf_arm`; see :meth:`for_urdf` for its defaults:
         a step within the joint limits, the URDF's effort limits as
         ``tau_max``).
-    requirements : Requirements
+    requirements : Requirements, optional
+        Default: the kind's default problem's (:attr:`ControllerKind.defaults
+        <controlarm.tune.ControllerKind.defaults>`: the PID's asks for an
+        error at rest of at most 0.1 % of the step), as on the command line;
+        given ones are used as they are.
     bounds : Bounds
+        Bounds of the tuned gains by name; a kind's gain left out gets the
+        kind's default (:attr:`ControllerKind.bounds
+        <controlarm.tune.ControllerKind.bounds>`). A bound for a name that is
+        no gain of this problem nor of any kind is an error.
     scenarios : tuple of Scenario
         Default: unit steps on all links at t = 0 from rest at q = 0.
     solver : SolverOptions
@@ -92,9 +101,9 @@ class TuningProblem:
     ('kp', 'kd')
     """
 
-    controller: str | CasadiIOSystem = "pid"
+    controller: str | CasadiIOSystem | DiscreteController = "pid"
     arm: ArmParams | UrdfArm = field(default_factory=ArmParams.paper)
-    requirements: Requirements = field(default_factory=Requirements)
+    requirements: Requirements | None = None
     bounds: Bounds = field(default_factory=Bounds)
     scenarios: tuple[Scenario, ...] = (Scenario(),)
     solver: SolverOptions = field(default_factory=SolverOptions)
@@ -117,12 +126,15 @@ class TuningProblem:
                 f"the URDF arm must be named 'arm' (its parameters are 'arm.m', ...), got "
                 f"{self.arm.name!r}"
             )
+        if self.requirements is None:  # the kind's default problem, as on the command line
+            own = self.kind.requirement_defaults() if self.kind is not None else {}
+            object.__setattr__(self, "requirements", Requirements(**own))
         n = self.arm.n_links
         if len(self.requirements.tau_limits(n)) != n:
             raise ValueError(
                 f"requirements.tau_max has {len(self.requirements.tau_max)} entries for {n} joints"
             )
-        if isinstance(self.controller, CasadiIOSystem):
+        if isinstance(self.controller, CasadiIOSystem | DiscreteController):
             self._check_system(n)
         elif self.controller not in CONTROLLERS:
             raise ValueError(
@@ -139,8 +151,7 @@ class TuningProblem:
                 )
         if self.tunable is not None:
             object.__setattr__(self, "tunable", tuple(self.tunable))
-        for key in self.gain_keys:
-            self.bounds.of(key)
+        self._check_bounds()
         scenarios = tuple(self.scenarios)
         if isinstance(self.arm, UrdfArm) and scenarios == (Scenario(),):
             scenarios = (urdf_step(self.arm),)  # the default step, within the joint limits
@@ -171,11 +182,6 @@ class TuningProblem:
                 f"anti_windup must be one of {ANTI_WINDUP}, got {self.anti_windup!r}"
                 f"{did_you_mean(str(self.anti_windup), ANTI_WINDUP)}"
             )
-        if self.gravity_compensation and self.kind is KINDS["fuzzy_pd"]:
-            raise ValueError(
-                "gravity_compensation=True is for the pd and pid kinds; the fuzzy PD takes "
-                "no feed-forward (its output gain ku is sized for gravity)"
-            )
         if not self.reference_time > 0:
             raise ValueError(f"reference_time must be positive, got {self.reference_time!r}")
         if self.derivative not in DERIVATIVE:
@@ -183,11 +189,12 @@ class TuningProblem:
                 f"derivative must be one of {DERIVATIVE}, got {self.derivative!r}"
                 f"{did_you_mean(str(self.derivative), DERIVATIVE)}"
             )
-        if self.derivative != "measurement" and self.kind is KINDS["fuzzy_pd"]:
-            raise ValueError(
-                "derivative='error' is for the pd and pid kinds; the fuzzy PD's inputs are "
-                "the error and the joint velocity"
-            )
+        if self.kind is not None:  # the options the kind refuses stay at their defaults
+            default = {f.name: f.default for f in fields(self)}
+            for option in self.kind.refuses:
+                value = getattr(self, option, default.get(option))
+                if option in default and value != default[option]:
+                    raise ValueError(option_error(self.kind, option, value))
         if self.sample_time is not None:
             try:
                 dt = check_dt(self.sample_time)
@@ -197,6 +204,25 @@ class TuningProblem:
                     f"number or None, got {self.sample_time!r}"
                 ) from None
             object.__setattr__(self, "sample_time", dt)
+
+    def _check_bounds(self) -> None:
+        """Every tuned gain has bounds; every bound is for a gain of this problem or a kind."""
+        for key in self.gain_keys:
+            if self._bound(key) is None:
+                raise ValueError(f"bounds.{key} is None: a tuned gain needs (low, high)")
+        known = {*self.gain_keys}
+        for kind in KINDS.values():
+            known |= {*kind.gains, *kind.bounds}
+        for key in self.bounds:
+            if key not in known:
+                raise ValueError(
+                    f"bounds for {key!r}, which is no gain of this problem "
+                    f"{self.gain_keys} nor of a kind{did_you_mean(key, sorted(known))}"
+                )
+
+    def _bound(self, key: str) -> tuple[float, float] | None:
+        """The (low, high) bounds of ``key``: the problem's, else the kind's default."""
+        return self.bounds.of(key, self.kind.bounds if self.kind is not None else DEFAULT_BOUNDS)
 
     def _check_system(self, n: int) -> None:
         sys = self.controller
@@ -340,21 +366,21 @@ class TuningProblem:
         return self.kind.gains
 
     def coding(self) -> GainCoding:
-        """How the gains map to the optimiser's vector (the PID kind's ``ki`` as its
-        integral time ``kp / ki`` within ``bounds.integral_time``, when both are tuned;
-        the fuzzy PD's ``kp`` and ``kd`` as its linear-region gains ``ku kp s``, with
-        ``s`` the FIS's slope at the origin, within ``bounds.kp`` and ``bounds.kd``)."""
+        """How the gains map to the optimiser's vector: each gain within its bounds, a
+        kind's coded gains as the kind declares (:attr:`ControllerKind.ratios
+        <controlarm.tune.ControllerKind.ratios>`: the PID's ``ki`` as its integral time
+        ``kp / ki`` within ``bounds.integral_time``, when both are tuned;
+        :attr:`~controlarm.tune.ControllerKind.products`: the fuzzy PD's ``kp`` and
+        ``kd`` as its linear-region gains ``ku kp s``, ``s`` the FIS's slope at the
+        origin, within ``bounds.kp`` and ``bounds.kd``)."""
         keys = self.gain_keys
-        bounds = {k: self.bounds.of(k) for k in keys}
+        bounds = {k: self._bound(k) for k in keys}
         ratios = {}
-        if (
-            self.kind is not None
-            and self.controller == "pid"
-            and self.bounds.integral_time is not None
-            and {"kp", "ki"} <= set(keys)
-        ):
-            ratios = {"ki": "kp"}
-            bounds["ki"] = self.bounds.integral_time
+        for key, (over, quantity) in (self.kind.ratios if self.kind is not None else {}).items():
+            span = self._bound(quantity)
+            if span is not None and {key, over} <= set(keys):
+                ratios[key] = over
+                bounds[key] = span
         products = self.kind.products() if self.kind is not None else {}
         scales = {k: v for k, v in products.items() if k in keys and v[0] in keys}
         coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales)
@@ -390,12 +416,35 @@ class TuningProblem:
         for k in self.kind.gains:
             if k not in g:
                 g[k] = self._untuned(k)
-        return self.kind.build(self, g, smooth)
+        return self.kind.build(
+            self.arm,
+            g,
+            tau_max=self.requirements.tau_max,
+            smooth=smooth,
+            sample_time=self.sample_time,
+            **self.structure(),
+        )
+
+    def structure(self) -> dict[str, Any]:
+        """The kind's structure options as this problem builds it (the factory's keyword
+        names: ``derivative``, ``filter_time``, ``anti_windup``, ...); empty for a
+        controller system, which is built already."""
+        if self.kind is None:
+            return {}
+        own = {f.name for f in fields(self)}
+        return self.kind.structure(**{k: getattr(self, k) for k in self.kind.options if k in own})
+
+    def reference_for(self, scenario: Scenario) -> Reference:
+        """What the controller is fed in ``scenario``: the step itself, or the quintic move
+        to it over ``reference_time`` (with its ``qd_ref`` and ``qdd_ref``)."""
+        return scenario_reference(
+            self.reference, self.reference_time, scenario.initial, scenario.amplitude
+        )
 
     def _untuned(self, key: str) -> tuple[float, ...]:
         """A kind's gain that ``tunable`` leaves out: its baseline value, or the
         geometric middle of its bounds where there is none."""
-        lo, hi = self.bounds.of(key)
+        lo, hi = self._bound(key)
         n = self.arm.n_links
         return tuple(self.kind.baseline(self.arm).get(key, (math.sqrt(lo * hi),) * n))
 
@@ -450,7 +499,7 @@ class TuningProblem:
                 raise ValueError(f"setting {head!r} has no fields")
             known = {f.name for f in fields(obj) if f.init}
             for k in sub:
-                if k not in known:
+                if k not in known and not isinstance(obj, Bounds):  # bounds: checked by name
                     raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
             top[head] = obj.replace(**sub) if isinstance(obj, ArmParams) else replace(obj, **sub)
         return replace(self, **top)

@@ -6,11 +6,13 @@ import dataclasses
 import json
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..report import jsonable
+from ._load import controller_record, toml_table
 from ._result import TuningResult
 
 __all__ = ["comparison", "gains_toml", "render_results", "results_json"]
@@ -242,11 +244,11 @@ def comparison(results: Sequence[TuningResult]) -> list[str]:
     than the cap is a PD with a drifting integrator), and, where the run tuned it,
     the PID tracking the quintic move (the structure that meets the requirements
     when the PID on the step cannot)."""
-    by = {r.controller: r for r in results}
-    if "pd" not in by or "pid" not in by:
+    plain, moving = _by_kind(results)
+    if "pd" not in plain or "pid" not in plain:
         return []
-    pd, pid = by["pd"], by["pid"]
-    smooth = by.get("pid_quintic")
+    pd, pid = plain["pd"], plain["pid"]
+    smooth = moving.get("pid")
     out = [
         "PD versus PID (exact loop, checked for all time):",
         f"  PD:  {_summary(pd)}.",
@@ -271,6 +273,24 @@ def comparison(results: Sequence[TuningResult]) -> list[str]:
             )
     out += _answer(pd, pid, smooth)
     return out
+
+
+def _by_kind(
+    results: Sequence[TuningResult],
+) -> tuple[dict[str, TuningResult], dict[str, TuningResult]]:
+    """By kind name: each kind's result in its default structure, and tracking the quintic
+    move (nothing else changed)."""
+    plain: dict[str, TuningResult] = {}
+    moving: dict[str, TuningResult] = {}
+    for r in results:
+        if r.problem is None or r.problem.kind is None:
+            continue
+        variant = [suffix for suffix, _ in r.problem._variant()]
+        if not variant:
+            plain.setdefault(r.problem.kind.name, r)
+        elif variant == ["_quintic"]:
+            moving.setdefault(r.problem.kind.name, r)
+    return plain, moving
 
 
 def _failing(res: TuningResult) -> str:
@@ -329,12 +349,16 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
     return out
 
 
-def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
-    """A JSON-ready dict; non-finite numbers as the strings "inf" and "nan"."""
+def results_json(
+    results: Sequence[TuningResult], *, urdf: str | Path | None = None
+) -> dict[str, Any]:
+    """A JSON-ready dict; non-finite numbers as the strings "inf" and "nan". Each result's
+    ``"controller"`` is the whole controller, as in ``gains.toml``."""
     out = {}
     for res in results:
         out[res.controller] = jsonable(
             {
+                "controller": controller_record(res, urdf=urdf),
                 "gains": {k: list(v) for k, v in res.gains.items()},
                 "at_bounds": at_bounds(res),
                 "baseline_gains": {k: list(v) for k, v in res.baseline_gains.items()},
@@ -363,14 +387,19 @@ def results_json(results: Sequence[TuningResult]) -> dict[str, Any]:
     return out
 
 
-def gains_toml(results: Sequence[TuningResult]) -> str:
-    """``gains.toml``: a table per controller with per-link arrays."""
+def gains_toml(results: Sequence[TuningResult], *, urdf: str | Path | None = None) -> str:
+    """``gains.toml``: a table per controller, whole: its kind, per-link gains, structure
+    options (the factory's keyword names), torque limit, sample time, and ``[<name>.arm]``,
+    ``[<name>.requirements]``, ``[[<name>.scenarios]]`` (see
+    :func:`~controlarm.load_controller`, which reads it back); ``urdf`` is the file a URDF
+    arm was read from."""
     lines = ["# gains tuned by python -m controlarm.tune", ""]
     for res in results:
         if not res.success:  # the file says so, where the gains are read
             lines.append(f"# NOT A TUNED RESULT ({res.status}): {res.message}")
-        lines.append(f"[{res.controller}]")
-        for k, vals in res.gains.items():
-            lines.append(f"{k} = [{', '.join(repr(float(v)) for v in vals)}]")
+        record = controller_record(res, urdf=urdf) or {
+            k: [float(v) for v in vals] for k, vals in res.gains.items()
+        }
+        lines += toml_table(res.controller, record)
         lines.append("")
     return "\n".join(lines)

@@ -124,7 +124,8 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
     import tomllib
 
     gains = tomllib.loads((out / "gains.toml").read_text())
-    assert set(gains["pd"]) == {"kp", "kd"}
+    assert {"kp", "kd"} <= set(gains["pd"])  # beside the kind and its structure
+    assert gains["pd"]["kind"] == "pd"
     assert len(gains["pd"]["kp"]) == 1
     before = (out / "report.md").read_text()
     # never overwrite without --force
