@@ -14,7 +14,7 @@ from ._closed_loop import ClosedLoop, closed_loop
 from ._export import CExport, export_c
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
 from .animation import animate, draw_arm, save_animation
-from .arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
+from .arm import ArmParams, PlanarArm, UrdfArm, mjcf_arm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
@@ -80,6 +80,7 @@ __all__ = [
     "gravity_compensation",
     "load_controller",
     "make_controller",
+    "mjcf_arm",
     "open_loop_response",
     "pd",
     "pid",
