@@ -12,7 +12,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from ._typing import PerLink
+from ._typing import ArrayLike
 
 __all__ = [
     "as_per_link",
@@ -59,7 +59,7 @@ def check_finite(name: str, value: float) -> float:
 
 def as_per_link(
     name: str,
-    value: PerLink,
+    value: ArrayLike,
     n: int | None = None,
     *,
     minimum: float | None = None,
@@ -87,7 +87,7 @@ def as_per_link(
     -------
     ndarray of shape (n,)
     """
-    if isinstance(value, (Mapping, str)):
+    if value is None or isinstance(value, (Mapping, str)):
         raise ValueError(f"{name} must be a number or a sequence of numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)

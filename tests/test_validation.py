@@ -41,6 +41,8 @@ def test_as_per_link_broadcasts_checks_and_names_the_entry():
         as_per_link("kp", "111", 3)
     with pytest.raises(ValueError, match="must be a number or a sequence"):
         as_per_link("kp", {"a": 1}, 3)
+    with pytest.raises(ValueError, match="kp must be a number or a sequence of numbers, got None"):
+        as_per_link("kp", None, 3)  # not "kp[0] must be finite, got nan"
     with pytest.raises(ValueError, match="one entry per link"):
         as_per_link("kp", 1.0, 3, allow_scalar=False)
     with pytest.raises(ValueError, match=r"tau_max\[1\]"):

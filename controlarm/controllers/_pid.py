@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -61,7 +62,11 @@ def _build(
         )
 
     sig = ControllerSignals.create(n)
-    gains = {"kp": kp, "kd": kd} | ({"ki": ki} if has_i else {})
+    gains: dict[str, PerLink] = {"kp": kp, "kd": kd}
+    if has_i:
+        if ki is None:
+            raise ValueError(f"ki must be a number or a sequence of numbers, got {ki!r}")
+        gains["ki"] = ki
     params = {k: ca.SX.sym(k, n) for k in gains}
     defaults = {k: as_per_link(k, v, n, minimum=0) for k, v in gains.items()}
     docs = {
@@ -112,7 +117,7 @@ def _build(
         defaults["kb"] = as_per_link("kb", kb, n, minimum=0)
         docs["kb"] = "back-calculation gain, rad/(N m)"
 
-    def xdot(u_unsat: ca.SX, tau: ca.SX, params: dict[str, ca.SX]) -> ca.SX:
+    def xdot(u_unsat: ca.SX, tau: ca.SX, params: Mapping[str, ca.SX]) -> ca.SX:
         parts = []
         if has_i:
             if anti_windup == "none":
