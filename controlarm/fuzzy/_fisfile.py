@@ -316,7 +316,7 @@ class _Parser:
             methods[attr] = self.choice(system, key, allowed, _DEFAULTS[fis_type][attr])
         name = self.string(system.keys["Name"][0]) if "Name" in system.keys else ""
         try:
-            return FIS(name, fis_type, inputs, outputs, rules, **methods)
+            return FIS(name, fis_type, tuple(inputs), tuple(outputs), tuple(rules), **methods)
         except ValueError as exc:
             raise self.error(str(exc), system.line) from None
 
@@ -354,7 +354,7 @@ class _Parser:
                 )
             mfs.append(self.mf(*sec.mfs[k], k, role, name, mf_types, n_inputs))
         try:
-            return Variable(name, rng, mfs)
+            return Variable(name, rng, tuple(mfs))
         except ValueError as exc:
             raise self.error(str(exc), range_line) from None
 
@@ -428,7 +428,7 @@ class _Parser:
             weight = self.number(weight_text, line, f"the weight of rule {k}")
             conn = self.integer(conn_text, line, f"the connection of rule {k}")
             try:
-                rule = Rule(ante, cons, weight, conn)
+                rule = Rule(tuple(ante), tuple(cons), weight, conn)
                 _check_rule(k, rule, tuple(inputs), tuple(outputs), fis_type)
             except ValueError as exc:
                 raise self.error(str(exc), line) from None

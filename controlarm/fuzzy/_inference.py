@@ -46,7 +46,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._membership import MF_SPECS
+from ._membership import MF_SPECS, _mf_function
 from ._model import FIS
 from ._ops import CASADI, FLOAT, NUMPY, Ops
 
@@ -268,7 +268,7 @@ def _mamdani_output(
         if m not in grids:
             kind, p = out.mfs[abs(m) - 1]
             with np.errstate(over="ignore"):
-                mu = np.asarray(MF_SPECS[kind].func(ys, p, NUMPY), dtype=float)
+                mu = np.asarray(_mf_function(kind)(ys, p, NUMPY), dtype=float)
             mu = np.broadcast_to(mu, ys.shape)
             grids[m] = ops.grid(1.0 - mu if m < 0 else mu)
         wl = ops.lift(w[r])
@@ -524,7 +524,7 @@ def _casadi_inputs(fis: FIS, inputs: Any) -> tuple[list[Any], type]:
         v = v if isinstance(v, (ca.SX, ca.MX, ca.DM)) else ca.DM(float(v))
         if v.numel() != 1:
             raise ValueError(f"input {j} must be a scalar expression, got shape {v.shape}")
-        xs.append(sym(v))
+        xs.append(sym(v))  # type: ignore[arg-type]  # v is of type sym or a DM: both convert
     return xs, sym
 
 
@@ -618,7 +618,8 @@ def casadi_function(
     out = evalfis_casadi(fis, xs, num_points=num_points)
     outs = [out[k] for k in range(len(fis.outputs))]
     fname = _function_name(fis.name) if name is None else name
-    return ca.Function(fname, xs, outs, list(fis.input_names), list(fis.output_names))
+    # xs are all SX or all MX, which the stubs' overloads (one per type) cannot see
+    return ca.Function(fname, xs, outs, list(fis.input_names), list(fis.output_names))  # type: ignore[arg-type]
 
 
 def defuzz(x: Any, mf: Any, method: str) -> float:

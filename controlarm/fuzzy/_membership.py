@@ -242,8 +242,21 @@ INPUT_MF_TYPES: tuple[str, ...] = tuple(n for n, s in MF_SPECS.items() if s.func
 SUGENO_MF_TYPES: tuple[str, ...] = ("constant", "linear")
 
 
+def _mf_function(name: str) -> Callable[[Any, Params, Ops], Any]:
+    """``func(x, params, ops)`` of an input (or Mamdani output) type.
+
+    The Sugeno output types ``constant`` and ``linear`` have none: asking for
+    theirs is an error.
+    """
+    func = MF_SPECS[name].func
+    if func is None:
+        raise ValueError(f"{name!r} is a Sugeno output type, not a function of x")
+    return func
+
+
 def _apply(name: str, x: Any, params: Params) -> Any:
     spec = MF_SPECS[name]
+    func = _mf_function(name)
     p = tuple(float(v) for v in params)
     if len(p) != spec.n_params:
         raise ValueError(f"{name} needs {spec.n_params} parameters, got {len(p)}")
@@ -251,13 +264,13 @@ def _apply(name: str, x: Any, params: Params) -> Any:
         raise ValueError(msg)
     ops = ops_for(x)
     if ops is FLOAT:
-        return float(spec.func(float(x), p, FLOAT))  # type: ignore[misc]
+        return float(func(float(x), p, FLOAT))
     if ops is NUMPY:
         xa = np.asarray(x, dtype=float)
         with np.errstate(over="ignore"):
-            y = spec.func(xa, p, NUMPY)  # type: ignore[misc]
+            y = func(xa, p, NUMPY)
         return np.broadcast_to(np.asarray(y, dtype=float), xa.shape).copy()
-    return spec.func(x, p, ops)  # type: ignore[misc]
+    return func(x, p, ops)
 
 
 def evalmf(x: Any, params: Params, mf_type: str) -> Any:
