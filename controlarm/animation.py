@@ -20,7 +20,7 @@ import contextlib
 import os
 import subprocess
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -270,6 +270,7 @@ def _scene(
             f"(outputs {list(response.output_labels or [])})"
         )
     t = np.asarray(response.time, dtype=float)
+    R: np.ndarray | None
     if reference is not None:
         R = np.tile(np.asarray(reference, dtype=float).reshape(n, 1), (1, t.size))
     else:
@@ -297,7 +298,7 @@ def _scene(
     return _Scene(ax.figure, ax, frames, update, (*lines, ax.title))
 
 
-def _frames(scene: _Scene, dpi: float | None) -> Iterator[np.ndarray]:
+def _frames(scene: _Scene, dpi: float | None) -> Generator[np.ndarray, None, None]:
     """Every frame as RGBA pixels (h, w, 4): the still parts drawn once, the moving ones blitted.
 
     matplotlib's own ``Animation.save`` redraws the whole figure twice per

@@ -14,7 +14,7 @@ are 0-based signal indices, as in ``q[0]``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -125,6 +125,28 @@ def _draw_envelope(ax: Axes, env: StepEnvelope, link: LinkMetrics, end_time: flo
         drawn.add(label)
 
 
+@overload
+def plot_responses(
+    results: Mapping[str, ct.TimeResponseData],
+    *,
+    links: Sequence[int] | None = ...,
+    layout: Literal["rows"] = ...,
+    envelopes: StepEnvelope | Sequence[StepEnvelope | None] | None = ...,
+    reference: bool = ...,
+    figsize: tuple[float, float] | None = ...,
+    pyplot: bool = ...,
+) -> Figure: ...
+@overload
+def plot_responses(
+    results: Mapping[str, ct.TimeResponseData],
+    *,
+    links: Sequence[int] | None = ...,
+    layout: Literal["figures"],
+    envelopes: StepEnvelope | Sequence[StepEnvelope | None] | None = ...,
+    reference: bool = ...,
+    figsize: tuple[float, float] | None = ...,
+    pyplot: bool = ...,
+) -> list[Figure]: ...
 def plot_responses(
     results: Mapping[str, ct.TimeResponseData],
     *,
@@ -228,6 +250,26 @@ def _bottom_axes(grid: tuple[list[Figure], list[Axes]], layout: Layout) -> list[
     return grid[1][-1:] if layout == "rows" else grid[1]
 
 
+@overload
+def plot_torques(
+    results: Mapping[str, ct.TimeResponseData],
+    *,
+    links: Sequence[int] | None = ...,
+    layout: Literal["rows"] = ...,
+    tau_max: PerLink | None = ...,
+    figsize: tuple[float, float] | None = ...,
+    pyplot: bool = ...,
+) -> Figure: ...
+@overload
+def plot_torques(
+    results: Mapping[str, ct.TimeResponseData],
+    *,
+    links: Sequence[int] | None = ...,
+    layout: Literal["figures"],
+    tau_max: PerLink | None = ...,
+    figsize: tuple[float, float] | None = ...,
+    pyplot: bool = ...,
+) -> list[Figure]: ...
 def plot_torques(
     results: Mapping[str, ct.TimeResponseData],
     *,
@@ -273,9 +315,10 @@ def plot_torques(
     for ax, i in zip(grid[1], chosen, strict=True):
         for name, resp in data.items():
             ax.plot(resp.time, resp.outputs[f"tau[{i}]"], label=name)
-        if lims[i] is not None:
+        lim = lims[i]
+        if lim is not None:
             for sign, label in ((1.0, "Torque limit"), (-1.0, "_nolegend_")):
-                ax.axhline(sign * lims[i], color="tab:red", linestyle=":", label=label)
+                ax.axhline(sign * lim, color="tab:red", linestyle=":", label=label)
         ax.set_title(f"Link {i + 1}")
         ax.set_ylabel(f"tau[{i}] (N m)")
         ax.grid(True, alpha=0.3)

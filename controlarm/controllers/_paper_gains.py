@@ -31,6 +31,7 @@ class PaperGains(Mapping[str, Mapping[str, tuple[float, ...]]]):
     """
 
     __slots__ = ("_gains",)
+    _gains: Mapping[str, Mapping[str, tuple[float, ...]]]
 
     def __init__(self, gains: Mapping[str, Mapping[str, tuple[float, ...]]]):
         frozen = {k: MappingProxyType(dict(v)) for k, v in gains.items()}

@@ -8,7 +8,7 @@ for Simulink-style diagrams.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -82,7 +82,8 @@ class Reference:
         """Sample the reference: three arrays of shape (n, N)."""
         T = np.asarray(timepts, dtype=float).ravel()
         out = self.function().map(T.size)(T[None, :])
-        return tuple(np.array(o).reshape(self.n, T.size) for o in out)
+        q, qd, qdd = (np.array(o).reshape(self.n, T.size) for o in out)
+        return q, qd, qdd
 
     def __call__(self, timepts: ArrayLike) -> np.ndarray:
         """``q_ref`` at ``timepts``, shape (n, N)."""
@@ -143,7 +144,7 @@ def _n(n: int | None, *values: PerLink) -> int:
     return 1 if n is None else int(n)
 
 
-def _ref(kind: str, n: int, **values: Sequence[float]) -> Reference:
+def _ref(kind: str, n: int, **values: Iterable[float]) -> Reference:
     return Reference(kind, n, tuple((k, tuple(float(x) for x in v)) for k, v in values.items()))
 
 

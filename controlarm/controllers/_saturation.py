@@ -42,7 +42,7 @@ def saturation(
     (['u[0]', 'u[1]', 'u[2]'], 'tau[0]')
     """
     if n is None:
-        n = 1 if np.ndim(tau_max) == 0 else len(tau_max)
+        n = 1 if np.ndim(tau_max) == 0 else np.shape(tau_max)[0]
     lim_default = as_per_link("tau_max", tau_max, n, minimum=0, strict=True)
     t = ca.SX.sym("t")
     u = ca.SX.sym("u", n)

@@ -212,13 +212,13 @@ def compare(
     for i in range(n):
         table = []
         for m in metrics:
-            row = []
+            cells: list[float] = []
             for _, ctrl, source in columns:
                 if source == "computed":
-                    row.append(float(getattr(computed[ctrl][i], m)))
+                    cells.append(float(getattr(computed[ctrl][i], m)))
                 else:
-                    row.append(pub_values[ctrl][i].get(m, math.nan))
-            table.append(tuple(row))
+                    cells.append(pub_values[ctrl][i].get(m, math.nan))
+            table.append(tuple(cells))
         values.append(tuple(table))
 
     return Comparison(

@@ -15,7 +15,7 @@ def _check_band(band: str) -> Band:
         raise ValueError(
             f"band must be 'reference' or 'final', got {band!r}{did_you_mean(str(band), _BANDS)}"
         )
-    return band  # type: ignore[return-value]
+    return band  # type: ignore[return-value]  # a str, but checked against _BANDS above
 
 
 def _check_threshold(value: float) -> float:

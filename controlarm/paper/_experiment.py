@@ -36,10 +36,11 @@ def paper_controllers() -> dict[str, ControllerIOSystem]:
     limit; the FLC has the default output gain :func:`controlarm.default_ku`
     and input clipping.
     """
+    pid_gains, pd_gains, flc_gains = PAPER_GAINS["pid"], PAPER_GAINS["pd"], PAPER_GAINS["fuzzy_pd"]
     return {
-        "PID": pid(**PAPER_GAINS["pid"]),
-        "PD": pd(**PAPER_GAINS["pd"]),
-        "FLC": fuzzy_pd(**PAPER_GAINS["fuzzy_pd"]),
+        "PID": pid(kp=pid_gains["kp"], ki=pid_gains["ki"], kd=pid_gains["kd"]),
+        "PD": pd(kp=pd_gains["kp"], kd=pd_gains["kd"]),
+        "FLC": fuzzy_pd(kp=flc_gains["kp"], kd=flc_gains["kd"]),
     }
 
 

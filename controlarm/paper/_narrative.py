@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import re
 import textwrap
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import control as ct
@@ -48,7 +48,7 @@ class _Facts:
         )
 
 
-def _vec(values: Sequence[float], fmt: str = ".3g", unit: str = "") -> str:
+def _vec(values: Iterable[float], fmt: str = ".3g", unit: str = "") -> str:
     body = ", ".join("inf" if math.isinf(v) else f"{v:{fmt}}" for v in values)
     return f"({body}){' ' + unit if unit else ''}"
 

@@ -17,7 +17,7 @@ import tempfile
 from dataclasses import fields
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 from .._cli import write_atomic
 from ..analysis import AuditResult, plot_open_loop
@@ -63,7 +63,15 @@ OPTIONAL_FILES = MappingProxyType({"step.mp4": "the same animation as MP4 (where
 #: The response the animation shows, and how: 10 frames per simulated second at 72 dpi
 #: (51 frames of 360 x 360 pixels for the paper's 5 s: small, and quick to write).
 _ANIMATED = "PID"
-_ANIMATION = {"fps": 10, "speed": 1.0, "dpi": 72}
+
+
+class _AnimationOptions(TypedDict):
+    fps: int
+    speed: float
+    dpi: float
+
+
+_ANIMATION = _AnimationOptions(fps=10, speed=1.0, dpi=72)
 
 
 def _link_comparison(c: Comparison, i: int) -> Comparison:
@@ -144,8 +152,8 @@ def to_markdown(rep: PaperReproduction, *, precision: int = 4) -> str:
         "",
     ]
     for i, link in enumerate(rep.comparison.links):
-        lines = table_markdown(_link_comparison(rep.comparison, i), precision=precision)
-        lines = lines.splitlines()
+        table = table_markdown(_link_comparison(rep.comparison, i), precision=precision)
+        lines = table.splitlines()
         if lines[:1] == [f"### {link}"]:  # the renderer's heading, documented
             lines = lines[1:]
         out += [f"### {_table_caption(i)}", *lines, ""]
