@@ -14,7 +14,7 @@ from ._closed_loop import ClosedLoop, closed_loop
 from ._export import CExport, export_c
 from .analysis import AuditResult, audit_model, open_loop_response, plot_open_loop
 from .animation import animate, draw_arm, save_animation
-from .arm import ArmParams, PlanarArm, UrdfArm, mjcf_arm, planar_arm, urdf_arm
+from .arm import ArmParams, PlanarArm, RigidArm, UrdfArm, mjcf_arm, planar_arm, urdf_arm
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
@@ -57,6 +57,7 @@ __all__ = [
     "LoadedController",
     "PlanarArm",
     "Reference",
+    "RigidArm",
     "SampledLoop",
     "SimulationError",
     "StepEnvelope",

@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 
 from .._typing import ArmLike, PerLink
-from ..arm import ArmParams, PlanarArm, UrdfArm, planar_arm
+from ..arm import ArmParams, as_arm
 from ..simulation import simulate
 
 if TYPE_CHECKING:
@@ -18,7 +18,7 @@ __all__ = ["open_loop_response", "plot_open_loop"]
 
 
 def open_loop_response(
-    arm: ArmLike | UrdfArm | None = None,
+    arm: ArmLike | None = None,
     *,
     duration: float = 5.0,
     dt: float = 0.001,
@@ -67,13 +67,7 @@ def open_loop_response(
         raise ValueError(f"duration must be positive, got {duration}")
     if not (np.isfinite(dt) and 0 < dt <= duration):
         raise ValueError(f"dt must be in (0, duration], got {dt}")
-    if not isinstance(arm, PlanarArm | UrdfArm):
-        if arm is not None and not isinstance(arm, ArmParams):
-            raise TypeError(
-                f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__} "
-                "(a UrdfArm is accepted too)"
-            )
-        arm = planar_arm(arm)
+    arm = as_arm(ArmParams.paper() if arm is None else arm)
     n = arm.n_links
     try:
         q0 = np.broadcast_to(np.asarray(initial_angles, dtype=float), (n,))

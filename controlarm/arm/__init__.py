@@ -1,6 +1,14 @@
-"""The planar arm: parameters, Lagrangian dynamics, the IO system.
+"""The arms: one :class:`RigidArm` per model, built from its parameters or a chain.
 
-The model (see :func:`lagrange_model`): a serial planar arm in a vertical
+Every arm is a :class:`RigidArm`: a python-control system whose block
+evaluates one symbolic :class:`ArmModel` with the arm's physical parameters
+(:meth:`RigidArm.theta_values`), and whose variants (:meth:`RigidArm.scaled`)
+share that model. :class:`PlanarArm` is the paper's, :class:`UrdfArm` a
+chain of rigid bodies read by a reader per format (:func:`urdf_arm`,
+:func:`mjcf_arm`) into one :class:`SerialChain`; :func:`as_arm` turns an
+:class:`ArmParams` into its planar arm.
+
+The planar model (see :func:`lagrange_model`): a serial planar arm in a vertical
 plane, relative joint angles with ``q[0]`` from the horizontal, gravity along
 ``-y``, a point mass at the end of each link and a rotational inertia per
 link; optional viscous friction and a tip payload. The paper's printed
@@ -11,11 +19,13 @@ in :mod:`controlarm.analysis`, above the simulator.
 """
 
 from ._chain import LinkInertia, SerialChain
-from ._lagrange import ArmModel, lagrange_model
+from ._lagrange import lagrange_model
 from ._mjcf import MjcfError, mjcf_arm
+from ._model import ArmModel
 from ._paper import paper_model
 from ._params import ArmParams
-from ._system import PlanarArm, arm_labels, planar_arm
+from ._rigid import RigidArm
+from ._system import PlanarArm, arm_labels, as_arm, planar_arm
 from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
 
 __all__ = [
@@ -24,10 +34,12 @@ __all__ = [
     "LinkInertia",
     "MjcfError",
     "PlanarArm",
+    "RigidArm",
     "SerialChain",
     "UrdfArm",
     "UrdfError",
     "arm_labels",
+    "as_arm",
     "lagrange_model",
     "mjcf_arm",
     "paper_model",

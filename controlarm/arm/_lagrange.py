@@ -21,53 +21,12 @@ are symbols too, so one compiled function serves every
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
-from dataclasses import dataclass
 
 import casadi as ca
 
-from ._linalg import solve_spd
+from ._model import ArmModel, finish_model
 
-__all__ = ["ArmModel", "lagrange_model", "theta_symbols"]
-
-
-@dataclass(frozen=True, eq=False)
-class ArmModel:
-    """Symbolic dynamics of an n-link arm as CasADi functions.
-
-    Every function takes the physical parameter vector ``theta`` last
-    (``m``, ``L``, ``J``, ``b`` per link, then ``payload`` and ``g``; see
-    :meth:`ArmParams.as_vectors`).
-
-    Attributes
-    ----------
-    n : int
-        Number of links.
-    kind : str
-        ``"lagrange"`` (derived) or ``"paper"`` (the printed equations).
-    mass_matrix : Function ``(q, theta) -> M`` (n x n)
-    coriolis_matrix : Function ``(q, qd, theta) -> C`` (n x n), or None when the
-        model only defines the product ``C qd``.
-    coriolis_vector : Function ``(q, qd, theta) -> C qd`` (n)
-    gravity : Function ``(q, theta) -> g`` (n)
-    forward_dynamics : Function ``(q, qd, tau, theta) -> qdd`` (n), a linear solve
-    inverse_dynamics : Function ``(q, qd, qdd, theta) -> tau`` (n)
-    energy : Function ``(q, qd, theta) -> E``, kinetic plus potential
-    joint_positions : Function ``(q, theta) -> P`` (2 x n), the end of each link
-    tip_jacobian : Function ``(q, theta) -> J`` (2 x n)
-    """
-
-    n: int
-    kind: str
-    mass_matrix: ca.Function
-    coriolis_matrix: ca.Function | None
-    coriolis_vector: ca.Function
-    gravity: ca.Function
-    forward_dynamics: ca.Function
-    inverse_dynamics: ca.Function
-    energy: ca.Function
-    joint_positions: ca.Function
-    tip_jacobian: ca.Function
+__all__ = ["lagrange_model", "theta_symbols"]
 
 
 def theta_symbols(n: int) -> dict[str, ca.SX]:
@@ -95,66 +54,6 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
         ys.append(y)
         absang.append(phi)
     return ca.vertcat(*xs), ca.vertcat(*ys), absang
-
-
-def finish_model(
-    n: int,
-    kind: str,
-    q: ca.SX,
-    qd: ca.SX,
-    theta: dict[str, ca.SX],
-    M: ca.SX,
-    Cqd: ca.SX,
-    g: ca.SX,
-    C: ca.SX | None,
-    energy: ca.SX,
-    positions: ca.SX,
-    *,
-    spd: bool = False,
-    bias: ca.SX | None = None,
-    inverse: Callable[[ca.SX], ca.SX] | None = None,
-    jacobian: ca.SX | None = None,
-) -> ArmModel:
-    """Wrap the model's core expressions into functions (shared by every kind).
-
-    ``spd``: ``M`` is positive definite (the derived and the URDF models), so
-    the forward dynamics solve by :func:`solve_spd`; otherwise (the printed
-    model, whose ``M`` is indefinite) by CasADi's general symbolic solve.
-    A model with its own algorithms gives them: ``bias``, ``C qd + g`` in one
-    expression (default their sum); ``inverse(qdd)``, the torque without the
-    friction (default ``M qdd + C qd + g``); ``jacobian``, the tip's (default
-    ``d positions[:, n - 1] / dq``).
-    """
-    th = ca.vertcat(*theta.values())
-    tau = ca.SX.sym("tau", n)
-    qdd = ca.SX.sym("qdd", n)
-    friction = theta["b"] * qd
-    rhs = tau - Cqd - g - friction if bias is None else tau - bias - friction
-    acc = solve_spd(M, rhs) if spd else ca.solve(M, rhs)
-    torque = M @ qdd + Cqd + g if inverse is None else inverse(qdd)
-    jac = ca.jacobian(positions[:, n - 1], q) if jacobian is None else jacobian
-    fn = ca.Function
-    return ArmModel(
-        n=n,
-        kind=kind,
-        mass_matrix=fn("M", [q, th], [M], ["q", "theta"], ["M"]),
-        coriolis_matrix=None
-        if C is None
-        else fn("C", [q, qd, th], [C], ["q", "qd", "theta"], ["C"]),
-        coriolis_vector=fn("Cqd", [q, qd, th], [Cqd], ["q", "qd", "theta"], ["Cqd"]),
-        gravity=fn("g", [q, th], [g], ["q", "theta"], ["g"]),
-        forward_dynamics=fn("fd", [q, qd, tau, th], [acc], ["q", "qd", "tau", "theta"], ["qdd"]),
-        inverse_dynamics=fn(
-            "id",
-            [q, qd, qdd, th],
-            [torque + friction],
-            ["q", "qd", "qdd", "theta"],
-            ["tau"],
-        ),
-        energy=fn("E", [q, qd, th], [energy], ["q", "qd", "theta"], ["E"]),
-        joint_positions=fn("P", [q, th], [positions], ["q", "theta"], ["P"]),
-        tip_jacobian=fn("Jtip", [q, th], [jac], ["q", "theta"], ["J"]),
-    )
 
 
 @functools.lru_cache(maxsize=16)
@@ -209,5 +108,16 @@ def lagrange_model(n: int) -> ArmModel:
     Cqd = ca.jtimes(ca.gradient(kinetic, qd), q, qd) - ca.gradient(kinetic, q)
     positions = ca.horzcat(x, y).T
     return finish_model(
-        n, "lagrange", q, qd, theta, M, Cqd, g, C, kinetic + potential, positions, spd=True
+        n=n,
+        kind="lagrange",
+        q=q,
+        qd=qd,
+        theta=theta,
+        M=M,
+        Cqd=Cqd,
+        g=g,
+        C=C,
+        energy=kinetic + potential,
+        positions=positions,
+        spd=True,
     )

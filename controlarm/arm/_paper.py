@@ -20,7 +20,8 @@ import functools
 
 import casadi as ca
 
-from ._lagrange import ArmModel, _kinematics, finish_model, theta_symbols
+from ._lagrange import _kinematics, theta_symbols
+from ._model import ArmModel, finish_model
 
 __all__ = ["paper_model"]
 
@@ -106,4 +107,16 @@ def paper_model() -> ArmModel:
     potential = g0 * (m1 * y[0] + m2 * y[1] + m3 * y[2])
     energy = 0.5 * ca.dot(qd, M @ qd) + potential
     positions = ca.horzcat(x, y).T
-    return finish_model(n, "paper", q, qd, theta, M, Cqd, g, None, energy, positions)
+    return finish_model(
+        n=n,
+        kind="paper",
+        q=q,
+        qd=qd,
+        theta=theta,
+        M=M,
+        Cqd=Cqd,
+        g=g,
+        C=None,
+        energy=energy,
+        positions=positions,
+    )

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+
 import casadi as ca
 import numpy as np
 
-from .._typing import ArrayLike
 from .._validation import did_you_mean
-from ..blocks import CasadiIOSystem, SymbolicBlock
-from ._lagrange import ArmModel, lagrange_model, theta_symbols
+from ..blocks import SymbolicBlock
+from ._lagrange import lagrange_model, theta_symbols
+from ._model import ArmModel
 from ._paper import paper_model
 from ._params import PARAM_BOUNDS, ArmParams
+from ._rigid import RigidArm
 
-__all__ = ["PlanarArm", "arm_labels", "planar_arm"]
+__all__ = ["PlanarArm", "arm_labels", "as_arm", "planar_arm"]
 
 _MODELS = ("lagrange", "paper")
 _PARAM_DOCS = {
@@ -83,14 +87,13 @@ def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
     )
 
 
-class PlanarArm(CasadiIOSystem):
+class PlanarArm(RigidArm):
     """A serial planar arm as a ``control.NonlinearIOSystem``.
 
     Created by :func:`planar_arm`; see there for the signals. Besides the
-    python-control interface it offers the model's terms numerically. Each
-    method accepts lists or arrays of shape (n,), or (N, n) for N points at
-    once, and returns numpy arrays; they use the parameters the arm was
-    built with (:attr:`arm_params`).
+    python-control interface it offers the model's terms numerically
+    (:class:`RigidArm`'s methods), with the parameters the arm was built
+    with (:attr:`arm_params`).
 
     Parameters
     ----------
@@ -108,86 +111,41 @@ class PlanarArm(CasadiIOSystem):
     model : ArmModel
         The symbolic model (CasADi functions of ``(..., theta)``).
     n_links : int
+    lower, upper, effort_limit : ndarray (n,)
+        ``-inf``, ``inf`` and ``inf``: the planar model has no joint or torque limits.
     """
 
+    kind = "planar"
+    scalable = ("mass", "inertia", "length")
+    _factor_keys = MappingProxyType({"mass": "m", "inertia": "J", "length": "L"})
+
     def __init__(self, model: ArmModel, params: ArmParams, name: str):
-        self.model = model
         self.arm_params = params
-        self.n_links = model.n
-        self._theta = np.concatenate(list(params.as_vectors().values()))
-        super().__init__(_arm_block(model, params, name))
+        n = model.n
+        self.lower, self.upper = np.full(n, -np.inf), np.full(n, np.inf)
+        self.effort_limit = np.full(n, np.inf)
+        values = params.as_vectors()
+        super().__init__(model, values, _arm_block(model, params, name))
 
-    @property
-    def theta(self) -> np.ndarray:
-        """The physical parameter vector the numeric methods pass to the model."""
-        return self._theta.copy()
+    def _adopt(self, values: Mapping[str, np.ndarray]) -> None:
+        self.arm_params = ArmParams(
+            masses=values["m"],
+            lengths=values["L"],
+            inertias=values["J"],
+            friction=values["b"],
+            payload=float(values["payload"][0]),
+            gravity=float(values["g"][0]),
+        )
 
-    # -- numeric model terms ---------------------------------------------
-    def _eval(self, fn: ca.Function, *args: ArrayLike, matrix: bool = False) -> np.ndarray:
-        """Evaluate ``fn(*args, theta)``; one point (n,) or N points (N, n)."""
-        arrays = []
-        for name, a in zip(fn.name_in()[:-1], args, strict=True):
-            arr = np.asarray(a, dtype=float)
-            if arr.shape[-1:] != (self.n_links,) or arr.ndim > 2:
-                raise ValueError(
-                    f"{name} must have shape ({self.n_links},) or (N, {self.n_links}), "
-                    f"got {arr.shape}"
-                )
-            arrays.append(arr)
-        batch = {a.shape[0] for a in arrays if a.ndim == 2}
-        if len(batch) > 1:
-            raise ValueError(f"batched arguments must have the same length, got {sorted(batch)}")
-        nrow, ncol = fn.size1_out(0), fn.size2_out(0)
-        if not batch:
-            out = np.array(fn(*arrays, self._theta))
-            return out if matrix else out.reshape(nrow * ncol)
-        N = batch.pop()
-        cols = [np.broadcast_to(a, (N, self.n_links)).T for a in arrays]
-        out = np.array(fn.map(N)(*cols, np.tile(self._theta[:, None], (1, N))))
-        # map concatenates the N results horizontally: (nrow, N * ncol)
-        out = out.reshape(nrow, N, ncol).transpose(1, 0, 2)
-        return out if matrix else out.reshape(N, nrow * ncol)
+    def default_step(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """A unit step on every link from 0, rad: the paper's experiment.
 
-    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
-        """Inertia matrix ``M(q)``, shape (n, n) (or (N, n, n))."""
-        return self._eval(self.model.mass_matrix, q, matrix=True)
-
-    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """Coriolis and centrifugal matrix ``C(q, qd)`` (Christoffel form), (n, n)."""
-        if self.model.coriolis_matrix is None:
-            raise NotImplementedError(
-                "the printed model defines only the vector C(q, qd) qd; use coriolis_vector"
-            )
-        return self._eval(self.model.coriolis_matrix, q, qd, matrix=True)
-
-    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """Coriolis and centrifugal torques ``C(q, qd) qd``, shape (n,)."""
-        return self._eval(self.model.coriolis_vector, q, qd)
-
-    def gravity(self, q: ArrayLike) -> np.ndarray:
-        """Gravity torques ``g(q)``, N m, shape (n,)."""
-        return self._eval(self.model.gravity, q)
-
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
-        """Joint accelerations ``M^-1 (tau - C qd - g - B qd)`` (a linear solve), (n,)."""
-        return self._eval(self.model.forward_dynamics, q, qd, tau)
-
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
-        """Joint torques ``M qdd + C qd + g + B qd``, N m, shape (n,)."""
-        return self._eval(self.model.inverse_dynamics, q, qd, qdd)
-
-    def energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """Total mechanical energy (kinetic plus potential), J; a scalar array."""
-        out = self._eval(self.model.energy, q, qd)
-        return out.reshape(()) if np.ndim(q) == 1 and np.ndim(qd) == 1 else out.ravel()
-
-    def joint_positions(self, q: ArrayLike) -> np.ndarray:
-        """Positions (x, y) of the end of each link, m, shape (2, n)."""
-        return self._eval(self.model.joint_positions, q, matrix=True)
-
-    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
-        """Jacobian of the tip position with respect to ``q``, shape (2, n)."""
-        return self._eval(self.model.tip_jacobian, q, matrix=True)
+        Returns
+        -------
+        initial, amplitude : tuple of float
+        """
+        n = self.n_links
+        return (0.0,) * n, (1.0,) * n
 
 
 def planar_arm(
@@ -254,3 +212,43 @@ def planar_arm(
             f"model must be one of {_MODELS}, got {model!r}{did_you_mean(str(model), _MODELS)}"
         )
     return PlanarArm(arm_model, params, name)
+
+
+def as_arm(arm: RigidArm | ArmParams) -> RigidArm:
+    """The arm itself, or the planar arm of an :class:`ArmParams` (named ``"arm"``).
+
+    The one place where parameters become an arm: every function that takes
+    an arm or its parameters (:data:`~controlarm._typing.ArmLike`) calls it.
+
+    Parameters
+    ----------
+    arm : RigidArm or ArmParams
+        Any arm (:func:`planar_arm`, :func:`~controlarm.urdf_arm`,
+        :func:`~controlarm.mjcf_arm`, :meth:`RigidArm.scaled`), returned as
+        it is, or a planar arm's parameters, built with :func:`planar_arm`.
+
+    Returns
+    -------
+    RigidArm
+
+    Raises
+    ------
+    TypeError
+        For anything else, naming its type.
+
+    Examples
+    --------
+    >>> from controlarm import ArmParams
+    >>> from controlarm.arm import as_arm
+    >>> arm = as_arm(ArmParams.paper())
+    >>> arm.kind, arm.name, as_arm(arm) is arm
+    ('planar', 'arm', True)
+    """
+    if isinstance(arm, RigidArm):
+        return arm
+    if isinstance(arm, ArmParams):
+        return planar_arm(arm)
+    raise TypeError(
+        f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__} "
+        "(a UrdfArm is accepted too, as is any RigidArm)"
+    )

@@ -16,17 +16,20 @@ import os
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from .._typing import ArrayLike
 from .._validation import did_you_mean
-from ..blocks import CasadiIOSystem, SymbolicBlock
+from ..blocks import SymbolicBlock
 from ._chain import SerialChain
-from ._lagrange import ArmModel, finish_model
+from ._model import ArmModel, finish_model
+from ._rigid import RigidArm
 from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
-from ._system import PlanarArm, arm_block
+from ._system import arm_block
 from ._urdf import UrdfError, read_urdf
 
 __all__ = ["UrdfArm", "UrdfError", "sample_urdf", "urdf_arm", "urdf_model"]
@@ -159,17 +162,17 @@ def urdf_model(chain: SerialChain) -> tuple[ArmModel, ca.Function]:
     jac = ca.vertcat(ca.jacobian(tip_p, q), ca.horzcat(*ang))
     C = _christoffel(M, q, qd)
     model = finish_model(
-        n,
-        "urdf",
-        q,
-        qd,
-        theta,
-        M,
-        Cqd,
-        g,
-        C,
-        energy,
-        positions,
+        n=n,
+        kind="urdf",
+        q=q,
+        qd=qd,
+        theta=theta,
+        M=M,
+        Cqd=Cqd,
+        g=g,
+        C=C,
+        energy=energy,
+        positions=positions,
         spd=True,
         bias=h,  # C qd + g in one RNEA pass
         inverse=lambda qdd: rnea(joints, inertias, q, qd, qdd, theta["g"]),
@@ -194,17 +197,18 @@ def _arm_block(
     )
 
 
-class UrdfArm(CasadiIOSystem):
-    """A serial arm read from URDF as a ``control.NonlinearIOSystem``.
+class UrdfArm(RigidArm):
+    """A serial arm read from a robot description as a ``control.NonlinearIOSystem``.
 
-    Created by :func:`urdf_arm`; see there for the signals. The numeric
-    methods take arrays of shape (n,), or (N, n) for N points at once, and
-    use the parameters the arm was built with (:attr:`theta`).
+    Created by :func:`urdf_arm` (or :func:`~controlarm.mjcf_arm`); see there
+    for the signals. The numeric methods are :class:`RigidArm`'s, with the
+    parameters the arm was built with (:meth:`theta_values`); a
+    :meth:`~RigidArm.scaled` arm shares this one's chain and model.
 
     Parameters
     ----------
     chain : SerialChain
-        The chain read by :func:`~controlarm.arm._urdf.read_urdf`.
+        The chain read by :func:`~controlarm.arm._urdf.read_urdf` (or another reader).
     gravity : sequence of 3 floats
         Gravity vector in the base frame, m/s^2 (the default of ``"<name>.g"``).
     payload : float
@@ -234,10 +238,13 @@ class UrdfArm(CasadiIOSystem):
         friction is kept for reference and not modelled (a non-smooth term).
     """
 
+    kind = "chain"
+    scalable = ("mass", "inertia")
+    _factor_keys = MappingProxyType({"mass": "m", "inertia": "I"})
+
     def __init__(self, chain: SerialChain, gravity: Sequence[float], payload: float, name: str):
         self.chain = chain
-        self.model, self._tip_pose = urdf_model(chain)
-        self.n_links = chain.n
+        model, self._tip_pose = urdf_model(chain)
         self.joint_names = chain.joint_names
         self.link_names = chain.link_names
         self.base_link = chain.base_link
@@ -245,41 +252,14 @@ class UrdfArm(CasadiIOSystem):
         self.lower, self.upper = chain.lower.copy(), chain.upper.copy()
         self.velocity_limit, self.effort_limit = chain.velocity.copy(), chain.effort.copy()
         self.damping, self.friction = chain.damping.copy(), chain.friction.copy()
-        self._values = theta_values(chain, gravity, payload)
-        self._theta = np.concatenate(list(self._values.values()))
+        values = theta_values(chain, gravity, payload)
         doc = (
             f"{chain.n}-joint arm {chain.name!r} from URDF ({chain.base_link} to {chain.tip_link})"
         )
-        super().__init__(_arm_block(self.model, self._values, name, doc))
+        super().__init__(model, values, _arm_block(model, values, name, doc))
 
-    @property
-    def theta(self) -> np.ndarray:
-        """The physical parameter vector the numeric methods pass to the model."""
-        return self._theta.copy()
-
-    def theta_values(self) -> dict[str, np.ndarray]:
-        """The physical parameters by key (``m``, ``c``, ``I``, ``b``, ``payload``, ``g``)."""
-        return {k: v.copy() for k, v in self._values.items()}
-
-    _eval = PlanarArm._eval
-    mass_matrix = PlanarArm.mass_matrix
-    coriolis_matrix = PlanarArm.coriolis_matrix
-    coriolis_vector = PlanarArm.coriolis_vector
-    gravity = PlanarArm.gravity
-    inverse_dynamics = PlanarArm.inverse_dynamics
-    energy = PlanarArm.energy
-
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
-        """Joint accelerations solving ``M qdd = tau - C qd - g - B qd`` (``L D L'``), (n,)."""
-        return self._eval(self.model.forward_dynamics, q, qd, tau)
-
-    def joint_positions(self, q: ArrayLike) -> np.ndarray:
-        """Origins of the moving joints, then the tip, in the base frame, m, (3, n + 1)."""
-        return self._eval(self.model.joint_positions, q, matrix=True)
-
-    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
-        """Geometric Jacobian of the tip in the base frame, (6, n): linear rows first."""
-        return self._eval(self.model.tip_jacobian, q, matrix=True)
+    def _structure(self) -> tuple[Any, ...]:
+        return (self.model, self.chain)
 
     def tip_pose(self, q: ArrayLike) -> np.ndarray:
         """Homogeneous pose of the tip link in the base frame, (4, 4)."""

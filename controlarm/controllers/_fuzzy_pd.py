@@ -7,7 +7,7 @@ import numpy as np
 
 from .._typing import ArmLike, PerLink
 from .._validation import as_per_link
-from ..arm import ArmParams, PlanarArm, UrdfArm
+from ..arm import ArmParams, UrdfArm, as_arm
 from ..blocks._ops import clip_c1
 from ..fuzzy import FIS, evalfis_casadi, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
@@ -102,7 +102,7 @@ def _urdf_ku(arm: UrdfArm) -> np.ndarray:
     return ku
 
 
-def default_ku(arm: ArmLike | UrdfArm | None = None) -> np.ndarray:
+def default_ku(arm: ArmLike | None = None) -> np.ndarray:
     """Default output gain: four times the largest gravity torque of each joint, N m.
 
     **Planar arm.** The largest ``|g_i(q)|`` is reached with the arm
@@ -163,25 +163,16 @@ def default_ku(arm: ArmLike | UrdfArm | None = None) -> np.ndarray:
     >>> controlarm.default_ku(urdf).round(2).tolist()
     [100.0, 58.86, 19.62]
     """
-    if isinstance(arm, UrdfArm):
+    arm = as_arm(ArmParams.paper() if arm is None else arm)
+    if arm.kind != "planar":  # no closed form: searched over the joint ranges
         return _urdf_ku(arm)
-    if arm is None:
-        p = ArmParams.paper()
-    elif isinstance(arm, PlanarArm):
-        p = arm.arm_params
-    elif isinstance(arm, ArmParams):
-        p = arm
-    else:
-        raise TypeError(
-            f"arm must be a PlanarArm or ArmParams, got {type(arm).__name__} "
-            "(a UrdfArm is accepted too)"
-        )
-    m = np.array(p.masses, float)
-    m[-1] += p.payload
-    L = np.array(p.lengths, float)
+    th = arm.theta_values()
+    m = th["m"]
+    m[-1] += th["payload"][0]
+    L = th["L"]
     n = len(L)
     reach = np.array([[L[i : k + 1].sum() if k >= i else 0.0 for k in range(n)] for i in range(n)])
-    return _KU_MARGIN * abs(p.gravity) * reach @ m
+    return _KU_MARGIN * abs(float(th["g"][0])) * reach @ m
 
 
 def fuzzy_pd(

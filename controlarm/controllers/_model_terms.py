@@ -6,8 +6,7 @@ import casadi as ca
 import numpy as np
 
 from .._typing import ArmLike
-from ..arm import ArmModel, ArmParams, PlanarArm, UrdfArm, lagrange_model
-from ..arm._lagrange import theta_symbols
+from ..arm import ArmModel, as_arm
 
 __all__ = ["controller_model"]
 
@@ -19,10 +18,11 @@ def controller_model(
 
     Parameters
     ----------
-    source : PlanarArm, UrdfArm or ArmParams
-        The arm whose model the controller uses. Its parameter values become
-        the controller's own parameters ``model_m``, ``model_L``, ... so a
-        model mismatch can be studied without touching the plant.
+    source : RigidArm or ArmParams
+        The arm whose model the controller uses (:data:`~controlarm._typing.ArmLike`).
+        Its parameter values become the controller's own parameters
+        ``model_m``, ``model_L``, ... so a model mismatch can be studied
+        without touching the plant.
 
     Returns
     -------
@@ -30,28 +30,14 @@ def controller_model(
         The symbolic model; parameter symbols keyed ``model_*``; their
         default values; the stacked vector to pass to the model's functions.
     """
-    if isinstance(source, UrdfArm):
-        values = source.theta_values()
-        syms = {k: ca.SX.sym(k, v.size) for k, v in values.items()}
-        keyed = {f"model_{k}": v for k, v in syms.items()}
-        defaults = {f"model_{k}": v for k, v in values.items()}
-        return source.model, keyed, defaults, ca.vertcat(*syms.values())
-    if isinstance(source, PlanarArm):
-        if source.model.kind != "lagrange":
-            raise ValueError("a controller's model must be the derived (lagrange) model")
-        params = source.arm_params
-    elif isinstance(source, ArmParams):
-        params = source
-    else:
-        raise TypeError(
-            f"the model must be a PlanarArm, UrdfArm or ArmParams, got {type(source).__name__}"
-        )
-    model = lagrange_model(params.n_links)
-    syms = theta_symbols(params.n_links)
-    values = params.as_vectors()
+    arm = as_arm(source)
+    if arm.model.kind == "paper":
+        raise ValueError("a controller's model must be the derived (lagrange) model")
+    values = arm.theta_values()
+    syms = {k: ca.SX.sym(k, v.size) for k, v in values.items()}
     keyed = {f"model_{k}": v for k, v in syms.items()}
-    defaults = {f"model_{k}": values[k] for k in syms}
-    return model, keyed, defaults, ca.vertcat(*syms.values())
+    defaults = {f"model_{k}": v for k, v in values.items()}
+    return arm.model, keyed, defaults, ca.vertcat(*syms.values())
 
 
 def gravity_terms(

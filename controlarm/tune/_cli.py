@@ -26,7 +26,6 @@ from typing import Any
 
 from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
-from ..arm import UrdfArm
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, KINDS
 from ._plots import plot_result, save_result_animation
@@ -109,7 +108,7 @@ def _dask_client(address: str) -> Any:
 
 def _arm_words(problem: TuningProblem) -> str:
     arm = problem.arm
-    if isinstance(arm, UrdfArm):
+    if arm.kind != "planar":
         joints = ", ".join(arm.joint_names)
         return f"the {arm.n_links}-joint URDF arm {arm.chain.name!r} ({joints})"
     return f"the {arm.n_links}-link arm"

@@ -276,7 +276,7 @@ def _table3(
     name: str, label: str, with_ku: bool = False
 ) -> Callable[[ArmParams | PlanarArm | UrdfArm], dict]:
     def baseline(arm: ArmParams | PlanarArm | UrdfArm) -> dict[str, tuple[float, ...]]:
-        if not isinstance(arm, ArmParams) or arm.n_links != 3:  # Table 3: the paper's arm
+        if arm.kind != "planar" or arm.n_links != 3:  # Table 3: the paper's arm
             return {}
         gains = {k: tuple(v) for k, v in PAPER_GAINS[name].items()}
         if with_ku:  # the paper gives no output gain: the default one

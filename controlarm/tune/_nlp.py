@@ -63,7 +63,6 @@ from ..simulation._integrators import rk4_step
 from ._equilibrium import _residual, map_substeps, newton
 from ._gains import GainCoding
 from ._problem import TuningProblem
-from ._scenarios import arm_system, arm_values
 from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
@@ -323,7 +322,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     tau_lim = req.tau_limits(n)
     coding = problem.coding()
     ctrl = problem.controller_for(smooth=problem.smooth)
-    loop = closed_loop(arm_system(problem.arm), ctrl)
+    loop = closed_loop(problem.arm, ctrl)
     if isinstance(loop, SampledLoop):
         shoot = _sampled(loop, float(opts.dt))
     else:
@@ -372,7 +371,8 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     qi = [shoot.outputs.index(f"q[{i}]") for i in range(n)]
     ti = [shoot.outputs.index(f"tau[{i}]") for i in range(n)]
     for s_idx, sc in enumerate(problem.scenarios):
-        p0 = shoot.vector(arm_values(sc.arm or problem.arm))
+        own = (sc.arm or problem.arm).theta_values()  # the scenario's arm in the one loop
+        p0 = shoot.vector({f"arm.{k}": v for k, v in own.items()})
         P = ca.MX(p0)
         for k, g in gains.items():
             sl = slices[f"{ctrl.name}.{k}"]

@@ -13,7 +13,6 @@ import numpy as np
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
 from ._result import TuningResult
-from ._scenarios import arm_system
 from ._verify import _grid_to, _initial_state, exact_loops, gain_params, scenario_inputs
 
 if TYPE_CHECKING:
@@ -93,7 +92,7 @@ def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = 
     sc = problem.scenarios[0]
     horizon = problem.solver.duration
     resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]
-    arm = arm_system(sc.arm or problem.arm)
+    arm = sc.arm or problem.arm
     target = np.array(sc.initial) + np.array(sc.amplitude)
     return save_animation(
         path, resp, arm, reference=target, title=f"{problem.label}, tuned", force=force

@@ -9,6 +9,7 @@ command line maps its flags onto these fields one-to-one.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -18,7 +19,7 @@ import numpy as np
 
 from .._typing import Gains
 from .._validation import did_you_mean
-from ..arm import ArmParams, UrdfArm, urdf_arm
+from ..arm import ArmParams, RigidArm, as_arm, urdf_arm
 from ..blocks import CasadiIOSystem
 from ..controllers import ControllerIOSystem, DiscreteController, Reference
 from ..controllers._discrete import check_dt
@@ -27,7 +28,7 @@ from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
 from ._options import SolverOptions
 from ._requirements import Requirements
-from ._scenarios import ArmVariant, Scenario, _is_urdf, urdf_step
+from ._scenarios import Scenario
 from ._settings import read_settings, scenarios_from_tables
 
 __all__ = ["TuningProblem"]
@@ -47,11 +48,12 @@ class TuningProblem:
         named after the factories), or any controller system (e.g.
         ``controlarm.pid(..., tau_max=100)``) whose parameters ``tunable`` are
         tuned; its other parameters stay as they are.
-    arm : ArmParams or UrdfArm
-        The nominal arm (default Table 2), or a serial arm read from URDF
-        (:func:`~controlarm.urdf_arm`; see :meth:`for_urdf` for its defaults:
-        a step within the joint limits, the URDF's effort limits as
-        ``tau_max``).
+    arm : RigidArm or ArmParams
+        The nominal arm, named ``"arm"``: a planar arm (default Table 2; an
+        ArmParams becomes its planar arm, which ``problem.arm`` then is), or
+        a serial arm read from URDF (:func:`~controlarm.urdf_arm`; see
+        :meth:`for_urdf` for its defaults: a step within the joint limits,
+        the URDF's effort limits as ``tau_max``).
     requirements : Requirements, optional
         Default: the kind's default problem's (:attr:`ControllerKind.defaults
         <controlarm.tune.ControllerKind.defaults>`: the PID's asks for an
@@ -102,7 +104,7 @@ class TuningProblem:
     """
 
     controller: str | CasadiIOSystem | DiscreteController = "pid"
-    arm: ArmParams | UrdfArm = field(default_factory=ArmParams.paper)
+    arm: RigidArm | ArmParams = field(default_factory=ArmParams.paper)
     requirements: Requirements | None = None
     bounds: Bounds = field(default_factory=Bounds)
     scenarios: tuple[Scenario, ...] = (Scenario(),)
@@ -116,14 +118,10 @@ class TuningProblem:
     tunable: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arm, ArmParams | UrdfArm):
-            raise TypeError(
-                f"arm must be an ArmParams or a UrdfArm (controlarm.urdf_arm), got "
-                f"{type(self.arm).__name__}"
-            )
-        if isinstance(self.arm, UrdfArm) and self.arm.name != "arm":
+        object.__setattr__(self, "arm", as_arm(self.arm))  # an ArmParams: its planar arm
+        if self.arm.name != "arm":
             raise ValueError(
-                f"the URDF arm must be named 'arm' (its parameters are 'arm.m', ...), got "
+                f"the arm must be named 'arm' (its parameters are 'arm.m', ...), got "
                 f"{self.arm.name!r}"
             )
         if self.requirements is None:  # the kind's default problem, as on the command line
@@ -153,8 +151,8 @@ class TuningProblem:
             object.__setattr__(self, "tunable", tuple(self.tunable))
         self._check_bounds()
         scenarios = tuple(self.scenarios)
-        if isinstance(self.arm, UrdfArm) and scenarios == (Scenario(),):
-            scenarios = (urdf_step(self.arm),)  # the default step, within the joint limits
+        if scenarios == (Scenario(),):  # the arm's default step (a chain's: within its limits)
+            scenarios = (Scenario.default_for(self.arm),)
         if not scenarios:
             raise ValueError("scenarios must hold at least one scenario")
         fixed = []
@@ -168,10 +166,11 @@ class TuningProblem:
                     )
             if sc.arm is not None and sc.arm.n_links != n:
                 raise ValueError(f"scenario {sc.name!r}: its arm has a different link count")
-            if sc.arm is not None and _is_urdf(sc.arm) != _is_urdf(self.arm):
+            if sc.arm is not None and not self.arm.shares_model(sc.arm):
                 raise ValueError(
-                    f"scenario {sc.name!r}: a URDF problem's scenarios take an ArmVariant of "
-                    "its arm, a planar problem's an ArmParams"
+                    f"scenario {sc.name!r}: its arm must share the problem's arm's model "
+                    "(the problem's arm scaled, arm.scaled(...), or for a planar problem an "
+                    "ArmParams)"
                 )
             fixed.append(sc)
         object.__setattr__(self, "scenarios", tuple(fixed))
@@ -247,14 +246,14 @@ class TuningProblem:
 
     @classmethod
     def for_urdf(
-        cls, arm: str | Path | UrdfArm, *, tip_link: str | None = None, **fields_: Any
+        cls, arm: str | Path | bytes | RigidArm, *, tip_link: str | None = None, **fields_: Any
     ) -> TuningProblem:
         """A problem on a URDF arm with the defaults of its file.
 
-        ``arm`` is a :class:`~controlarm.UrdfArm` or a URDF path (read with
-        :func:`~controlarm.urdf_arm`, up to ``tip_link`` where the tree
-        branches). Unless given: the scenario is
-        :func:`urdf_step` (a step within the joint limits), and
+        ``arm`` is a :class:`~controlarm.UrdfArm` (any arm) or a URDF path or
+        text (read with :func:`~controlarm.urdf_arm`, up to ``tip_link`` where
+        the tree branches). Unless given: the scenario is the arm's
+        :meth:`~controlarm.RigidArm.default_step` (a step within the joint limits), and
         ``requirements.tau_max`` is the URDF's effort limit of each joint
         (100 N m where the URDF gives none). Other fields as the constructor.
 
@@ -266,24 +265,27 @@ class TuningProblem:
         >>> p.requirements.tau_max
         (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
         """
-        if not isinstance(arm, UrdfArm):
+        if isinstance(arm, str | os.PathLike | bytes):
             arm = urdf_arm(arm, name="arm", tip_link=tip_link)
+        arm = as_arm(arm)
         effort = np.asarray(arm.effort_limit, float)
         limits = tuple(float(v) if np.isfinite(v) and v > 0 else 100.0 for v in effort)
         req = fields_.pop("requirements", None)
         if req is None:
             req = Requirements(tau_max=limits)
-        fields_.setdefault("scenarios", (urdf_step(arm),))
+        fields_.setdefault("scenarios", (Scenario.default_for(arm),))
         return cls(arm=arm, requirements=req, **fields_)
 
     def robust(self, variation: float) -> TuningProblem:
         """This problem tuned for arms within ``+-variation`` of its own.
 
         Each scenario is joined by the two corners of the box: every link's
-        mass, length and inertia ``1 + variation`` times the nominal with a
-        payload of ``variation`` times the last mass (heavy), and ``1 -
-        variation`` times without one (light); the scenarios are combined by
-        the worst one (``solver.robust = "worst"``). The Monte Carlo check
+        mass, length and inertia (a chain's masses and inertias: its geometry
+        is its file's; :attr:`~controlarm.RigidArm.scalable`) ``1 + variation``
+        times the nominal with a payload of ``variation`` times the last mass
+        added (heavy), and ``1 - variation`` times without one (light); the
+        scenarios are combined by the worst one (``solver.robust = "worst"``).
+        The Monte Carlo check
         stays independent of these scenarios (random arms, its own seed).
 
         Examples
@@ -298,26 +300,12 @@ class TuningProblem:
         added = []
         for sc in self.scenarios:
             base = sc.arm or self.arm
-            if _is_urdf(base):  # masses and inertias (the URDF fixes the geometry)
-                urdf = base.arm if isinstance(base, ArmVariant) else base
-                last = float(urdf.theta_values()["m"][-1])
-                for name, f, payload in (
-                    (f"heavy +{100 * v:g}%", 1 + v, v * last),
-                    (f"light -{100 * v:g}%", 1 - v, 0.0),
-                ):
-                    arm = ArmVariant.scaled(urdf, f, payload, name)
-                    added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
-                continue
+            last = float(base.theta_values()["m"][-1])
             for name, f, payload in (
-                (f"heavy +{100 * v:g}%", 1 + v, v * base.masses[-1]),
+                (f"heavy +{100 * v:g}%", 1 + v, v * last),
                 (f"light -{100 * v:g}%", 1 - v, 0.0),
             ):
-                arm = base.replace(
-                    masses=[m * f for m in base.masses],
-                    lengths=[x * f for x in base.lengths],
-                    inertias=[x * f for x in base.inertias],
-                    payload=base.payload + payload,
-                )
+                arm = base.scaled(**dict.fromkeys(base.scalable, f), payload=payload)
                 added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
         return replace(
             self,
@@ -495,13 +483,15 @@ class TuningProblem:
                 top[head] = value
         for head, sub in nested.items():
             obj = getattr(self, head)
+            if head == "arm":  # a planar arm's fields are its ArmParams'
+                obj = getattr(obj, "arm_params", obj)
             if not hasattr(obj, "__dataclass_fields__"):
                 raise ValueError(f"setting {head!r} has no fields")
             known = {f.name for f in fields(obj) if f.init}
             for k in sub:
                 if k not in known and not isinstance(obj, Bounds):  # bounds: checked by name
                     raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
-            top[head] = obj.replace(**sub) if isinstance(obj, ArmParams) else replace(obj, **sub)
+            top[head] = obj.replace(**sub) if head == "arm" else replace(obj, **sub)
         return replace(self, **top)
 
     @classmethod

@@ -1,94 +1,21 @@
-"""The experiments of a tuning problem: a step per link on an arm, and the arm's variants."""
+"""The experiments of a tuning problem: a step per link on an arm.
+
+A scenario's arm is an arm (a :class:`~controlarm.RigidArm`, typically the
+problem's arm :meth:`~controlarm.RigidArm.scaled`, which shares its model):
+the NLP builds one loop on the problem's arm and passes each scenario's
+:meth:`~controlarm.RigidArm.theta_values` as that loop's arm parameters.
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from ..arm import ArmParams, UrdfArm, planar_arm
+from ..arm import ArmParams, RigidArm, as_arm
 
-__all__ = ["ArmVariant", "Scenario", "arm_system", "arm_values", "urdf_step"]
-
-
-@dataclass(frozen=True)
-class ArmVariant:
-    """A URDF arm with other physical parameters: the same block, other values.
-
-    A scenario of a URDF problem (a heavier or lighter arm, a payload) and a
-    Monte Carlo draw keep the arm's kinematics and change its block
-    parameters (``m``, ``c``, ``I``, ``b``, ``payload``, ``g``; see
-    :func:`~controlarm.urdf_arm`).
-
-    Parameters
-    ----------
-    arm : UrdfArm
-    values : tuple of (str, tuple of float)
-        The parameters that differ, by key without the block name.
-    name : str
-    """
-
-    arm: UrdfArm
-    values: tuple[tuple[str, tuple[float, ...]], ...] = ()
-    name: str = "variant"
-
-    @classmethod
-    def of(cls, arm: UrdfArm, values: Mapping[str, Any], name: str = "variant") -> ArmVariant:
-        """The variant with ``values`` (arrays by key) in place of the arm's own."""
-        items = tuple((k, tuple(float(x) for x in np.ravel(v))) for k, v in values.items())
-        return cls(arm, items, name)
-
-    @classmethod
-    def scaled(
-        cls, arm: UrdfArm, factor: float, payload: float = 0.0, name: str = "variant"
-    ) -> ArmVariant:
-        """Every link's mass and inertia times ``factor`` and ``payload`` kg more at the tip."""
-        th = arm.theta_values()
-        vals = {"m": th["m"] * factor, "I": th["I"] * factor, "payload": th["payload"] + payload}
-        return cls.of(arm, vals, name)
-
-    @property
-    def n_links(self) -> int:
-        return self.arm.n_links
-
-
-def _is_urdf(arm: Any) -> bool:
-    return isinstance(arm, UrdfArm | ArmVariant)
-
-
-def arm_system(arm: ArmParams | UrdfArm | ArmVariant) -> Any:
-    """The arm block of a problem's or a scenario's arm (named ``"arm"``)."""
-    if isinstance(arm, ArmParams):
-        return planar_arm(arm)
-    return arm.arm if isinstance(arm, ArmVariant) else arm
-
-
-def arm_values(arm: ArmParams | UrdfArm | ArmVariant) -> dict[str, np.ndarray]:
-    """The arm block's parameter values, keyed ``"arm.<key>"``."""
-    if isinstance(arm, ArmParams):
-        return {f"arm.{k}": np.asarray(v, float) for k, v in arm.as_vectors().items()}
-    base = arm.arm if isinstance(arm, ArmVariant) else arm
-    vals = {f"arm.{k}": v for k, v in base.theta_values().items()}
-    if isinstance(arm, ArmVariant):
-        vals.update({f"arm.{k}": np.array(v) for k, v in arm.values})
-    return vals
-
-
-def urdf_step(arm: UrdfArm) -> Scenario:
-    """The default step of a URDF arm, within its joint limits: from 0 (or the middle of
-    the range where 0 is outside it) by ``min(0.5, range / 4)`` per joint, upwards unless
-    that leaves the range."""
-    lo, hi = np.asarray(arm.lower, float), np.asarray(arm.upper, float)
-    finite = np.isfinite(lo) & np.isfinite(hi)  # continuous joints have no range
-    mid = np.where(finite, 0.5 * (np.where(finite, lo, 0) + np.where(finite, hi, 0)), 0.0)
-    q0 = np.where((lo <= 0) & (hi >= 0), 0.0, mid)
-    span = np.where(finite, 0.25 * np.where(finite, hi - lo, 0.0), 0.5)
-    amp = np.minimum(0.5, span)
-    amp = np.where(q0 + amp <= hi, amp, -amp)
-    return Scenario(amplitude=tuple(amp), initial=tuple(q0), name="step")
+__all__ = ["Scenario"]
 
 
 @dataclass(frozen=True)
@@ -101,10 +28,12 @@ class Scenario:
         Step of each joint at t = 0, rad, from rest at ``initial``.
     initial : tuple of float
         Initial joint angles, rad.
-    arm : ArmParams, ArmVariant or None
-        The arm in this scenario (None: the problem's arm; an
-        :class:`ArmVariant` of a URDF problem's arm), e.g. with a
-        payload or a 10 % heavier link.
+    arm : RigidArm, ArmParams or None
+        The arm in this scenario (None: the problem's arm), e.g. the
+        problem's arm :meth:`~controlarm.RigidArm.scaled` with a payload or
+        10 % heavier links; it must share the problem's arm's model
+        (:meth:`~controlarm.RigidArm.shares_model`). An ArmParams becomes
+        its planar arm (:func:`~controlarm.arm.as_arm`).
     weight : float
         Weight of this scenario's objective in a sum.
     name : str
@@ -112,7 +41,7 @@ class Scenario:
 
     amplitude: tuple[float, ...] = (1.0, 1.0, 1.0)
     initial: tuple[float, ...] = (0.0, 0.0, 0.0)
-    arm: ArmParams | ArmVariant | None = None
+    arm: RigidArm | ArmParams | None = None
     weight: float = 1.0
     name: str = "step"
 
@@ -134,3 +63,22 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r}: weight must be positive, got {self.weight}")
         object.__setattr__(self, "amplitude", amp)
         object.__setattr__(self, "initial", init)
+        if self.arm is not None:
+            object.__setattr__(self, "arm", as_arm(self.arm))
+
+    @classmethod
+    def default_for(cls, arm: RigidArm) -> Scenario:
+        """The step a problem on ``arm`` takes unless told otherwise (named ``"step"``).
+
+        Parameters
+        ----------
+        arm : RigidArm
+            Its :meth:`~controlarm.RigidArm.default_step`: unit steps from 0
+            for the planar arm, a step within the joint limits for a chain.
+
+        Returns
+        -------
+        Scenario
+        """
+        initial, amplitude = arm.default_step()
+        return cls(amplitude=amplitude, initial=initial, name="step")

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 from .._validation import did_you_mean
-from ..arm import ArmParams, UrdfArm
-from ._scenarios import ArmVariant, Scenario
+from ..arm import RigidArm
+from ._scenarios import Scenario
 
 __all__ = ["read_settings", "scenarios_from_tables"]
 
@@ -58,8 +59,14 @@ def read_settings(path: str | Path) -> dict[str, Any]:
     return settings
 
 
-def scenarios_from_tables(tables: Any, arm: ArmParams | UrdfArm) -> tuple[Scenario, ...]:
-    """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm."""
+def scenarios_from_tables(tables: Any, arm: RigidArm) -> tuple[Scenario, ...]:
+    """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm.
+
+    ``payload`` is the scenario arm's payload at the tip, kg; ``mass_scale``
+    multiplies every link's mass, and a chain's inertias with them (a
+    heavier body of the same shape; the planar arm's ``J`` stays, as its
+    point masses carry the mass).
+    """
     if not isinstance(tables, list) or not all(isinstance(s, dict) for s in tables):
         raise ValueError("config [[scenarios]] must be an array of tables")
     known = {f.name for f in fields(Scenario)} - {"arm"}
@@ -74,15 +81,20 @@ def scenarios_from_tables(tables: Any, arm: ArmParams | UrdfArm) -> tuple[Scenar
             )
         s.setdefault("name", f"scenario {k + 1}")
         own = arm
-        if isinstance(arm, UrdfArm):  # the URDF's masses and inertias scaled, a payload
-            if "payload" in s or "mass_scale" in s:
-                scale, payload = float(s.pop("mass_scale", 1.0)), float(s.pop("payload", 0.0))
-                own = ArmVariant.scaled(arm, scale, payload, s["name"])
-        else:
-            if "payload" in s:
-                own = own.replace(payload=s.pop("payload"))
-            if "mass_scale" in s:
-                scale = float(s.pop("mass_scale"))
-                own = own.replace(masses=[m * scale for m in own.masses])
-        built.append(Scenario(**s, arm=own if own is not arm and own != arm else None))
+        if "payload" in s or "mass_scale" in s:
+            payload = _number(k, "payload", s.pop("payload", arm.payload), 0.0, "non-negative")
+            scale = _number(k, "mass_scale", s.pop("mass_scale", 1.0), 0.0, "positive")
+            inertia = 1.0 if arm.kind == "planar" else scale
+            own = arm.scaled(mass=scale, inertia=inertia, payload=payload - arm.payload)
+        built.append(Scenario(**s, arm=own if own != arm else None))
     return tuple(built)
+
+
+def _number(k: int, key: str, value: Any, low: float, words: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if not (math.isfinite(x) and (x > low if words == "positive" else x >= low)):
+        raise ValueError(f"scenario {k + 1}: {key} must be a {words} number, got {value!r}")
+    return x

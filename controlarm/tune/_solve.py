@@ -287,13 +287,13 @@ class _Tuning:
                 else None
             )
         mt = None
-        if bound and isinstance(p.arm, ArmParams):  # the bound's model is the planar one
+        if bound and p.arm.kind == "planar":  # the bound's model is the planar one
             sc = p.scenarios[0]
             self.say("  minimum-time bound ...")
             qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
             lim = p.requirements.tau_limits(p.arm.n_links)
             with self._timed("minimum-time bound"):
-                mt = _bound_of(sc.arm or p.arm, sc.initial, qf, float(min(lim)))
+                mt = _bound_of((sc.arm or p.arm).arm_params, sc.initial, qf, float(min(lim)))
         failed = [c for c in best.checks if not c.holds]
         equilibria = verify_all_time(p, gains).equilibria
         status = "interrupted" if self.interrupted else best.run.status

@@ -26,7 +26,6 @@ import numpy as np
 
 from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import Gains
-from ..arm import UrdfArm
 from ..controllers import ControllerIOSystem, quintic
 from ..metrics import LinkMetrics, StepMetrics, step_metrics
 from ..simulation import SampledLoop, SimulationError, simulate, simulate_batch
@@ -40,7 +39,7 @@ from ._equilibrium import (
 from ._problem import TuningProblem
 from ._requirements import Requirements
 from ._result import RequirementCheck
-from ._scenarios import ArmVariant, Scenario, arm_system, arm_values
+from ._scenarios import Scenario
 
 if TYPE_CHECKING:
     import control as ct
@@ -78,7 +77,7 @@ def gain_params(ctrl: ControllerIOSystem, gains: Gains) -> dict[str, np.ndarray]
 def exact_loops(problem: TuningProblem):
     """The exact controller (placeholder gains) and one closed loop per scenario."""
     ctrl = problem.controller_for()
-    return ctrl, [closed_loop(arm_system(sc.arm or problem.arm), ctrl) for sc in problem.scenarios]
+    return ctrl, [closed_loop(sc.arm or problem.arm, ctrl) for sc in problem.scenarios]
 
 
 def _output_step(loop: ClosedLoop | SampledLoop, dt: float) -> float:
@@ -379,29 +378,6 @@ def _output_scale(req: Requirements, n: int, amplitude, labels) -> np.ndarray:
     )
 
 
-def _arm_params(base, rng, variation: float) -> Any:
-    """A random arm within ``+-variation`` of ``base``: the planar arm's masses, inertias
-    and lengths; a URDF arm's masses and inertias (its geometry is the file's), each link
-    by its own factor; a payload of up to ``variation`` times the last mass."""
-    n = base.n_links
-
-    def f():
-        return rng.uniform(1 - variation, 1 + variation, n)
-
-    if isinstance(base, UrdfArm):
-        th = base.theta_values()
-        m, inertia = th["m"] * f(), th["I"] * np.repeat(f(), 6)
-        payload = float(rng.uniform(0, variation * th["m"][-1]))
-        values = {"m": m, "I": inertia, "payload": th["payload"] + payload}
-        return ArmVariant.of(base, values)
-    return base.replace(
-        masses=np.array(base.masses) * f(),
-        inertias=np.array(base.inertias) * f(),
-        lengths=np.array(base.lengths) * f(),
-        payload=float(rng.uniform(0, variation * base.masses[-1])),
-    )
-
-
 def monte_carlo(
     problem: TuningProblem,
     gains: Gains,
@@ -412,8 +388,9 @@ def monte_carlo(
 ) -> dict[str, Any]:
     """Seeded random arms: the fraction on which every requirement still holds, for all time.
 
-    Masses, inertias and lengths are varied by ``+-variation``, a payload of
-    up to ``variation`` times the last mass added; the first scenario is
+    Masses, inertias and lengths (a chain's masses and inertias) are varied by
+    ``+-variation``, a payload of up to ``variation`` times the last mass
+    added (:meth:`~controlarm.RigidArm.perturbed`); the first scenario is
     checked on each as :func:`verify` checks it: the arm's equilibrium (here,
     in this process) must be locally exponentially stable with its error
     within the steady-state requirement, and the simulation (one batch over
@@ -455,8 +432,8 @@ def monte_carlo(
     params, rest = [], []
     guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(at_rest.nstates - n)]
     for _ in range(samples):
-        arm = _arm_params(base, rng, variation)
-        pk = arm_values(arm) | gain_params(ctrl, gains)
+        arm = base.perturbed(rng, variation).theta_values()  # the draw in the one loop
+        pk = {f"arm.{k}": v for k, v in arm.items()} | gain_params(ctrl, gains)
         params.append(pk)
         pv = at_rest.param_vector(pk)
         x_eq, eig = at_rest.find(u, pv, [guess])

@@ -11,7 +11,6 @@ import controlarm
 from controlarm.arm import sample_urdf
 from controlarm.tune import Requirements, Scenario, TuningProblem, tune
 from controlarm.tune.__main__ import main
-from controlarm.tune._scenarios import ArmVariant
 from controlarm.tune._verify import verify_all_time
 
 from ._small import BOUNDS, FAST, ONE
@@ -69,8 +68,9 @@ def test_for_urdf_takes_the_files_limits():
     assert np.all(np.abs(sc.amplitude) > 0)
     assert p.baseline_gains() == {}  # Table 3 is the paper's planar arm's
     robust = p.robust(0.1)
-    assert [type(s.arm) for s in robust.scenarios[1:]] == [ArmVariant, ArmVariant]
-    heavy = dict(robust.scenarios[1].arm.values)
+    assert [type(s.arm) for s in robust.scenarios[1:]] == [controlarm.UrdfArm] * 2
+    assert all(arm6.shares_model(s.arm) for s in robust.scenarios[1:])
+    heavy = robust.scenarios[1].arm.theta_values()
     assert_allclose(heavy["m"], 1.1 * arm6.theta_values()["m"])
     with pytest.raises(ValueError, match="3 entries for 6 joints"):
         TuningProblem.for_urdf(arm6, requirements=Requirements(tau_max=(1.0, 2.0, 3.0)))
