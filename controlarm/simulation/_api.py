@@ -110,6 +110,7 @@ def simulate(
     Y = np.empty((1, block.noutputs, N))
     X = np.empty((1, block.nstates, N))
     run_stack(runner, stack, Y, X)
+    del stack, segments  # twice the inputs' size: freed before the response copies the signals
     name = getattr(sys, "name", block.name)
     return ct.TimeResponseData(
         T,

@@ -60,7 +60,10 @@ class Runner:
     Attributes
     ----------
     block, T, method, codegen, constant, stack
-        What the runner was built for.
+        What the runner was built for (``T`` read-only).
+    grid : bytes
+        The bytes of ``T``, which ``T`` reads: the one copy of the grid that
+        the runner, its key in :data:`RUNNERS` and the integrator's cache share.
     XT : ndarray (N, stack * nstates)
         The states of the last call, time-major.
     """
@@ -78,7 +81,8 @@ class Runner:
         nx, nu, npar = block.nstates, block.ninputs, block.nparams
         self.block, self.method, self.codegen = block, method, codegen
         self.constant, self.stack = constant, K
-        self.T = np.array(T, dtype=float)
+        self.grid = np.ascontiguousarray(T, dtype=float).tobytes()
+        self.T = np.frombuffer(self.grid)
         self.XT = np.zeros((N, K * nx))  # the states, time-major
         self.YT = np.zeros((N, K * block.noutputs))  # the outputs, time-major
         self.UT = np.zeros((N, K * nu))
@@ -98,7 +102,7 @@ class Runner:
             self._integrate.arg("h", np.diff(self.T))
             self._integrate.arg("p", self._P)
         elif nx:
-            F = cvodes_integrator(block, self.T.tobytes(), method, codegen, constant, K)
+            F = cvodes_integrator(block, self.grid, method, codegen, constant, K)
             self._integrate = BoundFunction(F)
             if constant:  # p = [a, b of each; parameters of each]
                 pfull = np.zeros(K * (2 * nu + npar))
@@ -126,11 +130,7 @@ class Runner:
     def nbytes(self) -> int:
         """Memory held by the runner's buffers."""
         return (
-            self.XT.nbytes
-            + self.YT.nbytes
-            + self.UT.nbytes
-            + 2 * self.T.nbytes
-            + self._outputs.nbytes
+            self.XT.nbytes + self.YT.nbytes + self.UT.nbytes + self.T.nbytes + self._outputs.nbytes
         )
 
     def __call__(
@@ -176,9 +176,14 @@ class ChunkedOutputs:
     the tail as the last rows of the grid by the smallest map that covers it
     (overlapping the previous chunk, whose rows it computes again to the same
     values); a grid shorter than the smallest map goes through scratch
-    arrays. Every call is bound once, when the runner is built. The compiled
-    functions do not depend on the grid's length, so a new grid compiles
-    nothing and no library of its size is kept.
+    arrays. The compiled functions do not depend on the grid's length, so a
+    new grid compiles nothing and no library of its size is kept.
+
+    Each map size used has one bound call, whose work buffer (CasADi's
+    ``sz_w``, proportional to the map's size) serves all its chunks: the
+    chunks of a long grid rebind its rows in turn rather than each holding a
+    buffer of its own, so the runner's memory beyond its arrays does not
+    grow with the grid.
     """
 
     def __init__(self, maps, T, XT, UT, p, YT):
@@ -187,30 +192,43 @@ class ChunkedOutputs:
         chunk = max(maps)
         full = N // chunk
         tail = N - full * chunk
-        self._calls: list[BoundFunction] = []
+        self._calls: dict[int, BoundFunction] = {}  # one per map size used
+        self._rows: dict[int, slice] = {}  # the rows each is bound to
+        self._chunks: list[tuple[int, slice]] = []  # (map size, rows), in order
         self._scratch: list[np.ndarray] = []
         for k in range(full):
-            self._calls.append(self._bind(maps[chunk], slice(k * chunk, (k + 1) * chunk), p))
+            self._call(maps, chunk, p)
+            self._chunks.append((chunk, slice(k * chunk, (k + 1) * chunk)))
         if tail:
             size = min(n for n in chunk_sizes() if n >= tail and n in maps)
             if size <= N:
-                self._calls.append(self._bind(maps[size], slice(N - size, N), p))
+                self._call(maps, size, p)
+                self._chunks.append((size, slice(N - size, N)))
             else:  # a grid shorter than the smallest map
                 self._scratch = [np.zeros((size, *a.shape[1:])) for a in (T, XT, UT, YT)]
-                f = BoundFunction(maps[size])
+                f = self._call(maps, size, p)
                 for i, a in enumerate(self._scratch[:3]):
                     f.arg(i, a)
-                f.arg(3, p)
                 f.res(0, self._scratch[3])
                 self._tail = f
+        for size, rows in self._chunks:  # a size used once is never bound again
+            self._bind(size, rows)
 
-    def _bind(self, fn, rows: slice, p: np.ndarray) -> BoundFunction:
-        f = BoundFunction(fn)
-        f.arg(0, self.T[rows])
-        f.arg(1, self.XT[rows])
-        f.arg(2, self.UT[rows])
-        f.arg(3, p)
-        f.res(0, self.YT[rows])
+    def _call(self, maps, size: int, p: np.ndarray) -> BoundFunction:
+        if size not in self._calls:
+            f = BoundFunction(maps[size])
+            f.arg(3, p)
+            self._calls[size] = f
+        return self._calls[size]
+
+    def _bind(self, size: int, rows: slice) -> BoundFunction:
+        f = self._calls[size]
+        if self._rows.get(size) != rows:
+            f.arg(0, self.T[rows])
+            f.arg(1, self.XT[rows])
+            f.arg(2, self.UT[rows])
+            f.res(0, self.YT[rows])
+            self._rows[size] = rows
         return f
 
     @property
@@ -219,8 +237,8 @@ class ChunkedOutputs:
 
     def eval(self) -> None:
         """Fill ``YT`` from ``T``, ``XT``, ``UT`` and ``p``."""
-        for f in self._calls:
-            f.eval()
+        for size, rows in self._chunks:
+            self._bind(size, rows).eval()
         if self._scratch:
             n = self.T.size
             t, x, u, y = self._scratch
@@ -264,6 +282,7 @@ class RunnerPool:
                 return runner
         runner = Runner(block, T, method, codegen, constant, stack)
         if runner.nbytes <= self.max_bytes:
+            key = (*key[:2], runner.grid, *key[3:])  # the runner's copy of the grid, not a second
             with self._lock:
                 self._runners[key] = runner
                 while sum(r.nbytes for r in self._runners.values()) > self.max_bytes:
