@@ -128,11 +128,14 @@ class PlanarArm(RigidArm):
         super().__init__(model, values, _arm_block(model, params, name))
 
     def _adopt(self, values: Mapping[str, np.ndarray]) -> None:
+        def per_link(key: str) -> tuple[float, ...]:
+            return tuple(float(v) for v in values[key])
+
         self.arm_params = ArmParams(
-            masses=values["m"],
-            lengths=values["L"],
-            inertias=values["J"],
-            friction=values["b"],
+            masses=per_link("m"),
+            lengths=per_link("L"),
+            inertias=per_link("J"),
+            friction=per_link("b"),
             payload=float(values["payload"][0]),
             gravity=float(values["g"][0]),
         )
