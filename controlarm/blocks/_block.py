@@ -17,6 +17,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._typing import ArrayLike
 from .._validation import reject_unknown
 
 __all__ = ["ParamSpec", "SymbolicBlock", "function_name"]
@@ -123,7 +124,7 @@ class SymbolicBlock:
         x: ca.SX,
         u: ca.SX,
         p: Mapping[str, ca.SX],
-        defaults: Mapping[str, Sequence[float]],
+        defaults: Mapping[str, ArrayLike],
         xdot: ca.SX,
         y: ca.SX,
         inputs: Sequence[str],

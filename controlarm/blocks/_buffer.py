@@ -35,12 +35,13 @@ class BoundFunction:
     def arg(self, i: int | str, array: np.ndarray) -> None:
         i = self.fn.index_in(i) if isinstance(i, str) else i
         self._check("input", i, array, self.fn.nnz_in(i))
-        self._buf.set_arg(i, memoryview(array.reshape(-1)))
+        # casadi's stub adds the C++ size argument, which the binding takes from the buffer
+        self._buf.set_arg(i, array.reshape(-1).data)  # type: ignore[call-arg]  # stub: extra size
 
     def res(self, i: int | str, array: np.ndarray) -> None:
         i = self.fn.index_out(i) if isinstance(i, str) else i
         self._check("result", i, array, self.fn.nnz_out(i))
-        self._buf.set_res(i, memoryview(array.reshape(-1)))
+        self._buf.set_res(i, array.reshape(-1).data)  # type: ignore[call-arg]  # stub: extra size
 
     def _check(self, kind: str, i: int, array: np.ndarray, nnz: int) -> None:
         if array.size != nnz or not array.flags.c_contiguous or array.dtype != np.float64:
