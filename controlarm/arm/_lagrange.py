@@ -45,7 +45,7 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
     """Joint-end positions (x, y) and absolute angles of each link."""
     n = q.numel()
     xs, ys, absang = [], [], []
-    x = y = phi = 0
+    x = y = phi = ca.SX(0)
     for i in range(n):
         phi = phi + q[i]
         x = x + L[i] * ca.cos(phi)
@@ -84,9 +84,7 @@ def lagrange_model(n: int) -> ArmModel:
     # velocities of the point masses: d/dt position = (d position / dq) qd
     vx = ca.jtimes(x, q, qd)
     vy = ca.jtimes(y, q, qd)
-    kinetic = 0
-    potential = 0
-    omega = 0
+    kinetic = potential = omega = ca.SX(0)
     for i in range(n):
         omega = omega + qd[i]
         kinetic = kinetic + 0.5 * masses[i] * (vx[i] ** 2 + vy[i] ** 2) + 0.5 * J[i] * omega**2
@@ -97,7 +95,7 @@ def lagrange_model(n: int) -> ArmModel:
     C = ca.SX(n, n)
     for k in range(n):
         for j in range(n):
-            c = 0
+            c = ca.SX(0)
             for i in range(n):
                 c = c + 0.5 * (dM[j][k, i] + dM[i][k, j] - dM[j][i, k]) * qd[i]
             C[k, j] = c

@@ -17,28 +17,28 @@ def solve_spd(M: ca.SX, b: ca.SX) -> ca.SX:
     Jacobian, which CVODES needs compiled) grows much faster with ``n``.
     """
     n = M.size1()
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
+    L: list[list[ca.SX]] = [[] for _ in range(n)]  # row i holds L[i][j], j < i, in order of j
+    D: list[ca.SX] = []
     for j in range(n):
         d = M[j, j]
         for k in range(j):
             d = d - L[j][k] ** 2 * D[k]
-        D[j] = d
+        D.append(d)
         for i in range(j + 1, n):
             v = M[i, j]
             for k in range(j):
                 v = v - L[i][k] * L[j][k] * D[k]
-            L[i][j] = v / d
-    z = [None] * n  # L z = b
+            L[i].append(v / d)
+    z: list[ca.SX] = []  # L z = b
     for i in range(n):
         v = b[i]
         for k in range(i):
             v = v - L[i][k] * z[k]
-        z[i] = v
-    x = [None] * n  # D L^T x = z
+        z.append(v)
+    x: dict[int, ca.SX] = {}  # D L^T x = z, from the last entry up
     for i in reversed(range(n)):
         v = z[i] / D[i]
         for k in range(i + 1, n):
             v = v - L[k][i] * x[k]
         x[i] = v
-    return ca.vertcat(*x)
+    return ca.vertcat(*(x[i] for i in range(n)))

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import KW_ONLY, dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +25,8 @@ Overrides through ``params=`` are held to the same bounds (``g`` is any finite v
 """
 
 
-def _per_link(name: str, value: Sequence[float], *, positive: bool) -> tuple[float, ...]:
+def _per_link(name: str, value: Any, *, positive: bool) -> tuple[float, ...]:
+    # value is the user's input, anything: what is not a sequence of numbers is reported
     if isinstance(value, str | bytes):
         # a string iterates over its characters: "111" would be three 1.0 masses
         raise ValueError(f"{name} must be a sequence of numbers, one per link, got {value!r}")
@@ -104,10 +105,10 @@ class ArmParams:
             raise ValueError("lengths must have at least one entry (one per link), got none")
         masses = _per_link("masses", self.masses, positive=True)
         inertias = _per_link("inertias", self.inertias, positive=False)
-        friction = self.friction
-        if np.ndim(friction) == 0:
-            friction = (friction,) * n
-        friction = _per_link("friction", friction, positive=False)
+        given = self.friction  # a scalar applies to every joint
+        friction = _per_link(
+            "friction", (given,) * n if np.ndim(given) == 0 else given, positive=False
+        )
         for label, seq in (("masses", masses), ("inertias", inertias), ("friction", friction)):
             if len(seq) != n:
                 raise ValueError(
@@ -157,8 +158,9 @@ class ArmParams:
             if key not in known:
                 raise ValueError(f"unknown ArmParams field {key!r}{did_you_mean(key, known)}")
         values = {name: getattr(self, name) for name in known}
-        if "friction" not in changes and len(set(self.friction)) == 1:
-            values["friction"] = self.friction[0]  # uniform friction follows the link count
+        friction = self.friction  # a tuple once validated (the field also takes a scalar)
+        if "friction" not in changes and isinstance(friction, tuple) and len(set(friction)) == 1:
+            values["friction"] = friction[0]  # uniform friction follows the link count
         values.update(changes)
         return ArmParams(**values)
 

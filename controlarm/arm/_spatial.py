@@ -50,7 +50,7 @@ def skew(a: ca.SX) -> ca.SX:
     )
 
 
-def cross(a: ca.SX, b: ca.SX) -> ca.SX:
+def cross(a: ca.SX, b: ca.SX | ca.DM) -> ca.SX:
     """``a x b`` for 3-vectors, written out (no zero-filled matrix)."""
     return ca.vertcat(
         a[1] * b[2] - a[2] * b[1],
@@ -70,7 +70,7 @@ def axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
     return c * ca.DM.eye(3) + s * ca.DM(np.array(skew_np(axis))) + (1 - c) * (a @ a.T)
 
 
-def skew_np(a: Sequence[float]) -> np.ndarray:
+def skew_np(a: Sequence[float] | np.ndarray) -> np.ndarray:
     """``[a]x`` as a numpy array."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -98,13 +98,15 @@ class Joint:
     def transform(self, q: ca.SX) -> tuple[ca.SX, ca.SX]:
         """``(E, r)`` from the parent body frame to this joint's body frame."""
         Ro = ca.DM(self.rotation)
+        R: ca.SX | ca.DM
+        r: ca.SX | ca.DM
         if self.kind == "revolute":
             R = Ro @ axis_rotation(self.axis, q)
             r = ca.DM(self.translation)
         else:
             R = Ro
             r = ca.DM(self.translation) + Ro @ ca.DM(self.axis) * q
-        return R.T, r
+        return ca.SX(R.T), ca.SX(r)  # as CasADi converts a DM met by SX: same expressions
 
     def motion_subspace(self) -> ca.DM:
         """``S``: the body's spatial velocity per unit joint rate, (6,)."""
@@ -136,7 +138,7 @@ class Body:
         return self.m, self.m * c, Io
 
 
-def _mul_inertia(inertia: tuple[ca.SX, ca.SX, ca.SX], v: ca.SX) -> ca.SX:
+def _mul_inertia(inertia: Inertia, v: ca.SX | ca.DM) -> ca.SX:
     """Spatial inertia times motion vector: ``(Io w + h x v, m v - h x w)``."""
     m, h, Io = inertia
     w, lin = v[:3], v[3:]
@@ -168,9 +170,7 @@ def _crf(v: ca.SX, f: ca.SX) -> ca.SX:
     return ca.vertcat(cross(w, f[:3]) + cross(lin, f[3:]), cross(w, f[3:]))
 
 
-def _transform_inertia(
-    X: tuple[ca.SX, ca.SX], inertia: tuple[ca.SX, ca.SX, ca.SX]
-) -> tuple[ca.SX, ca.SX, ca.SX]:
+def _transform_inertia(X: tuple[ca.SX, ca.SX], inertia: Inertia) -> Inertia:
     """``X^T I X``: a child's inertia expressed in the parent frame.
 
     With ``E`` taking parent to child coordinates and ``r`` the child origin in
@@ -184,11 +184,13 @@ def _transform_inertia(
     return m, hp, Iop
 
 
-def _add(a: tuple[ca.SX, ...], b: tuple[ca.SX, ...]) -> tuple[ca.SX, ...]:
-    return tuple(x + y for x, y in zip(a, b, strict=True))
+def add_inertia(a: Inertia, b: Inertia) -> Inertia:
+    """The spatial inertia of two bodies rigidly joined, both in the same frame."""
+    (ma, ha, Ia), (mb, hb, Ib) = a, b
+    return ma + mb, ha + hb, Ia + Ib
 
 
-def point_mass(m: ca.SX, p: ca.SX) -> Inertia:
+def point_mass(m: ca.SX, p: ca.SX | ca.DM) -> Inertia:
     """Spatial inertia of a point mass ``m`` at ``p``."""
     p = ca.SX(p)
     return m, m * p, m * (ca.dot(p, p) * ca.SX.eye(3) - p @ p.T)
@@ -221,12 +223,12 @@ def rnea(
         f = _mul_inertia(inertia, a) + _crf(v, _mul_inertia(inertia, v))
         Xs.append(X)
         fs.append(f)
-    tau = [None] * n
+    tau: dict[int, ca.SX] = {}  # from the tip back
     for i in range(n - 1, -1, -1):
         tau[i] = ca.dot(joints[i].motion_subspace(), fs[i])
         if i > 0:
             fs[i - 1] = fs[i - 1] + _force_back(Xs[i], fs[i])
-    return ca.vertcat(*tau)
+    return ca.vertcat(*(tau[i] for i in range(n)))
 
 
 def crba(joints: Sequence[Joint], inertias: Sequence[Inertia], q: ca.SX) -> ca.SX:
@@ -235,7 +237,7 @@ def crba(joints: Sequence[Joint], inertias: Sequence[Inertia], q: ca.SX) -> ca.S
     Xs = [joint.transform(q[i]) for i, joint in enumerate(joints)]
     Ic = list(inertias)
     for i in range(n - 1, 0, -1):
-        Ic[i - 1] = _add(Ic[i - 1], _transform_inertia(Xs[i], Ic[i]))
+        Ic[i - 1] = add_inertia(Ic[i - 1], _transform_inertia(Xs[i], Ic[i]))
     M = ca.SX(n, n)
     for i in range(n):
         F = _mul_inertia(Ic[i], joints[i].motion_subspace())

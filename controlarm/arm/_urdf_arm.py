@@ -28,7 +28,7 @@ from ..blocks import SymbolicBlock
 from ._chain import SerialChain
 from ._model import ArmModel, finish_model
 from ._rigid import RigidArm
-from ._spatial import Body, crba, forward_kinematics, point_mass, rnea
+from ._spatial import Body, Inertia, add_inertia, crba, forward_kinematics, point_mass, rnea
 from ._system import arm_block
 from ._urdf import UrdfError, read_urdf
 
@@ -80,9 +80,7 @@ def theta_symbols(n: int) -> dict[str, ca.SX]:
     }
 
 
-def theta_values(
-    chain: SerialChain, gravity: Sequence[float], payload: float
-) -> dict[str, np.ndarray]:
+def theta_values(chain: SerialChain, gravity: ArrayLike, payload: float) -> dict[str, np.ndarray]:
     """The chain's numbers keyed as :func:`theta_symbols`."""
     return {
         "m": np.array([b.mass for b in chain.bodies]),
@@ -94,7 +92,7 @@ def theta_values(
     }
 
 
-def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list:
+def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list[Inertia]:
     n = chain.n
     out = []
     for i in range(n):
@@ -106,7 +104,7 @@ def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list:
         )
         out.append(Body(theta["m"][i], theta["c"][3 * i : 3 * i + 3], Ic).spatial())
     tip = ca.DM(chain.tip_offset[:3, 3])
-    out[-1] = tuple(a + b for a, b in zip(out[-1], point_mass(theta["payload"], tip), strict=True))
+    out[-1] = add_inertia(out[-1], point_mass(theta["payload"], tip))
     return out
 
 
@@ -117,7 +115,7 @@ def _christoffel(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     C = ca.SX(n, n)
     for k in range(n):
         for j in range(n):
-            c = 0
+            c = ca.SX(0)
             for i in range(n):
                 c = c + 0.5 * (J[k + n * j, i] + J[k + n * i, j] - J[i + n * j, k]) * qd[i]
             C[k, j] = c
@@ -242,7 +240,7 @@ class UrdfArm(RigidArm):
     scalable = ("mass", "inertia")
     _factor_keys = MappingProxyType({"mass": "m", "inertia": "I"})
 
-    def __init__(self, chain: SerialChain, gravity: Sequence[float], payload: float, name: str):
+    def __init__(self, chain: SerialChain, gravity: ArrayLike, payload: float, name: str):
         self.chain = chain
         model, self._tip_pose = urdf_model(chain)
         self.joint_names = chain.joint_names
