@@ -16,7 +16,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ._membership import INPUT_MF_TYPES, MF_SPECS, SUGENO_MF_TYPES
+from ._mf_formulas import INPUT_MF_TYPES, MF_SPECS, SUGENO_MF_TYPES
 
 __all__ = [
     "AGG_METHODS",
