@@ -628,31 +628,31 @@ def test_plan_cache_leaves_the_fis_untouched_and_dies_with_it():
     import weakref
     from dataclasses import fields
 
-    from controlarm.fuzzy import _inference
+    from controlarm.fuzzy import _engine
 
     fis = fz.paper_fis()
     assert fis is not PAPER
     assert fis == PAPER
     fz.evalfis_scalar(fis, (0.1, 0.1))
-    plan = _inference._plan_of(fis)
+    plan = _engine._plan_of(fis)
     # the plan is cached (the same object on every call), not rebuilt
-    assert _inference._plan_of(fis) is plan
+    assert _engine._plan_of(fis) is plan
     fz.evalfis(fis, [0.2, 0.3])
     fz.evalfis_casadi(fis, [0.2, 0.3])
-    assert _inference._plan_of(fis) is plan
+    assert _engine._plan_of(fis) is plan
     # nothing was written onto the frozen FIS
     assert set(vars(fis)) == {f.name for f in fields(FIS)}
     # an equal FIS built separately has its own, equal plan
-    assert _inference._plan_of(PAPER) is not plan
-    assert _inference._plan_of(PAPER) == plan
+    assert _engine._plan_of(PAPER) is not plan
+    assert _engine._plan_of(PAPER) == plan
     # the cache does not keep a dropped FIS (or its entry) alive
     ref = weakref.ref(fis)
     key = id(fis)
-    assert key in _inference._PLANS
+    assert key in _engine._PLANS
     del fis, plan
     gc.collect()
     assert ref() is None
-    assert key not in _inference._PLANS
+    assert key not in _engine._PLANS
     with pytest.raises(TypeError, match=r"expected a controlarm\.fuzzy\.FIS, got dict"):
         fz.evalfis({}, [0.0, 0.0])
 
