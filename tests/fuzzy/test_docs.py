@@ -15,9 +15,12 @@ import controlarm.fuzzy as fz
 
 MODULES = [
     "controlarm.fuzzy",
+    "controlarm.fuzzy._engine",
     "controlarm.fuzzy._fisfile",
+    "controlarm.fuzzy._fiswriter",
     "controlarm.fuzzy._inference",
     "controlarm.fuzzy._membership",
+    "controlarm.fuzzy._mf_formulas",
     "controlarm.fuzzy._model",
     "controlarm.fuzzy._paper",
     "controlarm.fuzzy._plot",
