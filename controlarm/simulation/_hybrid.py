@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Mapping, Sequence
-from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -41,7 +40,7 @@ from ..blocks import SymbolicBlock, compile_system
 from ..blocks._block import function_name
 from ..blocks._codegen import compile_function
 from ..controllers._discrete import DiscreteController
-from ._inputs import as_grid, as_inputs, as_state
+from ._inputs import SignalShape, as_grid, as_inputs, as_state
 from ._methods import CVODES, RK4, Method, method_options
 from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import SimulationError
@@ -139,9 +138,9 @@ class SampledLoop:
             f"{self.controller.name} (dt = {self.dt} s)>"
         )
 
-    def _shape(self) -> SimpleNamespace:
+    def _shape(self) -> SignalShape:
         """What the input and state checks read (labels and sizes)."""
-        return SimpleNamespace(
+        return SignalShape(
             inputs=tuple(self.input_labels),
             ninputs=self.ninputs,
             states=tuple(self.state_labels),
@@ -216,11 +215,11 @@ def arm_interval(
         h = dt / options.substeps
         xk = x
         for j in range(options.substeps):
-            t = j * h
-            k1 = arm.rhs(t, xk, tau, p)
-            k2 = arm.rhs(t + h / 2, xk + h / 2 * k1, tau, p)
-            k3 = arm.rhs(t + h / 2, xk + h / 2 * k2, tau, p)
-            k4 = arm.rhs(t + h, xk + h * k3, tau, p)
+            tj = j * h
+            k1 = arm.rhs(tj, xk, tau, p)
+            k2 = arm.rhs(tj + h / 2, xk + h / 2 * k1, tau, p)
+            k3 = arm.rhs(tj + h / 2, xk + h / 2 * k2, tau, p)
+            k4 = arm.rhs(tj + h, xk + h * k3, tau, p)
             xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         fn = ca.Function(
             function_name(arm.name, f"held_rk4x{options.substeps}"),
@@ -249,7 +248,7 @@ def arm_interval(
     # feedback gains act at the instants only), and every interval is a fresh start.
     # Adams with functional iteration needs no Jacobian and no linear solve, and
     # reaches the tolerance in fewer steps than BDF from a restart.
-    opts = {
+    opts: dict[str, Any] = {
         "linear_multistep_method": "adams",
         "nonlinear_solver_iteration": "functional",
         "reltol": options.rtol,
@@ -442,11 +441,11 @@ def simulate_sampled_batch(
                 raise
             reasons[b] = str(exc)
             continue
-        if keep:
+        if Y is not None:  # kept, not summarised
             Y[b] = Yb[:, idx]
             if X is not None:
                 X[b] = Xb[:, idx]
-        else:
+        elif summary is not None:
             resp = ct.TimeResponseData(
                 T,
                 Yb[:, idx],

@@ -4,13 +4,33 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from ..blocks import SymbolicBlock
+__all__ = ["SignalShape", "Signals", "as_grid", "as_inputs", "as_state", "input_segments"]
 
-__all__ = ["as_grid", "as_inputs", "as_state", "input_segments"]
+
+class Signals(Protocol):
+    """What the input and state checks read: labels and sizes (a :class:`SymbolicBlock`)."""
+
+    @property
+    def inputs(self) -> Sequence[str]: ...
+    @property
+    def ninputs(self) -> int: ...
+    @property
+    def states(self) -> Sequence[str]: ...
+    @property
+    def nstates(self) -> int: ...
+
+
+class SignalShape(NamedTuple):
+    """The :class:`Signals` of a system that is not one block (a sampled loop)."""
+
+    inputs: tuple[str, ...]
+    ninputs: int
+    states: tuple[str, ...]
+    nstates: int
 
 
 def as_grid(timepts: Any) -> np.ndarray:
@@ -28,7 +48,7 @@ def as_grid(timepts: Any) -> np.ndarray:
     return T
 
 
-def as_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
+def as_inputs(inputs: Any, block: Signals, N: int) -> np.ndarray:
     """Inputs as an array (ninputs, N): a scalar or a vector is held over the grid.
 
     Raises ``ValueError`` for a wrong shape or a NaN or infinite entry (named
@@ -38,7 +58,7 @@ def as_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
     return _finite_inputs(_shaped_inputs(inputs, block, N), block)
 
 
-def _finite_inputs(U: np.ndarray, block: SymbolicBlock) -> np.ndarray:
+def _finite_inputs(U: np.ndarray, block: Signals) -> np.ndarray:
     # a sum is cheaper than isfinite over the grid; only a non-finite sum is looked at closely
     if U.size and not math.isfinite(U.sum()) and not np.all(np.isfinite(U)):
         i, k = (int(v[0]) for v in np.nonzero(~np.isfinite(U)))
@@ -49,7 +69,7 @@ def _finite_inputs(U: np.ndarray, block: SymbolicBlock) -> np.ndarray:
     return U
 
 
-def _shaped_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
+def _shaped_inputs(inputs: Any, block: Signals, N: int) -> np.ndarray:
     nu = block.ninputs
     U = np.asarray(inputs, dtype=float)
     if U.ndim == 0:
@@ -67,7 +87,7 @@ def _shaped_inputs(inputs: Any, block: SymbolicBlock, N: int) -> np.ndarray:
     )
 
 
-def as_state(initial_state: Any, block: SymbolicBlock) -> np.ndarray:
+def as_state(initial_state: Any, block: Signals) -> np.ndarray:
     """The initial state as a vector: a scalar for all, a vector, or per-subsystem vectors."""
     nx = block.nstates
     if (

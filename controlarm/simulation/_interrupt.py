@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import signal
 import threading
+from collections.abc import Callable
+from types import FrameType, TracebackType
+from typing import Any, Literal
 
 __all__ = ["Interrupt", "interruptible"]
 
@@ -39,7 +42,7 @@ class interruptible:  # noqa: N801 (used as a context manager, like contextlib's
 
     def __init__(self) -> None:
         self.state = Interrupt()
-        self._previous = None
+        self._previous: Callable[[int, FrameType | None], Any] | None = None
 
     def __enter__(self) -> Interrupt:
         if threading.current_thread() is threading.main_thread():
@@ -48,14 +51,19 @@ class interruptible:  # noqa: N801 (used as a context manager, like contextlib's
                 self._previous = previous
                 state = self.state
 
-                def handler(signum, frame):
+                def handler(signum: int, frame: FrameType | None) -> None:
                     state.hit = True
                     previous(signum, frame)
 
                 signal.signal(signal.SIGINT, handler)
         return self.state
 
-    def __exit__(self, kind, exc, tb) -> bool:
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> Literal[False]:
         if self._previous is None:
             return False
         signal.signal(signal.SIGINT, self._previous)

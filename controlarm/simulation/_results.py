@@ -9,7 +9,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from ._inputs import as_inputs, as_state
+from ._inputs import Signals, as_inputs, as_state
 
 __all__ = ["ERRORS", "BatchResponse", "batch_arguments"]
 
@@ -100,7 +100,7 @@ def _batch_size(*sizes: int | None) -> int:
 
 
 def batch_arguments(
-    shape: Any,
+    shape: Signals,
     N: int,
     inputs: Any,
     initial_state: Any,

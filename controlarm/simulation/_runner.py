@@ -385,7 +385,7 @@ def run_stack(
             if isinstance(runner.method, RK4):  # no solver failure to locate: CasADi's message
                 msg = f"integration of {runner.block.name!r} failed: {failed}"
             else:
-                msg = _cvodes_failure(runner, stack, failed)
+                msg = _cvodes_failure(runner, runner.method, stack, failed)
             raise SimulationError(msg + stack.labels[0]) from None
         check_finite(runner.XT.T, runner.T, runner.block.states, "state" + stack.labels[0])
         check_finite(Y[0], runner.T, runner.block.outputs, "output" + stack.labels[0])
@@ -423,7 +423,7 @@ def check_finite(X: np.ndarray, T: np.ndarray, labels: Sequence[str], kind: str)
         )
 
 
-def _cvodes_failure(runner: Runner, stack: Stack, exc: Exception) -> str:
+def _cvodes_failure(runner: Runner, method: CVODES, stack: Stack, exc: Exception) -> str:
     """Locate a CVODES failure of a single simulation to one interval of the grid by bisection."""
     flag = re.search(r"(CV_[A-Z_]+)", str(exc))
     reason = flag.group(1) if flag else "integrator error"
@@ -431,7 +431,6 @@ def _cvodes_failure(runner: Runner, stack: Stack, exc: Exception) -> str:
     ab = stack.segments[0][1]
     good, bad = 1, T.size  # T[:good] integrates, T[:bad] fails
     last = X0
-    method = runner.method
     # failing runs spend all their steps: bisect with fewer
     short = CVODES(method.rtol, method.atol, min(method.max_steps, 2000))
     while bad - good > 1:
