@@ -16,6 +16,7 @@ from __future__ import annotations
 import io
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -138,23 +139,21 @@ def _locked_transform(joint: Any) -> np.ndarray:
     return T @ J
 
 
-def read_urdf(
-    source: Any, *, base_link: str | None = None, tip_link: str | None = None
-) -> SerialChain:
-    """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF.
+@dataclass(frozen=True)
+class _Tree:
+    """The URDF's links as a tree: each link's parent joint and child joints."""
 
-    Raises
-    ------
-    UrdfError
-        On text that is not XML, an unknown or unsupported joint type, a loop
-        or a link with two parents, a branch into two moving sub-chains
-        without ``tip_link``, a moving body without mass, a negative mass or
-        an inertia tensor that is not positive definite (an all-zero tensor
-        with a positive mass is a point mass and accepted); the message names
-        the link or joint.
-    """
-    data, label = _xml_bytes(source)
-    robot = _parse(data, label)
+    links: dict[str, Any]
+    parent_of: dict[str, Any]
+    children: dict[str, list[Any]]
+    roots: list[str]
+
+    def moving_below(self, link: str) -> bool:
+        return any(j.type != "fixed" or self.moving_below(j.child) for j in self.children[link])
+
+
+def _tree(robot: Any) -> _Tree:
+    """The tree of ``robot``'s links, refusing undefined links, two parents and loops."""
     links = {link.name: link for link in robot.links}
     parent_of: dict[str, Any] = {}
     children: dict[str, list[Any]] = {name: [] for name in links}
@@ -181,55 +180,99 @@ def read_urdf(
     if unreached:
         loop = sorted(parent_of[name].name for name in unreached if name in parent_of)
         raise UrdfError(f"the joints {loop} form a loop (links {unreached} have no root)")
-    if base_link is None:
-        if len(roots) != 1:
-            raise UrdfError(f"the URDF has {len(roots)} root links {roots}; give base_link=")
-        base_link = roots[0]
-    for role, name in (("base_link", base_link), ("tip_link", tip_link)):
-        if name is not None and name not in links:
-            raise UrdfError(f"{role} {name!r} is not a link of the URDF")
+    return _Tree(links, parent_of, children, roots)
 
-    def moving_below(link: str) -> bool:
-        return any(j.type != "fixed" or moving_below(j.child) for j in children[link])
 
-    # the path of joints from the base to the tip
+def _path(tree: _Tree, base_link: str, tip_link: str | None) -> tuple[list[Any], str]:
+    """The joints from ``base_link`` to the tip, and the tip link.
+
+    Without ``tip_link`` the chain is followed down while it does not branch
+    into two moving sub-chains (which is refused) and ends where several fixed
+    frames hang off a link, or at a leaf.
+    """
     path: list[Any] = []
     if tip_link is not None:
         link = tip_link
         while link != base_link:
-            if link not in parent_of:
+            if link not in tree.parent_of:
                 raise UrdfError(f"tip_link {tip_link!r} is not below base_link {base_link!r}")
-            path.append(parent_of[link])
-            link = parent_of[link].parent
+            path.append(tree.parent_of[link])
+            link = tree.parent_of[link].parent
         path.reverse()
-    else:
-        link = base_link
-        while children[link]:
-            moving = [j for j in children[link] if j.type != "fixed" or moving_below(j.child)]
-            if len(moving) > 1:
-                raise UrdfError(
-                    f"the chain branches at link {link!r} into joints "
-                    f"{[j.name for j in moving]}; give tip_link= to choose one branch"
-                )
-            if not moving and len(children[link]) > 1:
-                break  # several fixed frames: the tip is this link
-            nxt = moving[0] if moving else children[link][0]
-            path.append(nxt)
-            link = nxt.child
-        tip_link = link
+        return path, tip_link
+    link = base_link
+    children = tree.children
+    while children[link]:
+        moving = [j for j in children[link] if j.type != "fixed" or tree.moving_below(j.child)]
+        if len(moving) > 1:
+            raise UrdfError(
+                f"the chain branches at link {link!r} into joints "
+                f"{[j.name for j in moving]}; give tip_link= to choose one branch"
+            )
+        if not moving and len(children[link]) > 1:
+            break  # several fixed frames: the tip is this link
+        nxt = moving[0] if moving else children[link][0]
+        path.append(nxt)
+        link = nxt.child
+    return path, link
+
+
+def _subtree(tree: _Tree, on_path: set[str], link: str, T: np.ndarray) -> LinkInertia:
+    """Inertia of ``link`` and everything hanging off it off the path, locked."""
+    own = _link_inertia(tree.links[link])
+    total = LinkInertia.zero() if own is None else own.moved(T)
+    for j in tree.children[link]:
+        if j.name not in on_path:  # a side branch, locked at its zero position
+            total = total + _subtree(tree, on_path, j.child, T @ _locked_transform(j))
+    return total
+
+
+def _axis(joint: Any) -> np.ndarray:
+    """A moving joint's unit axis (default x), refusing a zero one."""
+    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), float)
+    norm = float(np.linalg.norm(axis))
+    if not norm > 0:
+        raise UrdfError(f"joint {joint.name!r}: axis must be non-zero, got {axis.tolist()}")
+    return axis / norm
+
+
+def _limits(joint: Any) -> tuple[float, float, float, float, float, float]:
+    """A moving joint's lower, upper, velocity, effort, damping and friction, checked."""
+    lim, dyn = joint.limit, joint.dynamics
+    bounded = joint.type != "continuous" and lim is not None
+    lower = _number(lim.lower, -math.inf) if bounded else -math.inf
+    upper = _number(lim.upper, math.inf) if bounded else math.inf
+    velocity = _number(lim.velocity, math.inf) if lim is not None else math.inf
+    effort = _number(lim.effort, math.inf) if lim is not None else math.inf
+    damping = _number(dyn.damping, 0.0) if dyn is not None else 0.0
+    friction = _number(dyn.friction, 0.0) if dyn is not None else 0.0
+    if damping < 0 or friction < 0:
+        raise UrdfError(
+            f"joint {joint.name!r}: damping and friction must be non-negative, "
+            f"got {damping}, {friction}"
+        )
+    if lower > upper:
+        raise UrdfError(f"joint {joint.name!r}: lower limit {lower} > upper {upper}")
+    return lower, upper, velocity, effort, damping, friction
+
+
+@dataclass(frozen=True)
+class _Walk:
+    """The moving joints of a path, with their kinematics, bodies and limits."""
+
+    joints: list[Any]  # the URDF's moving joints, in chain order
+    kin: list[Joint]
+    bodies: list[LinkInertia]  # one per moving joint; empty when there is none
+    limits: list[tuple[float, float, float, float, float, float]]
+    tip_offset: np.ndarray
+
+
+def _walk(tree: _Tree, path: list[Any]) -> _Walk:
+    """Walk the path from the base: fixed joints fold into the next joint's origin
+    or merge their links into the moving body before them; each moving joint
+    starts a body, with the side branches hanging off its links locked."""
     on_path = {j.name for j in path}
-
-    def subtree(link: str, T: np.ndarray) -> LinkInertia:
-        """Inertia of ``link`` and everything hanging off it off the path, locked."""
-        own = _link_inertia(links[link])
-        total = LinkInertia.zero() if own is None else own.moved(T)
-        for j in children[link]:
-            if j.name not in on_path:  # a side branch, locked at its zero position
-                total = total + subtree(j.child, T @ _locked_transform(j))
-        return total
-
-    names, bodies_links, types, kin, inertias = [], [], [], [], []
-    lower, upper, velocity, effort, damping, friction = [], [], [], [], [], []
+    joints, kin, inertias, limits = [], [], [], []
     T = np.eye(4)  # pose of the current link in the current moving body's frame
     body: LinkInertia | None = None
     for joint in path:
@@ -238,63 +281,78 @@ def read_urdf(
         if joint.type == "fixed":
             T = T @ _origin(joint.origin)
             if body is not None:
-                body = body + subtree(joint.child, T)
+                body = body + _subtree(tree, on_path, joint.child, T)
             continue
         if joint.mimic is not None:
             raise UrdfError(f"joint {joint.name!r}: mimic joints are not supported on the chain")
         if body is not None:
             inertias.append(body)
         To = T @ _origin(joint.origin)
-        axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), float)
-        norm = float(np.linalg.norm(axis))
-        if not norm > 0:
-            raise UrdfError(f"joint {joint.name!r}: axis must be non-zero, got {axis.tolist()}")
-        kin.append(Joint(_MOVING[joint.type], axis / norm, To[:3, :3].copy(), To[:3, 3].copy()))
-        names.append(joint.name)
-        bodies_links.append(joint.child)
-        types.append(joint.type)
-        lim, dyn = joint.limit, joint.dynamics
-        bounded = joint.type != "continuous" and lim is not None
-        lower.append(_number(lim.lower, -math.inf) if bounded else -math.inf)
-        upper.append(_number(lim.upper, math.inf) if bounded else math.inf)
-        velocity.append(_number(lim.velocity, math.inf) if lim is not None else math.inf)
-        effort.append(_number(lim.effort, math.inf) if lim is not None else math.inf)
-        damping.append(_number(dyn.damping, 0.0) if dyn is not None else 0.0)
-        friction.append(_number(dyn.friction, 0.0) if dyn is not None else 0.0)
-        if damping[-1] < 0 or friction[-1] < 0:
-            raise UrdfError(
-                f"joint {joint.name!r}: damping and friction must be non-negative, "
-                f"got {damping[-1]}, {friction[-1]}"
-            )
-        if lower[-1] > upper[-1]:
-            raise UrdfError(f"joint {joint.name!r}: lower limit {lower[-1]} > upper {upper[-1]}")
+        axis = _axis(joint)
+        kin.append(Joint(_MOVING[joint.type], axis, To[:3, :3].copy(), To[:3, 3].copy()))
+        joints.append(joint)
+        limits.append(_limits(joint))
         T = np.eye(4)
-        body = subtree(joint.child, T)
-    if body is None:
+        body = _subtree(tree, on_path, joint.child, T)
+    return _Walk(joints, kin, [*inertias, body] if body is not None else [], limits, T)
+
+
+def read_urdf(
+    source: Any, *, base_link: str | None = None, tip_link: str | None = None
+) -> SerialChain:
+    """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF.
+
+    Raises
+    ------
+    UrdfError
+        On text that is not XML, an unknown or unsupported joint type, a loop
+        or a link with two parents, a branch into two moving sub-chains
+        without ``tip_link``, a moving body without mass, a negative mass or
+        an inertia tensor that is not positive definite (an all-zero tensor
+        with a positive mass is a point mass and accepted); the message names
+        the link or joint.
+    """
+    data, label = _xml_bytes(source)
+    robot = _parse(data, label)
+    tree = _tree(robot)
+    if base_link is None:
+        if len(tree.roots) != 1:
+            raise UrdfError(
+                f"the URDF has {len(tree.roots)} root links {tree.roots}; give base_link="
+            )
+        base_link = tree.roots[0]
+    for role, name in (("base_link", base_link), ("tip_link", tip_link)):
+        if name is not None and name not in tree.links:
+            raise UrdfError(f"{role} {name!r} is not a link of the URDF")
+    path, tip_link = _path(tree, base_link, tip_link)
+    walk = _walk(tree, path)
+    if not walk.bodies:
         raise UrdfError(
             f"no moving joint between base_link {base_link!r} and tip link {tip_link!r}"
         )
-    inertias.append(body)
-    for joint_name, link_name, b in zip(names, bodies_links, inertias, strict=True):
+    for joint, b in zip(walk.joints, walk.bodies, strict=True):
         if not b.mass > 0:
             raise UrdfError(
-                f"link {link_name!r}, moved by joint {joint_name!r}, has no mass: "
+                f"link {joint.child!r}, moved by joint {joint.name!r}, has no mass: "
                 "a moving link needs an <inertial> with a positive mass"
             )
+    lower, upper, velocity, effort, damping, friction = (
+        np.array(column) for column in zip(*walk.limits, strict=True)
+    )
     return SerialChain(
         name=robot.name,
         base_link=base_link,
         tip_link=tip_link,
-        joint_names=tuple(names),
-        link_names=tuple(bodies_links),
-        types=tuple(types),
-        joints=tuple(kin),
-        bodies=tuple(inertias),
-        tip_offset=T,
-        lower=np.array(lower),
-        upper=np.array(upper),
-        velocity=np.array(velocity),
-        effort=np.array(effort),
-        damping=np.array(damping),
-        friction=np.array(friction),
+        joint_names=tuple(j.name for j in walk.joints),
+        link_names=tuple(j.child for j in walk.joints),
+        types=tuple(j.type for j in walk.joints),
+        joints=tuple(walk.kin),
+        bodies=tuple(walk.bodies),
+        tip_offset=walk.tip_offset,
+        lower=lower,
+        upper=upper,
+        velocity=velocity,
+        effort=effort,
+        damping=damping,
+        friction=friction,
     )
