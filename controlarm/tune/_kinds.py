@@ -23,7 +23,7 @@ import numpy as np
 
 from .._typing import Gains
 from .._validation import did_you_mean
-from ..arm import ArmParams, PlanarArm, UrdfArm
+from ..arm import ArmParams, PlanarArm, UrdfArm, as_arm
 from ..controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
@@ -276,11 +276,12 @@ def _table3(
     name: str, label: str, with_ku: bool = False
 ) -> Callable[[ArmParams | PlanarArm | UrdfArm], dict]:
     def baseline(arm: ArmParams | PlanarArm | UrdfArm) -> dict[str, tuple[float, ...]]:
-        if arm.kind != "planar" or arm.n_links != 3:  # Table 3: the paper's arm
+        rigid = as_arm(arm)  # an ArmParams has no kind
+        if rigid.kind != "planar" or rigid.n_links != 3:  # Table 3: the paper's arm
             return {}
         gains = {k: tuple(v) for k, v in PAPER_GAINS[name].items()}
         if with_ku:  # the paper gives no output gain: the default one
-            gains["ku"] = tuple(float(v) for v in default_ku(arm))
+            gains["ku"] = tuple(float(v) for v in default_ku(rigid))
         return gains
 
     baseline.__doc__ = f"Table 3's {label} gains (empty unless 3 links)."
