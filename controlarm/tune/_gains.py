@@ -6,6 +6,7 @@ import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -145,12 +146,12 @@ DEFAULT_BOUNDS: Mapping[str, _Span] = MappingProxyType(
 says otherwise (a kind declares its own, :attr:`ControllerKind.bounds`)."""
 
 
-def _span(key: str, value: object) -> _Span | None:
+def _span(key: str, value: Any) -> _Span | None:
     """``value`` as ``(low, high)`` with ``0 < low < high`` (None kept: a coding switched off)."""
     if value is None:
         return None
     try:
-        lo, hi = (float(v) for v in value)  # type: ignore[union-attr]
+        lo, hi = (float(v) for v in value)  # anything: what is not two numbers is reported
     except (TypeError, ValueError):
         lo = hi = math.nan
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):

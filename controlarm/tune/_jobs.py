@@ -82,11 +82,11 @@ def run_problems(
     if jobs <= 1 or len(problems) <= 1:
         for k, problem in enumerate(problems):
             try:
-                results[k] = run(problem, sink(k))
+                results[k] = result = run(problem, sink(k))
             except KeyboardInterrupt:
                 return results, True
             finished(k)
-            if results[k].status == "interrupted":  # Ctrl-C stops the run
+            if result.status == "interrupted":  # Ctrl-C stops the run
                 return results, True
         return results, False
 

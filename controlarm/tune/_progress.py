@@ -115,7 +115,8 @@ class Progress:
         cap = self.per[k] - 1  # the result step closes each problem
         step = max(0, min(n, cap - self.steps[k]))
         self.steps[k] += step
-        self.bar.update(step)
+        if self.bar is not None:  # always, from line()
+            self.bar.update(step)
 
     def finished(self, k: int | None = None) -> None:
         """Problem ``k`` (default: the current one) is done: its steps are all counted."""

@@ -180,10 +180,11 @@ class SampleTimeStudy:
         )
         title = f"Sample-time study: {self.controller}, gains {gains}"
         if self.first_failing is None:
+            longest = self.sampled[-1].sample_time if self.sampled else None
             verdict = (
                 "The gains meet every requirement at every sample time studied "
-                f"(up to {_ms(self.sampled[-1].sample_time)})."
-                if self.sampled
+                f"(up to {_ms(longest)})."
+                if longest is not None
                 else "No sample time studied."
             )
         else:
@@ -264,10 +265,11 @@ def _failing(c: RequirementCheck | None, several: bool) -> str:
 def _row(problem: TuningProblem, gains: Gains, sample_time: float | None, dt: float):
     v = verify_all_time(replace(problem, sample_time=sample_time), gains, dt=dt)
     failed = [c for c in v.checks if not c.holds]
+    metrics = [m for m in v.metrics if m is not None]  # None: a scenario that failed
     overshoot = (
         math.inf
-        if any(m is None for m in v.metrics)
-        else max(lm.overshoot for m in v.metrics for lm in m)
+        if len(metrics) < len(v.metrics)
+        else max(lm.overshoot for m in metrics for lm in m)
     )
     tc = max(e.time_constant if e.stable else math.inf for e in v.equilibria)
     radius = None
