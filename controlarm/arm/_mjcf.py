@@ -22,6 +22,7 @@ import math
 import os
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -254,6 +255,132 @@ def _not_modelled(tree: _Model, bodies: list[int], joints: list[int]) -> list[st
     return notes
 
 
+def _path(tree: _Model, label: str, tip_link: str | None) -> tuple[list[int], str]:
+    """The bodies from the world to the tip (the world not included), and the tip's name.
+
+    Without ``tip_link`` every joint of the model is checked, and the chain is
+    followed down while it does not branch into two moving sub-chains (which
+    is refused); it ends where several fixed bodies hang off a body, or at a
+    leaf.
+    """
+    m = tree.m
+    if tip_link is not None:
+        if not isinstance(tip_link, str):
+            raise TypeError(f"tip_link must be a body name (str), got {type(tip_link).__name__}")
+        if tip_link not in tree.body:
+            raise MjcfError(f"tip_link {tip_link!r} is not a body of {label}")
+        b = tree.body.index(tip_link)
+        path = []
+        while b != 0:
+            path.append(b)
+            b = int(m.body_parentid[b])
+        path.reverse()
+        return path, tip_link
+    for b in range(1, tree.nbody):
+        tree.check_joints(b)
+    path, b = [], 0
+    while tree.children[b]:
+        moving = [c for c in tree.children[b] if m.body_jntnum[c] > 0 or tree.moving_below(c)]
+        if len(moving) > 1:
+            raise MjcfError(
+                f"the chain branches at body {tree.body[b]!r} into bodies "
+                f"{[tree.body[c] for c in moving]}; give tip_link= to choose one branch"
+            )
+        if not moving and len(tree.children[b]) > 1:
+            break  # several fixed bodies: the tip is this body
+        b = moving[0] if moving else tree.children[b][0]
+        path.append(b)
+    return path, tree.body[b]
+
+
+def _subtree(
+    tree: _Model, on_path: set[int], b: int, T: np.ndarray, bodies: list[int]
+) -> LinkInertia:
+    """Inertia of body ``b`` and what hangs off it off the path, locked, seen from ``T``;
+    appends every body merged to ``bodies``."""
+    bodies.append(b)
+    total = tree.inertia(b).moved(T)
+    for c in tree.children[b]:
+        if c not in on_path:
+            tree.check_joints(c)
+            total = total + _subtree(tree, on_path, c, T @ tree.locked(c), bodies)
+    return total
+
+
+def _joint_row(tree: _Model, j: int) -> tuple[str, float, float, float, float, float]:
+    """Joint ``j``'s URDF-style type, lower and upper limits, effort limit, damping, friction."""
+    m = tree.m
+    prismatic = int(m.jnt_type[j]) == _SLIDE
+    limited = bool(m.jnt_limited[j])
+    return (
+        "prismatic" if prismatic else "revolute" if limited else "continuous",
+        float(m.jnt_range[j, 0]) if limited else -math.inf,
+        float(m.jnt_range[j, 1]) if limited else math.inf,
+        tree.effort(j),
+        float(m.dof_damping[m.jnt_dofadr[j]]),
+        float(m.dof_frictionloss[m.jnt_dofadr[j]]),
+    )
+
+
+@dataclass(frozen=True)
+class _Walk:
+    """The moving joints of a path, with their kinematics, bodies and limits."""
+
+    names: list[str]  # of the joints, in chain order
+    links: list[str]  # the body each one moves
+    kin: list[Joint]
+    bodies: list[LinkInertia]  # one per joint; empty when there is none
+    rows: list[tuple[str, float, float, float, float, float]]  # from _joint_row
+    moved: list[int]  # every body that moves with the chain
+    tip_offset: np.ndarray
+
+
+def _walk(tree: _Model, path: list[int]) -> _Walk:
+    """Walk the path from the world: a body without a joint merges into the body
+    before it; each joint starts a body in its frame (at its anchor, turned back
+    by ``ref``), with the side branches hanging off it locked."""
+    m = tree.m
+    on_path = set(path)
+    names, links, kin, inertias, rows = [], [], [], [], []
+    moved: list[int] = []
+    T = np.eye(4)  # pose of the current MuJoCo body in the current chain body's frame
+    body: LinkInertia | None = None
+    for b in path:
+        tree.check_joints(b)
+        jnts = tree.joints(b)
+        if len(jnts) > 1:
+            raise MjcfError(
+                f"body {tree.body[b]!r} on the chain has {len(jnts)} joints "
+                f"{[tree.joint[j] for j in jnts]}: a serial chain needs one joint per body"
+            )
+        if not jnts:
+            T = T @ tree.placement(b)
+            if body is not None:
+                body = body + _subtree(tree, on_path, b, T, moved)
+            continue
+        (j,) = jnts
+        if body is not None:
+            inertias.append(body)
+        kind, axis = int(m.jnt_type[j]), tree.axis(j)
+        # the joint's frame: at its anchor, turned back by ref so that q is qpos
+        To = T @ tree.placement(b) @ tree.anchor(j) @ _motion(kind, axis, -tree.ref(j))
+        kin.append(
+            Joint(
+                "prismatic" if kind == _SLIDE else "revolute",
+                axis,
+                To[:3, :3].copy(),
+                To[:3, 3].copy(),
+            )
+        )
+        names.append(tree.joint[j])
+        links.append(tree.body[b])
+        rows.append(_joint_row(tree, j))
+        T = np.linalg.inv(tree.anchor(j))
+        body = _subtree(tree, on_path, b, T, moved)
+    bodies = [*inertias, body] if body is not None else []
+    return _Walk(names, links, kin, bodies, rows, moved, T)
+
+
 def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain, np.ndarray]:
     """Read the serial chain from the world to ``tip_link`` of a MuJoCo model.
 
@@ -271,97 +398,18 @@ def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain,
     """
     m, label = _compile(source)
     tree = _Model(m)
-    if tip_link is not None:
-        if not isinstance(tip_link, str):
-            raise TypeError(f"tip_link must be a body name (str), got {type(tip_link).__name__}")
-        if tip_link not in tree.body:
-            raise MjcfError(f"tip_link {tip_link!r} is not a body of {label}")
-        b = tree.body.index(tip_link)
-        path = []
-        while b != 0:
-            path.append(b)
-            b = int(m.body_parentid[b])
-        path.reverse()
-    else:
-        for b in range(1, tree.nbody):
-            tree.check_joints(b)
-        path, b = [], 0
-        while tree.children[b]:
-            moving = [c for c in tree.children[b] if m.body_jntnum[c] > 0 or tree.moving_below(c)]
-            if len(moving) > 1:
-                raise MjcfError(
-                    f"the chain branches at body {tree.body[b]!r} into bodies "
-                    f"{[tree.body[c] for c in moving]}; give tip_link= to choose one branch"
-                )
-            if not moving and len(tree.children[b]) > 1:
-                break  # several fixed bodies: the tip is this body
-            b = moving[0] if moving else tree.children[b][0]
-            path.append(b)
-        tip_link = tree.body[b]
-    on_path = set(path)
-
-    def subtree(b: int, T: np.ndarray, bodies: list[int]) -> LinkInertia:
-        """Inertia of body ``b`` and what hangs off it off the path, locked, seen from ``T``."""
-        bodies.append(b)
-        total = tree.inertia(b).moved(T)
-        for c in tree.children[b]:
-            if c not in on_path:
-                tree.check_joints(c)
-                total = total + subtree(c, T @ tree.locked(c), bodies)
-        return total
-
-    names, links, types, kin, inertias = [], [], [], [], []
-    moved: list[int] = []  # every body that moves with the chain
-    lower, upper, effort, damping, friction = [], [], [], [], []
-    T = np.eye(4)  # pose of the current MuJoCo body in the current chain body's frame
-    body: LinkInertia | None = None
-    for b in path:
-        tree.check_joints(b)
-        jnts = tree.joints(b)
-        if len(jnts) > 1:
-            raise MjcfError(
-                f"body {tree.body[b]!r} on the chain has {len(jnts)} joints "
-                f"{[tree.joint[j] for j in jnts]}: a serial chain needs one joint per body"
-            )
-        if not jnts:
-            T = T @ tree.placement(b)
-            if body is not None:
-                body = body + subtree(b, T, moved)
-            continue
-        (j,) = jnts
-        if body is not None:
-            inertias.append(body)
-        kind, axis = int(m.jnt_type[j]), tree.axis(j)
-        # the joint's frame: at its anchor, turned back by ref so that q is qpos
-        To = T @ tree.placement(b) @ tree.anchor(j) @ _motion(kind, axis, -tree.ref(j))
-        prismatic = kind == _SLIDE
-        kin.append(
-            Joint(
-                "prismatic" if prismatic else "revolute", axis, To[:3, :3].copy(), To[:3, 3].copy()
-            )
-        )
-        names.append(tree.joint[j])
-        links.append(tree.body[b])
-        limited = bool(m.jnt_limited[j])
-        types.append("prismatic" if prismatic else "revolute" if limited else "continuous")
-        lower.append(float(m.jnt_range[j, 0]) if limited else -math.inf)
-        upper.append(float(m.jnt_range[j, 1]) if limited else math.inf)
-        effort.append(tree.effort(j))
-        damping.append(float(m.dof_damping[m.jnt_dofadr[j]]))
-        friction.append(float(m.dof_frictionloss[m.jnt_dofadr[j]]))
-        T = np.linalg.inv(tree.anchor(j))
-        body = subtree(b, T, moved)
-    if body is None:
+    path, tip_link = _path(tree, label, tip_link)
+    walk = _walk(tree, path)
+    if not walk.bodies:
         raise MjcfError(f"no hinge or slide joint between the world and body {tip_link!r}")
-    inertias.append(body)
-    for joint_name, link_name, inertia in zip(names, links, inertias, strict=True):
+    for joint_name, link_name, inertia in zip(walk.names, walk.links, walk.bodies, strict=True):
         if not inertia.mass > 0:
             raise MjcfError(
                 f"body {link_name!r}, moved by joint {joint_name!r}, has no mass "
                 "(with the bodies merged into it)"
             )
-    joint_ids = [tree.joint.index(n) for n in names]
-    notes = _not_modelled(tree, moved, joint_ids)
+    joint_ids = [tree.joint.index(n) for n in walk.names]
+    notes = _not_modelled(tree, walk.moved, joint_ids)
     if notes:
         warnings.warn(
             f"{label}: not modelled by the arm, so its dynamics differ from MuJoCo's: "
@@ -369,19 +417,20 @@ def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain,
             UserWarning,
             stacklevel=3,
         )
+    types, lower, upper, effort, damping, friction = zip(*walk.rows, strict=True)
     chain = SerialChain(
         name=tree.name_of_model,
         base_link=tree.body[0],
         tip_link=tip_link,
-        joint_names=tuple(names),
-        link_names=tuple(links),
+        joint_names=tuple(walk.names),
+        link_names=tuple(walk.links),
         types=tuple(types),
-        joints=tuple(kin),
-        bodies=tuple(inertias),
-        tip_offset=T,
+        joints=tuple(walk.kin),
+        bodies=tuple(walk.bodies),
+        tip_offset=walk.tip_offset,
         lower=np.array(lower),
         upper=np.array(upper),
-        velocity=np.full(len(names), math.inf),
+        velocity=np.full(len(walk.names), math.inf),
         effort=np.array(effort),
         damping=np.array(damping),
         friction=np.array(friction),
