@@ -13,9 +13,10 @@ from __future__ import annotations
 import re
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..blocks import SymbolicBlock
@@ -186,7 +187,15 @@ class ChunkedOutputs:
     grow with the grid.
     """
 
-    def __init__(self, maps, T, XT, UT, p, YT):
+    def __init__(
+        self,
+        maps: Mapping[int, ca.Function],
+        T: np.ndarray,
+        XT: np.ndarray,
+        UT: np.ndarray,
+        p: np.ndarray,
+        YT: np.ndarray,
+    ) -> None:
         self.T, self.XT, self.UT, self.YT = T, XT, UT, YT
         N = T.size
         chunk = max(maps)
@@ -214,7 +223,7 @@ class ChunkedOutputs:
         for size, rows in self._chunks:  # a size used once is never bound again
             self._bind(size, rows)
 
-    def _call(self, maps, size: int, p: np.ndarray) -> BoundFunction:
+    def _call(self, maps: Mapping[int, ca.Function], size: int, p: np.ndarray) -> BoundFunction:
         if size not in self._calls:
             f = BoundFunction(maps[size])
             f.arg(3, p)
