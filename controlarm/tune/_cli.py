@@ -189,6 +189,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         a requirement or the solver failed, 2 on bad usage or a
         bad configuration (one line on stderr, nothing written).
     """
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except UsageError as exc:
+        return usage_error(_PROG, exc)
+    try:
+        problems = _problems(args, _settings(args))
+        out, exports = _outputs_checked(args, problems)
+        client = _dask_client(args.dask) if args.dask else None
+    except (UsageError, ValueError, TypeError) as exc:
+        return usage_error(_PROG, exc)
+    return _run(args, problems, out, exports, client)
+
+
+def _parser() -> Parser:
+    """The command line's flags."""
     parser = Parser(
         prog=_PROG,
         description="Tune PD, PID and fuzzy PD gains of the paper's 3-link arm (or any serial "
@@ -226,6 +243,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--force", action="store_true", help="overwrite results in --out")
     parser.add_argument("--seed", type=int, help="seed of the global first stage")
+    _add_check_and_arm_flags(parser)
+    return parser
+
+
+def _add_check_and_arm_flags(parser: Parser) -> None:
+    """The flags of the checks after tuning, the arm, the sample time and the run."""
     parser.add_argument(
         "--monte-carlo",
         type=int,
@@ -287,83 +310,98 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help
-        return int(exc.code or 0)
-    except UsageError as exc:
-        return usage_error(_PROG, exc)
-    try:
-        settings: dict[str, Any] = read_settings(args.config) if args.config else {}
-        for item in args.sets:
-            key, sep, value = item.partition("=")
-            if not sep or not key.strip():
-                raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
-            settings[key.strip()] = _value(value)
-        if args.seed is not None:
-            settings["solver.seed"] = args.seed
-        if args.sample_time is not None:
-            settings["sample_time"] = args.sample_time
-        if args.urdf is not None:
-            settings["urdf"] = args.urdf
-        if args.tip_link is not None:
-            settings["urdf_tip_link"] = args.tip_link
-        controller = settings.pop("controller", None)
-        if controller is not None and args.controller != "all" and controller != args.controller:
-            raise UsageError(
-                f"--controller {args.controller} conflicts with the config's "
-                f"controller = {controller!r}"
-            )
-        names = (
-            # the structures' own settings give way to the user's: one that sets the
-            # reference or the derivative has said which PID it wants
-            [n for n in ALL if n not in STRUCTURES or not set(STRUCTURES[n][1]) & set(settings)]
-            if (controller or args.controller) == "all"
-            else [controller or args.controller]
+
+
+def _settings(args: Any) -> dict[str, Any]:
+    """Dotted settings from ``--config``, then ``--set`` and the flags that are settings."""
+    settings: dict[str, Any] = read_settings(args.config) if args.config else {}
+    for item in args.sets:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
+        settings[key.strip()] = _value(value)
+    if args.seed is not None:
+        settings["solver.seed"] = args.seed
+    if args.sample_time is not None:
+        settings["sample_time"] = args.sample_time
+    if args.urdf is not None:
+        settings["urdf"] = args.urdf
+    if args.tip_link is not None:
+        settings["urdf_tip_link"] = args.tip_link
+    return settings
+
+
+def _problems(args: Any, settings: dict[str, Any]) -> list[TuningProblem]:
+    """The problems the command tunes (``--controller``, ``all``: every kind and structure
+    whose own settings the user's do not contradict), with ``--robust``; usage checked."""
+    controller = settings.pop("controller", None)
+    if controller is not None and args.controller != "all" and controller != args.controller:
+        raise UsageError(
+            f"--controller {args.controller} conflicts with the config's "
+            f"controller = {controller!r}"
         )
-        problems = [_problem(name, settings) for name in names]
-        if args.robust is not None:
-            problems = [p.robust(args.robust) for p in problems]
-        if args.jobs < 1:
-            raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
-        if args.monte_carlo < 0:
-            raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
-        out = Path(args.out) if args.out else None
-        if out is not None and out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out} exists and is not a directory")
-        if out is not None and not args.force:
-            existing = [p for p in _outputs(out, [p.name for p in problems]) if p.exists()]
+    names = (
+        # the structures' own settings give way to the user's: one that sets the
+        # reference or the derivative has said which PID it wants
+        [n for n in ALL if n not in STRUCTURES or not set(STRUCTURES[n][1]) & set(settings)]
+        if (controller or args.controller) == "all"
+        else [controller or args.controller]
+    )
+    problems = [_problem(name, settings) for name in names]
+    if args.robust is not None:
+        problems = [p.robust(args.robust) for p in problems]
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.monte_carlo < 0:
+        raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
+    if args.dask and args.sample_time is not None and args.monte_carlo:
+        raise UsageError(
+            "--dask runs the Monte Carlo of continuous-time loops; a sampled-data loop's "
+            "batch runs in this process: drop --dask or --sample-time (or --monte-carlo 0)"
+        )
+    return problems
+
+
+def _outputs_checked(args: Any, problems: list[TuningProblem]) -> tuple[Path | None, Path | None]:
+    """``--out`` and ``--export-c`` as directories, checked before any tuning: writable, and
+    nothing in them overwritten without ``--force``."""
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} exists and is not a directory")
+    if out is not None and not args.force:
+        existing = [p for p in _outputs(out, [p.name for p in problems]) if p.exists()]
+        if existing:
+            raise UsageError(f"{existing[0]} exists; use --force to overwrite results in {out}")
+    exports = Path(args.export_c) if args.export_c else None
+    if exports is not None:
+        if any(p.sample_time is None for p in problems):
+            raise UsageError(
+                "--export-c writes sampled controllers: give their sample time with "
+                "--sample-time (e.g. 0.002)"
+            )
+        if exports.exists() and not exports.is_dir():
+            raise UsageError(f"--export-c {exports} exists and is not a directory")
+        if not args.force:
+            existing = [p for p in _exports(exports, [p.name for p in problems]) if p.exists()]
             if existing:
                 raise UsageError(
-                    f"{existing[0]} exists; use --force to overwrite results in {out}"
+                    f"{existing[0]} exists; use --force to overwrite the export in {exports}"
                 )
-        exports = Path(args.export_c) if args.export_c else None
-        if exports is not None:
-            if any(p.sample_time is None for p in problems):
-                raise UsageError(
-                    "--export-c writes sampled controllers: give their sample time with "
-                    "--sample-time (e.g. 0.002)"
-                )
-            if exports.exists() and not exports.is_dir():
-                raise UsageError(f"--export-c {exports} exists and is not a directory")
-            if not args.force:
-                existing = [p for p in _exports(exports, [p.name for p in problems]) if p.exists()]
-                if existing:
-                    raise UsageError(
-                        f"{existing[0]} exists; use --force to overwrite the export in {exports}"
-                    )
-            _check_writable(exports, "--export-c")
-        if out is not None:
-            _check_writable(out, "--out")
-        if args.dask and args.sample_time is not None and args.monte_carlo:
-            raise UsageError(
-                "--dask runs the Monte Carlo of continuous-time loops; a sampled-data loop's "
-                "batch runs in this process: drop --dask or --sample-time (or --monte-carlo 0)"
-            )
-        client = _dask_client(args.dask) if args.dask else None
-    except (UsageError, ValueError, TypeError) as exc:
-        return usage_error(_PROG, exc)
+        _check_writable(exports, "--export-c")
+    if out is not None:
+        _check_writable(out, "--out")
+    return out, exports
 
+
+def _run(
+    args: Any,
+    problems: list[TuningProblem],
+    out: Path | None,
+    exports: Path | None,
+    client: Any,
+) -> int:
+    """Tune the problems (``--jobs`` at a time), print the report, write the outputs; the
+    exit code."""
     progress = Progress(problems, "quiet" if args.quiet else "auto")
     lim = problems[0].requirements.tau_text
     jobs = 1 if client is not None else min(args.jobs, len(problems))
