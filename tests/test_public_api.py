@@ -96,6 +96,9 @@ RESULT_RECORDS = {
     "controlarm.tune.RequirementCheck",
     "controlarm.tune.TuningRun",
     "controlarm.tune.ControllerKind",
+    "controlarm.tune.CheckData",
+    "controlarm.tune.NLPSignals",
+    "controlarm.tune.MonteCarloCheck",
     "controlarm.Reference",
 }
 

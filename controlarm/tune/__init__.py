@@ -37,8 +37,23 @@ from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._load import LoadedController, load_controller
 from ._options import SolverOptions
 from ._problem import TuningProblem
-from ._requirements import Requirements
-from ._result import RequirementCheck, TuningResult, TuningRun
+from ._requirements import (
+    AtRest,
+    CheckData,
+    NLPSignals,
+    Overshoot,
+    PeakVelocity,
+    Requirement,
+    Requirements,
+    RiseTime,
+    Row,
+    Settling,
+    Stable,
+    SteadyStateError,
+    TorqueLimit,
+    Undershoot,
+)
+from ._result import MonteCarloCheck, RequirementCheck, TuningResult, TuningRun
 from ._sampled import SampleTimeStudy, sample_time_study
 from ._scenarios import Scenario
 from ._solve import tune
@@ -47,18 +62,32 @@ from ._verify import verify
 __all__ = [
     "CONTROLLERS",
     "KINDS",
+    "AtRest",
     "Bounds",
+    "CheckData",
     "ControllerKind",
     "LoadedController",
     "MinimumTime",
+    "MonteCarloCheck",
+    "NLPSignals",
+    "Overshoot",
+    "PeakVelocity",
+    "Requirement",
     "RequirementCheck",
     "Requirements",
+    "RiseTime",
+    "Row",
     "SampleTimeStudy",
     "Scenario",
+    "Settling",
     "SolverOptions",
+    "Stable",
+    "SteadyStateError",
+    "TorqueLimit",
     "TuningProblem",
     "TuningResult",
     "TuningRun",
+    "Undershoot",
     "load_controller",
     "main",
     "minimum_time",

@@ -61,7 +61,7 @@ _STABLE = -1e-9  # a real part above this is not exponential stability
 _MAP_STEP = 5e-4  # longest RK4 step of the per-sample map of a sampled loop, s
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Equilibrium:
     """Where one scenario's exact closed loop comes to rest, and whether it gets there.
 

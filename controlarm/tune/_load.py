@@ -24,7 +24,7 @@ import numpy as np
 
 from .._closed_loop import ClosedLoop, closed_loop
 from .._validation import did_you_mean
-from ..arm import ArmParams, PlanarArm, UrdfArm, planar_arm, urdf_arm
+from ..arm import ArmParams, PlanarArm, UrdfArm, as_arm, planar_arm, urdf_arm
 from ..controllers import ControllerIOSystem, DiscreteController, Reference, quintic, step
 from ..simulation import SampledLoop
 from ._kinds import KINDS
@@ -75,10 +75,8 @@ def _sha256(value: Any) -> str:
 
 def _planar_params(arm: Any) -> ArmParams | None:
     """The parameters of a planar arm (an ArmParams, or a planar arm built from one)."""
-    if isinstance(arm, ArmParams):
-        return arm
-    params = getattr(arm, "arm_params", None)
-    return params if isinstance(params, ArmParams) else None
+    arm = as_arm(arm)
+    return arm.arm_params if arm.kind == "planar" else None
 
 
 def _arm_hash(arm: Any) -> str:
@@ -165,8 +163,12 @@ def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[st
     rec["requirements"] = {
         f.name: plain
         for f in dataclasses.fields(req)
-        if f.init and (plain := _plain(getattr(req, f.name))) is not None
+        if f.init and f.name != "extra" and (plain := _plain(getattr(req, f.name))) is not None
     }
+    if req.extra:  # requirement objects of the user's own: what they asked, in words
+        rec["requirements"]["extra"] = [
+            {"requirement": r.label, "limit": _plain(r.limit)} for r in req.extra
+        ]
     rec["scenarios"] = [
         {"name": sc.name, "amplitude": list(sc.amplitude), "initial": list(sc.initial)}
         for sc in problem.scenarios
@@ -257,8 +259,7 @@ class LoadedController:
 
     def closed_loop(self) -> ClosedLoop | SampledLoop:
         """The controller around its arm (:func:`controlarm.closed_loop`)."""
-        arm = planar_arm(self.arm, name="arm") if isinstance(self.arm, ArmParams) else self.arm
-        return closed_loop(arm, self.controller)
+        return closed_loop(as_arm(self.arm), self.controller)
 
     def initial_state(self, scenario: int = 0) -> np.ndarray:
         """The closed loop's state at rest at the scenario's initial position."""

@@ -10,25 +10,7 @@ compiles to C once (then cached). A 1 ms step keeps RK4 stable up to
 Non-finite states are clamped so an unstable iterate gives a large
 objective, not NaN.
 
-At a sample time (``problem.sample_time`` set) the loop is a sampled-data
-loop and the shooting follows it: the controller's law (smoothed, as in
-continuous time) is evaluated once per sample and its torque held, the arm
-integrated between samples by ``m = ceil(sample_time / dt)`` RK4 steps of
-``sample_time / m`` (``solver.dt`` itself when it divides the sample time,
-otherwise the largest step below it that does; one step of the sample time
-when that is shorter than ``solver.dt``), mapped over the samples with
-``mapaccum``. The outputs, the objective and the constraints are taken at
-the sample instants, and the equilibrium is the fixed point of the
-per-sample map ``x_{k+1} = F(x_k)``: Newton on a residual with exactly
-F's fixed points as roots (the arm at rest under the held torque, the
-controller's state unchanged by its update), cheaper to differentiate than
-``F(x) - x`` (see :func:`_sampled`). A sampled loop can also lose stability
-at the sample rate (the velocity loops once ``kd dt / M`` nears 2), and
-outside its stable region a response rings, bounded by the torque limit,
-with no derivative that leads back: two smooth rows keep every spectral
-radius of the per-sample map's Jacobian at rest below about 1 (see
-:func:`_stability_row`), and the objective is NaN where they are violated,
-so that IPOPT's line search cuts a step back instead of leaving the region.
+A sampled loop's shooting and its stability guard are in :mod:`._shooting`.
 
 Envelope constraints are pointwise on a coarser grid (``constraint_dt``);
 the settling bound enters as a 0/1 parameter per grid point and the
@@ -38,17 +20,15 @@ other does not rebuild the problem.
 
 from __future__ import annotations
 
-import functools
-import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from .._closed_loop import closed_loop
-from ..blocks import SymbolicBlock, compile_system
+from ..blocks import SymbolicBlock
 from ..blocks._codegen import (
     SOURCE_LIMIT,
     CodegenWarning,
@@ -58,24 +38,27 @@ from ..blocks._codegen import (
     find_compiler,
     generated_source,
 )
-from ..simulation import RK4, SampledLoop
-from ..simulation._integrators import rk4_step
-from ._equilibrium import _residual, map_substeps, newton
+from ..simulation import SampledLoop
+from ._equilibrium import newton
 from ._gains import GainCoding
 from ._problem import TuningProblem
+from ._requirements import NLPSignals, Requirement, Row
+from ._shooting import (
+    _FAST_DECAY,
+    _FAST_SQUARINGS,
+    Shooting,
+    continuous_shooting,
+    sampled_shooting,
+    stability_row,
+)
 from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
-_CLAMP = 1e3
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
-_SQUARINGS = 20  # the sampled stability guard: ||J^(2^20)|| ...
-_FAST_SQUARINGS = 14  # ... and ||((J - I/2) / (3/2))^(2^14)|| ...
-_GROWTH = 10.0  # ... at most this (transient growth of a stable loop)
-_FAST_DECAY = 5.0  # the fast modes decay by e^-5 within the window, at least
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class ShootingNLP:
     """The NLP of a tuning problem, ready for IPOPT.
 
@@ -153,368 +136,73 @@ class ShootingNLP:
         return x
 
 
-def _clamped(xn):
-    return ca.fmin(ca.fmax(ca.if_else(xn == xn, xn, _CLAMP), -_CLAMP), _CLAMP)
-
-
-@dataclass(frozen=True, eq=False)
-class _Shooting:
-    """What the NLP integrates, continuous or sampled, behind one face.
-
-    ``step(x, t, p, u) -> (x_next, y)`` advances by ``h`` seconds (``solver.dt``, or one
-    sample); ``residual(x, u, p) -> (r, dr/dx)`` has the loop's rest points as its roots
-    (``f(x)``, or for a sampled loop the fixed points of its per-sample map: the arm's
-    state derivative under the held torque, then the controller's state change per
-    sample over the sample time; rates, as ``f``), ``rate(x, u, p)``
-    is ``r`` alone; ``p`` is the loop's parameter vector, laid out by ``slices`` and
-    filled by ``vector``.
-    """
-
-    loop: Any
-    h: float
-    step: ca.Function
-    residual: ca.Function
-    rate: Any
-    nstates: int
-    outputs: tuple[str, ...]
-    slices: dict[str, slice]
-    vector: Any
-    rest_jacobian: ca.Function | None = None
-
-
-def _continuous(loop: Any, dt: float) -> _Shooting:
-    block = compile_system(loop)
-    return _Shooting(
-        block,
-        dt,
-        _step_function(block, dt),
-        _residual(block),
-        lambda x, u, p: block.rhs(0.0, x, u, p),
-        block.nstates,
-        tuple(block.outputs),
-        block.param_slices(),
-        block.param_vector,
-    )
-
-
-def _sampled(loop: SampledLoop, dt: float) -> _Shooting:
-    """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps."""
-    Ts = loop.dt
-    F = loop.sample_function(RK4(map_substeps(Ts, dt)), codegen=False)
-    na, nc = loop.arm_block.nparams, loop.ctrl_block.nparams
-    x = ca.SX.sym("x", loop.nstates)
-    t = ca.SX.sym("t")
-    p = ca.SX.sym("p", na + nc)
-    r = ca.SX.sym("u", loop.ninputs)
-    xn, y = F(x, r, p[:na], p[na:])
-    step = ca.Function(
-        "sample_shoot", [x, t, p, r], [_clamped(xn), y], ["x", "t", "p", "u"], ["xn", "y"]
-    )
-    # The fixed points of F, as the roots of a residual without the arm's integration:
-    # F(x) = x exactly when the arm is at rest under the torque held from x (its state
-    # derivative is zero) and the controller's update leaves its state unchanged. Newton
-    # on this residual reaches F's fixed point with the derivatives of one evaluation of
-    # the arm, not of the sample's RK4 steps (dF/dx unrolled in the graph makes the C
-    # several times larger and far slower to build); the exact check uses F itself.
-    nxa = loop.arm_block.nstates
-    taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
-    tau = ca.vertcat(*[y[i] for i in taus])
-    at_rest = loop.arm_block.rhs(0.0, x[:nxa], tau, p[:na])
-    g = ca.vertcat(at_rest, (xn[nxa:] - x[nxa:]) / Ts)
-    residual = ca.Function("fixed_point_residual", [x, r, p], [g, ca.jacobian(g, x)])
-    slices = dict(loop.arm_block.param_slices())
-    slices |= {
-        k: slice(na + sl.start, na + sl.stop) for k, sl in loop.ctrl_block.param_slices().items()
-    }
-
-    def vector(params):
-        return np.concatenate(loop.param_vectors(params))
-
-    def rate(x, u, p):
-        return residual(x, u, p)[0]
-
-    return _Shooting(
-        loop,
-        Ts,
-        step,
-        residual,
-        rate,
-        loop.nstates,
-        tuple(loop.output_labels),
-        slices,
-        vector,
-        _rest_jacobian(loop, x, r, p, xn, tau),
-    )
-
-
-def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
-    """``(x, r, p) -> dF/dx`` of the per-sample map at a rest point, from the arm's
-    linearisation (no derivative of the sample's integration).
-
-    At rest the arm's state is constant over the sample, so the sample's effect on a
-    perturbation is the zero-order-hold discretisation of the linearised arm
-    ``A = df/dx_arm``, ``B = df/dtau``: ``Phi = exp(A dt)``, ``Gamma = int_0^dt exp(A s) ds B``
-    (Taylor to 4th order, which is what one RK4 step of the linear arm gives; the
-    arm's ``|A dt|`` is a few 1e-2 at rest: errors near 1e-9), with the torque and
-    the controller's update differentiated exactly.
-    """
-    arm = loop.arm_block
-    Ts, nxa, na = loop.dt, arm.nstates, arm.nparams
-    xa = ca.SX.sym("xa", nxa)
-    ts = ca.SX.sym("tau", arm.ninputs)
-    f = arm.rhs(0.0, xa, ts, p[:na])
-    lin = ca.Function("arm_linear", [xa, ts, p], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
-    A, B = lin(x[:nxa], tau, p)
-    Ah = A * Ts
-    eye = ca.SX.eye(nxa)
-    term, phi, series = eye, eye, eye
-    for k in range(1, 5):  # Phi = sum (A dt)^k / k!,  Gamma = dt sum (A dt)^k / (k+1)! B
-        term = ca.mtimes(term, Ah) / k
-        phi = phi + term
-        if k < 4:
-            series = series + term / (k + 1)
-    gamma = Ts * ca.mtimes(series, B)
-    K = ca.jacobian(tau, x)  # the held torque's dependence on the state at the instant
-    top = ca.horzcat(phi, ca.SX.zeros(nxa, x.numel() - nxa)) + ca.mtimes(gamma, K)
-    J = ca.vertcat(top, ca.jacobian(xn[nxa:], x))
-    return ca.Function("rest_jacobian", [x, r, p], [J])
-
-
-def _stability_row(J, sample_time: float, squarings: int = _SQUARINGS):
-    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^squarings`` samples, ``C = 10``), in 1/s.
-
-    A smooth guard against the per-sample map's instability, which the exact
-    check rejects but a response bounded by the torque limit hides from the
-    envelopes (without it IPOPT can end at an unstable point). ``log ||J^k|| / k``
-    tends to ``log max |lambda|``; it is computed by repeated squaring, normalised
-    at each step so that nothing overflows: the row is ``(log ||J^k|| - log C) / (k dt)``,
-    the growth rate of the slowest mode less an allowance ``log C / k`` per sample
-    for transient growth (2e-6 with ``k = 2^20``: ``|lambda|`` above 1 + 2e-6
-    violates it; a smaller ``k`` leaves an allowance that IPOPT uses).
-    """
-    norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
-    log_norm, Q = ca.log(norm0), J / norm0
-    for _ in range(squarings):
-        Q = ca.mtimes(Q, Q)
-        nq = ca.sqrt(ca.sumsqr(Q) + 1e-300)
-        log_norm, Q = 2 * log_norm + ca.log(nq), Q / nq
-    k = 2**squarings
-    return (log_norm - math.log(_GROWTH)) / (k * sample_time)
-
-
-@functools.lru_cache(maxsize=8)
-def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
-    step = rk4_step(block)
-    x = ca.SX.sym("x", block.nstates)
-    t = ca.SX.sym("t")
-    p = ca.SX.sym("p", block.nparams)
-    u = ca.SX.sym("u", block.ninputs)
-    xn = _clamped(step(x, u, u, t, dt, p))
-    y = block.out(t, x, u, p)
-    return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
-
-
 def build_nlp(problem: TuningProblem) -> ShootingNLP:
-    """Build the single-shooting NLP of ``problem``."""
+    """Build the single-shooting NLP of ``problem``.
+
+    In stages: the shooting of the (smoothed) loop; per scenario its signals
+    (:class:`~controlarm.tune.NLPSignals`: the response, the equilibrium, a
+    sampled loop's stability rows) and each requirement's rows
+    (:meth:`Requirement.loop_rows`, then :meth:`Requirement.rows` per joint);
+    the objective, and for ``robust="worst"`` its epigraph rows.
+    """
     opts = problem.solver
-    req = problem.requirements
     n = problem.arm.n_links
-    tau_lim = req.tau_limits(n)
     coding = problem.coding()
     ctrl = problem.controller_for(smooth=problem.smooth)
     loop = closed_loop(problem.arm, ctrl)
     if isinstance(loop, SampledLoop):
-        shoot = _sampled(loop, float(opts.dt))
+        shoot = sampled_shooting(loop, float(opts.dt))
     else:
-        shoot = _continuous(loop, float(opts.dt))
-    block = shoot.loop
-    slices = shoot.slices
+        shoot = continuous_shooting(loop, float(opts.dt))
     h = shoot.h
     N = round(opts.duration / h)
-    every = max(1, round(opts.constraint_dt / h))
     tgrid = np.arange(N) * h
-    cidx = np.arange(0, N, every)
+    cidx = np.arange(0, N, max(1, round(opts.constraint_dt / h)))
     grid = tgrid[cidx]
-    F = shoot.step.mapaccum("shoot", N, [0], [0])
 
-    robust_worst = opts.robust == "worst" and len(problem.scenarios) > 1
-    nx, S = shoot.nstates, len(problem.scenarios)
-    n_head = coding.size + (1 if robust_worst else 0)
-    xg = ca.MX.sym("x", n_head)  # gains [, epigraph]
+    S, nx = len(problem.scenarios), shoot.nstates
+    robust_worst = opts.robust == "worst" and S > 1
     n_eq = nx * S if opts.equilibrium == "variable" else 0
-    xe_all = ca.MX.sym("x_eq", n_eq)  # then each scenario's equilibrium, if variables
+    xg, xe_all, lbx, ubx = _variables(coding, robust_worst, n_eq)
+    n_head = xg.numel()
     x = ca.vertcat(xg, xe_all)
     eq_slices = tuple(
         slice(n_head + s * nx, n_head + (s + 1) * nx) for s in range(S if n_eq else 0)
     )
-    residual = shoot.residual
     gains = coding.symbolic(x)
-    settle = ca.MX.sym("settle", grid.size * len(problem.scenarios))
+    settle = ca.MX.sym("settle", grid.size * S)
     m = ca.MX.sym("margin")  # a parameter: widened without rebuilding when a check fails
-    lbx, ubx = coding.lower, coding.upper
-    # a controller without its own saturation at the limit gets the limit as a constraint
-    saturated = f"{ctrl.name}.tau_max" in slices
-    if robust_worst:
-        lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
-    lbx, ubx = np.r_[lbx, np.full(n_eq, -np.inf)], np.r_[ubx, np.full(n_eq, np.inf)]
-    finals, residuals, equality, merit = [], [], [], []
-    stable_at_rest = []  # sampled: each scenario's stability rows, for the barrier
+    keep = 1.0 - m  # the fraction of each envelope bound the NLP allows
 
-    def add(rows, label, count, *, eq=False, in_merit=True):
-        cons.append(rows)
-        names.extend([label] * count)
-        equality.extend([eq] * count)
-        merit.extend([in_merit] * count)
-
-    objectives, cons, names = [], [], []
-    margin = 1.0 - m
-    qi = [shoot.outputs.index(f"q[{i}]") for i in range(n)]
-    ti = [shoot.outputs.index(f"tau[{i}]") for i in range(n)]
+    rows: list[Row] = []
+    objectives, finals, residuals, stable_at_rest = [], [], [], []
+    requirements = problem.requirements.items()
+    F = shoot.step.mapaccum("shoot", N, [0], [0])
     for s_idx, sc in enumerate(problem.scenarios):
-        own = (sc.arm or problem.arm).theta_values()  # the scenario's arm in the one loop
-        p0 = shoot.vector({f"arm.{k}": v for k, v in own.items()})
-        P = ca.MX(p0)
-        for k, g in gains.items():
-            sl = slices[f"{ctrl.name}.{k}"]
-            P[sl.start : sl.stop] = g
-        U = scenario_inputs(problem, sc, tgrid)
-        x0 = np.zeros(nx)
-        x0[:n] = sc.initial
-        X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, N), U)
-        xT = X[:, -1]
-        finals.append(xT)
-        # for all time: the loop's equilibrium under the final reference, and the
-        # state at the end of the window close to it
-        u_end = ca.DM(U[:, -1])
-        if opts.equilibrium == "variable":  # a variable tied by f(x_eq) = 0
-            xe = xe_all[s_idx * nx : (s_idx + 1) * nx]
-            fe = shoot.rate(xe, u_end, P)
-            residuals.append(fe)
-        else:  # Newton steps from where the window ends, unrolled in the graph
-            xe = xT
-            for _ in range(_NEWTON_STEPS):
-                fe, Je = residual(xe, u_end, P)
-                xe = xe - ca.solve(Je, fe)
-            fe = None
-        amp_max = float(np.max(np.abs(sc.amplitude)))
-        sc2 = amp_max**2 + xe**2
-        label_s = f" ({sc.name})" if len(problem.scenarios) > 1 else ""
-        if shoot.rest_jacobian is not None:
-            # the rest point of the guard by Newton from rest at the reference, not from
-            # where the window ends: an unstable loop ends in a limit cycle bounded by the
-            # torque limit, and Newton from there gave a guard row of 3 to 10 1/s for
-            # loops whose |lambda| was 1.3-1.8 (200-300 1/s at 2 ms)
-            xs = ca.DM.zeros(nx)
-            xs[:n] = np.array(sc.initial) + np.array(sc.amplitude)
-            for _ in range(_NEWTON_STEPS):
-                fs, Js = residual(xs, u_end, P)
-                xs = xs - ca.solve(Js, fs)
-            Jr = shoot.rest_jacobian(xs, u_end, P)
-            # and of (J - I/2) / (3/2), whose spectral radius is below 1 whenever J's is:
-            # it shrinks the slow modes near +1 (to 1/3), so that the fast modes near -1
-            # (the velocity loops at the sample rate, kd dt / M near 2) lead the row
-            # before they cross the circle; on the row of J alone the slow modes hid them
-            # until they were past it, and IPOPT stepped over the edge. These modes
-            # ring at the sample rate: they must decay by e^-5 within the window
-            # (|lambda + 1/2| / (3/2) = exp(-dt / tau) with tau <= duration / 5; near
-            # -1 that is |lambda| <= 1 - 1.5 dt / tau, 0.997 at 2 ms for a 5 s window)
-            shifted = (Jr - 0.5 * ca.DM.eye(nx)) / 1.5
-            rows = ca.vertcat(
-                _stability_row(Jr, h),
-                _stability_row(shifted, h, _FAST_SQUARINGS) + _FAST_DECAY / opts.duration,
-            )
-            add(rows, f"sampled stability{label_s}", 2)
-            stable_at_rest.append(rows)
-        if fe is not None:
-            add(fe, f"equilibrium{label_s}", nx, eq=True, in_merit=False)
-        # (no row asks Newton's residual to vanish: a squared residual has no gradient
-        # where it holds, and IPOPT then stalled at its iteration limit; from within
-        # terminal_tol of rest four steps converge, and the exact check has the last word)
-        add(
-            (xT - xe) ** 2 / sc2 - opts.terminal_tol**2,
-            f"terminal state{label_s}",
-            nx,
-            in_merit=False,
-        )
-        q = Y[qi, :]
-        tau = Y[ti, :]
-        amp = np.array(sc.amplitude)
-        # progress of each joint from its initial value (0) to the reference (1)
-        scale = ca.repmat(ca.DM(np.sign(amp) / np.abs(amp)), 1, N)
-        prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
-        err = 1.0 - prog
-        if opts.objective == "itae":
-            crit = ca.sqrt(err**2 + 1e-8) * ca.repmat(ca.DM(tgrid).T, n, 1)
-        elif opts.objective == "iae":
-            crit = ca.sqrt(err**2 + 1e-8)
-        else:
-            crit = err**2
-        J = ca.sum2(ca.sum1(crit)) * h
-        J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * h
+        P, U, X, Y = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid)
+        xe_var = xe_all[s_idx * nx : (s_idx + 1) * nx] if n_eq else None
+        sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx)
+        active = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
+        sig = replace(sig, settle=active, margin=m, keep=keep)
+        finals.append(X[:, -1])
+        if sig.rest_residual is not None:
+            residuals.append(sig.rest_residual)
+        if sig.stability is not None:
+            stable_at_rest.append(sig.stability)
         objectives.append(sc.weight * J)
-        pc = prog[:, cidx]
-        G = grid.size
-        act = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
-        qe = scale[:, 0] * (xe[:n] - ca.DM(sc.initial))  # the equilibrium's progress
-        for i in range(n):
-            label = f"Link {i + 1}" + (f" ({sc.name})" if len(problem.scenarios) > 1 else "")
-            if req.overshoot is not None:
-                add(pc[i, :].T - (1 + margin * req.overshoot / 100), f"overshoot {label}", G)
-                add(qe[i] - (1 + margin * req.overshoot / 100), f"overshoot {label}", 1)
-            if req.undershoot is not None:
-                add(-pc[i, :].T - margin * req.undershoot / 100, f"undershoot {label}", G)
-            if opts.minimize_settling or req.settling_time is not None:
-                # a settling time exists only if the response settles: for all time,
-                # its equilibrium is inside the band (without this IPOPT found a window
-                # ending near an unstable equilibrium of the default PD, 102 % error)
-                band = margin * req.settling_band
-                add(
-                    ca.vertcat(qe[i] - 1 - band, 1 - band - qe[i]),
-                    f"equilibrium in band {label}",
-                    2,
-                )
-            if req.rise_time is not None:
-                late = grid >= req.rise_time
-                add(
-                    0.9 + 0.1 * m - pc[i, np.flatnonzero(late)].T,
-                    f"rise time {label}",
-                    int(late.sum()),
-                )
-            if opts.minimize_settling or req.settling_time is not None:
-                band = margin * req.settling_band
-                fixed = (
-                    np.zeros(grid.size)
-                    if req.settling_time is None
-                    else (grid >= req.settling_time).astype(float)
-                )
-                active = ca.fmax(act, ca.DM(fixed).T)
-                add((active * (pc[i, :] - 1 - band)).T, f"settling {label}", G)
-                add((active * (1 - band - pc[i, :])).T, f"settling {label}", G)
-            if not saturated:
-                add((tau[i, cidx] ** 2).T / tau_lim[i] ** 2 - 1, f"torque {label}", G)
-            if req.steady_state_error is not None:
-                sse = margin * req.steady_state_error / 100
-                add(
-                    ca.vertcat(qe[i] - 1 - sse, 1 - sse - qe[i]),
-                    f"steady-state error {label}",
-                    2,
-                )
+        rows += _requirement_rows(requirements, sig, n, f" ({sc.name})" if S > 1 else "")
     if robust_worst:
         f = xg[n_head - 1]
         for Jk, sc in zip(objectives, problem.scenarios, strict=True):
-            add(Jk - f, f"objective bound ({sc.name})", 1)
+            rows.append(Row(Jk - f, f"objective bound ({sc.name})"))
     else:
         f = sum(objectives)
     if stable_at_rest:
-        # a barrier: the objective is NaN where a stability row is violated, so that
-        # IPOPT's line search cuts back a step that would leave the stable region
-        # instead of taking it (IPOPT may violate a constraint on the way; outside the
-        # stable region the responses ring at the sample rate, bounded by the torque
-        # limit, and no derivative leads back: with the rows alone IPOPT crossed the
-        # edge within 25 iterations on the default PD at 2 ms and ended outside it)
+        # a barrier: NaN where a stability row is violated, so that IPOPT's line search
+        # cuts back a step that would leave the stable region instead of taking it
         worst = ca.mmax(ca.vertcat(*stable_at_rest))
         f = f + ca.if_else(worst <= 0, 0.0, np.nan)
-    g = ca.vertcat(*cons)
+    g, names, equality, merit = _stacked(rows)
     p = ca.vertcat(settle, m)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
@@ -523,22 +211,166 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     eq_residual = ca.Function(
         "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
     )
-    lbg = np.where(np.array(equality, bool), 0.0, -np.inf)
     return ShootingNLP(
-        nlp,
-        evaluate,
-        names,
-        grid,
-        coding,
-        lbx,
-        ubx,
-        block,
-        lbg,
-        np.array(merit, bool),
-        eq_slices,
-        final,
-        eq_residual,
-        h,
+        nlp=nlp,
+        evaluate=evaluate,
+        constraint_names=names,
+        grid=grid,
+        coding=coding,
+        lbx=lbx,
+        ubx=ubx,
+        block=shoot.loop,
+        lbg=np.where(equality, 0.0, -np.inf),
+        merit_rows=merit,
+        eq_slices=eq_slices,
+        final=final,
+        eq_residual=eq_residual,
+        step=h,
+    )
+
+
+def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
+    """One scenario's shooting: the loop's parameters (the scenario's arm in the one loop,
+    the gains symbolic), its inputs, and the states and outputs over the window."""
+    own = (sc.arm or problem.arm).theta_values()
+    P = ca.MX(shoot.vector({f"arm.{k}": v for k, v in own.items()}))
+    for k, g in gains.items():
+        sl = shoot.slices[f"{ctrl_name}.{k}"]
+        P[sl.start : sl.stop] = g
+    U = scenario_inputs(problem, sc, tgrid, loop)
+    x0 = np.zeros(shoot.nstates)
+    x0[: len(sc.initial)] = sc.initial
+    X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
+    return P, U, X, Y
+
+
+def _variables(coding: GainCoding, robust_worst: bool, n_eq: int):
+    """The decision variables and their bounds: the coded gains (then an epigraph variable
+    for ``robust="worst"``), and ``n_eq`` equilibrium variables."""
+    xg = ca.MX.sym("x", coding.size + (1 if robust_worst else 0))  # gains [, epigraph]
+    xe_all = ca.MX.sym("x_eq", n_eq)  # then each scenario's equilibrium, if variables
+    lbx, ubx = coding.lower, coding.upper
+    if robust_worst:
+        lbx, ubx = np.r_[lbx, -1e9], np.r_[ubx, 1e9]
+    lbx, ubx = np.r_[lbx, np.full(n_eq, -np.inf)], np.r_[ubx, np.full(n_eq, np.inf)]
+    return xg, xe_all, lbx, ubx
+
+
+def _requirement_rows(requirements: tuple[Requirement, ...], sig: NLPSignals, n: int, where: str):
+    """Every requirement's rows in one scenario: the loop's, then joint by joint, named
+    ``"overshoot Link 1"`` (and `` (scenario)`` with several)."""
+    rows = []
+    for r in requirements:
+        rows += [replace(row, name=row.name + where) for row in r.loop_rows(sig)]
+    limits = {id(r): r.limits(n) for r in requirements if r.per_link}
+    for i in range(n):
+        for r in requirements:
+            if r.per_link:
+                got = r.rows(sig, i, float(limits[id(r)][i]))
+                rows += [replace(row, name=f"{row.name} Link {i + 1}{where}") for row in got]
+    return rows
+
+
+def _stacked(rows: list[Row]):
+    """``g`` and, per entry, its name, whether it is an equality and counts in the merit."""
+    counts = [int(r.values.numel()) for r in rows]
+    names = [r.name for r, c in zip(rows, counts, strict=True) for _ in range(c)]
+    equality = np.repeat([r.equality for r in rows], counts).astype(bool)
+    merit = np.repeat([r.in_merit for r in rows], counts).astype(bool)
+    return ca.vertcat(*[r.values for r in rows]), names, equality, merit
+
+
+def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
+    """One scenario's :class:`NLPSignals` (settle and margin still placeholders) and its
+    objective: the integral criterion of the joint errors plus the effort."""
+    opts = problem.solver
+    n = problem.arm.n_links
+    h = shoot.h
+    N = X.shape[1]
+    xT = X[:, -1]
+    # for all time: the loop's equilibrium under the final reference, and the state at
+    # the end of the window close to it
+    if xe_var is not None:  # a variable tied by f(x_eq) = 0
+        xe, fe = xe_var, shoot.rate(xe_var, u_end, P)
+    else:  # Newton steps from where the window ends, unrolled in the graph
+        xe, fe = _newton(shoot.residual, xT, u_end, P), None
+    amp = np.array(sc.amplitude)
+    terminal = (xT - xe) ** 2 / (float(np.max(np.abs(amp))) ** 2 + xe**2)
+    stability = None
+    if shoot.rest_jacobian is not None:
+        stability = _sampled_stability(shoot, sc, u_end, P, h, opts.duration)
+    out = shoot.outputs
+    q = Y[[out.index(f"q[{i}]") for i in range(n)], :]
+    tau = Y[[out.index(f"tau[{i}]") for i in range(n)], :]
+    speeds = [f"qd[{i}]" for i in range(n)]
+    qd = Y[[out.index(s) for s in speeds], :] if set(speeds) <= set(out) else None
+    # progress of each joint from its initial value (0) to the reference (1)
+    scale = ca.repmat(ca.DM(np.sign(amp) / np.abs(amp)), 1, N)
+    prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
+    err = 1.0 - prog
+    tgrid = np.arange(N) * h
+    if opts.objective == "itae":
+        crit = ca.sqrt(err**2 + 1e-8) * ca.repmat(ca.DM(tgrid).T, n, 1)
+    elif opts.objective == "iae":
+        crit = ca.sqrt(err**2 + 1e-8)
+    else:
+        crit = err**2
+    J = ca.sum2(ca.sum1(crit)) * h
+    J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * h
+    sig = NLPSignals(
+        grid=tgrid[cidx],
+        progress=prog[:, cidx],
+        rest=scale[:, 0] * (xe[:n] - ca.DM(sc.initial)),  # the equilibrium's progress
+        torque=tau[:, cidx],
+        velocity=None if qd is None else qd[:, cidx],
+        margin=None,
+        settle=None,
+        settling_search=opts.minimize_settling,
+        # a controller without its own saturation at the limit gets the limit as rows
+        saturated=f"{ctrl.name}.tau_max" in shoot.slices,
+        terminal=terminal,
+        terminal_tol=opts.terminal_tol,
+        rest_residual=fe,
+        stability=stability,
+    )
+    return sig, J
+
+
+def _newton(residual, x, u, P, steps: int = _NEWTON_STEPS):
+    """``steps`` Newton steps on ``residual(x, u, P) -> (r, dr/dx)`` from ``x``, unrolled.
+
+    (No row asks the residual to vanish: a squared residual has no gradient where it
+    holds; from within terminal_tol of rest four steps converge, and the exact check
+    has the last word.)
+    """
+    for _ in range(steps):
+        r, Jr = residual(x, u, P)
+        x = x - ca.solve(Jr, r)
+    return x
+
+
+def _sampled_stability(shoot: Shooting, sc, u_end, P, h: float, duration: float):
+    """A sampled loop's two stability rows at rest (``<= 0`` where stable, 1/s).
+
+    The rest point by Newton from rest at the reference, not from where the window
+    ends (an unstable loop ends in a limit cycle bounded by the torque limit). The
+    first row bounds the spectral radius of the per-sample map's Jacobian ``J``; the
+    second that of ``(J - I/2) / (3/2)``, below 1 whenever ``J``'s is, which shrinks
+    the slow modes near +1 so that the fast modes near -1 (the velocity loops at the
+    sample rate) lead the row before they cross the circle; these ring at the sample
+    rate and must decay by ``e^-5`` within the window.
+    """
+    n, nx = len(sc.amplitude), shoot.nstates
+    if shoot.rest_jacobian is None:
+        raise TypeError("the stability rows are for a sampled loop's shooting")
+    xs = ca.DM.zeros(nx)
+    xs[:n] = np.array(sc.initial) + np.array(sc.amplitude)
+    xs = _newton(shoot.residual, xs, u_end, P)
+    Jr = shoot.rest_jacobian(xs, u_end, P)
+    shifted = (Jr - 0.5 * ca.DM.eye(nx)) / 1.5
+    return ca.vertcat(
+        stability_row(Jr, h),
+        stability_row(shifted, h, _FAST_SQUARINGS) + _FAST_DECAY / duration,
     )
 
 
@@ -546,7 +378,7 @@ def ipopt_solver(
     nlp: ShootingNLP, *, max_iter: int, codegen: bool | None, callback: Any = None
 ) -> tuple[ca.Function, bool]:
     """IPOPT for the NLP, its functions compiled to C when possible; (solver, compiled)."""
-    opts = {
+    opts: dict[str, Any] = {
         "ipopt.print_level": 0,
         "print_time": False,
         "ipopt.max_iter": int(max_iter),
@@ -562,7 +394,9 @@ def ipopt_solver(
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
 
     # the option that decides which derivatives are generated (no exact Hessian)
-    derivatives = {"ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]}
+    derivatives: dict[str, Any] = {
+        "ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]
+    }
 
     def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
@@ -574,7 +408,7 @@ def ipopt_solver(
     # keyed by the NLP itself (its serialised expression graph, quick), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
-    key = ca.__version__ + repr(derivatives) + problem.serialize()
+    key = ca.CasadiMeta.version() + repr(derivatives) + problem.serialize()
     try:
         lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
     except _LargeSourceError as exc:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..metrics import StepEnvelope
 from ..simulation import SimulationError, simulate
+from ._problem import TuningProblem
 from ._result import TuningResult
 from ._verify import _grid_to, _initial_state, exact_loops, gain_params, scenario_inputs
 
@@ -22,10 +23,17 @@ if TYPE_CHECKING:
 __all__ = ["plot_result", "result_responses", "save_result_animation"]
 
 
+def _problem(res: TuningResult) -> TuningProblem:
+    """The problem a result was tuned for (a result read back from JSON has none)."""
+    if res.problem is None:
+        raise ValueError(f"the result {res.controller!r} carries no problem: nothing to simulate")
+    return res.problem
+
+
 def _horizon(res: TuningResult) -> float:
     """The window, or longer: until the tuned loop is at rest (with a second to spare),
     or as far as the verification simulated when it is not."""
-    T = res.problem.solver.duration
+    T = _problem(res).solver.duration
     eq = res.equilibria[0] if res.equilibria else None
     if eq is None or not eq.found:
         return T
@@ -40,7 +48,7 @@ def result_responses(
     """The exact loop's responses of the first scenario with the tuned gains (``"tuned"``)
     and the baseline gains (``"Table 3"`` or ``"given"``), until the tuned loop is at rest
     (or until ``horizon``, s)."""
-    problem = res.problem
+    problem = _problem(res)
     sc = problem.scenarios[0]
     ctrl, loops = exact_loops(problem)
     loop = loops[0]
@@ -53,7 +61,7 @@ def result_responses(
             continue
         try:
             responses[label] = simulate(
-                loop, T, scenario_inputs(problem, sc, T), x0, gain_params(ctrl, gains)
+                loop, T, scenario_inputs(problem, sc, T, loop), x0, gain_params(ctrl, gains)
             )
         except SimulationError:
             continue
@@ -65,18 +73,15 @@ def plot_result(res: TuningResult, *, dt: float = 0.001) -> Figure:
     from the step until the tuned loop is at rest."""
     from ..plotting import plot_responses  # lazy: importing controlarm needs no matplotlib
 
-    problem = res.problem
+    problem = _problem(res)
     responses = result_responses(res, dt=dt)
     req = problem.requirements
-    settle = req.settling_time or res.worst_settling_time
-    env = StepEnvelope(
-        overshoot=req.overshoot,
-        undershoot=req.undershoot,
-        rise_time=req.rise_time,
-        settling_time=settle if np.isfinite(settle) else None,
-        settling_threshold=req.settling_band,
-    )
-    fig = plot_responses(responses, envelopes=env)
+    envs = []
+    for fields in req.envelopes(problem.arm.n_links):  # each requirement's line
+        if "settling_time" not in fields and np.isfinite(res.worst_settling_time):
+            fields["settling_time"] = res.worst_settling_time  # where the search got to
+        envs.append(StepEnvelope(**fields))
+    fig = plot_responses(responses, envelopes=envs)
     fig.suptitle(f"{problem.label} tuned against the requirements (torque limit {req.tau_text})")
     return fig
 
@@ -88,7 +93,7 @@ def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = 
     at rest would say nothing more)."""
     from ..animation import save_animation  # lazy: matplotlib
 
-    problem = res.problem
+    problem = _problem(res)
     sc = problem.scenarios[0]
     horizon = problem.solver.duration
     resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]

@@ -21,7 +21,7 @@ from .._typing import Gains
 from .._validation import did_you_mean
 from ..arm import ArmParams, RigidArm, as_arm, urdf_arm
 from ..blocks import CasadiIOSystem
-from ..controllers import ControllerIOSystem, DiscreteController, Reference
+from ..controllers import DiscreteController, Reference
 from ..controllers._discrete import check_dt
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
@@ -104,8 +104,9 @@ class TuningProblem:
     """
 
     controller: str | CasadiIOSystem | DiscreteController = "pid"
-    arm: RigidArm | ArmParams = field(default_factory=ArmParams.paper)
-    requirements: Requirements | None = None
+    arm: RigidArm = field(default_factory=ArmParams.paper)  # type: ignore[assignment]  # as_arm
+    # None: the kind's default problem's requirements, set in __post_init__
+    requirements: Requirements = None  # type: ignore[assignment]
     bounds: Bounds = field(default_factory=Bounds)
     scenarios: tuple[Scenario, ...] = (Scenario(),)
     solver: SolverOptions = field(default_factory=SolverOptions)
@@ -128,10 +129,7 @@ class TuningProblem:
             own = self.kind.requirement_defaults() if self.kind is not None else {}
             object.__setattr__(self, "requirements", Requirements(**own))
         n = self.arm.n_links
-        if len(self.requirements.tau_limits(n)) != n:
-            raise ValueError(
-                f"requirements.tau_max has {len(self.requirements.tau_max)} entries for {n} joints"
-            )
+        self.requirements.check_joints(n)  # every per-joint limit has n entries
         if isinstance(self.controller, CasadiIOSystem | DiscreteController):
             self._check_system(n)
         elif self.controller not in CONTROLLERS:
@@ -150,6 +148,12 @@ class TuningProblem:
         if self.tunable is not None:
             object.__setattr__(self, "tunable", tuple(self.tunable))
         self._check_bounds()
+        object.__setattr__(self, "scenarios", self._scenarios_checked(n))
+        self._check_structure()
+
+    def _scenarios_checked(self, n: int) -> tuple[Scenario, ...]:
+        """The scenarios, one amplitude per link (one given: every link's), each arm sharing
+        the problem's arm's model; the arm's default step when none is given."""
         scenarios = tuple(self.scenarios)
         if scenarios == (Scenario(),):  # the arm's default step (a chain's: within its limits)
             scenarios = (Scenario.default_for(self.arm),)
@@ -166,14 +170,17 @@ class TuningProblem:
                     )
             if sc.arm is not None and sc.arm.n_links != n:
                 raise ValueError(f"scenario {sc.name!r}: its arm has a different link count")
-            if sc.arm is not None and not self.arm.shares_model(sc.arm):
+            if sc.arm is not None and not self.arm.shares_model(as_arm(sc.arm)):
                 raise ValueError(
                     f"scenario {sc.name!r}: its arm must share the problem's arm's model "
                     "(the problem's arm scaled, arm.scaled(...), or for a planar problem an "
                     "ArmParams)"
                 )
             fixed.append(sc)
-        object.__setattr__(self, "scenarios", tuple(fixed))
+        return tuple(fixed)
+
+    def _check_structure(self) -> None:
+        """The structure options: known values, none a kind refuses, a valid sample time."""
         if self.reference not in ("step", "quintic"):
             raise ValueError(f"reference must be 'step' or 'quintic', got {self.reference!r}")
         if self.anti_windup not in ANTI_WINDUP:
@@ -223,8 +230,28 @@ class TuningProblem:
         """The (low, high) bounds of ``key``: the problem's, else the kind's default."""
         return self.bounds.of(key, self.kind.bounds if self.kind is not None else DEFAULT_BOUNDS)
 
+    @property
+    def system(self) -> CasadiIOSystem | DiscreteController:
+        """The controller system the problem brings (a kind's problem has none)."""
+        if isinstance(self.controller, str):
+            raise TypeError(f"the {self.controller!r} problem has no controller system")
+        return self.controller
+
+    def _kind(self) -> ControllerKind:
+        """The kind, where only a kind's problem gets (a controller system has none)."""
+        if self.kind is None:
+            raise TypeError(f"the problem of {self.system.name!r} has no controller kind")
+        return self.kind
+
+    def _span(self, key: str) -> tuple[float, float]:
+        """The bounds of a tuned gain (every tuned gain has them: see _check_bounds)."""
+        span = self._bound(key)
+        if span is None:
+            raise ValueError(f"bounds.{key} is None: a tuned gain needs (low, high)")
+        return span
+
     def _check_system(self, n: int) -> None:
-        sys = self.controller
+        sys = self.system
         if not self.tunable:
             raise ValueError(
                 f"a controller system needs tunable=(names of its gains); {sys.name!r} has "
@@ -299,13 +326,14 @@ class TuningProblem:
             raise ValueError(f"robust variation must be in (0, 0.5), got {variation!r}")
         added = []
         for sc in self.scenarios:
-            base = sc.arm or self.arm
+            base = as_arm(sc.arm or self.arm)
             last = float(base.theta_values()["m"][-1])
             for name, f, payload in (
                 (f"heavy +{100 * v:g}%", 1 + v, v * last),
                 (f"light -{100 * v:g}%", 1 - v, 0.0),
             ):
-                arm = base.scaled(**dict.fromkeys(base.scalable, f), payload=payload)
+                factors: dict[str, Any] = dict.fromkeys(base.scalable, f)
+                arm = base.scaled(**factors, payload=payload)
                 added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
         return replace(
             self,
@@ -323,15 +351,15 @@ class TuningProblem:
         """The controller's name in results: the kind (``"pid_quintic"`` when it tracks the
         quintic move, ``"pd_gc"`` with gravity compensation), or the system's name."""
         if self.kind is None:
-            return self.controller.name
-        return self.controller + "".join(suffix for suffix, _ in self._variant())
+            return self.system.name
+        return self.kind.name + "".join(suffix for suffix, _ in self._variant())
 
     @property
     def label(self) -> str:
         """The controller's name in reports (PD, PID, FLC, ``PID, quintic move 1.5 s``, or
         the system's name)."""
         if self.kind is None:
-            return self.controller.name
+            return self.system.name
         return ", ".join([self.kind.label, *(words for _, words in self._variant())])
 
     def _variant(self) -> list[tuple[str, str]]:
@@ -351,7 +379,7 @@ class TuningProblem:
         """The tuned parameters, in the optimiser's order."""
         if self.tunable is not None:
             return self.tunable
-        return self.kind.gains
+        return self._kind().gains
 
     def coding(self) -> GainCoding:
         """How the gains map to the optimiser's vector: each gain within its bounds, a
@@ -362,7 +390,7 @@ class TuningProblem:
         ``kd`` as its linear-region gains ``ku kp s``, ``s`` the FIS's slope at the
         origin, within ``bounds.kp`` and ``bounds.kd``)."""
         keys = self.gain_keys
-        bounds = {k: self._bound(k) for k in keys}
+        bounds = {k: self._span(k) for k in keys}
         ratios = {}
         for key, (over, quantity) in (self.kind.ratios if self.kind is not None else {}).items():
             span = self._bound(quantity)
@@ -387,7 +415,7 @@ class TuningProblem:
 
     def controller_for(
         self, gains: Gains | None = None, smooth: float = 0.0
-    ) -> ControllerIOSystem:
+    ) -> CasadiIOSystem | DiscreteController:
         """The controller with ``gains`` (default: placeholders, the middle of the
         bounds), exact or with its non-smooth parts smoothed (width ``smooth``).
 
@@ -398,13 +426,14 @@ class TuningProblem:
         controller serves every candidate.
         """
         if self.kind is None:
-            sys = self.controller
+            sys = self.system
             return sys.smoothed(smooth) if smooth and hasattr(sys, "smoothed") else sys
+        kind = self.kind
         g = self.coding().middle() if gains is None else dict(gains)
-        for k in self.kind.gains:
+        for k in kind.gains:
             if k not in g:
                 g[k] = self._untuned(k)
-        return self.kind.build(
+        return kind.build(
             self.arm,
             g,
             tau_max=self.requirements.tau_max,
@@ -432,16 +461,16 @@ class TuningProblem:
     def _untuned(self, key: str) -> tuple[float, ...]:
         """A kind's gain that ``tunable`` leaves out: its baseline value, or the
         geometric middle of its bounds where there is none."""
-        lo, hi = self._bound(key)
+        lo, hi = self._span(key)
         n = self.arm.n_links
-        return tuple(self.kind.baseline(self.arm).get(key, (math.sqrt(lo * hi),) * n))
+        return tuple(self._kind().baseline(self.arm).get(key, (math.sqrt(lo * hi),) * n))
 
     def baseline_gains(self) -> dict[str, tuple[float, ...]]:
         """The gains the tuned ones are compared with: Table 3's for a kind on the
         paper's 3-link arm, the controller system's own values otherwise."""
         if self.kind is not None:
             return self.kind.baseline(self.arm)
-        sys = self.controller
+        sys = self.system
         return {
             k: tuple(float(v) for v in np.ravel(sys.params[f"{sys.name}.{k}"]))
             for k in self.gain_keys
@@ -551,7 +580,7 @@ class TuningProblem:
             n = arm.n_links
             problem = cls(
                 controller=controller,
-                arm=arm,
+                arm=as_arm(arm),
                 scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
             )
         if scen is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ import numpy as np
 
 from ..report import jsonable
 from ._load import controller_record, toml_table
+from ._requirements import limit_text
 from ._result import TuningResult
 
 __all__ = ["comparison", "gains_toml", "render_results", "results_json"]
@@ -88,7 +89,7 @@ def _equilibrium_lines(res: TuningResult) -> list[str]:
     return out
 
 
-def _gain_line(gains: dict[str, Sequence[float]]) -> str:
+def _gain_line(gains: Mapping[str, Sequence[float]]) -> str:
     return ", ".join(f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]" for k, vals in gains.items())
 
 
@@ -137,87 +138,106 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
         if cmp:
             out += [*cmp, ""]
     for res in results:
-        label = res.problem.label if res.problem else res.controller.upper()
-        title = f"{label}: {res.message}"
-        if not res.success:
-            title = f"{label} (NOT A TUNED RESULT, {res.status}): {res.message}"
-        out.append(f"## {title}" if md else title)
-        out.append("")
-        lim = res.problem.requirements.tau_text if res.problem else "n/a"
-        out.append(
-            f"Torque limit {lim} per joint; {res.iterations} IPOPT iterations, "
-            f"{res.wall_time:.1f} s ({res.compile_time:.1f} s building and compiling), "
-            f"status {res.status}."
-        )
-        if res.timings:
-            parts = [f"{k} {v:.1f}" for k, v in res.timings.items() if k != "total"]
-            out.append(f"Where the time went (s): {', '.join(parts)}.")
-        out.append(f"Tuned gains: {_gain_line(res.gains)}")
-        if edges := at_bounds(res):
-            out.append(
-                f"At a bound of the search (the optimum may lie beyond): {'; '.join(edges)}."
-            )
-        out.append(
-            "Table 3 gains: "
-            + (
-                _gain_line(res.baseline_gains)
-                if res.baseline_gains
-                else "n/a (Table 3 is for the paper's planar 3-link arm)"
-            )
-        )
-        out += _equilibrium_lines(res)
-        if res.monte_carlo:
-            mc = res.monte_carlo
-            horizon = f", whole response over {mc['horizon']:.3g} s" if "horizon" in mc else ""
-            out.append(
-                f"Monte Carlo: requirements hold on {round(mc['fraction'] * mc['samples'])} "
-                f"({100 * mc['fraction']:.1f} %) of "
-                f"{mc['samples']} arms with parameters varied by +-"
-                f"{100 * mc['variation']:.0f} % (seed {mc['seed']}{horizon})."
-            )
-        out.append("")
-        n = len(res.verified[0]) if res.verified[0] is not None else 0
-        for i in range(n):
-            rows = _link_rows(res, i)
-            if md:
-                out.append(f"### Link {i + 1}\n")
-                out.append("| | Table 3 gains | tuned |")
-                out.append("|---|---:|---:|")
-                out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
-            else:
-                out.append(f"Link {i + 1}            Table 3 gains      tuned")
-                out += [f"  {a:<26} {b:>12} {c:>10}" for a, b, c in rows]
-            out.append("")
-        out.append(
-            "### Requirements (exact simulation)\n" if md else "Requirements (exact simulation):"
-        )
-        if md:
-            out.append("| requirement | link | scenario | value | limit | holds | binds |")
-            out.append("|---|---:|---|---:|---:|---|---|")
-        for c in res.checks:
-            cells = (
-                c.requirement,
-                str(c.link) if c.link else "loop",
-                c.scenario,
-                _num(c.value),
-                _num(c.limit),
-                "yes" if c.holds else "NO",
-                "yes" if c.binds else "",
-            )
-            where = f"Link {c.link}" if c.link else "loop"
-            out.append(
-                "| " + " | ".join(cells) + " |"
-                if md
-                else f"  {cells[0]:<28} {where:<8} {cells[2]:<10} {cells[3]:>9} "
-                f"<= {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
-                f"{'  (binds)' if c.binds else ''}"
-            )
-        out.append("")
+        out += _headline(res, md)
+        out += _link_tables(res, md)
+        out += _check_table(res, md)
         if res.sample_study is not None:
             out.append("### Sample time\n" if md else "Sample time:")
             out.append(res.sample_study.render("markdown" if md else "text"))
             out.append("")
     return "\n".join(out)
+
+
+def _headline(res: TuningResult, md: bool) -> list[str]:
+    """The result's title, its solver story, gains, equilibria and Monte Carlo."""
+    label = _label(res)
+    title = f"{label}: {res.message}"
+    if not res.success:
+        title = f"{label} (NOT A TUNED RESULT, {res.status}): {res.message}"
+    out = [f"## {title}" if md else title, ""]
+    lim = res.problem.requirements.tau_text if res.problem else "n/a"
+    out.append(
+        f"Torque limit {lim} per joint; {res.iterations} IPOPT iterations, "
+        f"{res.wall_time:.1f} s ({res.compile_time:.1f} s building and compiling), "
+        f"status {res.status}."
+    )
+    if res.timings:
+        parts = [f"{k} {v:.1f}" for k, v in res.timings.items() if k != "total"]
+        out.append(f"Where the time went (s): {', '.join(parts)}.")
+    out.append(f"Tuned gains: {_gain_line(res.gains)}")
+    if edges := at_bounds(res):
+        out.append(f"At a bound of the search (the optimum may lie beyond): {'; '.join(edges)}.")
+    out.append(
+        "Table 3 gains: "
+        + (
+            _gain_line(res.baseline_gains)
+            if res.baseline_gains
+            else "n/a (Table 3 is for the paper's planar 3-link arm)"
+        )
+    )
+    out += _equilibrium_lines(res)
+    if res.monte_carlo:
+        mc = res.monte_carlo
+        out.append(
+            f"Monte Carlo: requirements hold on {mc.holds_on} "
+            f"({100 * mc.fraction:.1f} %) of "
+            f"{mc.samples} arms with parameters varied by +-"
+            f"{100 * mc.variation:.0f} % (seed {mc.seed}, whole response over "
+            f"{mc.horizon:.3g} s)."
+        )
+    out.append("")
+    return out
+
+
+def _link_tables(res: TuningResult, md: bool) -> list[str]:
+    """Per link: the Table 3 gains' and the tuned gains' step metrics."""
+    out = []
+    n = len(res.verified[0]) if res.verified[0] is not None else 0
+    for i in range(n):
+        rows = _link_rows(res, i)
+        if md:
+            out.append(f"### Link {i + 1}\n")
+            out.append("| | Table 3 gains | tuned |")
+            out.append("|---|---:|---:|")
+            out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+        else:
+            out.append(f"Link {i + 1}            Table 3 gains      tuned")
+            out += [f"  {a:<26} {b:>12} {c:>10}" for a, b, c in rows]
+        out.append("")
+    return out
+
+
+def _check_table(res: TuningResult, md: bool) -> list[str]:
+    """The requirement table: one row per requirement, link and scenario."""
+    out = ["### Requirements (exact simulation)\n" if md else "Requirements (exact simulation):"]
+    if md:
+        out.append("| requirement | link | scenario | value | limit | holds | binds |")
+        out.append("|---|---:|---|---:|---:|---|---|")
+    for c in res.checks:
+        cells = (
+            c.requirement,
+            str(c.link) if c.link else "loop",
+            c.scenario,
+            _num(c.value),
+            _num(c.limit),
+            "yes" if c.holds else "NO",
+            "yes" if c.binds else "",
+        )
+        where = f"Link {c.link}" if c.link else "loop"
+        out.append(
+            "| " + " | ".join(cells) + " |"
+            if md
+            else f"  {cells[0]:<28} {where:<8} {cells[2]:<10} {cells[3]:>9} "
+            f"<= {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
+            f"{'  (binds)' if c.binds else ''}"
+        )
+    out.append("")
+    return out
+
+
+def _label(res: TuningResult) -> str:
+    """The controller's name in reports (the kind's name where no problem came with it)."""
+    return res.problem.label if res.problem else res.controller.upper()
 
 
 def _summary(res: TuningResult) -> str:
@@ -255,7 +275,7 @@ def comparison(results: Sequence[TuningResult]) -> list[str]:
         f"  PID: {_summary(pid)}.",
     ]
     if smooth is not None:
-        out.append(f"  {smooth.problem.label}: {_summary(smooth)}.")
+        out.append(f"  {_label(smooth)}: {_summary(smooth)}.")
     eq = pid.equilibria[0] if pid.equilibria else None
     if eq is not None and eq.found and eq.stable:
         ki = pid.gains.get("ki", ())
@@ -307,7 +327,7 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
     """The answer in one paragraph: which meets the requirements, and why the others not."""
     out = []
     sse = pid.problem.requirements.steady_state_error if pid.problem else None
-    need = f" and an error at rest of at most {sse:g} % of the step" if sse else ""
+    need = f" and an error at rest of at most {limit_text(sse, '%')} of the step" if sse else ""
     if pid.requirements_hold:
         out.append(f"  Answer: the PID on the step meets every requirement{need}.")
     else:
@@ -320,13 +340,13 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
     if smooth is not None:
         if smooth.requirements_hold:
             out.append(
-                f"  The structure that meets them: {smooth.problem.label} (derivative on "
+                f"  The structure that meets them: {_label(smooth)} (derivative on "
                 f"the error): worst-link settling {_num(smooth.worst_settling_time, 3)} s, "
                 "no offset at rest (the integral holds gravity)."
             )
         else:
             out.append(
-                f"  {smooth.problem.label} does not meet them either: it misses most on "
+                f"  {_label(smooth)} does not meet them either: it misses most on "
                 f"{_failing(smooth)}."
             )
     if pd.requirements_hold:
@@ -335,8 +355,8 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
         out.append(
             f"  The PD meets the step requirements{off}"
             + (
-                f", but not an error at rest of {sse:g} %: it has no integral."
-                if sse and eq and max(eq.error_percent) > sse
+                f", but not an error at rest of {limit_text(sse, '%')}: it has no integral."
+                if sse and eq and bool(np.any(np.asarray(eq.error_percent) > np.asarray(sse)))
                 else "."
             )
         )
@@ -356,6 +376,7 @@ def results_json(
     ``"controller"`` is the whole controller, as in ``gains.toml``."""
     out = {}
     for res in results:
+        mc = res.monte_carlo
         out[res.controller] = jsonable(
             {
                 "controller": controller_record(res, urdf=urdf),
@@ -377,7 +398,7 @@ def results_json(
                     None if m is None else [lm.as_dict() for lm in m] for m in res.baseline
                 ],
                 "requirements": [c.__dict__ for c in res.checks],
-                "monte_carlo": res.monte_carlo,
+                "monte_carlo": None if mc is None else dataclasses.asdict(mc),
                 "equilibria": [eq.as_dict() for eq in res.equilibria],
                 "timings": res.timings,
                 "runs": [dataclasses.asdict(r) for r in res.runs],

@@ -1,67 +1,385 @@
-"""What a tuned loop must do: the requirements of a tuning problem."""
+"""What a tuned loop must do: one object per requirement, and the sugar that makes them.
+
+Each requirement owns everything about itself: its name and unit, its limit
+(one value, or one per joint), its rows in the tuning NLP (smooth, tightened
+by the NLP's margin), its exact check on a response and the loop's
+equilibrium, and its line on the response plot. :class:`Requirements` is
+the sugar that expands into them (``Requirements(overshoot=2)`` holds an
+:class:`Overshoot`); the NLP, the verification, the report and the plot
+only ever loop over :meth:`Requirements.items`.
+
+To add a requirement: subclass :class:`Requirement` (``name``, ``unit``, and
+the hooks it needs: :meth:`~Requirement.rows` for the NLP,
+:meth:`~Requirement.value` for the exact check, :meth:`~Requirement.envelope`
+for the plot), then either give it a field of :class:`Requirements` (so
+TOML files and ``--set requirements.<name>=`` reach it) or pass instances
+as ``Requirements(extra=(...,))``.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["Requirements"]
+from ._requirement import (
+    CheckData,
+    NLPSignals,
+    PerJoint,
+    Requirement,
+    Row,
+    joint_values,
+    limit_text,
+    per_joint,
+)
+
+__all__ = [
+    "AtRest",
+    "CheckData",
+    "NLPSignals",
+    "Overshoot",
+    "PeakVelocity",
+    "Requirement",
+    "Requirements",
+    "RiseTime",
+    "Row",
+    "Settling",
+    "Stable",
+    "SteadyStateError",
+    "TorqueLimit",
+    "Undershoot",
+]
 
 
-def _positive_or_none(name: str, value: Any) -> float | None:
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or None, got {value!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
-    return v
+@dataclass(frozen=True)
+class Stable(Requirement):
+    """The loop's equilibrium is locally exponentially stable: its slowest time constant
+    at most the verification's cap (``solver.horizon_cap``). A sampled loop's NLP keeps
+    its per-sample map's spectral radius below 1 at rest (see the NLP)."""
+
+    name: ClassVar[str] = "slowest time constant"
+    unit: ClassVar[str] = "s"
+    per_link: ClassVar[bool] = False
+
+    def loop_rows(self, s: NLPSignals) -> list[Row]:
+        return [] if s.stability is None else [Row(s.stability, "sampled stability")]
+
+    def loop_value(self, data: CheckData) -> tuple[float, float] | None:
+        eq = data.equilibrium
+        if eq is None:
+            return None
+        return (eq.time_constant if eq.stable else math.inf), eq.cap
+
+
+@dataclass(frozen=True)
+class AtRest(Requirement):
+    """The loop reaches its equilibrium within the cap, and in the NLP the window ends
+    within ``solver.terminal_tol`` of it (no response still moving at the end wins)."""
+
+    name: ClassVar[str] = "converged to equilibrium"
+    unit: ClassVar[str] = "s"
+    per_link: ClassVar[bool] = False
+
+    def loop_rows(self, s: NLPSignals) -> list[Row]:
+        rows = []
+        if s.rest_residual is not None:
+            rows.append(Row(s.rest_residual, "equilibrium", equality=True, in_merit=False))
+        rows.append(Row(s.terminal - s.terminal_tol**2, "terminal state", in_merit=False))
+        return rows
+
+    def loop_value(self, data: CheckData) -> tuple[float, float] | None:
+        eq = data.equilibrium
+        return None if eq is None else (eq.converged_at, eq.cap)
+
+
+@dataclass(frozen=True)
+class Overshoot(Requirement):
+    """Largest overshoot, % of the step, over the whole response and at rest.
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        One value for every joint, or one per joint (default 2).
+    """
+
+    limit: PerJoint = 2.0
+    name: ClassVar[str] = "overshoot"
+    unit: ClassVar[str] = "%"
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        top = 1 + s.keep * limit / 100
+        return [Row(s.progress[i, :].T - top, self.name), Row(s.rest[i] - top, self.name)]
+
+    def value(self, data: CheckData, i: int) -> float:
+        return data.metric(i, "overshoot")
+
+    def envelope(self, i: int, n: int) -> dict[str, float]:
+        return {"overshoot": float(self.limits(n)[i])}
+
+
+@dataclass(frozen=True)
+class Undershoot(Requirement):
+    """Largest undershoot (motion against the step), % of the step.
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        One value for every joint, or one per joint (default 2).
+    """
+
+    limit: PerJoint = 2.0
+    name: ClassVar[str] = "undershoot"
+    unit: ClassVar[str] = "%"
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        return [Row(-s.progress[i, :].T - s.keep * limit / 100, self.name)]
+
+    def value(self, data: CheckData, i: int) -> float:
+        return data.metric(i, "undershoot")
+
+    def envelope(self, i: int, n: int) -> dict[str, float]:
+        return {"undershoot": float(self.limits(n)[i])}
+
+
+@dataclass(frozen=True)
+class RiseTime(Requirement):
+    """The response has reached 90 % of the step by this time.
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        Time from the step, s, one for every joint or one per joint.
+    """
+
+    limit: PerJoint = 1.0
+    name: ClassVar[str] = "rise to 90 %"
+    unit: ClassVar[str] = "s"
+
+    @property
+    def key(self) -> str:
+        return "rise_time"
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        late = np.flatnonzero(s.grid >= limit)
+        return [Row(0.9 + 0.1 * s.margin - s.progress[i, late].T, "rise time")]
+
+    def value(self, data: CheckData, i: int) -> float:
+        return data.metric(i, "rise_start_time") + data.metric(i, "rise_time")
+
+    def envelope(self, i: int, n: int) -> dict[str, float]:
+        return {"rise_time": float(self.limits(n)[i])}
+
+
+@dataclass(frozen=True)
+class Settling(Requirement):
+    """The response settles into a band around the reference and stays there.
+
+    Parameters
+    ----------
+    limit : float, tuple of float or None
+        From this time on (s, per joint or one for all) the response stays
+        within ``band`` of the reference. None: no fixed bound, but the NLP
+        has the rows that the settling search (``solver.minimize_settling``)
+        activates from a common time.
+    band : float
+        Half-width of the band, fraction of the step (default 0.02).
+    """
+
+    limit: PerJoint | None = None
+    band: float = 0.02
+    name: ClassVar[str] = "settling time"
+    unit: ClassVar[str] = "s"
+    optional: ClassVar[bool] = True
+
+    def limits(self, n: int) -> np.ndarray:
+        if self.limit is None:
+            return np.full(n, math.nan)
+        return joint_values(self.key, self.limit, n)
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        if not (s.settling_search or self.limit is not None):
+            return []
+        band = s.keep * self.band
+        # a settling time exists only if the response settles: for all time, its
+        # equilibrium is inside the band
+        rows = [Row(_within(s.rest[i], band), "equilibrium in band")]
+        fixed = np.zeros(s.grid.size) if math.isnan(limit) else (s.grid >= limit).astype(float)
+        active = _fmax(s.settle, fixed)
+        rows.append(Row((active * (s.progress[i, :] - 1 - band)).T, "settling"))
+        rows.append(Row((active * (1 - band - s.progress[i, :])).T, "settling"))
+        return rows
+
+    def checks(self, data: CheckData, n: int) -> list[tuple[int, float, float]]:
+        return [] if self.limit is None else super().checks(data, n)
+
+    def value(self, data: CheckData, i: int) -> float:
+        return data.metric(i, "settling_time")
+
+    def envelope(self, i: int, n: int) -> dict[str, float]:
+        out = {"settling_threshold": self.band}
+        if self.limit is not None:
+            out["settling_time"] = float(self.limits(n)[i])
+        return out
+
+
+@dataclass(frozen=True)
+class SteadyStateError(Requirement):
+    """Largest error at rest, % of the step: the equilibrium's, for all time (without
+    one, the response's final value).
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        One value for every joint, or one per joint (default 0.1).
+    """
+
+    limit: PerJoint = 0.1
+    name: ClassVar[str] = "steady-state error"
+    unit: ClassVar[str] = "%"
+
+    @property
+    def key(self) -> str:
+        return "steady_state_error"
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        return [Row(_within(s.rest[i], s.keep * limit / 100), self.name)]
+
+    def value(self, data: CheckData, i: int) -> float:
+        eq = data.equilibrium
+        if eq is not None:
+            return eq.error_percent[i] if eq.found and eq.converged else math.inf
+        lm = data.link(i)
+        if lm is None:
+            return math.inf
+        return 100.0 * abs(lm.steady_state_error) / abs(lm.reference - lm.yinit)
+
+
+@dataclass(frozen=True)
+class TorqueLimit(Requirement):
+    """Largest joint torque. A controller that saturates at ``tau_max`` meets it by
+    construction; for any other the NLP bounds the torque.
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        N m, one value for every joint or one per joint (default 100).
+    """
+
+    limit: PerJoint = 100.0
+    name: ClassVar[str] = "peak torque"
+    unit: ClassVar[str] = "N m"
+    positive: ClassVar[bool] = True
+
+    @property
+    def key(self) -> str:
+        return "tau_max"
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        if s.saturated:
+            return []
+        return [Row((s.torque[i, :] ** 2).T / limit**2 - 1, "torque")]
+
+    def value(self, data: CheckData, i: int) -> float:
+        return data.metric(i, "peak_torque")
+
+
+@dataclass(frozen=True)
+class PeakVelocity(Requirement):
+    """Largest joint speed ``|qd|`` over the whole response.
+
+    Parameters
+    ----------
+    limit : float or tuple of float
+        rad/s (m/s for a prismatic joint), one value for every joint or one
+        per joint.
+    """
+
+    limit: PerJoint = 1.0
+    name: ClassVar[str] = "peak velocity"
+    unit: ClassVar[str] = "rad/s"
+    positive: ClassVar[bool] = True
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        return [Row(((s.velocity[i, :] / (s.keep * limit)) ** 2).T - 1, self.name)]
+
+    def value(self, data: CheckData, i: int) -> float:
+        resp = data.response
+        if resp is None:
+            return math.inf
+        k = list(resp.output_labels).index(f"qd[{i}]")
+        return float(np.max(np.abs(np.asarray(resp.outputs)[k])))
+
+
+def _within(x: Any, half_width: Any) -> Any:
+    """Two rows: ``x`` within ``half_width`` of 1."""
+    import casadi as ca
+
+    return ca.vertcat(x - 1 - half_width, 1 - half_width - x)
+
+
+def _fmax(a: Any, b: np.ndarray) -> Any:
+    import casadi as ca
+
+    return ca.fmax(a, ca.DM(b).T)
 
 
 @dataclass(frozen=True)
 class Requirements:
-    """Step-response requirements, as envelopes in the style of Simulink Design Optimization.
+    """What the tuned loop must do, in the style of Simulink Design Optimization.
 
-    Every bound applies to every link (``None`` switches it off); percentages
-    are of the step size, times in seconds from the step.
+    Sugar for the requirement objects (:meth:`items`): every bound is one
+    value for every joint or a tuple with one per joint (``None`` switches
+    it off); percentages are of the step size, times in seconds from the
+    step. Every problem also requires, for all time, a locally
+    exponentially stable equilibrium that the loop reaches (:class:`Stable`,
+    :class:`AtRest`).
 
     Parameters
     ----------
-    overshoot : float or None
+    overshoot : float, tuple of float or None
         Largest overshoot, % (default 2).
-    undershoot : float or None
+    undershoot : float, tuple of float or None
         Largest undershoot (motion against the step), % (default 2).
-    rise_time : float or None
+    rise_time : float, tuple of float or None
         The response must have reached 90 % of the step by this time.
-    settling_time : float or None
+    settling_time : float, tuple of float or None
         From this time on the response stays within ``settling_band`` of the
         reference. None (default): no fixed bound, but see
         :attr:`SolverOptions.minimize_settling`.
     settling_band : float
         Half-width of the settling band, fraction of the step (default 0.02).
-    steady_state_error : float or None
-        Largest error at the end of the run, % of the step (None, the
-        default: no bound; a PID tuned without one may leave an offset inside
-        the settling band and use little integral action).
     tau_max : float or tuple of float
-        Largest joint torque, N m (default 100), one value or one per joint,
-        the word the controllers use for their limit. Every problem has one:
-        without it the gains run to their bounds. A controller with a
-        saturation block at this limit meets it by construction.
+        Largest joint torque, N m (default 100), the word the controllers
+        use for their limit. Every problem has one: without it the gains run
+        to their bounds. A controller with a saturation block at this limit
+        meets it by construction.
+    steady_state_error : float, tuple of float or None
+        Largest error at rest, % of the step (None, the default: no bound; a
+        PID tuned without one may leave an offset inside the settling band
+        and use little integral action).
+    peak_velocity : float, tuple of float or None
+        Largest joint speed over the whole response, rad/s (None: no bound).
+    extra : tuple of Requirement
+        Further requirement objects, checked and tuned like these.
+
+    Examples
+    --------
+    >>> from controlarm.tune import Requirements
+    >>> [r.label for r in Requirements(overshoot=(1, 2, 5)).items()][2:5]
+    ['overshoot (%)', 'undershoot (%)', 'settling time (s)']
     """
 
-    overshoot: float | None = 2.0
-    undershoot: float | None = 2.0
-    rise_time: float | None = None
-    settling_time: float | None = None
+    overshoot: PerJoint | None = 2.0
+    undershoot: PerJoint | None = 2.0
+    rise_time: PerJoint | None = None
+    settling_time: PerJoint | None = None
     settling_band: float = 0.02
-    tau_max: float | tuple[float, ...] = 100.0
-    steady_state_error: float | None = None
+    tau_max: PerJoint = 100.0
+    steady_state_error: PerJoint | None = None
+    peak_velocity: PerJoint | None = None
+    extra: tuple[Requirement, ...] = field(default=())
 
     def __post_init__(self) -> None:
         for name in (
@@ -70,30 +388,81 @@ class Requirements:
             "rise_time",
             "settling_time",
             "steady_state_error",
+            "peak_velocity",
         ):
-            object.__setattr__(self, name, _positive_or_none(name, getattr(self, name)))
-        band = _positive_or_none("settling_band", self.settling_band)
-        if band is None or not 0 < band < 1:
+            object.__setattr__(self, name, per_joint(name, getattr(self, name)))
+        band = per_joint("settling_band", self.settling_band)
+        if not isinstance(band, float) or not 0 < band < 1:
             raise ValueError(f"settling_band must be in (0, 1), got {self.settling_band!r}")
-        values = np.ravel(np.asarray(self.tau_max, dtype=object))
-        lims = [_positive_or_none("tau_max", v) for v in values]
-        if not lims or any(v is None or v <= 0 for v in lims):
+        object.__setattr__(self, "settling_band", band)
+        try:
+            lims = per_joint("tau_max", self.tau_max, positive=True)
+        except ValueError:
+            lims = None
+        if lims is None:
             raise ValueError(
                 f"tau_max must be positive (every problem has one), one value or one per "
                 f"joint, got {self.tau_max!r}"
             )
-        object.__setattr__(self, "settling_band", band)
-        object.__setattr__(self, "tau_max", lims[0] if np.ndim(self.tau_max) == 0 else tuple(lims))
+        object.__setattr__(self, "tau_max", lims)
+        extra = tuple(self.extra)
+        bad = [type(r).__name__ for r in extra if not isinstance(r, Requirement)]
+        if bad:
+            raise TypeError(f"extra must hold Requirement objects, got {bad}")
+        object.__setattr__(self, "extra", extra)
+        self.items()  # each requirement checks its own limit
+
+    def items(self) -> tuple[Requirement, ...]:
+        """The requirement objects, in the order of the NLP's rows and the check table."""
+        out: list[Requirement] = [Stable(), AtRest()]
+        if self.overshoot is not None:
+            out.append(Overshoot(self.overshoot))
+        if self.undershoot is not None:
+            out.append(Undershoot(self.undershoot))
+        if self.rise_time is not None:
+            out.append(RiseTime(self.rise_time))
+        out.append(Settling(self.settling_time, self.settling_band))
+        if self.steady_state_error is not None:
+            out.append(SteadyStateError(self.steady_state_error))
+        out.append(TorqueLimit(self.tau_max))
+        if self.peak_velocity is not None:
+            out.append(PeakVelocity(self.peak_velocity))
+        return (*out, *self.extra)
+
+    def check_joints(self, n: int) -> None:
+        """Raise ``ValueError`` unless every per-joint limit has ``n`` entries."""
+        for r in self.items():
+            if r.per_link:
+                r.limits(n)
+
+    def without(self, *kinds: type[Requirement]) -> Requirements:
+        """These requirements less those of the given classes (the sugar's fields
+        switched off, ``extra`` filtered)."""
+        fields_ = {
+            "overshoot": Overshoot,
+            "undershoot": Undershoot,
+            "rise_time": RiseTime,
+            "settling_time": Settling,
+            "steady_state_error": SteadyStateError,
+            "peak_velocity": PeakVelocity,
+        }
+        changes: dict[str, Any] = {k: None for k, cls in fields_.items() if cls in kinds}
+        changes["extra"] = tuple(r for r in self.extra if not isinstance(r, kinds))
+        return replace(self, **changes)
 
     def tau_limits(self, n: int) -> np.ndarray:
         """``tau_max`` per joint, shape (n,) (a scalar is every joint's)."""
-        if isinstance(self.tau_max, tuple):
-            return np.array(self.tau_max, float)
-        return np.full(n, float(self.tau_max))
+        return joint_values("tau_max", self.tau_max, n)
+
+    def envelopes(self, n: int) -> list[dict[str, float]]:
+        """Each joint's :class:`~controlarm.metrics.StepEnvelope` fields."""
+        out: list[dict[str, float]] = [{} for _ in range(n)]
+        for r in self.items():
+            for i in range(n):
+                out[i].update(r.envelope(i, n))
+        return out
 
     @property
     def tau_text(self) -> str:
         """The torque limit in words: ``"100 N m"``, ``"[150, 150, 28] N m"``."""
-        if isinstance(self.tau_max, tuple):
-            return "[" + ", ".join(f"{v:g}" for v in self.tau_max) + "] N m"
-        return f"{self.tau_max:g} N m"
+        return limit_text(self.tau_max, "N m")

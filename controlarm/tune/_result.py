@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,7 +11,7 @@ from ._bound import MinimumTime
 from ._equilibrium import Equilibrium
 from ._problem import TuningProblem
 
-__all__ = ["RequirementCheck", "TuningResult", "TuningRun"]
+__all__ = ["MonteCarloCheck", "RequirementCheck", "TuningResult", "TuningRun"]
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,43 @@ class RequirementCheck:
     binds: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
+class MonteCarloCheck:
+    """The robustness check: seeded random arms on which every requirement still holds.
+
+    Attributes
+    ----------
+    samples : int
+        Random arms drawn.
+    fraction : float
+        The fraction of them on which every requirement holds, for all time.
+    seed : int
+        Seed of the draw.
+    variation : float
+        Relative range of the parameters (``0.1``: +-10 %).
+    horizon : float
+        How long each arm was simulated, s.
+    unstable : int
+        Arms whose simulation ran but whose equilibrium is not stable.
+    not_at_rest : int
+        Arms not at rest by the end of the run.
+    """
+
+    samples: int
+    fraction: float
+    seed: int
+    variation: float
+    horizon: float
+    unstable: int
+    not_at_rest: int
+
+    @property
+    def holds_on(self) -> int:
+        """How many arms meet every requirement."""
+        return round(self.fraction * self.samples)
+
+
+@dataclass(frozen=True, kw_only=True)
 class TuningRun:
     """One IPOPT run of a tuning and the exact verification of its point.
 
@@ -119,8 +156,8 @@ class TuningResult:
         The minimum-time move of the first scenario.
     runs : tuple of TuningRun
         Each IPOPT run, in order.
-    monte_carlo : dict or None
-        ``{"samples", "fraction", "seed", "variation"}`` of the robustness check.
+    monte_carlo : MonteCarloCheck or None
+        The robustness check, where the run asked for one.
     problem : TuningProblem
     equilibria : tuple of Equilibrium
         Per scenario: where the exact loop comes to rest with the tuned
@@ -147,14 +184,14 @@ class TuningResult:
     iterations: int
     wall_time: float
     compile_time: float
-    verified: tuple[StepMetrics, ...]
-    baseline: tuple[StepMetrics, ...]
+    verified: tuple[StepMetrics | None, ...]
+    baseline: tuple[StepMetrics | None, ...]
     baseline_gains: dict[str, tuple[float, ...]]
     checks: tuple[RequirementCheck, ...]
     baseline_checks: tuple[RequirementCheck, ...]
     bound: MinimumTime | None
     runs: tuple[TuningRun, ...] = field(default=())
-    monte_carlo: dict[str, Any] | None = None
+    monte_carlo: MonteCarloCheck | None = None
     problem: TuningProblem | None = None
     equilibria: tuple[Equilibrium, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
@@ -162,8 +199,10 @@ class TuningResult:
 
     @property
     def worst_settling_time(self) -> float:
-        """Largest settling time over links and scenarios, s."""
-        return max(m.settling_time for sm in self.verified for m in sm)
+        """Largest settling time over links and scenarios, s (inf where a simulation failed)."""
+        if any(sm is None for sm in self.verified):
+            return math.inf
+        return max(m.settling_time for sm in self.verified if sm is not None for m in sm)
 
     @property
     def requirements_hold(self) -> bool:

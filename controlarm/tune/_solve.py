@@ -23,7 +23,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..arm import ArmParams
+from ..arm import ArmParams, as_arm
 from ..metrics import StepMetrics
 from ._bound import minimum_time
 from ._nlp import build_nlp, compiled_evaluator, ipopt_solver
@@ -219,6 +219,13 @@ class _Tuning:
             self._keep_if_better(cand)
 
     # -- stage 4: settling search ----------------------------------------------------------
+    @property
+    def chosen(self) -> _Candidate:
+        """The best candidate (there is one once a run has ended)."""
+        if self.best is None:
+            raise RuntimeError("no IPOPT run has ended yet")
+        return self.best
+
     def settling_search(self) -> None:
         """Tighten a common settling-time bound while the exact loop meets every
         requirement: step down by 8 % (``_STEP``) while that works, then bisect
@@ -234,21 +241,21 @@ class _Tuning:
             return
         failed_at = None
         for _ in range(opts.settling_iterations):
-            hi_t = self.best.run.worst_settling
+            hi_t = best.run.worst_settling
             target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
-            cand = self._run(self.best.x, target, f"settling <= {target:.3f} s")
+            cand = self._run(best.x, target, f"settling <= {target:.3f} s")
             r = cand.run
             self.say(
                 f"  settling bound {target:.3f} s: {r.status}, worst settling "
                 f"{r.worst_settling:.3f} s, requirements {'hold' if r.holds else 'FAIL'}"
             )
             if r.holds and r.worst_settling < hi_t * (1 - _PROGRESS):
-                self.best = cand
+                self.best = best = cand
             elif r.holds:  # the NLP met its bound, the exact loop did not follow: its
                 # resolution (the constraint grid, the smoothing); a tighter bound
                 # would only repeat the same point
                 if r.worst_settling < hi_t:
-                    self.best = cand
+                    self.best = best = cand
                 break
             else:
                 failed_at = target
@@ -293,7 +300,8 @@ class _Tuning:
             qf = tuple(np.array(sc.initial) + np.array(sc.amplitude))
             lim = p.requirements.tau_limits(p.arm.n_links)
             with self._timed("minimum-time bound"):
-                mt = _bound_of((sc.arm or p.arm).arm_params, sc.initial, qf, float(min(lim)))
+                planar = as_arm(sc.arm or p.arm).arm_params
+                mt = _bound_of(planar, sc.initial, qf, float(min(lim)))
         failed = [c for c in best.checks if not c.holds]
         equilibria = verify_all_time(p, gains).equilibria
         status = "interrupted" if self.interrupted else best.run.status
@@ -336,7 +344,7 @@ class _Tuning:
             return f"requirement not met: {why}; these are the best gains found"
         if self.interrupted:
             return "interrupted; the best gains so far meet every requirement"
-        settling = self.best.run.worst_settling
+        settling = self.chosen.run.worst_settling
         if not self._converged():
             return (
                 f"IPOPT stopped with {status} before converging: not a tuned result; the "
@@ -431,16 +439,16 @@ class _Tuning:
             worst if self.problem.solver.minimize_settling else objective,
         )
         run = TuningRun(
-            label,
-            gains,
-            objective,
-            status,
-            iterations,
-            violation,
-            self.margin,
-            settling,
-            holds,
-            worst,
+            label=label,
+            gains=gains,
+            objective=objective,
+            status=status,
+            iterations=iterations,
+            violation=violation,
+            margin=self.margin,
+            settling_bound=settling,
+            holds=holds,
+            worst_settling=worst,
         )
         self.runs.append(run)
         return _Candidate(run, x, metrics, checks, score)

@@ -16,7 +16,6 @@ instants (the output grid ``dt`` rounded to a whole number of samples).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -26,8 +25,8 @@ import numpy as np
 
 from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import Gains
-from ..controllers import ControllerIOSystem, quintic
-from ..metrics import LinkMetrics, StepMetrics, step_metrics
+from ..controllers import ControllerIOSystem
+from ..metrics import StepMetrics, step_metrics
 from ..simulation import SampledLoop, SimulationError, simulate, simulate_batch
 from ._equilibrium import (
     Equilibrium,
@@ -37,8 +36,8 @@ from ._equilibrium import (
     state_scale,
 )
 from ._problem import TuningProblem
-from ._requirements import Requirements
-from ._result import RequirementCheck
+from ._requirements import CheckData, Requirements, SteadyStateError
+from ._result import MonteCarloCheck, RequirementCheck
 from ._scenarios import Scenario
 
 if TYPE_CHECKING:
@@ -59,13 +58,16 @@ __all__ = [
 _BIND = 0.05  # a requirement that holds with less than 5 % to spare binds
 
 
-def scenario_inputs(problem: TuningProblem, scenario: Scenario, timepts: np.ndarray) -> np.ndarray:
-    """The reference fed to the controller, shape (n, N)."""
-    q0 = np.array(scenario.initial)
-    qf = q0 + np.array(scenario.amplitude)
-    if problem.reference == "quintic":
-        return quintic(q0, qf, t0=0.0, tf=problem.reference_time)(timepts)
-    return np.repeat(qf[:, None], timepts.size, axis=1)
+def scenario_inputs(
+    problem: TuningProblem, scenario: Scenario, timepts: np.ndarray, loop: Any = None
+) -> np.ndarray:
+    """The reference fed to the controller: ``q_ref``, shape (n, N), or with ``loop`` the
+    loop's whole input array by label (``q_ref[i]``, and ``qd_ref[i]``, ``qdd_ref[i]`` for
+    a controller that reads them)."""
+    ref = problem.reference_for(scenario)
+    if loop is not None:
+        return ref.inputs_for(loop, timepts)
+    return ref.evaluate(timepts)[0]
 
 
 def gain_params(ctrl: ControllerIOSystem, gains: Gains) -> dict[str, np.ndarray]:
@@ -179,13 +181,16 @@ def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verificatio
         m = None if resp is None else _scenario_metrics(problem, sc, resp)
         metrics.append(m)
         equilibria.append(eq)
-        checks += requirement_checks(problem.requirements, m, sc.name, problem.arm.n_links, eq)
+        checks += requirement_checks(
+            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp
+        )
     return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
 
 
 def _simulate(problem, sc, loop, params, T):
     try:
-        return simulate(loop, T, scenario_inputs(problem, sc, T), _initial_state(loop, sc), params)
+        U = scenario_inputs(problem, sc, T, loop)
+        return simulate(loop, T, U, _initial_state(loop, sc), params)
     except SimulationError:
         return None
 
@@ -207,7 +212,7 @@ def _run_to_rest(
     rest = LoopRest(loop)
     p = rest.param_vector(params)
     T = _grid(problem, dt, loop)
-    u = scenario_inputs(problem, sc, T[-1:])[:, -1]
+    u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
     resp = _simulate(problem, sc, loop, params, T)
     guess = np.zeros(rest.nstates)
     guess[:n] = ref
@@ -218,20 +223,20 @@ def _run_to_rest(
         x = np.full(rest.nstates, math.nan) if x is None else x
         err = ref - x[:n]
         return Equilibrium(
-            sc.name,
-            found,
-            tuple(float(v) for v in x),
-            tuple(float(v) for v in err),
-            tuple(float(v) for v in 100 * np.abs(err) / np.abs(amp)),
-            tuple(complex(z) for z in eig),
-            stable,
-            tc,
-            conv,
-            horizon,
-            cap,
-            tol,
-            message,
-            rest.sample_time,
+            scenario=sc.name,
+            found=found,
+            state=tuple(float(v) for v in x),
+            error=tuple(float(v) for v in err),
+            error_percent=tuple(float(v) for v in 100 * np.abs(err) / np.abs(amp)),
+            eigenvalues=tuple(complex(z) for z in eig),
+            stable=stable,
+            time_constant=tc,
+            converged_at=conv,
+            horizon=horizon,
+            cap=cap,
+            tolerance=tol,
+            message=message,
+            sample_time=rest.sample_time,
         )
 
     if x_eq is None:
@@ -293,64 +298,35 @@ def requirement_checks(
     scenario: str,
     n: int,
     eq: Equilibrium | None = None,
+    response: ct.TimeResponseData | None = None,
 ) -> list[RequirementCheck]:
-    """The requirement table of one scenario (a failed simulation fails everything).
+    """The requirement table of one scenario (a failed simulation fails everything):
+    each requirement's rows (:meth:`~controlarm.tune.Requirement.checks`).
 
     With the scenario's equilibrium ``eq``: the steady-state error is the
     equilibrium's, and two rows for the whole loop (link 0) say that the
     equilibrium is locally exponentially stable (its slowest time constant
     at most the cap) and that the loop reached it within the cap.
     """
+    data = CheckData(m, response, eq)
     out = []
-
-    def row(name, link, value, limit):
-        holds = value <= limit * (1 + 1e-9) + 1e-12
-        binds = holds and value >= limit * (1 - _BIND)
-        out.append(
-            RequirementCheck(
-                name, link, scenario, float(value), float(limit), bool(holds), bool(binds)
+    for r in req.items():
+        for link, value, limit in r.checks(data, n):
+            holds = value <= limit * (1 + 1e-9) + 1e-12
+            binds = holds and value >= limit * (1 - _BIND)
+            out.append(
+                RequirementCheck(
+                    r.label, link, scenario, float(value), float(limit), bool(holds), bool(binds)
+                )
             )
-        )
-
-    if eq is not None:
-        row("slowest time constant (s)", 0, eq.time_constant if eq.stable else math.inf, eq.cap)
-        row("converged to equilibrium (s)", 0, eq.converged_at, eq.cap)
-    tau_lim = req.tau_limits(n)
-    for i in range(n):
-        lm = None if m is None else m[i]
-
-        def get(attr: str, lm: LinkMetrics | None = lm) -> float:
-            return math.inf if lm is None else getattr(lm, attr)
-
-        sse = _sse_percent(lm)
-        if eq is not None:
-            sse = eq.error_percent[i] if eq.found and eq.converged else math.inf
-        rows = [
-            ("overshoot (%)", get("overshoot"), req.overshoot),
-            ("undershoot (%)", get("undershoot"), req.undershoot),
-            ("rise to 90 % (s)", get("rise_start_time") + get("rise_time"), req.rise_time),
-            ("settling time (s)", get("settling_time"), req.settling_time),
-            ("steady-state error (%)", sse, req.steady_state_error),
-            ("peak torque (N m)", get("peak_torque"), float(tau_lim[i])),
-        ]
-        for name, value, limit in rows:
-            if limit is not None:
-                row(name, i + 1, value, limit)
     return out
-
-
-def _sse_percent(lm: LinkMetrics | None) -> float:
-    """``|reference - final value|`` in % of the step."""
-    if lm is None:
-        return math.inf
-    return 100.0 * abs(lm.steady_state_error) / abs(lm.reference - lm.yinit)
 
 
 def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
     """The largest settling time over links and scenarios (inf if a simulation failed)."""
     if any(m is None for m in metrics):
         return math.inf
-    return max(lm.settling_time for m in metrics for lm in m)
+    return max(lm.settling_time for m in metrics if m is not None for lm in m)
 
 
 def _whole_response(
@@ -361,8 +337,10 @@ def _whole_response(
     which is the equilibrium's) holds over the whole run, the final outputs, and
     the time from which the outputs stay within ``tol`` of them (scale: the largest
     step for ``q`` and ``qd``, the torque limit for ``tau``)."""
-    req = dataclasses.replace(req, steady_state_error=None)
-    checks = requirement_checks(req, _step_metrics(req, scenario, resp), scenario.name, n)
+    req = req.without(SteadyStateError)
+    checks = requirement_checks(
+        req, _step_metrics(req, scenario, resp), scenario.name, n, response=resp
+    )
     Y = np.asarray(resp.outputs)
     scale = _output_scale(req, n, scenario.amplitude, resp.output_labels)
     t = np.asarray(resp.time)
@@ -385,7 +363,7 @@ def monte_carlo(
     variation: float,
     *,
     executor: Any = None,
-) -> dict[str, Any]:
+) -> MonteCarloCheck:
     """Seeded random arms: the fraction on which every requirement still holds, for all time.
 
     Masses, inertias and lengths (a chain's masses and inertias) are varied by
@@ -427,10 +405,11 @@ def monte_carlo(
     horizon = float(min(opts.horizon_cap, max(opts.duration, 2.0 * reach)))
     T = _grid_to(loop, horizon, 0.001)
     at_rest = LoopRest(loop)
-    u = scenario_inputs(problem, sc, T[-1:])[:, -1]
+    u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
     amp = np.array(sc.amplitude)
+    ref = np.array(sc.initial) + amp
     params, rest = [], []
-    guess = np.array(nominal.state) if nominal.found else np.r_[u, np.zeros(at_rest.nstates - n)]
+    guess = np.array(nominal.state) if nominal.found else np.r_[ref, np.zeros(at_rest.nstates - n)]
     for _ in range(samples):
         arm = base.perturbed(rng, variation).theta_values()  # the draw in the one loop
         pk = {f"arm.{k}": v for k, v in arm.items()} | gain_params(ctrl, gains)
@@ -439,12 +418,12 @@ def monte_carlo(
         x_eq, eig = at_rest.find(u, pv, [guess])
         stable = x_eq is not None and at_rest.stability(eig)[0]
         y_eq = None if x_eq is None else at_rest.outputs(x_eq, u, pv)
-        sse = math.inf if x_eq is None else float(np.max(100 * np.abs(u - x_eq[:n]) / np.abs(amp)))
+        sse = np.full(n, math.inf) if x_eq is None else 100 * np.abs(ref - x_eq[:n]) / np.abs(amp)
         rest.append((stable, y_eq, sse))
     batch = simulate_batch(
         loop,
         T,
-        scenario_inputs(problem, sc, T),
+        scenario_inputs(problem, sc, T, loop),
         _initial_state(loop, sc),
         params=params,
         errors="mask",  # an arm whose simulation fails counts as failing the requirements
@@ -454,23 +433,29 @@ def monte_carlo(
     )
     scale = _output_scale(req, n, amp, at_rest.output_labels)
     ok = unstable = unsettled = 0
+    sse_limits = np.full(n, math.inf)  # the error at rest, per joint (the batch checks the rest)
+    for r in req.items():
+        if isinstance(r, SteadyStateError):
+            sse_limits = np.minimum(sse_limits, r.limits(n))
+    if batch.summaries is None:
+        raise RuntimeError("simulate_batch returned no summaries for a summary= batch")
     for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True):
         if summary is None or not stable:  # a failed simulation fails
             unstable += summary is not None
             continue
         envelopes, y_end, t_rest = summary
-        at_rest = math.isfinite(t_rest) and bool(
+        rested = math.isfinite(t_rest) and bool(
             np.all(np.abs(y_end - y_eq) <= opts.convergence_tol * scale)
         )
-        unsettled += not at_rest
-        sse_ok = req.steady_state_error is None or sse <= req.steady_state_error * (1 + 1e-9)
-        ok += bool(envelopes and at_rest and sse_ok)
-    return {
-        "samples": samples,
-        "fraction": ok / samples,
-        "seed": problem.solver.seed + 1,
-        "variation": variation,
-        "horizon": horizon,
-        "unstable": unstable,
-        "not_at_rest": unsettled,
-    }
+        unsettled += not rested
+        sse_ok = bool(np.all(sse <= sse_limits * (1 + 1e-9)))
+        ok += bool(envelopes and rested and sse_ok)
+    return MonteCarloCheck(
+        samples=samples,
+        fraction=ok / samples,
+        seed=problem.solver.seed + 1,
+        variation=variation,
+        horizon=horizon,
+        unstable=unstable,
+        not_at_rest=unsettled,
+    )

@@ -132,10 +132,10 @@ def test_a_response_that_leaves_its_band_after_the_window_fails():
 def test_monte_carlo_checks_the_whole_response():
     p = replace(problem("pd", arm=ONE), requirements=Requirements(tau_max=50.0))
     stable = monte_carlo(p, {"kp": [200.0], "kd": [30.0]}, 8, 0.1)
-    assert stable["horizon"] >= p.solver.duration
-    assert stable["fraction"] == 1.0  # a well-damped PD: overshoot-free on every arm
+    assert stable.horizon >= p.solver.duration
+    assert stable.fraction == 1.0  # a well-damped PD: overshoot-free on every arm
     unstable = monte_carlo(p, {"kp": [200.0], "kd": [-1.0]}, 8, 0.1)
-    assert unstable["fraction"] == 0.0
+    assert unstable.fraction == 0.0
 
 
 # the equilibrium variables: IPOPT took 150 iterations on this PID
@@ -198,8 +198,8 @@ def test_robust_tuning_raises_the_pass_rate_on_random_arms():
     assert robust.success, robust.message
     assert {c.scenario for c in robust.checks} == {"step", "step, heavy +20%", "step, light -20%"}
     # the same 20 random arms (the check's own seed, not the corners)
-    assert robust.monte_carlo["fraction"] > nominal.monte_carlo["fraction"]
-    assert robust.monte_carlo["fraction"] >= 0.95
+    assert robust.monte_carlo.fraction > nominal.monte_carlo.fraction
+    assert robust.monte_carlo.fraction >= 0.95
 
 
 def test_the_report_answers_pd_versus_pid():

@@ -153,3 +153,26 @@ def test_a_sampled_controller_system_is_tuned_at_its_own_sample_time():
     params = {f"pd.{k}": v for k, v in res.gains.items()}
     resp = controlarm.simulate(loop, np.linspace(0, 2, 1001), 1.0, params=params)
     assert resp.outputs[0].max() <= 1.0 + 0.02 + 1e-6
+
+
+def test_a_controller_reading_qd_ref_and_qdd_ref_is_tuned_on_its_whole_reference():
+    ct = controlarm.computed_torque(controlarm.planar_arm(ONE), 50.0, 10.0, tau_max=20.0)
+    problem = replace(
+        small("pd"),
+        controller=ct,
+        tunable=("kp", "kd"),
+        reference="quintic",
+        reference_time=0.5,
+        bounds=Bounds(kp=(1.0, 2000.0), kd=(0.1, 200.0)),
+    )
+    res = tune(problem, bound=False, monte_carlo=0)
+    assert res.success, res.message
+    # independently: the loop fed the quintic's q_ref, qd_ref and qdd_ref by label, 10 s
+    loop = controlarm.closed_loop(controlarm.planar_arm(ONE), ct)
+    assert set(loop.input_labels) == {"q_ref[0]", "qd_ref[0]", "qdd_ref[0]"}
+    t = np.linspace(0, 10, 10001)
+    u = controlarm.quintic([0.0], [1.0], t0=0.0, tf=0.5).inputs_for(loop, t)
+    params = {f"computed_torque.{k}": v for k, v in res.gains.items()}
+    y = controlarm.simulate(loop, t, u, params=params).outputs[0]
+    assert y.max() <= 1.0 + 0.02 + 1e-6
+    assert abs(y[-1] - 1.0) <= 1e-4

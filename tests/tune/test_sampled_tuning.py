@@ -212,12 +212,12 @@ def test_monte_carlo_on_sampled_loops():
     gains = {"kp": [200.0], "kd": [20.0]}
     p = problem("pd", sample_time=0.005)
     mc = monte_carlo(p, gains, samples=6, variation=0.1)
-    assert mc["samples"] == 6
-    assert mc["fraction"] == 1.0
-    assert mc["unstable"] == 0
+    assert mc.samples == 6
+    assert mc.fraction == 1.0
+    assert mc.unstable == 0
     # at 50 ms these gains are unstable on every arm (|lambda| about 2.7 nominally)
     bad = monte_carlo(replace(p, sample_time=0.05), gains, samples=4, variation=0.1)
-    assert bad["fraction"] == 0.0
+    assert bad.fraction == 0.0
     with pytest.raises(ValueError, match="runs in this process"):
         monte_carlo(p, gains, samples=2, variation=0.1, executor=object())
 

@@ -1,0 +1,252 @@
+"""The contract of a requirement: what its NLP rows and its exact check are written in.
+
+:class:`Requirement` is the base class; :class:`NLPSignals` is what the NLP
+gives a requirement's rows (one scenario's response, equilibrium and
+parameters as CasADi expressions), :class:`CheckData` what the exact
+verification gives its check, :class:`Row` what the rows are. The
+requirements themselves are in :mod:`._requirements`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import control as ct
+
+    from ..metrics import LinkMetrics, StepMetrics
+    from ._equilibrium import Equilibrium
+
+__all__ = [
+    "CheckData",
+    "NLPSignals",
+    "PerJoint",
+    "Requirement",
+    "Row",
+    "joint_values",
+    "limit_text",
+    "per_joint",
+]
+
+PerJoint = float | tuple[float, ...]
+"""A limit for every joint, or one per joint."""
+
+
+def _number(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or None, got {value!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+    return v
+
+
+def per_joint(name: str, value: Any, *, positive: bool = False) -> PerJoint | None:
+    """``value`` as a limit: None, one non-negative float, or a tuple of them (one per
+    joint); ``positive`` refuses zeros. The message names ``name``."""
+    if value is None:
+        return None
+    if np.ndim(value) == 0:
+        values: list[Any] = [value]
+    else:
+        values = list(np.ravel(np.asarray(value, dtype=object)))
+    if not values:
+        raise ValueError(f"{name} must be one number or one per joint, got {value!r}")
+    out = tuple(_number(name, v) for v in values)
+    if positive and any(v <= 0 for v in out):
+        raise ValueError(f"{name} must be positive, got {value!r}")
+    return out[0] if np.ndim(value) == 0 else out
+
+
+def joint_values(name: str, value: PerJoint, n: int) -> np.ndarray:
+    """A limit for each of ``n`` joints, shape (n,) (one value is every joint's)."""
+    arr = np.atleast_1d(np.asarray(value, float))
+    if arr.size == 1:
+        return np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ValueError(f"requirements.{name} has {arr.size} entries for {n} joints")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Row:
+    """Rows of the tuning NLP, each ``<= 0`` (``== 0`` with ``equality``).
+
+    Parameters
+    ----------
+    values : casadi.MX
+        A column of expressions in the decision variables.
+    name : str
+        What they mean (``"overshoot"``; the NLP adds the link and scenario).
+    equality : bool
+        ``== 0`` rather than ``<= 0``.
+    in_merit : bool
+        Whether the global first stage counts their violation.
+    """
+
+    values: Any
+    name: str
+    equality: bool = False
+    in_merit: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class NLPSignals:
+    """One scenario's signals inside the NLP, as the requirements' rows are written.
+
+    Attributes
+    ----------
+    grid : ndarray (G,)
+        The constraint times, s.
+    progress : casadi.MX (n, G)
+        Each joint's progress from its initial value (0) to the reference (1).
+    rest : casadi.MX (n,)
+        The progress of the loop's equilibrium under the final reference.
+    torque, velocity : casadi.MX (n, G)
+        Joint torques, N m, and joint velocities, rad/s.
+    margin : casadi.MX
+        The NLP's margin parameter ``m``.
+    settle : casadi.MX (1, G)
+        Where the settling search's common bound is active (0/1 per time).
+    settling_search : bool
+        Whether the solver searches for the shortest settling time.
+    saturated : bool
+        The controller limits its own torque at ``tau_max``.
+    terminal : casadi.MX (nx,)
+        Each state's squared distance at the window's end from the
+        equilibrium, relative to its scale.
+    terminal_tol : float
+        How close to rest the window must end (``solver.terminal_tol``).
+    rest_residual : casadi.MX or None
+        The loop's rate at its equilibrium variables (``solver.equilibrium
+        = "variable"``), else None.
+    stability : casadi.MX or None
+        A sampled loop's stability rows at rest, else None.
+    keep : casadi.MX
+        ``1 - m``: envelope bounds are tightened to this fraction of themselves.
+    """
+
+    grid: np.ndarray
+    progress: Any
+    rest: Any
+    torque: Any
+    velocity: Any
+    margin: Any
+    settle: Any
+    settling_search: bool
+    saturated: bool
+    terminal: Any
+    terminal_tol: float
+    rest_residual: Any = None
+    stability: Any = None
+    keep: Any = None
+
+
+@dataclass(frozen=True, eq=False)
+class CheckData:
+    """What the exact check of one scenario has.
+
+    Attributes
+    ----------
+    metrics : StepMetrics or None
+        Its step metrics over the whole run (None if the simulation failed).
+    response : control.TimeResponseData or None
+        The simulated response.
+    equilibrium : Equilibrium or None
+        The loop's equilibrium (None in the batch summaries, which check the
+        envelopes only).
+    """
+
+    metrics: StepMetrics | None
+    response: ct.TimeResponseData | None = None
+    equilibrium: Equilibrium | None = None
+
+    def link(self, i: int) -> LinkMetrics | None:
+        return None if self.metrics is None else self.metrics[i]
+
+    def metric(self, i: int, attr: str) -> float:
+        """A step metric of joint ``i`` (inf when the simulation failed)."""
+        lm = self.link(i)
+        return math.inf if lm is None else float(getattr(lm, attr))
+
+
+class Requirement:
+    """One requirement: its NLP rows, its exact check, its plot line.
+
+    Subclasses set ``name`` and ``unit`` (the check's label is ``"name
+    (unit)"``, the NLP's rows are ``"name Link i"``) and ``limit`` (a field:
+    one value or one per joint), and override the hooks they need. A
+    loop-wide requirement (``per_link = False``) overrides
+    :meth:`loop_rows` and :meth:`loop_value` instead.
+    """
+
+    name: ClassVar[str] = ""
+    unit: ClassVar[str] = ""
+    per_link: ClassVar[bool] = True
+    optional: ClassVar[bool] = False  # its limit may be None
+    limit: Any = None
+
+    def __post_init__(self) -> None:
+        if not self.per_link:
+            return
+        value = per_joint(self.key, self.limit, positive=self.positive)
+        if value is None and not self.optional:
+            raise ValueError(f"{type(self).__name__} needs a limit, got None")
+        object.__setattr__(self, "limit", value)
+
+    positive: ClassVar[bool] = False  # a zero limit is refused
+
+    @property
+    def label(self) -> str:
+        """The check's name: ``"overshoot (%)"``."""
+        return f"{self.name} ({self.unit})"
+
+    def limits(self, n: int) -> np.ndarray:
+        """The limit of each of ``n`` joints."""
+        return joint_values(self.key, self.limit, n)
+
+    @property
+    def key(self) -> str:
+        """Its name in :class:`Requirements` (and in messages)."""
+        return self.name.replace(" ", "_")
+
+    def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
+        """NLP rows of joint ``i`` (``<= 0`` where it holds)."""
+        return []
+
+    def loop_rows(self, s: NLPSignals) -> list[Row]:
+        """NLP rows of the whole loop in one scenario."""
+        return []
+
+    def value(self, data: CheckData, i: int) -> float:
+        """The exact value of joint ``i`` to compare with its limit."""
+        raise NotImplementedError
+
+    def loop_value(self, data: CheckData) -> tuple[float, float] | None:
+        """(value, limit) of a loop-wide requirement, or None where it is not checked."""
+        return None
+
+    def checks(self, data: CheckData, n: int) -> list[tuple[int, float, float]]:
+        """``(link, value, limit)`` rows of the exact check (link 0: the whole loop)."""
+        if not self.per_link:
+            got = self.loop_value(data)
+            return [] if got is None else [(0, *got)]
+        lims = self.limits(n)
+        return [(i + 1, self.value(data, i), float(lims[i])) for i in range(n)]
+
+    def envelope(self, i: int, n: int) -> dict[str, float]:
+        """The :class:`~controlarm.metrics.StepEnvelope` fields it draws for joint ``i``."""
+        return {}
+
+
+def limit_text(value: PerJoint, unit: str) -> str:
+    """A limit in words: ``"100 N m"``, ``"[150, 150, 28] N m"``."""
+    if isinstance(value, Sequence):
+        return "[" + ", ".join(f"{v:g}" for v in value) + f"] {unit}"
+    return f"{value:g} {unit}"

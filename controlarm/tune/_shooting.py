@@ -1,0 +1,210 @@
+"""What the tuning NLP integrates: the shooting of the closed loop, continuous or sampled.
+
+Continuous: one fixed RK4 step of the compiled loop (``solver.dt``), mapped
+over the window with ``mapaccum``. Non-finite states are clamped so an
+unstable iterate gives a large objective, not NaN.
+
+At a sample time (``problem.sample_time`` set) the loop is a sampled-data
+loop and the shooting follows it: the controller's law (smoothed, as in
+continuous time) is evaluated once per sample and its torque held, the arm
+integrated between samples by ``m = ceil(sample_time / dt)`` RK4 steps of
+``sample_time / m`` (``solver.dt`` itself when it divides the sample time,
+otherwise the largest step below it that does; one step of the sample time
+when that is shorter than ``solver.dt``), mapped over the samples with
+``mapaccum``. The outputs, the objective and the constraints are taken at
+the sample instants, and the equilibrium is the fixed point of the
+per-sample map ``x_{k+1} = F(x_k)``: Newton on a residual with exactly
+F's fixed points as roots (the arm at rest under the held torque, the
+controller's state unchanged by its update), cheaper to differentiate than
+``F(x) - x`` (see :func:`sampled_shooting`). A sampled loop can also lose stability
+at the sample rate (the velocity loops once ``kd dt / M`` nears 2), and
+outside its stable region a response rings, bounded by the torque limit,
+with no derivative that leads back: two smooth rows keep every spectral
+radius of the per-sample map's Jacobian at rest below about 1 (see
+:func:`stability_row`), and the objective is NaN where they are violated,
+so that IPOPT's line search cuts a step back instead of leaving the region.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..blocks import SymbolicBlock, compile_system
+from ..simulation import RK4, SampledLoop
+from ..simulation._integrators import rk4_step
+from ._equilibrium import _residual, map_substeps
+
+__all__ = ["Shooting", "continuous_shooting", "sampled_shooting", "stability_row"]
+
+_CLAMP = 1e3
+_SQUARINGS = 20  # the sampled stability guard: ||J^(2^20)|| ...
+_FAST_SQUARINGS = 14  # ... and ||((J - I/2) / (3/2))^(2^14)|| ...
+_GROWTH = 10.0  # ... at most this (transient growth of a stable loop)
+_FAST_DECAY = 5.0  # the fast modes decay by e^-5 within the window, at least
+
+
+def _clamped(xn):
+    return ca.fmin(ca.fmax(ca.if_else(xn == xn, xn, _CLAMP), -_CLAMP), _CLAMP)
+
+
+@dataclass(frozen=True, eq=False)
+class Shooting:
+    """What the NLP integrates, continuous or sampled, behind one face.
+
+    ``step(x, t, p, u) -> (x_next, y)`` advances by ``h`` seconds (``solver.dt``, or one
+    sample); ``residual(x, u, p) -> (r, dr/dx)`` has the loop's rest points as its roots
+    (``f(x)``, or for a sampled loop the fixed points of its per-sample map: the arm's
+    state derivative under the held torque, then the controller's state change per
+    sample over the sample time; rates, as ``f``), ``rate(x, u, p)``
+    is ``r`` alone; ``p`` is the loop's parameter vector, laid out by ``slices`` and
+    filled by ``vector``.
+    """
+
+    loop: Any
+    h: float
+    step: ca.Function
+    residual: ca.Function
+    rate: Any
+    nstates: int
+    outputs: tuple[str, ...]
+    slices: dict[str, slice]
+    vector: Any
+    rest_jacobian: ca.Function | None = None
+
+
+def continuous_shooting(loop: Any, dt: float) -> Shooting:
+    block = compile_system(loop)
+    return Shooting(
+        block,
+        dt,
+        _step_function(block, dt),
+        _residual(block),
+        lambda x, u, p: block.rhs(0.0, x, u, p),
+        block.nstates,
+        tuple(block.outputs),
+        block.param_slices(),
+        block.param_vector,
+    )
+
+
+def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
+    """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps."""
+    Ts = loop.dt
+    F = loop.sample_function(RK4(map_substeps(Ts, dt)), codegen=False)
+    na, nc = loop.arm_block.nparams, loop.ctrl_block.nparams
+    x = ca.SX.sym("x", loop.nstates)
+    t = ca.SX.sym("t")
+    p = ca.SX.sym("p", na + nc)
+    r = ca.SX.sym("u", loop.ninputs)
+    xn, y = F(x, r, p[:na], p[na:])
+    step = ca.Function(
+        "sample_shoot", [x, t, p, r], [_clamped(xn), y], ["x", "t", "p", "u"], ["xn", "y"]
+    )
+    # The fixed points of F, as the roots of a residual without the arm's integration:
+    # F(x) = x exactly when the arm is at rest under the torque held from x (its state
+    # derivative is zero) and the controller's update leaves its state unchanged. Newton
+    # on this residual reaches F's fixed point with the derivatives of one evaluation of
+    # the arm, not of the sample's RK4 steps (dF/dx unrolled in the graph makes the C
+    # several times larger and far slower to build); the exact check uses F itself.
+    nxa = loop.arm_block.nstates
+    taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
+    tau = ca.vertcat(*[y[i] for i in taus])
+    at_rest = loop.arm_block.rhs(0.0, x[:nxa], tau, p[:na])
+    g = ca.vertcat(at_rest, (xn[nxa:] - x[nxa:]) / Ts)
+    residual = ca.Function("fixed_point_residual", [x, r, p], [g, ca.jacobian(g, x)])
+    slices = dict(loop.arm_block.param_slices())
+    slices |= {
+        k: slice(na + sl.start, na + sl.stop) for k, sl in loop.ctrl_block.param_slices().items()
+    }
+
+    def vector(params):
+        return np.concatenate(loop.param_vectors(params))
+
+    def rate(x, u, p):
+        return residual(x, u, p)[0]
+
+    return Shooting(
+        loop,
+        Ts,
+        step,
+        residual,
+        rate,
+        loop.nstates,
+        tuple(loop.output_labels),
+        slices,
+        vector,
+        _rest_jacobian(loop, x, r, p, xn, tau),
+    )
+
+
+def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
+    """``(x, r, p) -> dF/dx`` of the per-sample map at a rest point, from the arm's
+    linearisation (no derivative of the sample's integration).
+
+    At rest the arm's state is constant over the sample, so the sample's effect on a
+    perturbation is the zero-order-hold discretisation of the linearised arm
+    ``A = df/dx_arm``, ``B = df/dtau``: ``Phi = exp(A dt)``, ``Gamma = int_0^dt exp(A s) ds B``
+    (Taylor to 4th order, which is what one RK4 step of the linear arm gives; the
+    arm's ``|A dt|`` is a few 1e-2 at rest: errors near 1e-9), with the torque and
+    the controller's update differentiated exactly.
+    """
+    arm = loop.arm_block
+    Ts, nxa, na = loop.dt, arm.nstates, arm.nparams
+    xa = ca.SX.sym("xa", nxa)
+    ts = ca.SX.sym("tau", arm.ninputs)
+    f = arm.rhs(0.0, xa, ts, p[:na])
+    lin = ca.Function("arm_linear", [xa, ts, p], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
+    A, B = lin(x[:nxa], tau, p)
+    Ah = A * Ts
+    eye = ca.SX.eye(nxa)
+    term, phi, series = eye, eye, eye
+    for k in range(1, 5):  # Phi = sum (A dt)^k / k!,  Gamma = dt sum (A dt)^k / (k+1)! B
+        term = ca.mtimes(term, Ah) / k
+        phi = phi + term
+        if k < 4:
+            series = series + term / (k + 1)
+    gamma = Ts * ca.mtimes(series, B)
+    K = ca.jacobian(tau, x)  # the held torque's dependence on the state at the instant
+    top = ca.horzcat(phi, ca.SX.zeros(nxa, x.numel() - nxa)) + ca.mtimes(gamma, K)
+    J = ca.vertcat(top, ca.jacobian(xn[nxa:], x))
+    return ca.Function("rest_jacobian", [x, r, p], [J])
+
+
+def stability_row(J, sample_time: float, squarings: int = _SQUARINGS):
+    """``<= 0`` when ``||J^k||_F <= C`` (``k = 2^squarings`` samples, ``C = 10``), in 1/s.
+
+    A smooth guard against the per-sample map's instability, which the exact
+    check rejects but a response bounded by the torque limit hides from the
+    envelopes (without it IPOPT can end at an unstable point). ``log ||J^k|| / k``
+    tends to ``log max |lambda|``; it is computed by repeated squaring, normalised
+    at each step so that nothing overflows: the row is ``(log ||J^k|| - log C) / (k dt)``,
+    the growth rate of the slowest mode less an allowance ``log C / k`` per sample
+    for transient growth (2e-6 with ``k = 2^20``: ``|lambda|`` above 1 + 2e-6
+    violates it; a smaller ``k`` leaves an allowance that IPOPT uses).
+    """
+    norm0 = ca.sqrt(ca.sumsqr(J) + 1e-300)
+    log_norm, Q = ca.log(norm0), J / norm0
+    for _ in range(squarings):
+        Q = ca.mtimes(Q, Q)
+        nq = ca.sqrt(ca.sumsqr(Q) + 1e-300)
+        log_norm, Q = 2 * log_norm + ca.log(nq), Q / nq
+    k = 2**squarings
+    return (log_norm - math.log(_GROWTH)) / (k * sample_time)
+
+
+@functools.lru_cache(maxsize=8)
+def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
+    step = rk4_step(block)
+    x = ca.SX.sym("x", block.nstates)
+    t = ca.SX.sym("t")
+    p = ca.SX.sym("p", block.nparams)
+    u = ca.SX.sym("u", block.ninputs)
+    xn = _clamped(step(x, u, u, t, dt, p))
+    y = block.out(t, x, u, p)
+    return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
