@@ -26,21 +26,13 @@ from ._model import ArmModel, finish_model
 __all__ = ["paper_model"]
 
 
-@functools.lru_cache(maxsize=1)
-def paper_model() -> ArmModel:
-    """Return the printed 3-link model (eqs. 3-17) as an :class:`ArmModel`."""
-    n = 3
-    q = ca.SX.sym("q", n)
-    qd = ca.SX.sym("qd", n)
-    theta = theta_symbols(n)
+def _mass_matrix(q: ca.SX, theta: dict[str, ca.SX]) -> ca.SX:
+    """The printed inertia matrix, eqs. (3)-(11)."""
     m1, m2, m3 = (theta["m"][i] for i in range(3))
     L1, L2, L3 = (theta["L"][i] for i in range(3))
     J1, J2, J3 = (theta["J"][i] for i in range(3))
-    g0 = theta["g"]
-    t1, t2, t3 = (q[i] for i in range(3))
-    d1, d2, d3 = (qd[i] for i in range(3))
+    t2, t3 = q[1], q[2]
     c2, c3, c23 = ca.cos(t2), ca.cos(t3), ca.cos(t2 + t3)
-    s2, s3, s23 = ca.sin(t2), ca.sin(t3), ca.sin(t2 + t3)
 
     a11 = (
         m1 * L1**2
@@ -68,7 +60,18 @@ def paper_model() -> ArmModel:
     a31 = m3 * (L1 * L3 * c23 + 2 * L2 * L3 * c3 + 2 * L3**2)  # (9)
     a32 = m3 * (2 * L2 * L3 * c3 + 2 * L3**2) + J3  # (10)
     a33 = 2 * m3 * L3**2 + J3  # (11)
-    M = ca.vertcat(ca.horzcat(a11, a12, a13), ca.horzcat(a21, a22, a23), ca.horzcat(a31, a32, a33))
+    return ca.vertcat(
+        ca.horzcat(a11, a12, a13), ca.horzcat(a21, a22, a23), ca.horzcat(a31, a32, a33)
+    )
+
+
+def _coriolis_vector(q: ca.SX, qd: ca.SX, theta: dict[str, ca.SX]) -> ca.SX:
+    """The printed Coriolis and centrifugal terms ``C(q, qd) qd``, eqs. (12)-(14)."""
+    m2, m3 = theta["m"][1], theta["m"][2]
+    L1, L2, L3 = (theta["L"][i] for i in range(3))
+    t2, t3 = q[1], q[2]
+    d1, d2, d3 = (qd[i] for i in range(3))
+    s2, s3, s23 = ca.sin(t2), ca.sin(t3), ca.sin(t2 + t3)
 
     b1 = (
         -m2 * L1 * L2 * (2 * d1 * d2 + d2**2) * s2
@@ -91,8 +94,15 @@ def paper_model() -> ArmModel:
         + m3 * L1 * L3 * (d1**2 + d1 * d2 + d1 * d3) * s23
         + 2 * m3 * L2 * L3 * (d1**2 + 2 * d1 * d2 + d1 * d3 + d2**2 + d2 * d3) * s3
     )  # (14)
-    Cqd = ca.vertcat(b1, b2, b3)
+    return ca.vertcat(b1, b2, b3)
 
+
+def _gravity(q: ca.SX, theta: dict[str, ca.SX]) -> ca.SX:
+    """The gravity vector, eqs. (15)-(17) (correct as printed)."""
+    m1, m2, m3 = (theta["m"][i] for i in range(3))
+    L1, L2, L3 = (theta["L"][i] for i in range(3))
+    g0 = theta["g"]
+    t1, t2, t3 = (q[i] for i in range(3))
     k1, k12, k123 = ca.cos(t1), ca.cos(t1 + t2), ca.cos(t1 + t2 + t3)
     g1 = (
         m1 * L1 * g0 * k1
@@ -101,10 +111,20 @@ def paper_model() -> ArmModel:
     )  # (15)
     g2 = m2 * g0 * (L2 * k12) + m3 * g0 * (L2 * k12 + L3 * k123)  # (16)
     g3 = m3 * L3 * g0 * k123  # (17)
-    g = ca.vertcat(g1, g2, g3)
+    return ca.vertcat(g1, g2, g3)
 
+
+@functools.lru_cache(maxsize=1)
+def paper_model() -> ArmModel:
+    """Return the printed 3-link model (eqs. 3-17) as an :class:`ArmModel`."""
+    n = 3
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qd", n)
+    theta = theta_symbols(n)
+    M = _mass_matrix(q, theta)
+    m = theta["m"]
     x, y, _ = _kinematics(q, theta["L"])
-    potential = g0 * (m1 * y[0] + m2 * y[1] + m3 * y[2])
+    potential = theta["g"] * (m[0] * y[0] + m[1] * y[1] + m[2] * y[2])
     energy = 0.5 * ca.dot(qd, M @ qd) + potential
     positions = ca.horzcat(x, y).T
     return finish_model(
@@ -114,8 +134,8 @@ def paper_model() -> ArmModel:
         qd=qd,
         theta=theta,
         M=M,
-        Cqd=Cqd,
-        g=g,
+        Cqd=_coriolis_vector(q, qd, theta),
+        g=_gravity(q, theta),
         C=None,
         energy=energy,
         positions=positions,
