@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -159,14 +160,15 @@ def _residual(block: SymbolicBlock) -> ca.Function:
 
 
 def newton(
-    F: ca.Function,
+    F: Callable[[np.ndarray, Any, Any], Any],
     x: np.ndarray,
-    u: np.ndarray,
-    p: np.ndarray,
+    u: np.ndarray | None,
+    p: np.ndarray | None,
     tol: float = _RESIDUAL_TOL,
 ) -> np.ndarray | None:
     """Damped Newton on ``F(x, u, p)[0] = 0`` from ``x`` (None: no root reached);
-    converged when ``|F| <= tol``."""
+    converged when ``|F| <= tol``. ``F(x, u, p) -> (f, J)``, the residual and its
+    Jacobian: a CasADi function, or any callable (``u`` and ``p`` are passed through)."""
 
     def res(z):
         f, J = F(z, u, p)
