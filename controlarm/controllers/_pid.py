@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -29,6 +30,151 @@ def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
     return value
 
 
+def _check_options(
+    kind: str,
+    *,
+    name: str,
+    derivative: str,
+    tau_max: PerLink | None,
+    anti_windup: str,
+    kb: PerLink | None,
+) -> tuple[str, str]:
+    """The checked ``derivative`` and ``anti_windup``; the options that do not go together
+    refused."""
+    derivative = _choice("derivative", derivative, _DERIVATIVE)
+    anti_windup = _choice("anti_windup", anti_windup, _ANTI_WINDUP)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    if anti_windup != "none" and kind != "pid":
+        raise ValueError("anti_windup applies to pid only: pd has no integrator")
+    if anti_windup != "none" and tau_max is None:
+        raise ValueError(f"anti_windup={anti_windup!r} needs a torque limit: give tau_max")
+    if kb is not None and anti_windup != "back-calculation":
+        raise ValueError(
+            "kb is the back-calculation gain: use it with anti_windup='back-calculation'"
+        )
+    return derivative, anti_windup
+
+
+@dataclass(frozen=True)
+class _Parameters:
+    """The block's parameters in declaration order: symbols, default values, documentation."""
+
+    sym: dict[str, ca.SX]
+    default: dict[str, Any]
+    doc: dict[str, str]
+
+
+def _gains(
+    n: int, kp: PerLink, ki: PerLink | None, kd: PerLink, setpoint_weight: PerLink, has_i: bool
+) -> _Parameters:
+    """The gains (``kp``, ``kd``, and ``ki`` with an integrator) and the setpoint weight."""
+    gains: dict[str, PerLink] = {"kp": kp, "kd": kd}
+    if has_i:
+        if ki is None:
+            raise ValueError(f"ki must be a number or a sequence of numbers, got {ki!r}")
+        gains["ki"] = ki
+    params = {k: ca.SX.sym(k, n) for k in gains}
+    defaults = {k: as_per_link(k, v, n, minimum=0) for k, v in gains.items()}
+    docs = {
+        "kp": "proportional gain per link, N m/rad",
+        "ki": "integral gain per link, N m/(rad s)",
+        "kd": "derivative gain per link, N m s/rad",
+    }
+    params["setpoint_weight"] = ca.SX.sym("setpoint_weight", n)
+    defaults["setpoint_weight"] = as_per_link("setpoint_weight", setpoint_weight, n)
+    docs["setpoint_weight"] = "weight of the reference in the proportional term (1: on error)"
+    return _Parameters(params, defaults, docs)
+
+
+@dataclass(frozen=True)
+class _Law:
+    """The law before the limit and its states: ``u``, the error, the state symbols."""
+
+    u: ca.SX
+    e: ca.SX
+    xs: list[ca.SX]  # xi (with an integrator), then xf (derivative on the error)
+    labels: list[str]
+    xf: ca.SX | None
+
+
+def _law(
+    sig: ControllerSignals,
+    p: _Parameters,
+    *,
+    n: int,
+    derivative: str,
+    filter_time: PerLink,
+    has_i: bool,
+) -> _Law:
+    """The PID law without feed-forward, declaring the filter time when the derivative
+    is filtered."""
+    params = p.sym
+    e = sig.q_ref - sig.q
+    u = params["kp"] * (params["setpoint_weight"] * sig.q_ref - sig.q)
+    xs, labels = [], []
+    if derivative == "measurement":
+        u = u - params["kd"] * sig.qd
+        xf = None
+    else:
+        params["filter_time"] = ca.SX.sym("filter_time", n)
+        p.default["filter_time"] = as_per_link(
+            "filter_time", filter_time, n, minimum=0, strict=True
+        )
+        p.doc["filter_time"] = "time constant of the derivative filter, s"
+        xf = ca.SX.sym("xf", n)
+        xs.append(xf)
+        labels += [f"xf[{i}]" for i in range(n)]
+        u = u + params["kd"] * (e - xf) / params["filter_time"]
+    if has_i:
+        xi = ca.SX.sym("xi", n)
+        xs.insert(0, xi)
+        labels = [f"xi[{i}]" for i in range(n)] + labels
+        u = u + params["ki"] * xi
+    return _Law(u, e, xs, labels, xf)
+
+
+def _back_calculation_gain(p: _Parameters, kb: PerLink | None, n: int) -> PerLink:
+    """Declare ``kb``; by default from the tracking time ``T_t = sqrt(T_i T_d)``
+    (Astrom and Hagglund). Returns its value."""
+    p.sym["kb"] = ca.SX.sym("kb", n)
+    if kb is None:
+        ki_kd = p.default["ki"] * p.default["kd"]
+        kb = np.where(
+            ki_kd > 0,
+            1.0 / np.sqrt(np.where(ki_kd > 0, ki_kd, 1.0)),
+            1.0 / p.default["kp"].clip(min=1e-9),
+        )
+    p.default["kb"] = as_per_link("kb", kb, n, minimum=0)
+    p.doc["kb"] = "back-calculation gain, rad/(N m)"
+    return kb
+
+
+def _state_law(
+    law: _Law, *, has_i: bool, anti_windup: str, smooth: float
+) -> Callable[[ca.SX, ca.SX, Mapping[str, ca.SX]], ca.SX]:
+    """``xdot(u_unsat, tau, params)``: the integrator (with its anti-windup) and the filter."""
+    e, xf = law.e, law.xf
+
+    def xdot(u_unsat: ca.SX, tau: ca.SX, params: Mapping[str, ca.SX]) -> ca.SX:
+        parts = []
+        if has_i:
+            if anti_windup == "none":
+                parts.append(e)
+            elif anti_windup == "conditional":
+                # hold the integrator while saturated and the error pushes further out
+                excess = smooth_abs(u_unsat, smooth) - params["tau_max"]
+                hold = step_gate(excess, smooth) * step_gate(e * u_unsat, smooth * 1e-2)
+                parts.append(e * (1 - hold))
+            else:
+                parts.append(e + params["kb"] * (tau - u_unsat))
+        if xf is not None:
+            parts.append((e - xf) / params["filter_time"])
+        return ca.vertcat(*parts)
+
+    return xdot
+
+
 def _build(
     kind: str,
     kp: PerLink,
@@ -47,102 +193,33 @@ def _build(
     smooth: float,
 ) -> ControllerIOSystem:
     n = link_count(n, kp=kp, ki=ki, kd=kd)
-    derivative = _choice("derivative", derivative, _DERIVATIVE)
-    anti_windup = _choice("anti_windup", anti_windup, _ANTI_WINDUP)
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    derivative, anti_windup = _check_options(
+        kind, name=name, derivative=derivative, tau_max=tau_max, anti_windup=anti_windup, kb=kb
+    )
     has_i = kind == "pid"
-    if anti_windup != "none" and not has_i:
-        raise ValueError("anti_windup applies to pid only: pd has no integrator")
-    if anti_windup != "none" and tau_max is None:
-        raise ValueError(f"anti_windup={anti_windup!r} needs a torque limit: give tau_max")
-    if kb is not None and anti_windup != "back-calculation":
-        raise ValueError(
-            "kb is the back-calculation gain: use it with anti_windup='back-calculation'"
-        )
-
     sig = ControllerSignals.create(n)
-    gains: dict[str, PerLink] = {"kp": kp, "kd": kd}
-    if has_i:
-        if ki is None:
-            raise ValueError(f"ki must be a number or a sequence of numbers, got {ki!r}")
-        gains["ki"] = ki
-    params = {k: ca.SX.sym(k, n) for k in gains}
-    defaults = {k: as_per_link(k, v, n, minimum=0) for k, v in gains.items()}
-    docs = {
-        "kp": "proportional gain per link, N m/rad",
-        "ki": "integral gain per link, N m/(rad s)",
-        "kd": "derivative gain per link, N m s/rad",
-    }
-    params["setpoint_weight"] = ca.SX.sym("setpoint_weight", n)
-    defaults["setpoint_weight"] = as_per_link("setpoint_weight", setpoint_weight, n)
-    docs["setpoint_weight"] = "weight of the reference in the proportional term (1: on error)"
-
-    e = sig.q_ref - sig.q
-    u = params["kp"] * (params["setpoint_weight"] * sig.q_ref - sig.q)
-    xs, labels = [], []
-    if derivative == "measurement":
-        u = u - params["kd"] * sig.qd
-        xf = None
-    else:
-        params["filter_time"] = ca.SX.sym("filter_time", n)
-        defaults["filter_time"] = as_per_link(
-            "filter_time", filter_time, n, minimum=0, strict=True
-        )
-        docs["filter_time"] = "time constant of the derivative filter, s"
-        xf = ca.SX.sym("xf", n)
-        xs.append(xf)
-        labels += [f"xf[{i}]" for i in range(n)]
-        u = u + params["kd"] * (e - xf) / params["filter_time"]
-    if has_i:
-        xi = ca.SX.sym("xi", n)
-        xs.insert(0, xi)
-        labels = [f"xi[{i}]" for i in range(n)] + labels
-        u = u + params["ki"] * xi
+    p = _gains(n, kp, ki, kd, setpoint_weight, has_i)
+    law = _law(sig, p, n=n, derivative=derivative, filter_time=filter_time, has_i=has_i)
+    u = law.u
     if arm is not None:
         g, theta, theta_defaults = gravity_terms(arm, sig.q)
         u = u + g
-        params |= theta
-        defaults |= theta_defaults
-        docs |= {k: f"gravity-compensation model: {k[len('model_') :]}" for k in theta}
+        p.sym.update(theta)
+        p.default.update(theta_defaults)
+        p.doc.update({k: f"gravity-compensation model: {k[len('model_') :]}" for k in theta})
     if anti_windup == "back-calculation":
-        params["kb"] = ca.SX.sym("kb", n)
-        if kb is None:  # tracking time T_t = sqrt(T_i T_d) (Astrom and Hagglund)
-            ki_kd = defaults["ki"] * defaults["kd"]
-            kb = np.where(
-                ki_kd > 0,
-                1.0 / np.sqrt(np.where(ki_kd > 0, ki_kd, 1.0)),
-                1.0 / defaults["kp"].clip(min=1e-9),
-            )
-        defaults["kb"] = as_per_link("kb", kb, n, minimum=0)
-        docs["kb"] = "back-calculation gain, rad/(N m)"
-
-    def xdot(u_unsat: ca.SX, tau: ca.SX, params: Mapping[str, ca.SX]) -> ca.SX:
-        parts = []
-        if has_i:
-            if anti_windup == "none":
-                parts.append(e)
-            elif anti_windup == "conditional":
-                # hold the integrator while saturated and the error pushes further out
-                excess = smooth_abs(u_unsat, smooth) - params["tau_max"]
-                hold = step_gate(excess, smooth) * step_gate(e * u_unsat, smooth * 1e-2)
-                parts.append(e * (1 - hold))
-            else:
-                parts.append(e + params["kb"] * (tau - u_unsat))
-        if xf is not None:
-            parts.append((e - xf) / params["filter_time"])
-        return ca.vertcat(*parts)
+        kb = _back_calculation_gain(p, kb, n)
 
     block, _ = make_controller(
         name,
         sig,
-        params=params,
-        defaults=defaults,
-        docs=docs,
+        params=p.sym,
+        defaults=p.default,
+        docs=p.doc,
         u=u,
-        states=labels,
-        x=ca.vertcat(*xs) if xs else None,
-        xdot=xdot,
+        states=law.labels,
+        x=ca.vertcat(*law.xs) if law.xs else None,
+        xdot=_state_law(law, has_i=has_i, anti_windup=anti_windup, smooth=smooth),
         tau_max=tau_max,
         smooth=smooth,
         bounds={"filter_time": (0.0, True), "kb": (0.0, False)},
@@ -164,7 +241,7 @@ def _build(
         "filter_time": filter_time,
         "tau_max": tau_max,
         "anti_windup": anti_windup,
-        "kb": kb,
+        "kb": kb,  # the default computed above, when it was not given
         "setpoint_weight": setpoint_weight,
         "arm": arm,
         "smooth": smooth,
