@@ -175,6 +175,60 @@ def default_ku(arm: ArmLike | None = None) -> np.ndarray:
     return _KU_MARGIN * abs(float(th["g"][0])) * reach @ m
 
 
+def _check_fis(fis: FIS | None) -> FIS:
+    """The FIS (default the paper's), refusing one without two inputs and one output."""
+    fis = paper_fis() if fis is None else fis
+    if not isinstance(fis, FIS):
+        raise TypeError(f"fis must be a controlarm.fuzzy.FIS, got {type(fis).__name__}")
+    if len(fis.inputs) != 2 or len(fis.outputs) != 1:
+        raise ValueError(
+            f"fis must have two inputs and one output, got {len(fis.inputs)} and "
+            f"{len(fis.outputs)}"
+        )
+    return fis
+
+
+def _links_and_ku(
+    kp: PerLink, kd: PerLink, ku: PerLink | None, n: int | None, arm: ArmLike | None
+) -> tuple[int, PerLink]:
+    """The number of links (from the gains, ``n`` or the arm) and ``ku`` (default
+    :func:`default_ku` of the arm)."""
+    if (
+        n is None
+        and arm is not None
+        and all(np.ndim(v) == 0 for v in (kp, kd, ku) if v is not None)
+    ):
+        n = arm.n_links
+    n = link_count(n, kp=kp, kd=kd, ku=ku)
+    if ku is None:
+        ku_default = default_ku(arm)
+        if ku_default.size != n:
+            raise ValueError(f"give ku: the default arm has {ku_default.size} links, not {n}")
+        ku = ku_default
+    return n, ku
+
+
+def _fuzzy_law(
+    fis: FIS,
+    sig: ControllerSignals,
+    params: dict[str, ca.SX],
+    *,
+    n: int,
+    clip_inputs: bool,
+    smooth: float,
+) -> ca.SX:
+    """``ku * FIS(kp e, kd de)`` per link, the inputs clipped to the FIS's ranges."""
+    x1 = params["kp"] * (sig.q_ref - sig.q)
+    x2 = params["kd"] * (-sig.qd)
+    if clip_inputs:
+        (a1, b1), (a2, b2) = fis.inputs[0].range, fis.inputs[1].range
+        # smoothed (optimisers) only near the range's ends: the same rest point
+        x1 = clip_c1(x1, a1, b1, min(smooth, (b1 - a1) / 4))
+        x2 = clip_c1(x2, a2, b2, min(smooth, (b2 - a2) / 4))
+    out = ca.vertcat(*[evalfis_casadi(fis, [x1[i], x2[i]])[0] for i in range(n)])
+    return params["ku"] * out
+
+
 def fuzzy_pd(
     kp: PerLink,
     kd: PerLink,
@@ -265,22 +319,8 @@ def fuzzy_pd(
     >>> ctrl.gains["ku"].round(2).tolist()
     [117.72, 58.86, 19.62]
     """
-    fis = paper_fis() if fis is None else fis
-    if not isinstance(fis, FIS):
-        raise TypeError(f"fis must be a controlarm.fuzzy.FIS, got {type(fis).__name__}")
-    if len(fis.inputs) != 2 or len(fis.outputs) != 1:
-        raise ValueError(
-            f"fis must have two inputs and one output, got {len(fis.inputs)} and "
-            f"{len(fis.outputs)}"
-        )
-    if n is None and arm is not None and all(np.ndim(v) == 0 for v in (kp, kd, ku)):
-        n = arm.n_links
-    n = link_count(n, kp=kp, kd=kd, ku=ku)
-    if ku is None:
-        ku_default = default_ku(arm)
-        if ku_default.size != n:
-            raise ValueError(f"give ku: the default arm has {ku_default.size} links, not {n}")
-        ku = ku_default
+    fis = _check_fis(fis)
+    n, ku = _links_and_ku(kp, kd, ku, n, arm)
     sig = ControllerSignals.create(n)
     params = {k: ca.SX.sym(k, n) for k in ("kp", "kd", "ku")}
     defaults = {
@@ -293,15 +333,7 @@ def fuzzy_pd(
         "kd": "rate scaling into the FIS, s/rad",
         "ku": "FIS output scaling, N m",
     }
-    x1 = params["kp"] * (sig.q_ref - sig.q)
-    x2 = params["kd"] * (-sig.qd)
-    if clip_inputs:
-        (a1, b1), (a2, b2) = fis.inputs[0].range, fis.inputs[1].range
-        # smoothed (optimisers) only near the range's ends: the same rest point
-        x1 = clip_c1(x1, a1, b1, min(smooth, (b1 - a1) / 4))
-        x2 = clip_c1(x2, a2, b2, min(smooth, (b2 - a2) / 4))
-    out = ca.vertcat(*[evalfis_casadi(fis, [x1[i], x2[i]])[0] for i in range(n)])
-    u = params["ku"] * out
+    u = _fuzzy_law(fis, sig, params, n=n, clip_inputs=clip_inputs, smooth=smooth)
     block, _ = make_controller(
         name,
         sig,
