@@ -90,6 +90,62 @@ class AuditResult:
         return "\n".join(lines)
 
 
+def _mass_checks(arm: PlanarArm | UrdfArm, Q: np.ndarray) -> tuple[float, float, float, float]:
+    """``M`` at ``q = 0`` and the poses ``Q``: symmetry error, smallest eigenvalue at 0
+    and overall, and the fraction of poses where it is not positive definite."""
+    Ms = arm.mass_matrix(Q)
+    sym_err = float(np.max(np.abs(Ms - Ms.transpose(0, 2, 1))))
+    eig = np.linalg.eigvalsh(0.5 * (Ms + Ms.transpose(0, 2, 1)))[:, 0]
+    eig0 = float(np.linalg.eigvalsh(arm.mass_matrix(np.zeros(arm.n_links)))[0])
+    min_eig = float(min(eig.min(), eig0))
+    indefinite = float(np.mean(eig <= 0))
+    return sym_err, eig0, min_eig, indefinite
+
+
+def _skew_residual(arm: PlanarArm | UrdfArm, Q: np.ndarray, Qd: np.ndarray) -> float:
+    """Largest ``|qd' dM/dt qd - 2 qd' (C qd)|`` relative to ``|qd' M qd| + 1`` over
+    the poses, ``dM/dt = sum_i dM/dq_i qd_i`` by AD."""
+    n, n_samples = arm.n_links, Q.shape[0]
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qd", n)
+    th = ca.SX.sym("theta", arm.model.mass_matrix.size1_in(1))
+    M = arm.model.mass_matrix(q, th)
+    Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
+    resid = ca.dot(qd, Mdot @ qd) - 2 * ca.dot(qd, arm.model.coriolis_vector(q, qd, th))
+    scale = ca.fabs(ca.dot(qd, M @ qd)) + 1
+    f = ca.Function("skew", [q, qd, th], [resid / scale]).map(n_samples)
+    return float(
+        np.max(np.abs(np.array(f(Q.T, Qd.T, np.repeat(arm.theta[:, None], n_samples, axis=1)))))
+    )
+
+
+def _energy_drift(
+    arm: PlanarArm | UrdfArm, duration: float, rtol: float, atol: float
+) -> tuple[float, float, str]:
+    """The unforced, frictionless run from rest at ``q = 0``: the energy drift relative
+    to the energy exchanged, the time reached and why the run stopped early (or ``""``)."""
+    n = arm.n_links
+    timepts = np.linspace(0.0, duration, round(200 * duration) + 1)
+    params = {f"{arm.name}.b": np.zeros(n)}
+    sim_error = ""
+    try:
+        resp = simulate(arm, timepts, 0.0, 0.0, params, rtol=rtol, atol=atol)
+        X = resp.states
+        E = arm.energy(X[:n].T, X[n:].T)
+        # relative to the energy exchanged: the largest potential-energy change
+        V = arm.energy(X[:n].T, np.zeros_like(X[n:].T))
+        exchanged = float(np.max(np.abs(V - V[0])))
+        drift = float(np.max(np.abs(E - E[0]))) / (exchanged or 1.0)
+        reached = float(duration)
+    except SimulationError as exc:
+        drift = float("inf")
+        sim_error = str(exc)
+        m = re.search(r"between t = ([0-9.eE+-]+) s", sim_error)
+        reached = float(m.group(1)) if m else 0.0
+        sim_error = "simulation failed at t = " + (f"{reached:.3g} s" if m else "?")
+    return drift, reached, sim_error
+
+
 def audit_model(
     arm: PlanarArm | UrdfArm,
     *,
@@ -137,45 +193,9 @@ def audit_model(
     rng = np.random.default_rng(seed)
     Q = rng.uniform(-np.pi, np.pi, size=(n_samples, n))
     Qd = rng.standard_normal(size=(n_samples, n))
-    Ms = arm.mass_matrix(Q)
-    sym_err = float(np.max(np.abs(Ms - Ms.transpose(0, 2, 1))))
-    eig = np.linalg.eigvalsh(0.5 * (Ms + Ms.transpose(0, 2, 1)))[:, 0]
-    eig0 = float(np.linalg.eigvalsh(arm.mass_matrix(np.zeros(n)))[0])
-    min_eig = float(min(eig.min(), eig0))
-    indefinite = float(np.mean(eig <= 0))
-
-    # qd' dM/dt qd - 2 qd' (C qd), dM/dt = sum_i dM/dq_i qd_i (by AD)
-    q = ca.SX.sym("q", n)
-    qd = ca.SX.sym("qd", n)
-    th = ca.SX.sym("theta", arm.model.mass_matrix.size1_in(1))
-    M = arm.model.mass_matrix(q, th)
-    Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
-    resid = ca.dot(qd, Mdot @ qd) - 2 * ca.dot(qd, arm.model.coriolis_vector(q, qd, th))
-    scale = ca.fabs(ca.dot(qd, M @ qd)) + 1
-    f = ca.Function("skew", [q, qd, th], [resid / scale]).map(n_samples)
-    skew = float(
-        np.max(np.abs(np.array(f(Q.T, Qd.T, np.repeat(arm.theta[:, None], n_samples, axis=1)))))
-    )
-
-    # unforced, frictionless run from rest at q = 0
-    timepts = np.linspace(0.0, duration, round(200 * duration) + 1)
-    params = {f"{arm.name}.b": np.zeros(n)}
-    sim_error = ""
-    try:
-        resp = simulate(arm, timepts, 0.0, 0.0, params, rtol=rtol, atol=atol)
-        X = resp.states
-        E = arm.energy(X[:n].T, X[n:].T)
-        # relative to the energy exchanged: the largest potential-energy change
-        V = arm.energy(X[:n].T, np.zeros_like(X[n:].T))
-        exchanged = float(np.max(np.abs(V - V[0])))
-        drift = float(np.max(np.abs(E - E[0]))) / (exchanged or 1.0)
-        reached = float(duration)
-    except SimulationError as exc:
-        drift = float("inf")
-        sim_error = str(exc)
-        m = re.search(r"between t = ([0-9.eE+-]+) s", sim_error)
-        reached = float(m.group(1)) if m else 0.0
-        sim_error = "simulation failed at t = " + (f"{reached:.3g} s" if m else "?")
+    sym_err, eig0, min_eig, indefinite = _mass_checks(arm, Q)
+    skew = _skew_residual(arm, Q, Qd)
+    drift, reached, sim_error = _energy_drift(arm, duration, rtol, atol)
 
     reasons = []
     if sym_err > tol:
