@@ -51,7 +51,11 @@ def _law_source(ctrl: DiscreteController, name: str, p: np.ndarray) -> tuple[str
     u = ca.SX.sym("u", blk.ninputs)
     pc = ca.DM(p)
     law = ca.Function(
-        name, [x, u], [blk.rhs(0, x, u, pc), blk.out(0, x, u, pc)], ["x", "u"], ["x_next", "tau"]
+        name,
+        [x, u],
+        [blk.update(0, x, u, pc), blk.out(0, x, u, pc)],
+        ["x", "u"],
+        ["x_next", "tau"],
     )
 
     # CasADi names its helpers after the file: <prefix>_law_fabs, ..., none left unprefixed

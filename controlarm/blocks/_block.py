@@ -1,7 +1,8 @@
 """The symbolic block: one CasADi definition of a block's dynamics and output.
 
 A :class:`SymbolicBlock` holds two CasADi functions of ``(t, x, u, p)``,
-``rhs`` (the state derivative) and ``out`` (the output), with the names of its
+``update`` (the state derivative, or with ``dt`` set the next state: python-control's
+``updfcn``) and ``out`` (the output), with the names of its
 signals and the layout of its parameter vector. Everything else in controlarm
 is derived from it: the python-control system (:mod:`._iosys`), the compiled
 closed loop (:mod:`._compile`), integrators and the tuning problem.
@@ -93,8 +94,9 @@ class SymbolicBlock:
         Signal labels, e.g. ``("tau[0]", "tau[1]")``.
     params : tuple of ParamSpec
         Layout of the parameter vector ``p`` (concatenated in this order).
-    rhs : casadi.Function
-        ``rhs(t, x, u, p) -> xdot`` with shapes (1, nx, nu, np) -> nx.
+    update : casadi.Function
+        ``update(t, x, u, p)`` with shapes (1, nx, nu, np) -> nx: the state
+        derivative ``xdot`` (``dt`` None), or the next state ``x_{k+1}``.
     out : casadi.Function
         ``out(t, x, u, p) -> y`` with shapes (1, nx, nu, np) -> ny.
     doc : str
@@ -102,6 +104,9 @@ class SymbolicBlock:
     key_prefix : str or None
         Prefix of the parameter keys (None: ``name``; ``""``: the keys as they
         are, for a compiled diagram whose keys are already prefixed).
+    dt : float or None
+        None: a continuous-time block (``update`` is the state derivative);
+        a sample time, s: a discrete-time block (``update`` is the next state).
     """
 
     name: str
@@ -109,10 +114,11 @@ class SymbolicBlock:
     outputs: tuple[str, ...]
     states: tuple[str, ...]
     params: tuple[ParamSpec, ...]
-    rhs: ca.Function
+    update: ca.Function
     out: ca.Function
     doc: str = field(default="", repr=False)
     key_prefix: str | None = None
+    dt: float | None = None
 
     # -- construction -----------------------------------------------------
     @classmethod
@@ -164,7 +170,7 @@ class SymbolicBlock:
             u = ca.SX(0, 1)
         args = [t, x, u, pvec]
         names = ["t", "x", "u", "p"]
-        rhs = ca.Function(function_name(name, "rhs"), args, [ca.vec(xdot)], names, ["xdot"])
+        update = ca.Function(function_name(name, "rhs"), args, [ca.vec(xdot)], names, ["xdot"])
         out = ca.Function(function_name(name, "out"), args, [ca.vec(y)], names, ["y"])
         block = cls(
             name=name,
@@ -172,7 +178,7 @@ class SymbolicBlock:
             outputs=tuple(outputs),
             states=tuple(states),
             params=tuple(specs),
-            rhs=rhs,
+            update=update,
             out=out,
             doc=doc,
         )
@@ -180,13 +186,13 @@ class SymbolicBlock:
         return block
 
     def _check_sizes(self) -> None:
-        checks = ((self.rhs, "states", self.nstates), (self.out, "outputs", self.noutputs))
+        checks = ((self.update, "states", self.nstates), (self.out, "outputs", self.noutputs))
         for fn, label, n in checks:
             if fn.size1_out(0) != n:
                 raise ValueError(f"block {self.name!r}: {fn.size1_out(0)} values for {n} {label}")
-        if self.rhs.size1_in(1) != self.nstates or self.rhs.size1_in(2) != self.ninputs:
+        if self.update.size1_in(1) != self.nstates or self.update.size1_in(2) != self.ninputs:
             raise ValueError(f"block {self.name!r}: function sizes do not match its labels")
-        if self.rhs.size1_in(3) != self.nparams:
+        if self.update.size1_in(3) != self.nparams:
             raise ValueError(f"block {self.name!r}: parameter vector size mismatch")
 
     # -- sizes -------------------------------------------------------------

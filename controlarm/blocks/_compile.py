@@ -198,7 +198,7 @@ def _compile_interconnect(sys: ct.InterconnectedSystem) -> SymbolicBlock:
     xdot = (
         ca.vertcat(
             *[
-                blk.rhs(t, xs[i], ulist[iu0[i] : iu0[i] + nu_sub[i]], ps[i])
+                blk.update(t, xs[i], ulist[iu0[i] : iu0[i] + nu_sub[i]], ps[i])
                 for i, blk in enumerate(blocks)
                 if blk.nstates
             ]
@@ -210,7 +210,7 @@ def _compile_interconnect(sys: ct.InterconnectedSystem) -> SymbolicBlock:
 
     args = [t, x, u, p]
     names = ["t", "x", "u", "p"]
-    rhs = ca.Function(function_name(sys.name, "rhs"), args, [ca.cse(xdot)], names, ["xdot"])
+    update = ca.Function(function_name(sys.name, "rhs"), args, [ca.cse(xdot)], names, ["xdot"])
     out = ca.Function(function_name(sys.name, "out"), args, [ca.cse(y)], names, ["y"])
     return SymbolicBlock(
         name=sys.name,
@@ -218,7 +218,7 @@ def _compile_interconnect(sys: ct.InterconnectedSystem) -> SymbolicBlock:
         outputs=tuple(sys.output_labels),
         states=tuple(sys.state_labels),
         params=tuple(specs),
-        rhs=rhs,
+        update=update,
         out=out,
         doc=f"compiled diagram {sys.name}",
         key_prefix="",

@@ -46,7 +46,7 @@ class CasadiIOSystem(ct.NonlinearIOSystem):
             if key in kwargs:
                 raise TypeError(f"CasadiIOSystem takes {key!r} from its block, not as a keyword")
         self.block = block
-        self._rhs_eval = BufferedFunction(block.rhs)
+        self._rhs_eval = BufferedFunction(block.update)
         self._out_eval = BufferedFunction(block.out)
         self._pvec = block.param_vector()
         states = block.state_outputs()

@@ -76,7 +76,8 @@ def _sampled_block(
     delay: bool,
     quantization: np.ndarray | None,
 ) -> SymbolicBlock:
-    """The per-sample law as a block: ``rhs`` is the next state, ``out`` the held torque."""
+    """The per-sample law as a block (``dt`` set): ``update`` is the next state, ``out``
+    the held torque."""
     nx, nu = block.nstates, block.ninputs
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", nx + (n if delay else 0))
@@ -90,11 +91,11 @@ def _sampled_block(
             meas[j] = res * ca.floor(u[j] / res + 0.5)
     m = ca.vertcat(*meas) if meas else ca.SX(0, 1)
     xc = x[:nx]
-    f0 = block.rhs(t, xc, m, p)
+    f0 = block.update(t, xc, m, p)
     weight = np.array([_WEIGHT[integrator] if s.startswith("xi[") else 0.0 for s in block.states])
     if nx and np.any(weight):
         v = xc + ca.DM(weight) * dt * f0
-        f1 = block.rhs(t, v, m, p)
+        f1 = block.update(t, v, m, p)
     else:
         v, f1 = xc, f0
     tau = block.out(t, v, m, p)
@@ -112,11 +113,12 @@ def _sampled_block(
         outputs=block.outputs,
         states=tuple(states),
         params=block.params,
-        rhs=ca.Function(
+        update=ca.Function(
             function_name(block.name, "update"), [t, x, u, p], [x_next], names, ["x_next"]
         ),
         out=ca.Function(function_name(block.name, "held"), [t, x, u, p], [y], names, ["tau"]),
         doc=f"{block.doc}, sampled every {dt} s",
+        dt=dt,
     )
 
 
@@ -148,8 +150,8 @@ class DiscreteController(ct.NonlinearIOSystem):
     ----------
     continuous : ControllerIOSystem
     sampled_block : SymbolicBlock
-        The law per sample: ``rhs(t, x, u, p)`` is ``x_{k+1}``, ``out(t, x, u, p)``
-        is ``tau_k`` (``t`` unused).
+        The law per sample (its ``dt`` set): ``update(t, x, u, p)`` is ``x_{k+1}``,
+        ``out(t, x, u, p)`` is ``tau_k`` (``t`` unused).
     dt, integrator, delay, quantization
         The sampling settings.
 
@@ -210,7 +212,7 @@ class DiscreteController(ct.NonlinearIOSystem):
 
     def _updfcn(self, t, x, u, params):
         p = self.sampled_block.param_vector(params, strict=False)
-        return np.asarray(self.sampled_block.rhs(t, x, u, p), dtype=float).ravel()
+        return np.asarray(self.sampled_block.update(t, x, u, p), dtype=float).ravel()
 
     def _outfcn(self, t, x, u, params):
         p = self.sampled_block.param_vector(params, strict=False)
@@ -259,7 +261,7 @@ class DiscreteController(ct.NonlinearIOSystem):
         return ca.Function(
             function_name(blk.name, "step"),
             [x, u, p],
-            [blk.rhs(0, x, u, p), blk.out(0, x, u, p)],
+            [blk.update(0, x, u, p), blk.out(0, x, u, p)],
             ["x", "u", "p"],
             ["x_next", "tau"],
         )

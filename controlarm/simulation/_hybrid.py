@@ -216,10 +216,10 @@ def arm_interval(
         xk = x
         for j in range(options.substeps):
             tj = j * h
-            k1 = arm.rhs(tj, xk, tau, p)
-            k2 = arm.rhs(tj + h / 2, xk + h / 2 * k1, tau, p)
-            k3 = arm.rhs(tj + h / 2, xk + h / 2 * k2, tau, p)
-            k4 = arm.rhs(tj + h, xk + h * k3, tau, p)
+            k1 = arm.update(tj, xk, tau, p)
+            k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
+            k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
+            k4 = arm.update(tj + h, xk + h * k3, tau, p)
             xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         fn = ca.Function(
             function_name(arm.name, f"held_rk4x{options.substeps}"),
@@ -234,7 +234,7 @@ def arm_interval(
         ca.Function(
             function_name(arm.name, "held_ode"),
             [x, ca.vertcat(tau, p), t],
-            [arm.rhs(t, x, tau, p)],
+            [arm.update(t, x, tau, p)],
             ["x", "p", "t"],
             ["ode"],
         ),
@@ -292,7 +292,7 @@ def _loop_functions(
     uc = ca.vertcat(*[sig[s] for s in ctrl.inputs])
     tau_all = ctrl.out(0, xc, uc, pc)
     tau = ca.vertcat(*[tau_all[ctrl.outputs.index(s)] for s in arm.inputs])
-    xc_next = ctrl.rhs(0, xc, uc, pc)
+    xc_next = ctrl.update(0, xc, uc, pc)
     n = arm.ninputs
     y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
     xa_next = interval(xa, tau, pa)

@@ -52,7 +52,7 @@ def rk4_step(block: SymbolicBlock) -> ca.Function:
     p = ca.SX.sym("p", block.nparams)
 
     def f(tt, xx, uu):
-        return block.rhs(tt, xx, uu, p)
+        return block.update(tt, xx, uu, p)
 
     um = 0.5 * (u0 + u1)
     k1 = f(t, x, u0)
@@ -107,7 +107,7 @@ def ode_function(block: SymbolicBlock, codegen: bool | None, stack: int = 1) -> 
         _slices(nx, stack), _slices(2 * nu, stack), _slices(npar, stack), strict=True
     ):
         u = ab[abs_][:nu] + ab[abs_][nu:] * t
-        rhs.append(block.rhs(t, x[xs], u, p[ps]))
+        rhs.append(block.update(t, x[xs], u, p[ps]))
     fn = ca.Function(
         function_name(block.name, "ode" if stack == 1 else f"ode{stack}"),
         [x, ab, p, t],

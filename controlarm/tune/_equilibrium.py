@@ -155,7 +155,7 @@ def _residual(block: SymbolicBlock) -> ca.Function:
     x = ca.SX.sym("x", block.nstates)
     u = ca.SX.sym("u", block.ninputs)
     p = ca.SX.sym("p", block.nparams)
-    f = block.rhs(0.0, x, u, p)
+    f = block.update(0.0, x, u, p)
     return ca.Function("equilibrium_residual", [x, u, p], [f, ca.jacobian(f, x)])
 
 

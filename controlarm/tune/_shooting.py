@@ -85,7 +85,7 @@ def continuous_shooting(loop: Any, dt: float) -> Shooting:
         dt,
         _step_function(block, dt),
         _residual(block),
-        lambda x, u, p: block.rhs(0.0, x, u, p),
+        lambda x, u, p: block.update(0.0, x, u, p),
         block.nstates,
         tuple(block.outputs),
         block.param_slices(),
@@ -115,7 +115,7 @@ def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
     nxa = loop.arm_block.nstates
     taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
     tau = ca.vertcat(*[y[i] for i in taus])
-    at_rest = loop.arm_block.rhs(0.0, x[:nxa], tau, p[:na])
+    at_rest = loop.arm_block.update(0.0, x[:nxa], tau, p[:na])
     g = ca.vertcat(at_rest, (xn[nxa:] - x[nxa:]) / Ts)
     residual = ca.Function("fixed_point_residual", [x, r, p], [g, ca.jacobian(g, x)])
     slices = dict(loop.arm_block.param_slices())
@@ -158,7 +158,7 @@ def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
     Ts, nxa, na = loop.dt, arm.nstates, arm.nparams
     xa = ca.SX.sym("xa", nxa)
     ts = ca.SX.sym("tau", arm.ninputs)
-    f = arm.rhs(0.0, xa, ts, p[:na])
+    f = arm.update(0.0, xa, ts, p[:na])
     lin = ca.Function("arm_linear", [xa, ts, p], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
     A, B = lin(x[:nxa], tau, p)
     Ah = A * Ts

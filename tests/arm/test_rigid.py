@@ -149,7 +149,7 @@ def test_scaled_urdf_arm_changes_what_is_asked_and_shares_the_model(arm6):
     assert arm.name == arm6.name
     assert arm.model is arm6.model
     assert arm.chain is arm6.chain
-    assert arm.block.rhs is arm6.block.rhs
+    assert arm.block.update is arm6.block.update
     assert arm.block.out is arm6.block.out
     assert arm6.shares_model(arm)
     assert arm != arm6

@@ -79,7 +79,7 @@ def test_planar3_parameters_are_the_planar_arms():
     arm = urdf_arm(sample_urdf("planar3"), payload=0.4, gravity=(0, 0, -3.0))
     Q, Qd, T = states(3, count=10)
     p = arm.block.param_vector({"arm.m": [2.0, 1.5, 0.7]})
-    rhs = arm.block.rhs.map(len(Q))
+    rhs = arm.block.update.map(len(Q))
     x = np.hstack([Q, Qd]).T
     got = np.array(rhs(0.0, x, T.T, np.tile(p[:, None], (1, len(Q)))))[3:]
     assert_allclose(got.T, ref.forward_dynamics(Q, Qd, T), rtol=1e-12, atol=1e-11)

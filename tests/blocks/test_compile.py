@@ -78,7 +78,7 @@ def test_a_nested_diagram_of_statespace_blocks_compiles_to_its_equations():
     block = controlarm.compile_system(outer)
     assert block.nstates == 3
     x = np.array([0.5, -1.0, 2.0])
-    xdot = np.array(block.rhs(0.0, x, [1.5], [])).ravel()
+    xdot = np.array(block.update(0.0, x, [1.5], [])).ravel()
     # a' = -a + u, b' = -3 b + a, c' = -2 c + b
     assert_allclose(xdot, [-0.5 + 1.5, 3.0 + 0.5, -4.0 - 1.0], rtol=1e-15)
     assert_allclose(np.array(block.out(0.0, x, [1.5], [])).ravel(), [2.0], rtol=1e-15)
