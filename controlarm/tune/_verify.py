@@ -431,25 +431,10 @@ def monte_carlo(
         summary=functools.partial(_whole_response, req, sc, n, opts.convergence_tol),
         progress=False,
     )
-    scale = _output_scale(req, n, amp, at_rest.output_labels)
-    ok = unstable = unsettled = 0
-    sse_limits = np.full(n, math.inf)  # the error at rest, per joint (the batch checks the rest)
-    for r in req.items():
-        if isinstance(r, SteadyStateError):
-            sse_limits = np.minimum(sse_limits, r.limits(n))
     if batch.summaries is None:
         raise RuntimeError("simulate_batch returned no summaries for a summary= batch")
-    for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True):
-        if summary is None or not stable:  # a failed simulation fails
-            unstable += summary is not None
-            continue
-        envelopes, y_end, t_rest = summary
-        rested = math.isfinite(t_rest) and bool(
-            np.all(np.abs(y_end - y_eq) <= opts.convergence_tol * scale)
-        )
-        unsettled += not rested
-        sse_ok = bool(np.all(sse <= sse_limits * (1 + 1e-9)))
-        ok += bool(envelopes and rested and sse_ok)
+    scale = _output_scale(req, n, amp, at_rest.output_labels)
+    ok, unstable, unsettled = _tally(req, n, opts.convergence_tol * scale, batch.summaries, rest)
     return MonteCarloCheck(
         samples=samples,
         fraction=ok / samples,
@@ -459,3 +444,24 @@ def monte_carlo(
         unstable=unstable,
         not_at_rest=unsettled,
     )
+
+
+def _tally(req: Requirements, n: int, tol: np.ndarray, summaries, rest) -> tuple[int, int, int]:
+    """(arms that meet every requirement, unstable ones, ones not at rest) from the batch's
+    summaries (envelopes, final outputs, time at rest) and each arm's equilibrium (stable,
+    its outputs, its error at rest per joint); ``tol`` per output."""
+    ok = unstable = unsettled = 0
+    sse_limits = np.full(n, math.inf)  # the error at rest, per joint (the batch checks the rest)
+    for r in req.items():
+        if isinstance(r, SteadyStateError):
+            sse_limits = np.minimum(sse_limits, r.limits(n))
+    for summary, (stable, y_eq, sse) in zip(summaries, rest, strict=True):
+        if summary is None or not stable:  # a failed simulation fails
+            unstable += summary is not None
+            continue
+        envelopes, y_end, t_rest = summary
+        rested = math.isfinite(t_rest) and bool(np.all(np.abs(y_end - y_eq) <= tol))
+        unsettled += not rested
+        sse_ok = bool(np.all(sse <= sse_limits * (1 + 1e-9)))
+        ok += bool(envelopes and rested and sse_ok)
+    return ok, unstable, unsettled
