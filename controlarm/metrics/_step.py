@@ -212,6 +212,53 @@ def _crossing(t: np.ndarray, v: np.ndarray, k: int, level: float) -> float:
     return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
+def _rise(
+    tau_w: np.ndarray, p: np.ndarray, y_w: np.ndarray, lo: float, hi: float
+) -> tuple[float, float, float, float]:
+    """Rise time from the last upward crossing of ``lo`` before the first of ``hi``
+    (``inf`` if ``hi`` is never reached), the time of that ``lo`` crossing, and the
+    smallest and largest value from the ``hi`` crossing on (NaN if never reached);
+    ``p`` is the response as a fraction of the step, ``tau_w`` the time since it."""
+    reached = np.flatnonzero(p >= hi)
+    if reached.size:
+        k = int(reached[0])
+        t_hi = _crossing(tau_w, p, k, hi)
+        up = np.flatnonzero(p[: k + 1] >= lo)
+        up = up[(up == 0) | (p[np.maximum(up - 1, 0)] < lo)]
+        j = int(up[-1])
+        t_lo = _crossing(tau_w, p, j, lo)
+        rise_time = t_hi - t_lo
+        settling_min = float(np.min(y_w[k:]))
+        settling_max = float(np.max(y_w[k:]))
+    else:
+        first_lo = np.flatnonzero(p >= lo)
+        t_lo = _crossing(tau_w, p, int(first_lo[0]), lo) if first_lo.size else math.inf
+        rise_time = math.inf
+        settling_min = settling_max = math.nan
+    return rise_time, t_lo, settling_min, settling_max
+
+
+def _settling_time(tau_w: np.ndarray, p: np.ndarray, threshold: float) -> float:
+    """When ``p`` enters the band ``1 +- threshold`` for good (0 if never outside it,
+    ``inf`` if outside at the end), interpolated at the band's edge."""
+    err = p - 1.0
+    outside = np.flatnonzero(np.abs(err) > threshold)
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == err.size - 1:
+        return math.inf
+    k = int(outside[-1]) + 1
+    edge = threshold if err[k - 1] > 0 else -threshold
+    return _crossing(tau_w, err, k, edge)
+
+
+def _torque_metrics(t: np.ndarray, torque: np.ndarray | None) -> tuple[float, float]:
+    """Peak ``|tau|`` and the integral of ``tau^2`` over the whole record (NaN without one)."""
+    if torque is None:
+        return math.nan, math.nan
+    return float(np.max(np.abs(torque))), float(np.trapezoid(torque**2, t))
+
+
 def _link_metrics(
     t: np.ndarray,
     y: np.ndarray,
@@ -243,41 +290,11 @@ def _link_metrics(
     p = (y_w - yinit) / step
     lo, hi = rise_limits
 
-    reached = np.flatnonzero(p >= hi)
-    if reached.size:
-        k = int(reached[0])
-        t_hi = _crossing(tau_w, p, k, hi)
-        up = np.flatnonzero(p[: k + 1] >= lo)
-        up = up[(up == 0) | (p[np.maximum(up - 1, 0)] < lo)]
-        j = int(up[-1])
-        t_lo = _crossing(tau_w, p, j, lo)
-        rise_time = t_hi - t_lo
-        settling_min = float(np.min(y_w[k:]))
-        settling_max = float(np.max(y_w[k:]))
-    else:
-        first_lo = np.flatnonzero(p >= lo)
-        t_lo = _crossing(tau_w, p, int(first_lo[0]), lo) if first_lo.size else math.inf
-        rise_time = math.inf
-        settling_min = settling_max = math.nan
-
-    err = p - 1.0
-    outside = np.flatnonzero(np.abs(err) > threshold)
-    if outside.size == 0:
-        settling_time = 0.0
-    elif outside[-1] == err.size - 1:
-        settling_time = math.inf
-    else:
-        k = int(outside[-1]) + 1
-        edge = threshold if err[k - 1] > 0 else -threshold
-        settling_time = _crossing(tau_w, err, k, edge)
-
+    rise_time, t_lo, settling_min, settling_max = _rise(tau_w, p, y_w, lo, hi)
+    settling_time = _settling_time(tau_w, p, threshold)
     ipk = int(np.argmax(p))
     e = reference - y_w
-    if torque is None:
-        peak_torque = torque_sq = math.nan
-    else:
-        peak_torque = float(np.max(np.abs(torque)))
-        torque_sq = float(np.trapezoid(torque**2, t))
+    peak_torque, torque_sq = _torque_metrics(t, torque)
 
     return LinkMetrics(
         label=label,
