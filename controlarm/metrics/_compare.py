@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -100,6 +100,79 @@ class Comparison:
         )
 
 
+def _computed(
+    results: Mapping[str, ct.TimeResponseData | StepMetrics | LinkMetrics],
+    settling_threshold: float,
+    rise_limits: tuple[float, float],
+    band: Band,
+) -> dict[str, StepMetrics]:
+    """The metrics of each result: measured for a response, as given otherwise."""
+    computed: dict[str, StepMetrics] = {}
+    for name, res in results.items():
+        if isinstance(res, StepMetrics):
+            computed[name] = res
+        elif isinstance(res, LinkMetrics):
+            computed[name] = StepMetrics((res,))
+        else:
+            computed[name] = step_metrics(
+                res, settling_threshold=settling_threshold, rise_limits=rise_limits, band=band
+            )
+    return computed
+
+
+def _link_count(
+    computed: Mapping[str, StepMetrics], published: Mapping[str, Sequence[Mapping[str, Any]]]
+) -> int:
+    """The number of links, which every result and published column must have."""
+    for name, per_link in published.items():
+        if isinstance(per_link, Mapping) or not isinstance(per_link, Sequence):
+            raise ValueError(
+                f"published[{name!r}] must be a sequence with one mapping per link, got "
+                f"{'a mapping' if isinstance(per_link, Mapping) else type(per_link).__name__}"
+            )
+    counts = {name: len(sm) for name, sm in computed.items()}
+    counts.update({f"{name} (published)": len(v) for name, v in published.items()})
+    if len(set(counts.values())) != 1:
+        got = ", ".join(f"{k}: {v}" for k, v in counts.items())
+        raise ValueError(f"every result must have the same number of links, got {got}")
+    return next(iter(counts.values()))
+
+
+def _published_values(
+    published: Mapping[str, Sequence[Mapping[str, float | None]]],
+) -> dict[str, list[dict[str, float]]]:
+    """The published values as floats (NaN for None), unknown metric names refused."""
+    pub_values: dict[str, list[dict[str, float]]] = {}
+    for name, per_link in published.items():
+        rows = []
+        for i, row in enumerate(per_link):
+            for key in row:
+                if key not in METRIC_NAMES:
+                    raise ValueError(
+                        f"published[{name!r}][{i}] (link {i + 1}): unknown metric {key!r}"
+                        f"{did_you_mean(key, METRIC_NAMES)}"
+                    )
+            rows.append({k: math.nan if v is None else float(v) for k, v in row.items()})
+        pub_values[name] = rows
+    return pub_values
+
+
+def _columns(
+    computed: Mapping[str, StepMetrics], pub_values: Mapping[str, object]
+) -> list[tuple[str, str, str]]:
+    """``(label, controller, source)`` of each column: each computed one, followed by
+    its published one, then the published-only controllers."""
+    columns: list[tuple[str, str, str]] = []
+    for name in computed:
+        columns.append((name, name, "computed"))
+        if name in pub_values:
+            columns.append((f"{name} (published)", name, "published"))
+    columns += [
+        (f"{name} (published)", name, "published") for name in pub_values if name not in computed
+    ]
+    return columns
+
+
 def compare(
     results: Mapping[str, ct.TimeResponseData | StepMetrics | LinkMetrics],
     *,
@@ -156,57 +229,15 @@ def compare(
     metrics = tuple(_check_metric_name(m, METRIC_NAMES) for m in metrics)
     if not metrics:
         raise ValueError("metrics must name at least one metric, got none")
-
-    computed: dict[str, StepMetrics] = {}
-    for name, res in results.items():
-        if isinstance(res, StepMetrics):
-            computed[name] = res
-        elif isinstance(res, LinkMetrics):
-            computed[name] = StepMetrics((res,))
-        else:
-            computed[name] = step_metrics(
-                res, settling_threshold=settling_threshold, rise_limits=rise_limits, band=band
-            )
-
-    for name, per_link in published.items():
-        if isinstance(per_link, Mapping) or not isinstance(per_link, Sequence):
-            raise ValueError(
-                f"published[{name!r}] must be a sequence with one mapping per link, got "
-                f"{'a mapping' if isinstance(per_link, Mapping) else type(per_link).__name__}"
-            )
-    counts = {name: len(sm) for name, sm in computed.items()}
-    counts.update({f"{name} (published)": len(v) for name, v in published.items()})
-    if len(set(counts.values())) != 1:
-        got = ", ".join(f"{k}: {v}" for k, v in counts.items())
-        raise ValueError(f"every result must have the same number of links, got {got}")
-    n = next(iter(counts.values()))
+    computed = _computed(results, settling_threshold, rise_limits, band)
+    n = _link_count(computed, published)
     links = (
         next(iter(computed.values())).labels
         if computed
         else tuple(f"Link {i + 1}" for i in range(n))
     )
-
-    pub_values: dict[str, list[dict[str, float]]] = {}
-    for name, per_link in published.items():
-        rows = []
-        for i, row in enumerate(per_link):
-            for key in row:
-                if key not in METRIC_NAMES:
-                    raise ValueError(
-                        f"published[{name!r}][{i}] (link {i + 1}): unknown metric {key!r}"
-                        f"{did_you_mean(key, METRIC_NAMES)}"
-                    )
-            rows.append({k: math.nan if v is None else float(v) for k, v in row.items()})
-        pub_values[name] = rows
-
-    columns: list[tuple[str, str, str]] = []  # (label, controller, source)
-    for name in computed:
-        columns.append((name, name, "computed"))
-        if name in pub_values:
-            columns.append((f"{name} (published)", name, "published"))
-    columns += [
-        (f"{name} (published)", name, "published") for name in pub_values if name not in computed
-    ]
+    pub_values = _published_values(published)
+    columns = _columns(computed, pub_values)
 
     values = []
     for i in range(n):
