@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import control as ct
@@ -119,13 +119,19 @@ class _Chunk:
     def batch(self, common: _Common) -> _Batch:
         n = self.x0.shape[0]
         shared = self.inputs is None
+        if self.inputs is not None and self.segments is not None:
+            inputs, segments = self.inputs, self.segments
+        elif common.inputs is not None and common.segments is not None:
+            inputs, segments = [common.inputs] * n, [common.segments] * n
+        else:  # _Batch.chunk gives a chunk its own inputs exactly when they are not shared
+            raise RuntimeError("neither the chunk nor the batch it comes from has inputs")
         return _Batch(
             common.block.load(),
             common.T,
             common.method,
             common.codegen,
-            [common.inputs] * n if shared else self.inputs,
-            [common.segments] * n if shared else self.segments,
+            inputs,
+            segments,
             self.x0,
             self.p,
             shared,
@@ -180,16 +186,20 @@ def _run_stacks(
     buffer into summaries. Failures and summaries are keyed by simulation index."""
     B = len(batch)
     ny, nx, N = batch.block.noutputs, batch.block.nstates, batch.T.size
-    keep = job.summary is None
+    summary = job.summary
     pad_Y = np.empty((STACK, ny, N))
     pad_X = np.empty((STACK, nx, N)) if job.return_states else None
     part = _Part(None, None, [], {})  # the signals are in Y and X, not sent back
     for j, c in enumerate(starts):
         stack = batch.stack(c)
         n = min(STACK, B - c)
-        whole = keep and n == STACK
-        Yc = Y[c : c + STACK] if whole else pad_Y
-        Xc = (X[c : c + STACK] if whole else pad_X) if job.return_states else None
+        # a whole stack without a summary is written into its rows of Y and X directly
+        # (which the callers give exactly then: X exactly with return_states)
+        whole = False
+        if summary is None and Y is not None and n == STACK:
+            whole, Yc, Xc = True, Y[c : c + STACK], None if X is None else X[c : c + STACK]
+        else:
+            Yc, Xc = pad_Y, pad_X
         runner = RUNNERS.get(
             batch.block, batch.T, batch.method, batch.codegen, stack.constant, STACK
         )
@@ -208,17 +218,17 @@ def _run_stacks(
             copy_inputs=j == 0 or not batch.shared_inputs,  # shared inputs: once per worker
             failures=failed if job.mask else None,
         )
-        if not keep:
+        if summary is not None:
             for i in range(n):
                 if i not in failed_here:
                     resp = _response(batch, c + i, Yc[i], None if Xc is None else Xc[i])
-                    value = job.summary(resp)
+                    value = summary(resp)
                     if isinstance(value, np.ndarray):  # python-control's NamedSignal
                         value = np.asarray(value)  # does not survive pickling: plain arrays
                     part.summaries[batch.first + c + i] = value
-        elif not whole:
+        elif not whole and Y is not None:
             Y[c : c + n] = pad_Y[:n]
-            if X is not None:
+            if X is not None and pad_X is not None:
                 X[c : c + n] = pad_X[:n]
     return part
 
@@ -248,6 +258,140 @@ def _chunk_stacks(stacks: int, slots: int, stack_bytes: int) -> int:
     if stack_bytes:
         n = min(n, RESULT_BYTES // stack_bytes)
     return max(1, n)
+
+
+def _check_options(
+    sys: Any,
+    timepts: Any,
+    *,
+    method: str | CVODES,
+    rtol: float | None,
+    atol: float | None,
+    max_steps: int | None,
+    workers: int | None,
+    executor: Any,
+    errors: str,
+) -> tuple[SymbolicBlock, np.ndarray, CVODES]:
+    """The compiled system, the grid and the CVODES options (a batch's looser
+    default tolerances), the options that do not go together refused."""
+    block = compile_system(sys)
+    T = as_grid(timepts)
+    if errors not in ERRORS:
+        raise ValueError(f"errors must be one of {ERRORS}, got {errors!r}")
+    if method == "cvodes":
+        rtol = 1e-6 if rtol is None else rtol
+        atol = 1e-8 if atol is None else atol
+    options = method_options(method, rtol=rtol, atol=atol, max_steps=max_steps)
+    if not isinstance(options, CVODES):
+        raise ValueError(f"simulate_batch integrates with CVODES, got method={method!r}")
+    if executor is not None and workers is not None:
+        raise ValueError("give workers or executor, not both")
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    return block, T, options
+
+
+def _make_batch(
+    block: SymbolicBlock,
+    T: np.ndarray,
+    options: CVODES,
+    codegen: bool | None,
+    inputs: Any,
+    initial_state: Any,
+    params: Sequence[Mapping[str, Any]] | None,
+) -> tuple[_Batch, tuple[dict, ...], np.ndarray, np.ndarray | None]:
+    """The batch, its parameter overrides, its inputs (B, ninputs, N) and the shared
+    inputs (ninputs, N), or None when each simulation has its own."""
+    B, overrides, U, U_shared, X0 = batch_arguments(block, T.size, inputs, initial_state, params)
+    P = (
+        np.column_stack([block.param_vector(p) for p in overrides])
+        if block.nparams
+        else np.zeros((0, B))
+    )
+    shared = U_shared is not None
+    if U_shared is not None:
+        segments = [input_segments(T, U_shared)] * B
+        per_sim = [U_shared] * B  # the same object: copied into the runner once
+    else:
+        segments = [input_segments(T, u) for u in U]
+        per_sim = list(U)
+    batch = _Batch(block, T, options, codegen, per_sim, segments, X0, P.T, shared)
+    return batch, overrides, U, U_shared
+
+
+@dataclass
+class _Gathered:
+    """The batch's signals (None: not kept), failures and summaries, as they come in."""
+
+    Y: np.ndarray | None = None
+    X: np.ndarray | None = None
+    failures: list[Failure] = field(default_factory=list)
+    summaries: dict[int, Any] = field(default_factory=dict)
+
+
+def _on_executor(
+    batch: _Batch, job: _Job, executor: Any, U_shared: np.ndarray | None, progress: bool | None
+) -> _Gathered:
+    """Run the batch on an executor, in chunks of stacks, gathering their results."""
+    block, T = batch.block, batch.T
+    B, N = len(batch), T.size
+    ny, nx = block.noutputs, block.nstates
+    stacks = len(range(0, B, STACK))
+    out = _Gathered()
+    no_signals = job.summary is not None
+    stack_bytes = 0 if no_signals else STACK * N * 8 * (ny + nx * job.return_states)
+    size = _chunk_stacks(stacks, executor_slots(executor), stack_bytes) * STACK
+    firsts = range(0, B, size)
+    shared = U_shared is not None
+    common = _Common(
+        ship(block),
+        T,
+        batch.method,
+        batch.codegen,
+        job,
+        U_shared if shared else None,
+        batch.segments[0] if shared else None,
+    )
+    tasks = [batch.chunk(c, size) for c in firsts]
+    names = [f"simulations {c} to {min(c + size, B) - 1}" for c in firsts]
+
+    def collect(k: int, part: _Part) -> None:
+        c = firsts[k]
+        if part.Y is not None:
+            if out.Y is None:  # now, not before the tasks go out: this takes a while
+                out.Y = private_array((B, ny, N))
+            out.Y[c : c + len(part.Y)] = part.Y
+        if part.X is not None:
+            if out.X is None:
+                out.X = private_array((B, nx, N))
+            out.X[c : c + len(part.X)] = part.X
+        out.failures.extend(part.failures)
+        out.summaries.update(part.summaries)
+
+    run_on_executor(executor, _simulate_chunk, common, tasks, names, collect, progress)
+    return out
+
+
+def _forked(batch: _Batch, job: _Job, workers: int | None) -> _Gathered:
+    """Run the batch's stacks in forked workers writing into shared memory."""
+    block, T = batch.block, batch.T
+    B, N = len(batch), T.size
+    starts = range(0, B, STACK)
+    out = _Gathered()
+    nw = max(1, min(workers or os.cpu_count() or 1, len(starts)))
+    if job.summary is None:
+        out.Y = shared_array((B, block.noutputs, N))
+        out.X = shared_array((B, block.nstates, N)) if job.return_states else None
+    # build the runners before forking, so that every worker shares the compiled calls
+    for constant in {batch.stack(c).constant for c in starts}:
+        RUNNERS.get(block, T, batch.method, batch.codegen, constant, STACK)
+    Y, X = out.Y, out.X
+    for part in run_forked(lambda some: [_run_stacks(batch, some, job, Y, X)], starts, nw):
+        out.failures.extend(part.failures)
+        out.summaries.update(part.summaries)
+    return out
 
 
 def simulate_batch(
@@ -354,99 +498,33 @@ def simulate_batch(
             max_steps=max_steps, errors=errors, return_states=return_states, summary=summary,
             codegen=codegen,
         )  # fmt: skip
-    block = compile_system(sys)
-    T = as_grid(timepts)
-    N = T.size
-    if errors not in ERRORS:
-        raise ValueError(f"errors must be one of {ERRORS}, got {errors!r}")
-    if method == "cvodes":
-        rtol = 1e-6 if rtol is None else rtol
-        atol = 1e-8 if atol is None else atol
-    options = method_options(method, rtol=rtol, atol=atol, max_steps=max_steps)
-    if not isinstance(options, CVODES):
-        raise ValueError(f"simulate_batch integrates with CVODES, got method={method!r}")
-    if executor is not None and workers is not None:
-        raise ValueError("give workers or executor, not both")
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    B, params, U, U_shared, X0 = batch_arguments(block, N, inputs, initial_state, params)
-    P = (
-        np.column_stack([block.param_vector(p) for p in params])
-        if block.nparams
-        else np.zeros((0, B))
+    block, T, options = _check_options(
+        sys, timepts, method=method, rtol=rtol, atol=atol, max_steps=max_steps,
+        workers=workers, executor=executor, errors=errors,
+    )  # fmt: skip
+    batch, overrides, U, U_shared = _make_batch(
+        block, T, options, codegen, inputs, initial_state, params
     )
-    shared = U_shared is not None
-    if shared:
-        segments = [input_segments(T, U_shared)] * B
-        per_sim = [U_shared] * B  # the same object: copied into the runner once
-    else:
-        segments = [input_segments(T, u) for u in U]
-        per_sim = list(U)
-    batch = _Batch(block, T, options, codegen, per_sim, segments, X0, P.T, shared)
-    ny, nx = block.noutputs, block.nstates
-    starts = range(0, B, STACK)
+    B = len(batch)
     job = _Job(return_states, errors == "mask", summary)
-    Y = X = None
-    failures: list[Failure] = []
-    summaries: dict[int, Any] = {}
     if executor is not None:
-        stack_bytes = 0 if summary is not None else STACK * N * 8 * (ny + nx * return_states)
-        size = _chunk_stacks(len(starts), executor_slots(executor), stack_bytes) * STACK
-        firsts = range(0, B, size)
-        common = _Common(
-            ship(block),
-            T,
-            options,
-            codegen,
-            job,
-            U_shared if shared else None,
-            segments[0] if shared else None,
-        )
-        tasks = [batch.chunk(c, size) for c in firsts]
-        names = [f"simulations {c} to {min(c + size, B) - 1}" for c in firsts]
-
-        def collect(k: int, part: _Part) -> None:
-            nonlocal Y, X
-            c = firsts[k]
-            if part.Y is not None:
-                if Y is None:  # now, not before the tasks go out: this takes a while
-                    Y = private_array((B, ny, N))
-                Y[c : c + len(part.Y)] = part.Y
-            if part.X is not None:
-                if X is None:
-                    X = private_array((B, nx, N))
-                X[c : c + len(part.X)] = part.X
-            failures.extend(part.failures)
-            summaries.update(part.summaries)
-
-        run_on_executor(executor, _simulate_chunk, common, tasks, names, collect, progress)
+        out = _on_executor(batch, job, executor, U_shared, progress)
     else:
-        nw = max(1, min(workers or os.cpu_count() or 1, len(starts)))
-        if summary is None:
-            Y = shared_array((B, ny, N))
-            X = shared_array((B, nx, N)) if return_states else None
-        # build the runners before forking, so that every worker shares the compiled calls
-        for constant in {batch.stack(c).constant for c in starts}:
-            RUNNERS.get(block, T, options, codegen, constant, STACK)
-        for part in run_forked(lambda some: [_run_stacks(batch, some, job, Y, X)], starts, nw):
-            failures.extend(part.failures)
-            summaries.update(part.summaries)
-    failures.sort()
+        out = _forked(batch, job, workers)
+    out.failures.sort()
     reasons: list[str | None] = [None] * B
-    for k, msg in failures:
+    for k, msg in out.failures:
         reasons[k] = msg
     return BatchResponse(
         T,
-        Y,
-        X,
+        out.Y,
+        out.X,
         U,
-        params,
+        overrides,
         tuple(block.outputs),
         tuple(block.states),
         tuple(block.inputs),
         getattr(sys, "name", block.name),
         tuple(reasons),
-        None if summary is None else tuple(summaries.get(k) for k in range(B)),
+        None if summary is None else tuple(out.summaries.get(k) for k in range(B)),
     )
