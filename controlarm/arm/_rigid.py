@@ -142,6 +142,16 @@ class RigidArm(CasadiIOSystem):
         """What besides the values makes the arm: compared by identity."""
         return (self.model,)
 
+    _kept: ClassVar[tuple[str, ...]] = ()
+    """The kind's own attributes (limits, the chain, ...), set before the base's."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # the python-control system holds buffers that do not pickle: the arm travels
+        # as its model, block and values (pickled once for arms that share them, so
+        # arms of one model still share it) and is rebuilt from them, not re-derived
+        state = {k: getattr(self, k) for k in self._kept}
+        return (_restore, (type(self), self.model, self._values, self.block, state))
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, RigidArm):
             return NotImplemented
@@ -384,6 +394,21 @@ class RigidArm(CasadiIOSystem):
         """Jacobian of the tip: the planar arm's of its position (x, y), (2, n); a
         chain's geometric Jacobian in the base frame, linear rows first, (6, n)."""
         return self._eval(self.model.tip_jacobian, q, matrix=True)
+
+
+def _restore(
+    cls: type[RigidArm],
+    model: ArmModel,
+    values: Mapping[str, np.ndarray],
+    block: SymbolicBlock,
+    state: Mapping[str, Any],
+) -> RigidArm:
+    """An arm from what :meth:`RigidArm.__reduce__` pickled."""
+    arm = cls.__new__(cls)
+    for key, value in state.items():
+        setattr(arm, key, value)
+    RigidArm.__init__(arm, model, values, block)
+    return arm
 
 
 def _factor(label: str, value: PerLink, n: int) -> np.ndarray:

@@ -117,6 +117,7 @@ class PlanarArm(RigidArm):
 
     kind = "planar"
     scalable = ("mass", "inertia", "length")
+    _kept = ("arm_params", "lower", "upper", "effort_limit")
     _factor_keys = MappingProxyType({"mass": "m", "inertia": "J", "length": "L"})
 
     def __init__(self, model: ArmModel, params: ArmParams, name: str):

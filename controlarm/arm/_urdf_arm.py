@@ -238,6 +238,20 @@ class UrdfArm(RigidArm):
 
     kind = "chain"
     scalable = ("mass", "inertia")
+    _kept = (
+        "chain",
+        "_tip_pose",
+        "joint_names",
+        "link_names",
+        "base_link",
+        "tip_link",
+        "lower",
+        "upper",
+        "velocity_limit",
+        "effort_limit",
+        "damping",
+        "friction",
+    )
     _factor_keys = MappingProxyType({"mass": "m", "inertia": "I"})
 
     def __init__(self, chain: SerialChain, gravity: ArrayLike, payload: float, name: str):

@@ -12,6 +12,7 @@ interrupted, and problems not yet started are not started.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import queue
 import traceback
@@ -31,11 +32,20 @@ class TuningJobError(RuntimeError):
 def _child(k: int, problem: TuningProblem, out: Any, run: Callable) -> None:
     try:
         res = run(problem, lambda msg: out.put(("say", k, msg)))
-        out.put(("done", k, res))
+        out.put(("done", k, _problem_set(res, None)))  # the parent has the problem
     except KeyboardInterrupt:
         out.put(("interrupted", k, None))
     except BaseException:
         out.put(("error", k, traceback.format_exc()))
+
+
+def _problem_set(result: Any, problem: TuningProblem | None) -> Any:
+    """The result with ``problem`` as its problem: a result travels back without it and
+    gets the parent's own there (the same object, not a copy rebuilt from a pickle)."""
+    if dataclasses.is_dataclass(result) and not isinstance(result, type):
+        if any(f.name == "problem" for f in dataclasses.fields(result)):
+            return dataclasses.replace(result, problem=problem)
+    return result
 
 
 def run_problems(
@@ -113,7 +123,7 @@ def run_problems(
             return
         running.pop(k).join()
         if kind == "done":
-            results[k] = value
+            results[k] = value = _problem_set(value, problems[k])
             finished(k)
             if value.status == "interrupted":
                 interrupted = True

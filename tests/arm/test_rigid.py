@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from lxml import etree
@@ -257,3 +259,24 @@ def test_a_tuning_problem_keeps_its_arms_as_arms():
     with pytest.raises(ValueError, match="must share the problem's arm's model"):
         TuningProblem(controller="pd", scenarios=(Scenario(arm=other),))
     assert p.with_changes({"arm.masses": [2.0, 1.0, 1.0]}).arm.arm_params.masses == (2.0, 1, 1)
+
+
+def test_arms_pickle_as_their_model_block_and_values():
+    # the python-control system's buffers do not pickle; an arm travels as its model,
+    # block and values, and arms of one model still share it after the round trip
+    planar = controlarm.planar_arm()
+    chain = controlarm.urdf_arm(controlarm.arm.sample_urdf("arm6"))
+    arms = (planar, planar.scaled(mass=1.1, payload=0.2), chain, chain.scaled(inertia=0.9))
+    back = pickle.loads(pickle.dumps(arms))
+    rng = np.random.default_rng(3)
+    for a, b in zip(arms, back, strict=True):
+        assert type(a) is type(b)
+        assert b.name == a.name
+        q, qd = rng.normal(size=a.n_links), rng.normal(size=a.n_links)
+        assert np.array_equal(b.mass_matrix(q), a.mass_matrix(q))
+        assert np.array_equal(b.coriolis_vector(q, qd), a.coriolis_vector(q, qd))
+        assert b.theta_values().keys() == a.theta_values().keys()
+    assert back[0].shares_model(back[1])
+    assert back[2].shares_model(back[3])
+    assert back[2].joint_names == chain.joint_names
+    assert back[1].arm_params == arms[1].arm_params

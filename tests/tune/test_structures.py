@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm import ArmParams
-from controlarm.tune import TuningProblem, tune
+from controlarm.tune import TuningProblem, TuningResult, tune
 from controlarm.tune.__main__ import main
 from controlarm.tune._cli import ALL, STRUCTURES, _answered, _problem
 from controlarm.tune._gains import GainCoding
@@ -194,6 +194,37 @@ def test_problems_at_once_return_in_order_and_name_a_failure():
             sink=sink.of,
             finished=done.append,
         )
+
+
+def _real_run(problem, say):
+    """A result as tune() returns it, problem included (its arm holds a compiled model)."""
+    return TuningResult(
+        controller=problem.name,
+        gains={},
+        objective=0.0,
+        success=True,
+        status="Solve_Succeeded",
+        message="",
+        iterations=0,
+        wall_time=0.0,
+        compile_time=0.0,
+        verified=(),
+        baseline=(),
+        baseline_gains={},
+        checks=(),
+        baseline_checks=(),
+        bound=None,
+        problem=problem,
+    )
+
+
+def test_results_from_processes_come_back_with_the_parents_problem():
+    problems = [_problem(n, {}) for n in ("pd", "pid")]
+    sink = Progress(problems, "quiet")
+    results, interrupted = run_problems(problems, _real_run, jobs=2, sink=sink.of, finished=id)
+    assert not interrupted
+    assert [r.problem for r in results] == problems
+    assert all(r.problem is p for r, p in zip(results, problems, strict=True))
 
 
 def test_cli_jobs_and_structure_choices():
