@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import pickle
 import queue
 import traceback
 from collections.abc import Callable, Sequence
@@ -32,7 +33,9 @@ class TuningJobError(RuntimeError):
 def _child(k: int, problem: TuningProblem, out: Any, run: Callable) -> None:
     try:
         res = run(problem, lambda msg: out.put(("say", k, msg)))
-        out.put(("done", k, _problem_set(res, None)))  # the parent has the problem
+        back = _problem_set(res, None)  # the parent has the problem
+        pickle.dumps(back)  # a result that cannot travel fails here, with its traceback
+        out.put(("done", k, back))
     except KeyboardInterrupt:
         out.put(("interrupted", k, None))
     except BaseException:
@@ -42,9 +45,9 @@ def _child(k: int, problem: TuningProblem, out: Any, run: Callable) -> None:
 def _problem_set(result: Any, problem: TuningProblem | None) -> Any:
     """The result with ``problem`` as its problem: a result travels back without it and
     gets the parent's own there (the same object, not a copy rebuilt from a pickle)."""
-    if dataclasses.is_dataclass(result) and not isinstance(result, type):
-        if any(f.name == "problem" for f in dataclasses.fields(result)):
-            return dataclasses.replace(result, problem=problem)
+    travels = dataclasses.is_dataclass(result) and not isinstance(result, type)
+    if travels and any(f.name == "problem" for f in dataclasses.fields(result)):
+        return dataclasses.replace(result, problem=problem)
     return result
 
 
