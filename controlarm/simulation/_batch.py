@@ -516,15 +516,15 @@ def simulate_batch(
     for k, msg in out.failures:
         reasons[k] = msg
     return BatchResponse(
-        T,
-        out.Y,
-        out.X,
-        U,
-        overrides,
-        tuple(block.outputs),
-        tuple(block.states),
-        tuple(block.inputs),
-        getattr(sys, "name", block.name),
-        tuple(reasons),
-        None if summary is None else tuple(out.summaries.get(k) for k in range(B)),
+        time=T,
+        outputs=out.Y,
+        states=out.X,
+        inputs=U,
+        params=overrides,
+        output_labels=tuple(block.outputs),
+        state_labels=tuple(block.states),
+        input_labels=tuple(block.inputs),
+        sysname=getattr(sys, "name", block.name),
+        errors=tuple(reasons),
+        summaries=None if summary is None else tuple(out.summaries.get(k) for k in range(B)),
     )

@@ -458,15 +458,15 @@ def simulate_sampled_batch(
             )
             summaries[b] = summary(resp)
     return BatchResponse(
-        T,
-        Y,
-        X,
-        U,
-        params,
-        tuple(loop.output_labels),
-        tuple(loop.state_labels),
-        tuple(loop.input_labels),
-        loop.name,
-        tuple(reasons),
-        None if keep else tuple(summaries),
+        time=T,
+        outputs=Y,
+        states=X,
+        inputs=U,
+        params=params,
+        output_labels=tuple(loop.output_labels),
+        state_labels=tuple(loop.state_labels),
+        input_labels=tuple(loop.input_labels),
+        sysname=loop.name,
+        errors=tuple(reasons),
+        summaries=None if keep else tuple(summaries),
     )

@@ -16,7 +16,7 @@ __all__ = ["ERRORS", "BatchResponse", "batch_arguments"]
 ERRORS = ("raise", "mask")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class BatchResponse:
     """Responses of one system to many parameter sets, inputs or initial states.
 
