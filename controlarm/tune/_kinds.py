@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from .._typing import Gains
+from .._typing import ArmLike, Gains
 from .._validation import did_you_mean
-from ..arm import ArmParams, PlanarArm, UrdfArm, as_arm
+from ..arm import as_arm
 from ..controllers import (
     PAPER_GAINS,
     ControllerIOSystem,
@@ -113,7 +113,7 @@ class ControllerKind:
     builder: Callable[..., ControllerIOSystem]
     smooth: float
     margin: float
-    baseline: Callable[[ArmParams | PlanarArm | UrdfArm], dict[str, tuple[float, ...]]]
+    baseline: Callable[[ArmLike], dict[str, tuple[float, ...]]]
     defaults: Mapping[str, object] = field(default_factory=dict)
     max_iter: int = 80
     products: Callable[[], Mapping[str, tuple[str, float]]] = dict
@@ -158,7 +158,7 @@ class ControllerKind:
 
     def build(
         self,
-        arm: ArmParams | PlanarArm | UrdfArm,
+        arm: ArmLike,
         gains: Gains,
         *,
         tau_max: float | tuple[float, ...],
@@ -208,7 +208,7 @@ def option_error(kind: ControllerKind, option: str, value: object) -> str | None
 
 
 def _build_pd(
-    arm: ArmParams | PlanarArm | UrdfArm,
+    arm: ArmLike,
     g: Gains,
     *,
     tau_max: Any,
@@ -229,7 +229,7 @@ def _build_pd(
 
 
 def _build_pid(
-    arm: ArmParams | PlanarArm | UrdfArm,
+    arm: ArmLike,
     g: Gains,
     *,
     tau_max: Any,
@@ -252,9 +252,7 @@ def _build_pid(
     )
 
 
-def _build_fuzzy_pd(
-    arm: ArmParams | PlanarArm | UrdfArm, g: Gains, *, tau_max: Any, smooth: float
-) -> ControllerIOSystem:
+def _build_fuzzy_pd(arm: ArmLike, g: Gains, *, tau_max: Any, smooth: float) -> ControllerIOSystem:
     return fuzzy_pd(g["kp"], g["kd"], ku=g["ku"], tau_max=tau_max, smooth=smooth)
 
 
@@ -272,10 +270,8 @@ def _fuzzy_products() -> Mapping[str, tuple[str, float]]:
     return MappingProxyType({"kp": ("ku", float(s1)), "kd": ("ku", float(s2))})
 
 
-def _table3(
-    name: str, label: str, with_ku: bool = False
-) -> Callable[[ArmParams | PlanarArm | UrdfArm], dict]:
-    def baseline(arm: ArmParams | PlanarArm | UrdfArm) -> dict[str, tuple[float, ...]]:
+def _table3(name: str, label: str, with_ku: bool = False) -> Callable[[ArmLike], dict]:
+    def baseline(arm: ArmLike) -> dict[str, tuple[float, ...]]:
         rigid = as_arm(arm)  # an ArmParams has no kind
         if rigid.kind != "planar" or rigid.n_links != 3:  # Table 3: the paper's arm
             return {}

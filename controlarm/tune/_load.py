@@ -23,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from .._closed_loop import ClosedLoop, closed_loop
+from .._typing import ArmLike
 from .._validation import did_you_mean
-from ..arm import ArmParams, PlanarArm, UrdfArm, as_arm, planar_arm, urdf_arm
+from ..arm import ArmParams, as_arm, planar_arm, urdf_arm
 from ..controllers import ControllerIOSystem, DiscreteController, Reference, quintic, step
 from ..simulation import SampledLoop
 from ._kinds import KINDS
@@ -251,7 +252,7 @@ class LoadedController:
     controller: ControllerIOSystem | DiscreteController
     reference: Reference
     references: tuple[Reference, ...]
-    arm: ArmParams | PlanarArm | UrdfArm
+    arm: ArmLike
     gains: dict[str, tuple[float, ...]]
     structure: dict[str, Any]
     requirements: dict[str, Any]
@@ -289,9 +290,7 @@ def _read(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{str(path)!r} is not a results file: {exc}") from None
 
 
-def _load_arm(
-    where: str, rec: Mapping[str, Any], given: ArmParams | PlanarArm | UrdfArm | None
-) -> ArmParams | PlanarArm | UrdfArm:
+def _load_arm(where: str, rec: Mapping[str, Any], given: ArmLike | None) -> ArmLike:
     if given is not None:
         arm = given
     elif rec.get("type") == "planar":
@@ -333,7 +332,7 @@ def _load_arm(
 
 
 def load_controller(
-    path: str | Path, name: str, *, arm: ArmParams | PlanarArm | UrdfArm | None = None
+    path: str | Path, name: str, *, arm: ArmLike | None = None
 ) -> LoadedController:
     """The tuned controller ``name`` of a results file, exactly as it was verified.
 
