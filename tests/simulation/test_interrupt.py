@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -62,12 +63,17 @@ def _interrupted(run) -> float:
         run()
         time.sleep(5)  # finished before the signal (a very fast machine): let it land here
 
+    # no finalizer of an earlier test's objects (a Popen's __del__) may run when the
+    # signal lands: the KeyboardInterrupt would be raised in it, and lost
+    gc.collect()
+    gc.disable()
     timer, sent = _interrupt_after(0.5)
     try:
         with pytest.raises(KeyboardInterrupt):
             run_then_wait()
     finally:
         timer.cancel()
+        gc.enable()
     return time.perf_counter() - sent[0]
 
 
