@@ -9,8 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controlarm.tune import _solve, tune
-from controlarm.tune.__main__ import main
+from controlarm.tune import _solve, main, tune
 from controlarm.tune._progress import Progress
 from controlarm.tune._report import gains_toml
 

@@ -14,8 +14,7 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm import ArmParams
-from controlarm.tune import load_controller
-from controlarm.tune.__main__ import main
+from controlarm.tune import load_controller, main
 from controlarm.tune._cli import _problem
 from controlarm.tune._load import _planar_params, controller_record
 from controlarm.tune._report import gains_toml

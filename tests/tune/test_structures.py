@@ -16,8 +16,7 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm import ArmParams
-from controlarm.tune import TuningProblem, TuningResult, tune
-from controlarm.tune.__main__ import main
+from controlarm.tune import TuningProblem, TuningResult, main, tune
 from controlarm.tune._cli import ALL, STRUCTURES, _answered, _problem
 from controlarm.tune._gains import GainCoding
 from controlarm.tune._jobs import TuningJobError, run_problems

@@ -16,10 +16,10 @@ from controlarm.tune import (
     Scenario,
     SolverOptions,
     TuningProblem,
+    main,
     minimum_time,
     tune,
 )
-from controlarm.tune.__main__ import main
 
 from ._small import FAST, ONE, small
 

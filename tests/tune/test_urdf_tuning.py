@@ -9,8 +9,7 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm.arm import sample_urdf
-from controlarm.tune import Requirements, Scenario, TuningProblem, tune
-from controlarm.tune.__main__ import main
+from controlarm.tune import Requirements, Scenario, TuningProblem, main, tune
 from controlarm.tune._verify import verify_all_time
 
 from ._small import BOUNDS, FAST, ONE
