@@ -298,8 +298,10 @@ class TuningProblem:
         effort = np.asarray(arm.effort_limit, float)
         limits = tuple(float(v) if np.isfinite(v) and v > 0 else 100.0 for v in effort)
         req = fields_.pop("requirements", None)
-        if req is None:
-            req = Requirements(tau_max=limits)
+        if req is None:  # the kind's default problem's, at the URDF's effort limits
+            kind = KINDS.get(fields_.get("controller", "pid"))
+            own: dict[str, Any] = dict(kind.requirement_defaults()) if kind is not None else {}
+            req = Requirements(**{**own, "tau_max": limits})
         fields_.setdefault("scenarios", (Scenario.default_for(arm),))
         return cls(arm=arm, requirements=req, **fields_)
 

@@ -119,6 +119,10 @@ def test_the_pids_default_problem_from_python_asks_for_no_offset_and_given_ones_
     assert given.requirements.undershoot == 10.0
     own = controlarm.pid(10.0, 1.0, 1.0, n=3, tau_max=100.0)
     assert TuningProblem(controller=own, tunable=("kp",)).requirements == Requirements()
+    # a URDF problem: the kind's default problem at the URDF's effort limits
+    urdf = TuningProblem.for_urdf(controlarm.arm.sample_urdf("arm6"), controller="pid")
+    assert urdf.requirements.steady_state_error == 0.1
+    assert urdf.requirements.tau_max == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
 
 
 def test_the_command_lines_kinds_come_from_the_registry():
