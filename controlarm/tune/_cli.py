@@ -110,7 +110,7 @@ def _arm_words(problem: TuningProblem) -> str:
     arm = problem.arm
     if arm.kind != "planar":
         joints = ", ".join(arm.joint_names)
-        return f"the {arm.n_links}-joint URDF arm {arm.chain.name!r} ({joints})"
+        return f"the {arm.n_links}-joint arm {arm.chain.name!r} ({joints})"
     return f"the {arm.n_links}-link arm"
 
 
