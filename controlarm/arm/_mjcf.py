@@ -31,7 +31,7 @@ import numpy as np
 from ._chain import LinkInertia, SerialChain
 from ._spatial import Joint
 from ._urdf import UrdfError
-from ._urdf_arm import UrdfArm
+from ._urdf_arm import UrdfArm, checked_gravity, checked_options
 
 __all__ = ["MjcfError", "mjcf_arm", "read_mjcf"]
 
@@ -523,21 +523,7 @@ def mjcf_arm(
     >>> arm.gravity([0.5]).round(4)
     array([1.1758])
     """
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
-    try:
-        payload = float(payload)
-    except (TypeError, ValueError):
-        raise ValueError(f"payload must be a number, got {payload!r}") from None
-    if not math.isfinite(payload) or payload < 0:
-        raise ValueError(f"payload must be finite and non-negative, got {payload}")
-    gvec = None
-    if gravity is not None:
-        try:
-            gvec = np.array(gravity, dtype=float).reshape(3)
-        except (TypeError, ValueError):
-            raise ValueError(f"gravity must be 3 numbers (a vector), got {gravity!r}") from None
-        if not np.all(np.isfinite(gvec)):
-            raise ValueError(f"gravity must be finite, got {gvec.tolist()}")
+    payload = checked_options(name, payload)
+    gvec = None if gravity is None else checked_gravity(gravity)  # None: the model's
     chain, model_gravity = read_mjcf(path_or_xml, tip_link=tip_link)
     return UrdfArm(chain, model_gravity if gvec is None else gvec, payload, name)

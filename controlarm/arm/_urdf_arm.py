@@ -336,19 +336,32 @@ def urdf_arm(
     >>> arm.gravity([0, 0, 0]).round(3)
     array([29.43 , 14.715,  4.905])
     """
+    payload = checked_options(name, payload)
+    gvec = checked_gravity(gravity)
+    chain = read_urdf(path_or_xml, base_link=base_link, tip_link=tip_link)
+    return UrdfArm(chain, gvec, payload, name)
+
+
+def checked_options(name: Any, payload: Any) -> float:
+    """A reader's ``name`` and ``payload`` (returned as a float), checked as every arm
+    reader checks them; the message names the one that is wrong."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
-    try:
-        gvec = np.array(gravity, dtype=float).reshape(3)
-    except (TypeError, ValueError):
-        raise ValueError(f"gravity must be 3 numbers (a vector), got {gravity!r}") from None
-    if not np.all(np.isfinite(gvec)):
-        raise ValueError(f"gravity must be finite, got {gvec.tolist()}")
     try:
         payload = float(payload)
     except (TypeError, ValueError):
         raise ValueError(f"payload must be a number, got {payload!r}") from None
     if not math.isfinite(payload) or payload < 0:
         raise ValueError(f"payload must be finite and non-negative, got {payload}")
-    chain = read_urdf(path_or_xml, base_link=base_link, tip_link=tip_link)
-    return UrdfArm(chain, gvec, payload, name)
+    return payload
+
+
+def checked_gravity(gravity: Any) -> np.ndarray:
+    """A reader's ``gravity`` as a finite 3-vector; the message says what was given."""
+    try:
+        gvec = np.array(gravity, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise ValueError(f"gravity must be 3 numbers (a vector), got {gravity!r}") from None
+    if not np.all(np.isfinite(gvec)):
+        raise ValueError(f"gravity must be finite, got {gvec.tolist()}")
+    return gvec
