@@ -39,7 +39,11 @@ except ImportError:  # run as a script
 
 def exact_objective(problem: TuningProblem):
     """ITAE of the exact closed loop plus 1e3 x the largest envelope violation."""
-    T = np.linspace(0, problem.solver.duration, round(problem.solver.duration / 0.001) + 1)
+    T = np.linspace(
+        0,
+        problem.solver.discretisation.duration,
+        round(problem.solver.discretisation.duration / 0.001) + 1,
+    )
     arm = controlarm.planar_arm(problem.arm)
     req = problem.requirements
     n = problem.arm.n_links

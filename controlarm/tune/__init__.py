@@ -35,7 +35,15 @@ from ._cli import main
 from ._gains import Bounds
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._load import LoadedController, load_controller
-from ._options import SolverOptions
+from ._options import (
+    Cost,
+    Discretisation,
+    GlobalSearch,
+    SettlingSearch,
+    Smoothing,
+    SolverOptions,
+    Verification,
+)
 from ._problem import TuningProblem
 from ._requirements import (
     AtRest,
@@ -66,6 +74,9 @@ __all__ = [
     "Bounds",
     "CheckData",
     "ControllerKind",
+    "Cost",
+    "Discretisation",
+    "GlobalSearch",
     "LoadedController",
     "MinimumTime",
     "MonteCarloCheck",
@@ -80,6 +91,8 @@ __all__ = [
     "SampleTimeStudy",
     "Scenario",
     "Settling",
+    "SettlingSearch",
+    "Smoothing",
     "SolverOptions",
     "Stable",
     "SteadyStateError",
@@ -88,6 +101,7 @@ __all__ = [
     "TuningResult",
     "TuningRun",
     "Undershoot",
+    "Verification",
     "load_controller",
     "main",
     "minimum_time",

@@ -151,18 +151,18 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     ctrl = problem.controller_for(smooth=problem.smooth)
     loop = closed_loop(problem.arm, ctrl)
     if isinstance(loop, SampledLoop):
-        shoot = sampled_shooting(loop, float(opts.dt))
+        shoot = sampled_shooting(loop, float(opts.discretisation.dt))
     else:
-        shoot = continuous_shooting(loop, float(opts.dt))
+        shoot = continuous_shooting(loop, float(opts.discretisation.dt))
     h = shoot.h
-    N = round(opts.duration / h)
+    N = round(opts.discretisation.duration / h)
     tgrid = np.arange(N) * h
-    cidx = np.arange(0, N, max(1, round(opts.constraint_dt / h)))
+    cidx = np.arange(0, N, max(1, round(opts.discretisation.constraint_dt / h)))
     grid = tgrid[cidx]
 
     S, nx = len(problem.scenarios), shoot.nstates
-    robust_worst = opts.robust == "worst" and S > 1
-    n_eq = nx * S if opts.equilibrium == "variable" else 0
+    robust_worst = opts.cost.robust == "worst" and S > 1
+    n_eq = nx * S if opts.discretisation.equilibrium == "variable" else 0
     xg, xe_all, lbx, ubx = _variables(coding, robust_worst, n_eq)
     n_head = xg.numel()
     x = ca.vertcat(xg, xe_all)
@@ -298,7 +298,7 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
     terminal = (xT - xe) ** 2 / (float(np.max(np.abs(amp))) ** 2 + xe**2)
     stability = None
     if shoot.rest_jacobian is not None:
-        stability = _sampled_stability(shoot, sc, u_end, P, h, opts.duration)
+        stability = _sampled_stability(shoot, sc, u_end, P, h, opts.discretisation.duration)
     out = shoot.outputs
     q = Y[[out.index(f"q[{i}]") for i in range(n)], :]
     tau = Y[[out.index(f"tau[{i}]") for i in range(n)], :]
@@ -309,14 +309,14 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
     prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
     err = 1.0 - prog
     tgrid = np.arange(N) * h
-    if opts.objective == "itae":
+    if opts.cost.objective == "itae":
         crit = ca.sqrt(err**2 + 1e-8) * ca.repmat(ca.DM(tgrid).T, n, 1)
-    elif opts.objective == "iae":
+    elif opts.cost.objective == "iae":
         crit = ca.sqrt(err**2 + 1e-8)
     else:
         crit = err**2
     J = ca.sum2(ca.sum1(crit)) * h
-    J = J + opts.effort_weight * ca.sum2(ca.sum1(tau**2)) * h
+    J = J + opts.cost.effort_weight * ca.sum2(ca.sum1(tau**2)) * h
     sig = NLPSignals(
         grid=tgrid[cidx],
         progress=prog[:, cidx],
@@ -325,11 +325,11 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
         velocity=None if qd is None else qd[:, cidx],
         margin=None,
         settle=None,
-        settling_search=opts.minimize_settling,
+        settling_search=opts.settling.minimize_settling,
         # a controller without its own saturation at the limit gets the limit as rows
         saturated=f"{ctrl.name}.tau_max" in shoot.slices,
         terminal=terminal,
-        terminal_tol=opts.terminal_tol,
+        terminal_tol=opts.discretisation.terminal_tol,
         rest_residual=fe,
         stability=stability,
     )

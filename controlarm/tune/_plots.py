@@ -33,7 +33,7 @@ def _problem(res: TuningResult) -> TuningProblem:
 def _horizon(res: TuningResult) -> float:
     """The window, or longer: until the tuned loop is at rest (with a second to spare),
     or as far as the verification simulated when it is not."""
-    T = _problem(res).solver.duration
+    T = _problem(res).solver.discretisation.duration
     eq = res.equilibria[0] if res.equilibria else None
     if eq is None or not eq.found:
         return T
@@ -95,7 +95,7 @@ def save_result_animation(res: TuningResult, path: str | Path, *, force: bool = 
 
     problem = _problem(res)
     sc = problem.scenarios[0]
-    horizon = problem.solver.duration
+    horizon = problem.solver.discretisation.duration
     resp = result_responses(replace(res, baseline_gains={}), dt=0.01, horizon=horizon)["tuned"]
     arm = sc.arm or problem.arm
     target = np.array(sc.initial) + np.array(sc.amplitude)

@@ -26,7 +26,7 @@ from ..controllers._discrete import check_dt
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
-from ._options import SolverOptions
+from ._options import OWNER, SolverOptions
 from ._requirements import Requirements
 from ._scenarios import Scenario
 from ._settings import read_settings, scenarios_from_tables
@@ -340,7 +340,7 @@ class TuningProblem:
         return replace(
             self,
             scenarios=(*self.scenarios, *added),
-            solver=replace(self.solver, robust="worst"),
+            solver=self.solver.replace(robust="worst"),
         )
 
     @property
@@ -481,22 +481,22 @@ class TuningProblem:
     @property
     def smooth(self) -> float:
         """The NLP's smoothing width: ``solver.smooth`` or the controller's default."""
-        if self.solver.smooth is not None:
-            return float(self.solver.smooth)
+        if self.solver.smoothing.smooth is not None:
+            return float(self.solver.smoothing.smooth)
         return self.kind.smooth if self.kind is not None else 0.1
 
     @property
     def margin(self) -> float:
         """The NLP's initial constraint margin: ``solver.margin`` or the controller's default."""
-        if self.solver.margin is not None:
-            return float(self.solver.margin)
+        if self.solver.smoothing.margin is not None:
+            return float(self.solver.smoothing.margin)
         return self.kind.margin if self.kind is not None else 0.005
 
     @property
     def max_iter(self) -> int:
         """IPOPT's iteration limit per run: ``solver.max_iter`` or the controller's default."""
-        if self.solver.max_iter is not None:
-            return int(self.solver.max_iter)
+        if self.solver.search.max_iter is not None:
+            return int(self.solver.search.max_iter)
         return self.kind.max_iter if self.kind is not None else 80
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
@@ -518,7 +518,9 @@ class TuningProblem:
                 obj = getattr(obj, "arm_params", obj)
             if not hasattr(obj, "__dataclass_fields__"):
                 raise ValueError(f"setting {head!r} has no fields")
-            known = {f.name for f in fields(obj) if f.init}
+            if head == "solver":  # flat names, or by concern ("solver.search.seed")
+                sub = _solver_keys(sub)
+            known = set(SolverOptions.keys()) if head == "solver" else _init_names(obj)
             for k in sub:
                 if k not in known and not isinstance(obj, Bounds):  # bounds: checked by name
                     raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
@@ -588,3 +590,20 @@ class TuningProblem:
         if scen is not None:
             problem = replace(problem, scenarios=scenarios_from_tables(scen, problem.arm))
         return problem.with_changes(rest)
+
+
+def _init_names(obj: Any) -> set[str]:
+    return {f.name for f in fields(obj) if f.init}
+
+
+def _solver_keys(sub: dict[str, Any]) -> dict[str, Any]:
+    """``{"search.seed": 3}`` as ``{"seed": 3}``: every option's name is unique across concerns."""
+    flat: dict[str, Any] = {}
+    for k, v in sub.items():
+        concern, dot, name = k.partition(".")
+        if dot:
+            if OWNER.get(name) != concern:
+                raise ValueError(f"unknown setting 'solver.{k}'")
+            k = name
+        flat[k] = v
+    return flat

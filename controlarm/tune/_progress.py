@@ -48,7 +48,9 @@ class Progress:
         if mode == "auto":
             mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "lines"
         self.mode = mode
-        self.per = [3 + p.solver.starts + p.solver.settling_iterations for p in problems]
+        self.per = [
+            3 + p.solver.search.starts + p.solver.settling.settling_iterations for p in problems
+        ]
         self.labels = [p.label for p in problems]
         self.k = 0  # the problem being tuned, when they are tuned one after the other
         self.steps = [0] * len(problems)  # steps done, per problem

@@ -347,7 +347,7 @@ class Requirements:
     settling_time : float, tuple of float or None
         From this time on the response stays within ``settling_band`` of the
         reference. None (default): no fixed bound, but see
-        :attr:`SolverOptions.minimize_settling`.
+        :attr:`SettlingSearch.minimize_settling`.
     settling_band : float
         Half-width of the settling band, fraction of the step (default 0.02).
     tau_max : float or tuple of float

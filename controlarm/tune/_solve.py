@@ -162,9 +162,14 @@ class _Tuning:
         self.ng = self.nlp.nlp["g"].numel()
         self.recorder = _Recorder(self.nlp.nlp["x"].numel(), self.ng)
         self.solver, compiled = ipopt_solver(
-            self.nlp, max_iter=p.max_iter, codegen=p.solver.codegen, callback=self.recorder
+            self.nlp,
+            max_iter=p.max_iter,
+            codegen=p.solver.discretisation.codegen,
+            callback=self.recorder,
         )
-        self.evaluator = compiled_evaluator(self.nlp, p.solver.samples, p.solver.codegen)
+        self.evaluator = compiled_evaluator(
+            self.nlp, p.solver.search.samples, p.solver.discretisation.codegen
+        )
         self.compile_time = time.perf_counter() - self.t0
         self.timings["build and compile"] = self.compile_time
         self.say(
@@ -180,18 +185,18 @@ class _Tuning:
 
     def _global_stage(self) -> list[np.ndarray]:
         opts, nlp = self.problem.solver, self.nlp
-        rng = np.random.default_rng(opts.seed)
+        rng = np.random.default_rng(opts.search.seed)
         lo, hi = nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain]
         cube = (
-            rng.permuted(np.tile(np.arange(opts.samples), (nlp.n_gain, 1)), axis=1).T
-            + rng.uniform(size=(opts.samples, nlp.n_gain))
-        ) / opts.samples
+            rng.permuted(np.tile(np.arange(opts.search.samples), (nlp.n_gain, 1)), axis=1).T
+            + rng.uniform(size=(opts.search.samples, nlp.n_gain))
+        ) / opts.search.samples
         Z = lo + cube * (hi - lo)
         baseline = self.problem.baseline_gains()
         if baseline:
             Z[0] = np.clip(nlp.coding.encode(baseline), lo, hi)
         extra = nlp.nlp["x"].numel() - nlp.n_gain
-        Zx = np.hstack([Z, np.zeros((opts.samples, extra))])
+        Zx = np.hstack([Z, np.zeros((opts.search.samples, extra))])
         # each point's own equilibrium (Newton on the smoothed loop), so that the
         # terminal rows of the merit say how far from rest each response ends
         Zx = np.array([nlp.with_equilibria(z) for z in Zx])
@@ -199,11 +204,13 @@ class _Tuning:
         f_all, g_all = (np.array(v) for v in self.evaluator(Zx.T, p_free))
         f_all = f_all.ravel()
         rows = nlp.merit_rows  # the equilibrium variables are not set here: their rows wait
-        viol = np.maximum(g_all[rows], 0).max(axis=0) if rows.any() else np.zeros(opts.samples)
+        viol = (
+            np.maximum(g_all[rows], 0).max(axis=0) if rows.any() else np.zeros(opts.search.samples)
+        )
         merit = np.where(np.isfinite(f_all), f_all, 1e12) + 1e3 * viol
         order = np.argsort(merit)
-        self.say(f"  global stage: {opts.samples} points, best merit {merit[order[0]]:.4g}")
-        return [nlp.with_equilibria(Zx[k]) for k in order[: opts.starts]]
+        self.say(f"  global stage: {opts.search.samples} points, best merit {merit[order[0]]:.4g}")
+        return [nlp.with_equilibria(Zx[k]) for k in order[: opts.search.starts]]
 
     # -- stage 3: local starts -------------------------------------------------------------
     def local_starts(self, starts: list[np.ndarray]) -> None:
@@ -233,14 +240,14 @@ class _Tuning:
         opts = self.problem.solver
         best = self.best
         if not (
-            opts.minimize_settling
+            opts.settling.minimize_settling
             and best is not None
             and best.holds
             and math.isfinite(best.run.worst_settling)
         ):
             return
         failed_at = None
-        for _ in range(opts.settling_iterations):
+        for _ in range(opts.settling.settling_iterations):
             hi_t = best.run.worst_settling
             target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
             cand = self._run(best.x, target, f"settling <= {target:.3f} s")
@@ -436,7 +443,7 @@ class _Tuning:
         score = (
             nfail > 0,
             excess if nfail else 0.0,
-            worst if self.problem.solver.minimize_settling else objective,
+            worst if self.problem.solver.settling.minimize_settling else objective,
         )
         run = TuningRun(
             label=label,

@@ -101,9 +101,9 @@ def _grid_to(loop: ClosedLoop | SampledLoop, horizon: float, dt: float) -> np.nd
 
 def _grid(problem: TuningProblem, dt: float, loop: ClosedLoop | SampledLoop | None = None):
     if loop is None:
-        duration = problem.solver.duration
+        duration = problem.solver.discretisation.duration
         return np.linspace(0.0, duration, round(duration / dt) + 1)
-    return _grid_to(loop, problem.solver.duration, dt)
+    return _grid_to(loop, problem.solver.discretisation.duration, dt)
 
 
 def _initial_state(loop: ClosedLoop, scenario: Scenario) -> np.ndarray:
@@ -205,7 +205,7 @@ def _run_to_rest(
     """Simulate the window, find the equilibrium, then simulate until the state is there
     (the horizon from the slowest time constant, doubled while short, up to the cap)."""
     opts = problem.solver
-    cap, tol = opts.horizon_cap, opts.convergence_tol
+    cap, tol = opts.verification.horizon_cap, opts.verification.convergence_tol
     n = problem.arm.n_links
     amp = np.array(sc.amplitude)
     ref = np.array(sc.initial) + amp
@@ -385,7 +385,7 @@ def monte_carlo(
     the unit circle, and the batch runs in this process (``executor`` must
     be None: ``ValueError`` otherwise).
     """
-    rng = np.random.default_rng(problem.solver.seed + 1)
+    rng = np.random.default_rng(problem.solver.search.seed + 1)
     opts = problem.solver
     req = problem.requirements
     base = problem.arm
@@ -401,8 +401,10 @@ def monte_carlo(
             "for it (simulate_batch runs a SampledLoop's batch without workers)"
         )
     nominal = verify_all_time(problem, gains).equilibria[0]
-    reach = nominal.converged_at if nominal.converged else opts.horizon_cap
-    horizon = float(min(opts.horizon_cap, max(opts.duration, 2.0 * reach)))
+    reach = nominal.converged_at if nominal.converged else opts.verification.horizon_cap
+    horizon = float(
+        min(opts.verification.horizon_cap, max(opts.discretisation.duration, 2.0 * reach))
+    )
     T = _grid_to(loop, horizon, 0.001)
     at_rest = LoopRest(loop)
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
@@ -428,17 +430,19 @@ def monte_carlo(
         params=params,
         errors="mask",  # an arm whose simulation fails counts as failing the requirements
         executor=executor,
-        summary=functools.partial(_whole_response, req, sc, n, opts.convergence_tol),
+        summary=functools.partial(_whole_response, req, sc, n, opts.verification.convergence_tol),
         progress=False,
     )
     if batch.summaries is None:
         raise RuntimeError("simulate_batch returned no summaries for a summary= batch")
     scale = _output_scale(req, n, amp, at_rest.output_labels)
-    ok, unstable, unsettled = _tally(req, n, opts.convergence_tol * scale, batch.summaries, rest)
+    ok, unstable, unsettled = _tally(
+        req, n, opts.verification.convergence_tol * scale, batch.summaries, rest
+    )
     return MonteCarloCheck(
         samples=samples,
         fraction=ok / samples,
-        seed=problem.solver.seed + 1,
+        seed=problem.solver.search.seed + 1,
         variation=variation,
         horizon=horizon,
         unstable=unstable,

@@ -48,10 +48,10 @@ def test_pd_equilibrium_is_kp_e_equals_gravity_solved_independently():
     assert eq.stable
     assert 0 < eq.time_constant < math.inf
     assert eq.converged, eq.message
-    assert eq.converged_at <= eq.horizon <= SOLVER.horizon_cap
+    assert eq.converged_at <= eq.horizon <= SOLVER.verification.horizon_cap
     m = v.metrics[0]
     for i in range(2):
-        assert abs(m[i].final_value - q[i]) <= 2 * SOLVER.convergence_tol
+        assert abs(m[i].final_value - q[i]) <= 2 * SOLVER.verification.convergence_tol
 
 
 def test_time_constant_is_the_slowest_mode_of_the_linearised_loop():
@@ -118,21 +118,21 @@ def test_a_response_that_leaves_its_band_after_the_window_fails():
     v = verify_all_time(p, {"kp": [40.0], "ki": [15.0], "kd": [10.0]})
     eq = v.equilibria[0]
     assert eq.ok, eq.message
-    assert eq.horizon >= eq.converged_at > p.solver.duration  # the whole response
+    assert eq.horizon >= eq.converged_at > p.solver.discretisation.duration  # the whole response
     # the window alone, simulated independently, measures something else
-    T = np.linspace(0, p.solver.duration, 1001)
+    T = np.linspace(0, p.solver.discretisation.duration, 1001)
     ctrl = controlarm.pid([40.0], [15.0], [10.0], tau_max=50.0, anti_windup="conditional")
     loop = controlarm.closed_loop(controlarm.planar_arm(ONE), ctrl)
     window = controlarm.step_metrics(controlarm.simulate(loop, T, 1.0), reference=1.0)[0]
     whole = v.metrics[0][0]
-    assert whole.settling_time > p.solver.duration  # never visible in the window
+    assert whole.settling_time > p.solver.discretisation.duration  # never visible in the window
     assert whole.overshoot > window.overshoot
 
 
 def test_monte_carlo_checks_the_whole_response():
     p = replace(problem("pd", arm=ONE), requirements=Requirements(tau_max=50.0))
     stable = monte_carlo(p, {"kp": [200.0], "kd": [30.0]}, 8, 0.1)
-    assert stable.horizon >= p.solver.duration
+    assert stable.horizon >= p.solver.discretisation.duration
     assert stable.fraction == 1.0  # a well-damped PD: overshoot-free on every arm
     unstable = monte_carlo(p, {"kp": [200.0], "kd": [-1.0]}, 8, 0.1)
     assert unstable.fraction == 0.0
@@ -157,7 +157,9 @@ def test_the_nlp_equilibrium_is_the_exact_loops():
     exact = verify_all_time(p, gains).equilibria[0]
     # the NLP's loop is smoothed (0.1 N m): its rest point moves by ~1e-5 relative,
     # ten times less than the convergence tolerance of the exact check
-    assert_allclose(x[nlp.eq_slices[0]], exact.state, rtol=p.solver.convergence_tol, atol=1e-9)
+    assert_allclose(
+        x[nlp.eq_slices[0]], exact.state, rtol=p.solver.verification.convergence_tol, atol=1e-9
+    )
     _f, g = (np.array(v).ravel() for v in nlp.evaluate(x, nlp.parameter(None, 1, 0.0)))
     eq_rows = [k for k, name in enumerate(nlp.constraint_names) if name == "equilibrium"]
     assert len(eq_rows) == nlp.block.nstates

@@ -82,7 +82,7 @@ def test_the_nlp_shoots_the_sampled_loop():
     assert isinstance(ctrl, controlarm.DiscreteController)
     assert ctrl.dt == 0.003
     loop = controlarm.closed_loop(controlarm.planar_arm(ONE), ctrl)
-    K = round(FAST.duration / 0.003)
+    K = round(FAST.discretisation.duration / 0.003)
     resp = controlarm.simulate(loop, 0.003 * np.arange(K + 1), 1.0, method=RK4(substeps=2))
     assert_allclose(xT, resp.states[:, -1], rtol=1e-10, atol=1e-12)
 

@@ -100,7 +100,7 @@ def test_problem_validation_errors():
         SolverOptions(objective="itse")
     p = TuningProblem().with_changes({"requirements.undershoot": 10, "solver.seed": 3})
     assert p.requirements.undershoot == 10.0
-    assert p.solver.seed == 3
+    assert p.solver.search.seed == 3
 
 
 def test_cli_exit_codes_and_outputs(tmp_path, capsys):
@@ -316,7 +316,7 @@ def test_problem_from_toml_equals_its_settings(tmp_path):
     assert p.controller == "pid"
     assert p.requirements.undershoot == 10.0
     assert p.requirements.tau_max == 80.0
-    assert p.solver.seed == 4
+    assert p.solver.search.seed == 4
     assert p.scenarios[0].amplitude == (0.5, 0.5, 0.5)
     assert p.scenarios[0].arm.payload == 1.0
     assert TuningProblem.from_toml(cfg, controller="pid") == p
