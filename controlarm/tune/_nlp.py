@@ -55,6 +55,7 @@ from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
 
+_PARALLEL = ("thread", 2)  # how a group of scenarios is mapped: threads, at most two
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
 
 
@@ -178,7 +179,24 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     objectives, finals, residuals, stable_at_rest = [], [], [], []
     requirements = problem.requirements.items()
     F = shoot.step.mapaccum("shoot", N, [0], [0])
+    mapped = {} if n_eq else _arm_groups(problem.scenarios)
+    done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
+    for idx in mapped.values():  # scenarios that differ only in their arm: one mapped call
+        template = _ScenarioTemplate(problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl)
+        cols = [settle[s * grid.size : (s + 1) * grid.size] for s in idx]
+        arms = [problem.scenarios[s].arm or problem.arm for s in idx]
+        for s, got in zip(idx, template.call(xg, arms, cols, m, tgrid, cidx), strict=True):
+            done[s] = got
     for s_idx, sc in enumerate(problem.scenarios):
+        where = f" ({sc.name})" if S > 1 else ""
+        if s_idx in done:
+            own, J, xT, stab = done[s_idx]
+            rows += [replace(row, name=row.name + where) for row in own]
+            finals.append(xT)
+            if stab is not None:
+                stable_at_rest.append(stab)
+            objectives.append(sc.weight * J)
+            continue
         P, U, X, Y = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid)
         xe_var = xe_all[s_idx * nx : (s_idx + 1) * nx] if n_eq else None
         sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx)
@@ -190,7 +208,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         if sig.stability is not None:
             stable_at_rest.append(sig.stability)
         objectives.append(sc.weight * J)
-        rows += _requirement_rows(requirements, sig, n, f" ({sc.name})" if S > 1 else "")
+        rows += _requirement_rows(requirements, sig, n, where)
     if robust_worst:
         f = xg[n_head - 1]
         for Jk, sc in zip(objectives, problem.scenarios, strict=True):
@@ -227,6 +245,85 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         eq_residual=eq_residual,
         step=h,
     )
+
+
+def _arm_groups(scenarios) -> dict[tuple, list[int]]:
+    """Scenarios that differ only in their arm (same step, start and inputs), by step:
+    each group of two or more is one mapped call of one scenario's function."""
+    groups: dict[tuple, list[int]] = {}
+    for k, sc in enumerate(scenarios):
+        groups.setdefault((tuple(sc.amplitude), tuple(sc.initial)), []).append(k)
+    return {key: idx for key, idx in groups.items() if len(idx) > 1}
+
+
+class _ScenarioTemplate:
+    """One scenario's objective, rows, end state and stability rows as a function of the
+    decision variables, the arm's values, the settling activations and the margin:
+    ``(x, theta, settle, margin) -> (J, g, x_T, stability)``, mapped over arms (the
+    scenarios' shootings share one function, and its derivatives, instead of one graph
+    per scenario)."""
+
+    def __init__(self, problem, sc, shoot: Shooting, F, loop, ctrl):
+        self.problem, self.sc, self.shoot, self.F, self.loop, self.ctrl = (
+            problem,
+            sc,
+            shoot,
+            F,
+            loop,
+            ctrl,
+        )
+        self.keys = [f"arm.{k}" for k in problem.arm.theta_values()]
+
+    def function(self, nx_dec: int, tgrid, cidx) -> tuple[ca.Function, list[Row]]:
+        problem, sc, shoot = self.problem, self.sc, self.shoot
+        xs = ca.MX.sym("x", nx_dec)
+        sizes = [shoot.slices[k].stop - shoot.slices[k].start for k in self.keys]
+        th = ca.MX.sym("theta", int(sum(sizes)))
+        active = ca.MX.sym("settle", 1, cidx.size)
+        ms = ca.MX.sym("margin")
+        P = ca.MX(shoot.vector({}))
+        at = 0
+        for k, size in zip(self.keys, sizes, strict=True):
+            sl = shoot.slices[k]
+            P[sl.start : sl.stop] = th[at : at + size]
+            at += size
+        for k, g in problem.coding().symbolic(xs).items():
+            sl = shoot.slices[f"{self.ctrl.name}.{k}"]
+            P[sl.start : sl.stop] = g
+        U = scenario_inputs(problem, sc, tgrid, self.loop)
+        x0 = np.zeros(shoot.nstates)
+        x0[: len(sc.initial)] = sc.initial
+        X, Y = self.F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
+        sig, J = _signals(problem, sc, shoot, self.ctrl, X, Y, P, ca.DM(U[:, -1]), None, cidx)
+        sig = replace(sig, settle=active, margin=ms, keep=1.0 - ms)
+        rows = _requirement_rows(problem.requirements.items(), sig, problem.arm.n_links, "")
+        stab = sig.stability if sig.stability is not None else ca.MX(0, 1)
+        g = ca.vertcat(*[r.values for r in rows])
+        f = ca.Function("scenario", [xs, th, active, ms], [J, g, X[:, -1], stab])
+        return f, rows
+
+    def theta(self, arm) -> np.ndarray:
+        values = arm.theta_values()
+        return np.concatenate([np.ravel(values[k[4:]]) for k in self.keys])
+
+    def call(self, x, arms, settle_cols, m, tgrid, cidx):
+        """Per arm: (rows, J, x_T, stability) of the mapped call at ``x``."""
+        f, rows = self.function(x.numel(), tgrid, cidx)
+        K = len(arms)
+        mapped = f.map(K, _PARALLEL[0], min(K, _PARALLEL[1]))
+        theta = ca.DM(np.column_stack([self.theta(a) for a in arms]))
+        J, G, _, ST = mapped(x, theta, ca.horzcat(*[c.T for c in settle_cols]), m)
+        XT = mapped(x, theta, ca.DM.zeros(1, cidx.size * K), 0.0)[2]  # in x alone
+        counts = [int(r.values.numel()) for r in rows]
+        out = []
+        for j in range(K):
+            at, own = 0, []
+            for r, c in zip(rows, counts, strict=True):
+                own.append(replace(r, values=G[at : at + c, j]))
+                at += c
+            stab = ST[:, j] if ST.numel() else None
+            out.append((own, J[0, j], XT[:, j], stab))
+        return out
 
 
 def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
