@@ -805,18 +805,18 @@ def _settling_time(t: np.ndarray, p: np.ndarray, band: float) -> float:
     return float(t[k - 1] + (edge - err[k - 1]) / (err[k] - err[k - 1]) * (t[k] - t[k - 1]))
 
 
-def check(spec: Spec, sc: Scenario, tr: Trajectory) -> tuple[list[str], float, dict[str, Any]]:
-    """The failed checks (``"undershoot link 1"``), the worst ratio of a value to its limit
-    (> 1 where one fails) and a few figures of the run."""
+def check(spec: Spec, sc: Scenario, tr: Trajectory) -> tuple[list[Failure], float, bool]:
+    """The failed checks of one run, the largest ratio of a value to its limit (above 1
+    where a check fails) and whether the unsaturated command ever passed ``tau_max``."""
     req = spec.requirements
     p = (tr.q - sc.initial[:, None]) / sc.amplitude[:, None]
-    failed: list[str] = []
+    failed: list[Failure] = []
     ratios: list[float] = []
 
     def limit(what: str, i: int, value: float, lim: float, tol: float = 0.0) -> None:
         ratios.append(value / lim if lim > 0 else (math.inf if value > tol else 0.0))
-        if not value <= lim + tol:
-            failed.append(f"{what} link {i + 1}")
+        if not value <= lim + tol:  # NaN fails too
+            failed.append(Failure(what, i, float(value), float(lim)))
 
     for i in range(spec.arm.n):
         if req.overshoot is not None:
@@ -836,36 +836,59 @@ def check(spec: Spec, sc: Scenario, tr: Trajectory) -> tuple[list[str], float, d
         if req.peak_velocity is not None:
             limit("peak velocity", i, np.abs(tr.qd[i]).max(), req.peak_velocity[i])
         limit("torque", i, np.abs(tr.tau[i]).max(), req.tau_max[i] * (1 + 1e-9))
-    info = {
-        "command_over_limit": bool(np.any(np.abs(tr.u) > spec.law.tau_max[:, None] * (1 + 1e-9))),
-        "nfev": tr.nfev,
-    }
-    return failed, max(ratios), info
+    over = bool(np.any(np.abs(tr.u) > spec.law.tau_max[:, None] * (1 + 1e-9)))
+    return failed, max(ratios), over
 
 
-def check_arm(spec: Spec, factors: np.ndarray, horizon: float) -> dict[str, Any]:
-    """Every scenario of ``spec`` on the nominal arm scaled by ``factors`` (3, n)."""
-    plant = spec.arm.scaled(factors)
+@dataclass(frozen=True)
+class Failure:
+    """A check that failed: what, on which link (0-based), the value and its limit."""
+
+    what: str
+    link: int
+    value: float
+    limit: float
+
+    @property
+    def label(self) -> str:
+        return f"{self.what} link {self.link + 1}"
+
+    @property
+    def detail(self) -> str:
+        return f"{self.label}: {self.value:.4g} > {self.limit:.4g}"
+
+
+def check_arm(
+    spec: Spec, factors: np.ndarray | None, horizon: float, method: str = "Radau"
+) -> dict[str, Any]:
+    """Every scenario of ``spec`` on its arm scaled by ``factors`` (3, n), without payload
+    (None: the file's arm itself); a plain dict (``factors``, ``failed``, ``detail``,
+    ``worst_ratio``, ``command_over_limit``, ``nfev``)."""
+    plant = spec.arm if factors is None else spec.arm.scaled(factors)
     failed: list[str] = []
+    detail: list[str] = []
     worst = 0.0
     over = False
     nfev = 0
     for sc in spec.scenarios:
         suffix = f" ({sc.name})" if len(spec.scenarios) > 1 else ""
         try:
-            tr = simulate(spec.law, plant, spec.reference_for(sc), horizon)
-        except (RuntimeError, np.linalg.LinAlgError) as exc:
-            failed.append(f"simulation failed{suffix}: {exc}")
+            tr = simulate(spec.law, plant, spec.reference_for(sc), horizon, method=method)
+        except (RuntimeError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            failed.append(f"simulation failed{suffix}")
+            detail.append(f"simulation failed{suffix}: {exc}")
             worst = math.inf
             continue
-        f, w, info = check(spec, sc, tr)
-        failed += [x + suffix for x in f]
-        worst = max(worst, w)
-        over |= info["command_over_limit"]
-        nfev += info["nfev"]
+        fails, ratio, over_limit = check(spec, sc, tr)
+        failed += [f.label + suffix for f in fails]
+        detail += [f.detail + suffix for f in fails]
+        worst = max(worst, ratio)
+        over |= over_limit
+        nfev += tr.nfev
     return {
-        "factors": np.asarray(factors, float).ravel().tolist(),
+        "factors": None if factors is None else np.asarray(factors, float).ravel().tolist(),
         "failed": failed,
+        "detail": detail,
         "worst_ratio": worst,
         "command_over_limit": over,
         "nfev": nfev,
@@ -879,9 +902,21 @@ def draw_factors(arms: int, n: int, variation: float, seed: int) -> np.ndarray:
     return rng.uniform(1 - variation, 1 + variation, size=(arms, 3, n))
 
 
-def _task(args: tuple[Spec, np.ndarray, float, int, int]) -> tuple[int, int, dict[str, Any]]:
-    spec, factors, horizon, s, a = args
-    return s, a, check_arm(spec, factors, horizon)
+def _task(
+    args: tuple[Spec, np.ndarray | None, float, str, int, int],
+) -> tuple[int, int, dict[str, Any]]:
+    spec, factors, horizon, method, s, a = args
+    return s, a, check_arm(spec, factors, horizon, method)
+
+
+def holds_interval(held: int, arms: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson interval of the fraction of arms on which the requirements hold."""
+    from scipy.stats import beta
+
+    alpha = 1 - confidence
+    lo = 0.0 if held == 0 else float(beta.ppf(alpha / 2, held, arms - held + 1))
+    hi = 1.0 if held == arms else float(beta.ppf(1 - alpha / 2, held + 1, arms - held))
+    return lo, hi
 
 
 def run(
@@ -890,122 +925,148 @@ def run(
     horizon: float,
     *,
     workers: int = 2,
+    method: str = "Radau",
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Check every spec on every arm; ``{name: {"held", "arms", "failures", ...}}``."""
+    """Check every spec on its nominal arm and on every arm of ``factors`` (A, 3, n).
+
+    Returns ``{name: {"held", "arms", "failures", ...}}`` (see the module's docstring);
+    ``workers`` processes share the runs (1: in this process).
+    """
+    arms: list[np.ndarray | None] = [None, *factors]  # 0: the file's arm, not counted
     tasks = [
-        (spec, factors[a], horizon, s, a)
+        (spec, arms[a], horizon, method, s, a)
         for s, spec in enumerate(specs)
-        for a in range(len(factors))
+        for a in range(len(arms))
     ]
-    results: list[list[dict[str, Any] | None]] = [[None] * len(factors) for _ in specs]
+    results: list[list[dict[str, Any]]] = [[{}] * len(arms) for _ in specs]
     done = 0
+
+    def record(s: int, a: int, res: dict[str, Any]) -> None:
+        nonlocal done
+        results[s][a] = res
+        done += 1
+        if progress is not None:
+            progress(done, len(tasks))
+
     if workers > 1:
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(workers) as pool:
-            for s, a, res in pool.imap_unordered(_task, tasks, chunksize=4):
-                results[s][a] = res
-                done += 1
-                if progress:
-                    progress(done, len(tasks))
+            for s, a, res in pool.imap_unordered(_task, tasks, chunksize=2):
+                record(s, a, res)
     else:
-        for t in tasks:
-            s, a, res = _task(t)
-            results[s][a] = res
-            done += 1
-            if progress:
-                progress(done, len(tasks))
+        for task in tasks:
+            record(*_task(task))
     out: dict[str, dict[str, Any]] = {}
     for spec, rows in zip(specs, results, strict=True):
-        rows_ = [r for r in rows if r is not None]
-        fails = [r for r in rows_ if r["failed"]]
+        nom, sampled = rows[0], rows[1:]
+        fails = [r for r in sampled if r["failed"]]
         worst = max(fails, key=lambda r: r["worst_ratio"]) if fails else None
         by_check: dict[str, int] = {}
         for r in fails:
-            for what in r["failed"]:
-                key = what.split(":")[0]
-                by_check[key] = by_check.get(key, 0) + 1
+            for what in dict.fromkeys(r["failed"]):
+                by_check[what] = by_check.get(what, 0) + 1
+        held = len(sampled) - len(fails)
+        lo, hi = holds_interval(held, len(sampled))
         out[spec.name] = {
             "label": spec.label,
-            "held": len(rows_) - len(fails),
-            "arms": len(rows_),
-            "failures": [{"factors": r["factors"], "failed": r["failed"]} for r in fails],
+            "held": held,
+            "arms": len(sampled),
+            "failures": [
+                {"factors": r["factors"], "failed": r["failed"], "detail": r["detail"]}
+                for r in fails
+            ],
+            "nominal_failed": nom["detail"],
             "failed_checks": dict(sorted(by_check.items(), key=lambda kv: -kv[1])),
             "worst": None
             if worst is None
             else {
                 "factors": worst["factors"],
                 "failed": worst["failed"],
-                "ratio": worst["worst_ratio"],
+                "detail": worst["detail"],
+                "ratio": worst["worst_ratio"] if math.isfinite(worst["worst_ratio"]) else None,
             },
-            "command_over_limit": sum(r["command_over_limit"] for r in rows_),
-            "mean_nfev": float(np.mean([r["nfev"] for r in rows_])) if rows_ else 0.0,
+            "fraction_ci95": [lo, hi],
+            "command_over_limit": sum(bool(r["command_over_limit"]) for r in sampled),
+            "mean_nfev": float(np.mean([r["nfev"] for r in sampled])),
         }
     return out
 
 
 def table(summary: Mapping[str, Mapping[str, Any]]) -> str:
-    """The result table, one line per controller, then each one's failures."""
-    lines = [
-        f"{'controller':<14} {'structure':<36} {'held':>9} {'fraction':>8} "
-        f"{'u>tau_max':>9}  failed checks (arms)",
-    ]
+    """The result table, one line per controller, then each one's worst arm."""
+    head = (
+        f"{'controller':<12} {'structure':<32} {'nominal':<7} {'held':>9} {'fraction':>8} "
+        f"{'95 % CI':>13} {'u>limit':>7}  most failed checks (arms)"
+    )
+    lines = [head, "-" * len(head)]
     for name, r in summary.items():
-        checks = ", ".join(f"{k} {v}" for k, v in list(r["failed_checks"].items())[:4]) or "-"
+        checks = ", ".join(f"{k} {v}" for k, v in list(r["failed_checks"].items())[:3]) or "-"
+        lo, hi = r["fraction_ci95"]
         lines.append(
-            f"{name:<14} {r['label']:<36} {r['held']:>4}/{r['arms']:<4} "
-            f"{r['held'] / max(r['arms'], 1):>8.3f} {r['command_over_limit']:>9}  {checks}"
+            f"{name:<12} {r['label']:<32} {'fails' if r['nominal_failed'] else 'holds':<7} "
+            f"{r['held']:>4}/{r['arms']:<4} {r['held'] / r['arms']:>8.3f} "
+            f"{f'[{lo:.3f}, {hi:.3f}]':>13} {r['command_over_limit']:>7}  {checks}"
         )
+    lines.append("")
+    for name, r in summary.items():
+        if r["nominal_failed"]:
+            lines.append(f"{name} on the nominal arm: " + "; ".join(r["nominal_failed"]))
     for name, r in summary.items():
         if r["worst"] is not None:
-            f = np.round(r["worst"]["factors"], 4).tolist()
+            f = ", ".join(f"{v:.4f}" for v in r["worst"]["factors"])
             lines.append(
-                f"worst arm of {name} (factors m1..3, L1..3, J1..3 = {f}): "
-                + "; ".join(r["worst"]["failed"])
+                f"{name}, worst arm (m1..3, L1..3, J1..3 x [{f}]): "
+                + "; ".join(r["worst"]["detail"])
             )
     return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python benchmarks/independent_check.py",
-        description="Check tuned gains on random arms with a hand-written simulator "
-        "(solve_ivp) and hand-written control laws.",
+        description="Check tuned gains on random arms with a hand-written closed loop "
+        "(solve_ivp) and hand-written requirement checks.",
     )
-    parser.add_argument("out_dir", help="directory holding gains.toml (or the file)")
-    parser.add_argument("--arms", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=12345)
-    parser.add_argument("--variation", type=float, default=0.1)
-    parser.add_argument("--horizon", type=float, default=30.0, help="run length, s")
+    parser.add_argument("out_dir", help="directory holding gains.toml (or the file itself)")
+    parser.add_argument("--arms", type=int, default=200, help="random arms (default 200)")
+    parser.add_argument("--seed", type=int, default=12345, help="seed of the arms (12345)")
+    parser.add_argument(
+        "--variation", type=float, default=0.1, help="relative half-width of the factors (0.1)"
+    )
+    parser.add_argument("--horizon", type=float, default=30.0, help="run length, s (30)")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--controllers", help="comma-separated names (default: all)")
+    parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    parser.add_argument("--method", choices=("Radau", "LSODA"), default="Radau")
+    parser.add_argument("--controllers", help="comma-separated names (default: every one)")
     args = parser.parse_args(argv)
     if args.arms < 1 or not 0 <= args.variation < 1 or not args.horizon > 0 or args.workers < 1:
+        parser.print_usage(sys.stderr)
         print(
-            "error: need --arms >= 1, 0 <= --variation < 1, --horizon > 0, --workers >= 1",
+            "error: need --arms >= 1, 0 <= --variation < 1, --horizon > 0 and --workers >= 1; "
+            f"got {args.arms}, {args.variation}, {args.horizon}, {args.workers}",
             file=sys.stderr,
         )
         return 2
     try:
         specs, skipped = read_specs(args.out_dir)
     except (OSError, tomllib.TOMLDecodeError) as exc:
-        print(f"error: cannot read {args.out_dir!r}: {exc}", file=sys.stderr)
+        print(f"error: cannot read the results in {args.out_dir!r}: {exc}", file=sys.stderr)
         return 2
     if args.controllers:
         wanted = [w.strip() for w in args.controllers.split(",") if w.strip()]
-        missing = [w for w in wanted if w not in {s.name for s in specs}]
+        have = [s.name for s in specs]
+        missing = [w for w in wanted if w not in have]
         if missing:
-            print(
-                f"error: no controller {missing} in the file (it has {[s.name for s in specs]})",
-                file=sys.stderr,
-            )
+            print(f"error: no controller {missing} in the file (it has {have})", file=sys.stderr)
             return 2
-        specs = [s for s in specs if s.name in wanted]
+        by_name = {s.name: s for s in specs}
+        specs = [by_name[w] for w in dict.fromkeys(wanted)]
     for s in skipped:
         print(f"skipped {s}", file=sys.stderr)
     if not specs:
-        print("error: no controller to check", file=sys.stderr)
+        print("error: no controller to check in the file", file=sys.stderr)
         return 2
     n = specs[0].arm.n
     if any(s.arm.n != n for s in specs):
@@ -1014,30 +1075,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     factors = draw_factors(args.arms, n, args.variation, args.seed)
     print(
         f"{len(specs)} controller(s) x {args.arms} arms (+-{100 * args.variation:g} %, seed "
-        f"{args.seed}), {args.horizon:g} s each, Radau rtol {RTOL:g} atol {ATOL:g}, "
-        f"{args.workers} worker(s)",
+        f"{args.seed}) and the nominal arm, {args.horizon:g} s each, {args.method} rtol "
+        f"{RTOL:g} atol {ATOL:g}, {args.workers} worker(s)",
         flush=True,
     )
     start = time.perf_counter()
 
     def progress(done: int, total: int) -> None:
         if done % max(1, total // 10) == 0 or done == total:
-            print(
-                f"  {done}/{total} runs, {time.perf_counter() - start:.0f} s",
-                file=sys.stderr,
-                flush=True,
-            )
+            elapsed = time.perf_counter() - start
+            print(f"  {done}/{total} runs, {elapsed:.0f} s", file=sys.stderr, flush=True)
 
-    summary = run(specs, factors, args.horizon, workers=args.workers, progress=progress)
+    summary = run(
+        specs, factors, args.horizon, workers=args.workers, method=args.method, progress=progress
+    )
     elapsed = time.perf_counter() - start
     print(table(summary))
-    print(f"elapsed {elapsed:.1f} s")
+    print(f"elapsed {elapsed:.1f} s ({len(specs) * (args.arms + 1)} runs)")
     if args.json:
-        doc = {
-            name: r | {"seed": args.seed, "variation": args.variation, "horizon": args.horizon}
-            for name, r in summary.items()
+        settings = {
+            "seed": args.seed,
+            "variation": args.variation,
+            "horizon": args.horizon,
+            "method": args.method,
+            "elapsed": elapsed,
         }
-        Path(args.json).write_text(json.dumps(doc, indent=2))
+        doc = {name: r | settings for name, r in summary.items()}
+        Path(args.json).write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     return 0 if all(r["held"] == r["arms"] for r in summary.values()) else 1
 
 

@@ -63,8 +63,9 @@ class RigidArm(CasadiIOSystem):
         or ``"chain"`` (rigid bodies along a serial chain read from a robot
         description).
     scalable : tuple of str
-        The factors :meth:`scaled` takes for this kind (``"mass"``,
-        ``"inertia"``, and ``"length"`` for the planar arm).
+        The factors :meth:`perturbed` draws for this kind (``"mass"``,
+        ``"inertia"``, and ``"length"`` for the planar arm); :meth:`scaled`
+        takes these and ``"damping"``, and a chain's ``"com"``.
     lower, upper : ndarray (n,)
         Joint position limits, rad or m (``-inf``/``inf`` where there are none).
     effort_limit : ndarray (n,)
@@ -92,6 +93,12 @@ class RigidArm(CasadiIOSystem):
     def theta(self) -> np.ndarray:
         """The physical parameter vector the numeric methods pass to the model."""
         return self._theta.copy()
+
+    @property
+    def factors(self) -> tuple[str, ...]:
+        """The factors :meth:`scaled` takes for this arm (``"mass"``, ``"inertia"``,
+        ``"damping"``; ``"length"`` for the planar arm, ``"com"`` for a chain)."""
+        return tuple(self._factor_keys)
 
     def theta_values(self) -> dict[str, np.ndarray]:
         """The physical parameters by key, without the block name.
@@ -173,6 +180,8 @@ class RigidArm(CasadiIOSystem):
         length: PerLink = 1.0,
         payload: float = 0.0,
         name: str | None = None,
+        com: PerLink = 1.0,
+        damping: PerLink = 1.0,
     ) -> RigidArm:
         """This arm with its masses, inertias (and lengths) scaled and a payload added.
 
@@ -197,6 +206,12 @@ class RigidArm(CasadiIOSystem):
             Mass added to the payload at the tip, kg (the result must stay >= 0).
         name : str, optional
             The system's name (default this arm's).
+        com : float or array_like
+            Factor on each body's centre of mass (its position in the body's
+            frame, ``c``), > 0; a chain only (the planar arm's centres of
+            mass are its link ends: scale ``length``).
+        damping : float or array_like
+            Factor on each joint's viscous friction (``b``), > 0.
 
         Returns
         -------
@@ -208,7 +223,8 @@ class RigidArm(CasadiIOSystem):
         ------
         ValueError
             For a factor that is not positive and finite or has the wrong
-            number of entries, ``length`` on a chain, or a payload that
+            number of entries, ``length`` on a chain or ``com`` on the planar
+            arm, or a payload that
             would be negative; the message names the argument.
 
         Examples
@@ -220,7 +236,14 @@ class RigidArm(CasadiIOSystem):
         """
         values = self.theta_values()
         n = self.n_links
-        for label, factor in (("mass", mass), ("inertia", inertia), ("length", length)):
+        factors = (
+            ("mass", mass),
+            ("inertia", inertia),
+            ("length", length),
+            ("com", com),
+            ("damping", damping),
+        )
+        for label, factor in factors:
             f = _factor(label, factor, n)
             key = self._factor_keys.get(label)
             if key is None:
@@ -228,7 +251,7 @@ class RigidArm(CasadiIOSystem):
                     raise ValueError(
                         f"{label}: a {self.kind} arm's {label}s are not parameters of its "
                         f"block (its geometry is in its joints); scaled() takes "
-                        f"{', '.join(self.scalable)} for it, got {label}={factor!r}"
+                        f"{', '.join(self._factor_keys)} for it, got {label}={factor!r}"
                     )
                 continue
             v = values[key]

@@ -118,7 +118,7 @@ class PlanarArm(RigidArm):
     kind = "planar"
     scalable = ("mass", "inertia", "length")
     _kept = ("arm_params", "lower", "upper", "effort_limit")
-    _factor_keys = MappingProxyType({"mass": "m", "inertia": "J", "length": "L"})
+    _factor_keys = MappingProxyType({"mass": "m", "inertia": "J", "length": "L", "damping": "b"})
 
     def __init__(self, model: ArmModel, params: ArmParams, name: str):
         self.arm_params = params

@@ -252,7 +252,7 @@ class UrdfArm(RigidArm):
         "damping",
         "friction",
     )
-    _factor_keys = MappingProxyType({"mass": "m", "inertia": "I"})
+    _factor_keys = MappingProxyType({"mass": "m", "inertia": "I", "com": "c", "damping": "b"})
 
     def __init__(self, chain: SerialChain, gravity: ArrayLike, payload: float, name: str):
         self.chain = chain

@@ -36,13 +36,13 @@ from ._gains import Bounds
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._load import LoadedController, load_controller
 from ._options import (
+    AllTimeCheck,
     Cost,
     Discretisation,
     GlobalSearch,
     SettlingSearch,
     Smoothing,
     SolverOptions,
-    Verification,
 )
 from ._problem import TuningProblem
 from ._requirements import (
@@ -70,6 +70,7 @@ from ._verify import verify
 __all__ = [
     "CONTROLLERS",
     "KINDS",
+    "AllTimeCheck",
     "AtRest",
     "Bounds",
     "CheckData",
@@ -101,7 +102,6 @@ __all__ = [
     "TuningResult",
     "TuningRun",
     "Undershoot",
-    "Verification",
     "load_controller",
     "main",
     "minimum_time",

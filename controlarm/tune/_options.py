@@ -3,7 +3,7 @@
 :class:`SolverOptions` gathers one small frozen object per concern:
 :class:`Discretisation` (the NLP's window and steps), :class:`Cost` (the
 objective), :class:`GlobalSearch` (the first stage and IPOPT's runs),
-:class:`SettlingSearch`, :class:`Smoothing` and :class:`Verification` (the
+:class:`SettlingSearch`, :class:`Smoothing` and :class:`AllTimeCheck` (the
 all-time check). Every option has one name, unique across the concerns, so
 ``SolverOptions(dt=0.002)``, ``[solver] dt = 0.002`` in TOML and
 ``--set solver.dt=0.002`` all mean ``Discretisation(dt=0.002)``.
@@ -20,13 +20,13 @@ from .._validation import did_you_mean
 
 __all__ = [
     "OBJECTIVES",
+    "AllTimeCheck",
     "Cost",
     "Discretisation",
     "GlobalSearch",
     "SettlingSearch",
     "Smoothing",
     "SolverOptions",
-    "Verification",
 ]
 
 OBJECTIVES = ("itae", "iae", "ise")
@@ -204,7 +204,7 @@ class Smoothing:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Verification:
+class AllTimeCheck:
     """The exact check of the tuned loop, for all time.
 
     Parameters
@@ -234,7 +234,7 @@ _CONCERNS: dict[str, Any] = {
     "search": GlobalSearch,
     "settling": SettlingSearch,
     "smoothing": Smoothing,
-    "verification": Verification,
+    "verification": AllTimeCheck,
 }
 #: Every flat option name and the concern that owns it.
 OWNER = {f.name: c for c, cls in _CONCERNS.items() for f in fields(cls)}
@@ -263,7 +263,7 @@ class SolverOptions:
     search : GlobalSearch
     settling : SettlingSearch
     smoothing : Smoothing
-    verification : Verification
+    verification : AllTimeCheck
 
     Raises
     ------
@@ -277,7 +277,7 @@ class SolverOptions:
     search: GlobalSearch = field(default_factory=GlobalSearch)
     settling: SettlingSearch = field(default_factory=SettlingSearch)
     smoothing: Smoothing = field(default_factory=Smoothing)
-    verification: Verification = field(default_factory=Verification)
+    verification: AllTimeCheck = field(default_factory=AllTimeCheck)
 
     def __init__(self, **options: Any) -> None:
         flat: dict[str, dict[str, Any]] = {c: {} for c in _CONCERNS}

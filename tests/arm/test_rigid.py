@@ -280,3 +280,36 @@ def test_arms_pickle_as_their_model_block_and_values():
     assert back[2].shares_model(back[3])
     assert back[2].joint_names == chain.joint_names
     assert back[1].arm_params == arms[1].arm_params
+
+
+def test_com_and_damping_factors_scale_what_they_name(arm6, planar):
+    f = np.linspace(0.9, 1.1, 6)
+    arm = arm6.scaled(com=f, damping=2.0)
+    before, after = arm6.theta_values(), arm.theta_values()
+    assert_allclose(after["c"], before["c"] * np.repeat(f, 3), rtol=1e-15)
+    assert_allclose(after["b"], before["b"] * 2.0, rtol=1e-15)
+    for k in ("m", "I", "payload", "g"):
+        assert_allclose(after[k], before[k], rtol=0)
+    # gravity is linear in each body's first moment m c: with every centre of mass scaled
+    # by one factor and the payload (which sits at the tip, not at a centre) zero, the
+    # gravity torque is the first moments' share scaled by it
+    q = np.linspace(-0.7, 0.9, 6)
+    uniform = arm6.scaled(com=1.2)
+    assert_allclose(
+        uniform.gravity(q) - arm6.gravity(q),
+        0.2 * _first_moment_gravity(arm6, q),
+        rtol=1e-9,
+        atol=1e-9,
+    )
+    with pytest.raises(ValueError, match=r"^com: a planar arm's coms .*got com=1\.1"):
+        planar.scaled(com=1.1)
+    assert_allclose(
+        planar.scaled(damping=3.0).theta_values()["b"], 3.0 * planar.theta_values()["b"]
+    )
+
+
+def _first_moment_gravity(arm, q):
+    """The gravity torque's part from the bodies' first moments: with the centres of mass at
+    their joints' origins (c = 0) only the bodies' masses at the frames' origins remain."""
+    at_origin = arm.scaled(com=1e-12)
+    return arm.gravity(q) - at_origin.gravity(q)

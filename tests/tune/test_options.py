@@ -6,6 +6,7 @@ from dataclasses import FrozenInstanceError, fields, replace
 import pytest
 
 from controlarm.tune import (
+    AllTimeCheck,
     Cost,
     Discretisation,
     GlobalSearch,
@@ -13,7 +14,6 @@ from controlarm.tune import (
     Smoothing,
     SolverOptions,
     TuningProblem,
-    Verification,
 )
 
 CONCERNS = {
@@ -22,7 +22,7 @@ CONCERNS = {
     "search": GlobalSearch,
     "settling": SettlingSearch,
     "smoothing": Smoothing,
-    "verification": Verification,
+    "verification": AllTimeCheck,
 }
 
 
@@ -37,7 +37,7 @@ def test_flat_keywords_go_to_their_concern_and_leave_the_rest_at_defaults():
     assert s.discretisation == Discretisation(dt=0.002)
     assert s.search == GlobalSearch(samples=8)
     assert s.cost == Cost(robust="worst")
-    assert s.verification == Verification(horizon_cap=30.0)
+    assert s.verification == AllTimeCheck(horizon_cap=30.0)
     assert s.settling == SettlingSearch()
     assert s.smoothing == Smoothing()
 
