@@ -349,7 +349,7 @@ def test_the_file_is_read_as_controlarm_reads_it(gains_file):
     pid = specs[1]
     assert pid.law.anti_windup == "conditional"
     assert pid.requirements.steady_state_error.tolist() == [0.1] * 3
-    assert specs[0].law.gravity_model == specs[0].arm
+    assert specs[0].law.gravity_model is specs[0].arm
 
 
 def test_arms_are_drawn_by_hand_and_reproducibly():
@@ -387,19 +387,20 @@ def test_a_trajectory_is_controlarms(gains_file, name):
         inertias=np.array(p.inertias) * factors[2],
     )
     loop = controlarm.closed_loop(controlarm.planar_arm(perturbed), loaded.controller)
-    T = tr.t
+    # simulate interpolates its inputs linearly between samples: the quintic reference at
+    # 1 ms would be off by up to 3e-7 rad between them, at 0.1 ms by 1e-9
+    fine = np.linspace(0.0, horizon, 10 * (tr.t.size - 1) + 1)
     resp = controlarm.simulate(
-        loop, T, loaded.reference.inputs_for(loop, T), loaded.initial_state(), codegen=False
+        loop, fine, loaded.reference.inputs_for(loop, fine), loaded.initial_state(), codegen=False
     )
-    Y = np.asarray(resp.outputs)
+    Y = np.asarray(resp.outputs)[:, ::10]
     labels = list(resp.output_labels)
     q = Y[[labels.index(f"q[{i}]") for i in range(3)]]
     tau = Y[[labels.index(f"tau[{i}]") for i in range(3)]]
     assert np.abs(q - tr.q).max() < 1e-6
     assert np.abs(q[:, -1] - 1).max() < 0.05  # it moved to the step
     # the torque is a stiff function of the state (kd / filter_time ~ 9000 N m/rad)
-    assert np.abs(tau - tr.tau).max() < 1e-2
-    print(name, np.abs(q - tr.q).max(), np.abs(tau - tr.tau).max())
+    assert np.abs(tau - tr.tau).max() < 1e-3
 
 
 def test_the_command_line_reports_every_controller(gains_file, tmp_path, capsys):

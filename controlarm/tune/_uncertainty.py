@@ -141,11 +141,13 @@ class Uncertainty:
             parts.append(f"payload {0.5 * (z[-1] + 1) * self.payload:.3g} kg")
         return ", ".join(parts) if parts else "nominal"
 
-    def text(self) -> str:
-        """The box in words, for reports: ``+-10 % on mass, length, com, inertia``."""
+    def text(self, arm: RigidArm | None = None) -> str:
+        """The box in words, for reports: ``+-10 % on mass, length, inertia`` (with ``arm``,
+        only the factors that apply to it)."""
         by: dict[float, list[str]] = {}
+        own = _FACTORS if arm is None else arm.factors
         for f in _FACTORS:
-            if getattr(self, f):
+            if getattr(self, f) and f in own:
                 by.setdefault(getattr(self, f), []).append(f)
         parts = [f"+-{100 * r:g} % on {', '.join(names)}" for r, names in by.items()]
         if self.payload:

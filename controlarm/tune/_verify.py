@@ -44,7 +44,9 @@ if TYPE_CHECKING:
     import control as ct
 
 __all__ = [
+    "ArmOutcome",
     "Verification",
+    "check_arms",
     "exact_loops",
     "gain_params",
     "monte_carlo",
@@ -331,20 +333,22 @@ def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
 
 def _whole_response(
     req: Requirements, scenario: Scenario, n: int, tol: float, resp: ct.TimeResponseData
-) -> tuple[bool, np.ndarray, float]:
+) -> tuple[tuple[tuple[str, int, float, float, bool], ...], np.ndarray, float]:
     """A batch summary, run in the workers (plain arguments, so it travels to any
-    executor): whether every envelope requirement (all but the steady-state error,
-    which is the equilibrium's) holds over the whole run, the final outputs, and
-    the time from which the outputs stay within ``tol`` of them (scale: the largest
-    step for ``q`` and ``qd``, the torque limit for ``tau``)."""
+    executor): every envelope requirement's rows (all but the steady-state error,
+    which is the equilibrium's) over the whole run as ``(label, link, value, limit,
+    holds)``, the final outputs, and the time from which the outputs stay within
+    ``tol`` of them (scale: the largest step for ``q`` and ``qd``, the torque limit
+    for ``tau``)."""
     req = req.without(SteadyStateError)
     checks = requirement_checks(
         req, _step_metrics(req, scenario, resp), scenario.name, n, response=resp
     )
+    rows = tuple((c.requirement, c.link, c.value, c.limit, c.holds) for c in checks)
     Y = np.asarray(resp.outputs)
     scale = _output_scale(req, n, scenario.amplitude, resp.output_labels)
     t = np.asarray(resp.time)
-    return all(c.holds for c in checks), Y[:, -1].copy(), converged_at(t, Y, Y[:, -1], scale, tol)
+    return rows, Y[:, -1].copy(), converged_at(t, Y, Y[:, -1], scale, tol)
 
 
 def _output_scale(req: Requirements, n: int, amplitude, labels) -> np.ndarray:
@@ -356,65 +360,82 @@ def _output_scale(req: Requirements, n: int, amplitude, labels) -> np.ndarray:
     )
 
 
-def monte_carlo(
+@dataclass(frozen=True, kw_only=True)
+class ArmOutcome:
+    """The exact check of gains on one arm, for all time (:func:`check_arms`).
+
+    Attributes
+    ----------
+    holds : bool
+        Every requirement holds over the whole run and the arm ends at a stable
+        equilibrium whose error is within the steady-state requirement.
+    excess : float
+        The worst requirement's excess over its limit, relative to the limit
+        (``> 0`` where one fails; how close to failing otherwise); ``inf`` for an
+        arm whose simulation failed or whose equilibrium is unstable.
+    failed : tuple of str
+        What broke (``"undershoot (%) Link 2"``, ``"unstable"``, ``"not at rest"``).
+    unstable, at_rest : bool
+    """
+
+    holds: bool
+    excess: float
+    failed: tuple[str, ...]
+    unstable: bool
+    at_rest: bool
+
+
+def check_arms(
     problem: TuningProblem,
     gains: Gains,
-    samples: int,
-    variation: float,
+    arms: list,
     *,
     executor: Any = None,
-) -> MonteCarloCheck:
-    """Seeded random arms: the fraction on which every requirement still holds, for all time.
+    horizon: float | None = None,
+) -> tuple[list[ArmOutcome], float]:
+    """The first scenario on each of ``arms`` (of the problem's arm's model), checked as
+    :func:`verify` checks it, for all time; ``(outcomes, horizon)``.
 
-    Masses, inertias and lengths (a chain's masses and inertias) are varied by
-    ``+-variation``, a payload of up to ``variation`` times the last mass
-    added (:meth:`~controlarm.RigidArm.perturbed`); the first scenario is
-    checked on each as :func:`verify` checks it: the arm's equilibrium (here,
-    in this process) must be locally exponentially stable with its error
-    within the steady-state requirement, and the simulation (one batch over
-    the exact compiled loop, checked in the workers: a yes or no, the final
-    outputs and their settling time per arm come back) must meet every
-    envelope over the whole run and end at that equilibrium: ``q``, ``qd``
-    and ``tau`` within ``solver.convergence_tol``. The run lasts twice the
-    time the nominal arm takes to reach its equilibrium (at least the
-    window, at most ``solver.horizon_cap``); an arm not at rest by then
-    fails. ``executor``: where the batch runs (a Dask ``distributed.Client``,
-    see :func:`~controlarm.simulate_batch`); the fraction does not depend on it.
-    With ``problem.sample_time`` set the loops are sampled-data loops: each
-    arm's rest point is the fixed point of its per-sample map, stable inside
-    the unit circle, and the batch runs in this process (``executor`` must
-    be None: ``ValueError`` otherwise).
+    Each arm's equilibrium (here, in this process) must be locally exponentially
+    stable with its error within the steady-state requirement, and the simulation
+    (one batch over the exact compiled loop, checked in the workers) must meet every
+    envelope over the whole run and end at that equilibrium: ``q``, ``qd`` and
+    ``tau`` within ``solver.convergence_tol``. The run lasts ``horizon`` seconds
+    (default: twice the time the nominal arm takes to reach its equilibrium, at
+    least the window, at most ``solver.horizon_cap``); an arm not at rest by then
+    fails. ``executor``: where the batch runs (see :func:`~controlarm.simulate_batch`).
+    A sampled-data loop's batch runs in this process (``executor`` must be None).
     """
-    rng = np.random.default_rng(problem.solver.search.seed + 1)
     opts = problem.solver
     req = problem.requirements
-    base = problem.arm
-    n = base.n_links
+    n = problem.arm.n_links
     ctrl, loops = exact_loops(problem)
     loop = loops[0]  # every arm parameter is overridden below
     sc = problem.scenarios[0]
-    sampled = isinstance(loop, SampledLoop)
-    if sampled and executor is not None:
+    if isinstance(loop, SampledLoop) and executor is not None:
         raise ValueError(
-            f"the Monte Carlo check of a sampled-data loop (sample_time = "
+            f"the check on many arms of a sampled-data loop (sample_time = "
             f"{problem.sample_time:g} s) runs in this process: executor= is not available "
             "for it (simulate_batch runs a SampledLoop's batch without workers)"
         )
     nominal = verify_all_time(problem, gains).equilibria[0]
-    reach = nominal.converged_at if nominal.converged else opts.verification.horizon_cap
-    horizon = float(
-        min(opts.verification.horizon_cap, max(opts.discretisation.duration, 2.0 * reach))
-    )
+    if horizon is None:
+        cap = opts.verification.horizon_cap
+        reach = nominal.converged_at if nominal.converged else cap
+        horizon = float(min(cap, max(opts.discretisation.duration, 2.0 * reach)))
     T = _grid_to(loop, horizon, 0.001)
     at_rest = LoopRest(loop)
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
     amp = np.array(sc.amplitude)
     ref = np.array(sc.initial) + amp
+    sse_limits = np.full(n, math.inf)  # the error at rest, per joint (the batch: the rest)
+    for r in req.items():
+        if isinstance(r, SteadyStateError):
+            sse_limits = np.minimum(sse_limits, r.limits(n))
     params, rest = [], []
     guess = np.array(nominal.state) if nominal.found else np.r_[ref, np.zeros(at_rest.nstates - n)]
-    for _ in range(samples):
-        arm = base.perturbed(rng, variation).theta_values()  # the draw in the one loop
-        pk = {f"arm.{k}": v for k, v in arm.items()} | gain_params(ctrl, gains)
+    for arm in arms:
+        pk = {f"arm.{k}": v for k, v in arm.theta_values().items()} | gain_params(ctrl, gains)
         params.append(pk)
         pv = at_rest.param_vector(pk)
         x_eq, eig = at_rest.find(u, pv, [guess])
@@ -435,37 +456,76 @@ def monte_carlo(
     )
     if batch.summaries is None:
         raise RuntimeError("simulate_batch returned no summaries for a summary= batch")
-    scale = _output_scale(req, n, amp, at_rest.output_labels)
-    ok, unstable, unsettled = _tally(
-        req, n, opts.verification.convergence_tol * scale, batch.summaries, rest
+    tol = opts.verification.convergence_tol * _output_scale(req, n, amp, at_rest.output_labels)
+    outcomes = [
+        _outcome(summary, stable, y_eq, sse, sse_limits, tol)
+        for summary, (stable, y_eq, sse) in zip(batch.summaries, rest, strict=True)
+    ]
+    return outcomes, horizon
+
+
+def _outcome(summary, stable, y_eq, sse, sse_limits, tol) -> ArmOutcome:
+    """One arm's :class:`ArmOutcome` from its batch summary and its equilibrium."""
+    if summary is None or not stable:  # a failed simulation fails
+        why = "simulation failed" if summary is None else "unstable"
+        return ArmOutcome(
+            holds=False,
+            excess=math.inf,
+            failed=(why,),
+            unstable=summary is not None,
+            at_rest=False,
+        )
+    rows, y_end, t_rest = summary
+    rested = math.isfinite(t_rest) and bool(np.all(np.abs(y_end - y_eq) <= tol))
+    failed = [f"{label} Link {link}" for label, link, _, _, ok in rows if not ok and link]
+    failed += [label for label, link, _, _, ok in rows if not ok and not link]
+    excess = max(
+        [(value - limit) / (abs(limit) if limit else 1.0) for _, _, value, limit, _ in rows],
+        default=-math.inf,
     )
+    for i in range(len(sse)):
+        if math.isfinite(sse_limits[i]):
+            excess = max(excess, (sse[i] - sse_limits[i]) / sse_limits[i])
+            if not sse[i] <= sse_limits[i] * (1 + 1e-9):
+                failed.append(f"steady-state error (%) Link {i + 1}")
+    if not rested:
+        failed.append("not at rest")
+        excess = max(excess, 1.0)
+    return ArmOutcome(
+        holds=not failed,
+        excess=float(excess),
+        failed=tuple(failed),
+        unstable=False,
+        at_rest=rested,
+    )
+
+
+def monte_carlo(
+    problem: TuningProblem,
+    gains: Gains,
+    samples: int,
+    variation: float,
+    *,
+    executor: Any = None,
+) -> MonteCarloCheck:
+    """Seeded random arms: the fraction on which every requirement still holds, for all time.
+
+    Masses, inertias and lengths (a chain's masses and inertias) are varied by
+    ``+-variation``, a payload of up to ``variation`` times the last mass
+    added (:meth:`~controlarm.RigidArm.perturbed`); the first scenario is
+    checked on each as :func:`check_arms` checks it.
+    """
+    rng = np.random.default_rng(problem.solver.search.seed + 1)
+    arms = [problem.arm.perturbed(rng, variation) for _ in range(samples)]
+    outcomes, horizon = check_arms(problem, gains, arms, executor=executor)
     return MonteCarloCheck(
         samples=samples,
-        fraction=ok / samples,
+        fraction=sum(o.holds for o in outcomes) / samples,
         seed=problem.solver.search.seed + 1,
         variation=variation,
         horizon=horizon,
-        unstable=unstable,
-        not_at_rest=unsettled,
+        unstable=sum(o.unstable for o in outcomes),
+        not_at_rest=sum(
+            not o.unstable and o.excess != math.inf and not o.at_rest for o in outcomes
+        ),
     )
-
-
-def _tally(req: Requirements, n: int, tol: np.ndarray, summaries, rest) -> tuple[int, int, int]:
-    """(arms that meet every requirement, unstable ones, ones not at rest) from the batch's
-    summaries (envelopes, final outputs, time at rest) and each arm's equilibrium (stable,
-    its outputs, its error at rest per joint); ``tol`` per output."""
-    ok = unstable = unsettled = 0
-    sse_limits = np.full(n, math.inf)  # the error at rest, per joint (the batch checks the rest)
-    for r in req.items():
-        if isinstance(r, SteadyStateError):
-            sse_limits = np.minimum(sse_limits, r.limits(n))
-    for summary, (stable, y_eq, sse) in zip(summaries, rest, strict=True):
-        if summary is None or not stable:  # a failed simulation fails
-            unstable += summary is not None
-            continue
-        envelopes, y_end, t_rest = summary
-        rested = math.isfinite(t_rest) and bool(np.all(np.abs(y_end - y_eq) <= tol))
-        unsettled += not rested
-        sse_ok = bool(np.all(sse <= sse_limits * (1 + 1e-9)))
-        ok += bool(envelopes and rested and sse_ok)
-    return ok, unstable, unsettled
