@@ -21,7 +21,7 @@ other does not rebuild the problem.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -100,6 +100,8 @@ class ShootingNLP:
     final: ca.Function
     eq_residual: ca.Function
     step: float = 0.0
+    arm_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    arm_slots: tuple[int, ...] = ()
 
     @property
     def n_gain(self) -> int:
@@ -116,7 +118,17 @@ class ShootingNLP:
             if settling_time is None
             else (self.grid >= settling_time).astype(float)
         )
-        return np.r_[np.tile(active, n_scenarios), margin]
+        return np.r_[np.tile(active, n_scenarios), margin, self.arm_values]
+
+    def with_arms(self, arms: dict[int, Any]) -> ShootingNLP:
+        """This NLP with other arms (of the same model) in the scenarios that are parameters
+        (:attr:`arm_slots`, by scenario index): nothing is rebuilt or compiled again."""
+        values = self.arm_values.reshape(-1, len(self.arm_slots), order="F").copy()
+        for s, arm in arms.items():
+            if s not in self.arm_slots:
+                raise ValueError(f"scenario {s} is not an arm slot of this NLP {self.arm_slots}")
+            values[:, self.arm_slots.index(s)] = _theta(arm)
+        return replace(self, arm_values=values.ravel(order="F"))
 
     def with_equilibria(self, x: np.ndarray) -> np.ndarray:
         """``x`` with its equilibrium variables set where the smoothed loop comes to rest
@@ -181,11 +193,16 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     F = shoot.step.mapaccum("shoot", N, [0], [0])
     mapped = {} if n_eq else _arm_groups(problem.scenarios)
     done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
+    slots, slot_values, slot_syms = [], [], []
     for idx in mapped.values():  # scenarios that differ only in their arm: one mapped call
         template = _ScenarioTemplate(problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl)
         cols = [settle[s * grid.size : (s + 1) * grid.size] for s in idx]
         arms = [problem.scenarios[s].arm or problem.arm for s in idx]
-        for s, got in zip(idx, template.call(xg, arms, cols, m, tgrid, cidx), strict=True):
+        theta = ca.MX.sym("arms", _theta(problem.arm).size, len(idx))
+        slots += idx
+        slot_values += [_theta(a) for a in arms]
+        slot_syms.append(ca.vec(theta))
+        for s, got in zip(idx, template.call(xg, theta, cols, m, tgrid, cidx), strict=True):
             done[s] = got
     for s_idx, sc in enumerate(problem.scenarios):
         where = f" ({sc.name})" if S > 1 else ""
@@ -221,10 +238,17 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         worst = ca.mmax(ca.vertcat(*stable_at_rest))
         f = f + ca.if_else(worst <= 0, 0.0, np.nan)
     g, names, equality, merit = _stacked(rows)
-    p = ca.vertcat(settle, m)
+    p = ca.vertcat(settle, m, *slot_syms)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
-    final = ca.Function("final_states", [xg], [ca.vertcat(*finals)])
+    ends = ca.vertcat(*finals)
+    if slot_syms:  # at the scenarios' own arms
+        ends = ca.substitute(
+            [ends],
+            slot_syms,
+            [ca.DM(v) for v in np.split(np.concatenate(slot_values), _cuts(slot_syms))],
+        )[0]
+    final = ca.Function("final_states", [xg], [ends])
     res = ca.vertcat(*residuals) if residuals else ca.MX(0, 1)
     eq_residual = ca.Function(
         "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
@@ -244,7 +268,18 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         final=final,
         eq_residual=eq_residual,
         step=h,
+        arm_values=np.concatenate(slot_values) if slot_values else np.zeros(0),
+        arm_slots=tuple(slots),
     )
+
+
+def _theta(arm) -> np.ndarray:
+    """An arm's values in the order of its :meth:`~controlarm.RigidArm.theta_values`."""
+    return np.concatenate([np.ravel(v) for v in arm.theta_values().values()])
+
+
+def _cuts(syms) -> list[int]:
+    return list(np.cumsum([int(v.numel()) for v in syms])[:-1])
 
 
 def _arm_groups(scenarios) -> dict[tuple, list[int]]:
@@ -302,16 +337,11 @@ class _ScenarioTemplate:
         f = ca.Function("scenario", [xs, th, active, ms], [J, g, X[:, -1], stab])
         return f, rows
 
-    def theta(self, arm) -> np.ndarray:
-        values = arm.theta_values()
-        return np.concatenate([np.ravel(values[k[4:]]) for k in self.keys])
-
-    def call(self, x, arms, settle_cols, m, tgrid, cidx):
-        """Per arm: (rows, J, x_T, stability) of the mapped call at ``x``."""
+    def call(self, x, theta, settle_cols, m, tgrid, cidx):
+        """Per arm (a column of ``theta``): (rows, J, x_T, stability) of the mapped call."""
         f, rows = self.function(x.numel(), tgrid, cidx)
-        K = len(arms)
+        K = theta.shape[1]
         mapped = f.map(K, _PARALLEL[0], min(K, _PARALLEL[1]))
-        theta = ca.DM(np.column_stack([self.theta(a) for a in arms]))
         J, G, _, ST = mapped(x, theta, ca.horzcat(*[c.T for c in settle_cols]), m)
         XT = mapped(x, theta, ca.DM.zeros(1, cidx.size * K), 0.0)[2]  # in x alone
         counts = [int(r.values.numel()) for r in rows]
