@@ -581,8 +581,7 @@ class Requirements:
         unknown = sorted(set(rec) - known)
         if unknown:
             raise ValueError(f"requirements not checked here: {unknown}")
-        tau = per_link("tau_max", 100.0)
-        assert tau is not None
+        tau = np.broadcast_to(np.asarray(rec.get("tau_max", 100.0), float), (n,)).copy()
         return cls(
             overshoot=per_link("overshoot"),
             undershoot=per_link("undershoot"),
@@ -629,10 +628,38 @@ def _vec(rec: Mapping[str, Any], key: str, n: int | None = None) -> np.ndarray:
     return v if n is None else np.broadcast_to(v, (n,)).copy()
 
 
+RECORD_KEYS = frozenset(
+    {
+        "format",
+        "kind",
+        "kp",
+        "ki",
+        "kd",
+        "ku",
+        "kb",
+        "reference",
+        "reference_time",
+        "derivative",
+        "filter_time",
+        "gravity_compensation",
+        "anti_windup",
+        "tau_max",
+        "sample_time",
+        "arm",
+        "requirements",
+        "scenarios",
+    }
+)
+"""The keys of a controller's table that this check reads (``load_controller``'s record)."""
+
+
 def spec_from_record(name: str, rec: Mapping[str, Any]) -> Spec:
     """A controller table of ``gains.toml`` as a :class:`Spec` (``ValueError`` if it is not
     one this check can rebuild)."""
     kind = rec.get("kind")
+    unknown = sorted(set(rec) - RECORD_KEYS)
+    if unknown:  # a structure option this check does not model: refuse, do not guess
+        raise ValueError(f"[{name}]: options not modelled here: {unknown}")
     if kind not in ("pd", "pid", "fuzzy_pd"):
         raise ValueError(f"[{name}]: kind {kind!r} is not pd, pid or fuzzy_pd")
     if rec.get("sample_time") is not None:

@@ -25,7 +25,8 @@ from controlarm.fuzzy import evalfis, paper_fis
 from controlarm.tune._load import arm_record
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "independent_check.py"
-REFERENCE_CSV = Path("/work/shared/data/paper_flc_ref.csv")
+# MATLAB evalfis of the paper's FIS (columns e, de, u), beside the work tree as in tests/fuzzy
+REFERENCE_CSV = Path(__file__).resolve().parents[2] / "shared" / "data" / "paper_flc_ref.csv"
 
 
 def _load_script():
@@ -129,6 +130,8 @@ def test_energy_is_conserved_without_control_and_friction():
 
 
 def test_hand_written_fis_is_the_paper_reference_table():
+    if not REFERENCE_CSV.exists():
+        pytest.skip(f"reference data {REFERENCE_CSV} not found (shared/ is not beside the tree)")
     data = np.loadtxt(REFERENCE_CSV, delimiter=",", skiprows=1)
     e, de, u = data.T
     assert np.abs(data[:, :2]).max() > 2  # the table reaches where no rule fires

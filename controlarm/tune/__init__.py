@@ -31,6 +31,7 @@ import sys as _sys
 import types as _types
 
 from ._bound import MinimumTime, minimum_time
+from ._certificate import Certificate, certify, failure_bound
 from ._cli import main
 from ._gains import Bounds
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
@@ -40,6 +41,7 @@ from ._options import (
     Cost,
     Discretisation,
     GlobalSearch,
+    RobustSearch,
     SettlingSearch,
     Smoothing,
     SolverOptions,
@@ -61,11 +63,13 @@ from ._requirements import (
     TorqueLimit,
     Undershoot,
 )
-from ._result import MonteCarloCheck, RequirementCheck, TuningResult, TuningRun
+from ._result import MonteCarloCheck, RequirementCheck, RobustStory, TuningResult, TuningRun
 from ._sampled import SampleTimeStudy, sample_time_study
 from ._scenarios import Scenario
 from ._solve import tune
+from ._uncertainty import Uncertainty
 from ._verify import verify
+from ._worst import WorstCase, worst_cases
 
 __all__ = [
     "CONTROLLERS",
@@ -73,6 +77,7 @@ __all__ = [
     "AllTimeCheck",
     "AtRest",
     "Bounds",
+    "Certificate",
     "CheckData",
     "ControllerKind",
     "Cost",
@@ -88,6 +93,8 @@ __all__ = [
     "RequirementCheck",
     "Requirements",
     "RiseTime",
+    "RobustSearch",
+    "RobustStory",
     "Row",
     "SampleTimeStudy",
     "Scenario",
@@ -101,13 +108,18 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "TuningRun",
+    "Uncertainty",
     "Undershoot",
+    "WorstCase",
+    "certify",
+    "failure_bound",
     "load_controller",
     "main",
     "minimum_time",
     "sample_time_study",
     "tune",
     "verify",
+    "worst_cases",
 ]
 
 

@@ -60,6 +60,7 @@ STRUCTURES: dict[str, tuple[str, dict[str, Any]]] = {
         "pid",
         {"reference": "quintic", "reference_time": 1.5, "derivative": "error"},
     ),
+    "pd_gc": ("pd", {"gravity_compensation": True}),
 }
 """Controller structures the command line names besides the kinds: name -> (kind, settings).
 
@@ -67,7 +68,10 @@ STRUCTURES: dict[str, tuple[str, dict[str, Any]]] = {
 step cannot: its reference is a quintic move to the step over 1.5 s (the
 requirements still refer to the step) and its derivative acts on the error, so
 that it tracks the move without lag, and the integral holds gravity without the
-overshoot that winding up on a step's large error causes."""
+overshoot that winding up on a step's large error causes. ``pd_gc`` is the PD
+with the model's gravity torque as feed-forward: where the PD's error at rest
+(its gravity offset) leaves the 2 % band on the heaviest arms of the uncertainty
+set, a PD with the feed-forward need not hold the arm up with its stiffness."""
 
 ALL = (*CONTROLLERS, *STRUCTURES)
 """What ``--controller all`` (the default) tunes: every kind on its step, and the
@@ -252,10 +256,18 @@ def _add_check_and_arm_flags(parser: Parser) -> None:
     parser.add_argument(
         "--monte-carlo",
         type=int,
-        default=50,
+        default=300,
         metavar="N",
-        help="random arms (+-10 %% parameters) to check the tuned gains on "
-        "(default 50; 0 to skip)",
+        help="fresh arms from the uncertainty set to certify the tuned gains on, with an "
+        "exact binomial bound on the failure probability (default 300; 0 to skip)",
+    )
+    parser.add_argument(
+        "--uncertainty",
+        type=float,
+        metavar="V",
+        help="tune for every arm whose link masses, lengths (centres of mass) and inertias "
+        "are within +-V of the model's, each by its own (default 0.1; 0: the nominal arm "
+        "alone; [uncertainty] in --config for other ranges and a payload)",
     )
     parser.add_argument(
         "--dask",
@@ -267,8 +279,7 @@ def _add_check_and_arm_flags(parser: Parser) -> None:
         "--robust",
         type=float,
         metavar="V",
-        help="tune for arms within +-V of the nominal (e.g. 0.1: masses, lengths and "
-        "inertias +-10 %%; the heavy and light corners as scenarios, the worst one counts)",
+        help="the same as --uncertainty V",
     )
     parser.add_argument(
         "--jobs",
@@ -322,6 +333,13 @@ def _settings(args: Any) -> dict[str, Any]:
         settings[key.strip()] = _value(value)
     if args.seed is not None:
         settings["solver.seed"] = args.seed
+    if args.robust is not None and args.uncertainty is not None:
+        raise UsageError("--robust is another name of --uncertainty: give one of them")
+    spread = args.uncertainty if args.uncertainty is not None else args.robust
+    if spread is not None:
+        if not 0 <= spread < 0.5:
+            raise UsageError(f"--uncertainty must be in [0, 0.5), got {spread:g}")
+        settings["uncertainty"] = spread
     if args.sample_time is not None:
         settings["sample_time"] = args.sample_time
     if args.urdf is not None:
@@ -348,8 +366,6 @@ def _problems(args: Any, settings: dict[str, Any]) -> list[TuningProblem]:
         else [controller or args.controller]
     )
     problems = [_problem(name, settings) for name in names]
-    if args.robust is not None:
-        problems = [p.robust(args.robust) for p in problems]
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.monte_carlo < 0:
@@ -420,7 +436,7 @@ def _run(
             problem,
             progress=say,
             monte_carlo=args.monte_carlo,
-            variation=0.1 if args.robust is None else args.robust,
+            variation=0.1,  # the certificate's set when the problem has none
             bound=not args.no_bound,
             executor=client,
         )

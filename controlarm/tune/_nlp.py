@@ -161,16 +161,8 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     opts = problem.solver
     n = problem.arm.n_links
     coding = problem.coding()
-    ctrl = problem.controller_for(smooth=problem.smooth)
-    loop = closed_loop(problem.arm, ctrl)
-    if isinstance(loop, SampledLoop):
-        shoot = sampled_shooting(loop, float(opts.discretisation.dt))
-    else:
-        shoot = continuous_shooting(loop, float(opts.discretisation.dt))
+    ctrl, loop, shoot, F, tgrid, cidx = shooting_of(problem)
     h = shoot.h
-    N = round(opts.discretisation.duration / h)
-    tgrid = np.arange(N) * h
-    cidx = np.arange(0, N, max(1, round(opts.discretisation.constraint_dt / h)))
     grid = tgrid[cidx]
 
     S, nx = len(problem.scenarios), shoot.nstates
@@ -190,7 +182,6 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     rows: list[Row] = []
     objectives, finals, residuals, stable_at_rest = [], [], [], []
     requirements = problem.requirements.items()
-    F = shoot.step.mapaccum("shoot", N, [0], [0])
     mapped = {} if n_eq else _arm_groups(problem.scenarios)
     done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
     slots, slot_values, slot_syms = [], [], []
@@ -276,6 +267,22 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
 def _theta(arm) -> np.ndarray:
     """An arm's values in the order of its :meth:`~controlarm.RigidArm.theta_values`."""
     return np.concatenate([np.ravel(v) for v in arm.theta_values().values()])
+
+
+def shooting_of(problem: TuningProblem):
+    """The smoothed controller, its loop, the shooting, its ``mapaccum`` over the window,
+    the output times and the indices of the constraint grid among them."""
+    opts = problem.solver.discretisation
+    ctrl = problem.controller_for(smooth=problem.smooth)
+    loop = closed_loop(problem.arm, ctrl)
+    if isinstance(loop, SampledLoop):
+        shoot = sampled_shooting(loop, float(opts.dt))
+    else:
+        shoot = continuous_shooting(loop, float(opts.dt))
+    N = round(opts.duration / shoot.h)
+    tgrid = np.arange(N) * shoot.h
+    cidx = np.arange(0, N, max(1, round(opts.constraint_dt / shoot.h)))
+    return ctrl, loop, shoot, shoot.step.mapaccum("shoot", N, [0], [0]), tgrid, cidx
 
 
 def _cuts(syms) -> list[int]:

@@ -3,8 +3,9 @@
 :class:`SolverOptions` gathers one small frozen object per concern:
 :class:`Discretisation` (the NLP's window and steps), :class:`Cost` (the
 objective), :class:`GlobalSearch` (the first stage and IPOPT's runs),
-:class:`SettlingSearch`, :class:`Smoothing` and :class:`AllTimeCheck` (the
-all-time check). Every option has one name, unique across the concerns, so
+:class:`SettlingSearch`, :class:`Smoothing`, :class:`AllTimeCheck` (the
+all-time check) and :class:`RobustSearch` (the robust tuning's rounds).
+Every option has one name, unique across the concerns, so
 ``SolverOptions(dt=0.002)``, ``[solver] dt = 0.002`` in TOML and
 ``--set solver.dt=0.002`` all mean ``Discretisation(dt=0.002)``.
 """
@@ -24,6 +25,7 @@ __all__ = [
     "Cost",
     "Discretisation",
     "GlobalSearch",
+    "RobustSearch",
     "SettlingSearch",
     "Smoothing",
     "SolverOptions",
@@ -228,6 +230,36 @@ class AllTimeCheck:
             raise ValueError(f"convergence_tol must be in (0, 0.01), got {self.convergence_tol!r}")
 
 
+@dataclass(frozen=True, kw_only=True)
+class RobustSearch:
+    """The robust tuning's rounds: worst arms found in the uncertainty set, added, solved.
+
+    Parameters
+    ----------
+    rounds : int
+        Searches for the worst arms (each but the last followed by a solve with
+        them; default 3).
+    worst_arms : int
+        Scenarios the worst arms take beside the nominal one (default 2); the
+        NLP keeps that size from round to round, so it is compiled once.
+    screen : int
+        Random arms of the set screened by the exact check in each search,
+        besides the box's corners (default 48).
+    climbs : int
+        Climbs of the smoothed worst requirement from the worst screened arms,
+        on the loop's exact derivatives (default 2).
+    """
+
+    rounds: int = 3
+    worst_arms: int = 2
+    screen: int = 48
+    climbs: int = 2
+
+    def __post_init__(self) -> None:
+        _counts(self, 1, "rounds", "worst_arms")
+        _counts(self, 0, "screen", "climbs")
+
+
 _CONCERNS: dict[str, Any] = {
     "discretisation": Discretisation,
     "cost": Cost,
@@ -235,6 +267,7 @@ _CONCERNS: dict[str, Any] = {
     "settling": SettlingSearch,
     "smoothing": Smoothing,
     "verification": AllTimeCheck,
+    "robust_search": RobustSearch,
 }
 #: Every flat option name and the concern that owns it.
 OWNER = {f.name: c for c, cls in _CONCERNS.items() for f in fields(cls)}
@@ -264,6 +297,7 @@ class SolverOptions:
     settling : SettlingSearch
     smoothing : Smoothing
     verification : AllTimeCheck
+    robust_search : RobustSearch
 
     Raises
     ------
@@ -278,6 +312,7 @@ class SolverOptions:
     settling: SettlingSearch = field(default_factory=SettlingSearch)
     smoothing: Smoothing = field(default_factory=Smoothing)
     verification: AllTimeCheck = field(default_factory=AllTimeCheck)
+    robust_search: RobustSearch = field(default_factory=RobustSearch)
 
     def __init__(self, **options: Any) -> None:
         flat: dict[str, dict[str, Any]] = {c: {} for c in _CONCERNS}

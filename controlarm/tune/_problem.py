@@ -30,6 +30,7 @@ from ._options import OWNER, SolverOptions
 from ._requirements import Requirements
 from ._scenarios import Scenario
 from ._settings import read_settings, scenarios_from_tables
+from ._uncertainty import Uncertainty
 
 __all__ = ["TuningProblem"]
 
@@ -91,6 +92,13 @@ class TuningProblem:
         The controller parameters to tune (keys without the block name, one
         value per link, each with bounds in ``bounds``). Default: the kind's
         gains; required with a controller system.
+    uncertainty : Uncertainty, float or None
+        The family of arms the gains must hold on (default
+        :class:`~controlarm.tune.Uncertainty`: +-10 % on every link's mass,
+        length or centre of mass, and inertia): :func:`~controlarm.tune.tune`
+        searches it for the worst arms, tunes on them and certifies the gains
+        on fresh arms from it. A number ``v`` is ``Uncertainty.uniform(v)``;
+        ``None`` or ``0`` tunes on the nominal arm alone.
 
     Examples
     --------
@@ -117,9 +125,19 @@ class TuningProblem:
     derivative: str = "measurement"
     sample_time: float | None = None
     tunable: tuple[str, ...] | None = None
+    uncertainty: Uncertainty | None = field(default_factory=Uncertainty)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arm", as_arm(self.arm))  # an ArmParams: its planar arm
+        unc = self.uncertainty
+        if isinstance(unc, int | float) and not isinstance(unc, bool):
+            if not (math.isfinite(unc) and 0 <= unc < 0.5):
+                raise ValueError(f"uncertainty must be a relative range in [0, 0.5), got {unc!r}")
+            object.__setattr__(self, "uncertainty", Uncertainty.uniform(unc))
+        elif not (unc is None or isinstance(unc, Uncertainty)):
+            raise ValueError(
+                f"uncertainty must be an Uncertainty, a number or None, got {type(unc).__name__}"
+            )
         if self.arm.name != "arm":
             raise ValueError(
                 f"the arm must be named 'arm' (its parameters are 'arm.m', ...), got "
@@ -514,6 +532,12 @@ class TuningProblem:
                 top[head] = value
         for head, sub in nested.items():
             obj = getattr(self, head)
+            if head == "uncertainty":  # "uncertainty = 0" first, then its fields
+                given = top.pop("uncertainty", obj)
+                if isinstance(given, int | float) and not isinstance(given, bool):
+                    given = Uncertainty.uniform(given)
+                none = Uncertainty(mass=0, length=0, com=0, inertia=0)
+                obj = given if given is not None else none
             if head == "arm":  # a planar arm's fields are its ArmParams'
                 obj = getattr(obj, "arm_params", obj)
             if not hasattr(obj, "__dataclass_fields__"):

@@ -132,7 +132,9 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
     if fmt == "json":
         return json.dumps(results_json(results), indent=2)
     md = fmt == "markdown"
-    out: list[str] = []
+    out: list[str] = robust_answer(results)
+    if out:
+        out.append("")
     if len(results) > 1:
         cmp = comparison(results)
         if cmp:
@@ -176,6 +178,7 @@ def _headline(res: TuningResult, md: bool) -> list[str]:
         )
     )
     out += _equilibrium_lines(res)
+    out += _robust_lines(res)
     if res.monte_carlo:
         mc = res.monte_carlo
         out.append(
@@ -186,6 +189,34 @@ def _headline(res: TuningResult, md: bool) -> list[str]:
             f"{mc.horizon:.3g} s)."
         )
     out.append("")
+    return out
+
+
+def _robust_lines(res: TuningResult) -> list[str]:
+    """The robust tuning's story (scenarios and why) and the certificate."""
+    out = []
+    story = res.robust
+    if story is not None:
+        out.append(
+            f"Robust tuning on {story.uncertainty}: {story.rounds} search(es) for the worst arm; "
+            f"nominal gains {_gain_line(story.nominal_gains)} (worst settling "
+            f"{story.nominal_settling:.3g} s on the model)."
+        )
+        for name, why in story.scenarios:
+            out.append(f"  scenario {name}: {why}")
+        failed = ", ".join(story.worst_failed) or "every requirement holds"
+        out.append(
+            f"  the last search's worst arm: {story.worst} (excess {story.worst_excess:+.3g}: "
+            f"{failed}); the chosen gains held on {100 * story.screen_share:.0f} % of its "
+            "random arms"
+        )
+        if story.blocked:
+            out.append(f"  cannot be had: {story.blocked}")
+    if res.certificate is not None:
+        out.append(
+            f"Certificate: {res.certificate.text()} (whole response over "
+            f"{res.certificate.horizon:.3g} s)."
+        )
     return out
 
 
@@ -256,6 +287,44 @@ def _summary(res: TuningResult) -> str:
         f"{_num(max(eq.error_percent), 3)} % of the step; slowest time constant "
         f"{_num(eq.time_constant, 3)} s, {reach}"
     )
+
+
+def robust_answer(results: Sequence[TuningResult]) -> list[str]:
+    """The first lines of a report: per controller, whether its gains hold on the family of
+    arms (the certificate), the nominal settling beside the robust one, and what blocks a
+    structure that cannot hold."""
+    rows = [r for r in results if r.certificate is not None or r.robust is not None]
+    if not rows:
+        return []
+    first = next((r.robust.uncertainty for r in rows if r.robust is not None), None)
+    out = [f"Robust answer (arms within {first}):" if first else "On the family of arms:"]
+    for r in rows:
+        out.append(f"  {_label(r)}: {_robust_line(r)}.")
+        if r.robust is not None and r.robust.blocked:
+            out.append(f"    cannot be had: {r.robust.blocked}.")
+    return out
+
+
+def _robust_line(r: TuningResult) -> str:
+    parts = []
+    if not r.requirements_hold:
+        parts.append("the requirements FAIL on its own scenarios")
+    story = r.robust
+    if story is not None:
+        robust = (
+            "inf" if not math.isfinite(r.worst_settling_time) else f"{r.worst_settling_time:.3g}"
+        )
+        parts.append(
+            f"settles in {story.nominal_settling:.3g} s tuned on the model alone, "
+            f"{robust} s tuned robustly"
+        )
+    cert = r.certificate
+    if cert is not None:
+        parts.append(
+            f"{cert.holds_on} of {cert.samples} fresh arms hold (failure probability below "
+            f"{100 * cert.bound:.1f} % at {100 * cert.confidence:g} % confidence)"
+        )
+    return "; ".join(parts)
 
 
 def comparison(results: Sequence[TuningResult]) -> list[str]:
@@ -399,6 +468,10 @@ def results_json(
                 ],
                 "requirements": [c.__dict__ for c in res.checks],
                 "monte_carlo": None if mc is None else dataclasses.asdict(mc),
+                "certificate": None
+                if res.certificate is None
+                else dataclasses.asdict(res.certificate),
+                "robust": None if res.robust is None else dataclasses.asdict(res.robust),
                 "equilibria": [eq.as_dict() for eq in res.equilibria],
                 "timings": res.timings,
                 "runs": [dataclasses.asdict(r) for r in res.runs],

@@ -82,6 +82,52 @@ class MonteCarloCheck:
 
 
 @dataclass(frozen=True, kw_only=True)
+class RobustStory:
+    """How robust gains were found: the nominal answer, the worst arms added, what blocks.
+
+    Attributes
+    ----------
+    uncertainty : str
+        The set, in words.
+    nominal_gains : dict
+        The gains tuned on the nominal arm alone (the first stage).
+    nominal_settling : float
+        Their worst settling time on the nominal arm, s; beside the robust
+        gains' it says what robustness costs.
+    nominal_holds : bool
+        Whether they meet every requirement on the nominal arm.
+    scenarios : tuple of (str, str)
+        The scenarios the tuning ended with and why each was added.
+    rounds : int
+        Searches for the worst arm that ran.
+    worst : str
+        The worst arm the last search found, in words.
+    worst_excess : float
+        Its worst requirement's excess over the limit, relative (> 0: fails).
+    worst_failed : tuple of str
+        What broke on it (empty if nothing).
+    blocked : str or None
+        Why no gains of this structure hold on the set, when the tuning shows
+        it: the binding requirement on the worst arm and the bound that stops it.
+    screen_share : float
+        The share of the last search's random arms on which the chosen gains
+        held (the certificate is the statement; this is what chose them).
+    """
+
+    uncertainty: str
+    nominal_gains: dict[str, tuple[float, ...]]
+    nominal_settling: float
+    nominal_holds: bool
+    scenarios: tuple[tuple[str, str], ...]
+    rounds: int
+    worst: str
+    worst_excess: float
+    worst_failed: tuple[str, ...] = ()
+    blocked: str | None = None
+    screen_share: float = float("nan")
+
+
+@dataclass(frozen=True, kw_only=True)
 class TuningRun:
     """One IPOPT run of a tuning and the exact verification of its point.
 
@@ -169,6 +215,11 @@ class TuningResult:
         stage"``, ``"IPOPT"``, ``"exact verification"``, ``"baseline
         verification"``, ``"Monte Carlo"``, ``"minimum-time bound"`` and
         ``"total"`` (stages that did not run are absent).
+    certificate : Certificate or None
+        The tuned gains on fresh arms from the uncertainty set, as a
+        statistical statement (:class:`~controlarm.tune.Certificate`).
+    robust : RobustStory or None
+        How the robust gains were found (None for a nominal tuning).
     sample_study : SampleTimeStudy or None
         The tuned gains checked in continuous time and at 1, 2, 5 and 10 ms
         (:func:`~controlarm.tune.sample_time_study`), where the run asked for
@@ -196,6 +247,8 @@ class TuningResult:
     equilibria: tuple[Equilibrium, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
     sample_study: Any = None
+    certificate: Any = None
+    robust: RobustStory | None = None
 
     @property
     def worst_settling_time(self) -> float:

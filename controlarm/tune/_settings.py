@@ -14,7 +14,7 @@ from ._scenarios import Scenario
 
 __all__ = ["read_settings", "scenarios_from_tables"]
 
-_SECTIONS = ("arm", "requirements", "bounds", "solver")
+_SECTIONS = ("arm", "requirements", "bounds", "solver", "uncertainty")
 _TOP = (
     "controller",
     "urdf",
@@ -46,7 +46,9 @@ def read_settings(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
     settings: dict[str, Any] = {}
     for key, value in data.items():
-        if key in _SECTIONS:
+        if key == "uncertainty" and not isinstance(value, dict):  # a number: uniform
+            settings[key] = value
+        elif key in _SECTIONS:
             if not isinstance(value, dict):
                 raise ValueError(f"config [{key}] must be a table")
             for k, v in value.items():

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -26,12 +26,17 @@ import numpy as np
 from ..arm import ArmParams, as_arm
 from ..metrics import StepMetrics
 from ._bound import minimum_time
+from ._certificate import certify
 from ._nlp import build_nlp, compiled_evaluator, ipopt_solver
 from ._problem import TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
+from ._robust import finished, robust_tune
+from ._uncertainty import Uncertainty
 from ._verify import monte_carlo, verify, verify_all_time, worst_settling
 
 __all__ = ["tune"]
+
+_ROBUST_ITER = 2  # a robust round's IPOPT runs get twice the kind's iterations
 
 _MAX_MARGIN = 0.05
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -147,11 +152,14 @@ class _Tuning:
         self.best: _Candidate | None = None
         self.interrupted = False
         self.margin = problem.margin  # widened when the exact check of a solution fails
+        self.compile_time = 0.0
 
     # -- stage 1: the NLP ------------------------------------------------------------------
-    def build(self) -> None:
-        """Build the NLP, IPOPT and the mapped evaluator of the global stage."""
+    def build(self, *, global_stage: bool = True, max_iter: int | None = None) -> None:
+        """Build the NLP, IPOPT (``max_iter`` iterations, default the problem's) and the
+        mapped evaluator of the global stage (where there is one)."""
         p = self.problem
+        t = time.perf_counter()
         self.say(
             f"building the {p.label} tuning problem "
             f"({len(p.gain_keys) * p.arm.n_links} gains, "
@@ -163,18 +171,26 @@ class _Tuning:
         self.recorder = _Recorder(self.nlp.nlp["x"].numel(), self.ng)
         self.solver, compiled = ipopt_solver(
             self.nlp,
-            max_iter=p.max_iter,
+            max_iter=p.max_iter if max_iter is None else max_iter,
             codegen=p.solver.discretisation.codegen,
             callback=self.recorder,
         )
-        self.evaluator = compiled_evaluator(
-            self.nlp, p.solver.search.samples, p.solver.discretisation.codegen
-        )
-        self.compile_time = time.perf_counter() - self.t0
+        if global_stage:
+            self.evaluator = compiled_evaluator(
+                self.nlp, p.solver.search.samples, p.solver.discretisation.codegen
+            )
+        took = time.perf_counter() - t
+        self.compile_time += took
         self.timings["build and compile"] = self.compile_time
-        self.say(
-            f"  built in {self.compile_time:.1f} s ({'compiled C' if compiled else 'CasADi VM'})"
-        )
+        self.say(f"  built in {took:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
+
+    def restart(self, problem: TuningProblem) -> None:
+        """Go on with another problem of the same gains (the robust rounds' scenarios):
+        its NLP built (compiled once for its shape), no point of it chosen yet."""
+        self.problem = problem
+        self.best = None
+        self.margin = problem.margin
+        self.build(global_stage=False, max_iter=_ROBUST_ITER * problem.max_iter)
 
     # -- stage 2: global first stage -------------------------------------------------------
     def global_stage(self) -> list[np.ndarray]:
@@ -294,12 +310,10 @@ class _Tuning:
             base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
         if self.interrupted:  # a Ctrl-C stops the run: no Monte Carlo, no bound
             samples, bound = 0, False
-        with self._timed("Monte Carlo"):
-            mc = (
-                monte_carlo(p, gains, samples, variation, executor=self.executor)
-                if samples
-                else None
-            )
+        mc = None
+        if samples:
+            with self._timed("Monte Carlo"):
+                mc = monte_carlo(p, gains, samples, variation, executor=self.executor)
         mt = None
         if bound and p.arm.kind == "planar":  # the bound's model is the planar one
             sc = p.scenarios[0]
@@ -535,15 +549,25 @@ def tune(
         raise TypeError(
             f"problem must be a TuningProblem or a controller name, got {type(problem).__name__}"
         )
-    tuning = _Tuning(problem, progress or _progress_none, executor)
+    robust = problem.uncertainty is not None
+    nominal = replace(problem, uncertainty=None)
+    tuning = _Tuning(nominal, progress or _progress_none, executor)
     tuning.build()
     starts = tuning.global_stage()
     try:
         tuning.local_starts(starts)
         tuning.settling_search()
+        if robust:
+            return robust_tune(tuning, problem, monte_carlo, bound)
     except KeyboardInterrupt:
         tuning.on_interrupt()
-    return tuning.result(monte_carlo, variation, bound)
+    result = tuning.result(0, variation, bound)
+    cert = None
+    if monte_carlo and not tuning.interrupted and variation > 0:  # on the +-variation box
+        with tuning._timed("certificate"):
+            box = Uncertainty.uniform(variation) or Uncertainty()
+            cert = certify(problem, result.gains, box, monte_carlo, executor=executor)
+    return finished(result, tuning, problem, cert)
 
 
 @functools.lru_cache(maxsize=8)

@@ -30,4 +30,5 @@ def small(controller="pd", *, solver: SolverOptions = FAST, **req) -> TuningProb
         requirements=Requirements(**({"tau_max": 20.0} | req)),
         bounds=BOUNDS,
         solver=solver,
+        uncertainty=None,  # nominal: the robust tuning has its own tests
     )

@@ -199,9 +199,10 @@ def test_robust_tuning_raises_the_pass_rate_on_random_arms():
     robust = tune(p.robust(0.2), bound=False, monte_carlo=20, variation=0.2)
     assert robust.success, robust.message
     assert {c.scenario for c in robust.checks} == {"step", "step, heavy +20%", "step, light -20%"}
-    # the same 20 random arms (the check's own seed, not the corners)
-    assert robust.monte_carlo.fraction > nominal.monte_carlo.fraction
-    assert robust.monte_carlo.fraction >= 0.95
+    # the same 20 fresh arms of the +-20 % box (the certificate's own seed, not the corners)
+    assert robust.certificate.samples == nominal.certificate.samples == 20
+    assert robust.certificate.fraction > nominal.certificate.fraction
+    assert robust.certificate.fraction >= 0.95
 
 
 def test_the_report_answers_pd_versus_pid():

@@ -49,7 +49,7 @@ def test_ctrl_c_inside_ipopt_stops_the_run(ctrl_c_at_iteration_3):
     assert not res.success
     assert len(ctrl_c_at_iteration_3) == 3  # IPOPT stopped at once, no further solve
     assert len(res.runs) == 1
-    assert res.monte_carlo is None  # the run stops: no Monte Carlo after a Ctrl-C
+    assert res.certificate is None  # the run stops: no certificate after a Ctrl-C
     assert any("interrupted" in line for line in lines)
     assert all(np.isfinite(v) for vals in res.gains.values() for v in vals)
     assert "NOT A TUNED RESULT (interrupted)" in gains_toml([res])

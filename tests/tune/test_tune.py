@@ -190,7 +190,7 @@ def test_robust_tuning_over_scenarios_meets_requirements_in_each():
     resp = controlarm.simulate(loop, np.linspace(0, 2, 2001), 0.7, [0.2, 0.0])
     m = controlarm.step_metrics(resp, reference=0.7, yinit=0.2, step_time=0.0)
     assert m[0].overshoot <= 2.0
-    assert 0.0 <= res.monte_carlo.fraction <= 1.0
+    assert 0.0 <= res.certificate.fraction <= 1.0
 
 
 def test_steady_state_error_bound_is_met():

@@ -88,7 +88,7 @@ def test_a_urdf_arm_tunes_and_its_monte_carlo_varies_its_parameters(tuned):
     assert res.bound is None  # the minimum-time bound is the planar model's
     torque = [c for c in res.checks if c.requirement.startswith("peak torque")]
     assert [c.limit for c in torque] == [20.0]  # the URDF's effort limit
-    assert res.monte_carlo.samples == 8
+    assert res.certificate.samples == 8
     # the tuned gains on the planar twin: the same verdict
     twin = TuningProblem(
         controller="pd",
