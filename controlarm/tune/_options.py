@@ -240,7 +240,7 @@ class RobustSearch:
         Searches for the worst arms (each but the last followed by a solve with
         them; default 3).
     worst_arms : int
-        Scenarios the worst arms take beside the nominal one (default 2); the
+        Scenarios the worst arms take beside the nominal one (default 3); the
         NLP keeps that size from round to round, so it is compiled once.
     screen : int
         Random arms of the set screened by the exact check in each search,
@@ -248,16 +248,20 @@ class RobustSearch:
     climbs : int
         Climbs of the smoothed worst requirement from the worst screened arms,
         on the loop's exact derivatives (default 2).
+    robust_settling : int
+        Steps of the settling search on the final scenarios (default 1; each
+        solves the whole robust problem again).
     """
 
     rounds: int = 3
-    worst_arms: int = 2
+    worst_arms: int = 3
     screen: int = 48
     climbs: int = 2
+    robust_settling: int = 1
 
     def __post_init__(self) -> None:
         _counts(self, 1, "rounds", "worst_arms")
-        _counts(self, 0, "screen", "climbs")
+        _counts(self, 0, "screen", "climbs", "robust_settling")
 
 
 _CONCERNS: dict[str, Any] = {

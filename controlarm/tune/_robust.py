@@ -113,7 +113,7 @@ def robust_tune(
             tuning.restart(chosen_problem)
         tuning.best = chosen
         if chosen.holds:
-            tuning.settling_search()
+            tuning.settling_search(opts.robust_settling)
     else:
         tuning.problem, tuning.best = nominal, first
     result = tuning.result(0, 0.0, bound)
@@ -167,19 +167,37 @@ def _holds_nominally(cand: Any, nominal: TuningProblem) -> bool:
 def _slots(
     slots: list[WorstCase], found: list[WorstCase], size: int
 ) -> tuple[list[WorstCase], list[int]]:
-    """The scenarios' arms for the next solve: the worst new arms that fail first, then
-    the arms of the last solve (most recent first), ``size`` in all; and which slots are new.
-    Before any solve with worst arms the slots are filled from the search alone."""
+    """The scenarios' arms for the next solve: new arms that fail first (for each broken
+    requirement the arm it breaks on worst, then the worst overall), then the arms of the
+    last solve (most recent first), ``size`` in all; and which slots are new. Before any
+    solve with worst arms the slots are filled from the search alone."""
     distinct: list[WorstCase] = []
     for w in found:  # climbs may end where another arm is: one scenario each
         if all(np.max(np.abs(w.z - d.z)) > _SAME for d in distinct):
             distinct.append(w)
-    new = [w for w in distinct if w.excess > 0][:size]
+    # one arm per requirement that breaks (the arm it breaks on worst), worst first, so
+    # that the scenarios cover every way the gains fail; then the worst arms overall
+    broken: dict[str, WorstCase] = {}
+    for w in distinct:
+        for name in w.outcome.failed:
+            had = broken.get(name)
+            if had is None or _by(w, name) > _by(had, name):
+                broken[name] = w
+    ranked = sorted(broken.items(), key=lambda kv: -_by(kv[1], kv[0]))
+    new: list[WorstCase] = []
+    for w in [w for _, w in ranked] + [w for w in distinct if w.excess > 0]:
+        if len(new) < size and all(w is not n for n in new):
+            new.append(w)
     if len(new) < size and not slots:
         new += [w for w in distinct if all(w is not n for n in new)][: size - len(new)]
     kept = [w for w in slots if all(w is not n for n in new)]
     out = (new + kept)[:size]
     return out, [k for k, w in enumerate(out) if any(w is n for n in new)]
+
+
+def _by(w: WorstCase, name: str) -> float:
+    """How far one requirement is over its limit on an arm."""
+    return w.outcome.excesses.get(name, w.excess)
 
 
 def _blocked(nlp: Any, cand: Any) -> str:

@@ -249,10 +249,10 @@ class _Tuning:
             raise RuntimeError("no IPOPT run has ended yet")
         return self.best
 
-    def settling_search(self) -> None:
+    def settling_search(self, steps: int | None = None) -> None:
         """Tighten a common settling-time bound while the exact loop meets every
         requirement: step down by 8 % (``_STEP``) while that works, then bisect
-        towards the last failure."""
+        towards the last failure; ``steps`` solves (default ``settling_iterations``)."""
         opts = self.problem.solver
         best = self.best
         if not (
@@ -263,7 +263,7 @@ class _Tuning:
         ):
             return
         failed_at = None
-        for _ in range(opts.settling.settling_iterations):
+        for _ in range(opts.settling.settling_iterations if steps is None else steps):
             hi_t = best.run.worst_settling
             target = _STEP * hi_t if failed_at is None else 0.5 * (failed_at + hi_t)
             cand = self._run(best.x, target, f"settling <= {target:.3f} s")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -376,6 +376,8 @@ class ArmOutcome:
     failed : tuple of str
         What broke (``"undershoot (%) Link 2"``, ``"unstable"``, ``"not at rest"``).
     unstable, at_rest : bool
+    excesses : dict of str to float
+        Each requirement's excess by the names of ``failed`` (the ones that hold too).
     """
 
     holds: bool
@@ -383,6 +385,7 @@ class ArmOutcome:
     failed: tuple[str, ...]
     unstable: bool
     at_rest: bool
+    excesses: dict[str, float] = field(default_factory=dict)
 
 
 def check_arms(
@@ -479,24 +482,26 @@ def _outcome(summary, stable, y_eq, sse, sse_limits, tol) -> ArmOutcome:
     rested = math.isfinite(t_rest) and bool(np.all(np.abs(y_end - y_eq) <= tol))
     failed = [f"{label} Link {link}" for label, link, _, _, ok in rows if not ok and link]
     failed += [label for label, link, _, _, ok in rows if not ok and not link]
-    excess = max(
-        [(value - limit) / (abs(limit) if limit else 1.0) for _, _, value, limit, _ in rows],
-        default=-math.inf,
-    )
+    excesses = {
+        f"{label} Link {link}" if link else label: (value - limit) / (abs(limit) if limit else 1.0)
+        for label, link, value, limit, _ in rows
+    }
     for i in range(len(sse)):
         if math.isfinite(sse_limits[i]):
-            excess = max(excess, (sse[i] - sse_limits[i]) / sse_limits[i])
+            name = f"steady-state error (%) Link {i + 1}"
+            excesses[name] = (sse[i] - sse_limits[i]) / sse_limits[i]
             if not sse[i] <= sse_limits[i] * (1 + 1e-9):
-                failed.append(f"steady-state error (%) Link {i + 1}")
+                failed.append(name)
     if not rested:
         failed.append("not at rest")
-        excess = max(excess, 1.0)
+        excesses["not at rest"] = 1.0
     return ArmOutcome(
         holds=not failed,
-        excess=float(excess),
+        excess=float(max(excesses.values(), default=-math.inf)),
         failed=tuple(failed),
         unstable=False,
         at_rest=rested,
+        excesses={k: float(v) for k, v in excesses.items()},
     )
 
 

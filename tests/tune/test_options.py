@@ -10,6 +10,7 @@ from controlarm.tune import (
     Cost,
     Discretisation,
     GlobalSearch,
+    RobustSearch,
     SettlingSearch,
     Smoothing,
     SolverOptions,
@@ -23,6 +24,7 @@ CONCERNS = {
     "settling": SettlingSearch,
     "smoothing": Smoothing,
     "verification": AllTimeCheck,
+    "robust_search": RobustSearch,
 }
 
 

@@ -42,6 +42,7 @@ def problem(controller="pd", arm=ONE, sample_time=None, **req) -> TuningProblem:
         requirements=Requirements(**({"tau_max": 20.0} | req)),
         bounds=BOUNDS,
         solver=FAST,
+        uncertainty=None,  # nominal: the sampled machinery, not the robust rounds
         sample_time=sample_time,
     )
 

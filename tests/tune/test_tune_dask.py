@@ -1,4 +1,4 @@
-"""The tuner's Monte Carlo check on a Dask cluster: the same fraction as locally."""
+"""The tuner's certificate on a Dask cluster: the same arms and verdicts as locally."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from controlarm.tune import main
 distributed = pytest.importorskip("distributed")
 
 CONFIG = (
-    'controller = "pd"\n'
+    'controller = "pd"\nuncertainty = 0\n'
     "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
     "[requirements]\ntau_max = 20.0\novershoot = 2.0\n"
     "[bounds]\nkp = [1.0, 500.0]\nkd = [0.1, 50.0]\n"
@@ -21,12 +21,12 @@ CONFIG = (
 )
 
 
-def test_monte_carlo_on_a_scheduler_gives_the_local_fraction(tmp_path, capsys):
+def test_the_certificate_on_a_scheduler_is_the_local_one(tmp_path, capsys):
     cfg = tmp_path / "small.toml"
     cfg.write_text(CONFIG)
     args = ["--config", str(cfg), "--monte-carlo", "40", "--no-bound", "--quiet"]
     assert main([*args, "--format", "json"]) in (0, 1)
-    local = json.loads(capsys.readouterr().out)["pd"]["monte_carlo"]
+    local = json.loads(capsys.readouterr().out)["pd"]["certificate"]
     with distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,
@@ -35,9 +35,10 @@ def test_monte_carlo_on_a_scheduler_gives_the_local_fraction(tmp_path, capsys):
         dashboard_address="127.0.0.1:0",
     ) as cluster:
         assert main([*args, "--format", "json", "--dask", cluster.scheduler_address]) in (0, 1)
-    remote = json.loads(capsys.readouterr().out)["pd"]["monte_carlo"]
+    remote = json.loads(capsys.readouterr().out)["pd"]["certificate"]
     assert remote == local
-    assert 0.0 < local["fraction"] <= 1.0
+    assert local["samples"] == 40
+    assert 0 <= local["failures"] < 40
 
 
 def test_an_unreachable_scheduler_is_one_line_and_exit_2(capsys):

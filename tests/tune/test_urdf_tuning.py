@@ -78,7 +78,7 @@ def test_for_urdf_takes_the_files_limits():
 @pytest.fixture(scope="module")
 def tuned():
     urdf = controlarm.urdf_arm(PENDULUM.encode())
-    p = TuningProblem.for_urdf(urdf, controller="pd", bounds=BOUNDS, solver=FAST)
+    p = TuningProblem.for_urdf(urdf, controller="pd", bounds=BOUNDS, solver=FAST, uncertainty=None)
     return p, tune(p, bound=False, monte_carlo=8)
 
 
