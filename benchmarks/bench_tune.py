@@ -14,7 +14,11 @@ Ours is timed twice: compiling everything from scratch (an empty cache),
 then with the compiled code cached, as on every later run.
 
 Run: ``python benchmarks/bench_tune.py [--budget 30]``; ``--stages [pd pid fuzzy_pd]``
-prints instead where the time of a default run goes, stage by stage.
+prints instead where the time of a default run goes, stage by stage;
+``--scenarios [1 3 6]`` IPOPT's time per iteration with K scenarios that differ
+in their arm (the robust tuning's problems), mapped over the arms (ours) against
+one expression graph per scenario (the baseline: how the NLP was built before),
+on one core and on two.
 """
 
 from __future__ import annotations
@@ -76,7 +80,7 @@ def run(budget: float) -> list[Row]:
 
     from controlarm.blocks import _codegen
 
-    problem = TuningProblem(controller="pid")
+    problem = TuningProblem(controller="pid", uncertainty=None)  # both on the nominal arm
     problem = replace(problem, solver=replace(problem.solver, minimize_settling=False))
     # ours twice: compiling everything from scratch (an empty cache), then cached
     saved = _codegen.CACHE_DIR
@@ -155,6 +159,62 @@ def stages(controllers: list[str], monte_carlo: int) -> None:
     print(f"{'requirements hold':<24}" + "".join(f"{r.success!s:>10}" for r in results))
 
 
+def per_iteration(kind: str, counts: list[int], iterations: int = 15) -> list[Row]:
+    """IPOPT's wall time per iteration with K scenarios (the nominal arm and K - 1 arms
+    within +-10 %), the NLP mapped over the arms against one graph per scenario, on one
+    core and on two (``os.sched_setaffinity``); compiled C, cached after the first build."""
+    import os
+
+    import controlarm.tune._nlp as nlp_module
+    from controlarm.tune._nlp import build_nlp, ipopt_solver
+
+    grouped = nlp_module._arm_groups
+    base = TuningProblem(controller=kind, uncertainty=None)
+    rng = np.random.default_rng(0)
+    arms = [None] + [base.arm.perturbed(rng, 0.1) for _ in range(max(counts) - 1)]
+    cores = sorted(os.sched_getaffinity(0))
+    rows, one = [], {}
+    for K in counts:
+        sc = tuple(replace(base.scenarios[0], arm=a, name=f"s{k}") for k, a in enumerate(arms[:K]))
+        problem = replace(base, scenarios=sc)
+        timing = {}
+        for label, groups in (("mapped", grouped), ("one graph each", lambda s: {})):
+            nlp_module._arm_groups = groups
+            try:
+                nlp = build_nlp(problem)
+                solver, _ = ipopt_solver(nlp, max_iter=iterations, codegen=None)
+            finally:
+                nlp_module._arm_groups = grouped
+            x0 = nlp.coding.encode(problem.baseline_gains())
+            x0 = np.r_[x0, np.zeros(nlp.lbx.size - x0.size)]
+            p = nlp.parameter(None, K, problem.margin)
+            for ncores in (1, 2):
+                os.sched_setaffinity(0, set(cores[:ncores]))
+                try:
+                    t0 = time.perf_counter()
+                    solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
+                    took = time.perf_counter() - t0
+                finally:
+                    os.sched_setaffinity(0, set(cores))
+                per = 1000 * took / max(solver.stats()["iter_count"], 1)
+                timing[label, ncores] = per
+                if K == 1:
+                    one[label, ncores] = per
+        for ncores in (1, 2):
+            mine, theirs = timing["mapped", ncores], timing["one graph each", ncores]
+            rows.append(
+                Row(
+                    f"{kind}, K = {K}, {ncores} core(s), per IPOPT iteration",
+                    mine / 1000,
+                    theirs / 1000,
+                    "the same NLP, one graph per scenario",
+                    target=f"mapped {mine / one['mapped', 1]:.2f}x, one graph each "
+                    f"{theirs / one['one graph each', 1]:.2f}x the 1-scenario time on one core",
+                )
+            )
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -171,7 +231,19 @@ def main(argv: list[str] | None = None) -> int:
         default=30.0,
         help="baseline time budget, in multiples of our wall time",
     )
+    parser.add_argument(
+        "--scenarios",
+        nargs="*",
+        type=int,
+        metavar="K",
+        help="instead: IPOPT's time per iteration with K scenarios (default 1 3 6)",
+    )
+    parser.add_argument("--kind", default="pd", help="with --scenarios")
     args = parser.parse_args(argv)
+    if args.scenarios is not None:
+        rows = per_iteration(args.kind, args.scenarios or [1, 3, 6])
+        print_table("Tuning NLP: time per IPOPT iteration with K scenarios", rows)
+        return 0
     if args.stages is not None:
         stages(args.stages or ["pd", "pid", "fuzzy_pd"], args.monte_carlo)
         return 0

@@ -99,6 +99,9 @@ RESULT_RECORDS = {
     "controlarm.tune.CheckData",
     "controlarm.tune.NLPSignals",
     "controlarm.tune.MonteCarloCheck",
+    "controlarm.tune.Certificate",
+    "controlarm.tune.RobustStory",
+    "controlarm.tune.WorstCase",
     "controlarm.Reference",
 }
 

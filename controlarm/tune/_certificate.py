@@ -126,8 +126,29 @@ def certify(
 ) -> Certificate:
     """Check ``gains`` on ``samples`` fresh arms from ``uncertainty`` around the problem's arm.
 
-    Each arm is checked on the first scenario for all time (:func:`check_arms`);
-    the result states the exact binomial bound (:func:`failure_bound`).
+    Each arm is checked on the first scenario for all time (as
+    :func:`~controlarm.tune.verify` checks the nominal one); the result
+    states the exact binomial bound (:func:`failure_bound`).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+        Its arm is the set's centre; its first scenario the experiment; its
+        ``solver.search.seed`` the seed (stream :data:`CERTIFICATE_STREAM`).
+    gains : dict
+        The gains to certify, by name (one value per link).
+    uncertainty : Uncertainty
+        The set the arms are drawn from.
+    samples : int
+        How many arms.
+    confidence : float
+        Of the stated bound (default 95 %).
+    executor : optional
+        Where the batch runs (see :func:`~controlarm.simulate_batch`).
+
+    Returns
+    -------
+    Certificate
     """
     if not (isinstance(samples, int) and samples >= 1):
         raise ValueError(f"samples must be a positive integer, got {samples!r}")
