@@ -20,6 +20,7 @@ which requirement binds there and which gain bounds the solution sits on.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -58,7 +59,10 @@ def robust_tune(
     blocked: str | None = None  # the last robust solve's failure, if it failed
     current = (nominal, first)
     say(f"  robust: worst arms of {unc.text(problem.arm)} for the gains so far")
-    for r in range(opts.rounds):
+    if not first.holds:  # nothing to make robust: the model's own answer fails
+        say("  the gains fail on the model itself: no robust rounds")
+        blocked = "the requirements do not hold on the nominal arm itself"
+    for r in range(opts.rounds if first.holds else 0):
         with tuning._timed("worst-case search"):
             found = worst_cases(
                 nominal,
@@ -106,7 +110,8 @@ def robust_tune(
     # the point that holds on the nominal arm and on most of the screened arms (a later
     # round's solve can end worse than an earlier one: IPOPT at its iteration limit)
     share, chosen_problem, chosen = max(
-        tried, key=lambda t: (_holds_nominally(t[2], nominal), t[0], -t[2].run.worst_settling)
+        tried or [(math.nan, nominal, first)],
+        key=lambda t: (_holds_nominally(t[2], nominal), t[0], -t[2].run.worst_settling),
     )
     if chosen is not first:
         if chosen_problem is not tuning.problem:
@@ -123,7 +128,6 @@ def robust_tune(
         with tuning._timed("certificate"):
             cert = certify(problem, result.gains, unc, certificate, executor=tuning.executor)
         say(f"  {cert.text()}")
-    assert last is not None
     story = RobustStory(
         uncertainty=unc.text(problem.arm),
         nominal_gains=first.run.gains,
@@ -134,9 +138,9 @@ def robust_tune(
             for sc in chosen_problem.scenarios
         ),
         rounds=rounds,
-        worst=unc.describe(problem.arm, last.z),
-        worst_excess=float(last.excess),
-        worst_failed=last.outcome.failed,
+        worst="none searched" if last is None else unc.describe(problem.arm, last.z),
+        worst_excess=math.nan if last is None else float(last.excess),
+        worst_failed=() if last is None else last.outcome.failed,
         blocked=blocked if cert is None or cert.failures else None,
         screen_share=share,
     )

@@ -36,7 +36,7 @@ from ._verify import monte_carlo, verify, verify_all_time, worst_settling
 
 __all__ = ["tune"]
 
-_ROBUST_ITER = 2  # a robust round's IPOPT runs get twice the kind's iterations
+_ROBUST_ITER = 1  # a robust round's IPOPT runs get the kind's iterations (more did not help)
 
 _MAX_MARGIN = 0.05
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")

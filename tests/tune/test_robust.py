@@ -64,3 +64,21 @@ def test_a_set_the_requirements_cannot_hold_on_is_reported_with_the_binding_requ
     assert blocked is not None
     assert "steady-state error" in blocked or "equilibrium" in blocked
     assert "kp Link 1 at its upper bound 300" in blocked
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--uncertainty", "0.7"], "--uncertainty must be in [0, 0.5), got 0.7"),
+        (["--robust", "0.1", "--uncertainty", "0.1"], "--robust is another name of"),
+        (["--set", "uncertainty.mass=2"], "uncertainty.mass must be a relative range"),
+        (["--set", "uncertainty.mas=0.2"], "unknown setting 'uncertainty.mas'"),
+    ],
+)
+def test_bad_uncertainty_on_the_command_line_is_one_line_and_exit_2(argv, message, capsys):
+    from controlarm.tune import main
+
+    assert main(["--controller", "pd", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert message in err[0]
