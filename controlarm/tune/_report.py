@@ -311,12 +311,12 @@ def _robust_line(r: TuningResult) -> str:
         parts.append("the requirements FAIL on its own scenarios")
     story = r.robust
     if story is not None:
-        robust = (
-            "inf" if not math.isfinite(r.worst_settling_time) else f"{r.worst_settling_time:.3g}"
-        )
+        own = r.verified[0] if r.verified else None  # the robust gains on the model
+        worst = math.inf if own is None else max(m.settling_time for m in own)
+        robust = "inf" if not math.isfinite(worst) else f"{worst:.3g}"
         parts.append(
-            f"settles in {story.nominal_settling:.3g} s tuned on the model alone, "
-            f"{robust} s tuned robustly"
+            f"on the model it settles in {story.nominal_settling:.3g} s tuned on the model "
+            f"alone, {robust} s tuned robustly"
         )
     cert = r.certificate
     if cert is not None:
