@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         controller="pd",
         gravity_compensation=True,
         requirements=Requirements(overshoot=2.0, undershoot=2.0, settling_time=1.5, tau_max=100.0),
+        uncertainty=None,  # the figure's PD is tuned on the model, as its caption says
     )
     result = controlarm.tune(problem, bound=False, progress=lambda line: print(line, flush=True))
     print(result.message)
