@@ -17,6 +17,7 @@ with what every chunk shares, to the workers once.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import functools
 import hashlib
 import mmap
@@ -27,7 +28,7 @@ import sys
 import threading
 import traceback
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
@@ -155,9 +156,10 @@ def run_forked(
                     send.send(("error", (type(exc).__name__, str(exc), traceback.format_exc())))
 
             proc = ctx.Process(target=target, daemon=True)
-            proc.start()
+            with _interrupts_kept():
+                procs.append(proc)
+                proc.start()
             send.close()  # only the worker writes: a worker that dies closes the pipe
-            procs.append(proc)
             pipes.append(recv)
         for proc, recv in zip(procs, pipes, strict=True):
             try:
@@ -184,6 +186,29 @@ def run_forked(
             raise SimulationError(text)
         raise RuntimeError(f"a batch worker failed: {name}: {text}")
     return results
+
+
+@contextlib.contextmanager
+def _interrupts_kept() -> Iterator[None]:
+    """Raise a Ctrl-C that lands inside a fork's at-fork handlers (``logging``'s lock
+    release, say): Python reports an exception raised there as unraisable and drops
+    it, and the interrupt would be lost."""
+    swallowed: list[BaseException] = []
+    previous = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            swallowed.append(unraisable.exc_value)
+        else:
+            previous(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous
+    if swallowed:
+        raise KeyboardInterrupt
 
 
 def _stop(procs: Sequence[Any]) -> None:

@@ -119,3 +119,27 @@ def test_interruptible_turns_a_swallowed_interrupt_into_keyboard_interrupt():
     with pytest.raises(RuntimeError, match="a real failure"), interruptible():
         raise RuntimeError("a real failure")
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+_ARMED: list[bool] = []
+
+
+def _raise_once_after_fork() -> None:
+    if _ARMED:
+        _ARMED.clear()
+        raise KeyboardInterrupt  # as a Ctrl-C that lands in an at-fork handler
+
+
+os.register_at_fork(after_in_parent=_raise_once_after_fork)
+
+
+def test_a_ctrl_c_inside_a_forks_handlers_is_not_lost():
+    # Python drops an exception raised in an at-fork handler (logging's lock release,
+    # where CI's Ctrl-C once landed): run_forked must raise it, and leave no worker
+    from controlarm.simulation._parallel import run_forked
+
+    _ARMED.append(True)
+    with pytest.raises(KeyboardInterrupt):
+        run_forked(lambda part: [time.sleep(0.2) or len(part)], list(range(8)), 2)
+    assert not _ARMED
+    assert mp.active_children() == []
