@@ -166,7 +166,8 @@ def per_iteration(kind: str, counts: list[int], iterations: int = 15) -> list[Ro
     import os
 
     import controlarm.tune._nlp as nlp_module
-    from controlarm.tune._nlp import build_nlp, ipopt_solver
+    from controlarm.tune._ipopt import ipopt_solver
+    from controlarm.tune._nlp import build_nlp
 
     grouped = nlp_module._arm_groups
     base = TuningProblem(controller=kind, uncertainty=None)

@@ -20,7 +20,6 @@ other does not rebuild the problem.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -29,15 +28,6 @@ import numpy as np
 
 from .._closed_loop import closed_loop
 from ..blocks import SymbolicBlock
-from ..blocks._codegen import (
-    SOURCE_LIMIT,
-    CodegenWarning,
-    compile_function,
-    compile_keyed,
-    compiled_or_none,
-    find_compiler,
-    generated_source,
-)
 from ..simulation import SampledLoop
 from ._equilibrium import newton
 from ._gains import GainCoding
@@ -53,7 +43,7 @@ from ._shooting import (
 )
 from ._verify import scenario_inputs
 
-__all__ = ["ShootingNLP", "build_nlp", "compiled_evaluator", "ipopt_solver"]
+__all__ = ["ShootingNLP", "build_nlp", "shooting_of"]
 
 _PARALLEL = ("thread", 2)  # how a group of scenarios is mapped: threads, at most two
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
@@ -182,19 +172,10 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     rows: list[Row] = []
     objectives, finals, residuals, stable_at_rest = [], [], [], []
     requirements = problem.requirements.items()
-    mapped = {} if n_eq else _arm_groups(problem.scenarios)
-    done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
-    slots, slot_values, slot_syms = [], [], []
-    for idx in mapped.values():  # scenarios that differ only in their arm: one mapped call
-        template = _ScenarioTemplate(problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl)
-        cols = [settle[s * grid.size : (s + 1) * grid.size] for s in idx]
-        arms = [problem.scenarios[s].arm or problem.arm for s in idx]
-        theta = ca.MX.sym("arms", _theta(problem.arm).size, len(idx))
-        slots += idx
-        slot_values += [_theta(a) for a in arms]
-        slot_syms.append(ca.vec(theta))
-        for s, got in zip(idx, template.call(xg, theta, cols, m, tgrid, cidx), strict=True):
-            done[s] = got
+    groups = {} if n_eq else _arm_groups(problem.scenarios)
+    done, slots, slot_values, slot_syms = _mapped_groups(
+        problem, groups, (shoot, F, loop, ctrl), xg, settle, m, tgrid, cidx
+    )
     for s_idx, sc in enumerate(problem.scenarios):
         where = f" ({sc.name})" if S > 1 else ""
         if s_idx in done:
@@ -217,12 +198,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
             stable_at_rest.append(sig.stability)
         objectives.append(sc.weight * J)
         rows += _requirement_rows(requirements, sig, n, where)
-    if robust_worst:
-        f = xg[n_head - 1]
-        for Jk, sc in zip(objectives, problem.scenarios, strict=True):
-            rows.append(Row(Jk - f, f"objective bound ({sc.name})"))
-    else:
-        f = sum(objectives)
+    f = _objective(xg[n_head - 1] if robust_worst else None, objectives, problem, rows)
     if stable_at_rest:
         # a barrier: NaN where a stability row is violated, so that IPOPT's line search
         # cuts back a step that would leave the stable region instead of taking it
@@ -232,14 +208,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     p = ca.vertcat(settle, m, *slot_syms)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
-    ends = ca.vertcat(*finals)
-    if slot_syms:  # at the scenarios' own arms
-        ends = ca.substitute(
-            [ends],
-            slot_syms,
-            [ca.DM(v) for v in np.split(np.concatenate(slot_values), _cuts(slot_syms))],
-        )[0]
-    final = ca.Function("final_states", [xg], [ends])
+    final = _final_states(xg, finals, slot_syms, slot_values)
     res = ca.vertcat(*residuals) if residuals else ca.MX(0, 1)
     eq_residual = ca.Function(
         "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
@@ -262,6 +231,48 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         arm_values=np.concatenate(slot_values) if slot_values else np.zeros(0),
         arm_slots=tuple(slots),
     )
+
+
+def _objective(epigraph, objectives, problem, rows: list[Row]):
+    """The weighted sum of the scenarios' objectives, or with ``robust="worst"`` the
+    epigraph variable, each scenario's objective bounded by it (rows appended)."""
+    if epigraph is None:
+        return sum(objectives)
+    for Jk, sc in zip(objectives, problem.scenarios, strict=True):
+        rows.append(Row(Jk - epigraph, f"objective bound ({sc.name})"))
+    return epigraph
+
+
+def _final_states(xg, finals, slot_syms, slot_values) -> ca.Function:
+    """``x -> the scenarios' states at the end of the window``, at their own arms."""
+    ends = ca.vertcat(*finals)
+    if slot_syms:
+        values = np.split(np.concatenate(slot_values), _cuts(slot_syms))
+        ends = ca.substitute([ends], slot_syms, [ca.DM(v) for v in values])[0]
+    return ca.Function("final_states", [xg], [ends])
+
+
+def _mapped_groups(problem, groups, shooting, xg, settle, m, tgrid, cidx):
+    """Each group of scenarios that differ only in their arm as one mapped call, the arms
+    a parameter: per scenario ``(rows, J, x_T, stability)``, and the arm slots (scenario
+    indices, their values, their symbols)."""
+    shoot, F, loop, ctrl = shooting
+    G = cidx.size
+    done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
+    slots: list[int] = []
+    slot_values: list[np.ndarray] = []
+    slot_syms: list[Any] = []
+    for idx in groups.values():
+        template = _ScenarioTemplate(problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl)
+        cols = [settle[s * G : (s + 1) * G] for s in idx]
+        arms = [problem.scenarios[s].arm or problem.arm for s in idx]
+        theta = ca.MX.sym("arms", _theta(problem.arm).size, len(idx))
+        slots += idx
+        slot_values += [_theta(a) for a in arms]
+        slot_syms.append(ca.vec(theta))
+        for s, got in zip(idx, template.call(xg, theta, cols, m, tgrid, cidx), strict=True):
+            done[s] = got
+    return done, slots, slot_values, slot_syms
 
 
 def _theta(arm) -> np.ndarray:
@@ -506,85 +517,3 @@ def _sampled_stability(shoot: Shooting, sc, u_end, P, h: float, duration: float)
         stability_row(Jr, h),
         stability_row(shifted, h, _FAST_SQUARINGS) + _FAST_DECAY / duration,
     )
-
-
-def ipopt_solver(
-    nlp: ShootingNLP, *, max_iter: int, codegen: bool | None, callback: Any = None
-) -> tuple[ca.Function, bool]:
-    """IPOPT for the NLP, its functions compiled to C when possible; (solver, compiled)."""
-    opts: dict[str, Any] = {
-        "ipopt.print_level": 0,
-        "print_time": False,
-        "ipopt.max_iter": int(max_iter),
-        "ipopt.hessian_approximation": "limited-memory",
-        "ipopt.tol": 1e-6,
-        "ipopt.acceptable_tol": 1e-4,
-        "ipopt.sb": "yes",
-        "show_eval_warnings": False,  # an unstable trial point is rejected by the line search
-    }
-    if callback is not None:
-        opts["iteration_callback"] = callback
-    if codegen is False or (codegen is None and find_compiler() is None):
-        return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
-
-    # the option that decides which derivatives are generated (no exact Hessian)
-    derivatives: dict[str, Any] = {
-        "ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]
-    }
-
-    def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
-        solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
-        src = generated_source(solver.generate_dependencies)
-        if len(src) > _LARGE_NLP:
-            raise _LargeSourceError(src)
-        return src
-
-    # keyed by the NLP itself (its serialised expression graph, quick), so that a
-    # cached problem skips building the derivatives as well as compiling them
-    problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
-    key = ca.CasadiMeta.version() + repr(derivatives) + problem.serialize()
-    try:
-        lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
-    except _LargeSourceError as exc:
-        big = exc.source
-        # a large NLP (a 6-joint URDF arm's, say: gcc -O1 takes many minutes on it):
-        # without optimisation, and above SOURCE_LIMIT not at all (the virtual machine)
-        size = len(big)
-        if size > SOURCE_LIMIT:
-            warnings.warn(
-                f"controlarm: the tuning NLP is {size / 2**20:.1f} MB of C, too large to "
-                f"compile (SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); IPOPT evaluates it "
-                "in the CasADi virtual machine (slower per iteration, no compile)",
-                CodegenWarning,
-                stacklevel=2,
-            )
-            return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
-        notice = (
-            f"controlarm: compiling the tuning NLP ({size / 2**20:.1f} MB of C, -O0); this "
-            "is done once, then cached"
-        )
-        lib = compiled_or_none(
-            lambda: compile_keyed("tune_nlp", key, lambda: big, _LARGE_FLAGS_NLP, notice=notice)
-        )
-    if lib is None:  # the cache cannot be written: the virtual machine
-        return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
-    return ca.nlpsol("tune", "ipopt", str(lib), opts), True
-
-
-_LARGE_NLP = 12 * 2**20
-"""C source above this size (bytes) is compiled without optimisation (``-O0``)."""
-_LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
-
-
-class _LargeSourceError(Exception):
-    """The NLP's C is large: compile it with other flags, or not at all."""
-
-    def __init__(self, source: str):
-        super().__init__(f"{len(source)} bytes of C")
-        self.source = source
-
-
-def compiled_evaluator(nlp: ShootingNLP, samples: int, codegen: bool | None) -> ca.Function:
-    """``evaluate`` mapped over ``samples`` points, compiled when possible."""
-    mapped = nlp.evaluate.map("evaluate_many", "serial", samples, [1], [], {})
-    return compile_function(mapped, enabled=codegen)

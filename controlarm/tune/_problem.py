@@ -26,10 +26,10 @@ from ..controllers._discrete import check_dt
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
-from ._options import OWNER, SolverOptions
+from ._options import SolverOptions
 from ._requirements import Requirements
 from ._scenarios import Scenario
-from ._settings import read_settings, scenarios_from_tables
+from ._settings import changed_fields, read_settings, scenarios_from_tables
 from ._uncertainty import Uncertainty
 
 __all__ = ["TuningProblem"]
@@ -519,37 +519,7 @@ class TuningProblem:
 
     def with_changes(self, changes: Mapping[str, Any]) -> TuningProblem:
         """Apply dotted overrides such as ``{"requirements.undershoot": 10}``."""
-        top: dict[str, Any] = {}
-        nested: dict[str, dict[str, Any]] = {}
-        names = {f.name for f in fields(self)}
-        for key, value in changes.items():
-            head, _, rest = key.partition(".")
-            if head not in names:
-                raise ValueError(f"unknown setting {key!r}{did_you_mean(head, names)}")
-            if rest:
-                nested.setdefault(head, {})[rest] = value
-            else:
-                top[head] = value
-        for head, sub in nested.items():
-            obj = getattr(self, head)
-            if head == "uncertainty":  # "uncertainty = 0" first, then its fields
-                given = top.pop("uncertainty", obj)
-                if isinstance(given, int | float) and not isinstance(given, bool):
-                    given = Uncertainty.uniform(given)
-                none = Uncertainty(mass=0, length=0, com=0, inertia=0)
-                obj = given if given is not None else none
-            if head == "arm":  # a planar arm's fields are its ArmParams'
-                obj = getattr(obj, "arm_params", obj)
-            if not hasattr(obj, "__dataclass_fields__"):
-                raise ValueError(f"setting {head!r} has no fields")
-            if head == "solver":  # flat names, or by concern ("solver.search.seed")
-                sub = _solver_keys(sub)
-            known = set(SolverOptions.keys()) if head == "solver" else _init_names(obj)
-            for k in sub:
-                if k not in known and not isinstance(obj, Bounds):  # bounds: checked by name
-                    raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
-            top[head] = obj.replace(**sub) if head == "arm" else replace(obj, **sub)
-        return replace(self, **top)
+        return replace(self, **changed_fields(self, changes))
 
     @classmethod
     def from_toml(cls, path: str | Path, *, controller: str | None = None) -> TuningProblem:
@@ -614,20 +584,3 @@ class TuningProblem:
         if scen is not None:
             problem = replace(problem, scenarios=scenarios_from_tables(scen, problem.arm))
         return problem.with_changes(rest)
-
-
-def _init_names(obj: Any) -> set[str]:
-    return {f.name for f in fields(obj) if f.init}
-
-
-def _solver_keys(sub: dict[str, Any]) -> dict[str, Any]:
-    """``{"search.seed": 3}`` as ``{"seed": 3}``: every option's name is unique across concerns."""
-    flat: dict[str, Any] = {}
-    for k, v in sub.items():
-        concern, dot, name = k.partition(".")
-        if dot:
-            if OWNER.get(name) != concern:
-                raise ValueError(f"unknown setting 'solver.{k}'")
-            k = name
-        flat[k] = v
-    return flat

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -49,64 +49,14 @@ def robust_tune(
     opts = problem.solver.robust_search
     nominal = tuning.problem
     first = tuning.chosen
-    gains, x = first.run.gains, first.x
-    slots: list[WorstCase] = []
-    why: dict[int, str] = {}  # by id of the scenario's arm
-    last: WorstCase | None = None
-    rounds = 0
-    # every point solved so far, with its share of the screen's random arms that hold
-    tried: list[tuple[float, TuningProblem, Any]] = []
-    blocked: str | None = None  # the last robust solve's failure, if it failed
-    current = (nominal, first)
+    log = _Rounds(why={}, tried=[])
     say(f"  robust: worst arms of {unc.text(problem.arm)} for the gains so far")
-    if not first.holds:  # nothing to make robust: the model's own answer fails
+    if first.holds:
+        _search_and_solve(tuning, problem, unc, log)
+    else:  # nothing to make robust: the model's own answer fails
         say("  the gains fail on the model itself: no robust rounds")
-        blocked = "the requirements do not hold on the nominal arm itself"
-    for r in range(opts.rounds if first.holds else 0):
-        with tuning._timed("worst-case search"):
-            found = worst_cases(
-                nominal,
-                gains,
-                unc,
-                samples=opts.screen,
-                climbs=opts.climbs,
-                round_=r,
-                executor=tuning.executor,
-            )
-        rounds += 1
-        last = found[0]
-        draws = [w.outcome.holds for w in found if w.how == "random draw"]
-        share = float(np.mean(draws)) if draws else 0.0
-        tried.append((share, *current))
-        words = ", ".join(last.outcome.failed) or "every requirement holds"
-        say(
-            f"  round {r + 1}: the gains hold on {share:.0%} of {len(draws)} random arms; worst "
-            f"of {len(found)} ({last.how}): {unc.describe(problem.arm, last.z)}; excess "
-            f"{last.excess:+.3g} ({words})"
-        )
-        if last.excess <= 0 or r == opts.rounds - 1:
-            break
-        slots, added = _slots(slots, found, opts.worst_arms)
-        for k in added:
-            w = slots[k]
-            why[id(w.arm)] = (
-                f"round {r + 1}, {w.how}: {unc.describe(problem.arm, w.z)}; "
-                f"{', '.join(w.outcome.failed) or 'closest to failing'} at the gains of then"
-            )
-        sc0 = nominal.scenarios[0]
-        worst = (
-            replace(sc0, arm=w.arm, name=f"worst arm {k + 1}", weight=sc0.weight)
-            for k, w in enumerate(slots)
-        )
-        tuning.restart(replace(nominal, scenarios=(*nominal.scenarios, *worst)))
-        n_extra = tuning.nlp.lbx.size - tuning.nlp.n_gain
-        tuning.local_starts(
-            [tuning.nlp.with_equilibria(np.r_[x[: tuning.nlp.n_gain], np.zeros(n_extra)])]
-        )
-        current = (tuning.problem, tuning.chosen)
-        gains, x = tuning.chosen.run.gains, tuning.chosen.x
-        if not tuning.chosen.holds:
-            blocked = _blocked(tuning.nlp, tuning.chosen)
+        log.blocked = "the requirements do not hold on the nominal arm itself"
+    tried, why, last, rounds, blocked = log.tried, log.why, log.last, log.rounds, log.blocked
     # the point that holds on the nominal arm and on most of the screened arms (a later
     # round's solve can end worse than an earlier one: IPOPT at its iteration limit)
     share, chosen_problem, chosen = max(
@@ -145,6 +95,71 @@ def robust_tune(
         screen_share=share,
     )
     return finished(result, tuning, problem, cert, story)
+
+
+@dataclass
+class _Rounds:
+    """What the robust rounds leave: every point solved with its screened share, why each
+    worst arm was added (by the arm's id), the last search's worst arm, how many
+    searches ran, and what blocked the last robust solve."""
+
+    why: dict[int, str]
+    tried: list[tuple[float, TuningProblem, Any]]
+    last: WorstCase | None = None
+    rounds: int = 0
+    blocked: str | None = None
+
+
+def _search_and_solve(tuning: Any, problem: TuningProblem, unc: Any, log: _Rounds) -> None:
+    """Search for the worst arms at the current gains; while one fails and the budget
+    lasts, add them as scenarios and solve again from the current gains."""
+    say, opts = tuning.say, problem.solver.robust_search
+    nominal = tuning.problem
+    gains, x = tuning.chosen.run.gains, tuning.chosen.x
+    slots: list[WorstCase] = []
+    current = (nominal, tuning.chosen)
+    for r in range(opts.rounds):
+        with tuning._timed("worst-case search"):
+            found = worst_cases(
+                nominal,
+                gains,
+                unc,
+                samples=opts.screen,
+                climbs=opts.climbs,
+                round_=r,
+                executor=tuning.executor,
+            )
+        log.rounds += 1
+        last = log.last = found[0]
+        draws = [w.outcome.holds for w in found if w.how == "random draw"]
+        share = float(np.mean(draws)) if draws else 0.0
+        log.tried.append((share, *current))
+        words = ", ".join(last.outcome.failed) or "every requirement holds"
+        say(
+            f"  round {r + 1}: the gains hold on {share:.0%} of {len(draws)} random arms; worst "
+            f"of {len(found)} ({last.how}): {unc.describe(problem.arm, last.z)}; excess "
+            f"{last.excess:+.3g} ({words})"
+        )
+        if last.excess <= 0 or r == opts.rounds - 1:
+            return
+        slots, added = _slots(slots, found, opts.worst_arms)
+        for k in added:
+            w = slots[k]
+            log.why[id(w.arm)] = (
+                f"round {r + 1}, {w.how}: {unc.describe(problem.arm, w.z)}; "
+                f"{', '.join(w.outcome.failed) or 'closest to failing'} at the gains of then"
+            )
+        sc0 = nominal.scenarios[0]
+        worst = (replace(sc0, arm=w.arm, name=f"worst arm {k + 1}") for k, w in enumerate(slots))
+        tuning.restart(replace(nominal, scenarios=(*nominal.scenarios, *worst)))
+        n_extra = tuning.nlp.lbx.size - tuning.nlp.n_gain
+        tuning.local_starts(
+            [tuning.nlp.with_equilibria(np.r_[x[: tuning.nlp.n_gain], np.zeros(n_extra)])]
+        )
+        current = (tuning.problem, tuning.chosen)
+        gains, x = tuning.chosen.run.gains, tuning.chosen.x
+        if not tuning.chosen.holds:
+            log.blocked = _blocked(tuning.nlp, tuning.chosen)
 
 
 def finished(

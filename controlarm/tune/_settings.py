@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import fields
+from collections.abc import Mapping
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 from .._validation import did_you_mean
 from ..arm import RigidArm
+from ._gains import Bounds
+from ._options import OWNER, SolverOptions
 from ._scenarios import Scenario
+from ._uncertainty import Uncertainty
 
-__all__ = ["read_settings", "scenarios_from_tables"]
+__all__ = ["changed_fields", "read_settings", "scenarios_from_tables"]
 
 _SECTIONS = ("arm", "requirements", "bounds", "solver", "uncertainty")
 _TOP = (
@@ -100,3 +104,56 @@ def _number(k: int, key: str, value: Any, low: float, words: str) -> float:
     if not (math.isfinite(x) and (x > low if words == "positive" else x >= low)):
         raise ValueError(f"scenario {k + 1}: {key} must be a {words} number, got {value!r}")
     return x
+
+
+def changed_fields(problem: Any, changes: Mapping[str, Any]) -> dict[str, Any]:
+    """The fields of a problem that dotted overrides (``{"requirements.undershoot": 10}``)
+    change, with their new values; every key and value checked."""
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    names = {f.name for f in fields(problem)}
+    for key, value in changes.items():
+        head, _, rest = key.partition(".")
+        if head not in names:
+            raise ValueError(f"unknown setting {key!r}{did_you_mean(head, names)}")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            top[head] = value
+    for head, sub in nested.items():
+        obj = getattr(problem, head)
+        if head == "uncertainty":  # "uncertainty = 0" first, then its fields
+            given = top.pop("uncertainty", obj)
+            if isinstance(given, int | float) and not isinstance(given, bool):
+                given = Uncertainty.uniform(given)
+            none = Uncertainty(mass=0, length=0, com=0, inertia=0)
+            obj = given if given is not None else none
+        if head == "arm":  # a planar arm's fields are its ArmParams'
+            obj = getattr(obj, "arm_params", obj)
+        if not hasattr(obj, "__dataclass_fields__"):
+            raise ValueError(f"setting {head!r} has no fields")
+        if head == "solver":  # flat names, or by concern ("solver.search.seed")
+            sub = _solver_keys(sub)
+        known = set(SolverOptions.keys()) if head == "solver" else _init_names(obj)
+        for k in sub:
+            if k not in known and not isinstance(obj, Bounds):  # bounds: checked by name
+                raise ValueError(f"unknown setting '{head}.{k}'{did_you_mean(k, known)}")
+        top[head] = obj.replace(**sub) if head == "arm" else replace(obj, **sub)
+    return top
+
+
+def _init_names(obj: Any) -> set[str]:
+    return {f.name for f in fields(obj) if f.init}
+
+
+def _solver_keys(sub: dict[str, Any]) -> dict[str, Any]:
+    """``{"search.seed": 3}`` as ``{"seed": 3}``: every option's name is unique across concerns."""
+    flat: dict[str, Any] = {}
+    for k, v in sub.items():
+        concern, dot, name = k.partition(".")
+        if dot:
+            if OWNER.get(name) != concern:
+                raise ValueError(f"unknown setting 'solver.{k}'")
+            k = name
+        flat[k] = v
+    return flat

@@ -27,7 +27,8 @@ from ..arm import ArmParams, as_arm
 from ..metrics import StepMetrics
 from ._bound import minimum_time
 from ._certificate import certify
-from ._nlp import build_nlp, compiled_evaluator, ipopt_solver
+from ._ipopt import compiled_evaluator, ipopt_solver
+from ._nlp import build_nlp
 from ._problem import TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
 from ._robust import finished, robust_tune
