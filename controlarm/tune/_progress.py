@@ -25,7 +25,20 @@ _STEPS = (
     ("  global stage:", "IPOPT"),
     ("  start ", "IPOPT"),
     ("  settling bound", "settling search"),
+    ("  round ", "robust rounds"),
+    ("  certificate:", "certificate"),
 )
+
+
+def _steps(p: TuningProblem) -> int:
+    """A problem's steps on the bar: build, global stage, starts, settling search, result;
+    with an uncertainty set each round's search, its solve (built, start), the robust
+    settling steps and the certificate."""
+    steps = 3 + p.solver.search.starts + p.solver.settling.settling_iterations
+    if p.uncertainty is not None:
+        r = p.solver.robust_search
+        steps += r.rounds + 2 * (r.rounds - 1) + r.robust_settling + 1
+    return steps
 
 
 class Progress:
@@ -48,9 +61,7 @@ class Progress:
         if mode == "auto":
             mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "lines"
         self.mode = mode
-        self.per = [
-            3 + p.solver.search.starts + p.solver.settling.settling_iterations for p in problems
-        ]
+        self.per = [_steps(p) for p in problems]
         self.labels = [p.label for p in problems]
         self.k = 0  # the problem being tuned, when they are tuned one after the other
         self.steps = [0] * len(problems)  # steps done, per problem

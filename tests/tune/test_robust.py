@@ -82,3 +82,27 @@ def test_bad_uncertainty_on_the_command_line_is_one_line_and_exit_2(argv, messag
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert message in err[0]
+
+
+def test_the_progress_bar_counts_the_robust_rounds():
+    import io
+
+    from controlarm.tune import TuningProblem
+    from controlarm.tune._progress import Progress
+
+    robust = TuningProblem(controller="pd")
+    nominal = TuningProblem(controller="pd", uncertainty=None)
+    bar = Progress([robust, nominal], "bar", stream=io.StringIO())
+    extra = bar.per[0] - bar.per[1]
+    opts = robust.solver.robust_search
+    # a search per round, a solve (built, start) between them, settling steps, certificate
+    assert extra == opts.rounds + 2 * (opts.rounds - 1) + opts.robust_settling + 1
+    lines = ["  built in 0.2 s", "  global stage: 64 points", "  start 1/1: ok"]
+    lines += ["  round 1: ...", "  built in 0.2 s", "  start 1/1: ok", "  round 2: ..."]
+    lines += ["  certificate: 300 fresh arms"]
+    for line in lines:
+        bar.line(line, 0)
+    assert bar.stages[0] == "certificate"
+    assert bar.steps[0] == len(lines) < bar.per[0]  # the result step closes it
+    bar.finished(0)
+    assert bar.steps[0] == bar.per[0]
