@@ -24,6 +24,7 @@ from controlarm.tune._verify import exact_loops, gain_params, scenario_inputs
 from ._small import ONE, small
 
 SMALL_TOML = (
+    "uncertainty = 0\n"  # the model alone: what these tests check is not the robust rounds
     "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
     "[requirements]\ntau_max = 20.0\n"
     "[bounds]\nkp = [1.0, 500.0]\nki = [0.1, 500.0]\nkd = [0.1, 50.0]\n"

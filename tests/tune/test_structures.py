@@ -232,6 +232,7 @@ def test_cli_jobs_and_structure_choices():
 
 
 SMALL_TOML = (
+    "uncertainty = 0\n"  # the model alone: what these tests check is not the robust rounds
     "[arm]\nmasses = [1.0]\nlengths = [0.5]\ninertias = [0.05]\n"
     "[requirements]\ntau_max = 20.0\n"
     "[bounds]\nkp = [1.0, 500.0]\nkd = [0.1, 50.0]\n"
