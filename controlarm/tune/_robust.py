@@ -71,7 +71,7 @@ def robust_tune(
             tuning.settling_search(opts.robust_settling)
     else:
         tuning.problem, tuning.best = nominal, first
-    result = tuning.result(0, 0.0, bound)
+    result = tuning.result(bound)
     cert = None
     if certificate:
         say(f"  certificate: {certificate} fresh arms from the set ...")

@@ -33,7 +33,7 @@ from ._problem import TuningProblem
 from ._result import RequirementCheck, TuningResult, TuningRun
 from ._robust import finished, robust_tune
 from ._uncertainty import Uncertainty
-from ._verify import monte_carlo, verify, verify_all_time, worst_settling
+from ._verify import verify, verify_all_time, worst_settling
 
 __all__ = ["tune"]
 
@@ -300,7 +300,7 @@ class _Tuning:
         self.say("  interrupted: returning the best point so far")
 
     # -- stage 5: the result ---------------------------------------------------------------
-    def result(self, samples: int, variation: float, bound: bool) -> TuningResult:
+    def result(self, bound: bool) -> TuningResult:
         """The best point, verified, beside the baseline, the Monte Carlo check and the bound."""
         p, best = self.problem, self.best
         if best is None:
@@ -309,12 +309,8 @@ class _Tuning:
         base_g = p.baseline_gains()
         with self._timed("baseline verification"):
             base_metrics, base_checks = verify(p, base_g) if base_g else ((), ())
-        if self.interrupted:  # a Ctrl-C stops the run: no Monte Carlo, no bound
-            samples, bound = 0, False
-        mc = None
-        if samples:
-            with self._timed("Monte Carlo"):
-                mc = monte_carlo(p, gains, samples, variation, executor=self.executor)
+        if self.interrupted:  # a Ctrl-C stops the run: no bound (and no certificate)
+            bound = False
         mt = None
         if bound and p.arm.kind == "planar":  # the bound's model is the planar one
             sc = p.scenarios[0]
@@ -344,7 +340,6 @@ class _Tuning:
             baseline_checks=base_checks,
             bound=mt,
             runs=tuple(self.runs),
-            monte_carlo=mc,
             problem=p,
             equilibria=equilibria,
             timings=dict(self.timings) | {"total": time.perf_counter() - self.t0},
@@ -515,12 +510,12 @@ def tune(
     progress : callable, optional
         Called with one line of text at each stage.
     monte_carlo : int
-        Number of seeded random arms (masses, inertias and lengths varied by
-        ``+-variation``, payload up to ``variation`` times the last mass) on
-        which the tuned gains are simulated to report how often the
-        requirements still hold (0: skip).
+        Fresh arms of the problem's uncertainty set on which the tuned gains
+        are certified (:class:`~controlarm.tune.Certificate`, the result's
+        ``certificate``; 0: skip).
     variation : float
-        Relative parameter spread of the Monte Carlo check.
+        For a problem without an uncertainty set: the certificate's arms are
+        drawn from ``Uncertainty.uniform(variation)``.
     bound : bool
         Also solve the minimum-time problem of the first scenario.
     executor : concurrent.futures.Executor or distributed.Client, optional
@@ -562,7 +557,7 @@ def tune(
             return robust_tune(tuning, problem, monte_carlo, bound)
     except KeyboardInterrupt:
         tuning.on_interrupt()
-    result = tuning.result(0, variation, bound)
+    result = tuning.result(bound)
     cert = None
     if monte_carlo and not tuning.interrupted and variation > 0:  # on the +-variation box
         with tuning._timed("certificate"):
