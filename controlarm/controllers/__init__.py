@@ -1,6 +1,7 @@
 """Controllers and signal blocks: PD, PID, gravity compensation, computed torque, fuzzy PD,
-saturation and references. Every controller has inputs ``q_ref[i]``, ``q[i]``,
-``qd[i]`` and outputs ``tau[i]``, so :func:`controlarm.closed_loop` takes any."""
+saturation and references (steps, ramps, quintic moves, waypoint trajectories). Every
+controller has inputs ``q_ref[i]``, ``q[i]``, ``qd[i]`` and outputs ``tau[i]``, so
+:func:`controlarm.closed_loop` takes any."""
 
 from ._base import ControllerIOSystem, ControllerSignals, make_controller
 from ._discrete import INTEGRATORS, DiscreteController, discretize
@@ -10,6 +11,7 @@ from ._paper_gains import PAPER_GAINS
 from ._pid import pd, pid
 from ._references import Reference, quintic, ramp, step
 from ._saturation import saturation
+from ._waypoints import waypoints
 
 __all__ = [
     "INTEGRATORS",
@@ -30,4 +32,5 @@ __all__ = [
     "ramp",
     "saturation",
     "step",
+    "waypoints",
 ]

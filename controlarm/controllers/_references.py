@@ -29,7 +29,8 @@ __all__ = ["Reference", "quintic", "ramp", "step"]
 class Reference:
     """A joint-space reference ``q_ref(t)`` with its first two derivatives.
 
-    Build one with :func:`step`, :func:`ramp` or :func:`quintic`.
+    Build one with :func:`step`, :func:`ramp`, :func:`quintic` or
+    :func:`~controlarm.controllers.waypoints`.
 
     Attributes
     ----------
@@ -46,6 +47,10 @@ class Reference:
 
     def expressions(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """``q_ref``, ``qd_ref``, ``qdd_ref`` as CasADi expressions of ``t``."""
+        if self.kind.endswith("_waypoints"):  # made by waypoints(), whose module builds them
+            from ._waypoints import waypoint_expressions
+
+            return waypoint_expressions(self, t)
         v = {k: ca.DM(np.array(x)) for k, x in self.values}
         if self.kind == "step":
             on = ca.if_else(t >= v["step_time"], 1, 0)
