@@ -9,8 +9,10 @@ kinetic and potential energies follow, and automatic differentiation gives
   so that ``dM/dt - 2C`` is skew-symmetric;
 * ``g(q)``, the gradient of the potential energy;
 
-and the equations of motion ``M qdd + C qd + g + B qd = tau`` (``B`` the
-viscous friction). What the simulator compiles stays small as links are
+and the equations of motion ``M qdd + C qd + g + tau_f(qd) = tau``, with
+``tau_f = B qd`` (``B`` the viscous friction) plus, for a model derived with
+``dry=True``, the smooth Coulomb and Stribeck friction of
+:mod:`._friction`. What the simulator compiles stays small as links are
 added: ``C qd`` in the dynamics comes from derivatives of the kinetic energy
 (``O(n^2)`` of them, not the ``n^3`` Christoffel terms) and the accelerations
 from an LDL^T solve of ``M`` (:func:`solve_spd`). The physical parameters
@@ -24,14 +26,16 @@ import functools
 
 import casadi as ca
 
+from ._friction import dry_friction, dry_symbols
 from ._model import ArmModel, finish_model
 
 __all__ = ["lagrange_model", "theta_symbols"]
 
 
-def theta_symbols(n: int) -> dict[str, ca.SX]:
-    """Symbols of the physical parameters, keyed as :meth:`ArmParams.as_vectors`."""
-    return {
+def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
+    """Symbols of the physical parameters, keyed as :meth:`ArmParams.as_vectors`
+    (with ``dry``, the dry-friction parameters :data:`~._friction.DRY_KEYS` last)."""
+    theta = {
         "m": ca.SX.sym("m", n),
         "L": ca.SX.sym("L", n),
         "J": ca.SX.sym("J", n),
@@ -39,6 +43,7 @@ def theta_symbols(n: int) -> dict[str, ca.SX]:
         "payload": ca.SX.sym("payload", 1),
         "g": ca.SX.sym("g", 1),
     }
+    return theta | dry_symbols(n) if dry else theta
 
 
 def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
@@ -57,8 +62,17 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
 
 
 @functools.lru_cache(maxsize=16)
-def lagrange_model(n: int) -> ArmModel:
+def lagrange_model(n: int, dry: bool = False) -> ArmModel:
     """Derive the dynamics of an ``n``-link planar arm from its Lagrangian.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    dry : bool
+        Whether the joints have dry friction: the parameters gain the
+        :data:`~._friction.DRY_KEYS` and the dynamics their smooth friction
+        torque. Without it (the default) the model is the viscous one.
 
     Examples
     --------
@@ -76,7 +90,7 @@ def lagrange_model(n: int) -> ArmModel:
         raise ValueError(f"n must be at least 1, got {n}")
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
-    theta = theta_symbols(n)
+    theta = theta_symbols(n, dry)
     m, L, J = theta["m"], theta["L"], theta["J"]
     x, y, _ = _kinematics(q, L)
     masses = [m[i] for i in range(n)]
@@ -105,6 +119,9 @@ def lagrange_model(n: int) -> ArmModel:
     # instead of O(n^3) (C itself is kept for coriolis_matrix and the audit)
     Cqd = ca.jtimes(ca.gradient(kinetic, qd), q, qd) - ca.gradient(kinetic, q)
     positions = ca.horzcat(x, y).T
+    # dry friction rides in the bias and the inverse dynamics, beside the viscous b qd
+    # that finish_model adds; without it both stay finish_model's defaults
+    tau_dry = dry_friction(qd, theta) if dry else None
     return finish_model(
         n=n,
         kind="lagrange",
@@ -118,4 +135,6 @@ def lagrange_model(n: int) -> ArmModel:
         energy=kinetic + potential,
         positions=positions,
         spd=True,
+        bias=None if tau_dry is None else Cqd + g + tau_dry,
+        inverse=None if tau_dry is None else (lambda qdd: M @ qdd + Cqd + g + tau_dry),
     )

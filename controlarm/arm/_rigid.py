@@ -23,6 +23,7 @@ import numpy as np
 
 from .._typing import ArrayLike, PerLink
 from ..blocks import CasadiIOSystem, SymbolicBlock
+from ._friction import friction_function, has_dry
 from ._model import ArmModel
 
 __all__ = ["RigidArm"]
@@ -125,6 +126,13 @@ class RigidArm(CasadiIOSystem):
     def payload(self) -> float:
         """Point mass at the tip, kg."""
         return float(self._values["payload"][0])
+
+    @property
+    def has_dry_friction(self) -> bool:
+        """Whether some joint has dry friction: the model has the parameters ``coulomb``,
+        ``static``, ``stribeck_velocity``, ``smoothing_velocity`` and one of the first
+        two is above zero (:func:`~controlarm.simulate` then simulates stick-slip)."""
+        return has_dry(self._values)
 
     def shares_model(self, other: RigidArm) -> bool:
         """Whether ``other``'s values can be passed to a loop built on this arm: the same
@@ -395,12 +403,32 @@ class RigidArm(CasadiIOSystem):
         return self._eval(self.model.gravity, q)
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
-        """Joint accelerations ``M^-1 (tau - C qd - g - B qd)`` (a linear solve), (n,)."""
+        """Joint accelerations ``M^-1 (tau - C qd - g - tau_f)`` (a linear solve), (n,);
+        ``tau_f`` the smooth friction torque (:meth:`friction_torque`)."""
         return self._eval(self.model.forward_dynamics, q, qd, tau)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
-        """Joint torques ``M qdd + C qd + g + B qd``, N m, shape (n,)."""
+        """Joint torques ``M qdd + C qd + g + tau_f``, N m, shape (n,); ``tau_f`` the
+        smooth friction torque (:meth:`friction_torque`)."""
         return self._eval(self.model.inverse_dynamics, q, qd, qdd)
+
+    def friction_torque(self, qd: ArrayLike, *, form: str = "smooth") -> np.ndarray:
+        """Joint friction torque ``tau_f(qd)``, N m, shape (n,) (or (N, n)).
+
+        ``b qd`` plus, with dry friction, ``(F_c + (F_s - F_c) exp(-(qd/v_s)^2))``
+        times ``tanh(qd / eps)`` (``form="smooth"``, the model's) or ``sign(qd)``
+        (``form="exact"``: the sliding friction; at rest the exact friction is the
+        torque that holds the joint, which only a simulation knows).
+
+        Examples
+        --------
+        >>> import controlarm
+        >>> p = controlarm.ArmParams(masses=[1], lengths=[0.5], inertias=[0.05], coulomb=0.8)
+        >>> controlarm.planar_arm(p).friction_torque([-1.0], form="exact")
+        array([-0.8])
+        """
+        sizes = tuple((k, v.size) for k, v in self._values.items())
+        return self._eval(friction_function(sizes, self.n_links, form), qd)
 
     def energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Total mechanical energy (kinetic plus potential), J; a scalar array."""

@@ -10,6 +10,7 @@ import numpy as np
 
 from .._validation import did_you_mean
 from ..blocks import SymbolicBlock
+from ._friction import DRY_DOCS, DRY_KEYS
 from ._lagrange import lagrange_model, theta_symbols
 from ._model import ArmModel
 from ._paper import paper_model
@@ -26,6 +27,7 @@ _PARAM_DOCS = {
     "b": "viscous joint friction, N m s/rad",
     "payload": "tip payload mass, kg",
     "g": "gravitational acceleration, m/s^2",
+    **DRY_DOCS,
 }
 
 
@@ -78,7 +80,7 @@ def arm_block(
 def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
     return arm_block(
         model,
-        theta_symbols(model.n),
+        theta_symbols(model.n, params.has_dry_friction),
         params.as_vectors(),
         name=name,
         doc=f"{model.n}-link planar arm ({model.kind} model)",
@@ -132,6 +134,7 @@ class PlanarArm(RigidArm):
         def per_link(key: str) -> tuple[float, ...]:
             return tuple(float(v) for v in values[key])
 
+        dry = {key: per_link(key) for key in DRY_KEYS if key in values}
         self.arm_params = ArmParams(
             masses=per_link("m"),
             lengths=per_link("L"),
@@ -139,6 +142,7 @@ class PlanarArm(RigidArm):
             friction=per_link("b"),
             payload=float(values["payload"][0]),
             gravity=float(values["g"][0]),
+            **dry,
         )
 
     def default_step(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -160,9 +164,14 @@ def planar_arm(
 ) -> PlanarArm:
     """Create a serial planar arm as a python-control ``NonlinearIOSystem``.
 
-    The equations of motion ``M(q) qdd + C(q, qd) qd + g(q) + B qd = tau`` are
-    derived from the Lagrangian with CasADi (see :mod:`controlarm.arm`); the
-    system's update function evaluates the compiled forward dynamics.
+    The equations of motion ``M(q) qdd + C(q, qd) qd + g(q) + tau_f(qd) = tau``
+    are derived from the Lagrangian with CasADi (see :mod:`controlarm.arm`);
+    the system's update function evaluates the compiled forward dynamics.
+    ``tau_f`` is the joint friction: ``B qd`` (viscous), plus, when
+    ``params`` has dry friction (:attr:`ArmParams.has_dry_friction`), the
+    smooth Coulomb and Stribeck friction (``tanh(qd / eps)`` for
+    ``sign(qd)``); :func:`~controlarm.simulate` simulates such an arm by exact
+    stick-slip unless told ``friction="smooth"``.
 
     Parameters
     ----------
@@ -171,12 +180,15 @@ def planar_arm(
     name : str
         System name; its parameters are keyed ``"<name>.m"``, ``"<name>.L"``,
         ``"<name>.J"``, ``"<name>.b"``, ``"<name>.payload"``, ``"<name>.g"``
+        (and, with dry friction, ``"<name>.coulomb"``, ``"<name>.static"``,
+        ``"<name>.stribeck_velocity"``, ``"<name>.smoothing_velocity"``)
         and can be changed per simulation.
     model : {"lagrange", "paper"}
         ``"lagrange"`` (default) derives the model. ``"paper"`` gives the
         paper's equations (3)-(17) exactly as printed, a model that is not
         physically valid (its inertia matrix is indefinite at ``q = 0``), kept
-        only for audit and comparison; it requires 3 links and no payload.
+        only for audit and comparison; it requires 3 links, no payload and no
+        dry friction.
 
     Returns
     -------
@@ -202,7 +214,7 @@ def planar_arm(
     if not isinstance(name, str) or not name:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if model == "lagrange":
-        arm_model = lagrange_model(params.n_links)
+        arm_model = lagrange_model(params.n_links, params.has_dry_friction)
     elif model == "paper":
         if params.n_links != 3:
             raise ValueError(
@@ -210,6 +222,11 @@ def planar_arm(
             )
         if params.payload != 0:
             raise ValueError(f"model='paper' has no payload term; got payload={params.payload}")
+        if params.has_dry_friction:
+            raise ValueError(
+                f"model='paper' has no dry friction term; got coulomb={params.coulomb}, "
+                f"static={params.static}"
+            )
         arm_model = paper_model()
     else:
         raise ValueError(

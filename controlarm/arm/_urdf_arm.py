@@ -6,7 +6,9 @@ parameters as symbols: the block's parameters ``m`` (mass of each moving
 body, fixed children merged), ``c`` (its centre of mass, 3 per body, in the
 body frame), ``I`` (its inertia about the centre of mass, 6 per body:
 ``ixx, ixy, ixz, iyy, iyz, izz``), ``b`` (viscous joint damping), ``payload``
-(a point mass at the tip) and ``g`` (the gravity vector in the base frame).
+(a point mass at the tip) and ``g`` (the gravity vector in the base frame);
+for an arm with dry friction then ``coulomb``, ``static``,
+``stribeck_velocity`` and ``smoothing_velocity`` (:mod:`._friction`).
 """
 
 from __future__ import annotations
@@ -22,17 +24,27 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._typing import ArrayLike
-from .._validation import did_you_mean
+from .._typing import ArrayLike, PerLink
+from .._validation import as_per_link, did_you_mean
 from ..blocks import SymbolicBlock
 from ._chain import SerialChain
+from ._friction import (
+    DEFAULT_SMOOTHING_VELOCITY,
+    DEFAULT_STRIBECK_VELOCITY,
+    DRY_BOUNDS,
+    DRY_DOCS,
+    DRY_KEYS,
+    check_dry,
+    dry_friction,
+    dry_symbols,
+)
 from ._model import ArmModel, finish_model
 from ._rigid import RigidArm
 from ._spatial import Body, Inertia, add_inertia, crba, forward_kinematics, point_mass, rnea
 from ._system import arm_block
 from ._urdf import UrdfError, read_urdf
 
-__all__ = ["UrdfArm", "UrdfError", "sample_urdf", "urdf_arm", "urdf_model"]
+__all__ = ["UrdfArm", "UrdfError", "friction_values", "sample_urdf", "urdf_arm", "urdf_model"]
 
 SAMPLES = ("planar3", "arm6", "arm7")
 
@@ -64,13 +76,14 @@ _PARAM_DOCS = {
     "b": "viscous joint damping, N m s/rad (N s/m for prismatic joints)",
     "payload": "point mass at the tip, kg",
     "g": "gravity vector in the base frame, m/s^2",
+    **DRY_DOCS,
 }
 _SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
-def theta_symbols(n: int) -> dict[str, ca.SX]:
+def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
     """Symbols of a URDF arm's physical parameters (see the module docstring)."""
-    return {
+    theta = {
         "m": ca.SX.sym("m", n),
         "c": ca.SX.sym("c", 3 * n),
         "I": ca.SX.sym("I", 6 * n),
@@ -78,18 +91,27 @@ def theta_symbols(n: int) -> dict[str, ca.SX]:
         "payload": ca.SX.sym("payload", 1),
         "g": ca.SX.sym("g", 3),
     }
+    return theta | dry_symbols(n) if dry else theta
 
 
-def theta_values(chain: SerialChain, gravity: ArrayLike, payload: float) -> dict[str, np.ndarray]:
-    """The chain's numbers keyed as :func:`theta_symbols`."""
-    return {
+def theta_values(
+    chain: SerialChain,
+    gravity: ArrayLike,
+    payload: float,
+    friction: dict[str, np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
+    """The chain's numbers keyed as :func:`theta_symbols`; ``friction``: ``b`` (default
+    the chain's damping) and, for dry friction, the :data:`~._friction.DRY_KEYS`."""
+    friction = dict(friction or {})
+    values = {
         "m": np.array([b.mass for b in chain.bodies]),
         "c": np.concatenate([b.com for b in chain.bodies]),
         "I": np.concatenate([[b.inertia[i, j] for i, j in _SYM] for b in chain.bodies]),
-        "b": np.array(chain.damping, dtype=float),
+        "b": np.array(friction.pop("b", chain.damping), dtype=float),
         "payload": np.array([float(payload)]),
         "g": np.array(gravity, dtype=float),
     }
+    return values | {k: np.array(friction[k], dtype=float) for k in DRY_KEYS if k in friction}
 
 
 def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list[Inertia]:
@@ -122,17 +144,19 @@ def _christoffel(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
-def urdf_model(chain: SerialChain) -> tuple[ArmModel, ca.Function]:
+def urdf_model(chain: SerialChain, dry: bool = False) -> tuple[ArmModel, ca.Function]:
     """The symbolic model of a chain, and its tip pose ``(q, theta) -> T`` (4 x 4).
 
     Returns an :class:`ArmModel` of kind ``"urdf"`` whose ``joint_positions``
     are the origins of the moving joints and the tip, in the base frame
     (3 x (n + 1)), and whose ``tip_jacobian`` is the geometric Jacobian of the
-    tip in the base frame, linear velocity rows first (6 x n).
+    tip in the base frame, linear velocity rows first (6 x n). With ``dry``
+    the joints have the smooth dry friction of :mod:`._friction` (and its
+    parameters); without it the model is the viscous one.
     """
     n = chain.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    theta = theta_symbols(n)
+    theta = theta_symbols(n, dry)
     th = ca.vertcat(*theta.values())
     inertias = _inertias(chain, theta)
     joints = chain.joints
@@ -159,6 +183,8 @@ def urdf_model(chain: SerialChain) -> tuple[ArmModel, ca.Function]:
         ang.append(R @ ca.DM(joint.axis) if joint.kind == "revolute" else ca.SX.zeros(3))
     jac = ca.vertcat(ca.jacobian(tip_p, q), ca.horzcat(*ang))
     C = _christoffel(M, q, qd)
+    # dry friction rides in the bias and the inverse dynamics, beside finish_model's b qd
+    tau_dry = dry_friction(qd, theta) if dry else ca.SX.zeros(n)
     model = finish_model(
         n=n,
         kind="urdf",
@@ -172,8 +198,12 @@ def urdf_model(chain: SerialChain) -> tuple[ArmModel, ca.Function]:
         energy=energy,
         positions=positions,
         spd=True,
-        bias=h,  # C qd + g in one RNEA pass
-        inverse=lambda qdd: rnea(joints, inertias, q, qd, qdd, theta["g"]),
+        bias=h + tau_dry if dry else h,  # C qd + g in one RNEA pass
+        inverse=lambda qdd: (
+            rnea(joints, inertias, q, qd, qdd, theta["g"]) + tau_dry
+            if dry
+            else rnea(joints, inertias, q, qd, qdd, theta["g"])
+        ),
         jacobian=jac,
     )
     fn = ca.Function
@@ -186,12 +216,12 @@ def _arm_block(
 ) -> SymbolicBlock:
     return arm_block(
         model,
-        theta_symbols(model.n),
+        theta_symbols(model.n, "coulomb" in defaults),
         defaults,
         name=name,
         doc=doc,
         docs=_PARAM_DOCS,
-        bounds={"m": (0.0, True), "b": (0.0, False), "payload": (0.0, False)},
+        bounds={"m": (0.0, True), "b": (0.0, False), "payload": (0.0, False), **DRY_BOUNDS},
     )
 
 
@@ -213,6 +243,11 @@ class UrdfArm(RigidArm):
         Point mass at the tip, kg (the default of ``"<name>.payload"``).
     name : str
         System name.
+    friction : dict of str to array_like, optional
+        The joints' friction where not the chain's (:func:`friction_values`
+        makes it): ``b`` (default the chain's damping) and, for dry friction,
+        ``coulomb``, ``static``, ``stribeck_velocity`` and
+        ``smoothing_velocity`` (default none: the viscous model).
 
     Attributes
     ----------
@@ -232,8 +267,9 @@ class UrdfArm(RigidArm):
     velocity_limit, effort_limit : ndarray (n,)
         From ``<limit>`` (``inf`` where absent).
     damping, friction : ndarray (n,)
-        From ``<dynamics>``; the damping is the block's ``b``, the Coulomb
-        friction is kept for reference and not modelled (a non-smooth term).
+        From ``<dynamics>``, as read: the damping is the block's ``b`` (unless
+        overridden), the friction its ``coulomb`` when :func:`urdf_arm` is
+        told ``coulomb="urdf"``.
     """
 
     kind = "chain"
@@ -254,9 +290,18 @@ class UrdfArm(RigidArm):
     )
     _factor_keys = MappingProxyType({"mass": "m", "inertia": "I", "com": "c", "damping": "b"})
 
-    def __init__(self, chain: SerialChain, gravity: ArrayLike, payload: float, name: str):
+    def __init__(
+        self,
+        chain: SerialChain,
+        gravity: ArrayLike,
+        payload: float,
+        name: str,
+        *,
+        friction: dict[str, np.ndarray] | None = None,
+    ):
         self.chain = chain
-        model, self._tip_pose = urdf_model(chain)
+        values = theta_values(chain, gravity, payload, friction)
+        model, self._tip_pose = urdf_model(chain, "coulomb" in values)
         self.joint_names = chain.joint_names
         self.link_names = chain.link_names
         self.base_link = chain.base_link
@@ -264,7 +309,6 @@ class UrdfArm(RigidArm):
         self.lower, self.upper = chain.lower.copy(), chain.upper.copy()
         self.velocity_limit, self.effort_limit = chain.velocity.copy(), chain.effort.copy()
         self.damping, self.friction = chain.damping.copy(), chain.friction.copy()
-        values = theta_values(chain, gravity, payload)
         doc = (
             f"{chain.n}-joint arm {chain.name!r} from URDF ({chain.base_link} to {chain.tip_link})"
         )
@@ -286,6 +330,11 @@ def urdf_arm(
     tip_link: str | None = None,
     gravity: Sequence[float] = (0.0, 0.0, -9.81),
     payload: float = 0.0,
+    b: PerLink | None = None,
+    coulomb: PerLink | str | None = None,
+    static: PerLink | None = None,
+    stribeck_velocity: PerLink = DEFAULT_STRIBECK_VELOCITY,
+    smoothing_velocity: PerLink = DEFAULT_SMOOTHING_VELOCITY,
 ) -> UrdfArm:
     """Create a fixed-base serial arm from a URDF as a ``NonlinearIOSystem``.
 
@@ -314,6 +363,19 @@ def urdf_arm(
         Gravity vector in the base frame, m/s^2.
     payload : float
         Point mass at the tip link's origin, kg (>= 0).
+    b : float or sequence of float, optional
+        Viscous friction per joint, N m s/rad (N s/m prismatic), >= 0;
+        default the URDF's ``<dynamics damping=...>``.
+    coulomb : "urdf", float or sequence of float, optional
+        Coulomb friction per joint, N m (N), >= 0. ``"urdf"``: the URDF's
+        ``<dynamics friction=...>`` (as :attr:`UrdfArm.friction`). Default
+        None: none, so that an arm read from a URDF with ``friction``
+        attributes behaves as before dry friction was modelled.
+    static : float or sequence of float, optional
+        Breakaway friction per joint, >= ``coulomb``; default ``coulomb``.
+    stribeck_velocity, smoothing_velocity : float or sequence of float
+        Stribeck velocity and the smooth form's width per joint, rad/s (m/s),
+        > 0 (see :class:`~controlarm.ArmParams`).
 
     Returns
     -------
@@ -326,6 +388,10 @@ def urdf_arm(
     UrdfError
         (a ``ValueError``) for a URDF that is not XML or not a modellable
         serial chain, naming the element; see :func:`read_urdf`.
+    ValueError
+        For a negative ``b`` or ``coulomb``, ``static`` below ``coulomb``, a
+        velocity that is not positive or a wrong number of entries; the
+        message names the argument, the joint and the value.
 
     Examples
     --------
@@ -339,7 +405,49 @@ def urdf_arm(
     payload = checked_options(name, payload)
     gvec = checked_gravity(gravity)
     chain = read_urdf(path_or_xml, base_link=base_link, tip_link=tip_link)
-    return UrdfArm(chain, gvec, payload, name)
+    friction = friction_values(
+        chain,
+        b=b,
+        coulomb=coulomb,
+        static=static,
+        stribeck_velocity=stribeck_velocity,
+        smoothing_velocity=smoothing_velocity,
+    )
+    return UrdfArm(chain, gvec, payload, name, friction=friction)
+
+
+def friction_values(
+    chain: SerialChain,
+    *,
+    b: PerLink | None = None,
+    coulomb: PerLink | str | None = None,
+    static: PerLink | None = None,
+    stribeck_velocity: PerLink = DEFAULT_STRIBECK_VELOCITY,
+    smoothing_velocity: PerLink = DEFAULT_SMOOTHING_VELOCITY,
+) -> dict[str, np.ndarray]:
+    """A reader's friction overrides as :class:`UrdfArm`'s ``friction`` (see :func:`urdf_arm`).
+
+    ``b`` and, when some joint has dry friction, the :data:`~._friction.DRY_KEYS`;
+    an arm without dry friction gets none of them (its model stays the viscous one).
+    """
+    n = chain.n
+
+    def per_joint(label: str, value: Any, minimum: float = 0.0, strict: bool = False):
+        return as_per_link(label, value, n, minimum=minimum, strict=strict)
+
+    out = {"b": per_joint("b", chain.damping if b is None else b)}
+    if isinstance(coulomb, str):
+        if coulomb != "urdf":
+            raise ValueError(f"coulomb must be 'urdf' or numbers (one per joint), got {coulomb!r}")
+        coulomb = chain.friction
+    fc = per_joint("coulomb", 0.0 if coulomb is None else coulomb)
+    fs = fc if static is None else per_joint("static", static)
+    vs = per_joint("stribeck_velocity", stribeck_velocity, strict=True)
+    eps = per_joint("smoothing_velocity", smoothing_velocity, strict=True)
+    check_dry(fc, fs, vs, eps)
+    if np.any(fc > 0) or np.any(fs > 0):
+        out |= dict(zip(DRY_KEYS, (fc, fs, vs, eps), strict=True))
+    return out
 
 
 def checked_options(name: Any, payload: Any) -> float:
