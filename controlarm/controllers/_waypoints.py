@@ -120,7 +120,7 @@ def waypoints(
     """
     q = _as_waypoints(q_list)
     k, n = q.shape
-    if profile not in KINDS:
+    if not isinstance(profile, str) or profile not in KINDS:
         raise ValueError(
             f"profile must be 'quintic' or 'trapezoidal', got {profile!r}"
             f"{did_you_mean(str(profile), KINDS)}"

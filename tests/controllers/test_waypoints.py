@@ -263,9 +263,15 @@ def test_trapezoidal_is_c1_and_its_acceleration_jumps():
     assert jq < 1e-8
     assert jv < 1e-8
     assert ja > 1.0  # the check sees a jump: the acceleration's, as a trapezoid has
-    # ... and at the start of segment 0 the slowest joint jumps by its a_max exactly
-    _, _, a0 = _jump(ref, tk[:1])
-    assert a0 <= A_MAX.max()
+    # at each waypoint, the acceleration goes from the previous segment's -acc to this one's
+    # +acc, acc = d / (t_a (T - t_a)) per joint
+    _, _, T, d, _ = _segments(ref)
+    acc = d / (ta * (T[:, None] - ta))
+    before, after = ref.evaluate(tk - 1e-9)[2], ref.evaluate(tk + 1e-9)[2]
+    assert_allclose(after[:, :4].T, acc, rtol=1e-12)
+    assert_allclose(before[:, 1:].T, -acc, rtol=1e-12)
+    assert np.all(before[:, 0] == 0)
+    assert np.all(after[:, -1] == 0)
 
 
 # -- given times against the limits -------------------------------------------------------------
@@ -278,11 +284,16 @@ def test_given_times_meeting_the_limits_are_accepted_and_kept():
         tk = _segments(planned)[0]
         again = waypoints(q, times=tk, v_max=V_MAX, a_max=A_MAX, profile=profile)
         assert again == planned
+        with pytest.raises(ValueError, match="needs at least"):  # a millionth too short
+            waypoints(q, times=tk * (1 - 1e-6), v_max=V_MAX, a_max=A_MAX, profile=profile)
         slower = waypoints(q, times=2 * tk, v_max=V_MAX, a_max=A_MAX, profile=profile)
         assert_allclose(_segments(slower)[0], 2 * tk)
         _, vel, acc = slower.evaluate(np.linspace(0, 2 * tk[-1], 5001))
-        assert np.abs(vel).max(axis=1).max() <= V_MAX.max()
-        assert np.all(np.abs(acc) <= A_MAX[:, None] * (1 + 1e-12))
+        # twice the time: a quintic's peaks scale by 1/2 and 1/4; a trapezoid reshapes to
+        # its lowest acceleration, within v_max
+        v_scale, a_scale = (2, 4) if profile == "quintic" else (1, 1)
+        assert np.all(np.abs(vel) <= V_MAX[:, None] / v_scale * (1 + 1e-12))
+        assert np.all(np.abs(acc) <= A_MAX[:, None] / a_scale * (1 + 1e-12))
 
 
 @pytest.mark.parametrize(
@@ -349,6 +360,7 @@ def test_expression_size_is_linear_in_the_number_of_waypoints():
         (([[0.0], [1.0]],), {"v_max": [1.0, 2.0]}, r"v_max must have 1 entries .* got 2"),
         (([[0.0], [1.0]],), {"v_max": float("nan")}, r"v_max\[0\] .* finite, got nan"),
         (([[0.0], [1.0]],), {"times": [0, 1], "profile": "trapezoid"}, r"'trapezoidal'\?"),
+        (([[0.0], [1.0]],), {"times": [0, 1], "profile": ["quintic"]}, r"got \['quintic'\]"),
         (([[0.0], [1.0]],), {}, r"give times, or v_max and/or a_max"),
         (([[0.0], [1.0]],), {"v_max": 1.0, "profile": "trapezoidal"}, r"needs a_max"),
         (([[0.0], [0.0], [1.0]],), {"v_max": 1.0}, r"segment 0: q_list\[0\] and q_list\[1\]"),
