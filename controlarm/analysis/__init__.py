@@ -9,9 +9,44 @@ not depend on the simulator it feeds.
   energy conserved without input and friction)?
 * :func:`open_loop_response` and :func:`plot_open_loop`: an arm (planar or URDF) released at
   rest with zero torque (the paper's Figure 3).
+* :func:`linearize` and :func:`operating_point`: exact linearisation of any
+  controlarm system from its CasADi expressions; the rest state and gravity
+  torque of an arm at a pose.
+* :func:`loop_margins` (:class:`LoopMargins`), :func:`pose_grid`,
+  :func:`margins_table`, :func:`plot_margins`: gain, phase and disk margins of
+  each joint loop across the workspace; :func:`classical_margins`,
+  :func:`disk_margin` and :func:`multiloop_disk_margin` for any loop.
 """
 
 from ._audit import AuditResult, audit_model
+from ._linearize import OperatingPoint, linearize, operating_point, pose_grid
+from ._margins import (
+    ClassicalMargins,
+    LoopMargins,
+    classical_margins,
+    disk_margin,
+    loop_margins,
+    margins_table,
+    multiloop_disk_margin,
+    plot_margins,
+)
 from ._openloop import open_loop_response, plot_open_loop
 
-__all__ = ["AuditResult", "audit_model", "open_loop_response", "plot_open_loop"]
+__all__ = [
+    "AuditResult",
+    "ClassicalMargins",
+    "LoopMargins",
+    "OperatingPoint",
+    "audit_model",
+    "classical_margins",
+    "disk_margin",
+    "linearize",
+    "loop_margins",
+    "margins_table",
+    "multiloop_disk_margin",
+    "open_loop_response",
+    "operating_point",
+    "plot_margins",
+    "plot_open_loop",
+    "pose_grid",
+]
