@@ -24,6 +24,13 @@ from ._mjcf import MjcfError, mjcf_arm
 from ._model import ArmModel
 from ._paper import paper_model
 from ._params import ArmParams
+from ._regressor import (
+    BaseParameters,
+    base_parameters,
+    parameter_names,
+    parameter_vector,
+    regressor,
+)
 from ._rigid import RigidArm
 from ._system import PlanarArm, arm_labels, as_arm, planar_arm
 from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
@@ -31,6 +38,7 @@ from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
 __all__ = [
     "ArmModel",
     "ArmParams",
+    "BaseParameters",
     "LinkInertia",
     "MjcfError",
     "PlanarArm",
@@ -40,10 +48,14 @@ __all__ = [
     "UrdfError",
     "arm_labels",
     "as_arm",
+    "base_parameters",
     "lagrange_model",
     "mjcf_arm",
     "paper_model",
+    "parameter_names",
+    "parameter_vector",
     "planar_arm",
+    "regressor",
     "sample_urdf",
     "urdf_arm",
 ]
