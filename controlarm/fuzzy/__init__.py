@@ -10,6 +10,10 @@ and of the inference serves three evaluations:
 * :func:`evalfis_casadi` / :func:`casadi_function`: CasADi expressions, for
   the compiled closed loop and for tuning.
 
+Its numbers are a flat, named, constrained vector (:func:`fis_parameters`,
+:func:`with_parameters`), the FIS a CasADi function of them
+(:func:`fis_function`), and :func:`fit` fits them to samples.
+
 Examples
 --------
 >>> from controlarm.fuzzy import evalfis, paper_fis
@@ -18,6 +22,7 @@ Examples
 """
 
 from ._fisfile import FISFormatError, format_fis, parse_fis, read_fis, write_fis
+from ._fit import FitResult, fis_function, fit, with_parameters
 from ._inference import (
     DEFAULT_NUM_POINTS,
     NoRuleFiredWarning,
@@ -45,6 +50,7 @@ from ._membership import (
 )
 from ._model import FIS, MembershipFunction, Rule, Variable
 from ._paper import paper_fis
+from ._parameters import FISParameters, fis_parameters
 from ._plot import plot_surface
 
 __all__ = [
@@ -53,6 +59,8 @@ __all__ = [
     "INPUT_MF_TYPES",
     "SUGENO_MF_TYPES",
     "FISFormatError",
+    "FISParameters",
+    "FitResult",
     "MembershipFunction",
     "NoRuleFiredWarning",
     "Rule",
@@ -64,6 +72,9 @@ __all__ = [
     "evalfis_casadi",
     "evalfis_scalar",
     "evalmf",
+    "fis_function",
+    "fis_parameters",
+    "fit",
     "format_fis",
     "gauss2mf",
     "gaussmf",
@@ -78,6 +89,7 @@ __all__ = [
     "smf",
     "trapmf",
     "trimf",
+    "with_parameters",
     "write_fis",
     "zmf",
 ]
