@@ -147,7 +147,7 @@ def _structure(arm: RigidArm) -> tuple[_Compiled, np.ndarray]:
     extra = sorted(k for k, v in values.items() if k not in _MODELLED[arm.kind] and np.any(v))
     if extra:
         raise NotImplementedError(
-            f"the regressor models {', '.join(sorted(_MODELLED[arm.kind]))}; arm "
+            f"the regressor models only {', '.join(sorted(_MODELLED[arm.kind]))} (yet); arm "
             f"{arm.name!r} also has {', '.join(f'{k}={values[k].tolist()}' for k in extra)}"
         )
     return fn, geometry
@@ -263,24 +263,23 @@ class _Compiled:
         """``Y`` at ``N`` samples, ``(N, n, p)``, from arguments of shape ``(N, k_i)``."""
         N = args[0].shape[0]
         n, p = self.fn.size1_out(0), self.fn.size2_out(0)
-        out = np.empty((N, p, n))  # column-major n x p per sample
         size = min(_CHUNK, 1 << max(N - 1, 0).bit_length())
         fn = self._maps.get(size)
         if fn is None:
             fn = self._maps[size] = self.fn if size == 1 else self.fn.map(size)
+        total = -(-N // size) * size  # the last chunk filled up with the last sample
+        rows = [np.concatenate([a, np.repeat(a[-1:], total - N, 0)]) for a in args]
+        out = np.empty((total, p, n))  # column-major n x p per sample
         buffer, evaluate = fn.buffer()
-        for start in range(0, N, size):
-            stop = min(start + size, N)
-            pad = ((0, size - (stop - start)), (0, 0))  # the last row repeated
-            chunk = [np.ascontiguousarray(np.pad(a[start:stop], pad, "edge"), float) for a in args]
-            res = out[start:stop] if stop - start == size else np.empty((size, p, n))
+        for start in range(0, total, size):
+            chunk = [np.ascontiguousarray(a[start : start + size], float) for a in rows]
+            res = out[start : start + size]
             # chunk and res live until evaluate() returns; CasADi's wrapper gives the size
             for i, a in enumerate(chunk):
                 buffer.set_arg(i, a.reshape(-1).data)  # type: ignore[call-arg]
             buffer.set_res(0, res.reshape(-1).data)  # type: ignore[call-arg]
             evaluate()
-            out[start:stop] = res[: stop - start]
-        return out.transpose(0, 2, 1)
+        return out[:N].transpose(0, 2, 1)
 
 
 def _evaluate(

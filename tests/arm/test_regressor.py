@@ -393,3 +393,16 @@ def test_terms_the_regressor_does_not_model_are_refused(paper, monkeypatch):
         regressor(arm, np.zeros(3), np.zeros(3), np.zeros(3))
     values["coulomb"] = np.zeros(3)  # zero: nothing to model
     assert regressor(arm, np.zeros(3), np.zeros(3), np.zeros(3)).shape == (3, 33)
+
+
+def test_the_urdf_of_the_paper_arm_has_its_base_parameters(paper):
+    """planar3.urdf is the paper's arm turning about -y (its z is the plane's y): its
+    base parameters are the paper arm's, Iyy for Izz (a check of both frame conventions)."""
+    pytest.importorskip("yourdfpy", reason="urdf_arm needs the urdf extra (yourdfpy)")
+    urdf = urdf_arm(sample_urdf("planar3"))
+    a, b = base_parameters(paper), base_parameters(urdf)
+    va = dict(zip(a.names, a.base_values(parameter_vector(paper)), strict=True))
+    vb = dict(zip(b.names, b.base_values(parameter_vector(urdf)), strict=True))
+    renamed = {k.replace("Iyy", "Izz").replace("mz", "my"): v for k, v in vb.items()}
+    assert renamed.keys() == va.keys()
+    assert_allclose([renamed[k] for k in va], list(va.values()), rtol=1e-12, atol=1e-12)
