@@ -284,11 +284,11 @@ def _coverage(
         if mf.type not in support:
             continue  # positive on that whole side
         n = bld.pos[(0, j, k, support[mf.type])]
-        if sign * (_peak(mf) - end) <= 0:  # fully on at the end (or beyond)
-            bld.row({m: sign * c for m, c in peak.items()}, sign * end, name)
-        elif sign * (bld.value[n] - end) < 0:  # its support reaches past the end
+        if sign * (bld.value[n] - end) < 0:  # its support reaches past the end
             gap = bld.gap(0, j, sign * (end - bld.value[n]))
             bld.row({n: sign}, sign * end - gap, name)
+        elif sign * (_peak(mf) - end) <= 0:  # a shoulder: fully on at the end (or beyond)
+            bld.row({m: sign * c for m, c in peak.items()}, sign * end, name)
         else:
             raise ValueError(
                 f"input {var.name!r} is not covered at {end!r}: its outermost MF "
@@ -499,9 +499,9 @@ def fis_parameters(
           Gaussian or a bell, ``c`` of a sigmoid, the end of the ``smf``/``zmf``
           ramp);
         * coverage of every input range: the outermost MFs reach its ends
-          (their peak at or beyond the end, or else their support past it), and
-          neighbouring finite supports overlap, so every point of the range has
-          a membership > 0.
+          (their support past the end, or else, for a shoulder, their peak at or
+          beyond it), and neighbouring finite supports overlap, so every point
+          of the range has a membership > 0.
 
         Bounds: widths keep their sign, away from 0, at most a range width (or
         twice their own); a bell's exponent stays positive (fixed if not);
