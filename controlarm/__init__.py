@@ -34,6 +34,7 @@ from .controllers import (
     ramp,
     saturation,
     step,
+    waypoints,
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
 from .simulation import BatchResponse, SampledLoop, SimulationError, simulate, simulate_batch
@@ -97,4 +98,5 @@ __all__ = [
     "step_metrics",
     "tune",
     "urdf_arm",
+    "waypoints",
 ]
