@@ -185,19 +185,25 @@ def test_out_of_plane_columns_are_zero(odd_planar):
 PIN_ORDER = [0, 1, 2, 3, 4, 5, 7, 6, 8, 9]
 
 
-def test_against_pinocchio(arm6):
+@pytest.mark.parametrize(("which", "urdf"), [("arm6", "arm6"), ("arm7", "arm7")])
+def test_against_pinocchio(which, urdf, request):
+    """Column by column after the order is aligned, and torques with the URDF's damping."""
     pin = pytest.importorskip("pinocchio", reason="Pinocchio (pin) is the test reference")
-    model = pin.buildModelFromUrdf(str(sample_urdf("arm6")))
+    arm = request.getfixturevalue(which)
+    full = pin.buildModelFromUrdf(str(sample_urdf(urdf)))
+    # arm7 ends at the hand: its fingers are locked (at 0) and merged, in both
+    lock = [full.getJointId(j) for j in list(full.names)[1:] if j not in arm.joint_names]
+    model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     data = model.createData()
-    assert list(model.names)[1:] == list(arm6.joint_names)
-    n = arm6.n_links
+    assert list(model.names)[1:] == list(arm.joint_names)
+    n = arm.n_links
     cols = np.concatenate([10 * i + np.array(PIN_ORDER) for i in range(n)])
-    # the same parameters: Pinocchio's inertias are the URDF's (no payload: ours is 0.3 kg)
+    # the same parameters: Pinocchio's inertias are the URDF's (without our payload)
+    plain = arm.scaled(payload=-arm.payload)
     pin_pi = np.concatenate([model.inertias[i].toDynamicParameters() for i in range(1, n + 1)])
-    plain = urdf_arm(sample_urdf("arm6"))
     assert_allclose(parameter_vector(plain)[: 10 * n], pin_pi[cols], rtol=0, atol=1e-12)
     Q, Qd, Qdd = states(n, count=20)
-    Y = regressor(arm6, Q, Qd, Qdd)
+    Y = regressor(arm, Q, Qd, Qdd)
     for k in range(len(Q)):
         qp = np.concatenate(
             [
@@ -210,7 +216,7 @@ def test_against_pinocchio(arm6):
         assert_allclose(Y[k][:, : 10 * n], Yp[:, cols], rtol=0, atol=1e-12 * scale)
         assert_allclose(Y[k][:, 10 * n :], np.diag(Qd[k]), rtol=0, atol=0)
         tau = pin.rnea(model, data, qp, Qd[k], Qdd[k]) + plain.damping * Qd[k]
-        assert_torques(regressor(plain, Q[k], Qd[k], Qdd[k]) @ parameter_vector(plain), tau)
+        assert_torques(Y[k] @ parameter_vector(plain), tau)
 
 
 # -- base parameters -------------------------------------------------------------------
