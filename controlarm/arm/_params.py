@@ -56,7 +56,8 @@ def _per_link(name: str, value: Any, *, positive: bool) -> tuple[float, ...]:
 
 def _per_joint(name: str, value: Any, n: int, *, positive: bool = False) -> tuple[float, ...]:
     """A per-link field given per link or as one scalar for every link, checked."""
-    values = _per_link(name, (value,) * n if np.ndim(value) == 0 else value, positive=positive)
+    scalar = np.ndim(value) == 0 and not isinstance(value, str | bytes)  # "1" is no number
+    values = _per_link(name, (value,) * n if scalar else value, positive=positive)
     if len(values) != n:
         raise ValueError(
             f"{name} must have {n} entries (one per link, as lengths), got {len(values)}"

@@ -13,6 +13,7 @@ from ._hybrid import SampledLoop, simulate_sampled
 from ._inputs import as_grid, as_inputs, as_state, input_segments
 from ._methods import CVODES, RK4, method_options
 from ._runner import RUNNERS, Stack, run_stack
+from ._stickslip import FRICTION_FORMS, dry_layout, sampled_dry, simulate_stickslip
 
 __all__ = ["simulate"]
 
@@ -30,6 +31,7 @@ def simulate(
     substeps: int | None = None,
     max_steps: int | None = None,
     codegen: bool | None = None,
+    friction: str = "exact",
 ) -> ct.TimeResponseData:
     """Simulate a controlarm system over a time grid, in one CasADi call.
 
@@ -68,6 +70,18 @@ def simulate(
         (compiled once, cached on disk by content), False never, True
         requires it. Without a compiler the CasADi virtual machine runs the
         same functions, after a one-line notice.
+    friction : {"exact", "smooth"}
+        How an arm with dry friction (:attr:`~controlarm.RigidArm.has_dry_friction`,
+        with ``params`` applied) is simulated. ``"exact"`` (default): stick-slip,
+        an event-located switched simulation (scipy's LSODA from Python,
+        with ``rtol``, ``atol``; no generated code: see
+        :mod:`controlarm.simulation._stickslip` for how and what it costs);
+        ``"smooth"``: the arm's block as it is, with ``sign(qd)`` regularised
+        as ``tanh(qd / eps)`` (``eps`` the arm's ``smoothing_velocity``), in
+        one compiled call like every other system. Systems without dry
+        friction are simulated the same way with either. Exact stick-slip
+        takes continuous-time systems (an arm, a loop of continuous
+        controllers) and ``method="cvodes"``.
 
     Returns
     -------
@@ -83,6 +97,9 @@ def simulate(
     KeyboardInterrupt
         On Ctrl-C, within a right-hand-side evaluation of CVODES (never
         reported as a failure of the system).
+    NotImplementedError
+        For exact friction in a sampled loop (a discrete controller): pass
+        ``friction="smooth"``.
 
     Examples
     --------
@@ -92,7 +109,15 @@ def simulate(
     >>> resp.outputs.shape, resp.output_labels[:3]
     ((6, 101), ['q[0]', 'q[1]', 'q[2]'])
     """
+    if friction not in FRICTION_FORMS:
+        raise ValueError(f"friction must be one of {FRICTION_FORMS}, got {friction!r}")
     if isinstance(sys, SampledLoop):  # a continuous arm and a sampled controller
+        if friction == "exact" and sampled_dry(sys, params):
+            raise NotImplementedError(
+                f"exact stick-slip friction is not implemented for the sampled loop "
+                f"{sys.name!r} (its arm {sys.arm.name!r} has dry friction); pass "
+                "friction='smooth' to simulate its smooth form"
+            )
         return simulate_sampled(
             sys, timepts, inputs, initial_state, params, method=method, rtol=rtol, atol=atol,
             substeps=substeps, max_steps=max_steps, codegen=codegen,
@@ -104,6 +129,17 @@ def simulate(
     X0 = as_state(initial_state, block)
     p = block.param_vector(params)
     options = method_options(method, rtol=rtol, atol=atol, max_steps=max_steps, substeps=substeps)
+    layout = dry_layout(sys, block, p) if friction == "exact" else None
+    if layout is not None:
+        if not isinstance(options, CVODES):
+            raise ValueError(
+                f"exact stick-slip friction integrates with error control and located "
+                f"events; method={options.name!r} is not available with it (pass "
+                "friction='smooth' for a fixed-step simulation of the smooth form)"
+            )
+        X1, Y1, _ = simulate_stickslip(block, layout, T, U, X0, p, rtol=options.rtol,
+                                       atol=options.atol, max_steps=options.max_steps)  # fmt: skip
+        return _response(sys, block, T, Y1, X1, U, params)
     segments = input_segments(T, U)
     stack = Stack([U], [segments], X0[None], p[None], [""])
     runner = RUNNERS.get(block, T, options, codegen, stack.constant)
@@ -111,11 +147,24 @@ def simulate(
     X = np.empty((1, block.nstates, N))
     run_stack(runner, stack, Y, X)
     del stack, segments  # twice the inputs' size: freed before the response copies the signals
+    return _response(sys, block, T, Y[0], X[0], U, params)
+
+
+def _response(
+    sys: Any,
+    block: Any,
+    T: np.ndarray,
+    Y: np.ndarray,
+    X: np.ndarray,
+    U: np.ndarray,
+    params: Mapping[str, Any] | None,
+) -> ct.TimeResponseData:
+    """The response labelled as ``control.input_output_response`` labels it."""
     name = getattr(sys, "name", block.name)
     return ct.TimeResponseData(
         T,
-        Y[0],
-        X[0],
+        Y,
+        X,
         U,
         params=dict(params or {}),
         output_labels=list(block.outputs),

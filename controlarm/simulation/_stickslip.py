@@ -1,0 +1,359 @@
+"""Exact stick-slip simulation of systems whose arm has dry friction.
+
+The arm's block carries the smooth friction law (``tanh(qd / eps)``), which
+never sticks. :func:`~controlarm.simulate` simulates a system with dry
+friction (an arm, or a continuous-time closed loop around one) exactly
+instead, as a switched system with located events:
+
+* every joint with dry friction is in one of three modes: sliding forwards
+  (``d = +1``), backwards (``d = -1``) or stuck (``d = 0``);
+* sliding, its dry friction is ``(F_c + (F_s - F_c) exp(-(qd/v_s)^2)) d``,
+  the exact form of :mod:`controlarm.arm._friction`;
+* stuck, its velocity is held at zero and its acceleration is zero: the
+  friction is the constraint torque ``lambda`` that holds it. The stuck
+  joints' accelerations are constrained to zero and the others solved from
+  the mass matrix, ``M_FF qdd_F = r_F - f_F`` (``r`` everything but the dry
+  friction: the controller's torque, gravity, Coriolis, viscous friction),
+  and ``lambda_S = r_S - M_SF qdd_F``;
+* the events: a sliding joint's velocity crossing zero (it sticks if
+  ``|lambda| <= F_s`` there, else it slides the other way) and a stuck
+  joint's ``|lambda|`` reaching ``F_s`` (it breaks away in the direction of
+  ``lambda``). At an event all joints at rest are resolved together: all
+  stuck, then the one whose ``|lambda|`` exceeds ``F_s`` most released, and
+  so on until none does.
+
+All of it, for every mode at once (the modes are an argument), is one CasADi
+function of ``(t, x, u, p, d)`` built from the system's own compiled
+right-hand side (with its dry friction set to zero) and the arm's mass
+matrix: nothing of the dynamics is written twice. scipy's ``solve_ivp``
+(LSODA: Adams or BDF as the problem needs, like CVODES) integrates each mode
+and locates the events on its dense output (to about ``1e-12`` s); the
+integration restarts at each event, and at the output times where the
+inputs' slope changes.
+
+Cost: the right-hand side is evaluated from Python (about 10-20 us per
+call, no generated code), and each event costs a restart; see the report
+of issue 25 for measured times (a pendulum swinging to rest over 10 s: tens
+of milliseconds; the paper's arm in a PID loop: about ten times the
+compiled smooth simulation).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import control as ct
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..arm._friction import DRY_KEYS, check_dry, dry_friction
+from ..arm._linalg import solve_spd
+from ..arm._rigid import RigidArm
+from ..blocks import SymbolicBlock
+from ..blocks._buffer import BoundFunction
+from ._runner import SimulationError
+
+__all__ = ["FRICTION_FORMS", "DryLayout", "dry_layout", "sampled_dry", "simulate_stickslip"]
+
+FRICTION_FORMS = ("exact", "smooth")
+"""``simulate(..., friction=)``: exact stick-slip, or the arm's smooth block as it is."""
+
+MAX_EVENTS_AT_ONCE = 50
+"""Events at one instant before a switching that does not resolve is an error."""
+
+
+@dataclass(frozen=True)
+class DryLayout:
+    """Where the arms with dry friction sit in a compiled system.
+
+    Attributes
+    ----------
+    arms : tuple of (RigidArm, int)
+        Each arm and the index of its first state (its ``q``, then its ``qd``)
+        in the system's state vector.
+    keys : tuple of tuple of str
+        Each arm's parameter keys in the system (``"arm.m"``, ...), in the
+        order of its model's ``theta``.
+    """
+
+    arms: tuple[tuple[RigidArm, int], ...]
+    keys: tuple[tuple[str, ...], ...]
+
+    @property
+    def n(self) -> int:
+        """Number of joints of the arms with dry friction."""
+        return sum(arm.n_links for arm, _ in self.arms)
+
+    def qd_index(self) -> np.ndarray:
+        """Index in the state vector of each of those joints' velocity."""
+        return np.concatenate(
+            [off + arm.n_links + np.arange(arm.n_links) for arm, off in self.arms]
+        )
+
+    def values(self, block: SymbolicBlock, p: np.ndarray, key: str) -> np.ndarray:
+        """One dry-friction parameter of every joint, from the parameter vector ``p``."""
+        slices = block.param_slices()
+        return np.concatenate([p[slices[arm.block.param_key(key)]] for arm, _ in self.arms])
+
+
+def _arms(sys: Any, offset: int) -> list[tuple[RigidArm, int]]:
+    """The arms in a system and the index of each one's first state."""
+    if isinstance(sys, RigidArm):
+        return [(sys, offset)]
+    if isinstance(sys, ct.InterconnectedSystem):
+        found = []
+        for sub in sys.syslist:
+            found += _arms(sub, offset)
+            offset += sub.nstates
+        return found
+    return []
+
+
+def dry_layout(sys: Any, block: SymbolicBlock, p: np.ndarray) -> DryLayout | None:
+    """The arms of ``sys`` that have dry friction with the parameters ``p``, or None.
+
+    Raises ``ValueError`` for friction parameters that make no sense
+    (``static`` below ``coulomb``, a velocity that is not positive), naming
+    the parameter and the values.
+    """
+    slices = block.param_slices()
+    found, keys = [], []
+    for arm, offset in _arms(sys, 0):
+        key = arm.block.param_key
+        if key("coulomb") not in slices:
+            continue  # no dry friction in its model
+        vals = {k: p[slices[key(k)]] for k in DRY_KEYS}
+        check_dry(*(vals[k] for k in DRY_KEYS), prefix=f"{arm.name}.")
+        if np.any(vals["coulomb"] > 0) or np.any(vals["static"] > 0):
+            found.append((arm, offset))
+            keys.append(tuple(key(k) for k in arm.theta_values()))
+    return DryLayout(tuple(found), tuple(keys)) if found else None
+
+
+@functools.lru_cache(maxsize=16)
+def _mode_function(block: SymbolicBlock, layout: DryLayout) -> ca.Function:
+    """``(t, x, u, p, d) -> (xdot, lambda)``: the dynamics in the modes ``d`` and the
+    dry friction torque at each joint (the constraint torque where stuck)."""
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    p = ca.SX.sym("p", block.nparams)
+    d = ca.SX.sym("d", layout.n)
+    slices = block.param_slices()
+    zeroed = [
+        slices[arm.block.param_key(k)] for arm, _ in layout.arms for k in ("coulomb", "static")
+    ]
+    mask = np.ones(block.nparams)
+    for sl in zeroed:
+        mask[sl] = 0.0
+    xdot = block.update(t, x, u, p * ca.DM(mask))  # the system with its dry friction zero
+    out = ca.SX(xdot)
+    lams = []
+    k = 0
+    for (arm, off), keys in zip(layout.arms, layout.keys, strict=True):
+        n = arm.n_links
+        theta = ca.vertcat(*[p[slices[key]] for key in keys])
+        q, qd, dk = x[off : off + n], x[off + n : off + 2 * n], d[k : k + n]
+        k += n
+        M = arm.model.mass_matrix(q, theta)
+        r = M @ xdot[off + n : off + 2 * n]  # every torque but the dry friction
+        values = {key: p[slices[arm.block.param_key(key)]] for key in DRY_KEYS}
+        f = dry_friction(qd, values, form="exact", direction=dk)
+        free = dk * dk
+        A = ca.diag(free) @ M @ ca.diag(free) + ca.diag(1 - free)
+        qdd = free * solve_spd(A, free * (r - f))
+        out[off : off + n] = free * qd
+        out[off + n : off + 2 * n] = qdd
+        lams.append(r - M @ qdd)
+    return ca.Function(
+        "stickslip", [t, x, u, p, d], [ca.densify(out), ca.densify(ca.vertcat(*lams))],
+        ["t", "x", "u", "p", "d"],
+        ["xdot", "lambda"],
+    )  # fmt: skip
+
+
+class _Switched:
+    """One simulation: the mode, the memoised right-hand side and the events."""
+
+    def __init__(self, block: SymbolicBlock, layout: DryLayout, p: np.ndarray):
+        self._fn = fn = BoundFunction(_mode_function(block, layout))  # kept: it owns the memory
+        self._eval = fn.eval
+        n = layout.n
+        self._t, self._x, self._u = np.zeros(1), np.zeros(block.nstates), np.zeros(block.ninputs)
+        self._d, self._xdot, self._lam = np.zeros(n), np.zeros(block.nstates), np.zeros(n)
+        for i, a in enumerate((self._t, self._x, self._u, np.array(p, dtype=float), self._d)):
+            fn.arg(i, a)
+        fn.res(0, self._xdot)
+        fn.res(1, self._lam)
+        self.ab = np.zeros((2, block.ninputs))  # the inputs a + b t over the current interval
+        self.iqd = layout.qd_index()
+        self.static = layout.values(block, p, "static")
+        self.d = np.zeros(n)
+        self._last: tuple[float, bytes, bytes] | None = None
+        self._value: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
+        self.calls = 0
+        self.limit = np.inf  # evaluations allowed (the integration's step budget)
+
+    def eval(self, t: float, x: np.ndarray, d: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """``(xdot, lambda)`` at ``(t, x)`` in the current mode (or in ``d``)."""
+        mode = self.d if d is None else d
+        key = (t, x.tobytes(), mode.tobytes())
+        if self._last != key:
+            self.calls += 1
+            if self.calls > self.limit:
+                raise SimulationError(
+                    f"stick-slip: the step budget (max_steps per output interval) is spent "
+                    f"at t = {t:g} s"
+                )
+            self._t[0] = t
+            self._x[:] = x
+            self._u[:] = self.ab[0] + self.ab[1] * t
+            self._d[:] = mode
+            self._eval()
+            self._value = (self._xdot.copy(), self._lam.copy())
+            self._last = key
+        return self._value
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self.eval(t, x)[0]
+
+    def events(self) -> list[Callable]:
+        """One terminal event per joint, decreasing through zero: a sliding joint's
+        ``d qd`` (its velocity reaching zero), a stuck one's ``F_s - |lambda|``."""
+        out = [self._event(j) for j in range(self.d.size)]
+        for event in out:
+            event.terminal = True  # type: ignore[attr-defined]
+            event.direction = -1  # type: ignore[attr-defined]
+        return out
+
+    def _event(self, j: int) -> Callable[[float, np.ndarray], float]:
+        dj, i, fs = float(self.d[j]), int(self.iqd[j]), float(self.static[j])
+        if dj != 0:
+            return lambda t, x: dj * x[i]
+        return lambda t, x: fs - abs(self.eval(t, x)[1][j])
+
+    def resolve(self, t: float, x: np.ndarray, forced: int | None = None) -> None:
+        """The modes at ``(t, x)``: moving joints slide; those at rest stick unless their
+        holding torque exceeds ``F_s`` (released one at a time, the largest excess
+        first; ``forced``, a joint that just reached breakaway, first of all)."""
+        qd = x[self.iqd]
+        d = np.sign(qd)
+        for _ in range(d.size + 1):
+            _, lam = self.eval(t, x, d)
+            excess = np.where(d == 0, np.abs(lam) - self.static, -np.inf)
+            if forced is not None and d[forced] == 0:
+                excess[forced] = np.inf
+            j = int(np.argmax(excess))
+            if not excess[j] > 0:
+                break
+            d[j] = 1.0 if lam[j] > 0 else -1.0
+        self.d = d
+
+
+def _breaks(T: np.ndarray, ab: np.ndarray, constant: bool) -> np.ndarray:
+    """Indices of the output times where the inputs' slope changes (integration restarts)."""
+    if constant or ab.shape[1] < 2:
+        return np.array([0, T.size - 1])
+    change = np.any(ab[:, 1:] != ab[:, :-1], axis=0)
+    return np.concatenate([[0], 1 + np.flatnonzero(change), [T.size - 1]])
+
+
+def simulate_stickslip(
+    block: SymbolicBlock,
+    layout: DryLayout,
+    T: np.ndarray,
+    U: np.ndarray,
+    X0: np.ndarray,
+    p: np.ndarray,
+    *,
+    rtol: float,
+    atol: float,
+    max_steps: int,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """States and outputs of a system with dry friction by exact stick-slip.
+
+    Returns ``X`` (nstates, N), ``Y`` (noutputs, N) and the number of events.
+    """
+    sim = _Switched(block, layout, p)
+    slope = np.diff(U, axis=1) / np.diff(T)
+    ab = np.vstack([U[:, :-1] - slope * T[:-1], slope])
+    breaks = _breaks(T, ab, bool(np.all(ab == ab[:, :1])) if ab.size else True)
+    X = np.empty((block.nstates, T.size))
+    x, t, events = X0.astype(float).copy(), float(T[0]), 0
+    sim.ab = ab[:, 0].reshape(2, -1) if ab.size else np.vstack([U[:, 0], 0 * U[:, 0]])
+    sim.resolve(t, x)
+    x[sim.iqd[sim.d == 0]] = 0.0
+    X[:, 0] = x
+    for a, b in itertools.pairwise(breaks):
+        if b == a:
+            continue  # a grid of one point
+        sim.ab = ab[:, a].reshape(2, -1)
+        t, x, n = _interval(sim, T, a, b, t, x, X, rtol, atol, max_steps * (b - a))
+        events += n
+    Y = np.asarray(block.out.map(T.size)(T[None, :], X, U, np.tile(p[:, None], T.size)))
+    return X, Y, events
+
+
+def _interval(
+    sim: _Switched,
+    T: np.ndarray,
+    a: int,
+    b: int,
+    t: float,
+    x: np.ndarray,
+    X: np.ndarray,
+    rtol: float,
+    atol: float,
+    budget: int,
+) -> tuple[float, np.ndarray, int]:
+    """Integrate from ``T[a]`` to ``T[b]`` through the events; fill ``X[:, a+1 : b+1]``."""
+    end, events, at_once, last_te = float(T[b]), 0, 0, None
+    filled = a + 1
+    sim.limit = sim.calls + 4 * budget
+    while True:
+        sol = solve_ivp(sim.rhs, (t, end), x, method="LSODA", events=sim.events(),
+                        dense_output=True, rtol=rtol, atol=atol)  # fmt: skip
+        if sol.status == -1:
+            raise SimulationError(f"stick-slip integration failed at t = {t:g} s: {sol.message}")
+        stop = float(sol.t[-1])  # the end, or the event
+        reached = T[filled : b + 1]
+        reached = reached[reached <= stop]
+        if reached.size:
+            X[:, filled : filled + reached.size] = sol.sol(reached)
+            filled += reached.size
+        if not np.all(np.isfinite(sol.y)) or np.any(np.abs(sol.y) > 1e8):
+            raise SimulationError(f"a state became non-finite or unbounded after t = {t:g} s")
+        if sol.status == 0:
+            X[:, b] = sol.y[:, -1]
+            return end, sol.y[:, -1], events
+        j = next(i for i, te in enumerate(sol.t_events) if te.size)
+        te, xe = float(sol.t_events[j][0]), sol.y_events[j][0].copy()
+        at_once = at_once + 1 if last_te is not None and te - last_te < 1e-12 else 0
+        if at_once > MAX_EVENTS_AT_ONCE:
+            raise SimulationError(
+                f"stick-slip: the joints' modes do not resolve at t = {te:g} s "
+                f"({at_once} switchings at one instant)"
+            )
+        forced = j if sim.d[j] == 0 else None
+        if forced is None:
+            xe[sim.iqd[j]] = 0.0  # the sliding joint has come to rest
+        sim.resolve(te, xe, forced)
+        xe[sim.iqd[sim.d == 0]] = 0.0
+        t, x, last_te, events = te, xe, te, events + 1
+
+
+def sampled_dry(loop: Any, params: Any) -> bool:
+    """Whether a sampled loop's arm has dry friction, with ``params`` (keyed as the loop's)."""
+    arm = loop.arm
+    block = arm.block
+    if not isinstance(arm, RigidArm) or block.param_key("coulomb") not in block.param_keys:
+        return False
+    p = block.param_vector(
+        {k: v for k, v in (params or {}).items() if k in block.param_keys}, strict=False
+    )
+    return dry_layout(arm, block, p) is not None

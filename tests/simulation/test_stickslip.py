@@ -1,0 +1,216 @@
+"""Exact stick-slip simulation: analytic sticking and slipping, energy, limits, dispatch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.integrate import cumulative_trapezoid
+
+import controlarm
+from controlarm import ArmParams
+
+G = 9.81
+PENDULUM = {"masses": [1.0], "lengths": [0.5], "inertias": [0.05]}
+FS = 1.0  # the issue's static friction, N m
+
+
+def pendulum(**friction):
+    return controlarm.planar_arm(ArmParams(**PENDULUM, **friction))
+
+
+def test_the_issues_pendulum_swings_and_sticks_where_gravity_no_longer_overcomes_it():
+    # q is measured from the horizontal: q = 0 is the arm held out level, where gravity's
+    # torque m g l cos(q) = 4.9 N m is far above the static friction; it hangs at -pi/2
+    arm = pendulum(coulomb=[0.8], static=[FS])
+    t = np.linspace(0.0, 10.0, 1001)
+    resp = controlarm.simulate(arm, t, 0.0, initial_state=[0.0, 0.0])
+    q, qd = resp.states
+    assert q.min() < -math.pi / 2 - 0.5  # it swings through the bottom
+    stuck = np.flatnonzero(qd != 0)[-1] + 1  # from here on exactly at rest
+    assert t[stuck] < 5.0
+    assert np.all(q[stuck:] == q[-1])
+    assert np.all(qd[stuck:] == 0.0)
+    # it sticks where the gravity torque is within the static friction
+    assert abs(1.0 * G * 0.5 * math.cos(q[-1])) <= FS
+    assert_array_equal(resp.outputs, resp.states)
+    # the smooth form never sticks: it creeps on
+    smooth = controlarm.simulate(arm, t, 0.0, initial_state=[0.0, 0.0], friction="smooth")
+    assert smooth.states[1, -1] != 0.0
+    assert abs(smooth.states[0, -1] - q[-1]) > 1e-3
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_a_pendulum_at_rest_holds_exactly_up_to_the_analytic_angle(side):
+    # held at rest at q, the joint stays iff |m g l cos(q)| <= F_s
+    arm = pendulum(coulomb=[0.8], static=[FS])
+    edge = -math.pi / 2 + side * math.asin(FS / (G * 0.5))  # |cos q| = F_s / (m g l)
+    t = np.linspace(0.0, 1.0, 11)
+    inside = edge - side * 1e-6
+    held = controlarm.simulate(arm, t, 0.0, initial_state=[inside, 0.0])
+    assert np.all(held.states[0] == inside)
+    assert np.all(held.states[1] == 0.0)
+    outside = edge + side * 1e-6
+    slips = controlarm.simulate(arm, t, 0.0, initial_state=[outside, 0.0])
+    # it breaks away at once, and (the gravity torque falling below F_s as it moves
+    # towards the bottom) comes to rest again a little further
+    bottom = -math.pi / 2
+    assert slips.states[1, 1] != 0.0
+    assert abs(slips.states[0, -1] - bottom) < abs(outside - bottom)
+
+
+def test_breakaway_under_a_ramp_torque_at_the_analytic_instant():
+    # at rest without gravity, tau = k t breaks away at t* = F_s / k; then (static =
+    # coulomb, no viscous friction) qd = k (t - t*)^2 / (2 I), I = m l^2 + J
+    arm = controlarm.planar_arm(ArmParams(**PENDULUM, coulomb=[FS], gravity=0.0))
+    k, inertia = 2.2, 1.0 * 0.5**2 + 0.05
+    t = np.linspace(0.0, 1.0, 1001)
+    resp = controlarm.simulate(arm, t, k * t, initial_state=[-math.pi / 2, 0.0])
+    qd = resp.states[1]
+    moving = np.flatnonzero(qd != 0.0)
+    t_star = FS / k
+    assert t[moving[0] - 1] <= t_star < t[moving[0]]
+    later = moving[:300]
+    assert_allclose(t[later] - np.sqrt(2 * inertia * qd[later] / k), t_star, atol=1e-9)
+
+
+def _slope(alpha: float, mass: float, friction: float) -> bytes:
+    axis = f"{math.cos(alpha)} 0 {-math.sin(alpha)}"  # downhill, gravity along -z
+    return f"""<robot name="slope"><link name="world"/>
+<link name="block"><inertial><mass value="{mass}"/>
+<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+<joint name="slide" type="prismatic"><parent link="world"/><child link="block"/>
+<axis xyz="{axis}"/><limit lower="-10" upper="10" effort="100" velocity="10"/>
+<dynamics damping="0" friction="{friction}"/></joint></robot>""".encode()
+
+
+def test_a_block_on_a_slope_sticks_slides_and_stops_as_the_textbook_says():
+    pytest.importorskip("yourdfpy")
+    from controlarm.arm import urdf_arm
+
+    m, fc = 2.0, 3.0
+    t = np.linspace(0.0, 2.0, 201)
+    # steep (m g sin 20 deg = 6.7 N > 3 N): slides from rest with a = g sin - F_c / m
+    steep = urdf_arm(_slope(math.radians(20), m, fc), coulomb="urdf")
+    a = G * math.sin(math.radians(20)) - fc / m
+    slid = controlarm.simulate(steep, t, 0.0, initial_state=[0.0, 0.0])
+    assert_allclose(slid.states[0], 0.5 * a * t**2, atol=1e-9)
+    # critical angle: sin(alpha*) = F_s / (m g); just below it the block stays put
+    critical = math.asin(fc / (m * G))
+    below = urdf_arm(_slope(critical - 1e-6, m, fc), coulomb="urdf")
+    assert np.all(controlarm.simulate(below, t, 0.0, initial_state=[0.0, 0.0]).states == 0.0)
+    above = urdf_arm(_slope(critical + 1e-6, m, fc), coulomb="urdf")
+    assert controlarm.simulate(above, t, 0.0, initial_state=[0.0, 0.0]).states[0, -1] > 0
+    # gentle (5 deg): pushed at 1 m/s it decelerates, stops at v0^2 / (2 |a|) and stays
+    gentle = urdf_arm(_slope(math.radians(5), m, fc), coulomb="urdf")
+    a = G * math.sin(math.radians(5)) - fc / m
+    stopped = controlarm.simulate(gentle, t, 0.0, initial_state=[0.0, 1.0])
+    t_stop = 1.0 / -a
+    assert_allclose(stopped.states[0, -1], 1.0 / (2 * -a), atol=1e-9)
+    assert np.all(stopped.states[1, t > t_stop + 1e-9] == 0.0)
+    before = t < t_stop
+    assert_allclose(stopped.states[1, before], 1.0 + a * t[before], atol=1e-9)
+
+
+def test_energy_dissipated_equals_the_friction_work():
+    # viscous, Coulomb and Stribeck friction; a swinging two-link arm sticks and slips
+    p = ArmParams(
+        masses=[1.0, 0.5],
+        lengths=[0.5, 0.4],
+        inertias=[0.05, 0.02],
+        friction=[0.05, 0.02],
+        coulomb=[0.6, 0.3],
+        static=[0.9, 0.4],
+        stribeck_velocity=0.2,
+    )
+    arm = controlarm.planar_arm(p)
+    t = np.linspace(0.0, 4.0, 40001)
+    resp = controlarm.simulate(arm, t, 0.0, initial_state=[0.3, -0.5, 0.0, 0.0])
+    q, qd = resp.states[:2].T, resp.states[2:].T
+    energy = arm.energy(q, qd)
+    power = np.sum(arm.friction_torque(qd, form="exact") * qd, axis=1)  # >= 0
+    work = cumulative_trapezoid(power, t, initial=0.0)
+    assert energy[0] - energy[-1] > 1.0  # most of the energy is gone
+    assert_allclose(energy[0] - energy, work, atol=2e-6 * (energy[0] - energy[-1]))
+    assert np.any(qd[:, 1] == 0.0)
+    assert np.any(qd[:, 0] == 0.0)
+
+
+def test_a_stuck_joint_makes_two_links_one_rigid_link():
+    # joint 2 never breaks away: the arm swings as one link with the same mass moments
+    m1, m2, L1, L2, J1, J2 = 1.0, 0.5, 0.5, 0.4, 0.2, 0.1
+    two = controlarm.planar_arm(
+        ArmParams(masses=[m1, m2], lengths=[L1, L2], inertias=[J1, J2], coulomb=[0.0, 1e3])
+    )
+    L = L1 + L2
+    m = (m1 * L1 + m2 * L) / L
+    J = J1 + J2 - m1 * L1 * L2  # m L^2 + J = m1 L1^2 + m2 L^2 + J1 + J2
+    one = controlarm.planar_arm(ArmParams(masses=[m], lengths=[L], inertias=[J]))
+    t = np.linspace(0.0, 2.0, 201)
+    tol = {"rtol": 1e-11, "atol": 1e-12}
+    locked = controlarm.simulate(two, t, 0.0, initial_state=[0.4, 0.0, 0.0, 0.0], **tol)
+    rigid = controlarm.simulate(one, t, 0.0, initial_state=[0.4, 0.0], codegen=False, **tol)
+    assert np.all(locked.states[1] == 0.0)
+    assert np.all(locked.states[3] == 0.0)
+    assert_allclose(locked.states[0], rigid.states[0], atol=1e-9)
+
+
+def test_the_smooth_form_converges_to_the_exact_one():
+    arm = pendulum(coulomb=[0.8], static=[FS])
+    t = np.linspace(0.0, 3.0, 301)
+    exact = controlarm.simulate(arm, t, 0.0, initial_state=[0.0, 0.0]).states[0]
+    errors = []
+    for eps in (1e-2, 1e-3, 1e-4):
+        smooth = controlarm.simulate(
+            arm, t, 0.0, initial_state=[0.0, 0.0], friction="smooth", codegen=False,
+            params={"arm.smoothing_velocity": eps},
+        )  # fmt: skip
+        errors.append(np.max(np.abs(smooth.states[0] - exact)))
+    # first order in eps: 1.6e-3, 1.6e-4, 1.6e-5 rad
+    assert errors[1] < errors[0] / 5
+    assert errors[2] < errors[1] / 5
+    assert errors[2] < 3e-5
+
+
+def test_without_dry_friction_simulate_is_unchanged():
+    t = np.linspace(0.0, 1.0, 51)
+    viscous = pendulum(friction=[0.1])
+    exact = controlarm.simulate(viscous, t, 0.0, initial_state=[0.0, 0.0], codegen=False)
+    smooth = controlarm.simulate(
+        viscous, t, 0.0, initial_state=[0.0, 0.0], codegen=False, friction="smooth"
+    )
+    assert_array_equal(exact.states, smooth.states)
+    # dry friction overridden to zero: the ordinary compiled simulation of the same physics
+    dry = pendulum(friction=[0.1], coulomb=[0.8])
+    zero = controlarm.simulate(
+        dry, t, 0.0, initial_state=[0.0, 0.0], codegen=False,
+        params={"arm.coulomb": 0.0, "arm.static": 0.0},
+    )  # fmt: skip
+    assert_allclose(zero.states, exact.states, rtol=0, atol=1e-12)
+
+
+def test_a_continuous_closed_loop_with_friction_and_the_limits_of_exact_friction():
+    arm = pendulum(coulomb=[0.8], static=[FS])
+    ctrl = controlarm.pd([20.0], [2.0])
+    loop = controlarm.closed_loop(arm, ctrl)
+    t = np.linspace(0.0, 3.0, 301)
+    resp = controlarm.simulate(loop, t, 0.0, initial_state=[-1.2, 0.0])
+    q, qd = resp.outputs[0], resp.outputs[1]
+    # the PD with gravity pulls towards 0 and stops short: held by friction where the
+    # PD torque minus gravity is within the static level
+    assert np.all(qd[-20:] == 0.0)
+    tau = resp.outputs[2, -1]
+    assert abs(tau - 1.0 * G * 0.5 * math.cos(q[-1])) <= FS + 1e-9
+    with pytest.raises(ValueError, match="method='rk4' is not available"):
+        controlarm.simulate(loop, t, 0.0, method="rk4")
+    with pytest.raises(ValueError, match="friction must be one of"):
+        controlarm.simulate(loop, t, 0.0, friction="tanh")
+    with pytest.raises(ValueError, match=r"arm.static\[0\].*>= arm.coulomb\[0\] = 0.8.*got 0.5"):
+        controlarm.simulate(loop, t, 0.0, params={"arm.static": 0.5})
+    sampled = controlarm.closed_loop(arm, controlarm.pd([20.0], [2.0], dt=0.01))
+    with pytest.raises(NotImplementedError, match="friction='smooth'"):
+        controlarm.simulate(sampled, t, 0.0)
+    smooth = controlarm.simulate(sampled, t, 0.0, friction="smooth", codegen=False)
+    assert smooth.outputs.shape[1] == t.size
