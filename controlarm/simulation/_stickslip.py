@@ -31,11 +31,29 @@ and locates the events on its dense output (to about ``1e-12`` s); the
 integration restarts at each event, and at the output times where the
 inputs' slope changes.
 
-Cost: the right-hand side is evaluated from Python (about 10-20 us per
-call, no generated code), and each event costs a restart; see the report
-of issue 25 for measured times (a pendulum swinging to rest over 10 s: tens
-of milliseconds; the paper's arm in a PID loop: about ten times the
-compiled smooth simulation).
+Accuracy: within a mode the integration error is LSODA's (``rtol``,
+``atol``, 1e-8 and 1e-10 by default); the switching instants are exact up
+to the event location on the interpolant; a stuck joint's velocity is
+exactly zero, not small.
+
+Cost, measured (2 shared cores, CasADi 3.8.2): the mode function is
+evaluated from Python through bound buffers (about 20 us per call, 60-70 us
+per call with scipy's bookkeeping), each event costs a restart of the
+integrator. The issue's pendulum swinging to rest over 10 s: 4 events, about
+1400 evaluations, 65 ms (the compiled smooth simulation: 10 ms); the paper's
+three-link arm with Coulomb and Stribeck friction in the paper's PID loop
+over 10 s: 10 events, about 2500 evaluations, 170 ms (smooth, compiled:
+17 ms). Nothing is compiled to C, so there is no first-run cost.
+
+Examples
+--------
+>>> import numpy as np, controlarm
+>>> arm = controlarm.planar_arm(controlarm.ArmParams(
+...     masses=[1], lengths=[0.5], inertias=[0.05], coulomb=[0.8], static=[1.0]))
+>>> resp = controlarm.simulate(arm, np.linspace(0, 10, 101), 0.0, initial_state=[0.0, 0.0])
+>>> q, qd = resp.states[:, -1]  # swung down from level, and stuck on the way back
+>>> round(float(q), 4), float(qd)
+(-1.5111, 0.0)
 """
 
 from __future__ import annotations

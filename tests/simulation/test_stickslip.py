@@ -157,6 +157,22 @@ def test_a_stuck_joint_makes_two_links_one_rigid_link():
     assert_allclose(locked.states[0], rigid.states[0], atol=1e-9)
 
 
+def test_a_stuck_shoulder_leaves_the_other_links_a_two_link_arm():
+    # joint 1 held level by its friction: links 2 and 3 swing as a two-link arm
+    p = ArmParams.paper().replace(coulomb=[1e3, 0.0, 0.0])
+    three = controlarm.planar_arm(p)
+    two = controlarm.planar_arm(
+        ArmParams(masses=[1.0, 1.0], lengths=[0.5, 0.5], inertias=[0.5, 0.5])
+    )
+    t = np.linspace(0.0, 2.0, 201)
+    tol = {"rtol": 1e-11, "atol": 1e-12}
+    held = controlarm.simulate(three, t, 0.0, initial_state=[0.0, 0.3, -0.2, 0, 0, 0], **tol)
+    free = controlarm.simulate(two, t, 0.0, initial_state=[0.3, -0.2, 0, 0], codegen=False, **tol)
+    assert np.all(held.states[0] == 0.0)
+    assert np.all(held.states[3] == 0.0)
+    assert_allclose(held.states[[1, 2, 4, 5]], free.states, atol=1e-8)
+
+
 def test_the_smooth_form_converges_to_the_exact_one():
     arm = pendulum(coulomb=[0.8], static=[FS])
     t = np.linspace(0.0, 3.0, 301)
