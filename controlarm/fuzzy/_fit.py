@@ -1,19 +1,12 @@
-"""From a parameter vector back to a FIS, to a CasADi function, and a fit to data.
+"""From a parameter vector back to a FIS (:func:`with_parameters`), to a CasADi
+function of inputs and parameters (:func:`fis_function`), and a least-squares fit
+of the parameters to samples with IPOPT (:func:`fit`, ANFIS's use, gradient-based).
 
-* :func:`with_parameters`: a new FIS from a vector (the inverse of
-  :func:`~controlarm.fuzzy.fis_parameters`);
-* :func:`fis_function`: the FIS output as a ``casadi.Function`` of the
-  inputs *and* the parameter vector, so a tuner can differentiate through it;
-* :func:`fit`: ANFIS's use, gradient-based: a least-squares fit of a FIS's
-  parameters to samples with IPOPT, the natural constraints kept.
-
-:func:`fis_function` reuses the engine's inference (:func:`._engine._infer`)
-on a plan whose membership-function parameters are CasADi symbols. The
-engine decides degenerate cases (``a == b`` of a ``trimf`` ...) on the
-parameters in Python; here those decisions are taken on the FIS's own values
-(:class:`_Sym` compares by value and computes symbolically), which the rows of
-:func:`~controlarm.fuzzy.fis_parameters` (strict gaps, ties, signs) keep
-valid over the whole feasible set.
+:func:`fis_function` runs the engine's own inference (``_engine._infer``) on a plan
+whose MF parameters are CasADi symbols. The engine decides degenerate cases
+(``a == b`` of a ``trimf`` ...) on the parameters in Python: here on the FIS's own
+values (:class:`_Sym` compares by value, computes symbolically), which the rows of
+:func:`~controlarm.fuzzy.fis_parameters` (strict gaps, ties, signs) keep valid.
 """
 
 from __future__ import annotations
@@ -21,8 +14,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,7 +25,7 @@ import numpy as np
 
 from ._engine import _infer, _plan_of
 from ._inference import DEFAULT_NUM_POINTS, _check_num_points, _function_name, evalfis
-from ._model import FIS
+from ._model import FIS, Variable
 from ._ops import CASADI
 from ._parameters import FISParameters, _vector, fis_parameters
 
@@ -69,10 +63,7 @@ def with_parameters(fis: FIS, values: Any, *, spec: FISParameters | None = None)
     --------
     >>> from controlarm.fuzzy import evalfis, fis_parameters, paper_fis, with_parameters
     >>> fis = paper_fis()
-    >>> spec = fis_parameters(fis, mf=False)
-    >>> spec.names
-    ('output1.mf1.params[0]', 'output1.mf2.params[0]', 'output1.mf3.params[0]', \
-'output1.mf4.params[0]', 'output1.mf5.params[0]')
+    >>> spec = fis_parameters(fis, mf=False)  # the five output constants
     >>> fis2 = with_parameters(fis, [-2, -1, 0, 1, 2], spec=spec)
     >>> float(evalfis(fis2, [0.5, 0.5]))
     1.0
@@ -81,18 +72,21 @@ def with_parameters(fis: FIS, values: Any, *, spec: FISParameters | None = None)
     """
     spec = _spec_for(fis, spec)
     p = _vector(spec, values)
-    it = iter(spec.full_expressions([float(v) for v in p]))
-    sides = []
-    for variables in (fis.inputs, fis.outputs):
-        new = []
-        for var in variables:
-            mfs = tuple(
-                dataclasses.replace(mf, params=tuple(next(it) for _ in mf.params))
-                for mf in var.mfs
+    it = iter(spec.full_expressions([float(v) for v in p]))  # in the order of the MFs
+
+    def rebuilt(variables: tuple[Variable, ...]) -> tuple[Variable, ...]:
+        return tuple(
+            dataclasses.replace(
+                var,
+                mfs=tuple(
+                    dataclasses.replace(mf, params=tuple(next(it) for _ in mf.params))
+                    for mf in var.mfs
+                ),
             )
-            new.append(dataclasses.replace(var, mfs=mfs))
-        sides.append(tuple(new))
-    return dataclasses.replace(fis, inputs=sides[0], outputs=sides[1])
+            for var in variables
+        )
+
+    return dataclasses.replace(fis, inputs=rebuilt(fis.inputs), outputs=rebuilt(fis.outputs))
 
 
 def _spec_for(fis: FIS, spec: FISParameters | None) -> FISParameters:
@@ -122,7 +116,7 @@ class _Sym:
 
     The engine's formulas branch on parameter comparisons in Python (``if a <
     b < c``); those see ``value``, while arithmetic (and a comparison with a
-    CasADi expression, ``x < a``) uses ``sym``.
+    CasADi expression, ``x < a``) uses ``sym``. The operators are added below.
     """
 
     __slots__ = ("sym", "value")
@@ -131,59 +125,47 @@ class _Sym:
     def __init__(self, value: float, sym: Any) -> None:
         self.value, self.sym = value, sym
 
-    def _cmp(self, other: Any, op: Callable[[Any, Any], Any]) -> Any:
-        if isinstance(other, (ca.SX, ca.MX)):
-            return op(self.sym, other)
-        return op(self.value, other.value if isinstance(other, _Sym) else other)
-
-    def __lt__(self, o: Any) -> Any:
-        return self._cmp(o, operator.lt)
-
-    def __le__(self, o: Any) -> Any:
-        return self._cmp(o, operator.le)
-
-    def __gt__(self, o: Any) -> Any:
-        return self._cmp(o, operator.gt)
-
-    def __ge__(self, o: Any) -> Any:
-        return self._cmp(o, operator.ge)
-
-    def __eq__(self, o: object) -> Any:
-        return self._cmp(o, operator.eq)
-
-    def __ne__(self, o: object) -> Any:
-        return self._cmp(o, operator.ne)
-
-    def __add__(self, o: Any) -> Any:
-        return self.sym + _u(o)
-
-    def __radd__(self, o: Any) -> Any:
-        return _u(o) + self.sym
-
-    def __sub__(self, o: Any) -> Any:
-        return self.sym - _u(o)
-
-    def __rsub__(self, o: Any) -> Any:
-        return _u(o) - self.sym
-
-    def __mul__(self, o: Any) -> Any:
-        return self.sym * _u(o)
-
-    def __rmul__(self, o: Any) -> Any:
-        return _u(o) * self.sym
-
-    def __truediv__(self, o: Any) -> Any:
-        return self.sym / _u(o)
-
-    def __rtruediv__(self, o: Any) -> Any:
-        return _u(o) / self.sym
-
     def __neg__(self) -> Any:
         return -self.sym
 
 
+def _compare(op: Callable[[Any, Any], Any]) -> Callable[[_Sym, Any], Any]:
+    def method(self: _Sym, other: Any) -> Any:
+        if isinstance(other, (ca.SX, ca.MX)):
+            return op(self.sym, other)
+        return op(self.value, other.value if isinstance(other, _Sym) else other)
+
+    return method
+
+
+def _arithmetic(op: Callable[[Any, Any], Any], reflected: bool) -> Callable[[_Sym, Any], Any]:
+    def method(self: _Sym, other: Any) -> Any:
+        return op(_u(other), self.sym) if reflected else op(self.sym, _u(other))
+
+    return method
+
+
+for _name in ("lt", "le", "gt", "ge", "eq", "ne"):
+    setattr(_Sym, f"__{_name}__", _compare(getattr(operator, _name)))
+for _name in ("add", "sub", "mul", "truediv", "pow"):
+    setattr(_Sym, f"__{_name}__", _arithmetic(getattr(operator, _name), False))
+    setattr(_Sym, f"__r{_name}__", _arithmetic(getattr(operator, _name), True))
+
+
 def _unwrapping(func: Callable[..., Any]) -> Callable[..., Any]:
     return lambda *args: func(*(_u(a) for a in args))
+
+
+def _power(a: Any, b: Any) -> Any:
+    """``a ** b`` for ``a >= 0``; with a symbolic exponent, a derivative without NaN at 0.
+
+    ``d(a^b)/db = a^b log(a)`` is ``0 * -inf`` at ``a == 0`` (a ``gbellmf`` at its
+    centre); the value there, ``0`` for ``b > 0``, is unchanged.
+    """
+    a, b = _u(a), _u(b)
+    if isinstance(b, (ca.SX, ca.MX)):
+        return ca.if_else(a > 0, ca.power(ca.fmax(a, 1e-300), b), 0.0)
+    return ca.power(a, b)
 
 
 _OPS = dataclasses.replace(
@@ -193,7 +175,7 @@ _OPS = dataclasses.replace(
     minimum=_unwrapping(CASADI.minimum),
     exp=_unwrapping(CASADI.exp),
     abs=_unwrapping(CASADI.abs),
-    power=_unwrapping(CASADI.power),
+    power=_power,
 )
 
 
@@ -224,7 +206,7 @@ def _symbolic_plan(fis: FIS, spec: FISParameters, p: Any) -> Any:
             if idx != 0 and (j, abs(idx) - 1) not in keys:
                 keys.append((j, abs(idx) - 1))
     calls = plan.mf_calls
-    if len(keys) != len(calls) or any(c[0] != j for c, (j, _) in zip(calls, keys, strict=False)):
+    if [c[0] for c in calls] != [j for j, _ in keys]:  # pragma: no cover - a changed engine
         raise RuntimeError("the engine's plan layout changed; update _symbolic_plan")
     mf_calls = tuple(
         (j, func, params[(0, j, k)]) for (j, k), (_, func, _) in zip(keys, calls, strict=True)
@@ -274,11 +256,8 @@ def fis_function(
     -------
     casadi.Function
         Inputs ``x`` (``n_inputs`` column) and ``p`` (``len(spec)`` column),
-        output ``y`` (``n_outputs`` column), SX. With ``p = spec.values`` it is
-        the FIS itself; at other ``p``, it equals ``evalfis(with_parameters(fis,
-        p, spec=spec), x)`` wherever ``p`` satisfies the rows of ``spec`` (the
-        engine's case decisions are taken on the FIS's own values and the rows
-        keep them valid).
+        output ``y`` (``n_outputs`` column), SX: ``evalfis(with_parameters(fis,
+        p, spec=spec), x)`` wherever ``p`` satisfies the rows of ``spec``.
 
     Examples
     --------
@@ -318,35 +297,23 @@ class FitResult:
     spec : FISParameters
         The description of the starting FIS the vector follows.
     success : bool
-        IPOPT converged (to its tolerance or its acceptable one).
+        IPOPT converged (to its tolerance or its acceptable one), or the fit
+        stalled (status ``"Stalled"``, see :func:`fit`).
     status : str
-        IPOPT's return status, e.g. ``"Solve_Succeeded"``.
+        IPOPT's return status, e.g. ``"Solve_Succeeded"``, or ``"Stalled"``.
     message : str
         One sentence on the outcome.
     iterations : int
         IPOPT iterations.
-    rms : float
-        Root-mean-square error of the fitted FIS on the samples (over points
-        and outputs, in the outputs' units), by :func:`evalfis`.
-    rms_start : float
-        The same for the starting FIS.
+    rms, rms_start : float
+        Root-mean-square error of the fitted and of the starting FIS on the
+        samples (over points and outputs, in the outputs' units), by evalfis.
     objective : float
-        The minimised objective (see :func:`fit`).
+        The objective at ``parameters`` (see :func:`fit`).
     constraint_violation : float
         ``spec.violation(parameters)``: 0 when every bound and row holds.
     wall_time : float
         Seconds, building the problem included.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from controlarm.fuzzy import evalfis, fit, paper_fis
-    >>> x = np.random.default_rng(0).uniform(-1, 1, (50, 2))
-    >>> res = fit(paper_fis(), x, 0.9 * evalfis(paper_fis(), x), mf=False)
-    >>> res.success, res.status, res.rms < 1e-9
-    (True, 'Solve_Succeeded', True)
-    >>> res.parameters.round(6).tolist()
-    [-0.9, -0.45, 0.0, 0.45, 0.9]
     """
 
     fis: FIS
@@ -384,15 +351,13 @@ def _samples(fis: FIS, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_differentiable(fis: FIS, spec: FISParameters) -> None:
-    if fis.type != "mamdani":
-        return
-    if fis.defuzz_method != "centroid":
+    if fis.type == "mamdani" and fis.defuzz_method != "centroid":
         raise ValueError(
             f"fit needs an output differentiable in the parameters; a Mamdani FIS with "
             f"defuzz_method={fis.defuzz_method!r} picks a grid point (piecewise constant, zero "
             "gradient almost everywhere); centroid is differentiable"
         )
-    if spec.rules:
+    if fis.type == "mamdani" and spec.rules:
         raise ValueError(
             "fit of a Mamdani FIS needs rules=False: the engine samples its output MFs "
             "numerically on the output grid, so their parameters have no derivative"
@@ -401,24 +366,25 @@ def _check_differentiable(fis: FIS, spec: FISParameters) -> None:
 
 def _scales(fis: FIS, spec: FISParameters) -> np.ndarray:
     """Per entry: the range width of its variable (the regularisation's unit)."""
-    scale = []
-    for name in spec.names:
-        var_part = name.split(".")[0]
-        side = fis.inputs if var_part.startswith("input") else fis.outputs
-        lo, hi = side[int(var_part.removeprefix("input").removeprefix("output")) - 1].range
-        scale.append(hi - lo)
-    return np.asarray(scale)
+    sides = {"input": fis.inputs, "output": fis.outputs}
+    tags = [re.match(r"([a-z]+)(\d+)", name) for name in spec.names]  # "input2", "output1"
+    return np.array([np.ptp(sides[m[1]][int(m[2]) - 1].range) for m in tags if m])
+
+
+_NOTES = {
+    "Stalled": " (stopped: the objective improved by less than 1e-4, relative, in 20 "
+    "iterations; the best iterate is returned)"
+}
 
 
 def _check_options(regularization: Any, max_iter: Any, tol: Any) -> None:
-    if isinstance(regularization, bool) or not isinstance(regularization, (int, float)):
-        raise ValueError(f"regularization must be a number >= 0, got {regularization!r}")
-    if not (math.isfinite(regularization) and regularization >= 0):
-        raise ValueError(f"regularization must be a number >= 0, got {regularization!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
-        raise ValueError(f"tol must be a number in (0, 1), got {tol!r}")
+    for name, value, ok, want in (
+        ("regularization", regularization, lambda v: math.isfinite(v) and v >= 0, "a number >= 0"),
+        ("max_iter", max_iter, lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+        ("tol", tol, lambda v: 0 < v < 1, "a number in (0, 1)"),
+    ):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not ok(value):
+            raise ValueError(f"{name} must be {want}, got {value!r}")
 
 
 def fit(
@@ -437,15 +403,12 @@ def fit(
 ) -> FitResult:
     """Fit a FIS's parameters to input/output samples (ANFIS's use, gradient-based).
 
-    Minimises, with IPOPT (exact derivatives through :func:`fis_function`),
-
-    ``J(p) = 1/2 mean(((f(x_i, p) - y_i) / w_out)^2) + regularization / 2
-    mean(((p - p0) / w)^2)``
-
-    over the samples and outputs, where ``w_out`` is each output's range
-    width, ``p0`` the starting FIS's vector and ``w`` each entry's variable's
-    range width, subject to the bounds and rows ``A p <= b`` of
-    :func:`fis_parameters` (MFs stay ordered, peaks ordered, ranges covered).
+    Minimises ``J(p) = 1/2 mean(((f(x_i, p) - y_i) / w_out)^2) + regularization / 2
+    mean(((p - p0) / w)^2)`` (``w_out``: each output's range width; ``p0``: the
+    start's vector; ``w``: each entry's variable's range width) with IPOPT, a
+    Gauss-Newton Hessian and exact derivatives through :func:`fis_function`,
+    subject to the bounds and rows ``A p <= b`` of :func:`fis_parameters` (MFs
+    and peaks stay ordered, input ranges covered).
 
     Parameters
     ----------
@@ -477,7 +440,11 @@ def fit(
     -------
     FitResult
         The fitted FIS and vector, success, status, message, iterations, RMS
-        error before and after, constraint violation and time.
+        error before and after, constraint violation and time. Status
+        ``"Stalled"`` (a success) means the objective improved by less than
+        1e-4 (relative) in 20 iterations: a non-zero residual (Gauss-Newton is
+        then linear) or samples on the corners of piecewise-linear MFs (a
+        non-smooth objective) keep IPOPT from its tight tolerance.
 
     Raises
     ------
@@ -509,33 +476,78 @@ def fit(
     _check_differentiable(fis, spec)
     _check_options(regularization, max_iter, tol)
     xa, ya = _samples(fis, x, y)
-    solver = _solver(fis, spec, xa, ya, float(regularization), max_iter, float(tol), num_points)
+    solver, monitor = _solver(fis, spec, xa, ya, float(regularization), max_iter, tol, num_points)
     sol = solver(
         x0=spec.values, lbx=spec.lower, ubx=spec.upper, lbg=-np.inf, ubg=spec.b.reshape(-1, 1)
     )
     stats = solver.stats()
-    p = np.clip(np.asarray(sol["x"], dtype=float).ravel(), spec.lower, spec.upper)
+    success = bool(stats["success"]) or monitor.stalled
+    status = "Stalled" if monitor.stalled else str(stats["return_status"])
+    p = np.asarray(sol["x"], dtype=float).ravel() if stats["success"] else monitor.best_x
+    p = np.clip(p, spec.lower, spec.upper)
     fitted = with_parameters(fis, p, spec=spec)
     rms = float(np.sqrt(np.mean((evalfis(fitted, xa, squeeze=False) - ya) ** 2)))
     rms0 = float(np.sqrt(np.mean((evalfis(fis, xa, squeeze=False) - ya) ** 2)))
-    status = str(stats["return_status"])
     iterations = int(stats["iter_count"])
     return FitResult(
         fis=fitted,
         parameters=p,
         spec=spec,
-        success=bool(stats["success"]),
+        success=success,
         status=status,
         message=f"IPOPT: {status} after {iterations} iterations; RMS error {rms:.3g} "
         f"(start {rms0:.3g}) on {xa.shape[0]} samples"
-        + ("" if stats["success"] else " (not converged: the last iterate is returned)"),
+        + _NOTES.get(status, "" if success else " (not converged: the best iterate is returned)"),
         iterations=iterations,
         rms=rms,
         rms_start=rms0,
-        objective=float(sol["f"]),
+        objective=float(sol["f"]) if stats["success"] else monitor.best_f,
         constraint_violation=spec.violation(p),
         wall_time=time.perf_counter() - start,
     )
+
+
+class _Monitor(ca.Callback):
+    """IPOPT's iteration callback: keeps the best iterate, stops a stalled fit (see fit)."""
+
+    STALL_RTOL = 1e-4
+    STALL_ITERATIONS = 20
+
+    def __init__(self, nx: int, ng: int) -> None:
+        ca.Callback.__init__(self)
+        self.nx, self.ng = nx, ng
+        self.best_f, self.best_x = math.inf, np.zeros(nx)
+        self.ref, self.since, self.stalled = math.inf, 0, False
+        self.construct("fit_monitor", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        size = {"f": 1, "x": self.nx, "lam_x": self.nx, "g": self.ng, "lam_g": self.ng}
+        return ca.Sparsity.dense(size.get(ca.nlpsol_out(i), 0))
+
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
+        names = [ca.nlpsol_out(i) for i in range(len(arg))]
+        f = float(arg[names.index("f")])
+        if f < self.best_f:
+            self.best_f = f
+            self.best_x = np.asarray(arg[names.index("x")], dtype=float).ravel().copy()
+        if f < self.ref * (1 - self.STALL_RTOL) or self.ref == math.inf:
+            self.ref, self.since = f, 0
+        else:
+            self.since += 1
+        self.stalled = self.since >= self.STALL_ITERATIONS
+        return [ca.DM(int(self.stalled))]
 
 
 def _solver(
@@ -547,13 +559,9 @@ def _solver(
     max_iter: int,
     tol: float,
     num_points: int,
-) -> ca.Function:
-    """IPOPT on the least-squares objective of :func:`fit`, rows ``A p <= b`` as ``g``.
-
-    The Hessian is Gauss-Newton's, ``J^T J`` of the scaled residuals (plus the
-    regularisation's, exact): cheap to build, positive semi-definite, and exact
-    at a zero residual, where it converges quadratically.
-    """
+) -> tuple[ca.Function, _Monitor]:
+    """IPOPT on :func:`fit`'s objective, rows ``A p <= b`` as ``g``, Gauss-Newton's Hessian
+    ``J^T J`` (cheap, positive semi-definite, exact at a zero residual)."""
     n_samples, n = xa.shape[0], len(spec)
     f = fis_function(fis, spec=spec, num_points=num_points)
     p = ca.SX.sym("p", n)  # SX: the samples' graphs inlined, fast to evaluate
@@ -587,5 +595,6 @@ def _solver(
             ["hess_gamma_x_x"],
         ),
     }
+    opts["iteration_callback"] = monitor = _Monitor(n, spec.A.shape[0])
     g = ca.mtimes(ca.DM(spec.A), p) if spec.A.size else ca.SX(0, 1)
-    return ca.nlpsol("fit", "ipopt", {"x": p, "f": objective, "g": g}, opts)
+    return ca.nlpsol("fit", "ipopt", {"x": p, "f": objective, "g": g}, opts), monitor

@@ -350,3 +350,23 @@ def test_docstring_examples_run(module):
     result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
     assert result.attempted > 0
+
+
+def test_bell_exponent_derivative_is_finite_at_the_centre():
+    # d(z^2b)/db = z^2b log(z^2) is 0 * -inf at the centre; fis_function gives its limit, 0
+    x = Variable(
+        "x", (-1, 1), [MF("n", "gbellmf", [0.5, 2, -0.5]), MF("p", "gbellmf", [0.5, 2, 0.5])]
+    )
+    y = Variable("y", (-1, 1), [MF("a", "constant", [-1]), MF("b", "constant", [1])])
+    fis = FIS("bell", "sugeno", [x], [y], [Rule([1], [1]), Rule([2], [2])])
+    spec = fz.fis_parameters(fis)
+    f = fz.fis_function(fis, spec=spec)
+    p, xs = ca.SX.sym("p", len(spec)), ca.SX.sym("x")
+    jac = ca.Function("j", [xs, p], [ca.jacobian(f(xs, p), p)])
+    k = spec.index("input1.mf1.params[1]")
+    at_centre = np.array(jac(-0.5, spec.values)).ravel()
+    assert np.isfinite(at_centre).all()
+    assert at_centre[k] == 0
+    assert float(f(-0.5, spec.values)) == fz.evalfis(fis, -0.5)
+    near = _fd(fis, spec, spec.values.copy(), k, np.array([-0.3]), 1e-6)
+    assert_allclose(float(jac(-0.3, spec.values)[0, k]), near[0], rtol=1e-7)
