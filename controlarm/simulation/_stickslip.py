@@ -17,10 +17,15 @@ instead, as a switched system with located events:
   and ``lambda_S = r_S - M_SF qdd_F``;
 * the events: a sliding joint's velocity crossing zero (it sticks if
   ``|lambda| <= F_s`` there, else it slides the other way) and a stuck
-  joint's ``|lambda|`` reaching ``F_s`` (it breaks away in the direction of
-  ``lambda``). At an event all joints at rest are resolved together: all
-  stuck, then the one whose ``|lambda|`` exceeds ``F_s`` most released, and
-  so on until none does.
+  joint's ``|lambda|`` reaching ``F_s`` (it breaks away). At an event all
+  joints at rest are resolved together: all stuck, then the one whose
+  ``|lambda|`` exceeds ``F_s`` most released in the direction of
+  ``lambda``, and so on until none does; if inertial coupling makes the
+  result inconsistent (a released joint accelerating against its
+  direction), the modes of the joints at rest are searched (at most ``3^k``
+  evaluations for ``k`` joints at rest), fewest released first, for one in
+  which every released joint accelerates in its direction and every stuck
+  one is held within ``F_s``.
 
 All of it, for every mode at once (the modes are an argument), is one CasADi
 function of ``(t, x, u, p, d)`` built from the system's own compiled
@@ -256,11 +261,18 @@ class _Switched:
         return lambda t, x: fs - abs(self.eval(t, x)[1][j])
 
     def resolve(self, t: float, x: np.ndarray, forced: int | None = None) -> None:
-        """The modes at ``(t, x)``: moving joints slide; those at rest stick unless their
-        holding torque exceeds ``F_s`` (released one at a time, the largest excess
-        first; ``forced``, a joint that just reached breakaway, first of all)."""
+        """The modes at ``(t, x)``: moving joints slide on; those at rest stick unless their
+        holding torque exceeds ``F_s`` (``forced``: a joint that has just reached it).
+
+        First the joints at rest are released one at a time, the largest excess first,
+        in the direction of their holding torque. Where inertial coupling makes that
+        inconsistent (a released joint accelerating against its direction), the modes of
+        the joints at rest are searched, fewest released first, for a consistent one:
+        each released joint accelerates in its direction, each stuck one is held
+        within ``F_s``."""
         qd = x[self.iqd]
         d = np.sign(qd)
+        rest = np.flatnonzero(qd == 0)
         for _ in range(d.size + 1):
             _, lam = self.eval(t, x, d)
             excess = np.where(d == 0, np.abs(lam) - self.static, -np.inf)
@@ -270,7 +282,29 @@ class _Switched:
             if not excess[j] > 0:
                 break
             d[j] = 1.0 if lam[j] > 0 else -1.0
+        if not self._consistent(t, x, d, rest, forced):
+            options = [(1.0, -1.0) if j == forced else (0.0, 1.0, -1.0) for j in rest]
+            modes = sorted(itertools.product(*options), key=lambda m: sum(v != 0 for v in m))
+            for mode in modes:
+                trial = d.copy()
+                trial[rest] = mode
+                if self._consistent(t, x, trial, rest, forced):
+                    d = trial
+                    break
         self.d = d
+
+    def _consistent(
+        self, t: float, x: np.ndarray, d: np.ndarray, rest: np.ndarray, forced: int | None
+    ) -> bool:
+        """Whether the modes ``d`` of the joints at rest agree with their dynamics."""
+        xdot, lam = self.eval(t, x, d)
+        qdd = xdot[self.iqd[rest]]
+        dr = d[rest]
+        moving = dr != 0
+        if forced is not None and d[forced] == 0:
+            return False
+        held = np.abs(lam[rest][~moving]) <= self.static[rest][~moving]
+        return bool(np.all(dr[moving] * qdd[moving] > 0) and np.all(held))
 
 
 def _breaks(T: np.ndarray, ab: np.ndarray, constant: bool) -> np.ndarray:

@@ -173,6 +173,22 @@ def test_a_stuck_shoulder_leaves_the_other_links_a_two_link_arm():
     assert_allclose(held.states[[1, 2, 4, 5]], free.states, atol=1e-8)
 
 
+def test_three_coupled_joints_break_away_together_and_stop_in_the_dead_band():
+    # a unit step on every joint under gravity compensation: at t = 0 all three joints
+    # must slide, in the directions of their coupled accelerations (not of their own
+    # torques); at rest the holding torque is the PD's, kp e, so they stop at |e| <= F_s/kp
+    arm = controlarm.planar_arm(ArmParams.paper().replace(coulomb=0.5, static=0.7))
+    loop = controlarm.closed_loop(
+        arm, controlarm.gravity_compensation(arm, controlarm.pd([200.0] * 3, [20.0] * 3))
+    )
+    t = np.linspace(0.0, 3.5, 351)
+    resp = controlarm.simulate(loop, t, 1.0)
+    q, qd = resp.outputs[:3], resp.outputs[3:6]
+    assert np.all(qd[:, 1] != 0.0)  # all three moving after the first step
+    assert np.all(qd[:, -10:] == 0.0)
+    assert np.all(np.abs(200.0 * (1.0 - q[:, -1])) <= 0.7)
+
+
 def test_the_smooth_form_converges_to_the_exact_one():
     arm = pendulum(coulomb=[0.8], static=[FS])
     t = np.linspace(0.0, 3.0, 301)
