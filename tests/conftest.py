@@ -1,5 +1,10 @@
 import os
 
+# two pytest-xdist workers share two cores: a multi-threaded BLAS in each would
+# oversubscribe them (a 700x77 QR took 0.3-2 s instead of 3 ms under load); set
+# before NumPy is first imported (matplotlib imports it)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import matplotlib
 import pytest
 from hypothesis import settings
