@@ -421,8 +421,11 @@ def frequency_response(sys: tuple, omega: np.ndarray, dt: float | None) -> np.nd
     """Frequency response ``(len(omega), ny, nu)`` of ``(A, B, C, D)``."""
     A, B, C, D = sys
     s = 1j * omega if dt is None else np.exp(1j * omega * dt)
-    eye = np.eye(A.shape[0])
-    X = np.linalg.solve(s[:, None, None] * eye - A, np.broadcast_to(B, (s.size, *B.shape)))
+    eye, rhs = np.eye(A.shape[0]), np.broadcast_to(B, (s.size, *B.shape))
+    try:
+        X = np.linalg.solve(s[:, None, None] * eye - A, rhs)
+    except np.linalg.LinAlgError:  # a frequency on a pole: just beside it (none at s = 0)
+        X = np.linalg.solve((s * (1 + 1e-9j))[:, None, None] * eye - A, rhs)
     return C @ X + D
 
 
@@ -543,9 +546,8 @@ def closed_poles(G: tuple) -> np.ndarray:
 
 
 def is_stable(poles: np.ndarray, dt: float | None) -> bool:
-    if dt is None:
-        return bool(np.all(poles.real < -1e-9))
-    return bool(np.all(np.abs(poles) < 1 - 1e-12))
+    rate = poles.real if dt is None else np.abs(poles) - 1  # < 0: a decaying mode
+    return bool(np.all(rate < (-1e-9 if dt is None else -1e-12)))
 
 
 def split_params(
@@ -563,10 +565,9 @@ def split_params(
 class LinearLoop:
     """An arm and a controller linearised at rest at a pose.
 
-    ``G = (A, B, C, D)`` maps a torque injected at the plant input to the
-    controller's torque (references held), so the loop closes as ``v = tau``
-    and ``L_in = -G``; None when the controller cannot hold the pose.
-    """
+    ``G = (A, B, C, D)``: from a torque injected at the plant input to the
+    controller's (references held); ``v = tau`` closes it, ``L_in = -G``; None
+    when the controller cannot hold the pose."""
 
     op: OperatingPoint
     rest: ControllerRest
@@ -583,8 +584,7 @@ def linear_loop(
     parameter vectors. A sampled controller (``dt``) gets the arm sampled
     with a zero-order hold (``control.sample_system``).
     """
-    ab, cb = blocks
-    arm_params, pa, pc = params
+    (ab, cb), (arm_params, pa, pc) = blocks, params
     op = operating_point(arm, q, params=arm_params)
     rest = controller_rest(cb, dt is not None, op, pc)
     if not rest.held:

@@ -1,24 +1,14 @@
 r"""Stability margins of each joint loop across the workspace.
 
 :func:`loop_margins` linearises the arm and the controller exactly at rest at
-each pose, breaks the loop at one joint's torque input with the other loops
-closed, and measures that loop ``L_i`` (negative-feedback convention):
-
-* gain margin (dB), phase margin (deg) and crossover frequencies as
-  ``control.stability_margins`` defines them (:func:`classical_margins`);
-* the balanced disk margin (skew 0; Seiler, Packard and Gahinet 2020),
-  ``alpha = 1 / max_w |S(jw) - 1/2| = min_w 2 |1 + L(jw)| / |1 - L(jw)|``,
-  ``S = 1 / (1 + L)``, as ``control.disk_margins`` defines it: gain factors
-  in ``[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]`` together with
-  phase changes up to ``2 atan(alpha / 2)`` are tolerated (:func:`disk_margin`);
-* the multi-loop disk margin at the plant input, every joint's torque
-  perturbed at once by its own factor, ``1 / max_w mu(S(jw) - I/2)``,
-  ``S = (I + L_in)^{-1}``, ``L_in = -K P`` (:func:`multiloop_disk_margin`):
-  at most the smallest loop-at-a-time margin, since joints that each
-  tolerate a perturbation alone may not tolerate them together.
-
-The operating point of a pose and the sampled case are those of
-:func:`loop_margins`.
+each pose and breaks the loop at one joint's torque input, the other loops
+closed; of that loop ``L_i`` (negative feedback) it gives the gain and phase
+margins as ``control.stability_margins`` defines them
+(:func:`classical_margins`), the balanced disk margin as
+``control.disk_margins`` does (:func:`disk_margin`), and per pose the
+multi-loop disk margin at the plant input, every joint perturbed at once
+(:func:`multiloop_disk_margin`): at most the smallest loop-at-a-time one,
+since joints that each tolerate a perturbation alone may not together.
 """
 
 from __future__ import annotations
@@ -51,16 +41,8 @@ from ._linearize import (
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = [
-    "ClassicalMargins",
-    "LoopMargins",
-    "classical_margins",
-    "disk_margin",
-    "loop_margins",
-    "margins_table",
-    "multiloop_disk_margin",
-    "plot_margins",
-]
+__all__ = ["ClassicalMargins", "LoopMargins", "classical_margins", "disk_margin"]
+__all__ += ["loop_margins", "margins_table", "multiloop_disk_margin", "plot_margins"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,10 +88,20 @@ class LoopMargins:
     loop: ct.StateSpace | None = field(default=None, repr=False)
 
 
+def _at_zero(fn: Any) -> float:
+    """``fn`` at ``w = 0`` (the grid's end), or ``inf`` at a pole there (an integrator)."""
+    try:
+        with np.errstate(all="ignore"):
+            value = float(fn(np.zeros(1))[0])
+    except np.linalg.LinAlgError:
+        return math.inf
+    return value if math.isfinite(value) else math.inf
+
+
 def _refined_min(fn: Any, omega: np.ndarray, rounds: int = 3) -> float:
-    """The minimum of ``fn(omega)`` over the grid, refined between the grid neighbours."""
+    """The minimum of ``fn`` over the grid and ``w = 0``, refined between grid neighbours."""
     values = fn(omega)
-    best = float(np.min(values))
+    best = min(float(np.min(values)), _at_zero(fn))
     for _ in range(rounds):
         k = int(np.argmin(values))
         omega = np.geomspace(omega[max(k - 1, 0)], omega[min(k + 1, omega.size - 1)], 41)
@@ -121,9 +113,13 @@ def _refined_min(fn: Any, omega: np.ndarray, rounds: int = 3) -> float:
 def disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float:
     r"""The balanced (skew 0) disk margin of a SISO loop, refined in frequency.
 
-    ``alpha = min_w 2 |1 + L(jw)| / |1 - L(jw)| = 1 / max_w |S - 1/2|``, as
-    ``control.disk_margins(L, omega, skew=0)`` defines it, the grid's minimum
-    refined between its neighbours; meaningful for a stable closed loop only.
+    ``alpha = min_w 2 |1 + L(jw)| / |1 - L(jw)| = 1 / max_w |S - 1/2|``,
+    ``S = 1 / (1 + L)``, as ``control.disk_margins(L, omega, skew=0)`` defines
+    it (Seiler, Packard and Gahinet 2020): gain factors in
+    ``[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]`` together with phase
+    changes up to ``2 atan(alpha / 2)`` keep the loop stable. The grid's
+    minimum is refined between its neighbours, ``w = 0`` included;
+    meaningful for a stable closed loop only.
 
     Parameters
     ----------
@@ -144,7 +140,7 @@ def disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float:
     >>> import control as ct
     >>> from controlarm.analysis import disk_margin
     >>> round(disk_margin(ct.tf(25, [1, 10, 10, 10])), 3)
-    0.465
+    0.458
     """
     mats, dt = _siso(loop)
     if omega is None:  # the closed loop's poles
@@ -277,11 +273,29 @@ def _mu_scaled(M: np.ndarray) -> float:
 
     def value(logd: np.ndarray) -> float:
         d = np.exp(np.append(logd, 0.0))
-        return float(np.linalg.norm(d[:, None] * M / d[None, :], 2))
+        return float(np.linalg.svd(d[:, None] * M / d[None, :], compute_uv=False)[0])
 
     start = _perron_log_scaling(np.abs(M)[None])[0][:-1]
-    res = minimize(value, start, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-13})
+    res = minimize(value, start, method="Nelder-Mead", options={"xatol": 1e-8, "fatol": 1e-12})
     return min(float(res.fun), value(start))
+
+
+def _worst_mu(M: np.ndarray) -> tuple[float, int]:
+    """The largest scaled bound over a stack of matrices and its index.
+
+    Visits them from the largest Perron-scaled bound down (each an upper
+    bound on the optimum) until none left can exceed the worst found.
+    """
+    d = np.exp(_perron_log_scaling(np.abs(M)))
+    cheap = np.linalg.svd(d[:, :, None] * M / d[:, None, :], compute_uv=False)[:, 0]
+    worst, at = 0.0, 0
+    for k in np.argsort(cheap)[::-1]:
+        if cheap[k] <= worst:
+            break
+        value = _mu_scaled(M[k])
+        if value > worst:
+            worst, at = value, int(k)
+    return worst, at
 
 
 def _perron_log_scaling(absM: np.ndarray) -> np.ndarray:
@@ -302,7 +316,7 @@ def multiloop_disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float
 
     Every channel may be multiplied at once by its own factor from the disk
     of size ``alpha``; the largest such ``alpha`` is
-    ``1 / max_w mu(S(jw) - I/2)``, ``S = (I + L)^{-1}``, ``mu`` over diagonal
+    ``1 / max_w mu(S(jw) - I/2)`` (``w = 0`` included), ``S = (I + L)^{-1}``, ``mu`` over diagonal
     complex perturbations, bounded by ``min_D sigma_max(D M D^{-1})`` over
     positive diagonal ``D`` (SLICOT AB13MD's bound, which
     ``control.disk_margins`` uses with slycot; it is ``mu`` for up to three
@@ -345,19 +359,13 @@ def multiloop_disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float
         L = frequency_response(mats, w, dt)
         return np.linalg.inv(np.eye(n) + L) - 0.5 * np.eye(n)
 
-    M = sens(omega)
-    d = np.exp(_perron_log_scaling(np.abs(M)))
-    cheap = np.linalg.norm(d[:, :, None] * M / d[:, None, :], ord=2, axis=(1, 2))
-    worst, at = 0.0, 0
-    for k in np.argsort(cheap)[::-1]:
-        if cheap[k] <= worst:
-            break
-        value = _mu_scaled(M[k])
-        if value > worst:
-            worst, at = value, int(k)
-    a, b = omega[max(at - 1, 0)], omega[min(at + 1, omega.size - 1)]
-    for w in np.geomspace(a, b, 21):
-        worst = max(worst, _mu_scaled(sens(np.array([w]))[0]))
+    worst, at = _worst_mu(sens(omega))
+    mu0 = _at_zero(lambda w: np.array([_mu_scaled(sens(w)[0])]))  # inf: an integrator, S = 0
+    worst = max(worst, mu0 if math.isfinite(mu0) else 0.0)
+    for _ in range(2):  # refined between the grid neighbours
+        omega = np.geomspace(omega[max(at - 1, 0)], omega[min(at + 1, omega.size - 1)], 41)
+        value, at = _worst_mu(sens(omega))
+        worst = max(worst, value)
     return 1.0 / worst if worst > 0 else math.inf
 
 
@@ -371,20 +379,18 @@ def _pose_records(
     lin = linear_loop(arm, blocks, dt, q, params)
     ref, G = lin.rest.reference, lin.G
     if G is None:
-        nan = math.nan
-        return [
-            LoopMargins(i, lin.op.q, ref, nan, nan, nan, nan, nan, nan, False, False)
-            for i in range(q.size)
-        ]
+        nan = (math.nan,) * 6
+        return [LoopMargins(i, lin.op.q, ref, *nan, False, False) for i in range(q.size)]
     stable = is_stable(closed_poles(G), dt)
     tdt = 0 if dt is None else dt
     multi = multiloop_disk_margin(ct.ss(G[0], G[1], -G[2], -G[3], tdt)) if stable else 0.0
     out = []
     for i in range(q.size):
         loop = ct.ss(*broken_loop(G, i), tdt, name=f"L[{i}]")
-        m = classical_margins(loop)
         dm = disk_margin(loop) if stable else 0.0
-        out.append(LoopMargins(i, lin.op.q, ref, *m, dm, multi, stable, True, loop))
+        out.append(
+            LoopMargins(i, lin.op.q, ref, *classical_margins(loop), dm, multi, stable, True, loop)
+        )
     return out
 
 
@@ -460,6 +466,7 @@ def loop_margins(
 
 
 def _held(records: Sequence[LoopMargins]) -> list[LoopMargins]:
+    """The records of the poses the controller holds (``records`` checked)."""
     if not records or not all(isinstance(r, LoopMargins) for r in records):
         raise ValueError("records must be a non-empty sequence of LoopMargins (loop_margins)")
     return [r for r in records if r.held]
@@ -468,10 +475,8 @@ def _held(records: Sequence[LoopMargins]) -> list[LoopMargins]:
 def _worst(records: Sequence[LoopMargins], key: str) -> LoopMargins | None:
     """The record with the smallest margin (a gain margin: closest to 0 dB)."""
     finite = [r for r in records if not math.isnan(getattr(r, key))]
-    sign = key == "gain_margin"
-    return min(
-        finite, key=lambda r: abs(getattr(r, key)) if sign else getattr(r, key), default=None
-    )
+    size = abs if key == "gain_margin" else float
+    return min(finite, key=lambda r: size(getattr(r, key)), default=None)
 
 
 def _pose_text(pose: np.ndarray) -> str:
@@ -501,7 +506,7 @@ def margins_table(records: Sequence[LoopMargins], *, precision: int = 2) -> str:
     Returns
     -------
     str
-        The table; joints named "Link 1..n", as the paper does.
+        Joints named "Link 1..n", as the paper does.
 
     Examples
     --------
@@ -514,13 +519,13 @@ def margins_table(records: Sequence[LoopMargins], *, precision: int = 2) -> str:
     """
     held = _held(records)
     count = len({r.pose.tobytes() for r in records})
-    lines = [f"Loop margins over {count} poses (each joint's loop broken at its torque, "]
-    lines[0] += "the others closed)"
+    lines = [f"Loop margins over {count} poses (each joint's loop broken at its torque, the"]
+    lines[0] += " others closed)"
     body = [["Joint"] + [f"{label}  at pose" for label in _COLUMNS.values()]]
     for j in sorted({r.joint for r in records}):
-        worst = [(k, _worst([r for r in held if r.joint == j], k)) for k in _COLUMNS]
         body.append([f"Link {j + 1}"])
-        for k, r in worst:
+        for k in _COLUMNS:
+            r = _worst([r for r in held if r.joint == j], k)
             body[-1].append("n/a" if r is None else f"{getattr(r, k):.{precision}f}  ")
             body[-1][-1] += "" if r is None else _pose_text(r.pose)
     widths = [max(len(x) for x in col) for col in zip(*body, strict=True)]
@@ -544,8 +549,8 @@ def plot_margins(records: Sequence[LoopMargins]) -> Figure:
     """Bode plot of the worst loop and the margins over the poses.
 
     Left: magnitude, phase and disk margin ``alpha(w)`` of the loop with the
-    smallest disk margin (the worst pose and joint). Right: gain, phase and
-    disk margin of every joint against the pose index (infinite ones left out).
+    smallest disk margin. Right: every joint's gain, phase and disk margin
+    against the pose index (infinite ones left out).
 
     Parameters
     ----------
@@ -574,8 +579,8 @@ def plot_margins(records: Sequence[LoopMargins]) -> Figure:
             ax["alpha"].semilogx(omega, 2 * np.abs(1 + L) / np.abs(1 - L))
         ax["phase"].semilogx(omega, np.degrees(np.unwrap(np.angle(L))))
         ax["mag"].set_title(f"Worst loop: link {worst.joint + 1} at {_pose_text(worst.pose)} rad")
-    ax["mag"].set_ylabel("|L| (dB)")
-    ax["phase"].set_ylabel("Phase of L (deg)")
+    for key, label in (("mag", "|L| (dB)"), ("phase", "Phase of L (deg)")):
+        ax[key].set_ylabel(label)
     ax["alpha"].set(ylabel="Disk margin alpha(w)", xlabel="Frequency (rad/s)")
     index = {b: k for k, b in enumerate(dict.fromkeys(r.pose.tobytes() for r in records))}
     for key, label in _COLUMNS.items():
