@@ -25,9 +25,9 @@ import numpy as np
 
 from ._engine import _infer, _plan_of
 from ._inference import DEFAULT_NUM_POINTS, _check_num_points, _function_name, evalfis
-from ._model import FIS, Variable
+from ._model import FIS, MembershipFunction
 from ._ops import CASADI
-from ._parameters import FISParameters, _vector, fis_parameters
+from ._parameters import FISParameters, _slot_name, _vector, fis_parameters
 
 __all__ = ["FitResult", "fis_function", "fit", "with_parameters"]
 
@@ -72,21 +72,24 @@ def with_parameters(fis: FIS, values: Any, *, spec: FISParameters | None = None)
     """
     spec = _spec_for(fis, spec)
     p = _vector(spec, values)
-    it = iter(spec.full_expressions([float(v) for v in p]))  # in the order of the MFs
+    it, free = iter(spec.full_expressions([float(v) for v in p])), set(spec.names)
 
-    def rebuilt(variables: tuple[Variable, ...]) -> tuple[Variable, ...]:
-        return tuple(
+    def rebuilt(side: int, j: int, k: int, mf: MembershipFunction) -> MembershipFunction:
+        # a derived number equal to the FIS's own keeps its bits (a tied zero its sign)
+        new = [(next(it), o, _slot_name((side, j, k, i))) for i, o in enumerate(mf.params)]
+        params = tuple(o if v == o and name not in free else v for v, o, name in new)
+        return dataclasses.replace(mf, params=params)
+
+    sides = [
+        tuple(
             dataclasses.replace(
-                var,
-                mfs=tuple(
-                    dataclasses.replace(mf, params=tuple(next(it) for _ in mf.params))
-                    for mf in var.mfs
-                ),
+                var, mfs=tuple(rebuilt(side, j, k, mf) for k, mf in enumerate(var.mfs))
             )
-            for var in variables
+            for j, var in enumerate(variables)
         )
-
-    return dataclasses.replace(fis, inputs=rebuilt(fis.inputs), outputs=rebuilt(fis.outputs))
+        for side, variables in enumerate((fis.inputs, fis.outputs))
+    ]
+    return dataclasses.replace(fis, inputs=sides[0], outputs=sides[1])
 
 
 def _spec_for(fis: FIS, spec: FISParameters | None) -> FISParameters:
@@ -332,18 +335,15 @@ class FitResult:
 
 def _samples(fis: FIS, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
     n_in, n_out = len(fis.inputs), len(fis.outputs)
-    xa = np.asarray(x, dtype=float)
-    ya = np.asarray(y, dtype=float)
-    if xa.ndim == 1 and n_in == 1:
-        xa = xa.reshape(-1, 1)
+    xa, ya = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    xa = xa.reshape(-1, 1) if xa.ndim == 1 and n_in == 1 else xa
+    ya = ya.reshape(-1, 1) if ya.ndim == 1 and n_out == 1 else ya
     if xa.ndim != 2 or xa.shape[1] != n_in or xa.shape[0] < 1:
         raise ValueError(f"x must have shape (N, {n_in}) (one column per input), got {xa.shape}")
-    if ya.ndim == 1 and n_out == 1:
-        ya = ya.reshape(-1, 1)
-    if ya.shape != (xa.shape[0], n_out):
+    if ya.shape != (len(xa), n_out):
         raise ValueError(
-            f"y must have shape ({xa.shape[0]},) or ({xa.shape[0]}, {n_out}) (one row per "
-            f"sample of x), got {np.shape(y)}"
+            f"y must have shape ({len(xa)},) or ({len(xa)}, {n_out}) (one row per sample of x), "
+            f"got {np.shape(y)}"
         )
     if not (np.isfinite(xa).all() and np.isfinite(ya).all()):
         raise ValueError("x and y must be finite; got NaN or infinity")
@@ -371,10 +371,7 @@ def _scales(fis: FIS, spec: FISParameters) -> np.ndarray:
     return np.array([np.ptp(sides[m[1]][int(m[2]) - 1].range) for m in tags if m])
 
 
-_NOTES = {
-    "Stalled": " (stopped: the objective improved by less than 1e-4, relative, in 20 "
-    "iterations; the best iterate is returned)"
-}
+_STALLED = " (the objective improved by less than 1e-4 in 20 iterations: best iterate kept)"
 
 
 def _check_options(regularization: Any, max_iter: Any, tol: Any) -> None:
@@ -431,8 +428,7 @@ def fit(
     max_iter : int, default 200
         IPOPT's iteration limit.
     tol : float, default 1e-14
-        IPOPT's tolerance (on the objective's gradient, which is small: the
-        objective is a mean of squared relative errors).
+        IPOPT's tolerance (the objective, a mean of squared relative errors, is small).
     num_points : int, default 101
         Samples of each Mamdani output range.
 
@@ -483,12 +479,17 @@ def fit(
     stats = solver.stats()
     success = bool(stats["success"]) or monitor.stalled
     status = "Stalled" if monitor.stalled else str(stats["return_status"])
-    p = np.asarray(sol["x"], dtype=float).ravel() if stats["success"] else monitor.best_x
+    best = not stats["success"] and monitor.best_f < math.inf  # IPOPT's last iterate is not
+    p = monitor.best_x if best else np.asarray(sol["x"], dtype=float).ravel()
     p = np.clip(p, spec.lower, spec.upper)
     fitted = with_parameters(fis, p, spec=spec)
-    rms = float(np.sqrt(np.mean((evalfis(fitted, xa, squeeze=False) - ya) ** 2)))
-    rms0 = float(np.sqrt(np.mean((evalfis(fis, xa, squeeze=False) - ya) ** 2)))
+    rms, rms0 = (
+        float(np.sqrt(np.mean((evalfis(f, xa, squeeze=False) - ya) ** 2))) for f in (fitted, fis)
+    )
     iterations = int(stats["iter_count"])
+    note = (
+        _STALLED if monitor.stalled else "" if success else " (not converged: best iterate kept)"
+    )
     return FitResult(
         fis=fitted,
         parameters=p,
@@ -496,12 +497,11 @@ def fit(
         success=success,
         status=status,
         message=f"IPOPT: {status} after {iterations} iterations; RMS error {rms:.3g} "
-        f"(start {rms0:.3g}) on {xa.shape[0]} samples"
-        + _NOTES.get(status, "" if success else " (not converged: the best iterate is returned)"),
+        f"(start {rms0:.3g}) on {xa.shape[0]} samples{note}",
         iterations=iterations,
         rms=rms,
         rms_start=rms0,
-        objective=float(sol["f"]) if stats["success"] else monitor.best_f,
+        objective=monitor.best_f if best else float(sol["f"]),
         constraint_violation=spec.violation(p),
         wall_time=time.perf_counter() - start,
     )

@@ -214,8 +214,8 @@ def _own_order(bld: _Builder) -> None:
     for side, variables in enumerate((bld.fis.inputs, bld.fis.outputs)):
         for j, var in enumerate(variables):
             for k, mf in enumerate(var.mfs):
-                chain = _ORDER.get(mf.type, ())
-                for i0, i1 in itertools.pairwise(chain):
+                selected = bld.flags[side]  # the numbers of an MF not selected stay as they are
+                for i0, i1 in itertools.pairwise(_ORDER.get(mf.type, ()) if selected else ()):
                     n0, n1 = bld.pos[(side, j, k, i0)], bld.pos[(side, j, k, i1)]
                     what = f"{_slot_name((side, j, k, i0))} <= {_slot_name((side, j, k, i1))}"
                     slack = bld.value[n1] - bld.value[n0]
@@ -264,7 +264,7 @@ def _peaks_and_coverage(bld: _Builder, coverage: bool) -> None:
                 for n, c in b.items():
                     coefs[n] = coefs.get(n, 0.0) - c
                 bld.row(coefs, 0.0, f"{tag}: peak of mf{k0 + 1} <= peak of mf{k1 + 1}")
-            if coverage and side == 0:
+            if coverage and side == 0 and bld.flags[0]:
                 _coverage(bld, j, var, order, peaks)
 
 

@@ -80,7 +80,7 @@ def test_fits_a_saturated_pd_torque_surface_within_one_percent_on_held_out_point
 
 def test_triangles_stay_ordered_overlapping_and_covering_through_a_fit():
     start = first_order_pd("trimf")
-    res = fz.fit(start, GRID_15, torque(GRID_15))
+    res = fz.fit(start, GRID_12, torque(GRID_12))
     assert res.success, res.message  # "Stalled" at a kink of the triangles, or converged
     err = fz.evalfis(res.fis, HELD_OUT) - torque(HELD_OUT)
     start_err = fz.evalfis(start, HELD_OUT) - torque(HELD_OUT)
@@ -120,13 +120,27 @@ def test_symmetric_fit_is_exactly_antisymmetric():
 
 
 def test_regularization_keeps_the_fis_near_its_start():
-    start = first_order_pd()
+    start = first_order_pd("gbellmf")  # consequents only: a convex problem, fast
     x, y = GRID_12, torque(GRID_12)
-    free = fz.fit(start, x, y, max_iter=60)
-    held = fz.fit(start, x, y, regularization=1.0, max_iter=60)
+    free = fz.fit(start, x, y, mf=False)
+    held = fz.fit(start, x, y, mf=False, regularization=1.0)
     p0 = free.spec.values
     assert np.linalg.norm(held.parameters - p0) < 0.5 * np.linalg.norm(free.parameters - p0)
     assert free.rms < held.rms < held.rms_start
+    # the consequents enter linearly, y = Phi p, so the documented objective
+    # J = 1/2 mean(((Phi p - y) / w)^2) + lam/2 mean(((p - p0) / s)^2) (w = s = 2, the
+    # output range's width) has its minimum where the normal equations hold
+    spec = held.spec
+    phi = np.column_stack(
+        [
+            fz.evalfis(fz.with_parameters(start, np.eye(len(spec))[k], spec=spec), x)
+            for k in range(len(spec))
+        ]
+    )
+    m, n, lam = len(x), len(spec), 1.0
+    lhs = phi.T @ phi / (m * 4) + lam / (n * 4) * np.eye(n)
+    rhs = phi.T @ y / (m * 4) + lam / (n * 4) * p0
+    assert_allclose(held.parameters, np.linalg.solve(lhs, rhs), rtol=0, atol=1e-9)  # got 1e-15
 
 
 def test_mamdani_centroid_fits_its_input_mfs_and_other_cases_say_why_not():

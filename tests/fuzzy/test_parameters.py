@@ -10,10 +10,13 @@ import importlib
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import controlarm.fuzzy as fz
 from controlarm.fuzzy import FIS, MembershipFunction, Rule, Variable
+from tests.fuzzy.test_strategies import systems
 
 MF = MembershipFunction
 PAPER = fz.paper_fis()
@@ -370,3 +373,51 @@ def test_bell_exponent_derivative_is_finite_at_the_centre():
     assert float(f(-0.5, spec.values)) == fz.evalfis(fis, -0.5)
     near = _fd(fis, spec, spec.values.copy(), k, np.array([-0.3]), 1e-6)
     assert_allclose(float(jac(-0.3, spec.values)[0, k]), near[0], rtol=1e-7)
+
+
+def ordered(fis: FIS) -> FIS:
+    """``fis`` with each MF's parameters in their natural order (the strategies draw
+    MATLAB-valid ones, e.g. a trapmf with b > c, which fis_parameters refuses)."""
+    chains = {"trapmf": (0, 1, 2, 3), "pimf": (0, 1, 2, 3), "smf": (0, 1), "zmf": (0, 1)}
+    chains |= dict.fromkeys(("gauss2mf", "dsigmf", "psigmf"), (1, 3))
+
+    def fix(mf: MembershipFunction) -> MembershipFunction:
+        p = list(mf.params)
+        chain = chains.get(mf.type, ())
+        for i, v in zip(chain, sorted(p[i] for i in chain), strict=True):
+            p[i] = v
+        return MembershipFunction(mf.name, mf.type, p)
+
+    def fixed(variables: tuple[Variable, ...]) -> list[Variable]:
+        return [Variable(v.name, v.range, [fix(mf) for mf in v.mfs]) for v in variables]
+
+    methods = {m: getattr(fis, m) for m in ("and_method", "or_method", "imp_method")}
+    methods |= {m: getattr(fis, m) for m in ("agg_method", "defuzz_method")}
+    return FIS(fis.name, fis.type, fixed(fis.inputs), fixed(fis.outputs), fis.rules, **methods)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(fis=systems(), data=st.data())
+def test_random_systems_round_trip_and_are_their_own_function(fis, data):
+    fis = ordered(fis)
+    spec = fz.fis_parameters(fis, rules=fis.type == "sugeno", coverage=False)
+    back = fz.with_parameters(fis, spec.values, spec=spec)
+    assert hexes(back) == hexes(fis)
+    assert spec.violation(spec.values) == 0
+    assume(fis.rules)
+    n = len(fis.inputs)
+    pts = np.array(
+        data.draw(
+            st.lists(
+                st.lists(st.floats(-150, 150), min_size=n, max_size=n), min_size=1, max_size=4
+            )
+        )
+    )
+    f = fz.fis_function(fis, spec=spec)
+    y_ca = np.array([np.asarray(f(p, spec.values)).ravel() for p in pts])
+    y_np = fz.evalfis(fis, pts, squeeze=False)
+    close = np.abs(y_ca - y_np) <= 1e-9 * (1 + np.abs(y_np))  # as the engine's own backends
+    if fis.type == "mamdani" and fis.defuzz_method in ("bisector", "som", "lom", "mom"):
+        step = np.array([(v.range[1] - v.range[0]) for v in fis.outputs]) / 100
+        close |= np.abs(y_ca - y_np) <= 1.01 * step  # a knife-edge tie of grid samples
+    assert close.all(), (y_ca, y_np)
