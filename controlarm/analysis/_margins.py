@@ -110,7 +110,7 @@ def _refined_min(fn: Any, omega: np.ndarray, rounds: int = 3) -> float:
     return best
 
 
-def disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float:
+def disk_margin(loop: ct.LTI, *, omega: ArrayLike | None = None) -> float:
     r"""The balanced (skew 0) disk margin of a SISO loop, refined in frequency.
 
     ``alpha = min_w 2 |1 + L(jw)| / |1 - L(jw)| = 1 / max_w |S - 1/2|``,
@@ -184,13 +184,14 @@ def _siso(loop: ct.LTI) -> tuple[tuple[np.ndarray, ...], float | None]:
 
 
 def _value(mats: tuple, dt: float | None, w: float) -> complex:
-    """``L`` at one frequency; NaN at a pole (an integrator at 0)."""
+    """``L`` at one frequency; NaN at a pole (an integrator at 0, or ``|L| > 1e10``: a
+    stiffness of rounding size, as gravity's at ``q = pi``, is none)."""
     try:
         with np.errstate(all="ignore"):
             v = complex(frequency_response(mats, np.array([w]), dt)[0, 0, 0])
     except np.linalg.LinAlgError:
         return complex(math.nan, math.nan)
-    return v if np.isfinite(v) else complex(math.nan, math.nan)
+    return v if abs(v) < 1e10 else complex(math.nan, math.nan)
 
 
 def _crossings(g: Any, omega: np.ndarray) -> list[float]:
@@ -212,7 +213,7 @@ def _crossing_grid(mats: tuple, dt: float | None) -> np.ndarray:
     return np.geomspace(lo, hi, 4 * GRID_POINTS)
 
 
-def classical_margins(loop: ct.LTI, omega: ArrayLike | None = None) -> ClassicalMargins:
+def classical_margins(loop: ct.LTI, *, omega: ArrayLike | None = None) -> ClassicalMargins:
     r"""Gain and phase margins of a SISO loop, as ``control.stability_margins`` defines them.
 
     Among the frequencies where ``L(jw)`` crosses the negative real axis
@@ -311,7 +312,7 @@ def _perron_log_scaling(absM: np.ndarray) -> np.ndarray:
     return logd - logd[:, -1:]
 
 
-def multiloop_disk_margin(loop: ct.LTI, omega: ArrayLike | None = None) -> float:
+def multiloop_disk_margin(loop: ct.LTI, *, omega: ArrayLike | None = None) -> float:
     r"""The multi-loop (balanced) disk margin of a square MIMO loop.
 
     Every channel may be multiplied at once by its own factor from the disk

@@ -131,10 +131,10 @@ def _satellite():
 def test_multiloop_disk_margin_lies_between_its_bounds():
     L = _satellite()
     omega = np.logspace(-1, 3, 2000)  # not on its poles at +-10j
-    multi = multiloop_disk_margin(L, omega)
+    multi = multiloop_disk_margin(L, omega=omega)
     # an upper bound: each channel perturbed alone (the other loop closed)
     G = (L.A, L.B, -L.C, -L.D)
-    alone = [disk_margin(ct.ss(*broken_loop(G, i)), omega) for i in range(2)]
+    alone = [disk_margin(ct.ss(*broken_loop(G, i)), omega=omega) for i in range(2)]
     # a lower bound: one full complex block (sigma_max instead of mu)
     resp = np.moveaxis(L(1j * omega), -1, 0)  # python-control's response, (w, 2, 2)
     S = np.linalg.inv(np.eye(2) + resp) - 0.5 * np.eye(2)
@@ -148,7 +148,7 @@ def test_multiloop_disk_margin_agrees_with_slycot_when_installed():
     pytest.importorskip("slycot")  # control.disk_margins needs it for a MIMO loop
     omega = np.logspace(-1, 3, 2001)
     dm, _, _ = ct.disk_margins(_satellite(), omega)
-    assert multiloop_disk_margin(_satellite(), omega) == pytest.approx(dm, rel=1e-3)
+    assert multiloop_disk_margin(_satellite(), omega=omega) == pytest.approx(dm, rel=1e-3)
 
 
 def test_scaled_mu_bound_is_exact_on_rank_one_matrices():
