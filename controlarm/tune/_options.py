@@ -251,6 +251,12 @@ class RobustSearch:
     robust_settling : int
         Steps of the settling search on the final scenarios (default 1; each
         solves the whole robust problem again).
+    nominal_settling : int
+        Steps of the settling search on the nominal arm before the rounds
+        (default 1, in place of ``settling_iterations``: gains pressed to the
+        edge of one arm's feasible set are where the rounds would have to
+        start from, and each step costs a solve). The nominal settling the
+        report gives beside the robust one is after these steps.
     """
 
     rounds: int = 3
@@ -258,10 +264,11 @@ class RobustSearch:
     screen: int = 48
     climbs: int = 2
     robust_settling: int = 1
+    nominal_settling: int = 1
 
     def __post_init__(self) -> None:
         _counts(self, 1, "rounds", "worst_arms")
-        _counts(self, 0, "screen", "climbs", "robust_settling")
+        _counts(self, 0, "screen", "climbs", "robust_settling", "nominal_settling")
 
 
 _CONCERNS: dict[str, Any] = {

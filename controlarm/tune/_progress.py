@@ -11,6 +11,7 @@ the same time (``--jobs``) each report through their own sink,
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Callable
 from typing import IO
@@ -34,11 +35,26 @@ def _steps(p: TuningProblem) -> int:
     """A problem's steps on the bar: build, global stage, starts, settling search, result;
     with an uncertainty set each round's search, its solve (built, start), the robust
     settling steps and the certificate."""
-    steps = 3 + p.solver.search.starts + p.solver.settling.settling_iterations
-    if p.uncertainty is not None:
-        r = p.solver.robust_search
-        steps += r.rounds + 2 * (r.rounds - 1) + r.robust_settling + 1
+    steps = 3 + p.solver.search.starts
+    if p.uncertainty is None:
+        return steps + p.solver.settling.settling_iterations
+    r = p.solver.robust_search
+    steps += r.nominal_settling + r.rounds + 2 * (r.rounds - 1) + r.robust_settling + 1
     return steps
+
+
+_IPOPT_LINE = re.compile(
+    r"iteration (\d+) of at most (\d+).*infeasibility (\S+), .*at most (\d+) s left"
+)
+
+
+def _short(text: str) -> str:
+    """A solver line for the bar: ``"IPOPT 37/80, inf 0.0031, <= 22 s"``."""
+    m = _IPOPT_LINE.search(text)
+    if m is None:
+        return "IPOPT"
+    it, most, inf, left = m.groups()
+    return f"IPOPT {it}/{most}, inf {inf}, <= {left} s"
 
 
 class Progress:
@@ -111,11 +127,14 @@ class Progress:
             return
         if tag and self.tagged and k < len(self.labels):
             msg = f"[{self.labels[k]}] {msg.strip()}"
+        text = (msg.split("] ", 1)[1] if self.tagged and "] " in msg else msg).strip()
         if self.bar is None:
             print(msg, file=self.stream, flush=True)
             return
+        if text.startswith("ipopt:"):  # where a solve is: on the bar, not a line
+            self._stage(k, _short(text))
+            return
         self.bar.write(msg, file=self.stream)
-        text = (msg.split("] ", 1)[1] if self.tagged and "] " in msg else msg).strip()
         if k not in self.stages and text.startswith("building"):
             self._stage(k, "building")
         for prefix, nxt in _STEPS:

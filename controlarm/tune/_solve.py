@@ -41,6 +41,7 @@ _ROBUST_ITER = 1  # a robust round's IPOPT runs get the kind's iterations (more 
 
 _MAX_MARGIN = 0.05
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_SAY_EVERY = 5.0  # s between the lines that say where a running IPOPT solve is
 _STEP = 0.92  # settling search: each step down asks for 8 % less
 _PROGRESS = 5e-3  # ... and a step that gains less than 0.5 % ends it
 
@@ -74,15 +75,36 @@ def _ctrl_c_sets(recorder: _Recorder) -> Iterator[None]:
 
 
 class _Recorder(ca.Callback):
-    """IPOPT iteration callback: remembers the last iterate (for an interrupt)."""
+    """IPOPT iteration callback: remembers the last iterate (for an interrupt) and, every
+    ``every`` seconds of a solve, says where IPOPT is (a line starting ``"  ipopt:"``:
+    the iteration, objective, infeasibility, time per iteration and at most how long the
+    solve can still take at that rate)."""
 
-    def __init__(self, nx: int, ng: int):
+    def __init__(
+        self,
+        nx: int,
+        ng: int,
+        *,
+        lbg: np.ndarray | None = None,
+        say: Callable[[str], None] = _progress_none,
+        max_iter: int = 0,
+        every: float | None = None,
+    ):
         ca.Callback.__init__(self)
         self.nx, self.ng = nx, ng
+        self.lbg = np.zeros(ng) if lbg is None else np.asarray(lbg, dtype=float)
+        self.say, self.max_iter = say, max_iter
+        self.every = _SAY_EVERY if every is None else every
         self.last_x: np.ndarray | None = None
         self.iterations = 0
         self.interrupted = False
+        self.started = self.said = time.perf_counter()
         self.construct("recorder", {})
+
+    def start(self) -> None:
+        """A solve begins: its iterations and clock from zero."""
+        self.iterations = 0
+        self.started = self.said = time.perf_counter()
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -112,6 +134,10 @@ class _Recorder(ca.Callback):
         # interrupted once the solver has returned
         try:
             self.record(arg[0])
+            now = time.perf_counter()
+            if now - self.said >= self.every:
+                self.said = now
+                self.say(self.where(float(arg[1]), np.array(arg[2]).ravel(), now))
         except KeyboardInterrupt:
             self.interrupted = True
         return [1 if self.interrupted else 0]
@@ -120,6 +146,17 @@ class _Recorder(ca.Callback):
         """Remember an iterate."""
         self.last_x = np.array(x).ravel()
         self.iterations += 1
+
+    def where(self, f: float, g: np.ndarray, now: float) -> str:
+        """The progress line of the current iterate (constraints ``lbg <= g <= 0``)."""
+        infeasible = float(np.max(np.maximum(g, self.lbg - g), initial=0.0))
+        per = (now - self.started) / max(self.iterations, 1)
+        left = max(self.max_iter - self.iterations, 0) * per
+        return (
+            f"  ipopt: iteration {self.iterations} of at most {self.max_iter}, objective "
+            f"{f:.4g}, infeasibility {infeasible:.2g}, {per:.2g} s per iteration "
+            f"(at most {left:.0f} s left)"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,10 +206,13 @@ class _Tuning:
         )
         self.nlp = build_nlp(p)
         self.ng = self.nlp.nlp["g"].numel()
-        self.recorder = _Recorder(self.nlp.nlp["x"].numel(), self.ng)
+        iters = p.max_iter if max_iter is None else max_iter
+        self.recorder = _Recorder(
+            self.nlp.nlp["x"].numel(), self.ng, lbg=self.nlp.lbg, say=self.say, max_iter=iters
+        )
         self.solver, compiled = ipopt_solver(
             self.nlp,
-            max_iter=p.max_iter if max_iter is None else max_iter,
+            max_iter=iters,
             codegen=p.solver.discretisation.codegen,
             callback=self.recorder,
         )
@@ -183,7 +223,15 @@ class _Tuning:
         took = time.perf_counter() - t
         self.compile_time += took
         self.timings["build and compile"] = self.compile_time
-        self.say(f"  built in {took:.1f} s ({'compiled C' if compiled else 'CasADi VM'})")
+        self.say(
+            f"  built in {took:.1f} s ("
+            + (
+                "compiled C)"
+                if compiled
+                else "CasADi VM: no C for this problem, too large to compile or codegen "
+                "off; each IPOPT iteration costs several times what compiled C costs)"
+            )
+        )
 
     def restart(self, problem: TuningProblem) -> None:
         """Go on with another problem of the same gains (the robust rounds' scenarios):
@@ -410,7 +458,7 @@ class _Tuning:
 
     def _solve(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
         nlp = self.nlp
-        self.recorder.iterations = 0
+        self.recorder.start()
         p = nlp.parameter(settling, len(self.problem.scenarios), self.margin)
         with self._timed("IPOPT"), _ctrl_c_sets(self.recorder):
             try:
@@ -552,7 +600,7 @@ def tune(
     starts = tuning.global_stage()
     try:
         tuning.local_starts(starts)
-        tuning.settling_search()
+        tuning.settling_search(problem.solver.robust_search.nominal_settling if robust else None)
         if robust:
             return robust_tune(tuning, problem, monte_carlo, bound)
     except KeyboardInterrupt:

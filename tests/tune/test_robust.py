@@ -95,14 +95,23 @@ def test_the_progress_bar_counts_the_robust_rounds():
     bar = Progress([robust, nominal], "bar", stream=io.StringIO())
     extra = bar.per[0] - bar.per[1]
     opts = robust.solver.robust_search
-    # a search per round, a solve (built, start) between them, settling steps, certificate
-    assert extra == opts.rounds + 2 * (opts.rounds - 1) + opts.robust_settling + 1
+    # its own nominal settling steps; a search per round, a solve (built, start) between
+    # them, the robust settling steps, the certificate
+    nominal_steps = opts.nominal_settling - nominal.solver.settling.settling_iterations
+    assert extra == nominal_steps + opts.rounds + 2 * (opts.rounds - 1) + opts.robust_settling + 1
     lines = ["  built in 0.2 s", "  global stage: 64 points", "  start 1/1: ok"]
     lines += ["  round 1: ...", "  built in 0.2 s", "  start 1/1: ok", "  round 2: ..."]
     lines += ["  certificate: 300 fresh arms"]
     for line in lines:
         bar.line(line, 0)
     assert bar.stages[0] == "certificate"
+    # where a solve is goes onto the bar, not into a line; and counts no step
+    bar.line(
+        "  ipopt: iteration 7 of at most 80, objective 1.2, infeasibility 0.003, "
+        "0.5 s per iteration (at most 36 s left)",
+        0,
+    )
+    assert bar.stages[0] == "IPOPT 7/80, inf 0.003, <= 36 s"
     assert bar.steps[0] == len(lines) < bar.per[0]  # the result step closes it
     bar.finished(0)
     assert bar.steps[0] == bar.per[0]

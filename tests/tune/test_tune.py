@@ -349,3 +349,24 @@ def test_structural_options_are_checked_when_the_problem_is_made(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "anti_windup must be one of" in err[0]
+
+
+def test_a_running_solve_says_its_iteration_objective_and_infeasibility(monkeypatch):
+    import re
+
+    from controlarm.tune import _solve
+
+    monkeypatch.setattr(_solve, "_SAY_EVERY", 0.0)  # a line at every iteration
+    lines: list[str] = []
+    res = tune(small("pd", overshoot=2.0), progress=lines.append, bound=False)
+    pattern = re.compile(
+        r"  ipopt: iteration (\d+) of at most (\d+), objective (\S+), infeasibility (\S+), "
+        r"(\S+) s per iteration \(at most (\d+) s left\)"
+    )
+    said = [pattern.fullmatch(line) for line in lines if line.startswith("  ipopt:")]
+    assert said
+    assert all(m is not None for m in said)
+    first = [int(m[1]) for m in said[: res.runs[0].iterations]]
+    assert first == list(range(1, len(first) + 1))  # every iteration of the first solve
+    assert all(int(m[1]) <= int(m[2]) == FAST.search.max_iter for m in said)
+    assert all(float(m[4]) >= 0 and float(m[5]) > 0 for m in said)
