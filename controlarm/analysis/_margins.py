@@ -429,9 +429,9 @@ def loop_margins(
         :func:`~controlarm.pid`, :func:`~controlarm.fuzzy_pd`,
         :func:`~controlarm.gravity_compensation`, sampled or not).
     poses : array_like (m, n) or int or sequence of int
-        The poses, rad, one row each; or grid points per joint for
-        :func:`pose_grid` over the joint ranges (``[-pi, pi]`` where the arm
-        has no limits).
+        The poses, rad, one row each (one pose: a row, or ``n`` floats); or
+        an int or ``n`` ints: grid points per joint for :func:`pose_grid` over
+        the joint ranges (``[-pi, pi]`` where the arm has no limits).
     params : dict, optional
         Parameter values of the arm and the controller, keyed as their
         ``params`` (``"arm.m"``, ``"pd.kp"``); an unknown key is an error.
