@@ -27,7 +27,7 @@ from ._engine import _infer, _plan_of
 from ._inference import DEFAULT_NUM_POINTS, _check_num_points, _function_name, evalfis
 from ._model import FIS, MembershipFunction
 from ._ops import CASADI
-from ._parameters import FISParameters, _slot_name, _vector, fis_parameters
+from ._parameters import FISParameters, _vector, fis_parameters
 
 __all__ = ["FitResult", "fis_function", "fit", "with_parameters"]
 
@@ -48,10 +48,10 @@ def with_parameters(fis: FIS, values: Any, *, spec: FISParameters | None = None)
     Returns
     -------
     FIS
-        ``fis`` with the free numbers replaced, the tied ones derived (a copy
-        is bit for bit, a mirror image ``2 m - p`` rounded once) and the rest
-        kept. ``with_parameters(fis, spec.values, spec=spec) == fis`` bit for bit
-        (with ``symmetric=True``, when the FIS is exactly symmetric).
+        ``fis`` with the free numbers replaced and the tied ones derived (a
+        copy bit for bit, a mirror image ``2 m - p`` rounded once); a number
+        none of whose sources changed keeps its bits, so
+        ``with_parameters(fis, spec.values, spec=spec) == fis`` bit for bit.
 
     Raises
     ------
@@ -72,22 +72,22 @@ def with_parameters(fis: FIS, values: Any, *, spec: FISParameters | None = None)
     """
     spec = _spec_for(fis, spec)
     p = _vector(spec, values)
-    it, free = iter(spec.full_expressions([float(v) for v in p])), set(spec.names)
+    same = [
+        bool(a == b) and math.copysign(1, a) == math.copysign(1, b)
+        for a, b in zip(p, spec.values, strict=True)
+    ]
+    it = iter(zip(spec.full_expressions([float(v) for v in p]), spec.expressions, strict=True))
 
-    def rebuilt(side: int, j: int, k: int, mf: MembershipFunction) -> MembershipFunction:
-        # a derived number equal to the FIS's own keeps its bits (a tied zero its sign)
-        new = [(next(it), o, _slot_name((side, j, k, i))) for i, o in enumerate(mf.params)]
-        params = tuple(o if v == o and name not in free else v for v, o, name in new)
+    def rebuilt(mf: MembershipFunction) -> MembershipFunction:
+        # a number none of whose sources changed keeps the FIS's own bits (so a mirror
+        # image 2 m - p, or a zero tied to a -0.0, round-trips exactly)
+        pairs = [(next(it), own) for own in mf.params]
+        params = tuple(own if all(same[k] for k, _ in e[1]) else v for (v, e), own in pairs)
         return dataclasses.replace(mf, params=params)
 
     sides = [
-        tuple(
-            dataclasses.replace(
-                var, mfs=tuple(rebuilt(side, j, k, mf) for k, mf in enumerate(var.mfs))
-            )
-            for j, var in enumerate(variables)
-        )
-        for side, variables in enumerate((fis.inputs, fis.outputs))
+        tuple(dataclasses.replace(var, mfs=tuple(rebuilt(mf) for mf in var.mfs)) for var in vs)
+        for vs in (fis.inputs, fis.outputs)
     ]
     return dataclasses.replace(fis, inputs=sides[0], outputs=sides[1])
 

@@ -37,7 +37,8 @@ __all__ = ["FISParameters", "fis_parameters"]
 # (where it is highest) as a linear combination of its parameters; the positions
 # of the ends of a finite support (None: positive to infinity on that side); its
 # mirror image about a centre m, where position i takes position perm[i] as a
-# location ("l": 2 m - p), a width ("w": p) or a slope ("s": -p).
+# location ("l": 2 m - p), a width ("w": p), a slope ("s": -p) or a slope kept ("k":
+# |sig1 - sig2| mirrored is |sig2' - sig1'| with the same slopes).
 _SHAPE: dict[str, tuple[Any, ...]] = {  # order, peak, left, right, perm, kinds
     "trimf": ((0, 1, 2), ((1, 1.0),), 0, 2, (2, 1, 0), "lll"),
     "trapmf": ((0, 1, 2, 3), ((1, 0.5), (2, 0.5)), 0, 3, (3, 2, 1, 0), "llll"),
@@ -46,7 +47,7 @@ _SHAPE: dict[str, tuple[Any, ...]] = {  # order, peak, left, right, perm, kinds
     "gauss2mf": ((1, 3), ((1, 0.5), (3, 0.5)), None, None, (2, 3, 0, 1), "wlwl"),
     "gbellmf": ((), ((2, 1.0),), None, None, (0, 1, 2), "wwl"),
     "sigmf": ((), ((1, 1.0),), None, None, (0, 1), "sl"),
-    "dsigmf": ((1, 3), ((1, 0.5), (3, 0.5)), None, None, (2, 3, 0, 1), "slsl"),
+    "dsigmf": ((1, 3), ((1, 0.5), (3, 0.5)), None, None, (2, 3, 0, 1), "klkl"),
     "psigmf": ((1, 3), ((1, 0.5), (3, 0.5)), None, None, (2, 3, 0, 1), "slsl"),
     "smf": ((0, 1), ((1, 1.0),), 0, None, (1, 0), "ll"),
     "zmf": ((0, 1), ((0, 1.0),), None, 1, (1, 0), "ll"),
@@ -323,7 +324,7 @@ def _mirror_terms(bld: _Builder, src_mf: tuple[int, int, int], i: int, m: float)
     kind = kinds[i]
     if kind == "l":
         return 2.0 * m, ((src, -1.0),)
-    return 0.0, ((src, 1.0 if kind == "w" else -1.0),)
+    return 0.0, ((src, 1.0 if kind in "wk" else -1.0),)
 
 
 def _mirror_variable(bld: _Builder, side: int, j: int) -> None:

@@ -225,6 +225,59 @@ def test_an_asymmetric_fis_is_refused_with_symmetric_true():
         fz.fis_parameters(two, symmetric=True)
 
 
+# Per type: a negative MF, its mirror image about 0 (by hand, from the formulas) and,
+# where the type has one, a middle MF that is its own mirror image.
+MIRRORED = {
+    "trimf": ([-2, -1, 0.2], [-0.2, 1, 2], [-0.8, 0, 0.8]),
+    "trapmf": ([-3, -2, -1, 0.1], [-0.1, 1, 2, 3], [-0.9, -0.2, 0.2, 0.9]),
+    "pimf": ([-3, -2, -1, 0.1], [-0.1, 1, 2, 3], [-0.9, -0.2, 0.2, 0.9]),
+    "gaussmf": ([0.4, -0.9], [0.4, 0.9], [0.3, 0]),
+    "gauss2mf": ([0.3, -1, 0.5, -0.7], [0.5, 0.7, 0.3, 1], [0.2, -0.1, 0.2, 0.1]),
+    "gbellmf": ([0.5, 2, -1], [0.5, 2, 1], [0.4, 3, 0]),
+    "dsigmf": ([5, -1.2, 5, -0.4], [5, 0.4, 5, 1.2], [5, -0.3, 5, 0.3]),
+    "psigmf": ([5, -1.2, -5, -0.4], [5, 0.4, -5, 1.2], [5, -0.3, -5, 0.3]),
+    "sigmf": ([-5, -0.5], [5, 0.5], None),
+    "zmf": ([-0.5, 0.3], [-0.3, 0.5], None),  # its mirror image is an smf
+}
+
+
+@pytest.mark.parametrize("centre", [0.0, 2.0])
+@pytest.mark.parametrize("mf_type", sorted(MIRRORED))
+def test_every_mf_type_mirrors_into_an_antisymmetric_surface(mf_type, centre):
+    neg, pos, mid = MIRRORED[mf_type]
+    shift = {"gaussmf": (1,), "gauss2mf": (1, 3), "gbellmf": (2,), "sigmf": (1,)}
+    shift |= dict.fromkeys(("dsigmf", "psigmf"), (1, 3))
+    locations = shift.get(mf_type, range(len(neg)))
+
+    def moved(params: list[float]) -> list[float]:
+        return [v + centre if i in locations else v for i, v in enumerate(params)]
+
+    pos_type = "smf" if mf_type == "zmf" else mf_type
+    mfs = [MF("N", mf_type, moved(neg))]
+    mfs += [MF("Z", mf_type, moved(mid))] if mid else []
+    mfs += [MF("P", pos_type, moved(pos))]
+    n = len(mfs)
+    x = Variable("x", (centre - 1, centre + 1), mfs)
+    consts = [-1.0, 0.0, 1.0] if mid else [-1.0, 1.0]
+    y = Variable("y", (-1, 3), [MF(f"z{k}", "constant", [1 + c]) for k, c in enumerate(consts)])
+    fis = FIS("mirror", "sugeno", [x], [y], [Rule([k + 1], [k + 1]) for k in range(n)])
+    spec = fz.fis_parameters(fis, symmetric=True, coverage=False)
+    assert len(spec) < len(fz.fis_parameters(fis, coverage=False))
+    assert fz.with_parameters(fis, spec.values, spec=spec) == fis
+    rng = np.random.default_rng(RNG_SEED)
+    xs = centre + rng.uniform(-1.5, 1.5, 200)
+    checked = 0
+    for _ in range(20):
+        p = spec.values + rng.normal(0, 0.05, len(spec))
+        if spec.violation(p) > 0:
+            continue
+        new = fz.with_parameters(fis, p, spec=spec)
+        # u(2 m - x) = 2 m_out - u(x), with m_out = 1
+        assert_allclose(fz.evalfis(new, 2 * centre - xs), 2 - fz.evalfis(new, xs), atol=1e-12)
+        checked += 1
+    assert checked >= 5
+
+
 # --- clear errors ----------------------------------------------------------
 
 
