@@ -430,6 +430,30 @@ class RigidArm(CasadiIOSystem):
         sizes = tuple((k, v.size) for k, v in self._values.items())
         return self._eval(friction_function(sizes, self.n_links, form), qd)
 
+    def regressor(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, stacked: bool = False
+    ) -> np.ndarray:
+        """The inverse-dynamics regressor ``Y`` with ``tau = Y @ pi``.
+
+        ``pi`` is :func:`~controlarm.arm.parameter_vector` of this arm: per link the
+        ten inertial parameters about the link frame's origin, then the viscous
+        friction per joint; see :func:`controlarm.arm.regressor`.
+
+        Parameters
+        ----------
+        q, qd, qdd : array_like (n,) or (N, n)
+            Joint positions, velocities and accelerations.
+        stacked : bool
+            For N points, rows stacked sample-major, ``(N n, 11 n)``.
+
+        Returns
+        -------
+        ndarray (n, 11 n), (N, n, 11 n) or (N n, 11 n)
+        """
+        from ._regressor import regressor  # _regressor imports the arm classes
+
+        return regressor(self, q, qd, qdd, stacked=stacked)
+
     def energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Total mechanical energy (kinetic plus potential), J; a scalar array."""
         out = self._eval(self.model.energy, q, qd)

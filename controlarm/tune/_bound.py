@@ -82,7 +82,7 @@ def minimum_time(
     """
     t_start = time.perf_counter()
     n = arm.n_links
-    model = lagrange_model(n)
+    model = lagrange_model(n, arm.has_dry_friction)  # its smooth friction, if any
     theta = np.concatenate(list(arm.as_vectors().values()))
     x = ca.SX.sym("x", 2 * n)
     u = ca.SX.sym("u", n)

@@ -412,3 +412,11 @@ def test_the_urdf_of_the_paper_arm_has_its_base_parameters(paper):
     renamed = {k.replace("Iyy", "Izz").replace("mz", "my"): v for k, v in vb.items()}
     assert renamed.keys() == va.keys()
     assert_allclose([renamed[k] for k in va], list(va.values()), rtol=1e-12, atol=1e-12)
+
+
+def test_the_arm_method_is_the_function(paper):
+    rng = np.random.default_rng(3)
+    q, qd, qdd = rng.normal(size=(3, 5, 3))
+    assert_allclose(paper.regressor(q, qd, qdd), regressor(paper, q, qd, qdd), rtol=0, atol=0)
+    tau = paper.regressor(q[0], qd[0], qdd[0]) @ parameter_vector(paper)
+    assert_allclose(tau, paper.inverse_dynamics(q[0], qd[0], qdd[0]), atol=1e-10)

@@ -370,3 +370,22 @@ def test_a_running_solve_says_its_iteration_objective_and_infeasibility(monkeypa
     assert first == list(range(1, len(first) + 1))  # every iteration of the first solve
     assert all(int(m[1]) <= int(m[2]) == FAST.search.max_iter for m in said)
     assert all(float(m[4]) >= 0 and float(m[5]) > 0 for m in said)
+
+
+def test_the_minimum_time_bound_takes_an_arm_with_dry_friction():
+    from controlarm import ArmParams
+    from controlarm.tune import minimum_time
+
+    free = minimum_time(ArmParams.paper(), [0, 0, 0], [1, 1, 1], 100.0, intervals=30)
+    dry = minimum_time(
+        ArmParams.paper().replace(coulomb=5.0, smoothing_velocity=0.1),
+        [0, 0, 0],
+        [1, 1, 1],
+        100.0,
+        intervals=30,
+    )
+    assert free.success
+    assert dry.success
+    # 5 N m of friction against 100 N m of torque: it slows the start and helps the
+    # braking, a change of the move's time within a few percent either way
+    assert abs(dry.time - free.time) <= 0.05 * free.time
