@@ -1,21 +1,17 @@
 """A FIS's numbers as one flat, named parameter vector with its natural constraints.
 
-:func:`fis_parameters` describes which numbers of a :class:`FIS` are free
-(input membership-function parameters, consequents), under which names, with
-which bounds and which linear rows ``A p <= b`` keep the system sensible;
+:func:`fis_parameters` describes which numbers of a :class:`FIS` are free, under
+which names, with which bounds and linear rows ``A p <= b``;
 :func:`~controlarm.fuzzy.with_parameters` (in :mod:`._fit`) is its inverse.
 
-Naming (MATLAB's 1-based numbering of variables and MFs, as in the ``.fis``
-file's ``[Input1]`` and ``MF2=``; 0-based parameter positions, as Python):
-
-* ``"input1.mf2.params[0]"``: parameter 0 (``a`` of a ``trimf [a b c]``) of
-  MF 2 of input 1;
-* ``"output1.mf3.params[0]"``: a consequent, the constant of Sugeno output
-  MF 3 (``params[0..n-1]`` are a ``linear`` MF's input coefficients and
-  ``params[n]`` its constant); for a Mamdani FIS, a parameter of output MF 3.
-
-``mf=True`` frees the input MFs, ``rules=True`` the output MFs (what the rules
-conclude); numbers tied to others (mirror images, equal parameters) follow them.
+Names use MATLAB's 1-based numbering of variables and MFs (the ``.fis`` file's
+``[Input1]``, ``MF2=``) and 0-based parameter positions: ``"input1.mf2.params[0]"``
+is ``a`` of a ``trimf [a b c]`` MF 2 of input 1; ``"output1.mf3.params[0]"`` a
+consequent, the constant of Sugeno output MF 3 (a ``linear`` MF's ``params[0..n-1]``
+are its input coefficients, ``params[n]`` its constant), or a parameter of a
+Mamdani output MF. ``mf=True`` frees the input MFs, ``rules=True`` the output MFs
+(what the rules conclude); numbers tied to others (mirror images, equal
+parameters) follow them.
 """
 
 from __future__ import annotations
@@ -120,9 +116,13 @@ class FISParameters:
         return self.names.index(name)
 
     def violation(self, values: Any) -> float:
-        """Largest violation of the bounds and rows at ``values`` (0 when feasible)."""
+        """Largest violation of the bounds and rows at ``values`` (0 when feasible).
+
+        A row met to rounding (``A p - b <= 8 eps (|A| |p| + |b|)``) counts as met.
+        """
         p = _vector(self, values)
         rows = self.A @ p - self.b
+        rows[rows <= 8 * np.finfo(float).eps * (abs(self.A) @ abs(p) + abs(self.b))] = 0.0
         return float(max(0.0, *(self.lower - p), *(p - self.upper), *rows))
 
     def full_expressions(self, p: Any) -> list[Any]:
