@@ -157,7 +157,7 @@ def _state_space(
 
 
 def linearize(
-    system: Any,
+    system: ct.InputOutputSystem | SampledLoop,
     x0: ArrayLike,
     u0: ArrayLike,
     *,

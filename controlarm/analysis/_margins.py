@@ -397,7 +397,7 @@ def _pose_records(
 
 def loop_margins(
     arm: ArmLike,
-    controller: Any,
+    controller: ct.InputOutputSystem,
     poses: ArrayLike | int,
     *,
     params: Mapping[str, Any] | None = None,

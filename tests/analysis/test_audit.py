@@ -65,7 +65,7 @@ def test_analyses_live_above_the_model_and_the_simulator():
     import controlarm.analysis
     import controlarm.arm
 
-    assert set(controlarm.analysis.__all__) == set(MOVED)
+    assert set(MOVED) <= set(controlarm.analysis.__all__)  # and the margins since
     for name in MOVED:
         assert getattr(controlarm, name) is getattr(controlarm.analysis, name)
         assert name not in controlarm.arm.__all__
