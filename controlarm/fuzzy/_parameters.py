@@ -123,7 +123,7 @@ class FISParameters:
         p = _vector(self, values)
         rows = self.A @ p - self.b
         rows[rows <= 8 * np.finfo(float).eps * (abs(self.A) @ abs(p) + abs(self.b))] = 0.0
-        return float(max(0.0, *(self.lower - p), *(p - self.upper), *rows))
+        return float(max([0.0, *(self.lower - p), *(p - self.upper), *rows]))
 
     def full_expressions(self, p: Any) -> list[Any]:
         """The full FIS's numbers from ``p`` (floats, or CasADi expressions)."""

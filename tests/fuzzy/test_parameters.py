@@ -143,6 +143,7 @@ def test_selection_mf_and_rules():
     assert len(empty) == 0
     assert empty.A.shape == (0, 0)
     assert fz.with_parameters(PAPER, [], spec=empty) == PAPER
+    assert empty.violation([]) == 0
 
 
 ROUND_TRIPS = [
