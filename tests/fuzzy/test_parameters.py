@@ -392,6 +392,9 @@ def test_modified_fis_round_trips_through_a_fis_file(tmp_path):
     spec = fz.fis_parameters(gauss_fis())
     rng = np.random.default_rng(RNG_SEED)
     p = spec.values * (1 + 0.01 * rng.standard_normal(len(spec)))  # full-precision floats
+    p[spec.index("output1.mf1.params[0]")] = -0.0
+    p[spec.index("output1.mf2.params[0]")] = 0.1 + 0.2
+    p[spec.index("output1.mf3.params[0]")] = 5e-324  # the smallest subnormal
     assert spec.violation(p) == 0
     fis = fz.with_parameters(gauss_fis(), p, spec=spec)
     back = fz.read_fis(fz.write_fis(fis, tmp_path / "tuned.fis"))
