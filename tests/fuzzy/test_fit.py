@@ -190,3 +190,11 @@ def test_result_reads_like_an_optimize_result():
     assert_allclose(
         res.rms, np.sqrt(np.mean((fz.evalfis(res.fis, GRID_12) - torque(GRID_12)) ** 2))
     )
+
+
+def test_a_fitted_fis_round_trips_through_a_fis_file(tmp_path):
+    res = fz.fit(first_order_pd("gbellmf"), GRID_12, torque(GRID_12), max_iter=15)
+    back = fz.read_fis(fz.write_fis(res.fis, tmp_path / "fitted.fis"))
+    assert back == res.fis
+    assert fz.fis_parameters(back).values.tobytes() == res.parameters.tobytes()  # bit-equal
+    assert_allclose(fz.evalfis(back, HELD_OUT), fz.evalfis(res.fis, HELD_OUT), rtol=0, atol=1e-12)
