@@ -28,6 +28,7 @@ from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, KINDS
+from ._margins import POSES, margins_of
 from ._plots import plot_result, save_result_animation
 from ._problem import TuningProblem
 from ._progress import Progress
@@ -319,6 +320,14 @@ def _add_check_and_arm_flags(parser: Parser) -> None:
         help="write each tuned sampled controller as C99 into DIR (controlarm_<name>.c "
         "and .h; needs --sample-time; never overwrites without --force)",
     )
+    parser.add_argument(
+        "--margins",
+        type=int,
+        default=POSES,
+        metavar="N",
+        help="report each tuned loop's worst gain, phase and disk margin per joint over a "
+        f"grid of about N poses (default {POSES}; 0 to skip); not a requirement",
+    )
     parser.add_argument("--no-bound", action="store_true", help="skip the minimum-time bound")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -370,6 +379,8 @@ def _problems(args: Any, settings: dict[str, Any]) -> list[TuningProblem]:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.monte_carlo < 0:
         raise UsageError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
+    if args.margins < 0:
+        raise UsageError(f"--margins must be >= 0, got {args.margins}")
     if args.dask and args.sample_time is not None and args.monte_carlo:
         raise UsageError(
             "--dask runs the Monte Carlo of continuous-time loops; a sampled-data loop's "
@@ -440,6 +451,9 @@ def _run(
             bound=not args.no_bound,
             executor=client,
         )
+        if args.margins and res.status != "interrupted":
+            say(f"  loop margins over about {args.margins} poses ...")
+            res = replace(res, margins=margins_of(problem, res.gains, args.margins))
         if study and res.status != "interrupted":
             say("  sample-time study (1, 2, 5, 10 ms) ...")
             times = sorted({0.001, 0.002, 0.005, 0.01, problem.sample_time or 0.001})

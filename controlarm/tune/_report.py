@@ -179,6 +179,8 @@ def _headline(res: TuningResult, md: bool) -> list[str]:
     )
     out += _equilibrium_lines(res)
     out += _robust_lines(res)
+    if res.margins is not None:
+        out += [*res.margins.text.splitlines()]
     if res.monte_carlo:
         mc = res.monte_carlo
         out.append(
@@ -472,6 +474,7 @@ def results_json(
                 if res.certificate is None
                 else dataclasses.asdict(res.certificate),
                 "robust": None if res.robust is None else dataclasses.asdict(res.robust),
+                "margins": None if res.margins is None else dataclasses.asdict(res.margins),
                 "equilibria": [eq.as_dict() for eq in res.equilibria],
                 "timings": res.timings,
                 "runs": [dataclasses.asdict(r) for r in res.runs],

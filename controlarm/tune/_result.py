@@ -220,6 +220,10 @@ class TuningResult:
         statistical statement (:class:`~controlarm.tune.Certificate`).
     robust : RobustStory or None
         How the robust gains were found (None for a nominal tuning).
+    margins : MarginsSummary or None
+        The tuned loop's worst gain, phase and disk margins per joint over a
+        grid of poses, where the run asked for them (the command line does by
+        default, ``--margins``).
     sample_study : SampleTimeStudy or None
         The tuned gains checked in continuous time and at 1, 2, 5 and 10 ms
         (:func:`~controlarm.tune.sample_time_study`), where the run asked for
@@ -249,6 +253,7 @@ class TuningResult:
     sample_study: Any = None
     certificate: Any = None
     robust: RobustStory | None = None
+    margins: Any = None
 
     @property
     def worst_settling_time(self) -> float:

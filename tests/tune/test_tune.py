@@ -119,6 +119,9 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
     assert main([*args, "--format", "json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["pd"]["success"] is True
+    # the loop margins over the workspace, by default (not a requirement)
+    assert data["pd"]["margins"]["worst"][0]["phase_margin"] > 0
+    assert "Loop margins over" in (out / "report.md").read_text()
     for name in ("gains.toml", "report.md", "report.json", "response_pd.png"):
         assert (out / name).stat().st_size > 0
     import tomllib
@@ -154,6 +157,7 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
         (["--set", "requirements.overshot=1"], "unknown setting 'requirements.overshot'"),
         (["--set", "solver.duration=-1"], "duration must be a positive number"),
         (["--set", "novalue"], "--set expects KEY=VALUE"),
+        (["--margins", "-1"], "--margins must be >= 0, got -1"),
         (["--controller", "pdi"], "invalid choice"),
         (["--config", "/nonexistent/x.toml"], "does not exist"),
         (["--set", "arm.masses=[1, -1, 1]"], r"masses\[1\] \(link 2\) must be positive"),
