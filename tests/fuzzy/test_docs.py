@@ -16,6 +16,7 @@ import controlarm.fuzzy as fz
 MODULES = [
     "controlarm.fuzzy",
     "controlarm.fuzzy._engine",
+    "controlarm.fuzzy._fit",
     "controlarm.fuzzy._fisfile",
     "controlarm.fuzzy._fiswriter",
     "controlarm.fuzzy._inference",
@@ -23,6 +24,7 @@ MODULES = [
     "controlarm.fuzzy._mf_formulas",
     "controlarm.fuzzy._model",
     "controlarm.fuzzy._paper",
+    "controlarm.fuzzy._parameters",
     "controlarm.fuzzy._plot",
 ]
 PUBLIC_FUNCTIONS = [name for name in fz.__all__ if inspect.isfunction(getattr(fz, name))]

@@ -4,9 +4,6 @@ the .fis round trip of a modified FIS."""
 
 from __future__ import annotations
 
-import doctest
-import importlib
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -402,14 +399,6 @@ def test_modified_fis_round_trips_through_a_fis_file(tmp_path):
     assert hexes(back) == hexes(fis)
     assert fz.fis_parameters(back).values.tobytes() == p.tobytes()  # bit-equal
     assert_allclose(fz.evalfis(back, GRID), fz.evalfis(fis, GRID), rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize("module", ["controlarm.fuzzy._parameters", "controlarm.fuzzy._fit"])
-def test_docstring_examples_run(module):
-    mod = importlib.import_module(module)
-    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0
-    assert result.attempted > 0
 
 
 def test_bell_exponent_derivative_is_finite_at_the_centre():
