@@ -28,13 +28,15 @@ import casadi as ca
 
 from ._friction import dry_friction, dry_symbols
 from ._model import ArmModel, finish_model
+from ._motor import motor_symbols, reflected_inertia
 
 __all__ = ["lagrange_model", "theta_symbols"]
 
 
-def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
+def theta_symbols(n: int, dry: bool = False, motor: int = 0) -> dict[str, ca.SX]:
     """Symbols of the physical parameters, keyed as :meth:`ArmParams.as_vectors`
-    (with ``dry``, the dry-friction parameters :data:`~._friction.DRY_KEYS` last)."""
+    (with ``dry``, the dry-friction parameters :data:`~._friction.DRY_KEYS`; then the
+    motor parameters of ``motor``, :func:`~._motor.motor_level`)."""
     theta = {
         "m": ca.SX.sym("m", n),
         "L": ca.SX.sym("L", n),
@@ -43,7 +45,8 @@ def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
         "payload": ca.SX.sym("payload", 1),
         "g": ca.SX.sym("g", 1),
     }
-    return theta | dry_symbols(n) if dry else theta
+    theta = theta | dry_symbols(n) if dry else theta
+    return theta | motor_symbols(n, motor)
 
 
 def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
@@ -62,7 +65,7 @@ def _kinematics(q: ca.SX, L: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
 
 
 @functools.lru_cache(maxsize=16)
-def lagrange_model(n: int, dry: bool = False) -> ArmModel:
+def lagrange_model(n: int, dry: bool = False, motor: int = 0) -> ArmModel:
     """Derive the dynamics of an ``n``-link planar arm from its Lagrangian.
 
     Parameters
@@ -73,6 +76,13 @@ def lagrange_model(n: int, dry: bool = False) -> ArmModel:
         Whether the joints have dry friction: the parameters gain the
         :data:`~._friction.DRY_KEYS` and the dynamics their smooth friction
         torque. Without it (the default) the model is the viscous one.
+    motor : int
+        What the joints' motors add (:func:`~._motor.motor_level`): 0 (the
+        default) nothing; 1 or 2 the parameters ``rotor_inertia`` and
+        ``gear_ratio`` (2: and ``motor_max_torque``, ``motor_max_speed``,
+        which the arm's block applies) and the rotors' reflected inertia,
+        ``M = M_links + diag(N^2 J_m)`` and the kinetic energy
+        ``1/2 N^2 J_m qd^2`` of each rotor.
 
     Examples
     --------
@@ -90,7 +100,7 @@ def lagrange_model(n: int, dry: bool = False) -> ArmModel:
         raise ValueError(f"n must be at least 1, got {n}")
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
-    theta = theta_symbols(n, dry)
+    theta = theta_symbols(n, dry, motor)
     m, L, J = theta["m"], theta["L"], theta["J"]
     x, y, _ = _kinematics(q, L)
     masses = [m[i] for i in range(n)]
@@ -103,9 +113,13 @@ def lagrange_model(n: int, dry: bool = False) -> ArmModel:
         omega = omega + qd[i]
         kinetic = kinetic + 0.5 * masses[i] * (vx[i] ** 2 + vy[i] ** 2) + 0.5 * J[i] * omega**2
         potential = potential + masses[i] * theta["g"] * y[i]
-    M = ca.simplify(ca.hessian(kinetic, qd)[0])
+    M = M_links = ca.simplify(ca.hessian(kinetic, qd)[0])
+    rotors = ca.SX(0)
+    if motor:  # the rotors' reflected inertia: a constant diagonal, no Coriolis terms
+        M = M_links + reflected_inertia(theta)
+        rotors = 0.5 * ca.dot(theta["gear_ratio"] ** 2 * theta["rotor_inertia"], qd**2)
     # Christoffel symbols of the first kind: dM[:, :, i] = dM/dq_i
-    dM = [ca.jacobian(M[:, j], q) for j in range(n)]  # dM[j][k, i] = d M_kj / d q_i
+    dM = [ca.jacobian(M_links[:, j], q) for j in range(n)]  # dM[j][k, i] = d M_kj / d q_i
     C = ca.SX(n, n)
     for k in range(n):
         for j in range(n):
@@ -132,7 +146,7 @@ def lagrange_model(n: int, dry: bool = False) -> ArmModel:
         Cqd=Cqd,
         g=g,
         C=C,
-        energy=kinetic + potential,
+        energy=kinetic + potential if not motor else kinetic + rotors + potential,
         positions=positions,
         spd=True,
         bias=None if tau_dry is None else Cqd + g + tau_dry,

@@ -16,6 +16,8 @@ from ._friction import (
     DRY_KEYS,
     check_dry,
 )
+from ._limits import check_limits
+from ._motor import INERTIA_KEYS, LIMIT_KEYS, MOTOR_BOUNDS, check_motor, motor_level
 
 __all__ = ["PARAM_BOUNDS", "ArmParams"]
 
@@ -26,6 +28,7 @@ PARAM_BOUNDS: dict[str, tuple[float, bool]] = {
     "b": (0.0, False),
     "payload": (0.0, False),
     **DRY_BOUNDS,
+    **MOTOR_BOUNDS,
 }
 """Bounds ``(minimum, strict)`` of the arm block's parameters, as ArmParams checks them.
 
@@ -63,6 +66,32 @@ def _per_joint(name: str, value: Any, n: int, *, positive: bool = False) -> tupl
             f"{name} must have {n} entries (one per link, as lengths), got {len(values)}"
         )
     return values
+
+
+def _per_joint_any(name: str, value: Any, n: int) -> tuple[float, ...]:
+    """A per-joint field that may hold ``inf`` (none) or NaN (unknown): converted, sized;
+    the field's own check (:func:`~._motor.check_motor`, ...) judges the values."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name} must be a number or one number per link, got {value!r}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a number or one number per link, got {value!r}"
+        ) from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(
+            f"{name} must have {n} entries (one per link, as lengths), got shape {arr.shape}"
+        )
+    return tuple(float(v) for v in arr)
+
+
+_MOTOR_FIELDS = ("rotor_inertia", "gear_ratio", "torque_constant", *LIMIT_KEYS)
+_LIMIT_FIELDS = ("q_min", "q_max", "qd_max", "stop_stiffness", "stop_damping")
+_PER_JOINT = ("friction", *DRY_KEYS, *_MOTOR_FIELDS, *_LIMIT_FIELDS)
+"""The fields given per joint or as one value for every joint."""
 
 
 def _uniform(values: tuple[float, ...]) -> float | tuple[float, ...]:
@@ -109,6 +138,33 @@ class ArmParams:
         Width ``eps`` of the smooth form, rad/s (> 0): ``sign(qd)`` is
         ``tanh(qd / eps)`` in the arm's block (the tuner, python-control,
         ``simulate(..., friction="smooth")``). Default 0.01 rad/s.
+    rotor_inertia : sequence of float or float
+        Rotor inertia ``J_m`` of each joint's motor, kg m^2, motor side (>= 0):
+        the joint sees ``N^2 J_m`` added to the mass matrix's diagonal.
+        Default 0.
+    gear_ratio : sequence of float or float
+        Gear ratio ``N`` of each joint (> 0; motor turns per joint turn).
+        Default 1.
+    torque_constant : sequence of float or float, optional
+        Motor torque constant ``K_t``, N m/A (> 0): a joint torque ``tau``
+        takes the current ``tau / (N K_t)``. Default None (unknown).
+    motor_max_torque : sequence of float or float
+        Peak (stall) torque of each motor, N m, motor side (> 0; ``inf``:
+        none, the default): the joint receives at most ``N`` times it.
+    motor_max_speed : sequence of float or float
+        No-load speed of each motor, rad/s, motor side (> 0; ``inf``: none,
+        the default): the torque available falls linearly with the motor
+        speed ``N qd`` (see :mod:`controlarm.arm._motor` for the law).
+    q_min, q_max : sequence of float or float
+        Joint position limits, rad (default ``-inf``, ``inf``: none): hard
+        stops in ``simulate(..., joint_limits="stop")``
+        (:mod:`controlarm.arm._limits`).
+    qd_max : sequence of float or float
+        Joint velocity limits, rad/s (> 0; default ``inf``), checked by
+        :func:`~controlarm.arm._limits.limit_violations`.
+    stop_stiffness, stop_damping : sequence of float or float, optional
+        The stops' stiffness, N m/rad (> 0), and damping, N m s/rad (>= 0);
+        default None: from the joint's inertia, critically damped at 50 Hz.
 
     Notes
     -----
@@ -154,6 +210,16 @@ class ArmParams:
     static: tuple[float, ...] | float | None = None
     stribeck_velocity: tuple[float, ...] | float = DEFAULT_STRIBECK_VELOCITY
     smoothing_velocity: tuple[float, ...] | float = DEFAULT_SMOOTHING_VELOCITY
+    rotor_inertia: tuple[float, ...] | float = 0.0
+    gear_ratio: tuple[float, ...] | float = 1.0
+    torque_constant: tuple[float, ...] | float | None = None
+    motor_max_torque: tuple[float, ...] | float = math.inf
+    motor_max_speed: tuple[float, ...] | float = math.inf
+    q_min: tuple[float, ...] | float = -math.inf
+    q_max: tuple[float, ...] | float = math.inf
+    qd_max: tuple[float, ...] | float = math.inf
+    stop_stiffness: tuple[float, ...] | float | None = None
+    stop_damping: tuple[float, ...] | float | None = None
     _n: int = field(init=False, repr=False, compare=False, default=0)
 
     def __post_init__(self) -> None:
@@ -188,6 +254,8 @@ class ArmParams:
             ("gravity", gravity),
             ("payload", payload),
             *self._dry(n).items(),
+            *self._motor(n).items(),
+            *self._limits(n).items(),
             ("_n", n),
         ):
             object.__setattr__(self, name, value)
@@ -200,6 +268,43 @@ class ArmParams:
         eps = _per_joint("smoothing_velocity", self.smoothing_velocity, n, positive=True)
         check_dry(np.array(coulomb), np.array(static), np.array(vs), np.array(eps))
         return dict(zip(DRY_KEYS, (coulomb, static, vs, eps), strict=True))
+
+    def _motor(self, n: int) -> dict[str, tuple[float, ...]]:
+        """The motor fields as per-link tuples, checked."""
+        out = {
+            key: None if value is None else _per_joint_any(key, value, n)
+            for key, value in ((key, getattr(self, key)) for key in _MOTOR_FIELDS)
+        }  # a torque constant not given stays None (unknown)
+        check_motor({key: np.array(v) for key, v in out.items() if v is not None})
+        return out  # type: ignore[return-value]
+
+    def _limits(self, n: int) -> dict[str, tuple[float, ...]]:
+        """The joint-limit fields as per-link tuples, checked."""
+        out = {
+            key: None if value is None else _per_joint_any(key, value, n)
+            for key, value in ((key, getattr(self, key)) for key in _LIMIT_FIELDS)
+        }  # stops not given stay None (the defaults, from the joint's inertia)
+        check_limits(np.array(out["q_min"]), np.array(out["q_max"]))
+        rules = (
+            ("qd_max", True, True),
+            ("stop_stiffness", True, False),
+            ("stop_damping", False, False),
+        )
+        for key, strict, infinite in rules:
+            for i, v in enumerate(out[key] or ()):
+                low = v <= 0 if strict else v < 0
+                if math.isnan(v) or low or (math.isinf(v) and not infinite):
+                    what = ("positive" if strict else "non-negative") + (
+                        " (inf: none)" if infinite else " and finite"
+                    )
+                    raise ValueError(f"{key}[{i}] (link {i + 1}) must be {what}, got {v}")
+        return out  # type: ignore[return-value]
+
+    @property
+    def motor_level(self) -> int:
+        """What the motors add to the model: 0 nothing, 1 the rotors' reflected inertia,
+        2 that and a torque limit (see :func:`~controlarm.arm._motor.motor_level`)."""
+        return motor_level({key: getattr(self, key) for key in (*INERTIA_KEYS, *LIMIT_KEYS)})
 
     @property
     def has_dry_friction(self) -> bool:
@@ -228,8 +333,8 @@ class ArmParams:
             if key not in known:
                 raise ValueError(f"unknown ArmParams field {key!r}{did_you_mean(key, known)}")
         values = {name: getattr(self, name) for name in known}
-        for key in ("friction", *DRY_KEYS):  # tuples once validated (the fields take scalars)
-            if key not in changes:
+        for key in _PER_JOINT:  # tuples once validated (the fields take scalars)
+            if key not in changes and values[key] is not None:
                 values[key] = _uniform(values[key])  # a uniform value follows the link count
         if "static" not in changes and self.static == self.coulomb:
             values["static"] = None  # static defaulted to coulomb: it follows coulomb
@@ -239,7 +344,10 @@ class ArmParams:
     def as_vectors(self) -> dict[str, np.ndarray]:
         """Values as the arm block's parameters: ``m``, ``L``, ``J``, ``b``, ``payload``, ``g``,
         then, for an arm with dry friction (:attr:`has_dry_friction`), ``coulomb``,
-        ``static``, ``stribeck_velocity`` and ``smoothing_velocity``."""
+        ``static``, ``stribeck_velocity`` and ``smoothing_velocity``; then, with rotor
+        inertia or a motor limit (:attr:`motor_level` 1 or 2), ``rotor_inertia`` and
+        ``gear_ratio``, and with a motor limit ``motor_max_torque`` and
+        ``motor_max_speed``."""
         out = {
             "m": np.array(self.masses),
             "L": np.array(self.lengths),
@@ -250,4 +358,7 @@ class ArmParams:
         }
         if self.has_dry_friction:
             out.update({key: np.array(getattr(self, key)) for key in DRY_KEYS})
+        level = self.motor_level
+        keys = (INERTIA_KEYS if level >= 1 else ()) + (LIMIT_KEYS if level >= 2 else ())
+        out.update({key: np.array(getattr(self, key)) for key in keys})
         return out

@@ -25,6 +25,7 @@ from .._typing import ArrayLike, PerLink
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._friction import friction_function, has_dry
 from ._model import ArmModel
+from ._motor import motor_function, motor_level
 
 __all__ = ["RigidArm"]
 
@@ -68,9 +69,19 @@ class RigidArm(CasadiIOSystem):
         ``"inertia"``, and ``"length"`` for the planar arm); :meth:`scaled`
         takes these and ``"damping"``, and a chain's ``"com"``.
     lower, upper : ndarray (n,)
-        Joint position limits, rad or m (``-inf``/``inf`` where there are none).
+        Joint position limits, rad or m (``-inf``/``inf`` where there are none):
+        hard stops in ``simulate(..., joint_limits="stop")``.
+    velocity_limit : ndarray (n,)
+        Joint velocity limits, rad/s (``inf`` where none), checked by
+        :func:`~controlarm.arm._limits.limit_violations`.
     effort_limit : ndarray (n,)
         Torque (or force) limit of each joint, N m (``inf`` where none is known).
+    gear_ratio, torque_constant : ndarray (n,)
+        Each joint's gear ratio ``N`` and motor torque constant ``K_t``, N m/A
+        (NaN: unknown), for :meth:`motor_current`.
+    stop_stiffness, stop_damping : ndarray (n,)
+        The stops' stiffness and damping where stated (NaN: the defaults of
+        :func:`~controlarm.arm._limits.stop_parameters`).
     """
 
     kind: ClassVar[str] = ""
@@ -80,7 +91,12 @@ class RigidArm(CasadiIOSystem):
 
     lower: np.ndarray
     upper: np.ndarray
+    velocity_limit: np.ndarray
     effort_limit: np.ndarray
+    gear_ratio: np.ndarray
+    torque_constant: np.ndarray
+    stop_stiffness: np.ndarray
+    stop_damping: np.ndarray
 
     def __init__(self, model: ArmModel, values: Mapping[str, ArrayLike], block: SymbolicBlock):
         self.model = model
@@ -157,7 +173,16 @@ class RigidArm(CasadiIOSystem):
         """What besides the values makes the arm: compared by identity."""
         return (self.model,)
 
-    _kept: ClassVar[tuple[str, ...]] = ()
+    _kept: ClassVar[tuple[str, ...]] = (
+        "lower",
+        "upper",
+        "velocity_limit",
+        "effort_limit",
+        "gear_ratio",
+        "torque_constant",
+        "stop_stiffness",
+        "stop_damping",
+    )
     """The kind's own attributes (limits, the chain, ...), set before the base's."""
 
     def __reduce__(self) -> tuple[Any, ...]:
@@ -429,6 +454,48 @@ class RigidArm(CasadiIOSystem):
         """
         sizes = tuple((k, v.size) for k, v in self._values.items())
         return self._eval(friction_function(sizes, self.n_links, form), qd)
+
+    @property
+    def motor_level(self) -> int:
+        """What the motors add: 0 nothing, 1 the rotors' reflected inertia ``N^2 J_m``,
+        2 that and the torque-speed limit (:mod:`controlarm.arm._motor`)."""
+        return motor_level(self._values)
+
+    def applied_torque(self, qd: ArrayLike, tau: ArrayLike, *, smooth: float = 0.0) -> np.ndarray:
+        """The joint torque the motors give for the command ``tau`` at the speeds ``qd``, N m.
+
+        ``clip(tau, N lo(N qd), N hi(N qd))`` with the motor's torque-speed
+        line (:mod:`controlarm.arm._motor`); ``tau`` itself without a motor
+        limit. ``smooth > 0``: the smooth form, for optimisers.
+
+        Examples
+        --------
+        >>> import controlarm
+        >>> p = controlarm.ArmParams(masses=[1], lengths=[0.5], inertias=[0.05], gear_ratio=10,
+        ...                          motor_max_torque=0.5, motor_max_speed=100.0)
+        >>> controlarm.planar_arm(p).applied_torque([5.0], [20.0])  # half the no-load speed
+        array([2.5])
+        """
+        sizes = tuple((k, v.size) for k, v in self._values.items())
+        return self._eval(motor_function(sizes, self.n_links, float(smooth)), qd, tau)
+
+    def motor_current(self, tau: ArrayLike) -> np.ndarray:
+        """The motor currents ``tau / (N K_t)`` that give the joint torques ``tau``, A.
+
+        Raises
+        ------
+        ValueError
+            When a joint's ``torque_constant`` is not known.
+        """
+        kt = np.asarray(self.torque_constant, float)
+        if np.any(np.isnan(kt)):
+            i = int(np.argmax(np.isnan(kt)))
+            raise ValueError(
+                f"the torque_constant of joint {i + 1} is not known; give torque_constant= "
+                "(N m/A) to the arm"
+            )
+        gear = self._values.get("gear_ratio", np.asarray(self.gear_ratio, float))
+        return np.asarray(tau, float) / (gear * kt)
 
     def regressor(
         self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, stacked: bool = False

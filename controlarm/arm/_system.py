@@ -13,6 +13,7 @@ from ..blocks import SymbolicBlock
 from ._friction import DRY_DOCS, DRY_KEYS
 from ._lagrange import lagrange_model, theta_symbols
 from ._model import ArmModel
+from ._motor import INERTIA_KEYS, LIMIT_KEYS, MOTOR_DOCS, motor_torque
 from ._paper import paper_model
 from ._params import PARAM_BOUNDS, ArmParams
 from ._rigid import RigidArm
@@ -20,6 +21,13 @@ from ._rigid import RigidArm
 __all__ = ["PlanarArm", "arm_labels", "as_arm", "planar_arm"]
 
 _MODELS = ("lagrange", "paper")
+MOTOR_KEYS = (*INERTIA_KEYS, *LIMIT_KEYS)
+_KEPT_FIELDS = (
+    "torque_constant", "q_min", "q_max", "qd_max", "stop_stiffness", "stop_damping",
+    "rotor_inertia", "gear_ratio", "motor_max_torque", "motor_max_speed",
+)  # fmt: skip
+"""ArmParams fields a scaled arm keeps from its original (the block's values override
+those of them that are block parameters)."""
 _PARAM_DOCS = {
     "m": "point mass at the end of each link, kg",
     "L": "link lengths, m",
@@ -28,6 +36,7 @@ _PARAM_DOCS = {
     "payload": "tip payload mass, kg",
     "g": "gravitational acceleration, m/s^2",
     **DRY_DOCS,
+    **MOTOR_DOCS,
 }
 
 
@@ -51,13 +60,17 @@ def arm_block(
     bounds: dict[str, tuple[float, bool]],
 ) -> SymbolicBlock:
     """The block of an arm model: states ``q``, ``qd``, inputs ``tau``, outputs the states,
-    parameters ``theta`` (the model's physical parameters, keyed as its derivation)."""
+    parameters ``theta`` (the model's physical parameters, keyed as its derivation).
+
+    With a motor limit (``theta`` has ``motor_max_torque``) the commanded ``tau`` reaches
+    the joints through the exact torque-speed saturation of :func:`~._motor.motor_torque`;
+    without one, as it is."""
     n = model.n
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", 2 * n)
     tau = ca.SX.sym("tau", n)
     q, qd = x[:n], x[n:]
-    qdd = model.forward_dynamics(q, qd, tau, ca.vertcat(*theta.values()))
+    qdd = model.forward_dynamics(q, qd, motor_torque(tau, qd, theta), ca.vertcat(*theta.values()))
     labels = arm_labels(n)
     return SymbolicBlock.from_expressions(
         name,
@@ -80,7 +93,7 @@ def arm_block(
 def _arm_block(model: ArmModel, params: ArmParams, name: str) -> SymbolicBlock:
     return arm_block(
         model,
-        theta_symbols(model.n, params.has_dry_friction),
+        theta_symbols(model.n, params.has_dry_friction, params.motor_level),
         params.as_vectors(),
         name=name,
         doc=f"{model.n}-link planar arm ({model.kind} model)",
@@ -113,28 +126,49 @@ class PlanarArm(RigidArm):
     model : ArmModel
         The symbolic model (CasADi functions of ``(..., theta)``).
     n_links : int
-    lower, upper, effort_limit : ndarray (n,)
-        ``-inf``, ``inf`` and ``inf``: the planar model has no joint or torque limits.
+    lower, upper : ndarray (n,)
+        Joint position limits, rad: ``q_min``, ``q_max`` (``-inf``, ``inf``: none).
+    velocity_limit : ndarray (n,)
+        ``qd_max``, rad/s (``inf``: none).
+    effort_limit : ndarray (n,)
+        The torque limit seen at the joint, ``gear_ratio * motor_max_torque``,
+        N m (``inf``: none).
+    gear_ratio, torque_constant, stop_stiffness, stop_damping : ndarray (n,)
+        As :class:`ArmParams` has them (NaN where not given).
     """
 
     kind = "planar"
     scalable = ("mass", "inertia", "length")
-    _kept = ("arm_params", "lower", "upper", "effort_limit")
+    _kept = ("arm_params", *RigidArm._kept)
     _factor_keys = MappingProxyType({"mass": "m", "inertia": "J", "length": "L", "damping": "b"})
 
     def __init__(self, model: ArmModel, params: ArmParams, name: str):
         self.arm_params = params
-        n = model.n
-        self.lower, self.upper = np.full(n, -np.inf), np.full(n, np.inf)
-        self.effort_limit = np.full(n, np.inf)
+        self._set_limits(params)
         values = params.as_vectors()
         super().__init__(model, values, _arm_block(model, params, name))
+
+    def _set_limits(self, params: ArmParams) -> None:
+        n = params.n_links
+
+        def given(value: tuple[float, ...] | None) -> np.ndarray:
+            return np.full(n, np.nan) if value is None else np.array(value, dtype=float)
+
+        self.lower, self.upper = np.array(params.q_min), np.array(params.q_max)
+        self.velocity_limit = np.array(params.qd_max)
+        self.gear_ratio = np.array(params.gear_ratio)
+        self.effort_limit = self.gear_ratio * np.array(params.motor_max_torque)
+        self.torque_constant = given(params.torque_constant)  # type: ignore[arg-type]
+        self.stop_stiffness = given(params.stop_stiffness)  # type: ignore[arg-type]
+        self.stop_damping = given(params.stop_damping)  # type: ignore[arg-type]
 
     def _adopt(self, values: Mapping[str, np.ndarray]) -> None:
         def per_link(key: str) -> tuple[float, ...]:
             return tuple(float(v) for v in values[key])
 
-        dry = {key: per_link(key) for key in DRY_KEYS if key in values}
+        old = self.arm_params
+        kept = {key: getattr(old, key) for key in _KEPT_FIELDS}  # not block parameters
+        kept |= {key: per_link(key) for key in (*DRY_KEYS, *MOTOR_KEYS) if key in values}
         self.arm_params = ArmParams(
             masses=per_link("m"),
             lengths=per_link("L"),
@@ -142,8 +176,9 @@ class PlanarArm(RigidArm):
             friction=per_link("b"),
             payload=float(values["payload"][0]),
             gravity=float(values["g"][0]),
-            **dry,
+            **kept,
         )
+        self._set_limits(self.arm_params)
 
     def default_step(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """A unit step on every link from 0, rad: the paper's experiment.
@@ -214,7 +249,7 @@ def planar_arm(
     if not isinstance(name, str) or not name:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if model == "lagrange":
-        arm_model = lagrange_model(params.n_links, params.has_dry_friction)
+        arm_model = lagrange_model(params.n_links, params.has_dry_friction, params.motor_level)
     elif model == "paper":
         if params.n_links != 3:
             raise ValueError(
@@ -226,6 +261,11 @@ def planar_arm(
             raise ValueError(
                 f"model='paper' has no dry friction term; got coulomb={params.coulomb}, "
                 f"static={params.static}"
+            )
+        if params.motor_level:
+            raise ValueError(
+                f"model='paper' has no motor terms; got rotor_inertia={params.rotor_inertia}, "
+                f"motor_max_torque={params.motor_max_torque}"
             )
         arm_model = paper_model()
     else:

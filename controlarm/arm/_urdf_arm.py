@@ -8,7 +8,10 @@ body frame), ``I`` (its inertia about the centre of mass, 6 per body:
 ``ixx, ixy, ixz, iyy, iyz, izz``), ``b`` (viscous joint damping), ``payload``
 (a point mass at the tip) and ``g`` (the gravity vector in the base frame);
 for an arm with dry friction then ``coulomb``, ``static``,
-``stribeck_velocity`` and ``smoothing_velocity`` (:mod:`._friction`).
+``stribeck_velocity`` and ``smoothing_velocity`` (:mod:`._friction`); for an
+arm with rotor inertia or a motor limit then ``rotor_inertia`` and
+``gear_ratio``, and with a motor limit ``motor_max_torque`` and
+``motor_max_speed`` (:mod:`._motor`).
 """
 
 from __future__ import annotations
@@ -39,12 +42,29 @@ from ._friction import (
     dry_symbols,
 )
 from ._model import ArmModel, finish_model
+from ._motor import (
+    INERTIA_KEYS,
+    LIMIT_KEYS,
+    MOTOR_BOUNDS,
+    MOTOR_DOCS,
+    joint_values,
+    motor_level,
+    motor_symbols,
+    reflected_inertia,
+)
 from ._rigid import RigidArm
 from ._spatial import Body, Inertia, add_inertia, crba, forward_kinematics, point_mass, rnea
 from ._system import arm_block
 from ._urdf import UrdfError, read_urdf
 
-__all__ = ["UrdfArm", "UrdfError", "friction_values", "sample_urdf", "urdf_arm", "urdf_model"]
+__all__ = [
+    "UrdfArm",
+    "UrdfError",
+    "friction_values",
+    "sample_urdf",
+    "urdf_arm",
+    "urdf_model",
+]
 
 SAMPLES = ("planar3", "arm6", "arm7")
 
@@ -77,11 +97,12 @@ _PARAM_DOCS = {
     "payload": "point mass at the tip, kg",
     "g": "gravity vector in the base frame, m/s^2",
     **DRY_DOCS,
+    **MOTOR_DOCS,
 }
 _SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
-def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
+def theta_symbols(n: int, dry: bool = False, motor: int = 0) -> dict[str, ca.SX]:
     """Symbols of a URDF arm's physical parameters (see the module docstring)."""
     theta = {
         "m": ca.SX.sym("m", n),
@@ -91,7 +112,8 @@ def theta_symbols(n: int, dry: bool = False) -> dict[str, ca.SX]:
         "payload": ca.SX.sym("payload", 1),
         "g": ca.SX.sym("g", 3),
     }
-    return theta | dry_symbols(n) if dry else theta
+    theta = theta | dry_symbols(n) if dry else theta
+    return theta | motor_symbols(n, motor)
 
 
 def theta_values(
@@ -111,7 +133,8 @@ def theta_values(
         "payload": np.array([float(payload)]),
         "g": np.array(gravity, dtype=float),
     }
-    return values | {k: np.array(friction[k], dtype=float) for k in DRY_KEYS if k in friction}
+    keys = (*DRY_KEYS, *INERTIA_KEYS, *LIMIT_KEYS)  # friction may carry the motor's too
+    return values | {k: np.array(friction[k], dtype=float) for k in keys if k in friction}
 
 
 def _inertias(chain: SerialChain, theta: dict[str, ca.SX]) -> list[Inertia]:
@@ -144,7 +167,9 @@ def _christoffel(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
-def urdf_model(chain: SerialChain, dry: bool = False) -> tuple[ArmModel, ca.Function]:
+def urdf_model(
+    chain: SerialChain, dry: bool = False, motor: int = 0
+) -> tuple[ArmModel, ca.Function]:
     """The symbolic model of a chain, and its tip pose ``(q, theta) -> T`` (4 x 4).
 
     Returns an :class:`ArmModel` of kind ``"urdf"`` whose ``joint_positions``
@@ -152,16 +177,21 @@ def urdf_model(chain: SerialChain, dry: bool = False) -> tuple[ArmModel, ca.Func
     (3 x (n + 1)), and whose ``tip_jacobian`` is the geometric Jacobian of the
     tip in the base frame, linear velocity rows first (6 x n). With ``dry``
     the joints have the smooth dry friction of :mod:`._friction` (and its
-    parameters); without it the model is the viscous one.
+    parameters); without it the model is the viscous one. With ``motor``
+    (:func:`~._motor.motor_level` 1 or 2) the motor parameters and the rotors'
+    reflected inertia: ``M = crba + diag(N^2 J_m)``, ``N^2 J_m qdd`` in the
+    inverse dynamics and ``1/2 N^2 J_m qd^2`` in the energy.
     """
     n = chain.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    theta = theta_symbols(n, dry)
+    theta = theta_symbols(n, dry, motor)
     th = ca.vertcat(*theta.values())
     inertias = _inertias(chain, theta)
     joints = chain.joints
     zero = ca.SX.zeros(n)
-    M = crba(joints, inertias, q)
+    M = M_links = crba(joints, inertias, q)
+    if motor:  # the rotors' reflected inertia: a constant diagonal, no bias terms
+        M = M_links + reflected_inertia(theta)
     Cqd = rnea(joints, inertias, q, qd, zero, None)
     g = rnea(joints, inertias, q, zero, zero, theta["g"])
     h = rnea(joints, inertias, q, qd, zero, theta["g"])
@@ -182,9 +212,16 @@ def urdf_model(chain: SerialChain, dry: bool = False) -> tuple[ArmModel, ca.Func
         R = poses[i][0]
         ang.append(R @ ca.DM(joint.axis) if joint.kind == "revolute" else ca.SX.zeros(3))
     jac = ca.vertcat(ca.jacobian(tip_p, q), ca.horzcat(*ang))
-    C = _christoffel(M, q, qd)
+    C = _christoffel(M_links, q, qd)
     # dry friction rides in the bias and the inverse dynamics, beside finish_model's b qd
     tau_dry = dry_friction(qd, theta) if dry else ca.SX.zeros(n)
+    rotor = reflected_inertia(theta) if motor else None
+
+    def inverse(qdd: ca.SX) -> ca.SX:
+        tau = rnea(joints, inertias, q, qd, qdd, theta["g"])
+        tau = tau + tau_dry if dry else tau
+        return tau if rotor is None else tau + rotor @ qdd
+
     model = finish_model(
         n=n,
         kind="urdf",
@@ -199,11 +236,7 @@ def urdf_model(chain: SerialChain, dry: bool = False) -> tuple[ArmModel, ca.Func
         positions=positions,
         spd=True,
         bias=h + tau_dry if dry else h,  # C qd + g in one RNEA pass
-        inverse=lambda qdd: (
-            rnea(joints, inertias, q, qd, qdd, theta["g"]) + tau_dry
-            if dry
-            else rnea(joints, inertias, q, qd, qdd, theta["g"])
-        ),
+        inverse=inverse,
         jacobian=jac,
     )
     fn = ca.Function
@@ -216,12 +249,18 @@ def _arm_block(
 ) -> SymbolicBlock:
     return arm_block(
         model,
-        theta_symbols(model.n, "coulomb" in defaults),
+        theta_symbols(model.n, "coulomb" in defaults, motor_level(defaults)),
         defaults,
         name=name,
         doc=doc,
         docs=_PARAM_DOCS,
-        bounds={"m": (0.0, True), "b": (0.0, False), "payload": (0.0, False), **DRY_BOUNDS},
+        bounds={
+            "m": (0.0, True),
+            "b": (0.0, False),
+            "payload": (0.0, False),
+            **DRY_BOUNDS,
+            **MOTOR_BOUNDS,
+        },
     )
 
 
@@ -285,6 +324,10 @@ class UrdfArm(RigidArm):
         "upper",
         "velocity_limit",
         "effort_limit",
+        "gear_ratio",
+        "torque_constant",
+        "stop_stiffness",
+        "stop_damping",
         "damping",
         "friction",
     )
@@ -298,21 +341,38 @@ class UrdfArm(RigidArm):
         name: str,
         *,
         friction: dict[str, np.ndarray] | None = None,
+        joints: dict[str, np.ndarray] | None = None,
     ):
         self.chain = chain
         values = theta_values(chain, gravity, payload, friction)
-        model, self._tip_pose = urdf_model(chain, "coulomb" in values)
+        model, self._tip_pose = urdf_model(chain, "coulomb" in values, motor_level(values))
         self.joint_names = chain.joint_names
         self.link_names = chain.link_names
         self.base_link = chain.base_link
         self.tip_link = chain.tip_link
-        self.lower, self.upper = chain.lower.copy(), chain.upper.copy()
-        self.velocity_limit, self.effort_limit = chain.velocity.copy(), chain.effort.copy()
+        self._set_joints(chain, values, joints or {})
         self.damping, self.friction = chain.damping.copy(), chain.friction.copy()
         doc = (
             f"{chain.n}-joint arm {chain.name!r} from URDF ({chain.base_link} to {chain.tip_link})"
         )
         super().__init__(model, values, _arm_block(model, values, name, doc))
+
+    def _set_joints(
+        self, chain: SerialChain, values: dict[str, np.ndarray], joints: dict[str, np.ndarray]
+    ) -> None:
+        """Limits and motor constants: the chain's, or ``joints``' (:func:`joint_values`)."""
+        n = chain.n
+        self.lower = np.array(joints.get("q_min", chain.lower), dtype=float)
+        self.upper = np.array(joints.get("q_max", chain.upper), dtype=float)
+        self.velocity_limit = chain.velocity.copy()
+        self.gear_ratio = np.array(values.get("gear_ratio", joints.get("gear_ratio", np.ones(n))))
+        self.effort_limit = chain.effort.copy()
+        if "motor_max_torque" in values:  # the joint sees N times the motor's torque
+            self.effort_limit = np.fmin(
+                self.effort_limit, self.gear_ratio * values["motor_max_torque"]
+            )
+        for key in ("torque_constant", "stop_stiffness", "stop_damping"):
+            setattr(self, key, np.array(joints.get(key, np.full(n, np.nan)), dtype=float))
 
     def _structure(self) -> tuple[Any, ...]:
         return (self.model, self.chain)
@@ -335,6 +395,13 @@ def urdf_arm(
     static: PerLink | None = None,
     stribeck_velocity: PerLink = DEFAULT_STRIBECK_VELOCITY,
     smoothing_velocity: PerLink = DEFAULT_SMOOTHING_VELOCITY,
+    rotor_inertia: PerLink = 0.0,
+    gear_ratio: PerLink = 1.0,
+    torque_constant: PerLink | None = None,
+    motor_max_torque: PerLink = math.inf,
+    motor_max_speed: PerLink = math.inf,
+    q_min: PerLink | None = None,
+    q_max: PerLink | None = None,
 ) -> UrdfArm:
     """Create a fixed-base serial arm from a URDF as a ``NonlinearIOSystem``.
 
@@ -376,6 +443,22 @@ def urdf_arm(
     stribeck_velocity, smoothing_velocity : float or sequence of float
         Stribeck velocity and the smooth form's width per joint, rad/s (m/s),
         > 0 (see :class:`~controlarm.ArmParams`).
+    rotor_inertia, gear_ratio : float or sequence of float
+        Rotor inertia ``J_m`` per joint, kg m^2 motor side (>= 0, default 0),
+        and gear ratio ``N`` (> 0, default 1): the mass matrix gains
+        ``diag(N^2 J_m)`` (:mod:`controlarm.arm._motor`). URDF
+        ``<transmission>`` elements are not read.
+    torque_constant : float or sequence of float, optional
+        Motor torque constant, N m/A (> 0), for :meth:`~RigidArm.motor_current`.
+    motor_max_torque, motor_max_speed : float or sequence of float
+        Stall torque, N m, and no-load speed, rad/s, of each motor, motor
+        side (> 0; ``inf``, the default: none): the joint torque is saturated
+        to the motor's torque-speed line times ``N``; ``effort_limit`` becomes
+        at most ``N * motor_max_torque``.
+    q_min, q_max : float or sequence of float, optional
+        Joint position limits overriding the URDF's ``<limit lower upper>``
+        (``-inf``/``inf``: none); the stops of ``simulate(...,
+        joint_limits="stop")``.
 
     Returns
     -------
@@ -413,7 +496,17 @@ def urdf_arm(
         stribeck_velocity=stribeck_velocity,
         smoothing_velocity=smoothing_velocity,
     )
-    return UrdfArm(chain, gvec, payload, name, friction=friction)
+    motor, joints = joint_values(
+        chain,
+        rotor_inertia=rotor_inertia,
+        gear_ratio=gear_ratio,
+        torque_constant=torque_constant,
+        motor_max_torque=motor_max_torque,
+        motor_max_speed=motor_max_speed,
+        q_min=q_min,
+        q_max=q_max,
+    )
+    return UrdfArm(chain, gvec, payload, name, friction=friction | motor, joints=joints)
 
 
 def friction_values(
