@@ -28,7 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from .._typing import PerLink
 from ._chain import LinkInertia, SerialChain
+from ._motor import joint_values
 from ._spatial import Joint
 from ._urdf import UrdfError
 from ._urdf_arm import UrdfArm, checked_gravity, checked_options
@@ -210,7 +212,9 @@ class _Model:
         return limit
 
 
-def _not_modelled(tree: _Model, bodies: list[int], joints: list[int]) -> list[str]:
+def _not_modelled(
+    tree: _Model, bodies: list[int], joints: list[int], armature: bool = False
+) -> list[str]:
     """What MuJoCo would apply on the chain that the arm does not model, by name."""
     m = tree.m
     dofs = [int(m.jnt_dofadr[j]) for j in joints]
@@ -229,7 +233,7 @@ def _not_modelled(tree: _Model, bodies: list[int], joints: list[int]) -> list[st
         and int(m.actuator_trnid[a, 0]) in joints
     ]
     checks = [
-        ("armature", on_joints(m.dof_armature)),
+        ("armature", [] if armature else on_joints(m.dof_armature)),
         ("stiffness", on_joints(m.jnt_stiffness, by_dof=False)),
         ("gravcomp", [tree.body[b] for b in bodies if m.body_gravcomp[b]]),
     ]
@@ -396,6 +400,15 @@ def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain,
         sub-chains without ``tip_link``, an unknown ``tip_link`` or a moving
         body without mass; the message names the body or joint.
     """
+    chain, gravity, _ = _read(source, tip_link, armature=False)
+    return chain, gravity
+
+
+def _read(
+    source: Any, tip_link: str | None, *, armature: bool
+) -> tuple[SerialChain, np.ndarray, np.ndarray]:
+    """:func:`read_mjcf`, and the chain's joints' ``armature`` (modelled with ``armature``:
+    no warning for it)."""
     m, label = _compile(source)
     tree = _Model(m)
     path, tip_link = _path(tree, label, tip_link)
@@ -409,7 +422,7 @@ def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain,
                 "(with the bodies merged into it)"
             )
     joint_ids = [tree.joint.index(n) for n in walk.names]
-    notes = _not_modelled(tree, walk.moved, joint_ids)
+    notes = _not_modelled(tree, walk.moved, joint_ids, armature)
     if notes:
         warnings.warn(
             f"{label}: not modelled by the arm, so its dynamics differ from MuJoCo's: "
@@ -436,7 +449,8 @@ def read_mjcf(source: Any, *, tip_link: str | None = None) -> tuple[SerialChain,
         friction=np.array(friction),
     )
     gravity = np.zeros(3) if tree.gravity_disabled else np.array(m.opt.gravity, dtype=float)
-    return chain, gravity
+    arm = np.array([float(m.dof_armature[m.jnt_dofadr[j]]) for j in joint_ids])
+    return chain, gravity, arm
 
 
 def mjcf_arm(
@@ -446,6 +460,13 @@ def mjcf_arm(
     tip_link: str | None = None,
     gravity: Sequence[float] | None = None,
     payload: float = 0.0,
+    rotor_inertia: PerLink | str = 0.0,
+    gear_ratio: PerLink = 1.0,
+    torque_constant: PerLink | None = None,
+    motor_max_torque: PerLink = math.inf,
+    motor_max_speed: PerLink = math.inf,
+    q_min: PerLink | None = None,
+    q_max: PerLink | None = None,
 ) -> UrdfArm:
     """Create a fixed-base serial arm from a MuJoCo model as a ``NonlinearIOSystem``.
 
@@ -476,6 +497,15 @@ def mjcf_arm(
         ``<option gravity>`` (zero when the model disables gravity).
     payload : float
         Point mass at the tip body's origin, kg (>= 0).
+    rotor_inertia : "mjcf", float or sequence of float
+        Rotor inertia ``J_m`` per joint, kg m^2 motor side (>= 0; default 0).
+        ``"mjcf"``: from the joints' ``armature``, which is the reflected
+        inertia ``N^2 J_m``: ``J_m = armature / gear_ratio^2``, so that the
+        mass matrix gains exactly ``diag(armature)`` (and no warning for it).
+    gear_ratio, torque_constant, motor_max_torque, motor_max_speed : optional
+        As :func:`~controlarm.urdf_arm` takes them (:mod:`controlarm.arm._motor`).
+    q_min, q_max : float or sequence of float, optional
+        Position limits overriding the joints' ``range``.
 
     Returns
     -------
@@ -503,8 +533,9 @@ def mjcf_arm(
     Warns
     -----
     UserWarning
-        When the chain has armature, joint stiffness or gravity compensation:
-        MuJoCo applies them, the arm does not model them.
+        When the chain has armature (unless ``rotor_inertia="mjcf"``), joint
+        stiffness or gravity compensation: MuJoCo applies them, the arm does
+        not model them.
 
     Examples
     --------
@@ -525,5 +556,24 @@ def mjcf_arm(
     """
     payload = checked_options(name, payload)
     gvec = None if gravity is None else checked_gravity(gravity)  # None: the model's
-    chain, model_gravity = read_mjcf(path_or_xml, tip_link=tip_link)
-    return UrdfArm(chain, model_gravity if gvec is None else gvec, payload, name)
+    from_mjcf = isinstance(rotor_inertia, str)
+    if from_mjcf and rotor_inertia != "mjcf":
+        raise ValueError(
+            f"rotor_inertia must be 'mjcf' or numbers (one per joint), got {rotor_inertia!r}"
+        )
+    chain, model_gravity, armature = _read(path_or_xml, tip_link, armature=from_mjcf)
+    if from_mjcf:  # armature = N^2 J_m (the gear ratio checked first)
+        rotor_inertia = armature / joint_values(chain, gear_ratio=gear_ratio)[1]["gear_ratio"] ** 2
+    motor, joints = joint_values(
+        chain,
+        rotor_inertia=rotor_inertia,
+        gear_ratio=gear_ratio,
+        torque_constant=torque_constant,
+        motor_max_torque=motor_max_torque,
+        motor_max_speed=motor_max_speed,
+        q_min=q_min,
+        q_max=q_max,
+    )
+    friction = {"b": chain.damping} | motor
+    gvec = model_gravity if gvec is None else gvec
+    return UrdfArm(chain, gvec, payload, name, friction=friction, joints=joints)

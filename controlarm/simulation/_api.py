@@ -8,6 +8,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from ..arm._limits import JOINT_LIMIT_OPTIONS, stopped_block
 from ..blocks import compile_system
 from ._hybrid import SampledLoop, simulate_sampled
 from ._inputs import as_grid, as_inputs, as_state, input_segments
@@ -32,6 +33,7 @@ def simulate(
     max_steps: int | None = None,
     codegen: bool | None = None,
     friction: str = "exact",
+    joint_limits: str = "ignore",
 ) -> ct.TimeResponseData:
     """Simulate a controlarm system over a time grid, in one CasADi call.
 
@@ -82,6 +84,15 @@ def simulate(
         friction are simulated the same way with either. Exact stick-slip
         takes continuous-time systems (an arm, a loop of continuous
         controllers) and ``method="cvodes"``.
+    joint_limits : {"ignore", "stop"}
+        ``"ignore"`` (default): the arms' position limits play no part (as
+        before stops were modelled; check a response with
+        :func:`~controlarm.arm._limits.limit_violations`). ``"stop"``: each
+        arm with limits (``lower``/``upper``, from ``q_min``/``q_max`` or the
+        URDF) meets a hard stop at them, a stiff one-sided spring-damper
+        torque (critically damped at 50 Hz on the joint's inertia unless the
+        arm states ``stop_stiffness``/``stop_damping``; see
+        :mod:`controlarm.arm._limits`); arms without limits are unchanged.
 
     Returns
     -------
@@ -111,7 +122,17 @@ def simulate(
     """
     if friction not in FRICTION_FORMS:
         raise ValueError(f"friction must be one of {FRICTION_FORMS}, got {friction!r}")
+    if joint_limits not in JOINT_LIMIT_OPTIONS:
+        raise ValueError(
+            f"joint_limits must be one of {JOINT_LIMIT_OPTIONS}, got {joint_limits!r}"
+        )
     if isinstance(sys, SampledLoop):  # a continuous arm and a sampled controller
+        arm = sys.arm
+        if joint_limits == "stop" and bool(np.any(np.isfinite(np.r_[arm.lower, arm.upper]))):
+            raise NotImplementedError(
+                f"joint stops are not implemented for the sampled loop {sys.name!r}; pass "
+                "joint_limits='ignore'"
+            )
         if friction == "exact" and sampled_dry(sys, params):
             raise NotImplementedError(
                 f"exact stick-slip friction is not implemented for the sampled loop "
@@ -123,6 +144,8 @@ def simulate(
             substeps=substeps, max_steps=max_steps, codegen=codegen,
         )  # fmt: skip
     block = compile_system(sys)
+    if joint_limits == "stop":
+        block = stopped_block(sys, block)  # the arms' stops added to the right-hand side
     T = as_grid(timepts)
     N = T.size
     U = as_inputs(inputs, block, N)
