@@ -50,7 +50,7 @@ INTEGRATORS = ("forward", "backward", "tustin")
 forward Euler (default), backward Euler, Tustin (trapezoidal)."""
 
 _WEIGHT = {"forward": 0.0, "backward": 1.0, "tustin": 0.5}
-SAMPLING_KEYS = ("dt", "integrator", "delay", "quantization")
+SAMPLING_KEYS = ("dt", "integrator", "delay", "quantization", "velocity_cutoff")
 
 
 def check_dt(dt: Any) -> float:
@@ -68,6 +68,28 @@ def check_dt(dt: Any) -> float:
     return value
 
 
+def _check_cutoff(cutoff: Any, continuous: ControllerIOSystem) -> float | None:
+    """``velocity_cutoff`` as a positive finite float (or None); ``ValueError`` naming it."""
+    if cutoff is None:
+        return None
+    msg = f"velocity_cutoff (Hz) must be a positive finite number or None, got {cutoff!r}"
+    if isinstance(cutoff, bool):
+        raise ValueError(msg)
+    try:
+        value = float(cutoff)
+    except (TypeError, ValueError):
+        raise ValueError(msg) from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(msg)
+    need = [f"{s}[{i}]" for s in ("q", "qd") for i in range(continuous.n_links)]
+    if any(s not in continuous.block.inputs for s in need):
+        raise ValueError(
+            f"velocity_cutoff needs a controller with inputs q[i] and qd[i]; "
+            f"{continuous.name!r} has {list(continuous.block.inputs)}"
+        )
+    return value
+
+
 def _sampled_block(
     block: SymbolicBlock,
     n: int,
@@ -75,12 +97,14 @@ def _sampled_block(
     integrator: str,
     delay: bool,
     quantization: np.ndarray | None,
+    velocity_cutoff: float | None = None,
 ) -> SymbolicBlock:
     """The per-sample law as a block (``dt`` set): ``update`` is the next state, ``out``
     the held torque."""
     nx, nu = block.nstates, block.ninputs
+    ne = 0 if velocity_cutoff is None else 2 * n + 1
     t = ca.SX.sym("t")
-    x = ca.SX.sym("x", nx + (n if delay else 0))
+    x = ca.SX.sym("x", nx + ne + (n if delay else 0))
     u = ca.SX.sym("u", nu)
     p = ca.SX.sym("p", block.nparams)
     meas = [u[i] for i in range(nu)]
@@ -89,6 +113,9 @@ def _sampled_block(
             j = block.inputs.index(f"q[{i}]")
             res = float(quantization[i])
             meas[j] = res * ca.floor(u[j] / res + 0.5)
+    est_next = ca.SX(0, 1)
+    if velocity_cutoff is not None:
+        est_next = _estimate_velocity(block, meas, x[nx : nx + ne], n, dt, velocity_cutoff)
     m = ca.vertcat(*meas) if meas else ca.SX(0, 1)
     xc = x[:nx]
     f0 = block.update(t, xc, m, p)
@@ -99,14 +126,18 @@ def _sampled_block(
     else:
         v, f1 = xc, f0
     tau = block.out(t, v, m, p)
-    x_next = xc + dt * f1 if nx else ca.SX(0, 1)
+    x_next = ca.vertcat(xc + dt * f1 if nx else ca.SX(0, 1), est_next)
     if delay:
-        y = x[nx:]
+        y = x[nx + ne :]
         x_next = ca.vertcat(x_next, tau)
     else:
         y = tau
     names = ["t", "x", "u", "p"]
-    states = list(block.states) + ([f"tau_prev[{i}]" for i in range(n)] if delay else [])
+    states = list(block.states)
+    if velocity_cutoff is not None:
+        states += [f"qd_est[{i}]" for i in range(n)] + [f"q_prev[{i}]" for i in range(n)]
+        states += ["est_ready"]
+    states += [f"tau_prev[{i}]" for i in range(n)] if delay else []
     return SymbolicBlock(
         name=block.name,
         inputs=block.inputs,
@@ -120,6 +151,29 @@ def _sampled_block(
         doc=f"{block.doc}, sampled every {dt} s",
         dt=dt,
     )
+
+
+def _estimate_velocity(
+    block: SymbolicBlock, meas: list, xe: ca.SX, n: int, dt: float, cutoff: float
+) -> ca.SX:
+    """Replace ``meas``'s ``qd[i]`` by the filtered backward difference of its ``q[i]``.
+
+    ``xe`` is ``(v_{k-1}, qhat_{k-1}, ready)``; returns the next ``xe``. At the
+    first sample (``ready = 0``, as after a reset) the estimate is 0 and the
+    difference starts from the sample read then.
+    """
+    a = math.exp(-2.0 * math.pi * cutoff * dt)
+    ready = xe[2 * n]
+    v_next, q_next = [], []
+    for i in range(n):
+        jq, jd = block.inputs.index(f"q[{i}]"), block.inputs.index(f"qd[{i}]")
+        qhat = meas[jq]
+        diff = (qhat - xe[n + i]) / dt
+        v = ca.if_else(ready > 0.5, a * xe[i] + (1.0 - a) * diff, 0.0)
+        meas[jd] = v
+        v_next.append(v)
+        q_next.append(qhat)
+    return ca.vertcat(*v_next, *q_next, ca.SX(1.0))
 
 
 class DiscreteController(ct.NonlinearIOSystem):
@@ -145,6 +199,9 @@ class DiscreteController(ct.NonlinearIOSystem):
         One sample of computation delay.
     quantization : sequence of float or None
         Encoder resolution per joint, rad.
+    velocity_cutoff : float or None
+        Cut-off of the filtered-difference velocity estimator, Hz (None: ``qd``
+        measured); see :func:`discretize`.
 
     Attributes
     ----------
@@ -152,7 +209,7 @@ class DiscreteController(ct.NonlinearIOSystem):
     sampled_block : SymbolicBlock
         The law per sample (its ``dt`` set): ``update(t, x, u, p)`` is ``x_{k+1}``,
         ``out(t, x, u, p)`` is ``tau_k`` (``t`` unused).
-    dt, integrator, delay, quantization
+    dt, integrator, delay, quantization, velocity_cutoff
         The sampling settings.
 
     Examples
@@ -171,6 +228,7 @@ class DiscreteController(ct.NonlinearIOSystem):
         integrator: str = "forward",
         delay: bool = False,
         quantization: PerLink | None = None,
+        velocity_cutoff: float | None = None,
     ):
         if not isinstance(continuous, ControllerIOSystem):
             raise TypeError(
@@ -191,12 +249,16 @@ class DiscreteController(ct.NonlinearIOSystem):
             quant = as_per_link("quantization", quantization, n, minimum=0, strict=True)
             if not np.all(np.isfinite(quant)):
                 raise ValueError(f"quantization must be finite, got {quant.tolist()}")
+        cutoff = _check_cutoff(velocity_cutoff, continuous)
         self.continuous = continuous
         self.n_links = n
         self.integrator = integrator
         self.delay = bool(delay)
         self.quantization = None if quant is None else tuple(float(v) for v in quant)
-        self.sampled_block = _sampled_block(continuous.block, n, dt, integrator, self.delay, quant)
+        self.velocity_cutoff = cutoff
+        self.sampled_block = _sampled_block(
+            continuous.block, n, dt, integrator, self.delay, quant, cutoff
+        )
         blk = self.sampled_block
         self._pvec = blk.param_vector()
         kw: dict[str, Any] = {
@@ -226,12 +288,14 @@ class DiscreteController(ct.NonlinearIOSystem):
 
     @property
     def sampling(self) -> dict[str, Any]:
-        """``dt``, ``integrator``, ``delay``, ``quantization``: how the law is sampled."""
+        """``dt``, ``integrator``, ``delay``, ``quantization``, ``velocity_cutoff``:
+        how the law is sampled."""
         return {
             "dt": self.dt,
             "integrator": self.integrator,
             "delay": self.delay,
             "quantization": self.quantization,
+            "velocity_cutoff": self.velocity_cutoff,
         }
 
     @property
@@ -278,6 +342,7 @@ def discretize(
     integrator: str = "forward",
     delay: bool = False,
     quantization: PerLink | None = None,
+    velocity_cutoff: float | None = None,
 ) -> DiscreteController:
     r"""A controller sampled every ``dt``: its law updated at the instants, its torque held.
 
@@ -298,6 +363,17 @@ def discretize(
     * ``quantization``: encoder resolution per joint, rad (``2 pi / counts``):
       the law sees ``res round(q / res)`` instead of ``q`` (the rate ``qd`` is
       used as measured).
+    * ``velocity_cutoff``: ``qd`` estimated from the (quantised) ``q`` by a
+      first-order filtered backward difference, as drives do, instead of
+      measured (the ``qd[i]`` inputs are then unused)::
+
+          v_k = a v_{k-1} + (1 - a) (qhat_k - qhat_{k-1}) / dt,   a = exp(-2 pi f_c dt)
+
+      ``qhat`` the quantised ``q``, ``f_c = velocity_cutoff`` in Hz (the pole
+      of the filter ``1 / (1 + s / (2 pi f_c))`` mapped by ``z = exp(s dt)``,
+      unit gain at rest); ``v_0 = 0`` at the first sample after a reset. The
+      estimator is part of the law (states ``qd_est[i]``, ``q_prev[i]``,
+      ``est_ready``), so :func:`~controlarm.export_c` generates it too.
 
     Parameters
     ----------
@@ -314,6 +390,9 @@ def discretize(
         One sample of computation delay.
     quantization : float or sequence, optional
         Encoder resolution per joint, rad.
+    velocity_cutoff : float, optional
+        Cut-off of the velocity estimator, Hz (positive, finite); None (default):
+        ``qd`` measured.
 
     Returns
     -------
@@ -340,5 +419,10 @@ def discretize(
             "use its with_options(dt=...) to change the sample time"
         )
     return DiscreteController(
-        controller, dt, integrator=integrator, delay=delay, quantization=quantization
+        controller,
+        dt,
+        integrator=integrator,
+        delay=delay,
+        quantization=quantization,
+        velocity_cutoff=velocity_cutoff,
     )
