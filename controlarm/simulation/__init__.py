@@ -13,8 +13,10 @@ Layout: ``_inputs`` (grid, inputs and state checked and shaped),
 ``_methods`` (:class:`CVODES`, :class:`RK4` option objects),
 ``_integrators`` (the compiled functions, also used by the tuner),
 ``_runner`` (buffers bound to those functions, the checks),
-``_api`` (:func:`simulate`), ``_batch`` (:func:`simulate_batch`) and
-``_parallel`` (forked workers, executors).
+``_api`` (:func:`simulate`), ``_batch`` (:func:`simulate_batch`),
+``_parallel`` (forked workers, executors), ``_hybrid`` (sampled-data loops)
+and ``_sensors`` (their measurement noise, jitter and computation delay:
+:class:`Sensors`, :class:`Timing`).
 """
 
 from ._api import simulate
@@ -22,10 +24,12 @@ from ._batch import CHUNK, STACK, BatchResponse, simulate_batch
 from ._hybrid import SampledLoop
 from ._methods import CVODES, METHODS, RK4
 from ._runner import RUNNERS, RunnerPool, SimulationError
+from ._sensors import JITTER_DISTRIBUTIONS, Sensors, Timing
 
 __all__ = [
     "CHUNK",
     "CVODES",
+    "JITTER_DISTRIBUTIONS",
     "METHODS",
     "RK4",
     "RUNNERS",
@@ -33,7 +37,9 @@ __all__ = [
     "BatchResponse",
     "RunnerPool",
     "SampledLoop",
+    "Sensors",
     "SimulationError",
+    "Timing",
     "simulate",
     "simulate_batch",
 ]

@@ -23,12 +23,19 @@ sampling time"). Without controlarm the loop is Python: the arm stepped by
 The outputs ``q[i]``, ``qd[i]``, ``tau[i]`` are returned at the user's
 ``timepts``, which must be sample instants (``tau`` is the torque held from
 that instant on).
+
+Measurement noise, sample-time jitter and a computation delay below one sample
+(:class:`~controlarm.simulation.Sensors`, :class:`~controlarm.simulation.Timing`)
+are attached with :meth:`SampledLoop.with_options`; see
+:mod:`controlarm.simulation._sensors` for how they are drawn and simulated.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 from collections.abc import Callable, Mapping, Sequence
+from types import EllipsisType
 from typing import Any
 
 import casadi as ca
@@ -37,13 +44,12 @@ import numpy as np
 
 from .._validation import reject_unknown
 from ..blocks import SymbolicBlock, compile_system
-from ..blocks._block import function_name
-from ..blocks._codegen import compile_function
 from ..controllers._discrete import DiscreteController
 from ._inputs import SignalShape, as_grid, as_inputs, as_state
 from ._methods import CVODES, RK4, Method, method_options
 from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import SimulationError
+from ._sensors import Sensors, Timing, arm_interval, effects_run
 
 __all__ = [
     "SampledLoop",
@@ -72,17 +78,36 @@ class SampledLoop:
         The sampled controller.
     name : str
         Name of the loop.
+    sensors : Sensors, optional
+        Measurement noise (default none).
+    timing : Timing, optional
+        Sample-time jitter and computation delay (default none).
+    seed : int, numpy.random.Generator or None
+        Seed of the noise and jitter (``numpy.random.default_rng(seed)``): an
+        integer gives the same realisation on every simulation, a Generator is
+        advanced by each, None draws fresh entropy.
 
     Attributes
     ----------
     dt : float
         The controller's sample time, s.
+    sensors, timing, seed
+        As given; change them with :meth:`with_options`.
     input_labels, output_labels, state_labels : list of str
     params : dict
         Default parameters of both, keyed as theirs (``"arm.m"``, ``"pid.kp"``...).
     """
 
-    def __init__(self, arm: ct.InputOutputSystem, controller: DiscreteController, name: str):
+    def __init__(
+        self,
+        arm: ct.InputOutputSystem,
+        controller: DiscreteController,
+        name: str,
+        *,
+        sensors: Sensors | None = None,
+        timing: Timing | None = None,
+        seed: int | np.random.Generator | None = None,
+    ):
         self.arm = arm
         self.controller = controller
         self.name = name
@@ -131,6 +156,75 @@ class SampledLoop:
         if dup:
             raise ValueError(f"arm and controller share parameter key(s) {sorted(dup)}")
         self.params = ab.default_params() | cb.default_params()
+        self._set_effects(sensors, timing, seed)
+
+    def _set_effects(self, sensors: Any, timing: Any, seed: Any) -> None:
+        if sensors is not None and not isinstance(sensors, Sensors):
+            raise TypeError(f"sensors must be a Sensors or None, got {type(sensors).__name__}")
+        if timing is not None and not isinstance(timing, Timing):
+            raise TypeError(f"timing must be a Timing or None, got {type(timing).__name__}")
+        generator = seed is None or isinstance(seed, np.random.Generator)
+        if not generator and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise ValueError(
+                f"seed must be a non-negative integer, a numpy Generator or None, got {seed!r}"
+            )
+        if sensors is not None:
+            sensors.per_joint(self.n_links)  # one entry per joint, or a scalar
+        if timing is not None:
+            timing.check(self.dt)
+        self.sensors, self.timing, self.seed = sensors, timing, seed
+
+    def with_options(
+        self,
+        *,
+        sensors: Sensors | EllipsisType | None = ...,
+        timing: Timing | EllipsisType | None = ...,
+        seed: int | np.random.Generator | EllipsisType | None = ...,
+    ) -> SampledLoop:
+        """The same loop with measurement noise, timing or seed changed (the others kept).
+
+        Parameters
+        ----------
+        sensors : Sensors or None
+            Measurement noise; None for none.
+        timing : Timing or None
+            Jitter and computation delay; None for neither.
+        seed : int, numpy.random.Generator or None
+            Seed of their realisation.
+
+        Returns
+        -------
+        SampledLoop
+            A new loop sharing the compiled blocks of this one.
+
+        Examples
+        --------
+        >>> import controlarm
+        >>> from controlarm.simulation import Sensors, Timing
+        >>> loop = controlarm.closed_loop(controlarm.planar_arm(),
+        ...                               controlarm.pd(80.0, 10.0, n=3, dt=0.001))
+        >>> noisy = loop.with_options(sensors=Sensors(qd_std=0.01),
+        ...                           timing=Timing(computation_delay=2e-4), seed=1)
+        >>> noisy.timing.computation_delay, loop.sensors
+        (0.0002, None)
+        """
+        out = copy.copy(self)
+        out._set_effects(
+            self.sensors if sensors is ... else sensors,
+            self.timing if timing is ... else timing,
+            self.seed if seed is ... else seed,
+        )
+        return out
+
+    @property
+    def effects_active(self) -> bool:
+        """Whether noise, jitter or a computation delay is on (else the nominal path runs)."""
+        return bool(
+            (self.sensors is not None and self.sensors.active)
+            or (self.timing is not None and self.timing.active)
+        )
 
     def __repr__(self) -> str:
         return (
@@ -201,72 +295,6 @@ def sample_instants(T: np.ndarray, dt: float) -> np.ndarray:
             f"(dt = {dt} s): timepts[{i}] = {T[i]} is {k[i]:.6g} samples after timepts[0]"
         )
     return idx.astype(int)
-
-
-@functools.lru_cache(maxsize=32)
-def arm_interval(
-    arm: SymbolicBlock, dt: float, options: Method, codegen: bool | None
-) -> ca.Function:
-    """``interval(x, tau, p) -> xf``: the arm over one sample time with ``tau`` held."""
-    x = ca.SX.sym("x", arm.nstates)
-    tau = ca.SX.sym("tau", arm.ninputs)
-    p = ca.SX.sym("p", arm.nparams)
-    if isinstance(options, RK4):
-        h = dt / options.substeps
-        xk = x
-        for j in range(options.substeps):
-            tj = j * h
-            k1 = arm.update(tj, xk, tau, p)
-            k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
-            k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
-            k4 = arm.update(tj + h, xk + h * k3, tau, p)
-            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        fn = ca.Function(
-            function_name(arm.name, f"held_rk4x{options.substeps}"),
-            [x, tau, p],
-            [xk],
-            ["x", "tau", "p"],
-            ["xf"],
-        )
-        return compile_function(fn, enabled=codegen)
-    t = ca.SX.sym("t")
-    ode = compile_function(
-        ca.Function(
-            function_name(arm.name, "held_ode"),
-            [x, ca.vertcat(tau, p), t],
-            [arm.update(t, x, tau, p)],
-            ["x", "p", "t"],
-            ["ode"],
-        ),
-        with_jacobian=True,
-        enabled=codegen,
-    )
-    xm = ca.MX.sym("x", arm.nstates)
-    pm = ca.MX.sym("p", arm.ninputs + arm.nparams)
-    tm = ca.MX.sym("t")
-    # Between two samples the arm runs open loop with the torque held: not stiff (the
-    # feedback gains act at the instants only), and every interval is a fresh start.
-    # Adams with functional iteration needs no Jacobian and no linear solve, and
-    # reaches the tolerance in fewer steps than BDF from a restart.
-    opts: dict[str, Any] = {
-        "linear_multistep_method": "adams",
-        "nonlinear_solver_iteration": "functional",
-        "reltol": options.rtol,
-        "abstol": options.atol,
-        "max_num_steps": options.max_steps,
-        "disable_internal_warnings": True,
-        "regularity_check": False,
-        "show_eval_warnings": False,
-    }
-    integ = ca.integrator(
-        "held", "cvodes", {"x": xm, "p": pm, "t": tm, "ode": ode(xm, pm, tm)}, 0.0, dt, opts
-    )
-    del ode  # the integrator keeps its own reference
-    xs = ca.MX.sym("x", arm.nstates)
-    ts = ca.MX.sym("tau", arm.ninputs)
-    ps = ca.MX.sym("p", arm.nparams)
-    xf = integ(x0=xs, p=ca.vertcat(ts, ps))["xf"]
-    return ca.Function("held_cvodes", [xs, ts, ps], [xf], ["x", "tau", "p"], ["xf"])
 
 
 @functools.lru_cache(maxsize=32)
@@ -371,7 +399,17 @@ def simulate_sampled(
     max_steps: int | None = None,
     codegen: bool | None = None,
 ) -> ct.TimeResponseData:
-    """:func:`controlarm.simulate` of a :class:`SampledLoop` (same arguments)."""
+    """:func:`controlarm.simulate` of a :class:`SampledLoop` (same arguments).
+
+    The response has two attributes besides those of ``control.TimeResponseData``:
+    ``sample_times`` (shape ``(N,)``), the actual instants at which the samples
+    at ``timepts`` were taken (``timepts`` itself without jitter), and
+    ``measurements`` (shape ``(2 n, N)``), the ``q[i]`` then ``qd[i]`` the
+    controller read there (with the noise, before its quantiser). With jitter
+    the outputs are the arm's ``q``, ``qd`` at the actual instants (labelled
+    with the nominal ``timepts``); ``tau`` is the torque computed from the
+    sample, applied from ``sample_times + computation_delay``.
+    """
     options = _options(method, rtol, atol, substeps, max_steps)
     T, idx, ts = _prepare(loop, timepts)
     shape = loop._shape()
@@ -379,9 +417,14 @@ def simulate_sampled(
     X0 = as_state(initial_state, shape)
     pa, pc = loop.param_vectors(params)
     R = _sampled_inputs(U, T, ts)
-    X, Y = _run(loop, options, codegen)(X0, R, pa, pc)
-    _check(X, loop, ts)
-    return ct.TimeResponseData(
+    if loop.effects_active:
+        rng = np.random.default_rng(loop.seed)
+        X, Y, instants, M = effects_run(loop, options, codegen)(X0, R, pa, pc, ts, rng)
+    else:
+        X, Y = _run(loop, options, codegen)(X0, R, pa, pc)
+        instants, M = ts, Y[: 2 * loop.n_links]
+    _check(X, loop, instants)
+    resp = ct.TimeResponseData(
         T,
         Y[:, idx],
         X[:, idx],
@@ -394,6 +437,16 @@ def simulate_sampled(
         title=f"Input/output response for {loop.name}",
         issiso=False,
     )
+    return _with_samples(resp, instants[idx], M[:, idx])
+
+
+def _with_samples(
+    resp: ct.TimeResponseData, instants: np.ndarray, measured: np.ndarray
+) -> ct.TimeResponseData:
+    """``resp`` with ``sample_times`` (the actual instants) and ``measurements`` set."""
+    resp.sample_times = instants
+    resp.measurements = measured
+    return resp
 
 
 def simulate_sampled_batch(
@@ -415,7 +468,10 @@ def simulate_sampled_batch(
     """:func:`controlarm.simulate_batch` of a :class:`SampledLoop`, in this process.
 
     Each simulation is one call of the same compiled run (nothing is rebuilt
-    between them); the results are those of :func:`simulate_sampled`.
+    between them); the results are those of :func:`simulate_sampled`. With
+    sensors or timing on, one generator (``default_rng(loop.seed)``) serves the
+    batch in order: simulation 0 is :func:`simulate_sampled` with the same
+    integer seed, the others independent realisations (a Monte Carlo).
     """
     if errors not in ERRORS:
         raise ValueError(f"errors must be one of {ERRORS}, got {errors!r}")
@@ -425,17 +481,26 @@ def simulate_sampled_batch(
     N = T.size
     B, params, U, _, X0 = batch_arguments(shape, N, inputs, initial_state, params)
     vectors = [loop.param_vectors(p) for p in params]  # every key checked before the work
-    run = _run(loop, options, codegen)
+    run = (
+        effects_run(loop, options, codegen)
+        if loop.effects_active
+        else _run(loop, options, codegen)
+    )
     keep = summary is None
     Y = np.full((B, loop.noutputs, N), np.nan) if keep else None
     X = np.full((B, loop.nstates, N), np.nan) if keep and return_states else None
     reasons: list[str | None] = [None] * B
     summaries: list[Any] = [None] * B
+    rng = np.random.default_rng(loop.seed) if loop.effects_active else None
     for b in range(B):
         R = _sampled_inputs(U[b], T, ts)
-        Xb, Yb = run(X0[b], R, *vectors[b])
+        if rng is None:
+            Xb, Yb = run(X0[b], R, *vectors[b])
+            instants, Mb = ts, Yb[: 2 * loop.n_links]
+        else:  # one generator for the batch: simulation b draws the b-th realisation
+            Xb, Yb, instants, Mb = run(X0[b], R, *vectors[b], ts, rng)
         try:
-            _check(Xb, loop, ts, f" (simulation {b})")
+            _check(Xb, loop, instants, f" (simulation {b})")
         except SimulationError as exc:
             if errors == "raise":
                 raise
@@ -456,7 +521,7 @@ def simulate_sampled_batch(
                 state_labels=list(loop.state_labels),
                 sysname=loop.name,
             )
-            summaries[b] = summary(resp)
+            summaries[b] = summary(_with_samples(resp, instants[idx], Mb[:, idx]))
     return BatchResponse(
         time=T,
         outputs=Y,
