@@ -51,8 +51,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..blocks._ops import smooth_max, step_gate
-
 __all__ = [
     "JOINT_LIMIT_OPTIONS",
     "STOP_DAMPING_RATIO",
@@ -89,9 +87,10 @@ def stop_torque(
     k, c : array_like (n,)
         Stiffness, N m/rad, and damping, N m s/rad, of each joint's stops.
     smooth : float
-        0: exact (one-sided, clamped). Above 0, for optimisers: ``[delta > 0]``
-        is ``(1 + tanh(delta / s)) / 2`` and ``max(0, x)`` the hyperbola of
-        width ``s`` (rad) on the penetration and ``k s`` on the torque.
+        0: exact (one-sided, clamped). Above 0, for optimisers: ``max(0, x)``
+        with a continuous slope (a parabola over ``[0, s]`` on the penetration,
+        ``s`` rad, and over ``[0, k s]`` on the torque) and ``[delta > 0]`` its
+        slope; exactly zero inside the range, within ``k s`` of the exact form.
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     # an absent end: a finite stand-in, switched off (inf - q would make NaN of 0 * inf)
@@ -105,9 +104,19 @@ def stop_torque(
         push_lo = ca.if_else(under > 0, ca.fmax(0, k * under - c * qd), 0)
     else:
         s = smooth
-        push_hi = smooth_max(0, k * smooth_max(over, 0, s) + c * qd * step_gate(over, s), s * k)
-        push_lo = smooth_max(0, k * smooth_max(under, 0, s) - c * qd * step_gate(under, s), s * k)
+        push_hi = _ramp(k * _ramp(over, s) + c * qd * _gate(over, s), k * s)
+        push_lo = _ramp(k * _ramp(under, s) - c * qd * _gate(under, s), k * s)
     return finite_lo * push_lo - finite_hi * push_hi
+
+
+def _ramp(x: Any, w: Any) -> Any:
+    """``max(0, x)`` with a continuous slope: 0, ``x^2 / (2 w)`` on ``[0, w]``, ``x - w/2``."""
+    return ca.if_else(x <= 0, 0, ca.if_else(x < w, x**2 / (2 * w), x - w / 2))
+
+
+def _gate(x: Any, w: Any) -> Any:
+    """``[x > 0]`` as the ramp's slope: 0, ``x / w`` on ``[0, w]``, 1."""
+    return ca.fmin(ca.fmax(x / w, 0), 1)
 
 
 def stop_parameters(
