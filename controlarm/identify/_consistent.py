@@ -6,7 +6,7 @@ and ``H = W' S^-1 W`` its information matrix, the fit minimises
 .. math::
 
     \\tfrac12 (\\theta(x) - \\hat\\theta)' H (\\theta(x) - \\hat\\theta) / h
-    + \\tfrac{\\lambda}{2} \\lVert (\\pi(x) - \\pi_0) / s \\rVert^2
+    + \\tfrac{\\lambda}{2} \\lVert N' (\\pi(x) - \\pi_0) \\rVert^2 / s^2
 
 (``h = trace(H) / p``), which is the weighted least squares on the torques
 up to a constant, over full parameters ``x`` that are physical by
@@ -23,7 +23,10 @@ construction or by bounds, solved with CasADi/IPOPT:
   ``P`` is positive definite (a density exists, masses positive, the
   triangle inequalities hold) for every ``x``. Torques do not determine every
   combination of a chain's parameters: ``lambda = 1e-6`` by default holds
-  the undetermined ones near the prior ``pi_0`` (``s`` its scale per entry);
+  the undetermined ones near the prior ``pi_0``: ``N`` is an orthonormal basis
+  of the null space of the base mapping (the combinations torques do not
+  see; the penalty leaves the identified ones alone wherever a consistent
+  body fits them exactly), ``s^2`` the mean square of ``pi_0``;
 * per joint the viscous and dry friction ``>= 0`` (bounds) and the offset (free).
 
 ``theta(x)`` are the base parameters of ``x``; ``pi(x)`` the arm's ten
@@ -37,6 +40,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from ..arm import PlanarArm, RigidArm, UrdfArm, parameter_vector
 from ._estimate import Columns
@@ -194,8 +198,9 @@ def consistent_fit(
     objective = 0.5 * ca.dot(e, ca.mtimes(ca.DM(H), e))
     lam = (0.0 if planar else 1e-6) if regularization is None else float(regularization)
     if lam:
-        scale = np.maximum(np.abs(prior), 1e-3 * np.max(np.abs(prior)))
-        objective += 0.5 * lam * ca.sumsqr((pi - ca.DM(prior)) / ca.DM(scale))
+        null = ca.DM(scipy.linalg.null_space(cols.base.mapping).T)
+        unseen = ca.mtimes(null, pi - ca.DM(prior)) / np.sqrt(np.mean(prior**2) + 1e-300)
+        objective += 0.5 * lam * ca.sumsqr(unseen)
     lbx = np.full(x.shape[0], -np.inf)
     if planar:
         masses = np.asarray(arm.arm_params.masses)
@@ -215,7 +220,7 @@ def consistent_fit(
     stats = solver.stats()
     residual = ca.vertcat(ca.mtimes(ca.DM(np.linalg.cholesky(H + 1e-300 * np.eye(len(H))).T), e))
     if lam:
-        residual = ca.vertcat(residual, np.sqrt(lam) * (pi - ca.DM(prior)) / ca.DM(scale))
+        residual = ca.vertcat(residual, np.sqrt(lam) * unseen)
     xs = _polish(x, residual, np.array(sol["x"]).ravel(), lbx)
     fn = ca.Function("fit", [x], [pi, theta, ca.jacobian(theta, x)])
     pis, thetas, J = (np.array(v) for v in fn(xs))

@@ -31,8 +31,10 @@ def rigid_part(arm: RigidArm) -> RigidArm:
         params = arm.arm_params.replace(coulomb=0.0, static=None)
         return planar_arm(params, name=arm.name, model=arm.model.kind)
     if isinstance(arm, UrdfArm):
-        g, b = arm.theta_values()["g"], arm.theta_values()["b"]
-        return UrdfArm(arm.chain, g, arm.payload, arm.name, friction={"b": b})
+        values = arm.theta_values()
+        plain = UrdfArm(arm.chain, values["g"], arm.payload, arm.name, friction={"b": values["b"]})
+        kept = {k: v for k, v in values.items() if k in plain.theta_values()}
+        return plain._with_values(kept, arm.name)  # the arm's values, not the chain's
     raise TypeError(f"arm must be a PlanarArm or a UrdfArm, got {type(arm).__name__}")
 
 

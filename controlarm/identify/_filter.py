@@ -6,7 +6,8 @@ backwards (:func:`scipy.signal.sosfiltfilt`: zero phase, magnitude
 differences (:func:`numpy.gradient`, second order). The cut-off ``f_c`` is
 chosen from the data's bandwidth: ``f_c = 5 f_b``, ``f_b`` the frequency
 below which 99.5 % of the power of the (linearly detrended) positions lies,
-the largest over the joints, kept within ``[2 / T, 0.4 f_s]`` (``T`` the
+the largest over the joints (a Hann window against the leakage of a
+log that is not periodic), kept within ``[2 / T, 0.4 f_s]`` (``T`` the
 log's duration, ``f_s`` its sampling rate). At ``f_b`` the filter passes the
 signal to ``4e-6``; encoder quantisation and noise above ``f_c`` are removed.
 
@@ -47,9 +48,9 @@ def sampling_rate(t: np.ndarray) -> float:
 
 
 def bandwidth(q: np.ndarray, fs: float) -> float:
-    """``f_b``: the frequency below which :data:`BAND_SHARE` of the detrended positions'
-    power lies, the largest over the joints, Hz."""
-    x = scipy.signal.detrend(q, axis=0)
+    """``f_b``: the frequency below which :data:`BAND_SHARE` of the detrended, Hann-windowed
+    positions' power lies, the largest over the joints, Hz."""
+    x = scipy.signal.detrend(q, axis=0) * scipy.signal.get_window("hann", q.shape[0])[:, None]
     power = np.abs(np.fft.rfft(x, axis=0)) ** 2
     freqs = np.fft.rfftfreq(q.shape[0], 1.0 / fs)
     out = 0.0

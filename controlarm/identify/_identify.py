@@ -253,7 +253,9 @@ def identify(
     regularization : float, optional
         Weight ``lambda`` holding what torques do not determine at the prior;
         default 0 for the planar arm (all its parameters are identifiable),
-        ``1e-6`` for a chain.
+        ``1e-6`` for a chain (on the combinations torques do not determine only; it
+        biases the torque fit by about 1e-5 of the torques where the exact fit is at the
+        edge of consistency).
 
     Returns
     -------

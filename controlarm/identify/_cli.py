@@ -1,0 +1,131 @@
+"""``python -m controlarm.identify LOG [--urdf FILE] --out model.toml [--force]``.
+
+Reads a log (CSV or ``.npz``, see :mod:`controlarm.identify._data`),
+identifies the arm (the paper's planar arm, lengths known, unless ``--urdf``
+names a URDF), prints a table of the parameters with their standard
+deviations and the torque fit per joint, and writes the model file.
+
+Exit codes: 0 identified (the consistent fit converged) and written; 1 the
+job ran but the consistent fit did not converge (the file is written all
+the same, with ``success = false``); 2 bad usage or bad input (one line on
+stderr, nothing written).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._cli import Parser, UsageError, usage_error
+from ..arm import ArmParams, RigidArm, planar_arm, urdf_arm
+from ._identify import IdentificationResult, identify
+from ._model_file import write_model
+
+__all__ = ["main"]
+
+_PROG = "python -m controlarm.identify"
+
+
+def _parser() -> Parser:
+    parser = Parser(
+        prog=_PROG,
+        description="Identify an arm's masses, inertias and friction from a log.",
+    )
+    parser.add_argument("log", help="CSV (header t, q[i], tau[i], qd[i], qdd[i]) or .npz log")
+    parser.add_argument("--urdf", help="the arm's URDF (default: the paper's planar arm)")
+    parser.add_argument("--out", required=True, help="the model file to write (TOML)")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    parser.add_argument("--cutoff", type=float, help="filter cut-off, Hz (default: from data)")
+    parser.add_argument(
+        "--friction",
+        choices=("exact", "smooth"),
+        default="exact",
+        help="Coulomb column: sign(qd) (default) or the model's tanh(qd / eps)",
+    )
+    parser.add_argument("--format", choices=("text", "json"), default="text")
+    return parser
+
+
+def _prior(urdf: str | None) -> RigidArm:
+    if urdf is None:
+        return planar_arm(ArmParams.paper())
+    if not Path(urdf).is_file():
+        raise UsageError(f"--urdf: no such file {urdf!r}")
+    return urdf_arm(urdf)
+
+
+def _rows(result: IdentificationResult) -> list[tuple[str, float, float]]:
+    """(name, estimate, standard deviation) per physical parameter entry."""
+    rows = []
+    for key, values in result.parameters.items():
+        if key == "static" and result.stribeck_velocity is None:
+            continue  # equal to coulomb
+        stds = result.std[key]
+        for k, (v, s) in enumerate(zip(np.ravel(values), np.ravel(stds), strict=True)):
+            rows.append((f"{key}[{k}]", float(v), float(s)))
+    return rows
+
+
+def _report(result: IdentificationResult, fmt: str) -> str:
+    rows = _rows(result)
+    if fmt == "json":
+        doc: dict[str, Any] = {
+            "success": result.success,
+            "message": result.message,
+            "parameters": {name: {"estimate": v, "std": s} for name, v, s in rows},
+            "rms": result.rms.tolist(),
+            "noise": result.noise.tolist(),
+            "samples": result.samples,
+            "sha256": result.sha256,
+        }
+        return json.dumps(doc, indent=2, allow_nan=True)
+    width = max(len(name) for name, _, _ in rows)
+    lines = [f"{'parameter':<{width}}  {'estimate':>12}  {'std':>10}"]
+    lines += [f"{name:<{width}}  {v:>12.6g}  {s:>10.3g}" for name, v, s in rows]
+    lines += ["", f"{'joint':<6}  {'torque rms':>12}  {'noise':>10}"]
+    for j, (rms, noise) in enumerate(zip(result.rms, result.noise, strict=True)):
+        lines.append(f"{j + 1:<6}  {rms:>12.4g}  {noise:>10.4g}")
+    status = "converged" if result.success else f"did not converge ({result.message})"
+    lines += ["", f"consistent fit {status}; {result.samples} samples, {result.seconds:.2f} s"]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Identify an arm from a log; see ``python -m controlarm.identify --help``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 identified and written, 1 the consistent fit did not converge
+        (written with ``success = false``), 2 bad usage or bad input (one
+        line on stderr, nothing written).
+    """
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except UsageError as exc:
+        return usage_error(_PROG, exc)
+    out = Path(args.out)
+    try:
+        if out.exists() and not args.force:
+            raise UsageError(f"--out: {out} exists; pass --force to overwrite it")
+        if not Path(args.log).is_file():
+            raise UsageError(f"LOG: no such file {args.log!r}")
+        prior = _prior(args.urdf)
+        result = identify(prior, args.log, cutoff=args.cutoff, friction=args.friction)
+        urdf = None if args.urdf is None else Path(args.urdf).resolve()
+        write_model(out, result, force=args.force, urdf=urdf)
+    except (UsageError, ValueError, TypeError, FileExistsError) as exc:
+        return usage_error(_PROG, exc)
+    print(_report(result, args.format))
+    return 0 if result.success else 1
