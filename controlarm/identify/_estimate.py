@@ -147,7 +147,8 @@ def _solve(A: np.ndarray, y: np.ndarray, names: tuple[str, ...]) -> tuple[np.nda
             f"the data do not excite {names[int(np.argmax(zero))]}: its regressor column is "
             "zero (the joint never moves, or never at that velocity)"
         )
-    U, s, Vt = np.linalg.svd(A / norms, full_matrices=False)
+    Q, R = np.linalg.qr(A / norms)  # then the SVD of the small R: U = Q U_R
+    U, s, Vt = np.linalg.svd(R)
     condition = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
     if condition > 1e10:
         worst = int(np.argmax(np.abs(Vt[-1])))
@@ -155,11 +156,13 @@ def _solve(A: np.ndarray, y: np.ndarray, names: tuple[str, ...]) -> tuple[np.nda
             f"the data do not excite every base parameter: the regressor's condition number "
             f"is {condition:.3g} (> 1e10), worst {names[worst]}; use a richer trajectory"
         )
-    x = (Vt.T @ ((U.T @ y) / s)) / norms
+    x = (Vt.T @ ((U.T @ (Q.T @ y)) / s)) / norms
     return x, condition
 
 
-def weighted_least_squares(W: np.ndarray, tau: np.ndarray, names: tuple[str, ...]) -> LeastSquares:
+def weighted_least_squares(
+    W: np.ndarray, tau: np.ndarray, names: tuple[str, ...], correlation: float = 1.0
+) -> LeastSquares:
     """Ordinary, then weighted least squares (weights ``1 / sigma_j^2`` per joint).
 
     Parameters
@@ -168,6 +171,9 @@ def weighted_least_squares(W: np.ndarray, tau: np.ndarray, names: tuple[str, ...
     tau : ndarray (N, n)
     names : tuple of str
         The parameters' names (for messages).
+    correlation : float
+        Factor on the covariance for residuals correlated over that many samples
+        (filtered data: :func:`~controlarm.identify._filter.correlation_factor`).
     """
     N, n, p = W.shape
     if N * n <= p:
@@ -184,7 +190,7 @@ def weighted_least_squares(W: np.ndarray, tau: np.ndarray, names: tuple[str, ...
     Aw = (W * w[None, :, None]).reshape(N * n, p)
     yw = (tau * w).reshape(N * n)
     theta, condition = _solve(Aw, yw, names)
-    information = Aw.T @ Aw
+    information = Aw.T @ Aw / correlation
     covariance = np.linalg.pinv(information, hermitian=True)
     rms = np.sqrt(np.mean((tau - W @ theta) ** 2, axis=0))
     return LeastSquares(

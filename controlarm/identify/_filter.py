@@ -25,7 +25,7 @@ import math
 import numpy as np
 import scipy.signal
 
-__all__ = ["bandwidth", "derivatives", "edge", "lowpass", "sampling_rate"]
+__all__ = ["bandwidth", "correlation_factor", "derivatives", "edge", "lowpass", "sampling_rate"]
 
 ORDER = 4
 BAND_SHARE = 0.995
@@ -67,6 +67,22 @@ def lowpass(x: np.ndarray, cutoff: float, fs: float) -> np.ndarray:
     """``x`` (along axis 0) through the zero-phase Butterworth filter."""
     sos = scipy.signal.butter(ORDER, cutoff, fs=fs, output="sos")
     return scipy.signal.sosfiltfilt(sos, x, axis=0)
+
+
+def correlation_factor(cutoff: float, fs: float) -> float:
+    """How much filtering inflates a least-squares variance: ``fs / (2 B)``, ``B`` the
+    noise bandwidth of the zero-phase filter (``integral of |H|^4`` over ``[0, fs/2]``).
+
+    White noise through the filter keeps its share ``2 B / fs`` of the variance (which
+    the residuals measure) but is correlated over about ``fs / (2 B)`` samples: an
+    estimate from ``N`` filtered samples has the variance of one from ``N 2 B / fs``
+    independent ones. The covariance of :func:`~controlarm.identify.identify` is
+    multiplied by this factor when it filtered.
+    """
+    sos = scipy.signal.butter(ORDER, cutoff, fs=fs, output="sos")
+    f, h = scipy.signal.sosfreqz(sos, worN=8192, fs=fs)
+    band = float(np.trapezoid(np.abs(h) ** 4, f))
+    return max(1.0, fs / (2.0 * band))
 
 
 def edge(cutoff: float, fs: float) -> int:

@@ -301,7 +301,8 @@ def identify(
             f"too few samples: {W.shape[0]} used, at least {math.ceil(2 * p / arm.n_links)} "
             f"needed ({p} parameters)"
         )
-    ls = weighted_least_squares(W, tau, cols.names)
+    factor = 1.0 if fc is None else _filter.correlation_factor(fc, _filter.sampling_rate(d.t))
+    ls = weighted_least_squares(W, tau, cols.names, factor)
     fit = consistent_fit(arm, cols, ls.theta, ls.information, regularization)
     values, stds = physical(arm, fit, ls.information, cols.n_dry)
     names = parameter_names(arm) + cols.names[cols.base.rank :]
