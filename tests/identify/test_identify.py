@@ -26,7 +26,7 @@ def exact():
 
 
 def test_noise_free_recovery_to_1e_8(exact):
-    true, result = exact
+    _true, result = exact
     assert result.success, result.message
     p = result.arm.arm_params
     np.testing.assert_allclose(p.masses, TRUE.masses, rtol=0, atol=1e-8)
@@ -49,7 +49,7 @@ def test_noise_free_recovery_to_1e_8(exact):
 
 
 def test_result_names_and_full_parameters(exact):
-    true, result = exact
+    _true, result = exact
     n = 3
     assert result.base_names[-2 * n :] == (
         "joint1.coulomb", "joint2.coulomb", "joint3.coulomb",
@@ -58,7 +58,9 @@ def test_result_names_and_full_parameters(exact):
     assert len(result.parameter_names) == result.full_values.size == 13 * n
     pi = parameter_vector(planar_arm(TRUE.replace(coulomb=0.0, static=None)))
     np.testing.assert_allclose(result.full_values[: 11 * n], pi, atol=1e-8)
-    assert result.samples == 1500 and result.cutoff is None and len(result.sha256) == 64
+    assert result.samples == 1500
+    assert result.cutoff is None
+    assert len(result.sha256) == 64
     assert set(result.std) == set(result.parameters)
     assert np.all(np.isfinite(result.std["masses"]))
 
@@ -108,7 +110,8 @@ def test_noisy_quantised_log_of_a_perturbed_arm_issue_26():
     # a 16-bit encoder, torque noise 0.02 N m; qd and qdd estimated by filtering
     true = planar_arm(TRUE.replace(masses=(1.2, 0.8, 1.2), inertias=(0.4, 0.6, 0.4)))
     result = identify(planar_arm(), _noisy_log(true, 2))
-    assert result.success and result.cutoff is not None
+    assert result.success
+    assert result.cutoff is not None
     p = result.arm.arm_params
     np.testing.assert_allclose(p.masses, TRUE.masses, rtol=0.02)
     np.testing.assert_allclose(p.friction, TRUE.friction, rtol=0.05)
@@ -130,7 +133,8 @@ def test_consistency_constraint_where_least_squares_gives_a_negative_mass():
     assert result.success
     assert min(result.arm.arm_params.masses) > 0
     assert result.consistent_base[k] > 0
-    assert min(result.parameters["friction"]) >= 0 and min(result.parameters["coulomb"]) >= 0
+    assert min(result.parameters["friction"]) >= 0
+    assert min(result.parameters["coulomb"]) >= 0
 
 
 def test_current_with_a_torque_constant():
