@@ -1,0 +1,76 @@
+"""``python -m controlarm.identify``: the table, the model file and the exit codes."""
+
+import numpy as np
+import pytest
+
+from controlarm import ArmParams, planar_arm
+from controlarm.identify import _cli as cli
+from controlarm.identify import load_model, write_log
+
+from ._logs import log
+
+TRUE = ArmParams.paper().replace(masses=(1.1, 0.9, 1.0), friction=0.2, coulomb=0.3)
+
+
+@pytest.fixture(scope="module")
+def log_file(tmp_path_factory):
+    return write_log(
+        tmp_path_factory.mktemp("logs") / "log.csv", log(planar_arm(TRUE), duration=3.0)
+    )
+
+
+def test_identifies_prints_the_table_and_writes_the_model(tmp_path, log_file, capsys):
+    out = tmp_path / "model.toml"
+    assert cli.main([str(log_file), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "masses[0]" in text
+    assert "torque rms" in text
+    np.testing.assert_allclose(load_model(out).arm_params.masses, TRUE.masses, atol=1e-8)
+    assert cli.main([str(log_file), "--out", str(out)]) == 2  # exists, no --force
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "pass --force" in err
+    assert cli.main([str(log_file), "--out", str(out), "--force", "--format", "json"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["missing.csv", "--out", "m.toml"], "no such file"),
+        (["LOG", "--out", "m.toml", "--urdf", "nope.urdf"], "--urdf: no such file"),
+        (["LOG"], "required: --out"),
+        (["LOG", "--out", "m.toml", "--friction", "dry"], "invalid choice"),
+    ],
+)
+def test_bad_usage_is_one_line_and_exit_code_2(tmp_path, log_file, capsys, args, message):
+    args = [str(log_file) if a == "LOG" else a for a in args]
+    args = [str(tmp_path / a) if a.endswith(".toml") else a for a in args]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("python -m controlarm.identify: error:")
+    assert message in err
+    assert err.count("\n") == 1
+    assert not (tmp_path / "m.toml").exists()
+
+
+def test_bad_log_content_is_exit_code_2(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,q[0],q[1],q[2],tau[0],tau[1],tau[2]\n0,0,0,0,1,1,1\n")
+    assert cli.main([str(bad), "--out", str(tmp_path / "m.toml")]) == 2
+    assert "at least 20 samples" in capsys.readouterr().err
+
+
+def test_a_fit_that_does_not_converge_is_exit_code_1(tmp_path, log_file, monkeypatch):
+    real = cli.identify
+
+    def failing(*args, **kwargs):
+        import dataclasses
+
+        return dataclasses.replace(
+            real(*args, **kwargs), success=False, message="Maximum_Iterations_Exceeded"
+        )
+
+    monkeypatch.setattr(cli, "identify", failing)
+    out = tmp_path / "model.toml"
+    assert cli.main([str(log_file), "--out", str(out)]) == 1
+    assert "success = false" in out.read_text()
