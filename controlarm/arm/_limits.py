@@ -314,7 +314,7 @@ def limit_violations(arm: Any, response: Any) -> LimitViolations:
     ...                          q_max=[1.0], gravity=0.0)
     >>> arm = controlarm.planar_arm(p)
     >>> resp = controlarm.simulate(arm, np.linspace(0, 1, 11), 0.0, initial_state=[0.5, 1.0])
-    >>> float(limit_violations(arm, resp).position[0])
+    >>> round(float(limit_violations(arm, resp).position[0]), 6)  # 0.5 + 1 rad/s * 1 s - 1
     0.5
     """
     from ._rigid import RigidArm

@@ -286,7 +286,15 @@ class UrdfArm(RigidArm):
         The joints' friction where not the chain's (:func:`friction_values`
         makes it): ``b`` (default the chain's damping) and, for dry friction,
         ``coulomb``, ``static``, ``stribeck_velocity`` and
-        ``smoothing_velocity`` (default none: the viscous model).
+        ``smoothing_velocity`` (default none: the viscous model); then the
+        motor's block values, ``rotor_inertia`` and ``gear_ratio`` and, with a
+        motor limit, ``motor_max_torque`` and ``motor_max_speed``
+        (:func:`~controlarm.arm._motor.joint_values` makes them).
+    joints : dict of str to array_like, optional
+        What is not a block parameter: ``q_min``, ``q_max`` (default the
+        chain's ``lower``, ``upper``), ``gear_ratio`` and ``torque_constant``
+        (for :meth:`~RigidArm.motor_current`), ``stop_stiffness``,
+        ``stop_damping`` (default NaN: :func:`~controlarm.arm._limits.stop_parameters`).
 
     Attributes
     ----------
@@ -304,7 +312,10 @@ class UrdfArm(RigidArm):
     lower, upper : ndarray (n,)
         Joint position limits, rad or m (``-inf``/``inf`` for continuous joints).
     velocity_limit, effort_limit : ndarray (n,)
-        From ``<limit>`` (``inf`` where absent).
+        From ``<limit>`` (``inf`` where absent); the effort limit at most
+        ``gear_ratio * motor_max_torque`` where a motor limit is given.
+    gear_ratio, torque_constant, stop_stiffness, stop_damping : ndarray (n,)
+        As given to :func:`urdf_arm` (NaN: not given).
     damping, friction : ndarray (n,)
         From ``<dynamics>``, as read: the damping is the block's ``b`` (unless
         overridden), the friction its ``coulomb`` when :func:`urdf_arm` is
