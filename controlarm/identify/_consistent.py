@@ -26,7 +26,10 @@ construction or by bounds, solved with CasADi/IPOPT:
   the undetermined ones near the prior ``pi_0``: ``N`` is an orthonormal basis
   of the null space of the base mapping (the combinations torques do not
   see; the penalty leaves the identified ones alone wherever a consistent
-  body fits them exactly), ``s^2`` the mean square of ``pi_0``;
+  body fits them exactly), ``s^2`` the mean square of ``pi_0``. Where the
+  exact fit lies at the edge of consistency (a pseudo-inertia near
+  singular), the penalty biases the torque fit, by about 1e-5 of the
+  torques with ``lambda = 1e-6`` on a 6-joint arm (``lambda = 0``: exact);
 * per joint the viscous and dry friction ``>= 0`` (bounds) and the offset (free).
 
 ``theta(x)`` are the base parameters of ``x``; ``pi(x)`` the arm's ten

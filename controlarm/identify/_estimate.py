@@ -19,7 +19,7 @@ import numpy as np
 from ..arm import BaseParameters, PlanarArm, RigidArm, UrdfArm, base_parameters, planar_arm
 from ..arm._friction import DEFAULT_SMOOTHING_VELOCITY
 
-__all__ = ["Columns", "columns", "rigid_part", "weighted_least_squares"]
+__all__ = ["Columns", "LeastSquares", "columns", "rigid_part", "weighted_least_squares"]
 
 
 def rigid_part(arm: RigidArm) -> RigidArm:

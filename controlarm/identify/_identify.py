@@ -1,4 +1,20 @@
-"""``identify``: an arm model from a log, by weighted least squares then a consistent fit."""
+"""``identify``: an arm model from a log, by weighted least squares then a consistent fit.
+
+1. The log is checked (:func:`~controlarm.identify.as_data`; every joint
+   must move, no torque may saturate). Where ``qd`` or ``qdd`` are missing
+   they are estimated by zero-phase filtering and differentiation, and the
+   torques and regressor are filtered alike (:mod:`controlarm.identify._filter`;
+   the covariance then accounts for the residuals' correlation).
+2. Weighted least squares on the base parameters (rigid body and viscous,
+   :func:`~controlarm.arm.base_parameters`, plus a Coulomb level and an
+   offset per joint, :mod:`controlarm.identify._estimate`): ordinary least
+   squares, then weights ``1 / sigma_j^2`` from each joint's residual
+   variance; covariance ``(W' S^-1 W)^-1``.
+3. A physically consistent fit of the full parameters (positive masses,
+   positive definite pseudo-inertias, non-negative friction) closest in the
+   torques to that estimate, by CasADi/IPOPT
+   (:mod:`controlarm.identify._consistent`).
+"""
 
 from __future__ import annotations
 
@@ -217,32 +233,20 @@ def identify(
 ) -> IdentificationResult:
     """Identify an arm's masses, inertias and friction from a log.
 
-    1. The log is checked (:func:`~controlarm.identify.as_data`; every joint
-       must move, no torque may saturate). Where ``qd`` or ``qdd`` are
-       missing they are estimated by zero-phase filtering and
-       differentiation, and the torques and regressor are filtered alike
-       (:mod:`controlarm.identify._filter`).
-    2. Weighted least squares on the base parameters (rigid body and viscous,
-       :func:`~controlarm.arm.base_parameters`, plus a Coulomb level and an
-       offset per joint): ordinary least squares, then weights ``1 /
-       sigma_j^2`` from each joint's residual variance; covariance ``(W'
-       S^-1 W)^-1``.
-    3. A physically consistent fit of the full parameters (positive masses,
-       positive definite pseudo-inertias, non-negative friction) closest in
-       the torques to that estimate, by CasADi/IPOPT
-       (:mod:`controlarm.identify._consistent`).
+    Checks, filtering where ``qd``/``qdd`` are missing, weighted least squares,
+    the consistent fit: see :mod:`controlarm.identify._identify`.
 
     Parameters
     ----------
     arm : RigidArm or ArmParams
-        The prior: its geometry, gravity and payload are kept; its masses,
-        inertias and friction are the fit's starting point.
+        The prior: its geometry, gravity and payload are kept, its masses,
+        inertias and friction are the starting point.
     data : IdentificationData, mapping, DataFrame, str or path
         The log: ``t`` (N,), ``q`` and ``tau`` (or ``current`` and
         ``torque_constant``) (N, n), optionally ``qd`` and ``qdd``.
     cutoff : float, optional
-        The filter's cut-off, Hz (default from the data's bandwidth); only
-        when ``qd`` or ``qdd`` are estimated.
+        The filter's cut-off, Hz, when ``qd``/``qdd`` are estimated (default
+        from the data's bandwidth).
     friction : {"exact", "smooth"}
         Coulomb's column: ``sign(qd)`` (a real arm's sliding friction) or the
         arm model's ``tanh(qd / eps)`` (data from its smooth form).
@@ -251,11 +255,9 @@ def identify(
         joint (rad/s): the static level is identified with it. ``"search"``:
         one common value found by a golden-section search.
     regularization : float, optional
-        Weight ``lambda`` holding what torques do not determine at the prior;
-        default 0 for the planar arm (all its parameters are identifiable),
-        ``1e-6`` for a chain (on the combinations torques do not determine only; it
-        biases the torque fit by about 1e-5 of the torques where the exact fit is at the
-        edge of consistency).
+        Weight holding what torques do not determine at the prior: default 0
+        for the planar arm (all identifiable), ``1e-6`` for a chain (see
+        :mod:`controlarm.identify._consistent`).
 
     Returns
     -------
@@ -264,10 +266,9 @@ def identify(
     Raises
     ------
     ValueError
-        For bad data, naming the field and the value (too few samples, a
-        joint that never moves, torques that saturate, NaN, time not
-        increasing, shapes that disagree), or data that do not excite every
-        base parameter.
+        For bad data, naming the field and the value (too few samples, a joint
+        that never moves, saturated torques, NaN, time not increasing, shapes
+        that disagree), or data that do not excite every base parameter.
 
     Examples
     --------
@@ -295,6 +296,19 @@ def identify(
     if isinstance(vs, str):
         cols = _stribeck_search(cols, d, cutoff)
     W, tau, fc = _signals(d, cols, cutoff)
+    return _result(arm, d, cols, (W, tau, fc), regularization, start)
+
+
+def _result(
+    arm: RigidArm,
+    d: IdentificationData,
+    cols: Columns,
+    signals: tuple[np.ndarray, np.ndarray, float | None],
+    regularization: float | None,
+    start: float,
+) -> IdentificationResult:
+    """The estimate, the consistent fit from it, and the result."""
+    W, tau, fc = signals
     p = len(cols.names)
     if W.shape[0] * arm.n_links < 2 * p:
         raise ValueError(
