@@ -24,6 +24,18 @@ exactly::
 
 and with ``anti_windup="conditional"`` the increment is skipped while
 ``|u_k| > tau_max`` and ``e_k u_k > 0``.
+
+With ``velocity_cutoff=f_c`` (Hz) the law does not read ``qd``: it estimates
+it from the quantised ``q`` by a first-order filtered backward difference, as
+drives do (the ``qd[i]`` inputs are then unused)::
+
+    v_k = a v_{k-1} + (1 - a) (Q(q_k) - Q(q_{k-1})) / dt,    a = exp(-2 pi f_c dt)
+
+(the pole of ``1 / (1 + s / (2 pi f_c))`` mapped by ``z = exp(s dt)``, unit
+gain at rest), with ``v_0 = 0`` at the first sample after a reset. The
+estimator is part of the law (states ``qd_est[i]``, ``q_prev[i]``,
+``est_ready``, before ``tau_prev[i]``), so :func:`~controlarm.export_c`
+generates it too.
 """
 
 from __future__ import annotations
@@ -361,19 +373,9 @@ def discretize(
       applied at sample k is the law's output at k - 1 (zero at the first
       sample); the previous torques are states ``tau_prev[i]``.
     * ``quantization``: encoder resolution per joint, rad (``2 pi / counts``):
-      the law sees ``res round(q / res)`` instead of ``q`` (the rate ``qd`` is
-      used as measured).
-    * ``velocity_cutoff``: ``qd`` estimated from the (quantised) ``q`` by a
-      first-order filtered backward difference, as drives do, instead of
-      measured (the ``qd[i]`` inputs are then unused)::
-
-          v_k = a v_{k-1} + (1 - a) (qhat_k - qhat_{k-1}) / dt,   a = exp(-2 pi f_c dt)
-
-      ``qhat`` the quantised ``q``, ``f_c = velocity_cutoff`` in Hz (the pole
-      of the filter ``1 / (1 + s / (2 pi f_c))`` mapped by ``z = exp(s dt)``,
-      unit gain at rest); ``v_0 = 0`` at the first sample after a reset. The
-      estimator is part of the law (states ``qd_est[i]``, ``q_prev[i]``,
-      ``est_ready``), so :func:`~controlarm.export_c` generates it too.
+      the law sees ``res round(q / res)`` instead of ``q``; ``qd`` is used as
+      measured, or with ``velocity_cutoff`` estimated from the quantised ``q``
+      by a filtered difference (see the module docstring).
 
     Parameters
     ----------
@@ -391,8 +393,7 @@ def discretize(
     quantization : float or sequence, optional
         Encoder resolution per joint, rad.
     velocity_cutoff : float, optional
-        Cut-off of the velocity estimator, Hz (positive, finite); None (default):
-        ``qd`` measured.
+        Cut-off of the velocity estimator, Hz; None (default): ``qd`` measured.
 
     Returns
     -------
@@ -403,8 +404,8 @@ def discretize(
     Raises
     ------
     ValueError
-        For a non-positive or non-finite ``dt``, an unknown ``integrator``, a
-        non-positive resolution.
+        For a non-positive or non-finite ``dt`` or ``velocity_cutoff``, an
+        unknown ``integrator``, a non-positive resolution.
 
     Examples
     --------

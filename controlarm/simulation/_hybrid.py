@@ -277,10 +277,16 @@ class SampledLoop:
 
 
 def sampled_loop(
-    arm: ct.InputOutputSystem, controller: DiscreteController, *, name: str = "closed_loop"
+    arm: ct.InputOutputSystem,
+    controller: DiscreteController,
+    *,
+    name: str = "closed_loop",
+    sensors: Sensors | None = None,
+    timing: Timing | None = None,
+    seed: int | np.random.Generator | None = None,
 ) -> SampledLoop:
     """The sampled-data loop of ``arm`` and ``controller`` (see :class:`SampledLoop`)."""
-    return SampledLoop(arm, controller, name)
+    return SampledLoop(arm, controller, name, sensors=sensors, timing=timing, seed=seed)
 
 
 def sample_instants(T: np.ndarray, dt: float) -> np.ndarray:
@@ -449,6 +455,23 @@ def _with_samples(
     return resp
 
 
+def _pick(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[..., tuple]:
+    """The run of ``loop``: with its sensors and timing if they are on, else nominal."""
+    return (
+        effects_run(loop, options, codegen)
+        if loop.effects_active
+        else _run(loop, options, codegen)
+    )
+
+
+def _one(loop: SampledLoop, run: Callable[..., tuple], x0, R, vectors, ts, rng) -> tuple:
+    """One simulation of a batch: states, outputs, actual instants, measurements."""
+    if rng is None:
+        X, Y = run(x0, R, *vectors)
+        return X, Y, ts, Y[: 2 * loop.n_links]
+    return run(x0, R, *vectors, ts, rng)  # simulation b draws the b-th realisation
+
+
 def simulate_sampled_batch(
     loop: SampledLoop,
     timepts: Any,
@@ -481,11 +504,7 @@ def simulate_sampled_batch(
     N = T.size
     B, params, U, _, X0 = batch_arguments(shape, N, inputs, initial_state, params)
     vectors = [loop.param_vectors(p) for p in params]  # every key checked before the work
-    run = (
-        effects_run(loop, options, codegen)
-        if loop.effects_active
-        else _run(loop, options, codegen)
-    )
+    run = _pick(loop, options, codegen)
     keep = summary is None
     Y = np.full((B, loop.noutputs, N), np.nan) if keep else None
     X = np.full((B, loop.nstates, N), np.nan) if keep and return_states else None
@@ -494,11 +513,7 @@ def simulate_sampled_batch(
     rng = np.random.default_rng(loop.seed) if loop.effects_active else None
     for b in range(B):
         R = _sampled_inputs(U[b], T, ts)
-        if rng is None:
-            Xb, Yb = run(X0[b], R, *vectors[b])
-            instants, Mb = ts, Yb[: 2 * loop.n_links]
-        else:  # one generator for the batch: simulation b draws the b-th realisation
-            Xb, Yb, instants, Mb = run(X0[b], R, *vectors[b], ts, rng)
+        Xb, Yb, instants, Mb = _one(loop, run, X0[b], R, vectors[b], ts, rng)
         try:
             _check(Xb, loop, instants, f" (simulation {b})")
         except SimulationError as exc:

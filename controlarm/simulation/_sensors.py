@@ -17,9 +17,14 @@ one realisation per simulation and runs it exactly between the events:
   computation delay, ``0 <= d < dt``), the previous torque held until then
   (zero before the first); ``tau_k`` is held until ``s_{k+1} + d``;
 * the arm is integrated over ``[s_k, s_k + d]`` and ``[s_k + d, s_{k+1}]``
-  with the torque held on each (CVODES or RK4, as for the nominal loop, over a
-  scaled time ``x' = h f(x, tau)`` on ``[0, 1]`` so that one compiled step
-  takes any duration ``h``).
+  with the torque held on each (CVODES restarted at every event, or
+  ``substeps`` RK4 steps per span, as for the nominal loop, over a scaled time
+  ``x' = h f(x, tau)`` on ``[0, 1]`` so that one compiled step takes any
+  duration ``h``; a delay doubles the spans and so roughly the cost).
+
+The response reports the arm's ``q``, ``qd`` at the actual instants (under
+the nominal ``timepts`` labels) and the computed torque, with the instants in
+its ``sample_times`` and what the controller read in its ``measurements``.
 
 Noise, per joint, on ``q`` and on ``qd`` independently: white (independent
 ``N(0, std^2)`` per sample) or, with a correlation time ``tau_c > 0``,
@@ -71,12 +76,13 @@ JITTER_DISTRIBUTIONS = ("uniform", "gaussian")
 Gaussian with standard deviation ``jitter`` truncated at ``truncation`` of them."""
 
 
-def _nonnegative(name: str, value: Any) -> float | tuple[float, ...]:
+def _nonnegative(name: str, value: Any, unit: str) -> float | tuple[float, ...]:
     """A non-negative finite number, or a sequence of them, as given (float or tuple)."""
     if isinstance(value, bool | str) or value is None:
         raise ValueError(f"{name} must be a non-negative number or a sequence, got {value!r}")
-    arr = np.asarray(as_per_link(name, value, None if np.ndim(value) else 1, minimum=0))
-    return float(arr[0]) if np.ndim(value) == 0 else tuple(float(v) for v in arr)
+    if np.ndim(value) == 0:
+        return _scalar(name, value, unit)
+    return tuple(float(v) for v in as_per_link(name, value, None, minimum=0))
 
 
 def _scalar(name: str, value: Any, unit: str) -> float:
@@ -123,8 +129,10 @@ class Sensors:
     qd_correlation_time: float | Sequence[float] = 0.0
 
     def __post_init__(self) -> None:
+        units = {"q_std": "rad", "qd_std": "rad/s"}
         for name in ("q_std", "qd_std", "q_correlation_time", "qd_correlation_time"):
-            object.__setattr__(self, name, _nonnegative(name, getattr(self, name)))
+            value = _nonnegative(name, getattr(self, name), units.get(name, "s"))
+            object.__setattr__(self, name, value)
 
     @property
     def active(self) -> bool:

@@ -373,7 +373,8 @@ def test_batch_draws_one_realisation_per_simulation(link):
 @pytest.mark.parametrize(
     ("make", "match"),
     [
-        (lambda: Sensors(q_std=-0.1), r"q_std\[0\].*non-negative.*-0\.1"),
+        (lambda: Sensors(q_std=-0.1), r"q_std \(rad\) must be a non-negative.*-0\.1"),
+        (lambda: Sensors(q_std=[0.1, -2]), r"q_std\[1\] \(link 2\) must be non-negative.*-2"),
         (lambda: Sensors(qd_std=[0.1, float("nan")]), r"qd_std\[1\].*finite.*nan"),
         (lambda: Sensors(qd_correlation_time=-1.0), r"qd_correlation_time.*-1\.0"),
         (lambda: Sensors(q_std="0.1"), r"q_std.*'0\.1'"),
