@@ -35,8 +35,10 @@ What that gives a joint of inertia ``I`` (decoupled from the others):
 
 The stop is a torque in the equations of motion, ``M qdd = tau - h + tau_stop``,
 added by the simulator to the arm's block (the arm's own expressions are not
-changed); its smooth form (:func:`stop_torque` with ``smooth > 0``) is for
-optimisers. :func:`limit_violations` reports, per joint, how far a response
+changed; the stiffness and damping are the arm's own, not changed by a
+simulation's ``params=``); its smooth form (:func:`stop_torque` with
+``smooth > 0``) is for optimisers. Stops are not implemented for sampled
+loops (``NotImplementedError``). :func:`limit_violations` reports, per joint, how far a response
 went beyond the position range and above the velocity limit.
 """
 

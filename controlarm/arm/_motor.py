@@ -28,8 +28,10 @@ turns per joint turn, default 1) by a motor whose rotor has the inertia
   ``motor_max_speed`` (``inf``) the limit is the constant ``N T``; without
   ``motor_max_torque`` (``inf``) there is none.
 
-A joint-torque command ``tau`` asks the motor for the current
-``tau / (N K_t)`` (``torque_constant`` ``K_t``, N m/A).
+The arm's input ``tau[i]`` is the command; a closed loop's output ``tau[i]``
+is the controller's command too, and :meth:`~controlarm.RigidArm.applied_torque`
+gives what the joint receives. A joint-torque command ``tau`` asks the motor
+for the current ``tau / (N K_t)`` (``torque_constant`` ``K_t``, N m/A).
 
 Two forms: **exact** (``clip`` by ``fmin``/``fmax``: the arm's block, every
 simulation) and **smooth** (:func:`motor_torque` with ``smooth > 0``: the

@@ -98,6 +98,9 @@ def test_stops_off_by_default_and_arms_without_limits_unchanged():
     assert_array_equal(a.outputs, b.outputs)
     with pytest.raises(ValueError, match=r"joint_limits must be one of .*'hard'"):
         controlarm.simulate(arm, t, joint_limits="hard")
+    sampled = controlarm.closed_loop(arm, controlarm.pd(kp=[20.0], kd=[3.0], dt=0.01))
+    with pytest.raises(NotImplementedError, match=r"joint stops .* sampled loop"):
+        controlarm.simulate(sampled, t, 0.5, joint_limits="stop")
 
 
 def test_stop_in_a_closed_loop_and_with_stick_slip():
