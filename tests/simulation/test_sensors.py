@@ -409,3 +409,15 @@ def test_bad_values_against_the_loop(link):
         sampled_pd(1.0, 1.0, 0.001, velocity_cutoff=-5)
     with pytest.raises(ValueError, match=r"velocity_cutoff.*True"):
         controlarm.discretize(controlarm.pd(1.0, 1.0, n=1), 0.001, velocity_cutoff=True)
+
+
+def test_jittered_law_uses_its_nominal_dt(link):
+    # the integral grows by dt e_k with the nominal dt, whatever the actual interval
+    ctrl = controlarm.discretize(controlarm.pid(20.0, 10.0, 2.0, n=1), DT)
+    loop = controlarm.closed_loop(link, ctrl).with_options(
+        timing=Timing(jitter=3e-4), sensors=Sensors(q_std=1e-3), seed=5
+    )
+    resp = controlarm.simulate(loop, grid(300), 0.5, **FAST)
+    assert np.ptp(np.diff(resp.sample_times)) > 4e-4  # the intervals do vary
+    e = 0.5 - resp.measurements[0]
+    np.testing.assert_allclose(resp.states[2, 1:], DT * np.cumsum(e[:-1]), rtol=1e-12, atol=1e-15)
