@@ -15,17 +15,21 @@ The package is callable as the function :func:`identify`::
     result = controlarm.identify(arm, "log.csv")
 """
 
+import inspect as _inspect
 import sys as _sys
 import types as _types
 
 from ._data import IdentificationData, as_data, read_log, write_log
+from ._excitation import FourierReference, fourier_reference
 from ._identify import IdentificationResult, identify
 from ._model_file import load_model, read_model, write_model
 
 __all__ = [
+    "FourierReference",
     "IdentificationData",
     "IdentificationResult",
     "as_data",
+    "fourier_reference",
     "identify",
     "load_model",
     "read_log",
@@ -42,4 +46,5 @@ class _CallablePackage(_types.ModuleType):
         return identify(*args, **kwargs)
 
 
+__signature__ = _inspect.signature(identify)
 _sys.modules[__name__].__class__ = _CallablePackage

@@ -215,7 +215,7 @@ def consistent_fit(
         "ipopt.print_level": 0,
         "ipopt.tol": tol,
         "ipopt.acceptable_tol": 1e-9,
-        "ipopt.max_iter": 500,
+        "ipopt.max_iter": 3000,
         "ipopt.sb": "yes",
     }
     solver = ca.nlpsol("consistent_fit", "ipopt", {"x": x, "f": objective}, options)
