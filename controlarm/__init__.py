@@ -54,7 +54,15 @@ from .controllers import (
     waypoints,
 )
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
-from .simulation import BatchResponse, SampledLoop, SimulationError, simulate, simulate_batch
+from .simulation import (
+    BatchResponse,
+    SampledLoop,
+    Sensors,
+    SimulationError,
+    Timing,
+    simulate,
+    simulate_batch,
+)
 from .tune import LoadedController, TuningProblem, TuningResult, load_controller
 
 __version__ = "0.1.0"
@@ -80,10 +88,12 @@ __all__ = [
     "Reference",
     "RigidArm",
     "SampledLoop",
+    "Sensors",
     "SimulationError",
     "StepEnvelope",
     "StepMetrics",
     "SymbolicBlock",
+    "Timing",
     "TuningProblem",
     "TuningResult",
     "UrdfArm",
