@@ -12,12 +12,14 @@ in ``(F_c, F_s)``: the columns ``(1 - e) s`` and ``e s``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..arm import BaseParameters, PlanarArm, RigidArm, UrdfArm, base_parameters, planar_arm
-from ..arm._friction import DEFAULT_SMOOTHING_VELOCITY
+from ..arm._friction import DEFAULT_SMOOTHING_VELOCITY, dry_friction
 
 __all__ = ["Columns", "LeastSquares", "columns", "rigid_part", "weighted_least_squares"]
 
@@ -79,15 +81,23 @@ class Columns:
         """``W`` (N, n, p): ``tau[k] = W[k] @ theta``."""
         Yb = self.base.regressor(q, qd, qdd)
         N, n = q.shape
-        s = np.sign(qd) if self.form == "exact" else np.tanh(qd / self.smoothing)
-        parts = [Yb]
-        if self.stribeck is None:
-            parts.append(s[:, :, None] * np.eye(n)[None])
-        else:
-            e = np.exp(-((qd / self.stribeck) ** 2))
-            parts += [((1 - e) * s)[:, :, None] * np.eye(n)[None], (e * s)[:, :, None] * np.eye(n)]
-        parts.append(np.broadcast_to(np.eye(n), (N, n, n)))
-        return np.concatenate(parts, axis=2)
+        vs = np.ones(n) if self.stribeck is None else self.stribeck
+        fn = _dry_columns(n, self.form, self.stribeck is not None).map(N)
+        dry = np.array(fn(qd.T, np.tile(vs[:, None], N), np.tile(self.smoothing[:, None], N)))
+        dry = dry.reshape(n, N, -1).transpose(1, 0, 2)
+        return np.concatenate([Yb, dry, np.broadcast_to(np.eye(n), (N, n, n))], axis=2)
+
+
+@functools.lru_cache(maxsize=16)
+def _dry_columns(n: int, form: str, stribeck: bool) -> ca.Function:
+    """``(qd, v_s, eps) -> d tau_dry / d (F_c, F_s)`` (n x 2n), or ``d / d F_c`` with ``F_s =
+    F_c`` (n x n), of the arm's own friction law (:func:`~controlarm.arm._friction.dry_friction`,
+    linear in the levels): the columns are its derivatives, not a second copy of it."""
+    qd, fc, fs, vs, eps = (ca.SX.sym(k, n) for k in ("qd", "fc", "fs", "vs", "eps"))
+    values = {"coulomb": fc, "static": fs if stribeck else fc, "stribeck_velocity": vs}
+    tau = dry_friction(qd, values | {"smoothing_velocity": eps}, form=form)
+    J = ca.jacobian(tau, ca.vertcat(fc, fs) if stribeck else fc)
+    return ca.Function("dry_columns", [qd, vs, eps], [ca.densify(J)])
 
 
 def columns(

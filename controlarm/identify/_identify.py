@@ -178,20 +178,21 @@ def _signals(
 
 
 def _stribeck_search(cols: Columns, d: IdentificationData, cutoff: float | None) -> Columns:
-    """A common Stribeck velocity by golden-section search on ``log10 v_s`` in [-3, 0]:
-    the one whose weighted least-squares residual is least."""
+    """A common Stribeck velocity by golden-section search on ``log10 v_s`` in [-3, 0]
+    (25 steps): the one whose least-squares residual, relative to each joint's torque,
+    is least."""
 
     def cost(u: float) -> float:
         c = cols.with_stribeck(np.full(cols.n, 10.0**u))
         W, tau, _ = _signals(d, c, cutoff)
         ls = weighted_least_squares(W, tau, c.names)
-        return float(np.sum((ls.rms / ls.sigma) ** 2))
+        return float(np.sum(ls.rms**2 / np.mean(tau**2, axis=0)))
 
     a, b = -3.0, 0.0
     r = (math.sqrt(5) - 1) / 2
     c1, c2 = b - r * (b - a), a + r * (b - a)
     f1, f2 = cost(c1), cost(c2)
-    for _ in range(20):
+    for _ in range(25):
         if f1 < f2:
             b, c2, f2 = c2, c1, f1
             c1 = b - r * (b - a)

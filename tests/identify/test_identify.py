@@ -150,3 +150,24 @@ def test_the_package_is_callable_as_identify():
     true = planar_arm(TRUE)
     result = controlarm.identify(planar_arm(), log(true, duration=3.0))  # type: ignore[operator]
     np.testing.assert_allclose(result.arm.arm_params.masses, TRUE.masses, atol=1e-8)
+
+
+def test_friction_columns_are_the_arm_friction_law():
+    from controlarm.identify._estimate import columns
+
+    arm = planar_arm(TRUE.replace(static=(0.7, 0.4, 0.3), stribeck_velocity=0.2))
+    qd = np.random.default_rng(0).normal(0, 0.3, (50, 3))
+    level = np.concatenate([arm.arm_params.coulomb, arm.arm_params.static])
+    for form in ("exact", "smooth"):
+        cols = columns(arm, form, np.full(3, 0.01), np.full(3, 0.2))
+        W = cols.matrix(np.zeros((50, 3)), qd, np.zeros((50, 3)))
+        dry = W[:, :, cols.base.rank : cols.base.rank + 6] @ level
+        viscous = qd * np.array(arm.arm_params.friction)
+        np.testing.assert_allclose(dry, arm.friction_torque(qd, form=form) - viscous, atol=1e-12)
+
+
+def test_stribeck_velocity_by_search():
+    true = planar_arm(TRUE.replace(static=(0.8, 0.5, 0.4), stribeck_velocity=0.15))
+    result = identify(planar_arm(), log(true, duration=4.0), stribeck_velocity="search")
+    np.testing.assert_allclose(result.stribeck_velocity, 0.15, rtol=1e-3)
+    np.testing.assert_allclose(result.arm.arm_params.static, (0.8, 0.5, 0.4), rtol=1e-3)
