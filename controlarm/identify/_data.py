@@ -26,11 +26,25 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeAlias
 
 import numpy as np
 
-__all__ = ["IdentificationData", "as_data", "read_log", "write_log"]
+from .._typing import ArrayLike
+
+__all__ = ["FrameLike", "IdentificationData", "LogLike", "as_data", "read_log", "write_log"]
+
+
+class FrameLike(Protocol):
+    """What :func:`as_data` uses of a pandas ``DataFrame``: its columns, each ``to_numpy``."""
+
+    @property
+    def columns(self) -> Any: ...
+
+    def to_numpy(self) -> Any: ...
+
+    def __getitem__(self, key: Any) -> Any: ...
+
 
 MIN_SAMPLES = 20
 """Fewest samples per parameter-free joint (``identify`` asks for more: see there)."""
@@ -72,6 +86,12 @@ class IdentificationData:
     def n_joints(self) -> int:
         """Number of joints ``n``."""
         return int(self.q.shape[1])
+
+
+LogLike: TypeAlias = (
+    "IdentificationData | Mapping[str, ArrayLike | None] | str | os.PathLike[str] | FrameLike"
+)
+"""A log as :func:`as_data` takes it: checked data, arrays by key, a file, or a DataFrame."""
 
 
 def _array(name: str, value: Any, n: int | None, N: int | None) -> np.ndarray:
@@ -133,7 +153,7 @@ def _torques(source: Mapping[str, Any], n: int | None, N: int) -> np.ndarray:
     return current * kt
 
 
-def as_data(source: Any, n: int | None = None) -> IdentificationData:
+def as_data(source: LogLike, *, n: int | None = None) -> IdentificationData:
     """Check a log and return it as :class:`IdentificationData`.
 
     Parameters
@@ -154,17 +174,24 @@ def as_data(source: Any, n: int | None = None) -> IdentificationData:
         disagrees with ``t`` or the arm, NaN or infinity, fewer than
         :data:`MIN_SAMPLES` samples, time not strictly increasing.
     """
+    if isinstance(source, str | os.PathLike):
+        return as_data(read_log(source), n=n)
+    fields: Any = source
     if isinstance(source, IdentificationData):
-        source = {k: getattr(source, k) for k in ("t", "q", "tau", "qd", "qdd")}
-    elif isinstance(source, str | os.PathLike):
-        return as_data(read_log(source), n)
+        fields = {k: getattr(source, k) for k in ("t", "q", "tau", "qd", "qdd")}
     elif hasattr(source, "columns") and hasattr(source, "to_numpy"):
-        source = _from_columns({str(c): source[c].to_numpy() for c in source.columns})
-    if not isinstance(source, Mapping):
+        frame: Any = source
+        fields = _from_columns({str(c): frame[c].to_numpy() for c in frame.columns})
+    if not isinstance(fields, Mapping):
         raise TypeError(
             f"data must be a mapping, a DataFrame, a log file or IdentificationData, "
             f"got {type(source).__name__}"
         )
+    return _checked(fields, n)
+
+
+def _checked(source: Mapping[str, Any], n: int | None) -> IdentificationData:
+    """:func:`as_data` of a mapping."""
     unknown = sorted(set(source) - set(_KEYS))
     if unknown:
         raise ValueError(f"unknown data key {unknown[0]!r}; known: {', '.join(_KEYS)}")
@@ -284,7 +311,7 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def write_log(path: str | os.PathLike, data: Any) -> Path:
+def write_log(path: str | os.PathLike, data: LogLike) -> Path:
     """Write a log as CSV (the header ``t, q[i]..., tau[i]..., qd[i]..., qdd[i]...``).
 
     Parameters

@@ -33,7 +33,16 @@ __all__ = ["FourierReference", "fourier_reference"]
 class FourierReference(Reference):
     """A :class:`~controlarm.controllers.Reference` of a finite Fourier series per joint.
 
-    ``values`` hold ``period`` (1), ``q0`` (n), ``a`` and ``b`` (n H, joint-major).
+    Made by :func:`fourier_reference`.
+
+    Attributes
+    ----------
+    kind : str
+        ``"fourier"``.
+    n : int
+        Number of joints.
+    values : tuple of (str, tuple of float)
+        ``period`` (1), ``q0`` (n), ``a`` and ``b`` (n H, joint-major).
     """
 
     def expressions(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:

@@ -30,7 +30,7 @@ from ..arm import RigidArm, as_arm, parameter_names
 from . import _filter
 from ._arms import identified_arm, physical
 from ._consistent import consistent_fit
-from ._data import IdentificationData, as_data
+from ._data import IdentificationData, LogLike, as_data
 from ._estimate import Columns, columns, rigid_part, weighted_least_squares
 
 __all__ = ["IdentificationResult", "identify"]
@@ -91,6 +91,9 @@ class IdentificationResult:
         The Stribeck velocity used (given or searched), or None (``static = coulomb``).
     seconds : float
         Wall time.
+    columns : Columns
+        The identification regressor's make-up (base parameters, the friction
+        columns' form and Stribeck velocity): :meth:`predict` evaluates it.
     """
 
     success: bool
@@ -115,7 +118,7 @@ class IdentificationResult:
     sha256: str
     stribeck_velocity: np.ndarray | None
     seconds: float
-    _columns: Columns = field(repr=False)
+    columns: Columns = field(repr=False)
 
     def predict(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """Torques of the identified model (friction as identified, offsets included).
@@ -129,7 +132,7 @@ class IdentificationResult:
         ndarray (N, n)
         """
         arrays = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd)]
-        return self._columns.matrix(*arrays) @ self.consistent_base
+        return self.columns.matrix(*arrays) @ self.consistent_base
 
 
 def _check_motion(d: IdentificationData) -> None:
@@ -225,7 +228,7 @@ def _options(friction: str, stribeck_velocity: Any, n: int) -> np.ndarray | str 
 
 def identify(
     arm: ArmLike,
-    data: Any,
+    data: LogLike,
     *,
     cutoff: float | None = None,
     friction: str = "exact",
@@ -289,7 +292,7 @@ def identify(
     """
     start = time.perf_counter()
     arm = as_arm(arm)
-    d = as_data(data, arm.n_links)
+    d = as_data(data, n=arm.n_links)
     _check_motion(d)
     vs = _options(friction, stribeck_velocity, arm.n_links)
     eps = arm.theta_values().get("smoothing_velocity")
@@ -344,5 +347,5 @@ def _result(
         sha256=d.sha256,
         stribeck_velocity=cols.stribeck,
         seconds=time.perf_counter() - start,
-        _columns=cols,
+        columns=cols,
     )

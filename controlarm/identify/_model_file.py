@@ -163,6 +163,16 @@ def write_model(
 def read_model(path: str | os.PathLike) -> dict[str, Any]:
     """The model file's tables, checked to be a controlarm model.
 
+    Parameters
+    ----------
+    path : str or path
+        A file written by :func:`write_model`.
+
+    Returns
+    -------
+    dict
+        The parsed TOML: ``format``, ``version``, ``arm``, ``std``, ``identification``.
+
     Raises
     ------
     ValueError

@@ -74,3 +74,22 @@ def test_a_fit_that_does_not_converge_is_exit_code_1(tmp_path, log_file, monkeyp
     out = tmp_path / "model.toml"
     assert cli.main([str(log_file), "--out", str(out)]) == 1
     assert "success = false" in out.read_text()
+
+
+def test_a_urdf_arm_from_the_command_line(tmp_path, capsys):
+    from controlarm.arm import sample_urdf, urdf_arm
+
+    path = sample_urdf("planar3")
+    true = urdf_arm(path, b=0.1, coulomb=0.2).scaled(mass=1.1)
+    log_file = write_log(tmp_path / "log.csv", log(true, duration=3.0))
+    out = tmp_path / "model.toml"
+    assert cli.main([str(log_file), "--urdf", str(path), "--out", str(out)]) == 0
+    assert "mass[0]" in capsys.readouterr().out
+    arm = load_model(out)
+    assert arm.joint_names == true.joint_names
+    np.testing.assert_allclose(arm.theta_values()["b"], 0.1, atol=1e-6)
+
+
+def test_help_is_exit_code_0(capsys):
+    assert cli.main(["--help"]) == 0
+    assert "--urdf" in capsys.readouterr().out
