@@ -31,7 +31,17 @@ from .analysis import (
     pose_grid,
 )
 from .animation import animate, draw_arm, save_animation
-from .arm import ArmParams, PlanarArm, RigidArm, UrdfArm, mjcf_arm, planar_arm, urdf_arm
+from .arm import (
+    ArmParams,
+    LimitViolations,
+    PlanarArm,
+    RigidArm,
+    UrdfArm,
+    limit_violations,
+    mjcf_arm,
+    planar_arm,
+    urdf_arm,
+)
 from .blocks import CasadiIOSystem, SymbolicBlock, compile_system
 from .controllers import (
     PAPER_GAINS,
@@ -80,6 +90,7 @@ __all__ = [
     "ControllerIOSystem",
     "ControllerSignals",
     "DiscreteController",
+    "LimitViolations",
     "LinkMetrics",
     "LoadedController",
     "LoopMargins",
@@ -112,6 +123,7 @@ __all__ = [
     "fuzzy",
     "fuzzy_pd",
     "gravity_compensation",
+    "limit_violations",
     "linearize",
     "load_controller",
     "loop_margins",

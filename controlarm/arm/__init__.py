@@ -11,7 +11,10 @@ chain of rigid bodies read by a reader per format (:func:`urdf_arm`,
 The planar model (see :func:`lagrange_model`): a serial planar arm in a vertical
 plane, relative joint angles with ``q[0]`` from the horizontal, gravity along
 ``-y``, a point mass at the end of each link and a rotational inertia per
-link; optional viscous friction and a tip payload. The paper's printed
+link; optional viscous and dry joint friction (:mod:`._friction`: Coulomb,
+static, Stribeck), reflected rotor inertia and motor torque-speed limits
+(:func:`motor_torque`), joint limits as stops in simulation
+(:func:`stop_torque`, :func:`limit_violations`) and a tip payload. The paper's printed
 equations are available as ``planar_arm(model="paper")`` for audit only.
 
 The analyses that simulate an arm (the audit, the open-loop response) live
@@ -20,8 +23,17 @@ in :mod:`controlarm.analysis`, above the simulator.
 
 from ._chain import LinkInertia, SerialChain
 from ._lagrange import lagrange_model
+from ._limits import (
+    STOP_DAMPING_RATIO,
+    STOP_FREQUENCY,
+    LimitViolations,
+    limit_violations,
+    stop_parameters,
+    stop_torque,
+)
 from ._mjcf import MjcfError, mjcf_arm
 from ._model import ArmModel
+from ._motor import motor_torque
 from ._paper import paper_model
 from ._params import ArmParams
 from ._regressor import (
@@ -36,9 +48,12 @@ from ._system import PlanarArm, arm_labels, as_arm, planar_arm
 from ._urdf_arm import UrdfArm, UrdfError, sample_urdf, urdf_arm
 
 __all__ = [
+    "STOP_DAMPING_RATIO",
+    "STOP_FREQUENCY",
     "ArmModel",
     "ArmParams",
     "BaseParameters",
+    "LimitViolations",
     "LinkInertia",
     "MjcfError",
     "PlanarArm",
@@ -50,12 +65,16 @@ __all__ = [
     "as_arm",
     "base_parameters",
     "lagrange_model",
+    "limit_violations",
     "mjcf_arm",
+    "motor_torque",
     "paper_model",
     "parameter_names",
     "parameter_vector",
     "planar_arm",
     "regressor",
     "sample_urdf",
+    "stop_parameters",
+    "stop_torque",
     "urdf_arm",
 ]
