@@ -134,6 +134,29 @@ class IdentificationResult:
         arrays = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd)]
         return self.columns.matrix(*arrays) @ self.consistent_base
 
+    def validation_rms(self, data: LogLike) -> np.ndarray:
+        """RMS per joint of the measured torques minus the identified model's, on a log.
+
+        Where the log has no ``qd``/``qdd`` they are estimated and the torques
+        and regressor filtered as :func:`identify` does, with this result's
+        cut-off (or, if it had none, one from the log's bandwidth).
+
+        Parameters
+        ----------
+        data : IdentificationData, mapping, DataFrame, str or path
+            A log of the same arm (another trajectory: a validation log).
+
+        Returns
+        -------
+        ndarray (n,)
+            N m; compare with :attr:`noise` (filtered logs: the noise within the
+            cut-off).
+        """
+        d = as_data(data, n=self.columns.n)
+        cutoff = None if d.qd is not None and d.qdd is not None else self.cutoff
+        W, tau, _ = _signals(d, self.columns, cutoff)
+        return np.sqrt(np.mean((tau - W @ self.consistent_base) ** 2, axis=0))
+
 
 def _check_motion(d: IdentificationData) -> None:
     """A joint that never moves, or torques flat at their extreme (saturated)."""

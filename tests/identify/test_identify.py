@@ -122,6 +122,11 @@ def test_noisy_quantised_log_of_a_perturbed_arm_issue_26():
     rng = np.random.default_rng(5)
     measured = error - 0.02 * rng.standard_normal(error.shape)
     assert np.all(np.sqrt(np.mean(measured**2, axis=0)) < 1.2 * 0.02)
+    # a validation log filtered as the identification log was: its residual is the noise
+    # within the cut-off (result.noise, about 0.003 N m here) plus the model's error on
+    # a new trajectory (about 0.0015 N m): 1.0 to 1.5 times the first
+    unseen = _noisy_log(true, 12, duration=10.0)
+    assert np.all(result.validation_rms(unseen) < 2.0 * result.noise)
 
 
 def test_consistency_constraint_where_least_squares_gives_a_negative_mass():
