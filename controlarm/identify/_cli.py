@@ -3,7 +3,8 @@
 Reads a log (CSV or ``.npz``, see :mod:`controlarm.identify._data`),
 identifies the arm (the paper's planar arm, lengths known, unless ``--urdf``
 names a URDF), prints a table of the parameters with their standard
-deviations and the torque fit per joint, and writes the model file.
+deviations and the torque fit per joint (and on a ``--validate`` log), and
+writes the model file.
 
 Exit codes: 0 identified (the consistent fit converged) and written; 1 the
 job ran but the consistent fit did not converge (the file is written all
@@ -46,6 +47,7 @@ def _parser() -> Parser:
         default="exact",
         help="Coulomb column: sign(qd) (default) or the model's tanh(qd / eps)",
     )
+    parser.add_argument("--validate", metavar="LOG", help="a validation log: its torque rms")
     parser.add_argument("--format", choices=("text", "json"), default="text")
     return parser
 
@@ -70,7 +72,7 @@ def _rows(result: IdentificationResult) -> list[tuple[str, float, float]]:
     return rows
 
 
-def _report(result: IdentificationResult, fmt: str) -> str:
+def _report(result: IdentificationResult, fmt: str, validation: np.ndarray | None) -> str:
     rows = _rows(result)
     if fmt == "json":
         doc: dict[str, Any] = {
@@ -79,6 +81,7 @@ def _report(result: IdentificationResult, fmt: str) -> str:
             "parameters": {name: {"estimate": v, "std": s} for name, v, s in rows},
             "rms": result.rms.tolist(),
             "noise": result.noise.tolist(),
+            "validation_rms": None if validation is None else validation.tolist(),
             "samples": result.samples,
             "sha256": result.sha256,
         }
@@ -86,9 +89,11 @@ def _report(result: IdentificationResult, fmt: str) -> str:
     width = max(len(name) for name, _, _ in rows)
     lines = [f"{'parameter':<{width}}  {'estimate':>12}  {'std':>10}"]
     lines += [f"{name:<{width}}  {v:>12.6g}  {s:>10.3g}" for name, v, s in rows]
-    lines += ["", f"{'joint':<6}  {'torque rms':>12}  {'noise':>10}"]
+    head = f"{'joint':<6}  {'torque rms':>12}  {'noise':>10}"
+    lines += ["", head + ("" if validation is None else f"  {'validation':>10}")]
     for j, (rms, noise) in enumerate(zip(result.rms, result.noise, strict=True)):
-        lines.append(f"{j + 1:<6}  {rms:>12.4g}  {noise:>10.4g}")
+        extra = "" if validation is None else f"  {validation[j]:>10.4g}"
+        lines.append(f"{j + 1:<6}  {rms:>12.4g}  {noise:>10.4g}{extra}")
     status = "converged" if result.success else f"did not converge ({result.message})"
     lines += ["", f"consistent fit {status}; {result.samples} samples, {result.seconds:.2f} s"]
     return "\n".join(lines)
@@ -122,10 +127,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not Path(args.log).is_file():
             raise UsageError(f"LOG: no such file {args.log!r}")
         prior = _prior(args.urdf)
+        if args.validate is not None and not Path(args.validate).is_file():
+            raise UsageError(f"--validate: no such file {args.validate!r}")
         result = identify(prior, args.log, cutoff=args.cutoff, friction=args.friction)
+        validation = None if args.validate is None else result.validation_rms(args.validate)
         urdf = None if args.urdf is None else Path(args.urdf).resolve()
         write_model(out, result, force=args.force, urdf=urdf)
     except (UsageError, ValueError, TypeError, FileExistsError) as exc:
         return usage_error(_PROG, exc)
-    print(_report(result, args.format))
+    print(_report(result, args.format, validation))
     return 0 if result.success else 1

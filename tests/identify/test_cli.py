@@ -30,7 +30,9 @@ def test_identifies_prints_the_table_and_writes_the_model(tmp_path, log_file, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "pass --force" in err
-    assert cli.main([str(log_file), "--out", str(out), "--force", "--format", "json"]) == 0
+    args = [str(log_file), "--out", str(out), "--force", "--format", "json"]
+    assert cli.main([*args, "--validate", str(log_file)]) == 0
+    assert '"validation_rms": [' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
