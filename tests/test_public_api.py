@@ -87,6 +87,8 @@ def _parse(doc: str | None) -> tuple[object | None, list[str]]:
 # Attributes entry counts as documenting the constructor argument of the same name.
 RESULT_RECORDS = {
     "controlarm.AuditResult",
+    "controlarm.LimitViolations",
+    "controlarm.arm.LimitViolations",
     "controlarm.BatchResponse",
     "controlarm.Comparison",
     "controlarm.LinkMetrics",

@@ -13,8 +13,8 @@ plane, relative joint angles with ``q[0]`` from the horizontal, gravity along
 ``-y``, a point mass at the end of each link and a rotational inertia per
 link; optional viscous and dry joint friction (:mod:`._friction`: Coulomb,
 static, Stribeck), reflected rotor inertia and motor torque-speed limits
-(:func:`motor_torque`), joint limits as stops in simulation
-(:func:`stop_torque`, :func:`limit_violations`) and a tip payload. The paper's printed
+(``controlarm.arm._motor``), joint limits as stops in simulation
+(:func:`stop_parameters`, :func:`limit_violations`) and a tip payload. The paper's printed
 equations are available as ``planar_arm(model="paper")`` for audit only.
 
 The analyses that simulate an arm (the audit, the open-loop response) live
@@ -29,11 +29,9 @@ from ._limits import (
     LimitViolations,
     limit_violations,
     stop_parameters,
-    stop_torque,
 )
 from ._mjcf import MjcfError, mjcf_arm
 from ._model import ArmModel
-from ._motor import motor_torque
 from ._paper import paper_model
 from ._params import ArmParams
 from ._regressor import (
@@ -67,7 +65,6 @@ __all__ = [
     "lagrange_model",
     "limit_violations",
     "mjcf_arm",
-    "motor_torque",
     "paper_model",
     "parameter_names",
     "parameter_vector",
@@ -75,6 +72,5 @@ __all__ = [
     "regressor",
     "sample_urdf",
     "stop_parameters",
-    "stop_torque",
     "urdf_arm",
 ]

@@ -48,10 +48,15 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:  # _rigid imports this module: names for annotations only
+    import control as ct
+
+    from ._rigid import RigidArm
 
 __all__ = [
     "JOINT_LIMIT_OPTIONS",
@@ -122,7 +127,7 @@ def _gate(x: Any, w: Any) -> Any:
 
 
 def stop_parameters(
-    arm: Any,
+    arm: RigidArm,
     *,
     frequency: float = STOP_FREQUENCY,
     damping_ratio: float = STOP_DAMPING_RATIO,
@@ -293,7 +298,7 @@ def _worst(excess: np.ndarray, time: np.ndarray) -> tuple[float, float]:
     return (float(excess[i]), float(time[i])) if excess[i] > 0 else (0.0, math.nan)
 
 
-def limit_violations(arm: Any, response: Any) -> LimitViolations:
+def limit_violations(arm: RigidArm, response: ct.TimeResponseData) -> LimitViolations:
     """Per joint, the worst position excursion beyond the limits and speed over the limit.
 
     Parameters
