@@ -78,14 +78,16 @@ def _report(result: IdentificationResult, fmt: str, validation: np.ndarray | Non
         doc: dict[str, Any] = {
             "success": result.success,
             "message": result.message,
-            "parameters": {name: {"estimate": v, "std": s} for name, v, s in rows},
+            "parameters": {
+                name: {"estimate": v, "std": None if np.isnan(s) else s} for name, v, s in rows
+            },
             "rms": result.rms.tolist(),
             "noise": result.noise.tolist(),
             "validation_rms": None if validation is None else validation.tolist(),
             "samples": result.samples,
             "sha256": result.sha256,
         }
-        return json.dumps(doc, indent=2, allow_nan=True)
+        return json.dumps(doc, indent=2)  # a std the data do not determine is null
     width = max(len(name) for name, _, _ in rows)
     lines = [f"{'parameter':<{width}}  {'estimate':>12}  {'std':>10}"]
     lines += [f"{name:<{width}}  {v:>12.6g}  {s:>10.3g}" for name, v, s in rows]
