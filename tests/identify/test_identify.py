@@ -176,3 +176,10 @@ def test_stribeck_velocity_by_search():
     result = identify(planar_arm(), log(true, duration=4.0), stribeck_velocity="search")
     np.testing.assert_allclose(result.stribeck_velocity, 0.15, rtol=1e-3)
     np.testing.assert_allclose(result.arm.arm_params.static, (0.8, 0.5, 0.4), rtol=1e-3)
+
+
+def test_a_known_payload_is_kept_and_the_masses_are_the_links():
+    true = planar_arm(TRUE.replace(payload=0.3))
+    result = identify(planar_arm(ArmParams.paper().replace(payload=0.3)), log(true, duration=3.0))
+    assert result.arm.arm_params.payload == 0.3
+    np.testing.assert_allclose(result.arm.arm_params.masses, TRUE.masses, atol=1e-8)
