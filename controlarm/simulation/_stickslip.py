@@ -30,16 +30,25 @@ instead, as a switched system with located events:
 All of it, for every mode at once (the modes are an argument), is one CasADi
 function of ``(t, x, u, p, d)`` built from the system's own compiled
 right-hand side (with its dry friction set to zero) and the arm's mass
-matrix: nothing of the dynamics is written twice. scipy's ``solve_ivp``
-(LSODA: Adams or BDF as the problem needs, like CVODES) integrates each mode
-and locates the events on its dense output (to about ``1e-12`` s); the
-integration restarts at each event, and at the output times where the
-inputs' slope changes.
+matrix: nothing of the dynamics is written twice. scipy's LSODA (Adams or
+BDF as the problem needs, like CVODES), stepped here, integrates each mode;
+the events are detected on the states it accepts (an event function going
+from ``>= 0`` to ``<= 0`` over a step) and located on the step's dense output
+by Brent's method (to about ``1e-15`` s relative). The interpolant is not the
+accepted state at the step's start: an event function within that error of
+zero there (a joint an instant from rest when another one switched) is
+located at the step's start instead (``solve_ivp`` fails there, "f(a) and
+f(b) must have different signs"); a sliding joint whose velocity is zero or
+just past it at an event comes to rest at that instant too. The integration
+restarts at each event, and at the output times where the inputs' slope
+changes.
 
 Accuracy: within a mode the integration error is LSODA's (``rtol``,
 ``atol``, 1e-8 and 1e-10 by default); the switching instants are exact up
 to the event location on the interpolant; a stuck joint's velocity is
-exactly zero, not small.
+exactly zero and its position constant, not small or drifting (the
+integrator's values for them, within rounding, are replaced by the held
+ones).
 
 Cost, measured (2 shared cores, CasADi 3.8.2): the mode function is
 evaluated from Python through bound buffers (about 20 us per call, 60-70 us
@@ -48,7 +57,9 @@ integrator. The issue's pendulum swinging to rest over 10 s: 4 events, about
 1400 evaluations, 65 ms (the compiled smooth simulation: 10 ms); the paper's
 three-link arm with Coulomb and Stribeck friction in the paper's PID loop
 over 10 s: 10 events, about 2500 evaluations, 170 ms (smooth, compiled:
-17 ms). Nothing is compiled to C, so there is no first-run cost.
+17 ms). Stepping LSODA here instead of through ``solve_ivp`` costs the same
+evaluations and 10-20 % less time (the pendulum: 38 ms against 48 ms on the
+same machine). Nothing is compiled to C, so there is no first-run cost.
 
 Examples
 --------
@@ -65,6 +76,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -72,7 +84,8 @@ from typing import Any
 import casadi as ca
 import control as ct
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import LSODA
+from scipy.optimize import brentq
 
 from ..arm._friction import DRY_KEYS, check_dry, dry_friction
 from ..arm._linalg import solve_spd
@@ -81,13 +94,22 @@ from ..blocks import SymbolicBlock
 from ..blocks._buffer import BoundFunction
 from ._runner import SimulationError
 
-__all__ = ["FRICTION_FORMS", "DryLayout", "dry_layout", "sampled_dry", "simulate_stickslip"]
+__all__ = [
+    "FRICTION_FORMS",
+    "DryLayout",
+    "dry_layout",
+    "mode_function",
+    "sampled_dry",
+    "simulate_stickslip",
+]
 
 FRICTION_FORMS = ("exact", "smooth")
 """``simulate(..., friction=)``: exact stick-slip, or the arm's smooth block as it is."""
 
 MAX_EVENTS_AT_ONCE = 50
 """Events at one instant before a switching that does not resolve is an error."""
+
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -111,6 +133,10 @@ class DryLayout:
     def n(self) -> int:
         """Number of joints of the arms with dry friction."""
         return sum(arm.n_links for arm, _ in self.arms)
+
+    def q_index(self) -> np.ndarray:
+        """Index in the state vector of each of those joints' position."""
+        return np.concatenate([off + np.arange(arm.n_links) for arm, off in self.arms])
 
     def qd_index(self) -> np.ndarray:
         """Index in the state vector of each of those joints' velocity."""
@@ -159,7 +185,7 @@ def dry_layout(sys: Any, block: SymbolicBlock, p: np.ndarray) -> DryLayout | Non
 
 
 @functools.lru_cache(maxsize=16)
-def _mode_function(block: SymbolicBlock, layout: DryLayout) -> ca.Function:
+def mode_function(block: SymbolicBlock, layout: DryLayout) -> ca.Function:
     """``(t, x, u, p, d) -> (xdot, lambda)``: the dynamics in the modes ``d`` and the
     dry friction torque at each joint (the constraint torque where stuck)."""
     t = ca.SX.sym("t")
@@ -204,7 +230,7 @@ class _Switched:
     """One simulation: the mode, the memoised right-hand side and the events."""
 
     def __init__(self, block: SymbolicBlock, layout: DryLayout, p: np.ndarray):
-        self._fn = fn = BoundFunction(_mode_function(block, layout))  # kept: it owns the memory
+        self._fn = fn = BoundFunction(mode_function(block, layout))  # kept: it owns the memory
         self._eval = fn.eval
         n = layout.n
         self._t, self._x, self._u = np.zeros(1), np.zeros(block.nstates), np.zeros(block.ninputs)
@@ -214,7 +240,7 @@ class _Switched:
         fn.res(0, self._xdot)
         fn.res(1, self._lam)
         self.ab = np.zeros((2, block.ninputs))  # the inputs a + b t over the current interval
-        self.iqd = layout.qd_index()
+        self.iq, self.iqd = layout.q_index(), layout.qd_index()
         self.static = layout.values(block, p, "static")
         self.d = np.zeros(n)
         self._last: tuple[float, bytes, bytes] | None = None
@@ -365,26 +391,13 @@ def _interval(
 ) -> tuple[float, np.ndarray, int]:
     """Integrate from ``T[a]`` to ``T[b]`` through the events; fill ``X[:, a+1 : b+1]``."""
     end, events, at_once, last_te = float(T[b]), 0, 0, None
-    filled = a + 1
+    out = _Filler(T, a, b, X)
     sim.limit = sim.calls + 4 * budget
     while True:
-        sol = solve_ivp(sim.rhs, (t, end), x, method="LSODA", events=sim.events(),
-                        dense_output=True, rtol=rtol, atol=atol)  # fmt: skip
-        if sol.status == -1:
-            raise SimulationError(f"stick-slip integration failed at t = {t:g} s: {sol.message}")
-        stop = float(sol.t[-1])  # the end, or the event
-        reached = T[filled : b + 1]
-        reached = reached[reached <= stop]
-        if reached.size:
-            X[:, filled : filled + reached.size] = sol.sol(reached)
-            filled += reached.size
-        if not np.all(np.isfinite(sol.y)) or np.any(np.abs(sol.y) > 1e8):
-            raise SimulationError(f"a state became non-finite or unbounded after t = {t:g} s")
-        if sol.status == 0:
-            X[:, b] = sol.y[:, -1]
-            return end, sol.y[:, -1], events
-        j = next(i for i, te in enumerate(sol.t_events) if te.size)
-        te, xe = float(sol.t_events[j][0]), sol.y_events[j][0].copy()
+        found = _integrate(sim, t, end, x, rtol, atol, out)
+        if found is None:
+            return end, out.last, events
+        j, te, xe = found
         at_once = at_once + 1 if last_te is not None and te - last_te < 1e-12 else 0
         if at_once > MAX_EVENTS_AT_ONCE:
             raise SimulationError(
@@ -392,11 +405,114 @@ def _interval(
                 f"({at_once} switchings at one instant)"
             )
         forced = j if sim.d[j] == 0 else None
+        # a sliding joint whose velocity is zero or, by the interpolant, just past it has
+        # come to rest at the same instant (within the event location's error)
+        xe[sim.iqd[(sim.d != 0) & (sim.d * xe[sim.iqd] <= 0)]] = 0.0
         if forced is None:
             xe[sim.iqd[j]] = 0.0  # the sliding joint has come to rest
         sim.resolve(te, xe, forced)
         xe[sim.iqd[sim.d == 0]] = 0.0
         t, x, last_te, events = te, xe, te, events + 1
+
+
+class _Filler:
+    """The output times of one interval, filled as the integration passes them."""
+
+    def __init__(self, T: np.ndarray, a: int, b: int, X: np.ndarray):
+        self.T, self.b, self.X, self.next = T, b, X, a + 1
+        self.last = X[:, a].copy()
+
+    def due(self, upto: float) -> bool:
+        """Whether an output time is at or before ``upto``."""
+        return self.next <= self.b and self.T[self.next] <= upto
+
+    def fill(self, upto: float, interp: Callable, exact: Callable) -> None:
+        """The output times up to ``upto`` (inclusive), ``exact(interp(times))``."""
+        if self.due(upto):
+            k = self.next + int(np.searchsorted(self.T[self.next : self.b + 1], upto, "right"))
+            self.X[:, self.next : k] = exact(interp(self.T[self.next : k]))
+            self.next = k
+
+
+def _integrate(
+    sim: _Switched,
+    t: float,
+    end: float,
+    x: np.ndarray,
+    rtol: float,
+    atol: float,
+    out: _Filler,
+) -> tuple[int, float, np.ndarray] | None:
+    """Integrate the current mode from ``(t, x)`` towards ``end``, filling the output
+    times passed; the first event ``(joint, te, xe)``, or None at ``end``.
+
+    LSODA is stepped here rather than by ``solve_ivp`` so that the events are detected
+    on the states the solver accepted and located on the step's interpolant, which at
+    the step's start is not the state accepted there: an event function within that
+    error of zero at the start (a joint an instant from rest when another one switched)
+    is located at the start, where ``solve_ivp``'s root bracketing fails. The joints
+    stuck in the mode keep their positions and zero velocities exactly (the
+    interpolant's are only within rounding of them)."""
+    held = np.concatenate([sim.iq[sim.d == 0], sim.iqd[sim.d == 0]])
+    kept = x[held].copy()
+    out.last = x.copy()
+
+    def exact(y: np.ndarray) -> np.ndarray:
+        y = np.array(y, dtype=float)
+        if held.size:
+            y[held] = kept[:, None] if y.ndim == 2 else kept
+        return y
+
+    events = sim.events()
+    solver = LSODA(sim.rhs, t, x, end, rtol=rtol, atol=atol)
+    g = np.array([ev(t, x) for ev in events])
+    while solver.status == "running":
+        message = solver.step()
+        if solver.status == "failed":
+            raise SimulationError(f"stick-slip integration failed at t = {t:g} s: {message}")
+        t_old, y_old, t_new, y_new = solver.t_old, out.last, solver.t, solver.y
+        if not np.max(np.abs(y_new)) <= 1e8:  # also NaN
+            raise SimulationError(f"a state became non-finite or unbounded after t = {t:g} s")
+        g_new = np.array([ev(t_new, y_new) for ev in events])
+        active = np.flatnonzero((g >= 0) & (g_new <= 0))
+        if active.size:
+            interp = solver.dense_output()
+            j, te = _locate(events, active, interp, t_old, t_new)
+            xe = y_old if te == t_old else y_new if te == t_new else interp(te)
+            out.fill(te, interp, exact)
+            return j, te, exact(xe)
+        if out.due(t_new):
+            out.fill(t_new, solver.dense_output(), exact)
+        out.last, g = exact(y_new), g_new
+    out.X[:, out.b] = out.last
+    return None
+
+
+def _locate(
+    events: list[Callable], active: np.ndarray, interp: Callable, t_old: float, t_new: float
+) -> tuple[int, float]:
+    """The earliest of the ``active`` events (those whose function went from ``>= 0`` to
+    ``<= 0`` over the step) and its instant on the step's interpolant ``interp``: by
+    Brent's method where the interpolant brackets the root, at the step's start where
+    it is already at or past zero there, at the step's end where not yet past it."""
+    best = (-1, math.inf)
+    for j in active:
+        ev = events[j]
+        fa, fb = ev(t_old, interp(t_old)), ev(t_new, interp(t_new))
+        if fa <= 0:
+            te = t_old
+        elif fb > 0:
+            te = t_new
+        else:
+            te = brentq(_on, t_old, t_new, args=(ev, interp), xtol=4 * _EPS, rtol=4 * _EPS)
+        if te < best[1]:
+            best = (int(j), float(te))
+    return best
+
+
+def _on(s: float, event: Callable, interp: Callable) -> float:
+    """An event function on a step's interpolant."""
+    return event(s, interp(s))
 
 
 def sampled_dry(loop: Any, params: Any) -> bool:

@@ -26,6 +26,20 @@ the tolerances here); a fixed point does not depend on the integrator at all
 For a PD the equilibrium is ``kp e = g(q)`` (a static error that holds
 gravity); for a PID with working integral action ``e = 0`` with the
 integrator state holding gravity, ``ki z = g(q_ref)``.
+
+A continuous loop whose arm has dry friction is simulated exactly, by stick-slip
+(:mod:`controlarm.simulation._stickslip`), and comes to rest anywhere in a dead
+band (a PD: ``|kp e - g(q)| <= F_s`` per joint), not at the root of the smoothed
+``f`` (whose friction ``tanh(qd / eps)`` is zero at rest). Its rest point is
+therefore taken from where the exact simulation ends (:func:`mode_rest`): the
+equilibrium of the switched system in the mode it ends in, the stuck joints held
+where they are, the sliding ones' velocities driven to zero (a joint creeping to
+the edge of the band), every stuck joint's holding torque within ``F_s``; its
+stability is that of the mode's Jacobian over the states that are not held. A
+simulation that ends with every joint stuck and nothing else moving is at rest
+there exactly (nothing free: stable, time constant 0), however the smoothed
+equilibrium looks; one whose last mode has no rest point (an integrator winding
+up while a joint is stuck) is not at rest.
 """
 
 from __future__ import annotations
@@ -42,6 +56,7 @@ import numpy as np
 from ..blocks import SymbolicBlock, compile_system
 from ..simulation import RK4
 from ..simulation._hybrid import SampledLoop
+from ..simulation._stickslip import DryLayout, dry_layout, mode_function
 
 __all__ = [
     "Equilibrium",
@@ -51,6 +66,7 @@ __all__ = [
     "find_equilibrium",
     "fixed_point_residual",
     "map_substeps",
+    "mode_rest",
     "newton",
     "slowest_time_constant",
     "state_scale",
@@ -210,6 +226,57 @@ def find_equilibrium(
     return None, np.zeros(0, complex)
 
 
+@functools.lru_cache(maxsize=16)
+def _mode_residual(block: SymbolicBlock, layout: DryLayout) -> ca.Function:
+    """``(x, u, p, d) -> (f, df/dx, lambda)`` of a loop with dry friction in the modes
+    ``d`` (:func:`~controlarm.simulation._stickslip.mode_function`), exact."""
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    p = ca.SX.sym("p", block.nparams)
+    d = ca.SX.sym("d", layout.n)
+    f, lam = mode_function(block, layout)(0.0, x, u, p, d)
+    return ca.Function("mode_residual", [x, u, p, d], [f, ca.jacobian(f, x), lam])
+
+
+def mode_rest(
+    block: SymbolicBlock, layout: DryLayout, u: np.ndarray, p: np.ndarray, x_end: np.ndarray
+) -> tuple[np.ndarray | None, np.ndarray]:
+    """Where a loop with dry friction comes to rest from ``x_end``, the state its exact
+    simulation ends in, and the eigenvalues there (None and empty: no rest point).
+
+    The mode is read off ``x_end``: a joint whose velocity is exactly zero is stuck
+    (its ``q`` and ``qd`` held), the others slide in the direction of their velocity.
+    Newton on the mode's state equation over the states not held, from ``x_end``,
+    finds its equilibrium (the sliding joints at zero velocity, held at the static
+    level); the rest point must hold every stuck joint within ``F_s``. The eigenvalues
+    are the mode's Jacobian's over the states not held (none when every joint is stuck
+    and the loop has no other state: a rest reached exactly).
+    """
+    F = _mode_residual(block, layout)
+    iq, iqd = layout.q_index(), layout.qd_index()
+    d = np.sign(x_end[iqd])
+    free = np.setdiff1d(np.arange(block.nstates), np.r_[iq[d == 0], iqd[d == 0]])
+    x = np.array(x_end, dtype=float)
+
+    def sub(z, _u, _p):
+        y = x.copy()
+        y[free] = z
+        f, J, _ = F(y, u, p, d)
+        return np.array(f).ravel()[free], np.array(J)[np.ix_(free, free)]
+
+    if free.size:
+        z = newton(sub, x[free].copy(), None, None)
+        if z is None:
+            return None, np.zeros(0, complex)
+        x[free] = z
+    _, J, lam = F(x, u, p, d)
+    static = layout.values(block, p, "static")
+    held = np.abs(np.array(lam).ravel()) <= static * (1 + 1e-9) + 1e-12
+    if not np.all(held[d == 0]):
+        return None, np.zeros(0, complex)
+    return x, np.linalg.eigvals(np.array(J)[np.ix_(free, free)])
+
+
 def slowest_time_constant(
     eigenvalues: np.ndarray, sample_time: float | None = None
 ) -> tuple[bool, float]:
@@ -327,6 +394,11 @@ class LoopRest:
         if self.sample_time is None:
             return self.block.param_vector(params)
         return np.concatenate(self.loop.param_vectors(params))
+
+    def dry_layout(self, p: np.ndarray) -> DryLayout | None:
+        """The arms with dry friction with the parameters ``p``, for a continuous loop
+        (simulated exactly by stick-slip: see :func:`mode_rest`); None otherwise."""
+        return None if self.sample_time is not None else dry_layout(self.loop, self.block, p)
 
     def find(
         self, u: np.ndarray, p: np.ndarray, guesses: list[np.ndarray]

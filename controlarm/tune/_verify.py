@@ -33,6 +33,7 @@ from ._equilibrium import (
     LoopRest,
     converged_at,
     distance,
+    mode_rest,
     state_scale,
 )
 from ._problem import TuningProblem
@@ -205,76 +206,120 @@ def _run_to_rest(
     dt: float,
 ) -> tuple[ct.TimeResponseData | None, Equilibrium]:
     """Simulate the window, find the equilibrium, then simulate until the state is there
-    (the horizon from the slowest time constant, doubled while short, up to the cap)."""
-    opts = problem.solver
-    cap, tol = opts.verification.horizon_cap, opts.verification.convergence_tol
+    (the horizon from the slowest time constant, doubled while short, up to the cap).
+
+    A continuous loop with dry friction (simulated exactly, by stick-slip) comes to rest
+    in a dead band, not at the smoothed loop's root: its rest point is the exact
+    simulation's, found again from the end of each run (see :func:`._equilibrium.mode_rest`;
+    every joint stuck and nothing else moving is at rest, exactly)."""
+    cap = problem.solver.verification.horizon_cap
+    tol = problem.solver.verification.convergence_tol
     n = problem.arm.n_links
     amp = np.array(sc.amplitude)
     ref = np.array(sc.initial) + amp
     rest = LoopRest(loop)
     p = rest.param_vector(params)
+    dry = rest.dry_layout(p)
     T = _grid(problem, dt, loop)
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
-    resp = _simulate(problem, sc, loop, params, T)
     guess = np.zeros(rest.nstates)
     guess[:n] = ref
-    guesses = [guess] if resp is None else [np.asarray(resp.states)[:, -1], guess]
-    x_eq, eig = rest.find(u, p, guesses)
 
-    def result(found, stable, tc, conv, horizon, message, x=None):
-        x = np.full(rest.nstates, math.nan) if x is None else x
-        err = ref - x[:n]
-        return Equilibrium(
-            scenario=sc.name,
-            found=found,
-            state=tuple(float(v) for v in x),
-            error=tuple(float(v) for v in err),
-            error_percent=tuple(float(v) for v in 100 * np.abs(err) / np.abs(amp)),
-            eigenvalues=tuple(complex(z) for z in eig),
-            stable=stable,
-            time_constant=tc,
-            converged_at=conv,
-            horizon=horizon,
-            cap=cap,
-            tolerance=tol,
-            message=message,
-            sample_time=rest.sample_time,
-        )
+    def locate(resp: ct.TimeResponseData | None) -> tuple[np.ndarray | None, np.ndarray]:
+        end = None if resp is None else np.asarray(resp.states)[:, -1]
+        if dry is not None:
+            return (
+                (None, np.zeros(0, complex))
+                if end is None
+                else mode_rest(rest.block, dry, u, p, end)
+            )
+        return rest.find(u, p, [guess] if end is None else [end, guess])
 
-    if x_eq is None:
-        msg = (
-            f"no equilibrium of the closed loop found ({sc.name}): its state equation "
-            "has no root near where the simulation ends"
-        )
-        return resp, result(False, False, math.inf, math.inf, T[-1], msg)
-    stable, tc = rest.stability(eig)
-    if not stable:
-        msg = rest.unstable_message(sc.name, eig)
-        return resp, result(True, False, math.inf, math.inf, T[-1], msg, x_eq)
-    scale = state_scale(x_eq, amp)
-    while resp is not None:
+    resp = _simulate(problem, sc, loop, params, T)
+    x_eq, eig = locate(resp)
+    stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
+    t_conv = math.inf
+    while resp is not None and x_eq is not None and stable:
         X = np.asarray(resp.states)
+        scale = state_scale(x_eq, amp)
         t_conv = converged_at(T, X, x_eq, scale, tol)
         if math.isfinite(t_conv) or T[-1] >= cap:
             break
         # exponential decay from where the run ends: the time to the tolerance, with room
         d = distance(X[:, -1], x_eq, scale)
         need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
-        horizon = min(cap, max(need, 2 * T[-1]))
-        T = _grid_to(loop, horizon, dt)
+        T = _grid_to(loop, min(cap, max(need, 2 * T[-1])), dt)
         resp = _simulate(problem, sc, loop, params, T)
-    if resp is None:
-        msg = f"the simulation of the closed loop ({sc.name}) failed before {T[-1]:g} s"
-        return None, result(True, True, tc, math.inf, T[-1], msg, x_eq)
-    if not math.isfinite(t_conv):
-        d = distance(np.asarray(resp.states)[:, -1], x_eq, scale)
-        msg = (
-            f"the closed loop ({sc.name}) has not converged to its equilibrium by the "
-            f"{cap:g} s cap: its state is still {d:.3g} (relative) away, tolerance {tol:g}; "
-            f"slowest time constant {tc:.4g} s"
+        if dry is not None and resp is not None:  # where the exact loop now comes to rest
+            x_eq, eig = locate(resp)
+            stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
+    verdict = _Verdict(sc.name, rest, ref, amp, cap, tol, dry is not None)
+    return resp, verdict(resp, T[-1], x_eq, eig, stable, tc, t_conv)
+
+
+@dataclass(frozen=True)
+class _Verdict:
+    """One scenario's :class:`Equilibrium` from what :func:`_run_to_rest` found."""
+
+    scenario: str
+    rest: LoopRest
+    ref: np.ndarray
+    amp: np.ndarray
+    cap: float
+    tol: float
+    dry: bool
+
+    def __call__(self, resp, horizon, x_eq, eig, stable, tc, t_conv) -> Equilibrium:
+        name, cap = self.scenario, self.cap
+        if x_eq is None:
+            msg = (
+                f"no equilibrium of the closed loop found ({name}): its state equation "
+                "has no root near where the simulation ends"
+            )
+            if self.dry:
+                msg = (
+                    f"the closed loop ({name}) with dry friction does not come to rest: "
+                    "the mode its exact simulation ends in has no rest point that "
+                    "static friction holds"
+                    + ("" if resp is not None else " (the simulation failed)")
+                )
+            return self._equilibrium(False, False, math.inf, math.inf, horizon, msg, eig)
+        if not stable:
+            msg = self.rest.unstable_message(name, eig)
+            return self._equilibrium(True, False, math.inf, math.inf, horizon, msg, eig, x_eq)
+        if resp is None:
+            msg = f"the simulation of the closed loop ({name}) failed before {horizon:g} s"
+            return self._equilibrium(True, True, tc, math.inf, horizon, msg, eig, x_eq)
+        if not math.isfinite(t_conv):
+            d = distance(np.asarray(resp.states)[:, -1], x_eq, state_scale(x_eq, self.amp))
+            msg = (
+                f"the closed loop ({name}) has not converged to its equilibrium by the "
+                f"{cap:g} s cap: its state is still {d:.3g} (relative) away, tolerance "
+                f"{self.tol:g}; slowest time constant {tc:.4g} s"
+            )
+            return self._equilibrium(True, True, tc, math.inf, horizon, msg, eig, x_eq)
+        return self._equilibrium(True, True, tc, t_conv, horizon, "", eig, x_eq)
+
+    def _equilibrium(self, found, stable, tc, conv, horizon, message, eig, x=None):
+        n = self.ref.size
+        x = np.full(self.rest.nstates, math.nan) if x is None else x
+        err = self.ref - x[:n]
+        return Equilibrium(
+            scenario=self.scenario,
+            found=found,
+            state=tuple(float(v) for v in x),
+            error=tuple(float(v) for v in err),
+            error_percent=tuple(float(v) for v in 100 * np.abs(err) / np.abs(self.amp)),
+            eigenvalues=tuple(complex(z) for z in eig),
+            stable=stable,
+            time_constant=tc,
+            converged_at=conv,
+            horizon=horizon,
+            cap=self.cap,
+            tolerance=self.tol,
+            message=message,
+            sample_time=self.rest.sample_time,
         )
-        return resp, result(True, True, tc, math.inf, T[-1], msg, x_eq)
-    return resp, result(True, True, tc, t_conv, T[-1], "", x_eq)
 
 
 def _scenario_metrics(

@@ -246,3 +246,46 @@ def test_a_continuous_closed_loop_with_friction_and_the_limits_of_exact_friction
         controlarm.simulate(sampled, t, 0.0)
     smooth = controlarm.simulate(sampled, t, 0.0, friction="smooth", codegen=False)
     assert smooth.outputs.shape[1] == t.size
+
+
+def test_a_joint_stuck_while_others_switch_stays_stuck_exactly():
+    # the tuner's PD on the paper's arm with Coulomb friction (the gains of its second
+    # IPOPT solve): joint 0 sticks at 0.85 s, joint 2 comes to rest at 12.9 s while joint 1
+    # creeps on. LSODA's interpolant gave the stuck joint a velocity of 5e-27 there, which
+    # released it as sliding forwards against its holding torque, and its velocity event
+    # (4.9e-27 at the start of the next integration, through zero at once) made solve_ivp's
+    # root bracketing fail ("f(a) and f(b) must have different signs")
+    kp = [3000.0002317322824, 463.8651740623022, 321.2878690836624]
+    kd = [284.5731765163914, 406.16701368568994, 208.80472245472575]
+    arm = controlarm.planar_arm(ArmParams.paper().replace(coulomb=2.0))
+    loop = controlarm.closed_loop(arm, controlarm.pd(kp, kd, tau_max=100.0))
+    t = np.linspace(0.0, 14.753009592799698, 1476)
+    resp = controlarm.simulate(loop, t, 1.0)
+    q, qd = resp.states[:3], resp.states[3:]
+    late = t > 0.9
+    assert np.all(qd[0, late] == 0.0)  # stuck exactly, through the other joints' events
+    assert np.all(q[0, late] == q[0, -1])
+    assert np.all(qd[2, t > 13.0] == 0.0)
+    assert np.all(qd[1] >= 0.0)  # creeping up to the dead band's edge, never back
+    # at rest in the dead band: the PD's torque minus gravity within the static friction
+    assert np.all(np.abs(resp.outputs[6:, -1] - arm.gravity(q[:, -1])) <= 2.0 + 1e-6)
+
+
+def test_an_event_within_the_interpolants_error_of_zero_is_located_at_the_steps_start():
+    # solve_ivp brackets the root on the interpolant; at a step's start the interpolant is
+    # not the accepted state, and an event function that is +1e-20 there by the accepted
+    # state and -1e-18 by the interpolant has no bracket: located at the start instead
+    from controlarm.simulation._stickslip import _locate
+
+    def interp(s):
+        return np.array([-1e-18 - (s - 1.0)])
+
+    def event(s, y):
+        return float(y[0])
+
+    assert _locate([event], np.array([0]), interp, 1.0, 1.1) == (0, 1.0)
+    # bracketed: Brent's root; not yet past zero on the interpolant at the end: the end
+    assert _locate([event], np.array([0]), lambda s: np.array([0.05 - (s - 1.0)]), 1.0, 1.1)[
+        1
+    ] == pytest.approx(1.05, abs=1e-14)
+    assert _locate([event], np.array([0]), lambda s: np.array([1.0]), 1.0, 1.1) == (0, 1.1)
