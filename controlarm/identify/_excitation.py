@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._typing import PerLink
 from .._validation import as_per_link, check_finite
 from ..controllers import Reference
 
@@ -68,8 +69,8 @@ def fourier_reference(
     *,
     period: float = 10.0,
     harmonics: int = 5,
-    amplitude: float | list[float] | tuple[float, ...] = 0.5,
-    q0: float | list[float] | tuple[float, ...] = 0.0,
+    amplitude: PerLink = 0.5,
+    q0: PerLink = 0.0,
     seed: int = 0,
 ) -> FourierReference:
     """A random finite Fourier series per joint (module docstring), as a reference.
