@@ -456,6 +456,9 @@ def _integrate(
     held = np.concatenate([sim.iq[sim.d == 0], sim.iqd[sim.d == 0]])
     kept = x[held].copy()
     out.last = x.copy()
+    if t >= end:  # an event at the interval's end: nothing left to integrate
+        out.X[:, out.b] = out.last
+        return None
 
     def exact(y: np.ndarray) -> np.ndarray:
         y = np.array(y, dtype=float)

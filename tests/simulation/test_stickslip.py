@@ -289,3 +289,19 @@ def test_an_event_within_the_interpolants_error_of_zero_is_located_at_the_steps_
         1
     ] == pytest.approx(1.05, abs=1e-14)
     assert _locate([event], np.array([0]), lambda s: np.array([1.0]), 1.0, 1.1) == (0, 1.1)
+
+
+def test_breakaway_exactly_where_the_inputs_slope_changes():
+    # tau = k t reaches F_s at t* = F_s / k, an output time where the slope doubles: the
+    # breakaway event falls on the end of an integration interval, and the next one
+    # starts (and ends) there; then qd = k (t - t*)^2 / I (static = coulomb, no gravity)
+    arm = controlarm.planar_arm(ArmParams(**PENDULUM, coulomb=[FS], gravity=0.0))
+    k, inertia = 2.0, 1.0 * 0.5**2 + 0.05
+    t = np.linspace(0.0, 1.0, 101)
+    t_star = FS / k
+    tau = np.where(t <= t_star, k * t, FS + 2 * k * (t - t_star))
+    resp = controlarm.simulate(arm, t, tau, initial_state=[-math.pi / 2, 0.0])
+    qd = resp.states[1]
+    assert np.all(qd[t <= t_star] == 0.0)
+    after = t > t_star
+    assert_allclose(qd[after], k * (t[after] - t_star) ** 2 / inertia, rtol=1e-7, atol=1e-9)
