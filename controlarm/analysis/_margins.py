@@ -20,11 +20,12 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import control as ct
 import numpy as np
-from scipy.optimize import brentq, minimize
+from scipy.optimize import brentq
 
 from .._typing import ArmLike, ArrayLike
 from ..arm import as_arm
 from ..blocks import compile_system
+from ._frequency import mu_scaled, sensitivity, worst_mu
 from ._linearize import (
     GRID_POINTS,
     as_poses,
@@ -266,60 +267,16 @@ def classical_margins(loop: ct.LTI, *, omega: ArrayLike | None = None) -> Classi
     return ClassicalMargins(gm, pm, wgc, wpc)
 
 
-def _mu_scaled(M: np.ndarray) -> float:
-    """``min_D sigma_max(D M D^-1)`` over positive diagonal ``D`` (convex in ``log D``)."""
-    n = M.shape[0]
-    if n == 1:
-        return float(abs(M[0, 0]))
-
-    def value(logd: np.ndarray) -> float:
-        d = np.exp(np.append(logd, 0.0))
-        return float(np.linalg.svd(d[:, None] * M / d[None, :], compute_uv=False)[0])
-
-    start = _perron_log_scaling(np.abs(M)[None])[0][:-1]
-    res = minimize(value, start, method="Nelder-Mead", options={"xatol": 1e-8, "fatol": 1e-12})
-    return min(float(res.fun), value(start))
-
-
-def _worst_mu(M: np.ndarray) -> tuple[float, int]:
-    """The largest scaled bound over a stack of matrices and its index.
-
-    Visits them from the largest Perron-scaled bound down (each an upper
-    bound on the optimum) until none left can exceed the worst found.
-    """
-    d = np.exp(_perron_log_scaling(np.abs(M)))
-    cheap = np.linalg.svd(d[:, :, None] * M / d[:, None, :], compute_uv=False)[:, 0]
-    worst, at = 0.0, 0
-    for k in np.argsort(cheap)[::-1]:
-        if cheap[k] <= worst:
-            break
-        value = _mu_scaled(M[k])
-        if value > worst:
-            worst, at = value, int(k)
-    return worst, at
-
-
-def _perron_log_scaling(absM: np.ndarray) -> np.ndarray:
-    """``log d`` from the Perron vectors of ``|M|`` (a good start, an upper bound itself)."""
-    eps = 1e-12 * (1 + absM.max(axis=(1, 2), keepdims=True))
-    B = absM + eps  # positive: unique Perron vectors
-    rows = np.arange(B.shape[0])
-    w_r, v_r = np.linalg.eig(B)
-    w_l, v_l = np.linalg.eig(np.swapaxes(B, 1, 2))
-    x = np.abs(v_r[rows, :, np.argmax(np.abs(w_r), axis=1)])
-    y = np.abs(v_l[rows, :, np.argmax(np.abs(w_l), axis=1)])
-    logd = 0.5 * (np.log(y + 1e-300) - np.log(x + 1e-300))
-    return logd - logd[:, -1:]
-
-
 def multiloop_disk_margin(loop: ct.LTI, *, omega: ArrayLike | None = None) -> float:
     r"""The multi-loop (balanced) disk margin of a square MIMO loop.
 
     Every channel may be multiplied at once by its own factor from the disk
     of size ``alpha``; the largest such ``alpha`` is
-    ``1 / max_w mu(S(jw) - I/2)`` (``w = 0`` included), ``S = (I + L)^{-1}``, ``mu`` over diagonal
-    complex perturbations, bounded by ``min_D sigma_max(D M D^{-1})`` over
-    positive diagonal ``D`` (SLICOT AB13MD's bound, which
+    ``1 / max_w mu(S(jw) - I/2)`` (``w = 0`` included), ``S = (I + L)^{-1}``
+    evaluated from the closed loop's realisation (inverting ``I + L(jw)``
+    gives rounding noise where ``L`` has a pole at or near ``w = 0``), ``mu``
+    over diagonal complex perturbations, bounded by
+    ``min_D sigma_max(D M D^{-1})`` over positive diagonal ``D`` (SLICOT AB13MD's bound, which
     ``control.disk_margins`` uses with slycot; it is ``mu`` for up to three
     channels). Frequencies are scaled optimally from the largest Perron bound
     down until none left can exceed the worst; the worst is then refined.
@@ -350,22 +307,19 @@ def multiloop_disk_margin(loop: ct.LTI, *, omega: ArrayLike | None = None) -> fl
     n, dt = sys.ninputs, (None if sys.isctime() else float(sys.dt))
     if sys.noutputs != n:
         raise ValueError(f"loop must be square, got {sys.noutputs} x {n}")
-    mats = (sys.A, sys.B, sys.C, sys.D)
+    S = sensitivity(sys)
     if omega is None:  # the closed loop's poles
-        cl = sys.A - sys.B @ np.linalg.solve(np.eye(n) + sys.D, sys.C)
-        omega = frequency_grid(np.linalg.eigvals(cl), dt)
+        omega = frequency_grid(np.linalg.eigvals(S[0]), dt)
     omega = np.asarray(omega, dtype=float)
 
     def sens(w: np.ndarray) -> np.ndarray:
-        L = frequency_response(mats, w, dt)
-        return np.linalg.inv(np.eye(n) + L) - 0.5 * np.eye(n)
+        return frequency_response(S, w, dt) - 0.5 * np.eye(n)
 
-    worst, at = _worst_mu(sens(omega))
-    mu0 = _at_zero(lambda w: np.array([_mu_scaled(sens(w)[0])]))  # inf: an integrator, S = 0
-    worst = max(worst, mu0 if math.isfinite(mu0) else 0.0)
+    worst, at = worst_mu(sens(omega))
+    worst = max(worst, mu_scaled(sens(np.zeros(1))[0]))  # w = 0: S is finite there
     for _ in range(2):  # refined between the grid neighbours
         omega = np.geomspace(omega[max(at - 1, 0)], omega[min(at + 1, omega.size - 1)], 41)
-        value, at = _worst_mu(sens(omega))
+        value, at = worst_mu(sens(omega))
         worst = max(worst, value)
     return 1.0 / worst if worst > 0 else math.inf
 

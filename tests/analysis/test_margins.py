@@ -32,8 +32,8 @@ from controlarm.analysis import (
     plot_margins,
     pose_grid,
 )
+from controlarm.analysis._frequency import mu_scaled
 from controlarm.analysis._linearize import broken_loop
-from controlarm.analysis._margins import _mu_scaled
 
 POSE = np.array([0.3, -0.5, 1.0])
 PID = controlarm.PAPER_GAINS["pid"]
@@ -160,8 +160,35 @@ def test_scaled_mu_bound_is_exact_on_rank_one_matrices():
         b = rng.normal(size=n) + 1j * rng.normal(size=n)
         M = np.outer(a, b.conj())
         exact = float(np.sum(np.abs(a) * np.abs(b)))
-        assert _mu_scaled(M) == pytest.approx(exact, rel=1e-6)
-        assert _mu_scaled(M) <= np.linalg.norm(M, 2) * (1 + 1e-12)  # mu <= sigma_max
+        assert mu_scaled(M) == pytest.approx(exact, rel=1e-6)
+        assert mu_scaled(M) <= np.linalg.norm(M, 2) * (1 + 1e-12)  # mu <= sigma_max
+
+
+def _rounding_stiffness_loop(e1, e2):
+    # a PD on the planar arm hanging at (pi, -pi/3, pi/3): gravity's stiffness is of rank
+    # one (columns 1 and 2 equal, column 3 zero), so two of the loop's open-loop poles are
+    # at 0 to rounding; e1, e2: that rounding (1e-16), which leaves the loop as it is
+    Kp, Kd = np.diag([76.599, 205.0, 60.795]), np.diag([21.999, 13.799, 8.549])
+    Mi = np.array(
+        [[0.891, -1.0806, -0.0758], [-1.0806, 2.3318, -1.0995], [-0.0758, -1.0995, 2.73]]
+    )
+    g = np.array([-1.6106, 10.630, -9.9855])
+    K = np.outer(g, [1.0, 1.0, 0.0])
+    K[:, 1] += e1 * g
+    K[:, 2] += e2 * np.array([1.0, -1.0, 8.0])
+    Z = np.zeros((3, 3))
+    return ct.ss(np.block([[Z, np.eye(3)], [K, Z]]), np.vstack([Z, Mi]), np.hstack([Kp, Kd]), Z)
+
+
+def test_multiloop_disk_margin_with_open_loop_poles_at_zero_to_rounding():
+    # L(0) is then 1e16 of rounding noise, and so was (I + L(0))^-1: the margin came
+    # out as 3.4e-5 for e = (-2e-16, 1e-15) where it is 0.7325 (S from the closed loop)
+    exact = multiloop_disk_margin(_rounding_stiffness_loop(0.0, 0.0))
+    assert 0.7 < exact < 0.75
+    for e in [(1e-15, 0.0), (-2e-16, 1e-15), (7e-16, -3e-16)]:
+        assert multiloop_disk_margin(_rounding_stiffness_loop(*e)) == pytest.approx(
+            exact, rel=1e-9
+        )
 
 
 # -- the arm's loops against independent linearisations ----------------------------------------
@@ -280,6 +307,23 @@ def test_operating_point_of_pd_is_its_steady_offset_and_of_pid_the_pose(arm):
     for a, b in zip(comp, weightless, strict=True):
         pa, pb = (np.sort_complex(ct.poles(ct.feedback(r.loop, 1))) for r in (a, b))
         np.testing.assert_allclose(pa, pb, rtol=1e-8)
+
+
+def test_input_disk_margin_does_not_depend_on_the_last_bits_of_the_pose(arm):
+    # (pi, -pi/3, pi/3) from pose_grid(arm, 4) differs from np.pi, -np.pi / 3 in the last
+    # bit; its multi-loop margin was 5.3e-15 (rounding noise in I + L(0)), 0.732 at np.pi.
+    # 0.7324375650: mu's upper bound and its lower bound (max over diagonal unitary U of
+    # rho(U M)) on a dense grid of 3000 frequencies, S from control.feedback, agree to 1e-12
+    q = np.array([np.pi, -np.pi / 3, np.pi / 3])
+    grid = pose_grid(arm, 4)
+    from_grid = grid[np.argmin(np.abs(grid - q).sum(axis=1))]
+    assert not np.array_equal(from_grid, q)
+    bits = np.array([[0, 0, 0], [-2, -2, -4]]) * np.spacing(q)
+    rec = loop_margins(arm, controlarm.pd(**PD), np.vstack([from_grid, q + bits]))
+    multi = [r.input_disk_margin for r in rec[::3]]
+    np.testing.assert_allclose(multi, 0.7324375650, rtol=1e-8)
+    assert max(multi) <= min(r.disk_margin for r in rec)  # at most each loop's alone
+    assert all(r.stable for r in rec)
 
 
 def test_a_pose_the_controller_cannot_hold(arm):
