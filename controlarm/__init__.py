@@ -8,6 +8,7 @@ integrates in one CasADi call.
 
 from . import (
     fuzzy,
+    identify,  # the package, callable as the function identify(arm, data)
     tune,  # the package, callable as the function tune(problem)
 )
 from ._closed_loop import ClosedLoop, closed_loop
@@ -123,6 +124,7 @@ __all__ = [
     "fuzzy",
     "fuzzy_pd",
     "gravity_compensation",
+    "identify",
     "limit_violations",
     "linearize",
     "load_controller",

@@ -29,7 +29,7 @@ try:  # numpydoc is in the ``docs`` extra; without it the docstring checks canno
 except ImportError:  # pragma: no cover - depends on the environment
     NumpyDocString = None
 
-MODULES = ("controlarm", "controlarm.fuzzy", "controlarm.tune")
+MODULES = ("controlarm", "controlarm.fuzzy", "controlarm.tune", "controlarm.identify")
 
 # Known docstring problems (name -> what is missing); see the test module docstring.
 KNOWN_PROBLEMS: dict[str, str] = {}
@@ -86,6 +86,9 @@ def _parse(doc: str | None) -> tuple[object | None, list[str]]:
 # construct. numpydoc documents such classes under Attributes, so for them an
 # Attributes entry counts as documenting the constructor argument of the same name.
 RESULT_RECORDS = {
+    "controlarm.identify.IdentificationResult",
+    "controlarm.identify.IdentificationData",
+    "controlarm.identify.FourierReference",
     "controlarm.AuditResult",
     "controlarm.LimitViolations",
     "controlarm.arm.LimitViolations",
@@ -245,6 +248,7 @@ KEYWORD_ONLY_MODULES = (
     "controlarm.report",
     "controlarm.fuzzy",
     "controlarm.metrics",
+    "controlarm.identify",
 )
 
 # Parameters with a default that keep their place, and why: an optional *input* (the
@@ -321,6 +325,7 @@ TYPED_PACKAGES = (
     "controlarm.metrics",
     "controlarm.tune",
     "controlarm._closed_loop",
+    "controlarm.identify",
 )
 TYPED_FUNCTIONS = [
     (name, fn)
