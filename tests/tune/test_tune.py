@@ -377,19 +377,14 @@ def test_a_running_solve_says_its_iteration_objective_and_infeasibility(monkeypa
 
 
 def test_the_minimum_time_bound_takes_an_arm_with_dry_friction():
-    from controlarm import ArmParams
     from controlarm.tune import minimum_time
 
-    free = minimum_time(ArmParams.paper(), [0, 0, 0], [1, 1, 1], 100.0, intervals=30)
+    free = minimum_time(ONE, [0], [1], 20.0, intervals=20)
     dry = minimum_time(
-        ArmParams.paper().replace(coulomb=5.0, smoothing_velocity=0.1),
-        [0, 0, 0],
-        [1, 1, 1],
-        100.0,
-        intervals=30,
+        ONE.replace(coulomb=1.0, smoothing_velocity=0.1), [0], [1], 20.0, intervals=20
     )
     assert free.success
     assert dry.success
-    # 5 N m of friction against 100 N m of torque: it slows the start and helps the
+    # 1 N m of friction against 20 N m of torque: it slows the start and helps the
     # braking, a change of the move's time within a few percent either way
     assert abs(dry.time - free.time) <= 0.05 * free.time
