@@ -108,6 +108,7 @@ def linear_sampled_block(controller: DiscreteController) -> SymbolicBlock:
         controller.dt,
         integrator=controller.integrator,
         delay=controller.delay,
+        velocity_cutoff=controller.velocity_cutoff,
     )
     return twin.sampled_block
 

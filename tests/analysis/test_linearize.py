@@ -187,3 +187,17 @@ def test_errors_name_the_argument_and_the_value(paper_arm):
         linearize(ct.ss([[0.0]], [[1.0]], [[1.0]], 0), [0.0], [0.0])
     with pytest.raises(ValueError, match="q must have 3 entries"):
         operating_point(paper_arm, [0.0, 0.0])
+
+
+def test_a_quantised_law_with_a_velocity_estimator_keeps_the_estimator():
+    """The quantiser is linearised as a gain of one: the law without it, estimator kept."""
+    import controlarm
+
+    pd = controlarm.pd(kp=100.0, kd=10.0, n=3)
+    quantised = controlarm.discretize(pd, 0.002, quantization=1e-4, velocity_cutoff=50.0)
+    plain = controlarm.discretize(pd, 0.002, velocity_cutoff=50.0)
+    la = linearize(quantised, np.zeros(quantised.nstates), np.zeros(quantised.ninputs))
+    lb = linearize(plain, np.zeros(plain.nstates), np.zeros(plain.ninputs))
+    assert la.nstates == lb.nstates == quantised.nstates
+    for m in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(la, m), getattr(lb, m))
