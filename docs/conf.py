@@ -286,7 +286,8 @@ def _data_docstring(app, what, name, obj, options, lines):
         return
     short = name.rpartition(".")[2]
     own = _defining_module_doc(short, obj) if what == "data" else None
-    type_doc = (type(obj).__doc__ or "").strip()
+    doc = getattr(type(obj), "__doc__", None)  # a slot of some types, not a string
+    type_doc = doc.strip() if isinstance(doc, str) else ""
     if own:
         lines[:] = own
     elif type_doc and lines and type_doc.splitlines()[0].strip() == lines[0].strip():
