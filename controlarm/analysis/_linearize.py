@@ -103,14 +103,8 @@ def linear_sampled_block(controller: DiscreteController) -> SymbolicBlock:
     """The sampled law of ``controller`` without its encoder quantiser (see :func:`linearize`)."""
     if controller.quantization is None:
         return controller.sampled_block
-    twin = discretize(
-        controller.continuous,
-        controller.dt,
-        integrator=controller.integrator,
-        delay=controller.delay,
-        velocity_cutoff=controller.velocity_cutoff,
-    )
-    return twin.sampled_block
+    keep = {k: getattr(controller, k) for k in ("integrator", "delay", "velocity_cutoff")}
+    return discretize(controller.continuous, controller.dt, **keep).sampled_block
 
 
 def system_block(system: Any) -> tuple[SymbolicBlock, float | None]:

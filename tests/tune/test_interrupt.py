@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controlarm.tune import _solve, main, tune
+from controlarm.tune import _recorder, main, tune
 from controlarm.tune._progress import Progress
 from controlarm.tune._report import gains_toml
 
@@ -29,7 +29,7 @@ CONFIG = (
 @pytest.fixture
 def ctrl_c_at_iteration_3(monkeypatch):
     """A KeyboardInterrupt inside IPOPT's iteration callback, as a Ctrl-C delivers it."""
-    real = _solve._Recorder.record
+    real = _recorder._Recorder.record
     seen = []
 
     def record(self, x):
@@ -38,7 +38,7 @@ def ctrl_c_at_iteration_3(monkeypatch):
             raise KeyboardInterrupt
         real(self, x)
 
-    monkeypatch.setattr(_solve._Recorder, "record", record)
+    monkeypatch.setattr(_recorder._Recorder, "record", record)
     return seen
 
 

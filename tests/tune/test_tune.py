@@ -358,9 +358,9 @@ def test_structural_options_are_checked_when_the_problem_is_made(capsys):
 def test_a_running_solve_says_its_iteration_objective_and_infeasibility(monkeypatch):
     import re
 
-    from controlarm.tune import _solve
+    from controlarm.tune import _recorder
 
-    monkeypatch.setattr(_solve, "_SAY_EVERY", 0.0)  # a line at every iteration
+    monkeypatch.setattr(_recorder, "_SAY_EVERY", 0.0)  # a line at every iteration
     lines: list[str] = []
     res = tune(small("pd", overshoot=2.0), progress=lines.append, bound=False)
     pattern = re.compile(
