@@ -101,14 +101,13 @@ def robust_tune(
 class _Rounds:
     """What the robust rounds leave: every point solved with its screened share, why each
     worst arm was added (by the arm's id), the last search's worst arm, how many
-    searches ran, what blocked the last robust solve and whether gains sat at bounds there."""
+    searches ran, and what blocked the last robust solve."""
 
     why: dict[int, str]
     tried: list[tuple[float, TuningProblem, Any]]
     last: WorstCase | None = None
     rounds: int = 0
     blocked: str | None = None
-    at_bound: bool = False
 
 
 def _search_and_solve(tuning: Any, problem: TuningProblem, unc: Any, log: _Rounds) -> None:
@@ -141,9 +140,7 @@ def _search_and_solve(tuning: Any, problem: TuningProblem, unc: Any, log: _Round
             f"of {len(found)} ({last.how}): {unc.describe(problem.arm, last.z)}; excess "
             f"{last.excess:+.3g} ({words})"
         )
-        if last.excess <= 0 or r == opts.rounds - 1 or log.at_bound:
-            # a solve that could not make the gains hold on its worst arms with gains at
-            # their bounds ends the rounds: more arms only make that problem harder
+        if last.excess <= 0 or r == opts.rounds - 1:
             return
         slots, added = _slots(slots, found, opts.worst_arms)
         for k in added:
@@ -162,7 +159,7 @@ def _search_and_solve(tuning: Any, problem: TuningProblem, unc: Any, log: _Round
         current = (tuning.problem, tuning.chosen)
         gains, x = tuning.chosen.run.gains, tuning.chosen.x
         if not tuning.chosen.holds:
-            log.blocked, log.at_bound = _blocked(tuning.nlp, tuning.chosen)
+            log.blocked = _blocked(tuning.nlp, tuning.chosen)
 
 
 def finished(
@@ -222,9 +219,9 @@ def _by(w: WorstCase, name: str) -> float:
     return w.outcome.excesses.get(name, w.excess)
 
 
-def _blocked(nlp: Any, cand: Any) -> tuple[str, bool]:
+def _blocked(nlp: Any, cand: Any) -> str:
     """Why a robust solve could not make the gains hold: the binding requirement on the
-    scenario that fails and the gains that sit on their bounds; and whether any does."""
+    scenario that fails and the gains that sit on their bounds."""
     failed = [c for c in cand.checks if not c.holds]
     where = sorted({c.scenario for c in failed})
     reqs = sorted({f"{c.requirement} Link {c.link}" if c.link else c.requirement for c in failed})
@@ -248,6 +245,5 @@ def _blocked(nlp: Any, cand: Any) -> tuple[str, bool]:
     bounds = "; ".join(at) if at else "no gain at a bound (the requirements conflict there)"
     return (
         f"on {', '.join(where)}: {', '.join(reqs)} cannot be met ({bounds}; IPOPT: "
-        f"{cand.run.status})",
-        bool(at),
+        f"{cand.run.status})"
     )

@@ -64,9 +64,6 @@ def test_a_set_the_requirements_cannot_hold_on_is_reported_with_the_binding_requ
     assert blocked is not None
     assert "steady-state error" in blocked or "equilibrium" in blocked
     assert "kp Link 1 at its upper bound 300" in blocked
-    # blocked at a bound, the rounds stop: the next search screens that solve's gains,
-    # and no further solve adds arms to a problem that cannot hold within its bounds
-    assert res.robust.rounds == 2 < p.solver.robust_search.rounds
 
 
 @pytest.mark.parametrize(
