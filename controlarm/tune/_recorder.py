@@ -121,7 +121,7 @@ class _Recorder(ca.Callback):
 
     def where(self, f: float, g: np.ndarray, now: float) -> str:
         """The progress line of the current iterate (constraints ``lbg <= g <= 0``)."""
-        infeasible = float(np.max(np.maximum(g, self.lbg - g), initial=0.0))
+        infeasible = max(float(np.max(np.maximum(g, self.lbg - g), initial=0.0)), 0.0) + 0.0
         per = (now - self.started) / max(self.iterations, 1)
         left = max(self.max_iter - self.iterations, 0) * per
         return (
