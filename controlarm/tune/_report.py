@@ -179,8 +179,9 @@ def _headline(res: TuningResult, md: bool) -> list[str]:
     )
     out += _equilibrium_lines(res)
     out += _robust_lines(res)
-    if res.margins is not None:
-        out += [*res.margins.text.splitlines()]
+    if res.margins is not None:  # a fixed-width table: a code block in Markdown
+        table = res.margins.text.splitlines()
+        out += ["", "```text", *table, "```", ""] if md else table
     if res.monte_carlo:
         mc = res.monte_carlo
         out.append(
