@@ -251,12 +251,14 @@ class RobustSearch:
     robust_settling : int
         Steps of the settling search on the final scenarios (default 1; each
         solves the whole robust problem again).
-    nominal_settling : int
+    nominal_settling : int, optional
         Steps of the settling search on the nominal arm before the rounds
-        (default 1, in place of ``settling_iterations``: gains pressed to the
-        edge of one arm's feasible set are where the rounds would have to
-        start from, and each step costs a solve). The nominal settling the
-        report gives beside the robust one is after these steps.
+        (default None: ``settling_iterations``; each step costs a solve). The
+        nominal settling the report gives beside the robust one is after
+        these steps. Measured on the default run: 1 step took the PD from
+        257 s to 118 s, but the default run as a whole from 640 s to 845 s of
+        tuning (the quintic PID's rounds started from other gains and needed
+        wider margins), with settling 2-10 % longer for three kinds.
     """
 
     rounds: int = 3
@@ -264,11 +266,13 @@ class RobustSearch:
     screen: int = 48
     climbs: int = 2
     robust_settling: int = 1
-    nominal_settling: int = 1
+    nominal_settling: int | None = None
 
     def __post_init__(self) -> None:
         _counts(self, 1, "rounds", "worst_arms")
-        _counts(self, 0, "screen", "climbs", "robust_settling", "nominal_settling")
+        _counts(self, 0, "screen", "climbs", "robust_settling")
+        if self.nominal_settling is not None:
+            _counts(self, 0, "nominal_settling")
 
 
 _CONCERNS: dict[str, Any] = {

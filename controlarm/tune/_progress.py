@@ -39,7 +39,10 @@ def _steps(p: TuningProblem) -> int:
     if p.uncertainty is None:
         return steps + p.solver.settling.settling_iterations
     r = p.solver.robust_search
-    steps += r.nominal_settling + r.rounds + 2 * (r.rounds - 1) + r.robust_settling + 1
+    nominal = (
+        p.solver.settling.settling_iterations if r.nominal_settling is None else r.nominal_settling
+    )
+    steps += nominal + r.rounds + 2 * (r.rounds - 1) + r.robust_settling + 1
     return steps
 
 

@@ -97,7 +97,7 @@ def test_the_progress_bar_counts_the_robust_rounds():
     opts = robust.solver.robust_search
     # its own nominal settling steps; a search per round, a solve (built, start) between
     # them, the robust settling steps, the certificate
-    nominal_steps = opts.nominal_settling - nominal.solver.settling.settling_iterations
+    nominal_steps = 0  # nominal_settling None: the settling search's own steps
     assert extra == nominal_steps + opts.rounds + 2 * (opts.rounds - 1) + opts.robust_settling + 1
     lines = ["  built in 0.2 s", "  global stage: 64 points", "  start 1/1: ok"]
     lines += ["  round 1: ...", "  built in 0.2 s", "  start 1/1: ok", "  round 2: ..."]
