@@ -58,7 +58,7 @@ from .._validation import as_per_link, did_you_mean
 from ..blocks import SymbolicBlock
 from ..blocks._block import function_name
 from ..blocks._codegen import compile_function
-from ._methods import RK4, Method
+from ._methods import CVODES, RK4, Method
 
 __all__ = [
     "JITTER_DISTRIBUTIONS",
@@ -267,6 +267,37 @@ def draw_noise(
     return np.vstack([wq, wd])
 
 
+def _rk4(arm: SymbolicBlock, x: ca.SX, tau: ca.SX, p: ca.SX, span: Any, substeps: int) -> ca.SX:
+    """The arm's state after ``span`` with ``tau`` held: ``substeps`` classical RK4 steps."""
+    h = span / substeps
+    xk = x
+    for j in range(substeps):
+        tj = j * h
+        k1 = arm.update(tj, xk, tau, p)
+        k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
+        k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
+        k4 = arm.update(tj + h, xk + h * k3, tau, p)
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return xk
+
+
+def _held(options: CVODES) -> dict[str, Any]:
+    """CVODES options for the arm between two instants. It runs open loop with the torque
+    held: not stiff (the feedback gains act at the instants only), and every interval
+    is a fresh start; Adams with functional iteration needs no Jacobian and no linear
+    solve, and reaches the tolerance in fewer steps than BDF from a restart."""
+    return {
+        "linear_multistep_method": "adams",
+        "nonlinear_solver_iteration": "functional",
+        "reltol": options.rtol,
+        "abstol": options.atol,
+        "max_num_steps": options.max_steps,
+        "disable_internal_warnings": True,
+        "regularity_check": False,
+        "show_eval_warnings": False,
+    }
+
+
 @functools.lru_cache(maxsize=32)
 def arm_interval(
     arm: SymbolicBlock, dt: float, options: Method, codegen: bool | None
@@ -276,15 +307,7 @@ def arm_interval(
     tau = ca.SX.sym("tau", arm.ninputs)
     p = ca.SX.sym("p", arm.nparams)
     if isinstance(options, RK4):
-        h = dt / options.substeps
-        xk = x
-        for j in range(options.substeps):
-            tj = j * h
-            k1 = arm.update(tj, xk, tau, p)
-            k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
-            k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
-            k4 = arm.update(tj + h, xk + h * k3, tau, p)
-            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk = _rk4(arm, x, tau, p, dt, options.substeps)
         fn = ca.Function(
             function_name(arm.name, f"held_rk4x{options.substeps}"),
             [x, tau, p],
@@ -308,22 +331,13 @@ def arm_interval(
     xm = ca.MX.sym("x", arm.nstates)
     pm = ca.MX.sym("p", arm.ninputs + arm.nparams)
     tm = ca.MX.sym("t")
-    # Between two samples the arm runs open loop with the torque held: not stiff (the
-    # feedback gains act at the instants only), and every interval is a fresh start.
-    # Adams with functional iteration needs no Jacobian and no linear solve, and
-    # reaches the tolerance in fewer steps than BDF from a restart.
-    opts: dict[str, Any] = {
-        "linear_multistep_method": "adams",
-        "nonlinear_solver_iteration": "functional",
-        "reltol": options.rtol,
-        "abstol": options.atol,
-        "max_num_steps": options.max_steps,
-        "disable_internal_warnings": True,
-        "regularity_check": False,
-        "show_eval_warnings": False,
-    }
     integ = ca.integrator(
-        "held", "cvodes", {"x": xm, "p": pm, "t": tm, "ode": ode(xm, pm, tm)}, 0.0, dt, opts
+        "held",
+        "cvodes",
+        {"x": xm, "p": pm, "t": tm, "ode": ode(xm, pm, tm)},
+        0.0,
+        dt,
+        _held(options),
     )
     del ode  # the integrator keeps its own reference
     xs = ca.MX.sym("x", arm.nstates)
@@ -338,15 +352,7 @@ def _span_rk4(arm: SymbolicBlock, substeps: int, codegen: bool | None) -> ca.Fun
     tau = ca.SX.sym("tau", arm.ninputs)
     p = ca.SX.sym("p", arm.nparams)
     span = ca.SX.sym("h")
-    h = span / substeps
-    xk = x
-    for j in range(substeps):
-        tj = j * h
-        k1 = arm.update(tj, xk, tau, p)
-        k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
-        k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
-        k4 = arm.update(tj + h, xk + h * k3, tau, p)
-        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xk = _rk4(arm, x, tau, p, span, substeps)
     fn = ca.Function(
         function_name(arm.name, f"span_rk4x{substeps}"),
         [x, tau, p, span],
@@ -380,18 +386,13 @@ def arm_span(arm: SymbolicBlock, options: Method, codegen: bool | None) -> ca.Fu
     xm = ca.MX.sym("x", arm.nstates)
     pm = ca.MX.sym("p", arm.ninputs + arm.nparams + 1)
     sm = ca.MX.sym("s")
-    opts: dict[str, Any] = {  # as arm_interval
-        "linear_multistep_method": "adams",
-        "nonlinear_solver_iteration": "functional",
-        "reltol": options.rtol,
-        "abstol": options.atol,
-        "max_num_steps": options.max_steps,
-        "disable_internal_warnings": True,
-        "regularity_check": False,
-        "show_eval_warnings": False,
-    }
     integ = ca.integrator(
-        "span", "cvodes", {"x": xm, "p": pm, "t": sm, "ode": ode(xm, pm, sm)}, 0.0, 1.0, opts
+        "span",
+        "cvodes",
+        {"x": xm, "p": pm, "t": sm, "ode": ode(xm, pm, sm)},
+        0.0,
+        1.0,
+        _held(options),
     )
     del ode
     xs = ca.MX.sym("x", arm.nstates)
