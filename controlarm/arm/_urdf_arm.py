@@ -331,14 +331,7 @@ class UrdfArm(RigidArm):
         "link_names",
         "base_link",
         "tip_link",
-        "lower",
-        "upper",
-        "velocity_limit",
-        "effort_limit",
-        "gear_ratio",
-        "torque_constant",
-        "stop_stiffness",
-        "stop_damping",
+        *RigidArm._kept,  # the limits and the motors, as every arm
         "damping",
         "friction",
     )
