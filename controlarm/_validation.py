@@ -114,3 +114,23 @@ def as_per_link(
             )
             raise ValueError(f"{name}[{i}] (link {i + 1}) must be {rel}, got {v}")
     return arr
+
+
+def as_joint_values(label: str, value: object, n: int, *, allow_nan: bool = False) -> np.ndarray:
+    """Per-joint numbers, one for every joint or one scalar for all, that may be infinite
+    (no limit) and, with ``allow_nan``, NaN (unknown): converted to shape ``(n,)``; a
+    ``ValueError`` names ``label`` and what was received."""
+    if value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"{label} must be a number or one number per joint, got {value!r}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{label} must be a number or one number per joint, got {value!r}"
+        ) from None
+    arr = np.full(n, float(arr)) if arr.ndim == 0 else arr
+    if arr.shape != (n,):
+        raise ValueError(f"{label} must have {n} entries (one per joint), got shape {arr.shape}")
+    if not allow_nan and np.any(np.isnan(arr)):
+        raise ValueError(f"{label} must be numbers, got {arr.tolist()}")
+    return arr

@@ -49,6 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._validation import as_joint_values
 from ..blocks._ops import clip
 from ._limits import check_limits
 
@@ -199,24 +200,6 @@ def motor_function(sizes: tuple[tuple[str, int], ...], n: int, smooth: float) ->
     return ca.Function("motor", [qd, tau, th], [out], ["qd", "tau", "theta"], ["tau_joint"])
 
 
-def _per_joint_inf(label: str, value: Any, n: int) -> np.ndarray:
-    """Per-joint numbers that may be infinite (none), converted and sized; NaN refused."""
-    if value is None or isinstance(value, str | bytes):
-        raise ValueError(f"{label} must be a number or one number per joint, got {value!r}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{label} must be a number or one number per joint, got {value!r}"
-        ) from None
-    arr = np.full(n, float(arr)) if arr.ndim == 0 else arr
-    if arr.shape != (n,):
-        raise ValueError(f"{label} must have {n} entries (one per joint), got shape {arr.shape}")
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"{label} must be numbers, got {arr.tolist()}")
-    return arr
-
-
 def joint_values(
     chain: Any,
     *,
@@ -244,13 +227,13 @@ def joint_values(
     }
     if torque_constant is not None:
         given["torque_constant"] = torque_constant
-    values = {key: _per_joint_inf(key, value, n) for key, value in given.items()}
+    values = {key: as_joint_values(key, value, n) for key, value in given.items()}
     check_motor(values)
     joints = {"gear_ratio": values["gear_ratio"]}
     if "torque_constant" in values:
         joints["torque_constant"] = values["torque_constant"]
-    lo = chain.lower if q_min is None else _per_joint_inf("q_min", q_min, n)
-    hi = chain.upper if q_max is None else _per_joint_inf("q_max", q_max, n)
+    lo = chain.lower if q_min is None else as_joint_values("q_min", q_min, n)
+    hi = chain.upper if q_max is None else as_joint_values("q_max", q_max, n)
     check_limits(lo, hi)
     joints |= {"q_min": np.asarray(lo, float), "q_max": np.asarray(hi, float)}
     level = motor_level(values)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import did_you_mean
+from .._validation import as_joint_values, did_you_mean
 from ._friction import (
     DEFAULT_SMOOTHING_VELOCITY,
     DEFAULT_STRIBECK_VELOCITY,
@@ -71,21 +71,7 @@ def _per_joint(name: str, value: Any, n: int, *, positive: bool = False) -> tupl
 def _per_joint_any(name: str, value: Any, n: int) -> tuple[float, ...]:
     """A per-joint field that may hold ``inf`` (none) or NaN (unknown): converted, sized;
     the field's own check (:func:`~._motor.check_motor`, ...) judges the values."""
-    if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be a number or one number per link, got {value!r}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a number or one number per link, got {value!r}"
-        ) from None
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(
-            f"{name} must have {n} entries (one per link, as lengths), got shape {arr.shape}"
-        )
-    return tuple(float(v) for v in arr)
+    return tuple(float(v) for v in as_joint_values(name, value, n, allow_nan=True))
 
 
 _MOTOR_FIELDS = ("rotor_inertia", "gear_ratio", "torque_constant", *LIMIT_KEYS)
