@@ -1,7 +1,9 @@
 """What the model does not know: the family of arms that gains must hold on.
 
 An :class:`Uncertainty` is a box of relative ranges, one factor per link and
-parameter, and a payload range. A point of the box is a vector ``z`` in
+parameter (each range one for every link or one per link), and a payload
+range; :meth:`Uncertainty.from_model` makes the box of an identified model
+from its standard deviations. A point of the box is a vector ``z`` in
 ``[-1, 1]^d`` (:meth:`Uncertainty.dimension`): each link's factor is
 ``1 + range * z``, the payload ``(z + 1) / 2`` times its range. The same box
 drives the robust tuning's scenarios (its corners and the worst arms found
@@ -11,7 +13,9 @@ in it), the search for those worst arms and the certificate's sample.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,6 +25,27 @@ from ..arm import RigidArm
 __all__ = ["Uncertainty"]
 
 _FACTORS = ("mass", "length", "com", "inertia", "damping")
+_CAP = 0.45  # a model's range is capped below the box's limit of 0.5
+
+Range = float | tuple[float, ...]
+"""A relative range: one for every link, or one per link."""
+
+
+def _range(name: str, v: Any) -> Range:
+    """``v`` as a range (a float or a tuple of floats in ``[0, 0.5)``), else ValueError."""
+    values = [v] if np.ndim(v) == 0 else list(np.ravel(np.asarray(v, dtype=object)))
+    ok = bool(values)
+    for x in values:
+        good = isinstance(x, int | float | np.floating) and not isinstance(x, bool)
+        ok = ok and good and math.isfinite(x) and 0 <= x < 0.5
+    if not ok:
+        raise ValueError(
+            f"uncertainty.{name} must be a relative range in [0, 0.5), one value or one per "
+            f"link, got {v!r}"
+        )
+    if np.ndim(v) == 0:
+        return float(v)
+    return tuple(float(x) for x in values)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -29,11 +54,12 @@ class Uncertainty:
 
     Parameters
     ----------
-    mass, length, com, inertia, damping : float
+    mass, length, com, inertia, damping : float or tuple of float
         Each link's factor on its mass, length (the planar arm), centre of
         mass (a chain: the position of its centre in the body's frame),
         inertia and joint damping ranges over ``[1 - range, 1 + range]``,
-        independently of the other links and parameters; 0 fixes it. A
+        independently of the other links and parameters; 0 fixes it. One
+        range for every link, or one per link. A
         range that does not apply to the arm (``length`` on a chain,
         ``com`` on the planar arm) is ignored. Default: 10 % on masses,
         lengths, centres of mass and inertias, none on damping.
@@ -57,21 +83,16 @@ class Uncertainty:
     array([1.2, 1. , 0.8])
     """
 
-    mass: float = 0.1
-    length: float = 0.1
-    com: float = 0.1
-    inertia: float = 0.1
-    damping: float = 0.0
+    mass: Range = 0.1
+    length: Range = 0.1
+    com: Range = 0.1
+    inertia: Range = 0.1
+    damping: Range = 0.0
     payload: float = 0.0
 
     def __post_init__(self) -> None:
         for name in _FACTORS:
-            v = getattr(self, name)
-            ok = isinstance(v, int | float) and not isinstance(v, bool)
-            if not (ok and math.isfinite(v) and 0 <= v < 0.5):
-                raise ValueError(
-                    f"uncertainty.{name} must be a relative range in [0, 0.5), got {v!r}"
-                )
+            object.__setattr__(self, name, _range(name, getattr(self, name)))
         p = self.payload
         if not (isinstance(p, int | float) and math.isfinite(p) and p >= 0):
             raise ValueError(f"uncertainty.payload must be non-negative kg, got {p!r}")
@@ -84,11 +105,70 @@ class Uncertainty:
             return None
         return cls(mass=v, length=v, com=v, inertia=v)
 
+    @classmethod
+    def from_model(
+        cls, model: str | Path | Mapping[str, Any], *, sigmas: float = 3.0, payload: float = 0.0
+    ) -> Uncertainty:
+        """The box of an identified model: ``sigmas`` standard deviations of each
+        identified parameter, relative to its value, per link.
+
+        Parameters
+        ----------
+        model : str, path or dict
+            A model file written by :func:`controlarm.identify.write_model` (or its
+            parsed tables, :func:`~controlarm.identify.read_model`).
+        sigmas : float
+            Half-width of the box in standard deviations (default 3).
+        payload : float
+            A payload range, kg (default 0).
+
+        Returns
+        -------
+        Uncertainty
+            Per link: ``mass`` and ``inertia`` (a chain: ``com`` too, and the
+            largest relative deviation of its inertia's diagonal) from the
+            ``[std]`` table, ``damping`` from the viscous friction's; lengths
+            are known (0). A parameter the data do not determine (a ``nan``
+            standard deviation) keeps the blanket 10 %; every range is capped
+            at 45 % (the box's factors must stay positive).
+        """
+        from ..identify import read_model
+
+        doc = read_model(model) if isinstance(model, str | Path) else dict(model)
+        s = float(sigmas)
+        if not (math.isfinite(s) and s > 0):
+            raise ValueError(f"sigmas must be a positive number, got {sigmas!r}")
+        arm, std = doc.get("arm", {}), doc.get("std", {})
+        ranges = _chain_ranges(arm, std, s) if arm.get("kind") == "urdf" else {}
+        if not ranges:  # the planar arm: its lengths are known
+            ranges = {"length": 0.0, "com": 0.0}
+            for key, table in (("mass", "masses"), ("inertia", "inertias")):
+                ranges[key] = _per_link(s, std.get(table), arm.get(table, []))
+        if arm.get("friction") is not None:
+            ranges["damping"] = _per_link(s, std.get("friction"), arm["friction"], fallback=0.0)
+        return cls(**ranges, payload=payload)
+
     # -- the box -----------------------------------------------------------------------
-    def factors(self, arm: RigidArm) -> tuple[tuple[str, float], ...]:
-        """The factors that apply to ``arm`` with a range above zero, in the order of ``z``."""
-        own = arm.factors
-        return tuple((f, getattr(self, f)) for f in _FACTORS if f in own and getattr(self, f))
+    def ranges(self, factor: str, n: int) -> np.ndarray:
+        """The range of ``factor`` for each of ``n`` links, shape (n,)."""
+        r = np.atleast_1d(np.asarray(getattr(self, factor), dtype=float))
+        if r.size == 1:
+            return np.full(n, float(r[0]))
+        if r.size != n:
+            raise ValueError(f"uncertainty.{factor} has {r.size} ranges for an arm of {n} links")
+        return r
+
+    def factors(self, arm: RigidArm) -> tuple[tuple[str, np.ndarray], ...]:
+        """The factors that apply to ``arm`` with a range above zero, in the order of ``z``,
+        each with its range per link."""
+        own, n = arm.factors, arm.n_links
+        out = []
+        for f in _FACTORS:
+            if f in own:
+                r = self.ranges(f, n)
+                if np.any(r > 0):
+                    out.append((f, r))
+        return tuple(out)
 
     def dimension(self, arm: RigidArm) -> int:
         """Length of a point ``z`` of the box for ``arm``: a factor per link and
@@ -135,7 +215,9 @@ class Uncertainty:
         n = arm.n_links
         parts = []
         for k, (factor, r) in enumerate(self.factors(arm)):
-            pc = "/".join(f"{100 * r * v:+.0f}" for v in z[k * n : (k + 1) * n])
+            pc = "/".join(
+                f"{100 * ri * v:+.0f}" for ri, v in zip(r, z[k * n : (k + 1) * n], strict=True)
+            )
             parts.append(f"{factor} {pc} %")
         if self.payload:
             parts.append(f"payload {0.5 * (z[-1] + 1) * self.payload:.3g} kg")
@@ -144,12 +226,13 @@ class Uncertainty:
     def text(self, arm: RigidArm | None = None) -> str:
         """The box in words, for reports: ``+-10 % on mass, length, inertia`` (with ``arm``,
         only the factors that apply to it)."""
-        by: dict[float, list[str]] = {}
+        by: dict[Range, list[str]] = {}
         own = _FACTORS if arm is None else arm.factors
         for f in _FACTORS:
-            if getattr(self, f) and f in own:
-                by.setdefault(getattr(self, f), []).append(f)
-        parts = [f"+-{100 * r:g} % on {', '.join(names)}" for r, names in by.items()]
+            r = getattr(self, f)
+            if np.any(np.asarray(r) > 0) and f in own:
+                by.setdefault(r, []).append(f)
+        parts = [f"+-{_percent(r)} % on {', '.join(names)}" for r, names in by.items()]
         if self.payload:
             parts.append(f"payload up to {self.payload:g} kg")
         return "; ".join(parts) if parts else "none"
@@ -160,3 +243,53 @@ class Uncertainty:
         if z.size != d:
             raise ValueError(f"a point of this uncertainty box has {d} entries, got {z.size}")
         return np.clip(z, -1.0, 1.0)
+
+
+def _percent(r: Range) -> str:
+    if isinstance(r, tuple):
+        return "[" + ", ".join(f"{100 * x:.3g}" for x in r) + "]"
+    return f"{100 * r:g}"
+
+
+def _per_link(sigmas: float, std: Any, values: Any, *, fallback: float = 0.1) -> Range:
+    """The relative range of each link's value (a planar arm's table: one per link)."""
+    values = list(np.ravel(values))
+    stds = list(np.ravel(std)) if std is not None else [math.nan] * len(values)
+    if len(stds) != len(values):
+        raise ValueError(f"the model's [std] has {len(stds)} entries for {len(values)} values")
+    return tuple(
+        _relative(sigmas, a, v, fallback=fallback) for a, v in zip(stds, values, strict=True)
+    )
+
+
+def _chain_ranges(arm: Mapping[str, Any], std: Mapping[str, Any], sigmas: float) -> dict[str, Any]:
+    """A chain's ranges per link: mass, centre of mass and the diagonal of its inertia."""
+    links = list(arm.get("links", {}))
+    own = [arm["links"][k] for k in links]
+    sd = [std.get("links", {}).get(k, {}) for k in links]
+    diag = [0, 3, 5]  # ixx, iyy, izz of (ixx, ixy, ixz, iyy, iyz, izz)
+    out: dict[str, Any] = {"length": 0.0}
+    for key in ("mass", "com", "inertia"):
+        ranges = []
+        for v, d in zip(own, sd, strict=True):
+            value, dev = v[key], d.get(key)
+            if key == "inertia":
+                value = np.take(value, diag)
+                dev = None if dev is None else np.take(dev, diag)
+            ranges.append(_relative(sigmas, dev, value))
+        out[key] = tuple(ranges)
+    return out
+
+
+def _relative(sigmas: float, std: Any, value: Any, *, fallback: float = 0.1) -> float:
+    """``sigmas * std / |value|`` (the largest over entries), capped; ``fallback`` where
+    the data do not determine it (no or ``nan`` deviation)."""
+    sd = np.abs(np.ravel(np.asarray(std if std is not None else math.nan, dtype=float)))
+    v = np.abs(np.ravel(np.asarray(value, dtype=float)))
+    if sd.size != v.size:
+        sd = np.full(v.size, math.nan)
+    if not np.all(np.isfinite(sd)):
+        return fallback
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(v > 0, sigmas * sd / np.where(v > 0, v, 1.0), 0.0)
+    return float(min(_CAP, np.max(rel))) if rel.size else 0.0
