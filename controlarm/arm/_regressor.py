@@ -8,11 +8,18 @@ inertial parameters of the body that joint ``i`` moves,
     ``m, mx, my, mz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz``
 
 (``link{i}.m`` ... ``link{i}.Izz``), then the viscous friction of every joint
-(``joint{i}.b``). ``(mx, my, mz) = m c`` is the first moment, ``c`` the
-centre of mass; ``Ixx ... Izz`` are the entries of the inertia tensor about
-the **origin of the link frame** (not the centre of mass), ``Io = Ic + m
-(c'c 1 - c c')``, with the tensor's own signs (``Ixy = -∫ x y dm``, as URDF
-and Pinocchio write it). Everything is in the link frame:
+(``joint{i}.b``), then, for an arm with rotor inertia or when asked
+(``rotor_inertia=True``), the rotor inertia ``J_m`` of every joint
+(``joint{i}.rotor_inertia``, kg m^2 motor side: the arm's ``rotor_inertia``),
+whose column is ``N_i^2 qdd_i`` on joint ``i`` (:mod:`controlarm.arm._motor`:
+the reflected inertia ``N^2 J_m`` on the mass matrix's diagonal; the gear
+ratio ``N`` is kinematic data, as the lengths).
+
+``(mx, my, mz) = m c`` is the first moment, ``c`` the centre of mass;
+``Ixx ... Izz`` are the entries of the inertia tensor about the **origin of the
+link frame** (not the centre of mass), ``Io = Ic + m (c'c 1 - c c')``, with
+the tensor's own signs (``Ixy = -∫ x y dm``, as URDF and Pinocchio write it).
+Everything is in the link frame:
 
 * a chain (:func:`~controlarm.urdf_arm`, :func:`~controlarm.mjcf_arm`): the
   joint frame of joint ``i``, which is the frame of the body it moves (the
@@ -27,8 +34,10 @@ and Pinocchio write it). Everything is in the link frame:
   planar dynamics; the other six columns of ``Y`` are zero.
 
 The tip payload, a point mass fixed to the last link, is added to the last
-link's parameters. Gravity (and the planar arm's lengths) are kinematic data,
-not parameters: ``Y`` depends on them.
+link's parameters. Gravity (and the planar arm's lengths, the gear ratios)
+are kinematic data, not parameters: ``Y`` depends on them. A motor's torque
+limit does not enter the inverse dynamics (it saturates the command) and is
+ignored here.
 
 ``Y`` is the Jacobian in ``pi`` (exact: the dynamics are linear in it) of
 the inverse dynamics derived in CasADi with ``pi`` as symbols: a chain's by
@@ -44,14 +53,16 @@ from __future__ import annotations
 import functools
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
 from .._typing import ArmLike, ArrayLike
+from ._base import BaseParameters
+from ._compiled import Compiled, evaluate
 from ._model import ArmModel
+from ._motor import INERTIA_KEYS, LIMIT_KEYS
 from ._rigid import RigidArm
 from ._spatial import Inertia, rnea
 from ._system import PlanarArm, as_arm
@@ -63,11 +74,14 @@ LINK_PARAMETERS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Iz
 """The ten inertial parameters of one link, in the order of ``pi``."""
 
 _TENSOR = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # Ixx Ixy Ixz Iyy Iyz Izz
+_MOTOR = frozenset(INERTIA_KEYS + LIMIT_KEYS)  # limits: not in the inverse dynamics
 _MODELLED = {
-    "planar": frozenset({"m", "L", "J", "b", "payload", "g"}),
-    "chain": frozenset({"m", "c", "I", "b", "payload", "g"}),
+    "planar": frozenset({"m", "L", "J", "b", "payload", "g"}) | _MOTOR,
+    "chain": frozenset({"m", "c", "I", "b", "payload", "g"}) | _MOTOR,
 }
-_CHAIN_FUNCTIONS: weakref.WeakKeyDictionary[ArmModel, _Compiled] = weakref.WeakKeyDictionary()
+_CHAIN_FUNCTIONS: weakref.WeakKeyDictionary[ArmModel, dict[bool, Compiled]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 # -- the symbolic regressors ------------------------------------------------
@@ -78,16 +92,26 @@ def _spatial_inertia(p: ca.SX) -> Inertia:
 
 
 def _function(
-    q: ca.SX, qd: ca.SX, qdd: ca.SX, pi: ca.SX, geometry: ca.SX, tau: ca.SX
-) -> _Compiled:
-    """``(q, qd, qdd, geometry) -> Y = d tau / d pi``: exact, ``tau`` is linear in ``pi``."""
+    q: ca.SX, qd: ca.SX, qdd: ca.SX, pi: ca.SX, geometry: ca.SX, tau: ca.SX, rotor: bool
+) -> Compiled:
+    """``(q, qd, qdd, geometry) -> Y = d tau / d pi``: exact, ``tau`` is linear in ``pi``.
+    With ``rotor``, ``pi`` gains ``J_m`` (n) and ``geometry`` the gear ratios ``N`` (n):
+    ``tau += N^2 J_m qdd``."""
+    n = q.shape[0]
+    if rotor:
+        jm, gear = ca.SX.sym("rotor_inertia", n), ca.SX.sym("gear_ratio", n)
+        tau, pi, geometry = (
+            tau + gear**2 * jm * qdd,
+            ca.vertcat(pi, jm),
+            ca.vertcat(geometry, gear),
+        )
     Y = ca.densify(ca.jacobian(tau, pi))
     names = ["q", "qd", "qdd", "geometry"]
-    return _Compiled(ca.Function("regressor", [q, qd, qdd, geometry], [Y], names, ["Y"]))
+    return Compiled(ca.Function("regressor", [q, qd, qdd, geometry], [Y], names, ["Y"]))
 
 
 @functools.lru_cache(maxsize=16)
-def _planar_function(n: int) -> _Compiled:
+def _planar_function(n: int, rotor: bool) -> Compiled:
     """The planar arm's regressor; ``geometry`` is ``(L_1..L_n, g)``.
 
     Link ``i``'s body, frame origin ``o`` at joint ``i`` moving with ``v``,
@@ -112,62 +136,92 @@ def _planar_function(n: int) -> _Compiled:
     p = ca.gradient(kinetic, qd)  # = M qd
     tau = ca.jtimes(p, q, qd) + ca.jtimes(p, qd, qdd) - ca.gradient(kinetic, q)
     tau += ca.gradient(potential, q) + pi[10 * n :] * qd
-    return _function(q, qd, qdd, pi, ca.vertcat(L, g), tau)
+    return _function(q, qd, qdd, pi, ca.vertcat(L, g), tau, rotor)
 
 
-def _chain_function(arm: UrdfArm) -> _Compiled:
+def _chain_function(arm: UrdfArm, rotor: bool) -> Compiled:
     """A chain's regressor (RNEA on spatial inertias written from ``pi``); ``geometry``
     is the gravity vector. Compiled once per model (arms of one model share it)."""
-    cached = _CHAIN_FUNCTIONS.get(arm.model)
-    if cached is not None:
-        return cached
+    cached = _CHAIN_FUNCTIONS.setdefault(arm.model, {})
+    if rotor in cached:
+        return cached[rotor]
     n = arm.n_links
     q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
     pi, g = ca.SX.sym("pi", 11 * n), ca.SX.sym("g", 3)
     inertias = [_spatial_inertia(pi[10 * i : 10 * i + 10]) for i in range(n)]
     tau = rnea(arm.chain.joints, inertias, q, qd, qdd, g) + pi[10 * n :] * qd
-    fn = _CHAIN_FUNCTIONS[arm.model] = _function(q, qd, qdd, pi, g, tau)
+    fn = cached[rotor] = _function(q, qd, qdd, pi, g, tau, rotor)
     return fn
 
 
-def _structure(arm: RigidArm) -> tuple[_Compiled, np.ndarray]:
+def has_rotor(arm: RigidArm, rotor_inertia: bool | None) -> bool:
+    """Whether ``pi`` has the rotor inertias: ``rotor_inertia``, or (None) whether the arm
+    has rotor inertia; ``ValueError`` for False on an arm that has it."""
+    jm = arm.theta_values().get("rotor_inertia")
+    has = jm is not None and bool(np.any(jm > 0))
+    if rotor_inertia is None:
+        return has
+    if not isinstance(rotor_inertia, bool | np.bool_):
+        raise TypeError(f"rotor_inertia must be True, False or None, got {rotor_inertia!r}")
+    if jm is not None and has and not rotor_inertia:
+        raise ValueError(
+            f"rotor_inertia=False, but arm {arm.name!r} has rotor_inertia={jm.tolist()}: its "
+            "torques need the rotor inertia columns (rotor_inertia=True or None)"
+        )
+    return bool(rotor_inertia)
+
+
+def _structure(arm: RigidArm, rotor_inertia: bool | None = None) -> tuple[Compiled, np.ndarray]:
     """The arm's regressor function and its geometry; the arm's model checked."""
     values = arm.theta_values()
+    rotor = has_rotor(arm, rotor_inertia)
     if isinstance(arm, PlanarArm):
         if arm.model.kind != "lagrange":
             raise ValueError(
                 f"the regressor needs a mechanical model; arm {arm.name!r} has model="
                 f"{arm.model.kind!r} (the printed equations, no rigid body's): use 'lagrange'"
             )
-        fn, geometry = _planar_function(arm.n_links), np.concatenate([values["L"], values["g"]])
+        fn, geometry = (
+            _planar_function(arm.n_links, rotor),
+            np.concatenate([values["L"], values["g"]]),
+        )
     elif isinstance(arm, UrdfArm):
-        fn, geometry = _chain_function(arm), values["g"]
+        fn, geometry = _chain_function(arm, rotor), values["g"]
     else:
         raise TypeError(f"arm must be a PlanarArm or a UrdfArm, got {type(arm).__name__}")
     extra = sorted(k for k, v in values.items() if k not in _MODELLED[arm.kind] and np.any(v))
     if extra:
         raise NotImplementedError(
-            f"the regressor models only {', '.join(sorted(_MODELLED[arm.kind]))} (yet); arm "
-            f"{arm.name!r} also has {', '.join(f'{k}={values[k].tolist()}' for k in extra)}"
+            f"the regressor models only {', '.join(sorted(_MODELLED[arm.kind] - _MOTOR))} and "
+            f"the motors (yet); arm {arm.name!r} also has "
+            f"{', '.join(f'{k}={values[k].tolist()}' for k in extra)}"
         )
+    if rotor:
+        gear = values.get("gear_ratio", np.asarray(arm.gear_ratio, float))
+        geometry = np.concatenate([geometry, gear])
     return fn, geometry
 
 
 # -- the parameters -----------------------------------------------------------
-def parameter_names(arm: ArmLike) -> tuple[str, ...]:
+def parameter_names(arm: ArmLike, *, rotor_inertia: bool | None = None) -> tuple[str, ...]:
     """Names of the entries of ``pi``, in order.
 
     Parameters
     ----------
     arm : RigidArm or ArmParams
         A planar arm (or its parameters) or a chain.
+    rotor_inertia : bool, optional
+        Whether ``pi`` has the rotor inertias ``joint{i}.rotor_inertia``
+        (default None: when the arm has rotor inertia; False for an arm that
+        has it is a ``ValueError``).
 
     Returns
     -------
     tuple of str
         ``"link1.m", "link1.mx", ..., "link1.Izz"`` (:data:`LINK_PARAMETERS`),
         ``link2`` ... ``link{n}``, then ``"joint1.b"`` ... ``"joint{n}.b"``:
-        ``11 n`` names. ``link{i}`` is the body joint ``i`` moves (1-based, in
+        ``11 n`` names; then, with rotor inertia, ``"joint1.rotor_inertia"``
+        ... (``12 n``). ``link{i}`` is the body joint ``i`` moves (1-based, in
         chain order; a chain's own names are ``arm.link_names``).
 
     Examples
@@ -178,9 +232,13 @@ def parameter_names(arm: ArmLike) -> tuple[str, ...]:
     >>> len(names), names[:3], names[-1]
     (33, ('link1.m', 'link1.mx', 'link1.my'), 'joint3.b')
     """
-    n = as_arm(arm).n_links
+    arm = as_arm(arm)
+    n = arm.n_links
     links = [f"link{i + 1}.{p}" for i in range(n) for p in LINK_PARAMETERS]
-    return (*links, *(f"joint{i + 1}.b" for i in range(n)))
+    rotors = (
+        [f"joint{i + 1}.rotor_inertia" for i in range(n)] if has_rotor(arm, rotor_inertia) else []
+    )
+    return (*links, *(f"joint{i + 1}.b" for i in range(n)), *rotors)
 
 
 def _about_origin(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
@@ -189,20 +247,25 @@ def _about_origin(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
     return np.array([m, *(m * c), *(Io[i, j] for i, j in _TENSOR)])
 
 
-def parameter_vector(arm: ArmLike) -> np.ndarray:
+def parameter_vector(arm: ArmLike, *, rotor_inertia: bool | None = None) -> np.ndarray:
     """The arm's own ``pi``: ``regressor(arm, q, qd, qdd) @ pi`` is its inverse dynamics.
 
     Parameters
     ----------
     arm : RigidArm or ArmParams
         A planar arm (or its parameters) or a chain.
+    rotor_inertia : bool, optional
+        Whether ``pi`` has the rotor inertias ``joint{i}.rotor_inertia``
+        (default None: when the arm has rotor inertia; False for an arm that
+        has it is a ``ValueError``).
 
     Returns
     -------
-    ndarray (11 n,)
+    ndarray (11 n,) or (12 n,)
         Per link the ten inertial parameters about the link frame's origin
         (see :mod:`controlarm.arm._regressor` for the frames), the payload
-        added to the last link's; then the viscous friction ``b`` per joint.
+        added to the last link's; then the viscous friction ``b`` per joint;
+        then, with rotor inertia, ``J_m`` per joint (0 where the arm has none).
         For the planar arm, link ``i`` is ``(m, m L, 0, 0, J/2, 0, 0, J/2 + m
         L^2, 0, J + m L^2)``: mass ``m_i`` at the link end, central inertia
         ``diag(J/2, J/2, J)``.
@@ -213,7 +276,7 @@ def parameter_vector(arm: ArmLike) -> np.ndarray:
         For the printed paper model (``model="paper"``): no rigid body's.
     NotImplementedError
         For an arm with other non-zero model terms than masses, inertias,
-        centres of mass, lengths, viscous friction, payload and gravity.
+        centres of mass, lengths, viscous friction, payload, gravity and motors.
 
     Examples
     --------
@@ -223,9 +286,10 @@ def parameter_vector(arm: ArmLike) -> np.ndarray:
     array([1.  , 0.5 , 0.  , 0.  , 0.25, 0.  , 0.  , 0.5 , 0.  , 0.75])
     """
     arm = as_arm(arm)
-    _structure(arm)
+    _structure(arm, rotor_inertia)
     v = arm.theta_values()
     n = arm.n_links
+    rotors = [v.get("rotor_inertia", np.zeros(n))] if has_rotor(arm, rotor_inertia) else []
     links = []
     for i in range(n):
         last = i == n - 1
@@ -243,76 +307,17 @@ def parameter_vector(arm: ArmLike) -> np.ndarray:
             tip = np.asarray(arm.chain.tip_offset, dtype=float)[:3, 3]
             link = link + _about_origin(v["payload"][0], tip, np.zeros((3, 3)))
         links.append(link)
-    return np.concatenate([*links, v["b"]])
-
-
-# -- evaluation ----------------------------------------------------------------
-_CHUNK = 256  # samples per call of a mapped function: larger maps take long to build
-
-
-class _Compiled:
-    """A regressor with a dense output, evaluated in numpy memory (``Function.buffer``:
-    CasADi's conversions from and to numpy cost more than the evaluation), batches by
-    ``fn.map(size)``, ``size`` a power of two up to :data:`_CHUNK`, each built once."""
-
-    def __init__(self, fn: ca.Function):
-        self.fn = fn  # its output dense
-        self._maps: dict[int, ca.Function] = {}
-
-    def __call__(self, args: Sequence[np.ndarray]) -> np.ndarray:
-        """``Y`` at ``N`` samples, ``(N, n, p)``, from arguments of shape ``(N, k_i)``."""
-        N = args[0].shape[0]
-        n, p = self.fn.size1_out(0), self.fn.size2_out(0)
-        size = min(_CHUNK, 1 << max(N - 1, 0).bit_length())
-        fn = self._maps.get(size)
-        if fn is None:
-            fn = self._maps[size] = self.fn if size == 1 else self.fn.map(size)
-        total = -(-N // size) * size  # the last chunk filled up with the last sample
-        rows = [np.concatenate([a, np.repeat(a[-1:], total - N, 0)]) for a in args]
-        out = np.empty((total, p, n))  # column-major n x p per sample
-        buffer, evaluate = fn.buffer()
-        for start in range(0, total, size):
-            chunk = [np.ascontiguousarray(a[start : start + size], float) for a in rows]
-            res = out[start : start + size]
-            # chunk and res live until evaluate() returns; CasADi's wrapper gives the size
-            for i, a in enumerate(chunk):
-                buffer.set_arg(i, a.reshape(-1).data)  # type: ignore[call-arg]
-            buffer.set_res(0, res.reshape(-1).data)  # type: ignore[call-arg]
-            evaluate()
-        return out[:N].transpose(0, 2, 1)
-
-
-def _evaluate(
-    fn: _Compiled,
-    n: int,
-    args: Sequence[tuple[str, ArrayLike]],
-    constants: Sequence[np.ndarray],
-    stacked: bool,
-) -> np.ndarray:
-    """``fn(*args, *constants)`` at one point (n,) or N points (N, n), as
-    :func:`regressor` returns it; ``constants`` are the same at every point."""
-    arrays = []
-    for name, a in args:
-        arr = np.asarray(a, dtype=float)
-        if arr.shape[-1:] != (n,) or arr.ndim > 2:
-            raise ValueError(f"{name} must have shape ({n},) or (N, {n}), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got {arr.tolist()!r:.200}")
-        arrays.append(arr)
-    batch = {a.shape[0] for a in arrays if a.ndim == 2}
-    if len(batch) > 1:
-        raise ValueError(f"q, qd and qdd must have the same length N, got {sorted(batch)}")
-    if not batch:
-        return fn([a[None, :] for a in arrays] + [np.ravel(c)[None, :] for c in constants])[0]
-    N = batch.pop()
-    rows = [np.broadcast_to(a, (N, n)) for a in arrays]
-    rows += [np.broadcast_to(np.ravel(c), (N, np.size(c))) for c in constants]
-    out = fn(rows)
-    return out.reshape(N * n, -1) if stacked else out
+    return np.concatenate([*links, v["b"], *rotors])
 
 
 def regressor(
-    arm: ArmLike, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, stacked: bool = False
+    arm: ArmLike,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    stacked: bool = False,
+    rotor_inertia: bool | None = None,
 ) -> np.ndarray:
     """The regressor ``Y`` with ``tau = Y @ pi`` (``pi`` as :func:`parameter_vector`).
 
@@ -325,14 +330,19 @@ def regressor(
         Joint positions (rad, or m for a prismatic joint), velocities and
         accelerations; one point, or N points (a (n,) argument is repeated).
     stacked : bool
-        For N points, return the rows stacked, ``(N n, 11 n)``, sample-major
+        For N points, return the rows stacked, ``(N n, p)``, sample-major
         (row ``k n + i`` is joint ``i`` at sample ``k``, matching
         ``tau.reshape(-1)`` of torques ``tau`` (N, n)), as identification
-        stacks them. Default: ``(N, n, 11 n)``.
+        stacks them. Default: ``(N, n, p)``; ``p`` is ``11 n`` (``12 n`` with
+        rotor inertia).
+    rotor_inertia : bool, optional
+        Whether ``pi`` has the rotor inertias ``joint{i}.rotor_inertia``
+        (default None: when the arm has rotor inertia; False for an arm that
+        has it is a ``ValueError``).
 
     Returns
     -------
-    ndarray (n, 11 n), (N, n, 11 n) or (N n, 11 n)
+    ndarray (n, p), (N, n, p) or (N n, p)
         Column ``j`` is the torque per unit ``pi[j]`` (:func:`parameter_names`).
 
     Raises
@@ -351,125 +361,12 @@ def regressor(
     True
     """
     arm = as_arm(arm)
-    fn, geometry = _structure(arm)
+    fn, geometry = _structure(arm, rotor_inertia)
     named = [("q", q), ("qd", qd), ("qdd", qdd)]
-    return _evaluate(fn, arm.n_links, named, [geometry], stacked)
+    return evaluate(fn, arm.n_links, named, [geometry], stacked)
 
 
 # -- base parameters -------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class BaseParameters:
-    """The identifiable (base) parameters of an arm, found by :func:`base_parameters`.
-
-    With ``I`` the independent columns of ``Y``, ``D`` the others and ``Y[:, D] =
-    Y[:, I] @ K``: ``tau = Y @ pi = Y[:, I] @ pi_base``, ``pi_base = pi[I] + K @
-    pi[D] = mapping @ pi``. Torques determine ``pi_base`` only: every ``pi`` with
-    ``mapping @ pi = pi_base`` gives the same torques (:meth:`full_values`: one).
-
-    Attributes
-    ----------
-    names : tuple of str
-        Each base parameter as its grouping, from the numeric coefficients
-        (``"link2.mx + 0.5*link3.m"``).
-    parameter_names : tuple of str
-        The names of ``pi`` (:func:`parameter_names`).
-    independent, dependent : ndarray of int
-        Indices into ``pi`` of the independent columns (ascending; one per
-        base parameter) and of the others (ascending).
-    no_effect : ndarray of int
-        The parameters whose columns are zero: they move no torque (``link1.m``).
-    K : ndarray (rank, p - rank)
-        ``Y[:, dependent] = Y[:, independent] @ K``.
-    mapping : ndarray (rank, p)
-        ``P_b`` with ``pi_base = P_b @ pi``.
-    rank : int
-        Number of base parameters.
-    rtol : float
-        The rank tolerance (:func:`base_parameters`).
-    diagonal : ndarray (p,)
-        ``|R_jj| / |R_00|`` of the pivoted QR, in pivot order: the margin of
-        the rank decision is ``diagonal[rank - 1]`` against ``diagonal[rank]``.
-    samples, seed : int
-        The random states the regressor was stacked at.
-    function : casadi.Function
-        ``(q, qd, qdd) -> Y_base`` (n x rank), the arm's geometry built in.
-    n_links : int
-    """
-
-    names: tuple[str, ...]
-    parameter_names: tuple[str, ...]
-    independent: np.ndarray
-    dependent: np.ndarray
-    no_effect: np.ndarray
-    K: np.ndarray
-    mapping: np.ndarray
-    rank: int
-    rtol: float
-    diagonal: np.ndarray
-    samples: int
-    seed: int
-    function: ca.Function
-    n_links: int
-    _compiled: _Compiled = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_compiled", _Compiled(self.function))
-
-    def regressor(
-        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, stacked: bool = False
-    ) -> np.ndarray:
-        """The base regressor ``Y[:, independent]``: ``tau = Y_base @ pi_base``.
-
-        Parameters
-        ----------
-        q, qd, qdd : array_like (n,) or (N, n)
-        stacked : bool
-            As :func:`regressor` takes them.
-
-        Returns
-        -------
-        ndarray (n, rank), (N, n, rank) or (N n, rank)
-        """
-        named = [("q", q), ("qd", qd), ("qdd", qdd)]
-        return _evaluate(self._compiled, self.n_links, named, [], stacked)
-
-    def base_values(self, pi: ArrayLike) -> np.ndarray:
-        """``pi_base = mapping @ pi``: the base parameters of full parameters.
-
-        Parameters
-        ----------
-        pi : array_like (p,)
-            Full parameters, e.g. :func:`parameter_vector` of the arm.
-
-        Returns
-        -------
-        ndarray (rank,)
-        """
-        v = np.asarray(pi, dtype=float)
-        if v.shape != (self.mapping.shape[1],):
-            raise ValueError(f"pi must have shape ({self.mapping.shape[1]},), got {v.shape}")
-        return self.mapping @ v
-
-    def full_values(self, pi_base: ArrayLike) -> np.ndarray:
-        """Full parameters with these base parameters and the same torques as any other:
-        ``pi_base`` at the independent entries, zero at the dependent ones.
-
-        Parameters
-        ----------
-        pi_base : array_like (rank,)
-
-        Returns
-        -------
-        ndarray (p,)
-        """
-        v = np.asarray(pi_base, dtype=float)
-        if v.shape != (self.rank,):
-            raise ValueError(f"pi_base must have shape ({self.rank},), got {v.shape}")
-        out = np.zeros(self.mapping.shape[1])
-        out[self.independent] = v
-        return out
-
-
 def _random_states(
     arm: RigidArm, samples: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -501,7 +398,7 @@ def _check_options(samples: int, seed: int, rtol: float, p: int, n: int) -> None
 
 
 def _dependencies(
-    W: np.ndarray, rtol: float
+    W: np.ndarray, rtol: float, n: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Independent and dependent columns of ``W`` (ascending), ``K`` with
     ``W[:, dep] = W[:, indep] @ K``, and the pivoted QR's relative diagonal."""
@@ -511,8 +408,8 @@ def _dependencies(
     # which column of a dependent group stands for it: the first in a fixed order (links
     # from the base; inertia, first moment, then the mass, which regroups into the links
     # before), by an unpivoted QR, not the draw's largest; the pivoted choice if it differs
-    n, own = W.shape[1] // 11, np.array([4, 5, 6, 7, 8, 9, 1, 2, 3, 0])
-    order = np.concatenate([*(10 * i + own for i in range(n)), 10 * n + np.arange(n)])
+    own = np.array([4, 5, 6, 7, 8, 9, 1, 2, 3, 0])  # then b, rotor inertia
+    order = np.concatenate([*(10 * i + own for i in range(n)), np.arange(10 * n, W.shape[1])])
     kept = order[np.abs(np.diag(scipy.linalg.qr(W[:, order], mode="r")[0])) > rtol * abs(R[0, 0])]
     indep = np.sort(kept if kept.size == rank else perm[:rank])
     dep = np.setdiff1d(np.arange(W.shape[1]), indep)
@@ -525,7 +422,12 @@ def _dependencies(
 
 
 def base_parameters(
-    arm: ArmLike, *, samples: int = 100, seed: int = 0, rtol: float = 1e-8
+    arm: ArmLike,
+    *,
+    samples: int = 100,
+    seed: int = 0,
+    rtol: float = 1e-8,
+    rotor_inertia: bool | None = None,
 ) -> BaseParameters:
     """The identifiable (base) parameters of an arm, by QR with column pivoting.
 
@@ -538,7 +440,10 @@ def base_parameters(
     not the draw's largest: the first, links from the base and in each its
     inertia, first moment, then mass, that an unpivoted QR in that order
     finds independent with the same threshold (Gautier's choice; if that
-    count differs from the rank, the pivoted columns). ``K`` solves ``W[:, D]
+    count differs from the rank, the pivoted columns), then the viscous
+    friction and the rotor inertias (a rotor whose column a link's inertia
+    already gives, typically the first joint's, groups with that link:
+    ``link1.Izz + joint1.rotor_inertia``). ``K`` solves ``W[:, D]
     = W[:, I] K`` (terms under ``1e-9`` of their column set to zero).
 
     Parameters
@@ -547,11 +452,14 @@ def base_parameters(
         A planar arm (or its parameters) or a chain. The grouping depends on
         its geometry (lengths, joint axes and offsets) and gravity.
     samples : int
-        Number of random states; ``samples * n`` must be at least ``11 n``.
+        Number of random states; ``samples * n`` must be at least ``11 n``
+        (``12 n``).
     seed : int
         Seed of :func:`numpy.random.default_rng` for the states.
     rtol : float
         Relative rank tolerance, in (0, 1).
+    rotor_inertia : bool, optional
+        Whether ``pi`` has the rotor inertias (:func:`parameter_names`).
 
     Returns
     -------
@@ -567,12 +475,13 @@ def base_parameters(
     12
     """
     arm = as_arm(arm)
-    fn, geometry = _structure(arm)
-    names = parameter_names(arm)
+    fn, geometry = _structure(arm, rotor_inertia)
+    names = parameter_names(arm, rotor_inertia=rotor_inertia)
     p, n = len(names), arm.n_links
     _check_options(samples, seed, rtol, p, n)
-    W = regressor(arm, *_random_states(arm, samples, np.random.default_rng(seed)), stacked=True)
-    indep, dep, K, diagonal = _dependencies(W, rtol)
+    states = _random_states(arm, samples, np.random.default_rng(seed))
+    W = regressor(arm, *states, stacked=True, rotor_inertia=rotor_inertia)
+    indep, dep, K, diagonal = _dependencies(W, rtol, n)
     mapping = np.eye(p)[indep]
     mapping[:, dep] = K
     no_effect = dep[~np.any(K != 0, axis=0)]
