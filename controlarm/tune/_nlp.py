@@ -31,6 +31,7 @@ from ..blocks import SymbolicBlock
 from ..simulation import SampledLoop
 from ._equilibrium import newton
 from ._gains import GainCoding
+from ._linear_loop import LinearisedLoop, linearised_loop
 from ._problem import TuningProblem
 from ._requirements import NLPSignals, Requirement, Row
 from ._shooting import (
@@ -172,10 +173,13 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     rows: list[Row] = []
     objectives, finals, residuals, stable_at_rest = [], [], [], []
     requirements = problem.requirements.items()
+    linear = _linear_of(problem, requirements, shoot)
     groups = {} if n_eq else _arm_groups(problem.scenarios)
     done, slots, slot_values, slot_syms = _mapped_groups(
-        problem, groups, (shoot, F, loop, ctrl), xg, settle, m, tgrid, cidx
+        problem, groups, (shoot, F, loop, ctrl, linear), xg, settle, m, tgrid, cidx
     )
+    # the margin rows depend on the arm and the gains only: once per arm
+    seen = {_arm_key(problem.scenarios[s]) for s in done}
     for s_idx, sc in enumerate(problem.scenarios):
         where = f" ({sc.name})" if S > 1 else ""
         if s_idx in done:
@@ -190,7 +194,9 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         xe_var = xe_all[s_idx * nx : (s_idx + 1) * nx] if n_eq else None
         sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx)
         active = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
-        sig = replace(sig, settle=active, margin=m, keep=keep)
+        own_linear = None if _arm_key(sc) in seen else linear
+        seen.add(_arm_key(sc))
+        sig = replace(sig, settle=active, margin=m, keep=keep, params=P, linear=own_linear)
         finals.append(X[:, -1])
         if sig.rest_residual is not None:
             residuals.append(sig.rest_residual)
@@ -243,6 +249,17 @@ def _objective(epigraph, objectives, problem, rows: list[Row]):
     return epigraph
 
 
+def _linear_of(problem, requirements, shoot: Shooting) -> LinearisedLoop | None:
+    """The loop linearised at rest at poses, if a requirement's rows need it."""
+    needs = [f"requirements.{r.key}" for r in requirements if r.linearised]
+    return linearised_loop(problem, shoot.slices, needs) if needs else None
+
+
+def _arm_key(sc) -> int | None:
+    """Which arm a scenario runs on (None: the problem's)."""
+    return None if sc.arm is None else id(sc.arm)
+
+
 def _final_states(xg, finals, slot_syms, slot_values) -> ca.Function:
     """``x -> the scenarios' states at the end of the window``, at their own arms."""
     ends = ca.vertcat(*finals)
@@ -256,14 +273,16 @@ def _mapped_groups(problem, groups, shooting, xg, settle, m, tgrid, cidx):
     """Each group of scenarios that differ only in their arm as one mapped call, the arms
     a parameter: per scenario ``(rows, J, x_T, stability)``, and the arm slots (scenario
     indices, their values, their symbols)."""
-    shoot, F, loop, ctrl = shooting
+    shoot, F, loop, ctrl, linear = shooting
     G = cidx.size
     done: dict[int, tuple[list[Row], Any, Any, Any]] = {}
     slots: list[int] = []
     slot_values: list[np.ndarray] = []
     slot_syms: list[Any] = []
     for idx in groups.values():
-        template = _ScenarioTemplate(problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl)
+        template = _ScenarioTemplate(
+            problem, problem.scenarios[idx[0]], shoot, F, loop, ctrl, linear
+        )
         cols = [settle[s * G : (s + 1) * G] for s in idx]
         arms = [problem.scenarios[s].arm or problem.arm for s in idx]
         theta = ca.MX.sym("arms", _theta(problem.arm).size, len(idx))
@@ -316,7 +335,7 @@ class _ScenarioTemplate:
     scenarios' shootings share one function, and its derivatives, instead of one graph
     per scenario)."""
 
-    def __init__(self, problem, sc, shoot: Shooting, F, loop, ctrl):
+    def __init__(self, problem, sc, shoot: Shooting, F, loop, ctrl, linear=None):
         self.problem, self.sc, self.shoot, self.F, self.loop, self.ctrl = (
             problem,
             sc,
@@ -325,6 +344,7 @@ class _ScenarioTemplate:
             loop,
             ctrl,
         )
+        self.linear = linear  # the margin rows, on each mapped arm
         self.keys = [f"arm.{k}" for k in problem.arm.theta_values()]
 
     def function(self, nx_dec: int, tgrid, cidx) -> tuple[ca.Function, list[Row]]:
@@ -348,7 +368,7 @@ class _ScenarioTemplate:
         x0[: len(sc.initial)] = sc.initial
         X, Y = self.F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
         sig, J = _signals(problem, sc, shoot, self.ctrl, X, Y, P, ca.DM(U[:, -1]), None, cidx)
-        sig = replace(sig, settle=active, margin=ms, keep=1.0 - ms)
+        sig = replace(sig, settle=active, margin=ms, keep=1.0 - ms, params=P, linear=self.linear)
         rows = _requirement_rows(problem.requirements.items(), sig, problem.arm.n_links, "")
         stab = sig.stability if sig.stability is not None else ca.MX(0, 1)
         g = ca.vertcat(*[r.values for r in rows])

@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from ..analysis import loop_margins, pose_grid
+
 if TYPE_CHECKING:
     import control as ct
 
+    from ..analysis import LoopMargins
     from ..metrics import LinkMetrics, StepMetrics
     from ._equilibrium import Equilibrium
 
@@ -130,6 +133,14 @@ class NLPSignals:
         A sampled loop's stability rows at rest, else None.
     keep : casadi.MX
         ``1 - m``: envelope bounds are tightened to this fraction of themselves.
+    params : casadi.MX or None
+        The loop's parameter vector ``P`` in this scenario (the gains symbolic,
+        the scenario's arm), laid out as the shooting's.
+    linear : LinearisedLoop or None
+        The loop linearised at rest at poses, symbolic in ``P``
+        (:mod:`._linear_loop`), for the margin requirements' rows; None when
+        no requirement needs it, or when another scenario of the same arm has
+        those rows already.
     """
 
     grid: np.ndarray
@@ -146,6 +157,8 @@ class NLPSignals:
     rest_residual: Any = None
     stability: Any = None
     keep: Any = None
+    params: Any = None
+    linear: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,11 +174,22 @@ class CheckData:
     equilibrium : Equilibrium or None
         The loop's equilibrium (None in the batch summaries, which check the
         envelopes only).
+    arm : RigidArm or None
+        The scenario's arm, for the requirements on the linearised loop (None
+        in the batch summaries, and in the scenarios after the first of an arm).
+    controller : control.InputOutputSystem or None
+        The exact controller (placeholder gains: ``params`` holds the tuned ones).
+    params : dict or None
+        The tuned gains as the controller block's parameters (``"pd.kp"``).
     """
 
     metrics: StepMetrics | None
     response: ct.TimeResponseData | None = None
     equilibrium: Equilibrium | None = None
+    arm: Any = None
+    controller: Any = None
+    params: dict[str, Any] | None = None
+    _memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
 
     def link(self, i: int) -> LinkMetrics | None:
         return None if self.metrics is None else self.metrics[i]
@@ -175,6 +199,19 @@ class CheckData:
         lm = self.link(i)
         return math.inf if lm is None else float(getattr(lm, attr))
 
+    def margins(self, per_joint: int) -> tuple[LoopMargins, ...]:
+        """:func:`~controlarm.loop_margins` of the tuned controller on the arm, at a
+        :func:`~controlarm.pose_grid` of ``per_joint`` poses per joint (memoised: the
+        margin requirements share it)."""
+        if self.arm is None or self.controller is None:
+            raise ValueError("loop_margins needs the check's arm and controller, got None")
+        if per_joint not in self._memo:
+            grid = pose_grid(self.arm, per_joint)
+            self._memo[per_joint] = loop_margins(
+                self.arm, self.controller, grid, params=self.params
+            )
+        return self._memo[per_joint]
+
 
 class Requirement:
     """One requirement: its NLP rows, its exact check, its plot line.
@@ -183,13 +220,18 @@ class Requirement:
     (unit)"``, the NLP's rows are ``"name Link i"``) and ``limit`` (a field:
     one value or one per joint), and override the hooks they need. A
     loop-wide requirement (``per_link = False``) overrides
-    :meth:`loop_rows` and :meth:`loop_value` instead.
+    :meth:`loop_rows` and :meth:`loop_value` instead. An ``at_least``
+    requirement (a stability margin) holds where its value is at or above
+    its limit, the others where it is at or below; a ``linearised`` one's
+    rows use :attr:`NLPSignals.linear` (the NLP builds it only then).
     """
 
     name: ClassVar[str] = ""
     unit: ClassVar[str] = ""
     per_link: ClassVar[bool] = True
     optional: ClassVar[bool] = False  # its limit may be None
+    at_least: ClassVar[bool] = False  # holds where value >= limit
+    linearised: ClassVar[bool] = False  # its NLP rows need NLPSignals.linear
     limit: Any = None
 
     def __post_init__(self) -> None:

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._margin_requirements import DiskMargin, GainMargin, LoopMargin, PhaseMargin, grid_count
 from ._requirement import (
     CheckData,
     NLPSignals,
@@ -38,9 +39,13 @@ from ._requirement import (
 __all__ = [
     "AtRest",
     "CheckData",
+    "DiskMargin",
+    "GainMargin",
+    "LoopMargin",
     "NLPSignals",
     "Overshoot",
     "PeakVelocity",
+    "PhaseMargin",
     "Requirement",
     "Requirements",
     "RiseTime",
@@ -361,6 +366,20 @@ class Requirements:
         and use little integral action).
     peak_velocity : float, tuple of float or None
         Largest joint speed over the whole response, rad/s (None: no bound).
+    gain_margin : float, tuple of float or None
+        Smallest gain margin of each joint's loop at every pose, dB, increase
+        and decrease (:class:`GainMargin`; None, the default: no bound).
+    phase_margin : float, tuple of float or None
+        Smallest phase margin of each joint's loop at every pose, deg
+        (:class:`PhaseMargin`; None: no bound).
+    disk_margin : float, tuple of float or None
+        Smallest balanced disk margin ``alpha`` of each joint's loop at every
+        pose (:class:`DiskMargin`; None: no bound).
+    margin_poses : int
+        Poses per joint of the margins' NLP grid (default 5: 125 poses on a
+        3-link arm); the exact check uses ``margin_check_poses``.
+    margin_check_poses : int
+        Poses per joint of the margins' exact check (default 9).
     extra : tuple of Requirement
         Further requirement objects, checked and tuned like these.
 
@@ -379,6 +398,11 @@ class Requirements:
     tau_max: PerJoint = 100.0
     steady_state_error: PerJoint | None = None
     peak_velocity: PerJoint | None = None
+    gain_margin: PerJoint | None = None
+    phase_margin: PerJoint | None = None
+    disk_margin: PerJoint | None = None
+    margin_poses: int = 5
+    margin_check_poses: int = 9
     extra: tuple[Requirement, ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -389,8 +413,13 @@ class Requirements:
             "settling_time",
             "steady_state_error",
             "peak_velocity",
+            "gain_margin",
+            "phase_margin",
+            "disk_margin",
         ):
             object.__setattr__(self, name, per_joint(name, getattr(self, name)))
+        for name in ("margin_poses", "margin_check_poses"):
+            object.__setattr__(self, name, grid_count(name, getattr(self, name)))
         band = per_joint("settling_band", self.settling_band)
         if not isinstance(band, float) or not 0 < band < 1:
             raise ValueError(f"settling_band must be in (0, 1), got {self.settling_band!r}")
@@ -427,7 +456,18 @@ class Requirements:
         out.append(TorqueLimit(self.tau_max))
         if self.peak_velocity is not None:
             out.append(PeakVelocity(self.peak_velocity))
+        poses, check = self.margin_poses, self.margin_check_poses
+        for cls, limit in self._margins().items():
+            if limit is not None:
+                out.append(cls(limit, poses=poses, check_poses=check))
         return (*out, *self.extra)
+
+    def _margins(self) -> dict[type[LoopMargin], PerJoint | None]:
+        return {
+            GainMargin: self.gain_margin,
+            PhaseMargin: self.phase_margin,
+            DiskMargin: self.disk_margin,
+        }
 
     def check_joints(self, n: int) -> None:
         """Raise ``ValueError`` unless every per-joint limit has ``n`` entries."""
@@ -445,6 +485,9 @@ class Requirements:
             "settling_time": Settling,
             "steady_state_error": SteadyStateError,
             "peak_velocity": PeakVelocity,
+            "gain_margin": GainMargin,
+            "phase_margin": PhaseMargin,
+            "disk_margin": DiskMargin,
         }
         changes: dict[str, Any] = {k: None for k, cls in fields_.items() if cls in kinds}
         changes["extra"] = tuple(r for r in self.extra if not isinstance(r, kinds))

@@ -179,13 +179,17 @@ def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verificatio
     ctrl, loops = exact_loops(problem)
     params = gain_params(ctrl, gains)
     metrics, checks, equilibria = [], [], []
+    seen: set[int | None] = set()  # the margins depend on the arm and the gains: once per arm
     for sc, loop in zip(problem.scenarios, loops, strict=True):
         resp, eq = _run_to_rest(problem, sc, loop, params, dt)
         m = None if resp is None else _scenario_metrics(problem, sc, resp)
         metrics.append(m)
         equilibria.append(eq)
+        arm_key = None if sc.arm is None else id(sc.arm)
+        linear = None if arm_key in seen else (sc.arm or problem.arm, ctrl, params)
+        seen.add(arm_key)
         checks += requirement_checks(
-            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp
+            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp, linear
         )
     return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
 
@@ -346,6 +350,7 @@ def requirement_checks(
     n: int,
     eq: Equilibrium | None = None,
     response: ct.TimeResponseData | None = None,
+    linear: tuple[Any, Any, dict[str, np.ndarray]] | None = None,
 ) -> list[RequirementCheck]:
     """The requirement table of one scenario (a failed simulation fails everything):
     each requirement's rows (:meth:`~controlarm.tune.Requirement.checks`).
@@ -353,20 +358,31 @@ def requirement_checks(
     With the scenario's equilibrium ``eq``: the steady-state error is the
     equilibrium's, and two rows for the whole loop (link 0) say that the
     equilibrium is locally exponentially stable (its slowest time constant
-    at most the cap) and that the loop reached it within the cap.
+    at most the cap) and that the loop reached it within the cap. With
+    ``linear`` (the arm, the exact controller, the gains as its parameters):
+    the requirements on the linearised loops (the margins) too. An
+    ``at_least`` requirement holds at or above its limit.
     """
-    data = CheckData(m, response, eq)
+    arm, ctrl, params = (None, None, None) if linear is None else linear
+    data = CheckData(m, response, eq, arm=arm, controller=ctrl, params=params)
     out = []
     for r in req.items():
         for link, value, limit in r.checks(data, n):
-            holds = value <= limit * (1 + 1e-9) + 1e-12
-            binds = holds and value >= limit * (1 - _BIND)
+            holds, binds = _verdict(value, limit, r.at_least)
             out.append(
-                RequirementCheck(
-                    r.label, link, scenario, float(value), float(limit), bool(holds), bool(binds)
-                )
+                RequirementCheck(r.label, link, scenario, float(value), float(limit), holds, binds)
             )
     return out
+
+
+def _verdict(value: float, limit: float, at_least: bool) -> tuple[bool, bool]:
+    """Whether a value meets its limit (at or below it, or at or above with ``at_least``),
+    and whether it binds (holds with less than 5 % of the limit to spare)."""
+    if at_least:
+        holds = value >= limit * (1 - 1e-9) - 1e-12
+        return bool(holds), bool(holds and value <= limit * (1 + _BIND))
+    holds = value <= limit * (1 + 1e-9) + 1e-12
+    return bool(holds), bool(holds and value >= limit * (1 - _BIND))
 
 
 def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
