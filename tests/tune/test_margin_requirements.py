@@ -120,7 +120,8 @@ def test_a_tuning_for_a_phase_margin_meets_it_where_python_control_looks():
     res = tune(problem, bound=False)
     assert res.success, res.message
     check = {c.requirement: c for c in res.checks}["phase margin (deg)"]
-    assert check.holds and check.value >= 85.0
+    assert check.holds
+    assert check.value >= 85.0
     poses = np.linspace(-math.pi, math.pi, 7)
     pm = [ct.stability_margins(_hand_loop(problem.arm, q, res.gains))[1] for q in poses]
     assert min(pm) >= 85.0 - 0.1
