@@ -16,9 +16,19 @@ not depend on the simulator it feeds.
   :func:`margins_table`, :func:`plot_margins`: gain, phase and disk margins of
   each joint loop across the workspace; :func:`classical_margins`,
   :func:`disk_margin` and :func:`multiloop_disk_margin` for any loop.
+* :func:`limit_cycle` (:class:`LimitCycle`): does a response end in a
+  sustained oscillation (a PID hunting on dry friction), with what amplitude
+  and period; :func:`describing_function_pid`
+  (:class:`DescribingFunctionCycle`): the describing-function prediction.
 """
 
 from ._audit import AuditResult, audit_model
+from ._limit_cycle import (
+    DescribingFunctionCycle,
+    LimitCycle,
+    describing_function_pid,
+    limit_cycle,
+)
 from ._linearize import OperatingPoint, linearize, operating_point, pose_grid
 from ._margins import (
     ClassicalMargins,
@@ -35,11 +45,15 @@ from ._openloop import open_loop_response, plot_open_loop
 __all__ = [
     "AuditResult",
     "ClassicalMargins",
+    "DescribingFunctionCycle",
+    "LimitCycle",
     "LoopMargins",
     "OperatingPoint",
     "audit_model",
     "classical_margins",
+    "describing_function_pid",
     "disk_margin",
+    "limit_cycle",
     "linearize",
     "loop_margins",
     "margins_table",
