@@ -7,7 +7,9 @@ consistent fit of the full parameters with CasADi/IPOPT. Logs are read from
 CSV, ``.npz`` or a pandas DataFrame (:func:`read_log`, :func:`as_data`);
 results are written as a TOML model file (:func:`write_model`) that
 :func:`load_model` reads back as an arm. ``python -m controlarm.identify LOG
---out model.toml`` does it from the command line.
+--out model.toml`` does it from the command line. :func:`excitation` designs
+the trajectory to log: a Fourier series optimised for the condition number
+of the identification regressor, within the joint limits.
 
 The package is callable as the function :func:`identify`::
 
@@ -20,15 +22,18 @@ import sys as _sys
 import types as _types
 
 from ._data import IdentificationData, as_data, read_log, write_log
+from ._design import Excitation, excitation
 from ._excitation import FourierReference, fourier_reference
 from ._identify import IdentificationResult, identify
 from ._model_file import load_model, read_model, write_model
 
 __all__ = [
+    "Excitation",
     "FourierReference",
     "IdentificationData",
     "IdentificationResult",
     "as_data",
+    "excitation",
     "fourier_reference",
     "identify",
     "load_model",

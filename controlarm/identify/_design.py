@@ -206,10 +206,8 @@ def _start(
     return np.concatenate([a.ravel(), b.ravel(), q0])
 
 
-def _condition(cols: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> float:
-    """Condition number of the stacked regressor with unit-norm columns."""
-    W = cols.matrix(q, qd, qdd)
-    A = W.reshape(-1, W.shape[2])
+def _condition(A: np.ndarray) -> float:
+    """Condition number of a stacked regressor ``A`` with unit-norm columns."""
     A = A / np.maximum(np.linalg.norm(A, axis=0), 1e-300)
     s = np.linalg.svd(A, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
@@ -387,7 +385,7 @@ def _solve(
     nlp: dict[str, Any], lbg: np.ndarray, ubg: np.ndarray, x0: np.ndarray, max_iter: int
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """IPOPT with a limited-memory Hessian, quiet; the solution and the solver's stats."""
-    options = {
+    options: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
@@ -399,11 +397,16 @@ def _solve(
     }
     solver = ca.nlpsol("excitation", "ipopt", nlp, options)
     sol = solver(x0=x0, lbg=lbg, ubg=ubg)
-    return np.array(sol["x"]).ravel(), dict(solver.stats())
+    return np.array(sol["x"], dtype=float).ravel(), dict(solver.stats())
 
 
 def _reference(x: np.ndarray, n: int, H: int, T: float) -> FourierReference:
-    values = {"period": (T,), "q0": x[2 * n * H :], "a": x[: n * H], "b": x[n * H : 2 * n * H]}
+    values: dict[str, Any] = {
+        "period": (T,),
+        "q0": x[2 * n * H :],
+        "a": x[: n * H],
+        "b": x[n * H : 2 * n * H],
+    }
     items = tuple((key, tuple(float(v) for v in np.ravel(a))) for key, a in values.items())
     return FourierReference("fourier", n, items)
 
@@ -424,18 +427,15 @@ def _result(
     n = arm.n_links
     cols = columns(base, "exact") if friction else None
     timepts = np.arange(10 * M) * T / (10 * M)
-    conds, margins = [], ()
+    conds = []
     for x in xs:
         ref = _reference(x, n, H, T)
         margins, q, qd, qdd = _margins(arm, ref, lim, timepts)
         if cols is None:
-            A = base.regressor(q, qd, qdd, stacked=True)
-            A = A / np.maximum(np.linalg.norm(A, axis=0), 1e-300)
-            s = np.linalg.svd(A, compute_uv=False)
-            conds.append(float(s[0] / s[-1]))
+            conds.append(_condition(base.regressor(q, qd, qdd, stacked=True)))
         else:
-            conds.append(_condition(cols, q, qd, qdd))
-    within = all(not np.any(np.asarray(v) > 1 + 1e-6) for _, v in margins)
+            conds.append(_condition(cols.matrix(q, qd, qdd).reshape(q.size, -1)))
+    within = all(not np.any(np.asarray(use) > 1 + 1e-6) for _, use in margins)
     status = str(stats["return_status"])
     solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or (
         status in ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded")

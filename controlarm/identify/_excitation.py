@@ -10,19 +10,24 @@ Joint ``i`` follows (Swevers et al., 1997)
 
 periodic with period ``T``: a log of whole periods has a spectrum on the
 harmonics only (no leakage), and averaging over periods lowers the noise.
-The coefficients are drawn at random (seeded) and scaled so that each
-joint's position amplitude stays within ``amplitude``; they are not
-optimised for the condition number of the regressor (the optimised design,
-``controlarm.excitation``, is not written yet).
+:func:`fourier_reference` draws the coefficients at random (seeded) and
+scales them so that each joint's position amplitude stays within
+``amplitude``; :func:`~controlarm.identify.excitation` optimises them for the
+condition number of the identification regressor. Either is a reference
+for :func:`~controlarm.simulate` and the controllers, and a table for a
+robot (:meth:`FourierReference.table`, :meth:`FourierReference.write_csv`).
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from .._cli import write_atomic
 from .._typing import PerLink
 from .._validation import as_per_link, check_finite
 from ..controllers import Reference
@@ -62,6 +67,72 @@ class FourierReference(Reference):
             qd.append(ak * c + bk * s)
             qdd.append(k * w * (bk * c - ak * s))
         return ca.sum2(ca.horzcat(*q)), ca.sum2(ca.horzcat(*qd)), ca.sum2(ca.horzcat(*qdd))
+
+    @property
+    def period(self) -> float:
+        """The period ``T``, s."""
+        return float(dict(self.values)["period"][0])
+
+    def table(self, *, rate: float = 1000.0, periods: int = 1) -> dict[str, np.ndarray]:
+        """The trajectory sampled for a robot: ``t`` and ``q[i]``, ``qd[i]``, ``qdd[i]``.
+
+        Parameters
+        ----------
+        rate : float
+            Samples per second, Hz (> 0).
+        periods : int
+            Whole periods to cover (>= 1); the last sample is the end of the
+            last period (at rest again for :func:`~controlarm.identify.excitation`'s).
+
+        Returns
+        -------
+        dict of str to ndarray (N,)
+            Columns by name, in the order ``t``, ``q[0]..``, ``qd[0]..``, ``qdd[0]..``.
+        """
+        fs = check_finite("rate", rate)
+        if fs <= 0:
+            raise ValueError(f"rate must be positive (Hz), got {rate!r}")
+        if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+            raise ValueError(f"periods must be a positive integer, got {periods!r}")
+        count = round(periods * self.period * fs)
+        t = np.arange(count + 1) / fs
+        q, qd, qdd = self.evaluate(t)
+        out = {"t": t}
+        for name, v in (("q", q), ("qd", qd), ("qdd", qdd)):
+            out |= {f"{name}[{i}]": v[i] for i in range(self.n)}
+        return out
+
+    def write_csv(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        rate: float = 1000.0,
+        periods: int = 1,
+        force: bool = False,
+    ) -> Path:
+        """Write :meth:`table` as CSV (header ``t,q[0],...,qdd[n-1]``; rad, rad/s, rad/s^2).
+
+        Parameters
+        ----------
+        path : str or path
+            The file; written whole or not at all.
+        rate : float
+            Samples per second, Hz.
+        periods : int
+            Whole periods to cover.
+        force : bool
+            Replace an existing file (default: ``FileExistsError``).
+
+        Returns
+        -------
+        Path
+        """
+        columns = self.table(rate=rate, periods=periods)
+        data = np.column_stack(list(columns.values()))
+        lines = [",".join(columns), *(",".join(repr(float(x)) for x in row) for row in data)]
+        p = Path(path)
+        write_atomic(p, "\n".join(lines) + "\n", force=force)
+        return p
 
 
 def fourier_reference(
