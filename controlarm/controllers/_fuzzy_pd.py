@@ -9,7 +9,7 @@ from .._typing import ArmLike, PerLink
 from .._validation import as_per_link
 from ..arm import ArmParams, UrdfArm, as_arm
 from ..blocks._ops import clip_c1
-from ..fuzzy import FIS, evalfis_casadi, paper_fis
+from ..fuzzy import FIS, FISParameters, evalfis_casadi, fis_function, fis_parameters, paper_fis
 from ._base import ControllerIOSystem, ControllerSignals, link_count, make_controller
 from ._discrete import DiscreteController, discretize
 
@@ -208,6 +208,22 @@ def _links_and_ku(
     return n, ku
 
 
+def _fis_spec(fis: FIS, tunable_fis: bool | FISParameters) -> FISParameters | None:
+    """The description of the FIS's tunable numbers (None: the FIS is fixed)."""
+    if isinstance(tunable_fis, FISParameters):
+        if tunable_fis.fis is not fis and tunable_fis.fis != fis:
+            raise ValueError(
+                f"tunable_fis was built for another FIS ({tunable_fis.fis.name!r}); build it "
+                "with fis_parameters(fis) for this controller's fis"
+            )
+        return tunable_fis
+    if not isinstance(tunable_fis, (bool, np.bool_)):
+        raise ValueError(
+            f"tunable_fis must be True, False or a FISParameters, got {tunable_fis!r}"
+        )
+    return fis_parameters(fis) if tunable_fis else None
+
+
 def _fuzzy_law(
     fis: FIS,
     sig: ControllerSignals,
@@ -216,8 +232,10 @@ def _fuzzy_law(
     n: int,
     clip_inputs: bool,
     smooth: float,
+    spec: FISParameters | None = None,
 ) -> ca.SX:
-    """``ku * FIS(kp e, kd de)`` per link, the inputs clipped to the FIS's ranges."""
+    """``ku * FIS(kp e, kd de)`` per link, the inputs clipped to the FIS's ranges; with
+    ``spec``, the FIS a function of the block parameter ``params["fis"]``."""
     x1 = params["kp"] * (sig.q_ref - sig.q)
     x2 = params["kd"] * (-sig.qd)
     if clip_inputs:
@@ -225,7 +243,11 @@ def _fuzzy_law(
         # smoothed (optimisers) only near the range's ends: the same rest point
         x1 = clip_c1(x1, a1, b1, min(smooth, (b1 - a1) / 4))
         x2 = clip_c1(x2, a2, b2, min(smooth, (b2 - a2) / 4))
-    out = ca.vertcat(*[evalfis_casadi(fis, [x1[i], x2[i]])[0] for i in range(n)])
+    if spec is None:
+        out = ca.vertcat(*[evalfis_casadi(fis, [x1[i], x2[i]])[0] for i in range(n)])
+    else:
+        law = fis_function(fis, spec=spec)
+        out = ca.vertcat(*[law(ca.vertcat(x1[i], x2[i]), params["fis"])[0] for i in range(n)])
     return params["ku"] * out
 
 
@@ -242,6 +264,7 @@ def fuzzy_pd(
     arm: ArmLike | None = None,
     smooth: float = 0.0,
     dt: float | None = None,
+    tunable_fis: bool | FISParameters = False,
 ) -> ControllerIOSystem | DiscreteController:
     r"""Fuzzy PD controller per link: a two-input Sugeno FIS between gains.
 
@@ -301,6 +324,17 @@ def fuzzy_pd(
     dt : float, optional
         Sample time, s: the law evaluated every ``dt``, the torque held; a
         :class:`~controlarm.DiscreteController` (see :func:`~controlarm.discretize`).
+    tunable_fis : bool or FISParameters, default False
+        Make the FIS's numbers a block parameter ``"<name>.fis"``: the flat
+        vector of :func:`~controlarm.fuzzy.fis_parameters` (``True``: of
+        ``fis_parameters(fis)``, every input MF parameter and Sugeno
+        consequent; or the given description, built for ``fis``), one FIS
+        shared by every link, evaluated symbolically through
+        :func:`~controlarm.fuzzy.fis_function`. The same compiled loop then
+        takes other MF and rule values (``params={"fuzzy_pd.fis": p}``)
+        without being rebuilt; they must satisfy the description's rows
+        (ordered, overlapping MFs), where the law is ``evalfis`` of
+        ``with_parameters(fis, p)``. Off, the FIS is built in as constants.
 
     Returns
     -------
@@ -320,6 +354,7 @@ def fuzzy_pd(
     [117.72, 58.86, 19.62]
     """
     fis = _check_fis(fis)
+    spec = _fis_spec(fis, tunable_fis)
     n, ku = _links_and_ku(kp, kd, ku, n, arm)
     sig = ControllerSignals.create(n)
     params = {k: ca.SX.sym(k, n) for k in ("kp", "kd", "ku")}
@@ -333,7 +368,11 @@ def fuzzy_pd(
         "kd": "rate scaling into the FIS, s/rad",
         "ku": "FIS output scaling, N m",
     }
-    u = _fuzzy_law(fis, sig, params, n=n, clip_inputs=clip_inputs, smooth=smooth)
+    if spec is not None:
+        params["fis"] = ca.SX.sym("fis", len(spec))
+        defaults["fis"] = np.array(spec.values, float)
+        docs["fis"] = f"the FIS's {len(spec)} numbers of fis_parameters ({fis.name})"
+    u = _fuzzy_law(fis, sig, params, n=n, clip_inputs=clip_inputs, smooth=smooth, spec=spec)
     block, _ = make_controller(
         name,
         sig,
@@ -356,6 +395,7 @@ def fuzzy_pd(
         "tau_max": tau_max,
         "arm": arm,
         "smooth": smooth,
+        "tunable_fis": tunable_fis,
     }
     ctrl = ControllerIOSystem(
         block,

@@ -26,6 +26,9 @@ from typing import Any
 
 from .._cli import Parser, UsageError, usage_error, write_atomic
 from .._export import export_c
+from ..fuzzy import format_fis
+from ._fis_report import plot_fis, tunes_fis
+from ._fis_tuning import tuned_fis
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, KINDS
 from ._margins import POSES, margins_of
@@ -130,10 +133,12 @@ def _check_writable(directory: Path, flag: str) -> None:
         raise UsageError(f"{flag} {directory} is not writable")
 
 
-def _outputs(out: Path, controllers: list[str]) -> list[Path]:
+def _outputs(out: Path, controllers: list[str], fis: Sequence[str] = ()) -> list[Path]:
     files = [out / "gains.toml", out / "report.md", out / "report.json"]
     return (
         files
+        + [out / f"{c}.fis" for c in fis]
+        + [out / f"fis_{c}.png" for c in fis]
         + [out / f"response_{c}.png" for c in controllers]
         + [out / f"step_{c}.gif" for c in controllers]
     )
@@ -153,9 +158,21 @@ def _write_results(out: Path, results, urdf: str | None = None) -> list[Path]:
     )
     write_atomic(out / "report.json", json.dumps(results_json(results, urdf=urdf), indent=2))
     written += [out / "gains.toml", out / "report.md", out / "report.json"]
+    for res in results:  # a tuned FIS beside the gains, as MATLAB reads it
+        if res.problem is not None and res.problem.fis_parts:
+            path = out / f"{res.controller}.fis"
+            write_atomic(path, format_fis(tuned_fis(res.problem, res.gains)))
+            written.append(path)
     import matplotlib.pyplot as plt  # lazy: only --out draws
 
     for res in results:
+        if tunes_fis(res):  # the MFs and the control surface, start and tuned
+            fig = plot_fis(res)
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            plt.close(fig)
+            write_atomic(out / f"fis_{res.controller}.png", buf.getvalue())
+            written.append(out / f"fis_{res.controller}.png")
         fig = plot_result(res)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
@@ -248,6 +265,12 @@ def _parser() -> Parser:
     )
     parser.add_argument("--force", action="store_true", help="overwrite results in --out")
     parser.add_argument("--seed", type=int, help="seed of the global first stage")
+    parser.add_argument(
+        "--tune-fis",
+        action="store_true",
+        help="with --controller fuzzy_pd: tune its FIS's membership functions and rules "
+        "with its gains (written as fuzzy_pd.fis beside gains.toml in --out)",
+    )
     _add_check_and_arm_flags(parser)
     return parser
 
@@ -374,6 +397,12 @@ def _problems(args: Any, settings: dict[str, Any]) -> list[TuningProblem]:
         if (controller or args.controller) == "all"
         else [controller or args.controller]
     )
+    if args.tune_fis:
+        if names != ["fuzzy_pd"]:
+            raise UsageError(f"--tune-fis is for --controller fuzzy_pd, got {args.controller}")
+        kind = KINDS["fuzzy_pd"]
+        given = [k for k in settings.get("tunable", kind.gains) if k not in kind.fis_parts]
+        settings["tunable"] = (*given, *kind.fis_parts)
     problems = [_problem(name, settings) for name in names]
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
@@ -396,7 +425,8 @@ def _outputs_checked(args: Any, problems: list[TuningProblem]) -> tuple[Path | N
     if out is not None and out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} exists and is not a directory")
     if out is not None and not args.force:
-        existing = [p for p in _outputs(out, [p.name for p in problems]) if p.exists()]
+        fis = [p.name for p in problems if p.fis_parts]
+        existing = [p for p in _outputs(out, [p.name for p in problems], fis) if p.exists()]
         if existing:
             raise UsageError(f"{existing[0]} exists; use --force to overwrite results in {out}")
     exports = Path(args.export_c) if args.export_c else None

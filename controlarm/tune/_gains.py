@@ -130,6 +130,19 @@ class GainCoding:
         n = self.n
         return self._gains({k: x[j * n : (j + 1) * n] for j, k in enumerate(self.keys)}, ca.exp)
 
+    def variable_names(self) -> list[str]:
+        """One name per decision variable, as coded: ``"kp Link 1"``, ``"kp/ki Link 1"``
+        (a ratio), ``"ku*kp Link 1"`` (a product)."""
+        names = []
+        for k in self.keys:
+            coded = k
+            if k in self.ratios:
+                coded = f"{self.ratios[k]}/{k}"
+            elif k in self.scales:
+                coded = f"{self.scales[k][0]}*{k}"
+            names += [f"{coded} Link {i + 1}" for i in range(self.n)]
+        return names
+
 
 _Span = tuple[float, float]
 

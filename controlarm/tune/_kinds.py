@@ -34,7 +34,7 @@ from ..controllers import (
     pd,
     pid,
 )
-from ..fuzzy import evalfis, paper_fis
+from ..fuzzy import FIS, FISParameters, evalfis, paper_fis
 from ._gains import DEFAULT_BOUNDS
 
 __all__ = ["CONTROLLERS", "KINDS", "ControllerKind", "option_error"]
@@ -96,6 +96,11 @@ class ControllerKind:
     effort : int
         How long it takes to tune, relative to the other kinds: the command
         line starts the costliest first, so that no core waits long at the end.
+    fis_parts : tuple of str
+        Parts of its fuzzy inference system that a problem's ``tunable`` may
+        name besides the gains: the fuzzy PD's ``"mf"`` (the input membership
+        functions) and ``"rules"`` (the Sugeno consequents); see
+        :class:`~controlarm.tune.TuningProblem`.
 
     Examples
     --------
@@ -122,6 +127,7 @@ class ControllerKind:
     bounds: Mapping[str, tuple[float, float] | None] = field(default_factory=dict)
     ratios: Mapping[str, tuple[str, str]] = field(default_factory=dict)
     effort: int = 1
+    fis_parts: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         bad = [k for k in self.defaults if not k.startswith("requirements.")]
@@ -164,6 +170,7 @@ class ControllerKind:
         tau_max: float | tuple[float, ...],
         smooth: float = 0.0,
         sample_time: float | None = None,
+        fis_options: Mapping[str, Any] | None = None,
         **options: Any,
     ) -> ControllerIOSystem | DiscreteController:
         """The controller with per-link ``gains`` on ``arm``.
@@ -185,6 +192,9 @@ class ControllerKind:
         **options
             Structure options of :attr:`options` (the kind's values where
             not given).
+        fis_options : mapping, optional
+            The factory's ``fis`` and ``tunable_fis`` (kinds with
+            :attr:`fis_parts` only).
 
         Returns
         -------
@@ -195,7 +205,10 @@ class ControllerKind:
         if missing:
             raise ValueError(f"the {self.name} kind needs gains {self.gains}, missing {missing}")
         g = {k: gains[k] for k in self.gains}
-        ctrl = self.builder(arm, g, tau_max=tau_max, smooth=smooth, **full)
+        if fis_options and not self.fis_parts:
+            raise TypeError(f"the {self.name} kind has no FIS, got fis_options {fis_options}")
+        own = dict(fis_options or {})
+        ctrl = self.builder(arm, g, tau_max=tau_max, smooth=smooth, **full, **own)
         return ctrl if sample_time is None else discretize(ctrl, sample_time)
 
 
@@ -252,8 +265,24 @@ def _build_pid(
     )
 
 
-def _build_fuzzy_pd(arm: ArmLike, g: Gains, *, tau_max: Any, smooth: float) -> ControllerIOSystem:
-    return fuzzy_pd(g["kp"], g["kd"], ku=g["ku"], tau_max=tau_max, smooth=smooth)
+def _build_fuzzy_pd(
+    arm: ArmLike,
+    g: Gains,
+    *,
+    tau_max: Any,
+    smooth: float,
+    fis: FIS | None = None,
+    tunable_fis: bool | FISParameters = False,
+) -> ControllerIOSystem:
+    return fuzzy_pd(
+        g["kp"],
+        g["kd"],
+        ku=g["ku"],
+        tau_max=tau_max,
+        smooth=smooth,
+        fis=fis,
+        tunable_fis=tunable_fis,
+    )
 
 
 @functools.cache
@@ -345,6 +374,7 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             ),
             bounds=_bounds("kp", "kd", "ku"),
             effort=3,
+            fis_parts=("mf", "rules"),
         ),
     }
 )

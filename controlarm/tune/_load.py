@@ -153,6 +153,8 @@ def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[st
             if k not in gains:
                 gains[k] = problem._untuned(k)
     rec |= {k: [float(v) for v in np.ravel(g)] for k, g in gains.items()}
+    if "fis" in gains:  # a tuned FIS: its numbers (fis_parameters of the start FIS's parts)
+        rec["fis_parts"] = list(problem.fis_parts)
     rec["reference"] = problem.reference
     rec["reference_time"] = float(problem.reference_time)
     rec |= {k: _plain(v) for k, v in problem.structure().items()}
@@ -417,8 +419,15 @@ def load_controller(
     options = {k: rec[k] for k in kind.options if k in rec}
     tau_max = tuple(float(v) for v in rec["tau_max"])
     sample_time = rec.get("sample_time")
+    fis = _record_fis(where, kind, rec)
     ctrl = kind.build(
-        own_arm, gains, tau_max=tau_max, smooth=0.0, sample_time=sample_time, **options
+        own_arm,
+        gains,
+        tau_max=tau_max,
+        smooth=0.0,
+        sample_time=sample_time,
+        fis_options={"fis": fis} if fis is not None else None,
+        **options,
     )
     scenarios = tuple(dict(sc) for sc in rec.get("scenarios", ()))
     refs = tuple(
@@ -444,3 +453,23 @@ def load_controller(
         requirements=dict(rec.get("requirements", {})),
         scenarios=scenarios,
     )
+
+
+def _record_fis(where: str, kind: Any, rec: Mapping[str, Any]) -> Any:
+    """The tuned FIS of a record (its ``fis`` numbers and ``fis_parts``), or None."""
+    if "fis" not in rec:
+        return None
+    from ..fuzzy import fis_parameters, paper_fis, with_parameters
+
+    parts = list(rec.get("fis_parts", ()))
+    if not kind.fis_parts or not parts or not set(parts) <= set(kind.fis_parts):
+        raise ValueError(
+            f"{where}: 'fis' needs 'fis_parts' naming parts of the {kind.name} kind's FIS "
+            f"{kind.fis_parts}, got {parts!r}"
+        )
+    start = paper_fis()  # the kind's start FIS (see tune._fis_tuning.start_fis)
+    spec = fis_parameters(start, mf="mf" in parts, rules="rules" in parts)
+    try:
+        return with_parameters(start, rec["fis"], spec=spec)
+    except ValueError as exc:
+        raise ValueError(f"{where}: fis: {exc}") from None

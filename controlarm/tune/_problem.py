@@ -23,13 +23,15 @@ from ..arm import ArmParams, RigidArm, as_arm, urdf_arm
 from ..blocks import CasadiIOSystem
 from ..controllers import DiscreteController, Reference
 from ..controllers._discrete import check_dt
+from ._fis_tuning import check_tunable, fis_options, join_fis
+from ._from_settings import problem_from_settings
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
 from ._options import SolverOptions
 from ._requirements import Requirements
 from ._scenarios import Scenario
-from ._settings import changed_fields, read_settings, scenarios_from_tables
+from ._settings import changed_fields, read_settings
 from ._uncertainty import Uncertainty
 
 __all__ = ["TuningProblem"]
@@ -91,7 +93,17 @@ class TuningProblem:
     tunable : tuple of str, optional
         The controller parameters to tune (keys without the block name, one
         value per link, each with bounds in ``bounds``). Default: the kind's
-        gains; required with a controller system.
+        gains; required with a controller system. The fuzzy PD also takes
+        ``"mf"`` (its FIS's input membership functions) and ``"rules"`` (its
+        Sugeno consequents), e.g. ``("kp", "kd", "ku", "mf", "rules")``: the
+        FIS's numbers join the decision vector, coded so that every iterate
+        is an ordered, overlapping, covering FIS (see :doc:`/fuzzy`), and the
+        tuned gains carry them under ``"fis"``.
+    fis_radius : float
+        With ``"mf"`` or ``"rules"`` tunable: how far the FIS may move from
+        the start (the paper's), in (0, 1] (default 1: log-coded shares
+        within a factor 3, consequents within the output range's width): a
+        trust region, the regularisation toward the start FIS.
     uncertainty : Uncertainty, float or None
         The family of arms the gains must hold on (default
         :class:`~controlarm.tune.Uncertainty`: +-10 % on every link's mass,
@@ -126,6 +138,7 @@ class TuningProblem:
     sample_time: float | None = None
     tunable: tuple[str, ...] | None = None
     uncertainty: Uncertainty | None = field(default_factory=Uncertainty)
+    fis_radius: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arm", as_arm(self.arm))  # an ArmParams: its planar arm
@@ -156,15 +169,12 @@ class TuningProblem:
                 f"{self.controller!r}{did_you_mean(str(self.controller), CONTROLLERS)}"
             )
         elif self.tunable is not None:
-            kind = KINDS[self.controller]
-            bad = [k for k in self.tunable if k not in kind.gains]
-            if bad or not self.tunable:
-                raise ValueError(
-                    f"tunable must name gains of {self.controller!r} {kind.gains}, "
-                    f"got {tuple(self.tunable)!r}"
-                )
+            check_tunable(KINDS[self.controller], tuple(self.tunable))
         if self.tunable is not None:
             object.__setattr__(self, "tunable", tuple(self.tunable))
+        r = self.fis_radius
+        if isinstance(r, bool) or not (isinstance(r, int | float) and 0 < r <= 1):
+            raise ValueError(f"fis_radius must be a number in (0, 1], got {r!r}")
         self._check_bounds()
         object.__setattr__(self, "scenarios", self._scenarios_checked(n))
         self._check_structure()
@@ -392,14 +402,30 @@ class TuningProblem:
         if self.sample_time is not None:
             ms = f"{1e3 * self.sample_time:g}"
             out.append((f"_{ms}ms", f"sampled at {ms} ms"))
+        if self.fis_parts:  # the same name: its files are the fuzzy PD's
+            out.append(
+                (
+                    "",
+                    " and ".join({"mf": "MFs", "rules": "rules"}[k] for k in self.fis_parts)
+                    + " tuned",
+                )
+            )
         return out
 
     @property
     def gain_keys(self) -> tuple[str, ...]:
         """The tuned parameters, in the optimiser's order."""
         if self.tunable is not None:
-            return self.tunable
+            parts = self.kind.fis_parts if self.kind is not None else ()
+            return tuple(k for k in self.tunable if k not in parts)
         return self._kind().gains
+
+    @property
+    def fis_parts(self) -> tuple[str, ...]:
+        """The parts of the fuzzy PD's FIS that are tuned: ``"mf"``, ``"rules"`` (or none)."""
+        if self.tunable is None or self.kind is None:
+            return ()
+        return tuple(k for k in self.tunable if k in self.kind.fis_parts)
 
     def coding(self) -> GainCoding:
         """How the gains map to the optimiser's vector: each gain within its bounds, a
@@ -422,7 +448,7 @@ class TuningProblem:
         coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales)
         fixed = {k: v for k, v in products.items() if k in keys and v[0] not in keys}
         if not fixed:
-            return coding
+            return join_fis(self, coding)
         # the other factor is not tuned: the product's bounds are per-link bounds of the key
         n = coding.n
         lo, hi = coding.lower.copy(), coding.upper.copy()
@@ -431,7 +457,7 @@ class TuningProblem:
             other = np.asarray(self._untuned(by), float)
             lo[j * n : (j + 1) * n] -= np.log(factor * other)
             hi[j * n : (j + 1) * n] -= np.log(factor * other)
-        return replace(coding, lower=lo, upper=hi)
+        return join_fis(self, replace(coding, lower=lo, upper=hi))
 
     def controller_for(
         self, gains: Gains | None = None, smooth: float = 0.0
@@ -459,6 +485,7 @@ class TuningProblem:
             tau_max=self.requirements.tau_max,
             smooth=smooth,
             sample_time=self.sample_time,
+            fis_options=fis_options(self, gains),
             **self.structure(),
         )
 
@@ -549,38 +576,4 @@ class TuningProblem:
         a list of tables), on the paper's arm with unit steps unless they say otherwise, and
         the kind's own defaults (:attr:`ControllerKind.defaults`: the PID's default problem
         asks for a steady-state error of at most 0.1 % of the step) where they are silent."""
-        settings = dict(settings)
-        given = settings.pop("controller", None)
-        if given is not None and controller is not None and given != controller:
-            raise ValueError(
-                f"controller {controller!r} conflicts with the settings' controller = {given!r}"
-            )
-        controller = controller or given or "pid"
-        if controller in KINDS:  # the kind's default problem, where the settings are silent
-            settings = {**KINDS[controller].defaults, **settings}
-        scen = settings.pop("scenarios", None)
-        urdf = settings.pop("urdf", None)
-        tip = settings.pop("urdf_tip_link", None)
-        arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
-        rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}
-        if urdf is not None:
-            if arm_changes:
-                raise ValueError(
-                    f"the arm is read from the URDF {str(urdf)!r}: [arm] settings "
-                    f"{sorted(arm_changes)} do not apply to it"
-                )
-            try:
-                problem = cls.for_urdf(urdf, tip_link=tip, controller=controller)
-            except (OSError, ValueError) as exc:
-                raise ValueError(f"urdf {str(urdf)!r}: {exc}") from None
-        else:
-            arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
-            n = arm.n_links
-            problem = cls(
-                controller=controller,
-                arm=as_arm(arm),
-                scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
-            )
-        if scen is not None:
-            problem = replace(problem, scenarios=scenarios_from_tables(scen, problem.arm))
-        return problem.with_changes(rest)
+        return problem_from_settings(cls, settings, controller)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..report import jsonable
+from ._fis_report import fis_lines
 from ._load import controller_record, toml_table
 from ._requirements import limit_text
 from ._result import TuningResult
@@ -90,7 +91,10 @@ def _equilibrium_lines(res: TuningResult) -> list[str]:
 
 
 def _gain_line(gains: Mapping[str, Sequence[float]]) -> str:
-    return ", ".join(f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]" for k, vals in gains.items())
+    """The per-link gains (a tuned FIS's numbers, ``"fis"``, have their own section)."""
+    return ", ".join(
+        f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]" for k, vals in gains.items() if k != "fis"
+    )
 
 
 def at_bounds(res: TuningResult) -> list[str]:
@@ -141,6 +145,7 @@ def render_results(results: Sequence[TuningResult], fmt: str = "text") -> str:
             out += [*cmp, ""]
     for res in results:
         out += _headline(res, md)
+        out += fis_lines(res, md)
         out += _link_tables(res, md)
         out += _check_table(res, md)
         if res.sample_study is not None:

@@ -227,15 +227,7 @@ def _blocked(nlp: Any, cand: Any) -> str:
     reqs = sorted({f"{c.requirement} Link {c.link}" if c.link else c.requirement for c in failed})
     x = cand.x[: nlp.n_gain]
     lo, hi = nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain]
-    coding = nlp.coding
-    names = []
-    for k in coding.keys:
-        coded = k
-        if k in coding.ratios:
-            coded = f"{coding.ratios[k]}/{k}"
-        elif k in coding.scales:
-            coded = f"{coding.scales[k][0]}*{k}"
-        names += [f"{coded} Link {i + 1}" for i in range(coding.n)]
+    names = nlp.coding.variable_names()
     at = [
         f"{name} at its {'upper' if abs(v - h) <= abs(v - lo_) else 'lower'} bound "
         f"{np.exp(h if abs(v - h) <= abs(v - lo_) else lo_):.4g}"

@@ -29,6 +29,8 @@ _TOP = (
     "reference_time",
     "derivative",
     "sample_time",
+    "tunable",
+    "fis_radius",
 )
 _SCENARIO_ARM = ("payload", "mass_scale")
 

@@ -1,0 +1,382 @@
+"""A FIS's numbers as box-bounded decision variables, its constraints kept by construction.
+
+The tuner's NLP has box bounds on its decision variables and rows of its requirements;
+it has no rows of its own for a FIS. :class:`FISCoding` maps a box to the numbers of
+:func:`~controlarm.fuzzy.fis_parameters` so that every point of the box (and every point
+near it, where IPOPT relaxes its bounds) gives an ordered, overlapping, covering FIS.
+
+Per input (``trimf`` MFs ``[a_k, b_k, c_k]`` sorted by peak, ``K`` of them):
+
+* **peaks** in a fixed interval ``(P_lo, P_hi)`` as cumulative shares: the ``K + 1``
+  gaps ``P_lo -> b_1 -> ... -> b_K -> P_hi`` are ``G_j exp(y_j)`` (``G_j`` the start
+  FIS's gaps, the last one's ``y`` fixed at 0), normalised to the interval, so
+  ``P_lo < b_1 < ... < b_K < P_hi`` for every ``y``. ``P_lo`` is halfway between the
+  first MF's left foot and ``min(b_1, lo)``, ``P_hi`` likewise on the right;
+* **outer feet** beyond the interval: ``a_1 = P_lo - E exp(e)``, ``c_K = P_hi + E' exp(e')``,
+  so the outermost MFs always reach past the range's ends (coverage) and their own
+  order holds;
+* **inner feet** as shares of the gap ``D_k = b_{k+1} - b_k`` between neighbouring
+  peaks: ``c_k = b_k + D_k rho exp(r)``, ``a_{k+1} = b_{k+1} - D_k lambda exp(l)``
+  (``rho``, ``lambda`` the start FIS's), so ``a < b < c`` for every value; the bounds
+  on ``r`` and ``l`` keep ``c_k - a_{k+1} = D_k (rho' + lambda' - 1)`` above the
+  description's gap (the neighbours overlap) over the whole box.
+
+Sugeno consequents are the decision variables themselves (no natural order), within
+the description's bounds. ``radius`` in (0, 1] shrinks every box toward the start FIS
+(``y``, ``e``, ``r``, ``l`` within ``radius log 3``, consequents within ``radius`` times
+the output range's width): the regularisation toward the start, as a trust region.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._typing import ArrayLike, Gains
+from ..fuzzy import FIS, FISParameters, fis_parameters
+from ._gains import GainCoding
+
+__all__ = ["FISCoding", "FISGainCoding"]
+
+_SPREAD = math.log(3.0)  # the box of every log-coded share at radius 1
+_SAFETY = 1.5  # the overlap kept over the description's gap
+
+
+@dataclass(frozen=True)
+class _Input:
+    """How one input variable's MFs follow from its slice of the vector."""
+
+    j: int
+    order: tuple[int, ...]  # MF indices sorted by peak
+    p_lo: float
+    p_hi: float
+    gaps: tuple[float, ...]  # K + 1 start gaps of the peaks' chain
+    outer: tuple[float, float]  # E, E'
+    rho: tuple[float, ...]  # per pair: c_k's share of D_k
+    lam: tuple[float, ...]  # per pair: a_{k+1}'s share of D_k
+    at: int  # first entry in the vector
+
+
+def _log(v: float) -> float:
+    return math.log(v) if v > 0 else -math.inf
+
+
+class _Plan:
+    """The vector's layout, bounds and names, built entry by entry."""
+
+    def __init__(self) -> None:
+        self.lower: list[float] = []
+        self.upper: list[float] = []
+        self.start: list[float] = []
+        self.names: list[str] = []
+
+    def add(self, name: str, start: float, lo: float, hi: float) -> None:
+        if not lo <= start <= hi:  # pragma: no cover - the bounds are built around start
+            raise RuntimeError(f"{name}: start {start} outside [{lo}, {hi}]")
+        self.names.append(name)
+        self.start.append(start)
+        self.lower.append(lo)
+        self.upper.append(hi)
+
+
+def _gap_of(fis: FIS, j: int, slack: float, min_gap: float) -> float:
+    """The description's gap for a strict inequality of input ``j`` (its ``_Builder.gap``)."""
+    lo, hi = fis.inputs[j].range
+    return min(min_gap * (hi - lo), slack / 2)
+
+
+def _input_plan(fis: FIS, j: int, plan: _Plan, radius: float, min_gap: float) -> _Input:
+    var = fis.inputs[j]
+    tag = f"input{j + 1}"
+    bad = [mf.name for mf in var.mfs if mf.type != "trimf"]
+    if bad or len(var.mfs) < 2:
+        raise ValueError(
+            f"tuning the MFs of input {var.name!r} needs two or more trimf MFs, got "
+            f"{[(mf.name, mf.type) for mf in var.mfs]}"
+        )
+    order = tuple(sorted(range(len(var.mfs)), key=lambda k: var.mfs[k].params[1]))
+    a, b, c = (np.array([var.mfs[k].params[i] for k in order]) for i in range(3))
+    lo, hi = var.range
+    w = hi - lo
+    if not (np.all(a < b) and np.all(b < c) and np.all(np.diff(b) > 0)):
+        raise ValueError(
+            f"tuning the MFs of input {var.name!r} needs a < b < c in every trimf and "
+            f"distinct peaks, got {[var.mfs[k].params for k in order]}"
+        )
+    if not (a[0] < min(b[0], lo) and c[-1] > max(b[-1], hi)):
+        raise ValueError(
+            f"tuning the MFs of input {var.name!r} needs its outermost MFs to reach past the "
+            f"range {var.range} (a shoulder at the end is not supported), got "
+            f"{var.mfs[order[0]].params} and {var.mfs[order[-1]].params}"
+        )
+    if not np.all(c[:-1] > a[1:]):
+        raise ValueError(f"input {var.name!r}: neighbouring MFs do not overlap")
+    p_lo, p_hi = (a[0] + min(b[0], lo)) / 2, (c[-1] + max(b[-1], hi)) / 2
+    gaps = np.diff(np.r_[p_lo, b, p_hi])
+    spread = radius * _SPREAD
+    at = len(plan.start)
+    for k in range(len(b)):
+        plan.add(f"{tag}: log share of the gap before peak {k + 1}", 0.0, -spread, spread)
+    outer = (p_lo - a[0], c[-1] - p_hi)
+    room = (p_lo - (lo - w), (hi + w) - p_hi)  # the description's location bounds
+    for side, e0, space, own in zip(
+        ("low", "high"), outer, room, (b[0] - a[0], c[-1] - b[-1]), strict=True
+    ):
+        if e0 * math.exp(-spread) <= _SAFETY * _gap_of(fis, j, float(own), min_gap):
+            raise ValueError(
+                f"input {var.name!r}: its outermost MF at the {side} end is too narrow to be "
+                "tuned by construction"
+            )
+        top = max(0.0, min(spread, _log(space / e0)))
+        plan.add(f"{tag}: log outer foot ({side} end)", 0.0, -spread, top)
+    rho, lam = (c[:-1] - b[:-1]) / np.diff(b), (b[1:] - a[1:]) / np.diff(b)
+    total = p_hi - p_lo
+    for k in range(len(b) - 1):
+        share = gaps[k + 1] * math.exp(-spread)
+        others = share + sum(g * math.exp(spread) for i, g in enumerate(gaps[:-1]) if i != k + 1)
+        d_min = total * share / (others + gaps[-1])
+        gap = _gap_of(fis, j, float(c[k] - a[k + 1]), min_gap)
+        f = (1 + _SAFETY * gap / d_min) / (rho[k] + lam[k])
+        if not f < 1 or d_min * min(rho[k], lam[k]) * f <= _SAFETY * gap:
+            raise ValueError(
+                f"input {var.name!r}: MFs {k + 1} and {k + 2} (by peak) overlap too little to "
+                "be tuned by construction; widen them or pass a smaller radius"
+            )
+        low = max(math.log(f), -spread)
+        # c_k <= P_hi + total (rho' - 1) and a_{k+1} >= P_lo - total (lambda' - 1): the
+        # caps keep the feet within the description's location bounds
+        for name, s0, space in (("right", rho[k], room[1]), ("left", lam[k], room[0])):
+            top = max(0.0, min(spread, _log((1 + space / total) / s0)))
+            plan.add(f"{tag}: log {name} foot share, peaks {k + 1}-{k + 2}", 0.0, low, top)
+    return _Input(
+        j, order, float(p_lo), float(p_hi), tuple(gaps), outer, tuple(rho), tuple(lam), at
+    )
+
+
+def _mf_values(inp: _Input, z: Any, exp: Callable[[Any], Any]) -> dict[int, tuple[Any, Any, Any]]:
+    """Per MF index: ``(a, b, c)`` of input ``inp`` from the vector ``z``."""
+    K = len(inp.order)
+    weights = [g * exp(z[inp.at + k]) for k, g in enumerate(inp.gaps[:-1])] + [inp.gaps[-1]]
+    total = weights[0]
+    for wgt in weights[1:]:
+        total = total + wgt
+    span = inp.p_hi - inp.p_lo
+    peaks, acc = [], 0.0
+    for k in range(K):
+        acc = acc + weights[k]
+        peaks.append(inp.p_lo + span * acc / total)
+    at = inp.at + K
+    left = [inp.p_lo - inp.outer[0] * exp(z[at])]
+    right: list[Any] = []
+    for k in range(K - 1):
+        d = peaks[k + 1] - peaks[k]
+        right.append(peaks[k] + d * inp.rho[k] * exp(z[at + 2 + 2 * k]))
+        left.append(peaks[k + 1] - d * inp.lam[k] * exp(z[at + 3 + 2 * k]))
+    right.append(inp.p_hi + inp.outer[1] * exp(z[at + 1]))
+    return {m: (left[q], peaks[q], right[q]) for q, m in enumerate(inp.order)}
+
+
+@dataclass(frozen=True, eq=False)
+class FISCoding:
+    """Box-bounded decision variables that give a FIS's tunable numbers by construction.
+
+    Built by :meth:`for_fis`; see :mod:`controlarm.tune._fis_coding` for the mapping.
+
+    Attributes
+    ----------
+    spec : FISParameters
+        The description whose vector :meth:`values` gives (``fis_parameters(fis,
+        mf=..., rules=...)``).
+    names : tuple of str
+        One description per decision variable.
+    lower, upper, start : numpy.ndarray
+        Bounds of the decision variables and the point that gives the start FIS.
+    radius : float
+        The trust region's size (1: the whole box).
+
+    Examples
+    --------
+    >>> from controlarm.fuzzy import paper_fis
+    >>> from controlarm.tune._fis_coding import FISCoding
+    >>> coding = FISCoding.for_fis(paper_fis())
+    >>> coding.size, len(coding.spec)
+    (23, 23)
+    >>> bool(abs(coding.values(coding.start) - coding.spec.values).max() < 1e-15)
+    True
+    """
+
+    spec: FISParameters
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    start: np.ndarray
+    radius: float
+    inputs: tuple[_Input, ...]
+    consequents: tuple[int, ...]  # spec entries coded as themselves, in vector order
+
+    @classmethod
+    def for_fis(
+        cls, fis: FIS, *, mf: bool = True, rules: bool = True, radius: float = 1.0
+    ) -> FISCoding:
+        """The coding of ``fis``'s input MFs (``mf``) and Sugeno consequents (``rules``).
+
+        Raises
+        ------
+        ValueError
+            Neither part chosen, a radius outside (0, 1], input MFs other than
+            ``trimf`` (or not ordered, overlapping and covering), or consequents of a
+            Mamdani FIS.
+        """
+        if not (mf or rules):
+            raise ValueError("FISCoding needs mf=True or rules=True")
+        if isinstance(radius, bool) or not (isinstance(radius, int | float) and 0 < radius <= 1):
+            raise ValueError(f"radius must be a number in (0, 1], got {radius!r}")
+        if rules and fis.type != "sugeno":
+            raise ValueError(f"tuning the rules needs a Sugeno FIS, got a {fis.type} one")
+        spec = fis_parameters(fis, mf=mf, rules=rules)
+        plan = _Plan()
+        inputs = (
+            tuple(_input_plan(fis, j, plan, radius, 1e-3) for j in range(len(fis.inputs)))
+            if mf
+            else ()
+        )
+        consequents = []
+        for q, name in enumerate(spec.names):
+            if name.startswith("output"):
+                width = radius * float(np.diff(fis.outputs[int(name[6]) - 1].range)[0])
+                v = float(spec.values[q])
+                lo, hi = max(spec.lower[q], v - width), min(spec.upper[q], v + width)
+                plan.add(f"{name} (consequent)", v, lo, hi)
+                consequents.append(q)
+        return cls(
+            spec,
+            tuple(plan.names),
+            np.array(plan.lower),
+            np.array(plan.upper),
+            np.array(plan.start),
+            float(radius),
+            inputs,
+            tuple(consequents),
+        )
+
+    @property
+    def size(self) -> int:
+        """Number of decision variables."""
+        return len(self.names)
+
+    def _vector(self, z: Any, exp: Callable[[Any], Any]) -> list[Any]:
+        spec = self.spec
+        out: list[Any] = [float(v) for v in spec.values]
+        for inp in self.inputs:
+            for k, params in _mf_values(inp, z, exp).items():
+                for i, v in enumerate(params):
+                    out[spec.index(f"input{inp.j + 1}.mf{k + 1}.params[{i}]")] = v
+        first = self.size - len(self.consequents)
+        for m, q in enumerate(self.consequents):
+            out[q] = z[first + m]
+        return out
+
+    def values(self, z: Any) -> np.ndarray:
+        """The description's vector (``spec.names`` order) at the decision variables ``z``."""
+        z = np.asarray(z, float)
+        if z.shape != (self.size,):
+            raise ValueError(f"z must have {self.size} entries, got shape {z.shape}")
+        return np.array(self._vector(z, np.exp), float)
+
+    def symbolic(self, z: ca.MX) -> ca.MX:
+        """The description's vector as a CasADi expression of ``z``."""
+        return ca.vertcat(*self._vector(z, ca.exp))
+
+    def encode(self, values: Any) -> np.ndarray:
+        """The decision variables of a description vector: the start for the start FIS;
+        any other by least squares from the start (Gauss-Newton), within the box."""
+        p = np.asarray(values, float)
+        if p.shape != (len(self.spec),):
+            raise ValueError(f"values must have {len(self.spec)} entries, got shape {p.shape}")
+        z = self.start.copy()
+        if np.array_equal(p, self.spec.values):
+            return z
+        zs = ca.MX.sym("z", self.size)
+        r = self.symbolic(zs) - ca.DM(p)
+        fun = ca.Function("fis_residual", [zs], [r, ca.jacobian(r, zs)])
+        for _ in range(50):
+            res, J = (np.array(v) for v in fun(z))
+            step = np.linalg.lstsq(J, -res.ravel(), rcond=None)[0]
+            z = np.clip(z + step, self.lower, self.upper)
+            if np.linalg.norm(step) < 1e-13 * (1 + np.linalg.norm(z)):
+                break
+        return z
+
+
+@dataclass(frozen=True, eq=False)
+class FISGainCoding(GainCoding):
+    """A :class:`~controlarm.tune.GainCoding` of the gains followed by a FIS's numbers.
+
+    The vector is the gains' (log scale, key by key, link by link) and then the
+    :class:`FISCoding`'s variables; the gains dict of :meth:`decode` has the key
+    ``"fis"`` too, the description's vector (``fis.spec.names`` order), which reaches
+    the fuzzy PD's block parameter ``"<name>.fis"`` in the NLP and the verification.
+    """
+
+    fis: FISCoding | None = None
+
+    @classmethod
+    def joined(cls, gains: GainCoding, fis: FISCoding) -> FISGainCoding:
+        """The gains' coding ``gains`` followed by ``fis``."""
+        return cls(
+            gains.keys,
+            gains.n,
+            np.r_[gains.lower, fis.lower],
+            np.r_[gains.upper, fis.upper],
+            gains.ratios,
+            gains.scales,
+            fis,
+        )
+
+    def _fis(self) -> FISCoding:
+        if self.fis is None:  # pragma: no cover - joined() always gives one
+            raise TypeError("FISGainCoding without a FISCoding")
+        return self.fis
+
+    @property
+    def n_gains(self) -> int:
+        """Number of gain variables (before the FIS's)."""
+        return len(self.keys) * self.n
+
+    @property
+    def size(self) -> int:
+        """Number of decision variables: the gains' and the FIS's."""
+        return self.n_gains + self._fis().size
+
+    def decode(self, z: ArrayLike) -> dict[str, tuple[float, ...]]:
+        """Per-link gains and ``"fis"``, the FIS's numbers, of a vector."""
+        z = np.asarray(z, float)
+        out = super().decode(z[: self.n_gains])
+        fis = self._fis().values(z[self.n_gains : self.size])
+        return out | {"fis": tuple(float(v) for v in fis)}
+
+    def encode(self, gains: Gains) -> np.ndarray:
+        """The vector of per-link gains and (``gains["fis"]``, else the start FIS) FIS."""
+        head = super().encode({k: gains[k] for k in self.keys})
+        fis = self._fis()
+        own = gains.get("fis") if isinstance(gains, dict) else None
+        return np.r_[head, fis.start if own is None else fis.encode(own)]
+
+    def middle(self) -> dict[str, tuple[float, ...]]:
+        """The gains' geometric middle, the start FIS."""
+        mid = super().decode(0.5 * (self.lower + self.upper)[: self.n_gains])
+        return mid | {"fis": tuple(float(v) for v in self._fis().spec.values)}
+
+    def symbolic(self, x: ca.MX) -> dict[str, ca.MX]:
+        """The gains and ``"fis"`` as CasADi expressions of ``x``."""
+        out = super().symbolic(x)
+        return out | {"fis": self._fis().symbolic(x[self.n_gains : self.size])}
+
+    def variable_names(self) -> list[str]:
+        """One name per decision variable: the gains' (``"ku*kp Link 1"``), the FIS's."""
+        return [*super().variable_names(), *self._fis().names]
