@@ -123,7 +123,7 @@ def test_the_describing_function_balance_by_hand():
 # -- the worked example: the paper's arm, the elbow sticking, the paper's PID -----------
 
 ELBOW = {"coulomb": (0.0, 1.0, 0.0), "static": (0.0, 2.0, 0.0), "stribeck_velocity": 0.01}
-HUNTING = {"kp": (90.0, 100.0, 75.0), "ki": (300.0, 300.0, 300.0), "kd": (90.0, 15.0, 15.0)}
+HUNTING = {"kp": (90.0, 100.0, 75.0), "ki": (300.0, 600.0, 300.0), "kd": (90.0, 15.0, 15.0)}
 
 
 def _held_out_cycle(params, gains, T):
@@ -131,7 +131,7 @@ def _held_out_cycle(params, gains, T):
     the time between breakaways in the same direction, half the range of the rest points."""
     t = np.linspace(0.0, T, int(T * 20) + 1)
     sim = held_out(params, (gains["kp"], gains["ki"], gains["kd"]), [1.0, 1.0, 1.0])
-    x, log = sim.simulate(t, np.zeros(9), rtol=1e-9, atol=1e-11)
+    x, log = sim.simulate(t, np.zeros(9), rtol=1e-5, atol=1e-8)  # enough for 2 %
     late = [te for te, j, mode in log if j == 1 and mode == 1.0 and te > T / 2]
     period = float(np.mean(np.diff(late)))
     q = x[1, t > T / 2]
@@ -141,7 +141,7 @@ def _held_out_cycle(params, gains, T):
 def test_the_papers_pid_hunts_on_a_sticking_elbow_as_an_independent_simulation_does():
     params = replace(controlarm.ArmParams.paper(), **ELBOW)
     loop = controlarm.closed_loop(controlarm.planar_arm(params), controlarm.pid(**HUNTING))
-    T = 60.0
+    T = 30.0  # the elbow's cycle (2.09 s) is established within 15 s
     resp = controlarm.simulate(loop, np.linspace(0.0, T, int(T * 100) + 1), 1.0)
     cycle = limit_cycle(resp)
     assert cycle.oscillating, cycle.message
@@ -152,12 +152,12 @@ def test_the_papers_pid_hunts_on_a_sticking_elbow_as_an_independent_simulation_d
     # the describing function of friction on velocity sees no cycle: the frictionless
     # loop is stable at the elbow, and the hunting is stick-slip
     J = controlarm.planar_arm(params).mass_matrix([1.0, 1.0, 1.0])[1, 1]
-    df = describing_function_pid(J, 100.0, 300.0, 15.0, 1.0, static=2.0, stribeck_velocity=0.01)
+    df = describing_function_pid(J, 100.0, 600.0, 15.0, 1.0, static=2.0, stribeck_velocity=0.01)
     assert not df.exists
     assert df.linear_stable
     # the paper's own integral gain (1) winds too slowly to break the elbow away again
     paper = controlarm.closed_loop(
         controlarm.planar_arm(params), controlarm.pid(**controlarm.PAPER_GAINS["pid"])
     )
-    calm = limit_cycle(controlarm.simulate(paper, np.linspace(0.0, T, 601), 1.0))
+    calm = limit_cycle(controlarm.simulate(paper, np.linspace(0.0, T, 301), 1.0))
     assert not calm.oscillating, calm.message

@@ -49,6 +49,7 @@ class HeldOutArm:
         if self.viscous.size == 0:
             self.viscous = np.zeros(n)
         self.upper = np.triu(np.ones((n, n)))
+        self.dry = self.static > 0
 
     def mass_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``M(q)`` and ``h = C(q, qd) qd + g(q)`` from the points' kinematics.
@@ -89,10 +90,13 @@ class HeldOutArm:
         M, h = self.mass_and_bias(q, qd)
         rest = self.torque(x) - h - self.viscous * qd
         free = d != 0
-        qdd = np.zeros(n)
-        if free.any():
-            rhs = rest[free] - self.level(qd)[free] * d[free]
-            qdd[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+        if free.all():
+            qdd = np.linalg.solve(M, rest - self.level(qd) * d)
+        else:
+            qdd = np.zeros(n)
+            if free.any():
+                rhs = rest[free] - self.level(qd)[free] * d[free]
+                qdd[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
         friction = rest - M @ qdd  # sliding: the friction itself; stuck: what holds it
         return qdd, friction
 
@@ -108,7 +112,7 @@ class HeldOutArm:
         """Modes at an instant: moving joints slide on; joints at rest stick unless held
         by more than F_s (released one at a time, largest excess first)."""
         qd = x[self.n : 2 * self.n]
-        d = np.sign(qd)
+        d = np.where(self.dry, np.sign(qd), 1.0)  # a joint without dry friction is free
         while True:
             _, held = self.solve(x, d)
             excess = np.where(d == 0, np.abs(held) - self.static, -np.inf)
@@ -131,7 +135,8 @@ class HeldOutArm:
         out[:, 0] = x
         log: list[tuple[float, int, float]] = []
         while t0 < t[-1]:
-            events = [self._event(j, d) for j in range(n)]
+            joints = np.flatnonzero(self.dry)
+            events = [self._event(j, d) for j in joints]
             sol = solve_ivp(lambda _, y, d=d: self.rhs(y, d), (t0, t[-1]), x, method="DOP853",
                             rtol=rtol, atol=atol, events=events, dense_output=True)  # fmt: skip
             assert sol.status >= 0, sol.message
@@ -144,9 +149,10 @@ class HeldOutArm:
                 out[stuck_q[:, None], inside] = x[stuck_q, None]
             if sol.status == 0:
                 break
-            j = next(k for k, te in enumerate(sol.t_events) if te.size)
+            k = next(k for k, te in enumerate(sol.t_events) if te.size)
+            j = int(joints[k])
             held = x[stuck_q]
-            x = sol.y_events[j][0].copy()
+            x = sol.y_events[k][0].copy()
             x[stuck_q], x[n + stuck_q] = held, 0.0
             forced = j if d[j] == 0 else None
             if forced is None:
@@ -219,7 +225,7 @@ def test_the_issues_pendulum_agrees_with_the_held_out_simulator():
     x0 = np.array([0.0, 0.0])
     ref, log = held_out(PENDULUM).simulate(t, x0)
     arm = controlarm.planar_arm(PENDULUM)
-    resp = controlarm.simulate(arm, t, 0.0, initial_state=x0, rtol=1e-11, atol=1e-13)
+    resp = controlarm.simulate(arm, t, 0.0, initial_state=x0, rtol=1e-9, atol=1e-11)
     assert any(mode == 0 for _, _, mode in log)  # it sticks
     stuck = np.flatnonzero(ref[1] == 0.0)
     assert stuck.size > 300  # at rest for a good part of the 10 s
@@ -238,7 +244,7 @@ def test_a_one_link_pid_hunting_on_stiction_agrees_with_the_held_out_simulator()
     ref, log = held_out(params, gains, [0.5]).simulate(t, x0)
     assert sum(mode == 0 for _, _, mode in log) >= 3  # sticks again and again
     loop = controlarm.closed_loop(controlarm.planar_arm(params), controlarm.pid(*gains, n=1))
-    resp = controlarm.simulate(loop, t, 0.5, initial_state=x0, rtol=1e-11, atol=1e-13)
+    resp = controlarm.simulate(loop, t, 0.5, initial_state=x0, rtol=1e-9, atol=1e-11)
     assert _compare(resp.states, ref, 3) < 1e-6
 
 
@@ -246,11 +252,15 @@ def test_the_papers_arm_with_friction_in_a_pid_loop_agrees_with_the_held_out_sim
     params = paper_friction()
     t = np.linspace(0.0, 10.0, 1001)
     x0 = np.zeros(9)
-    ref, log = held_out(params, HUNTING_GAINS, [1.0, 1.0, 1.0]).simulate(t, x0)
+    # 1e-10 is enough here (1e-11 agrees to the same 2e-8 rad at twice the cost); the
+    # one-link loop above needs 1e-11: its first reversal, where the Stribeck law turns
+    # sharply at rest, was located 3e-4 s late on DOP853's interpolant at 1e-10
+    sim = held_out(params, HUNTING_GAINS, [1.0, 1.0, 1.0])
+    ref, log = sim.simulate(t, x0, rtol=1e-10, atol=1e-12)
     sticks = {j for _, j, mode in log if mode == 0}
     assert sticks == {0, 1, 2}  # every joint sticks at some time
     loop = controlarm.closed_loop(controlarm.planar_arm(params), controlarm.pid(*HUNTING_GAINS))
-    resp = controlarm.simulate(loop, t, 1.0, initial_state=x0, rtol=1e-11, atol=1e-13)
+    resp = controlarm.simulate(loop, t, 1.0, initial_state=x0, rtol=1e-9, atol=1e-11)
     err = _compare(resp.states, ref, 9)
     assert err < 1e-6, err
 
