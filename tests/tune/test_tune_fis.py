@@ -211,3 +211,31 @@ def test_a_bad_tunable_entry_is_refused_by_name():
     with pytest.raises(ValueError, match="tunable_fis must be True, False or a FISParameters"):
         controlarm.fuzzy_pd(1.0, 1.0, ku=1.0, n=1, tunable_fis="yes")
     assert main(["--controller", "pd", "--tune-fis", "--quiet"]) == 2
+
+
+def test_the_sampled_tuned_controller_and_its_c_have_the_tuned_fis(tmp_path):
+    problem = TuningProblem(
+        controller="fuzzy_pd",
+        tunable=("kp", "kd", "ku", "rules"),
+        uncertainty=None,
+        sample_time=0.002,
+    )
+    coding = problem.coding()
+    z = coding.encode({"kp": (3.0,) * 3, "kd": (0.5,) * 3, "ku": (20.0,) * 3})
+    m = coding.n_gains
+    z[m:] += 1.0  # every consequent moved by +1 (the rules coded as themselves)
+    gains = coding.decode(z)
+    ctrl = problem.controller_for(gains)  # what --export-c exports: the tuned FIS built in
+    assert "fuzzy_pd.fis" not in ctrl.params
+    fis = tuned_fis(problem, gains)
+    assert [mf.params[0] for mf in fis.outputs[0].mfs] == [0.0, 0.5, 1.0, 1.5, 2.0]
+    blk = ctrl.sampled_block
+    e, qd = 0.1, -0.4
+    u = [0.0] * 3 + [-e] * 3 + [qd] * 3
+    tau = np.array(blk.out(0, ca.DM.zeros(blk.nstates), u, ctrl.param_vector(None))).ravel()
+    ref = 20.0 * float(evalfis(fis, [3.0 * e, -0.5 * qd]))  # (0.3 + 0.2) / 2 + 1
+    assert ref == pytest.approx(25.0, rel=1e-12)
+    assert_allclose(tau, ref, rtol=1e-12)
+    out = controlarm.export_c(ctrl, tmp_path, prefix="tuned_flc")
+    assert out.source.exists()
+    assert out.n_links == 3
