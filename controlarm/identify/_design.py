@@ -248,6 +248,28 @@ def _peak(v: Any, scale: np.ndarray) -> Any:
     return ca.vertcat(*rows) / KS_SHARPNESS
 
 
+def _peaks(
+    arm: RigidArm, nx: int, sizes: tuple[int, float, int], lim: dict[str, np.ndarray]
+) -> ca.Function:
+    """``x ->`` the bound (:func:`_peak`) on each limit's use per joint on ``M`` points:
+    position, velocity, acceleration, then the torques where limited. Its Jacobian by
+    reverse mode (a few rows, many columns; forward mode made it 80 ms a call)."""
+    H, T, M = sizes
+    n = arm.n_links
+    x = ca.MX.sym("x", nx)
+    q, qd, qdd = _trajectory(x, n, H, _basis(T, H, np.arange(M) * T / M))
+    centre, half = 0.5 * (lim["q_max"] + lim["q_min"]), 0.5 * (lim["q_max"] - lim["q_min"])
+    rows = [_peak(q - ca.repmat(ca.DM(centre), 1, M), half)]
+    rows += [_peak(qd, lim["qd_max"]), _peak(qdd, lim["qdd_max"])]
+    limited = np.flatnonzero(np.isfinite(lim["tau_max"]))
+    if limited.size:
+        fn = arm.model.inverse_dynamics.map(M)
+        tau = fn(q, qd, qdd, ca.repmat(ca.DM(arm.theta), 1, M))[limited.tolist(), :]
+        rows.append(_peak(tau, lim["tau_max"][limited]))
+    options = {"ad_weight": 1.0, "ad_weight_sp": 1.0}
+    return ca.Function("peaks", [x], [ca.vertcat(*rows)], options)
+
+
 def _nlp(
     arm: RigidArm,
     base: Any,
@@ -264,20 +286,10 @@ def _nlp(
     q, qd, qdd = _trajectory(x, n, H, _basis(T, H, np.arange(M) * T / M))
     p = base.rank + (2 * n if friction else 0)
     f = _logdet_gap(p)(_gram(base, n, friction, M)(q, qd, qdd))
-    fine = CHECK_FINER * M
-    q, qd, qdd = _trajectory(x, n, H, _basis(T, H, np.arange(fine) * T / fine))
     rest = _rest_rows(n, H, T, start)
-    g = [ca.mtimes(ca.DM(rest), x)]
+    g = [ca.mtimes(ca.DM(rest), x), _peaks(arm, x.shape[0], (H, T, CHECK_FINER * M), lim)(x)]
     lbg = [np.zeros(rest.shape[0]) if start is None else np.r_[np.zeros(2 * n), start]]
-    centre, half = 0.5 * (lim["q_max"] + lim["q_min"]), 0.5 * (lim["q_max"] - lim["q_min"])
-    g += [_peak(q - ca.repmat(ca.DM(centre), 1, fine), half)]
-    g += [_peak(qd, lim["qd_max"]), _peak(qdd, lim["qdd_max"])]
-    limited = np.flatnonzero(np.isfinite(lim["tau_max"]))
-    if limited.size:
-        fn = arm.model.inverse_dynamics.map(fine)
-        tau = fn(q, qd, qdd, ca.repmat(ca.DM(arm.theta), 1, fine))[limited.tolist(), :]
-        g.append(_peak(tau, lim["tau_max"][limited]))
-    ubg = [lbg[0], np.full(sum(v.shape[0] for v in g[1:]), 1 - LIMIT_MARGIN)]
+    ubg = [lbg[0], np.full(g[1].shape[0], 1 - LIMIT_MARGIN)]
     lbg.append(np.full(ubg[1].size, -np.inf))
     nlp = {"x": x, "f": f, "g": ca.vertcat(*g)}
     return nlp, np.concatenate(lbg), np.concatenate(ubg), ca.Function("f", [x], [f])
@@ -393,7 +405,8 @@ def _solve(
         "ipopt.max_iter": int(max_iter),
         "ipopt.tol": 1e-6,
         "ipopt.acceptable_tol": 1e-3,
-        "ipopt.acceptable_obj_change_tol": 1e-4,
+        "ipopt.acceptable_obj_change_tol": 1e-3,
+        "ipopt.acceptable_iter": 5,
     }
     solver = ca.nlpsol("excitation", "ipopt", nlp, options)
     sol = solver(x0=x0, lbg=lbg, ubg=ubg)
