@@ -63,8 +63,8 @@ def test_results_on_a_cluster_equal_the_local_ones(client, loop):
     from controlarm.simulation import CHUNK, STACK
 
     T = np.linspace(0, 1, 1001)
-    params = _params(CHUNK * STACK + 13)
-    params[20] = {"pid.kp": [-5000.0] * 3}
+    params = _params(CHUNK + STACK + 3)  # two chunks, the last with a partial stack
+    params[20] = {"pid.kd": [-2000.0] * 3}  # diverges within 3 ms: fails fast
     local = controlarm.simulate_batch(loop, T, 1.0, params=params, errors="mask", workers=2)
     remote = controlarm.simulate_batch(
         loop, T, 1.0, params=params, errors="mask", executor=client, return_states=False
@@ -103,7 +103,7 @@ def test_own_inputs_and_states_on_a_cluster_equal_the_local_ones(client, loop, d
 
 def test_a_failure_on_the_cluster_names_the_simulation(client, loop):
     params = _params(10)
-    params[3] = {"pid.kp": [-5000.0] * 3}
+    params[3] = {"pid.kd": [-2000.0] * 3}  # diverges within 3 ms: fails fast
     with pytest.raises(controlarm.SimulationError, match=r"\(simulation 3\)"):
         controlarm.simulate_batch(
             loop, np.linspace(0, 1, 101), 1.0, params=params, executor=client

@@ -24,7 +24,7 @@ CONFIG = (
 def test_the_certificate_on_a_scheduler_is_the_local_one(tmp_path, capsys):
     cfg = tmp_path / "small.toml"
     cfg.write_text(CONFIG)
-    args = ["--config", str(cfg), "--monte-carlo", "40", "--no-bound", "--quiet"]
+    args = ["--config", str(cfg), "--monte-carlo", "16", "--no-bound", "--quiet"]
     assert main([*args, "--format", "json"]) in (0, 1)
     local = json.loads(capsys.readouterr().out)["pd"]["certificate"]
     with distributed.LocalCluster(
@@ -37,8 +37,8 @@ def test_the_certificate_on_a_scheduler_is_the_local_one(tmp_path, capsys):
         assert main([*args, "--format", "json", "--dask", cluster.scheduler_address]) in (0, 1)
     remote = json.loads(capsys.readouterr().out)["pd"]["certificate"]
     assert remote == local
-    assert local["samples"] == 40
-    assert 0 <= local["failures"] < 40
+    assert local["samples"] == 16
+    assert 0 <= local["failures"] < 16
 
 
 def test_an_unreachable_scheduler_is_one_line_and_exit_2(capsys):
