@@ -48,65 +48,109 @@ class HeldOutArm:
         n = self.n = len(self.lengths)
         if self.viscous.size == 0:
             self.viscous = np.zeros(n)
-        self.upper = np.triu(np.ones((n, n)))
+        floats = (self.lengths, self.masses, self.inertias, self.coulomb, self.static)
+        self.lengths_f, self.masses_f, self.inertias_f, self.coulomb_f, self.static_f = (
+            [float(v) for v in a] for a in floats
+        )
+        self.stribeck_f = [float(v) for v in self.stribeck]
+        self.viscous_f = [float(v) for v in self.viscous]
+        self.gains_f = None if self.gains is None else [[float(v) for v in g] for g in self.gains]
+        self.reference_f = None if self.reference is None else [float(v) for v in self.reference]
         self.dry = self.static > 0
 
     def mass_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` from the points' kinematics.
+        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` (see :meth:`_mh`)."""
+        M, h = self._mh([float(v) for v in q], [float(v) for v in qd])
+        return np.array(M), np.array(h)
+
+    def _mh(self, q: list[float], qd: list[float]) -> tuple[list[list[float]], list[float]]:
+        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` from the points' kinematics, as lists.
 
         Point ``i`` is at ``sum_{k<=i} L_k (cos phi_k, sin phi_k)``, ``phi`` the
         absolute angles; column ``i`` of ``Jx``, ``Jy`` is its Jacobian,
         ``dp_i/dq_j = sum_{j<=k<=i} L_k (-sin phi_k, cos phi_k)``; its
         acceleration is ``J qdd + a`` with ``a_i = -sum_{k<=i} L_k omega_k^2
         (cos phi_k, sin phi_k)``. Newton for the point masses and the links'
-        rotation: ``M = Jx m Jx' + Jy m Jy' + T J T'``, ``h = Jx m ax + Jy m
-        (ay + g)``.
+        rotation (``J_i`` turns with ``omega_i = qd_0 + ... + qd_i``): ``M =
+        sum_i m_i (Jx_i Jx_i' + Jy_i Jy_i') + J_i 1 1'`` over the joints ``<= i``,
+        ``h = sum_i m_i (Jx_i ax_i + Jy_i (ay_i + g))``.
         """
-        T = self.upper  # T[j, k] = 1 for k >= j
-        phi, omega = np.cumsum(q), np.cumsum(qd)
-        c, s = self.lengths * np.cos(phi), self.lengths * np.sin(phi)
-        jx, jy = -(T * s) @ T, (T * c) @ T
-        ax, ay = -T.T @ (omega**2 * c), -T.T @ (omega**2 * s)
-        m = self.masses
-        M = (jx * m) @ jx.T + (jy * m) @ jy.T + (T * self.inertias) @ T.T
-        h = jx @ (m * ax) + jy @ (m * (ay + G))
+        n = self.n
+        L, m, J = self.lengths_f, self.masses_f, self.inertias_f
+        phi = omega = 0.0
+        cs, sn, w2 = [], [], []
+        for k in range(n):  # plain floats: a few microseconds where numpy takes tens
+            phi += q[k]
+            omega += qd[k]
+            cs.append(L[k] * math.cos(phi))
+            sn.append(L[k] * math.sin(phi))
+            w2.append(omega * omega)
+        M = [[0.0] * n for _ in range(n)]
+        h = [0.0] * n
+        ax = ay = 0.0
+        for i in range(n):
+            ax -= w2[i] * cs[i]
+            ay -= w2[i] * sn[i]
+            jx, jy = [0.0] * (i + 1), [0.0] * (i + 1)
+            sx = sy = 0.0
+            for j in range(i, -1, -1):  # suffix sums over k = j..i
+                sx -= sn[j]
+                sy += cs[j]
+                jx[j], jy[j] = sx, sy
+            for a in range(i + 1):
+                h[a] += m[i] * (jx[a] * ax + jy[a] * (ay + G))
+                row = M[a]
+                for b in range(i + 1):
+                    row[b] += m[i] * (jx[a] * jx[b] + jy[a] * jy[b]) + J[i]
         return M, h
 
-    def level(self, qd: np.ndarray) -> np.ndarray:
-        fc, fs = self.coulomb, self.static
-        return fc + (fs - fc) * np.exp(-((qd / self.stribeck) ** 2))
+    def _level(self, v: float, i: int) -> float:
+        fc, fs = self.coulomb_f[i], self.static_f[i]
+        return fc + (fs - fc) * math.exp(-((v / self.stribeck_f[i]) ** 2))
 
-    def torque(self, x: np.ndarray) -> np.ndarray:
+    def _solve(self, x: list[float], d: list[float]) -> tuple[list[float], list[float]]:
+        """Accelerations in the modes ``d`` and the dry friction (holding torque if stuck),
+        in plain floats: the free joints' ``M_FF qdd_F = r_F - f_F`` by elimination."""
         n = self.n
-        if self.gains is None:
-            return np.zeros(n)
-        kp, ki, kd = self.gains
-        return kp * (self.reference - x[:n]) + ki * x[2 * n :] - kd * x[n : 2 * n]
+        q, qd = x[:n], x[n : 2 * n]
+        M, h = self._mh(q, qd)
+        rest = [-h[i] - self.viscous_f[i] * qd[i] for i in range(n)]
+        if self.gains_f is not None:
+            kp, ki, kd = self.gains_f
+            for i in range(n):
+                rest[i] += kp[i] * (self.reference_f[i] - q[i]) + ki[i] * x[2 * n + i]
+                rest[i] -= kd[i] * qd[i]
+        free = [i for i in range(n) if d[i] != 0]
+        A = [[M[a][b] for b in free] + [rest[a] - self._level(qd[a], a) * d[a]] for a in free]
+        k = len(free)
+        for c in range(k):  # M is positive definite: no pivoting needed
+            for r in range(c + 1, k):
+                f = A[r][c] / A[c][c]
+                for cc in range(c, k + 1):
+                    A[r][cc] -= f * A[c][cc]
+        sol = [0.0] * k
+        for c in range(k - 1, -1, -1):
+            sol[c] = (A[c][k] - sum(A[c][cc] * sol[cc] for cc in range(c + 1, k))) / A[c][c]
+        qdd = [0.0] * n
+        for c, a in enumerate(free):
+            qdd[a] = sol[c]
+        # sliding: the friction itself; stuck: the torque that holds the joint
+        friction = [rest[i] - sum(M[i][j] * qdd[j] for j in range(n)) for i in range(n)]
+        return qdd, friction
 
     def solve(self, x: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Accelerations in the modes ``d`` and the dry friction (holding torque if stuck)."""
-        n = self.n
-        q, qd = x[:n], x[n : 2 * n]
-        M, h = self.mass_and_bias(q, qd)
-        rest = self.torque(x) - h - self.viscous * qd
-        free = d != 0
-        if free.all():
-            qdd = np.linalg.solve(M, rest - self.level(qd) * d)
-        else:
-            qdd = np.zeros(n)
-            if free.any():
-                rhs = rest[free] - self.level(qd)[free] * d[free]
-                qdd[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
-        friction = rest - M @ qdd  # sliding: the friction itself; stuck: what holds it
-        return qdd, friction
+        qdd, friction = self._solve([float(v) for v in x], [float(v) for v in d])
+        return np.array(qdd), np.array(friction)
 
-    def rhs(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+    def rhs(self, x: np.ndarray, d: list[float]) -> np.ndarray:
         n = self.n
-        qdd, _ = self.solve(x, d)
-        out = [np.where(d != 0, x[n : 2 * n], 0.0), qdd]
-        if self.gains is not None:
-            out.append(self.reference - x[:n])
-        return np.concatenate(out)
+        xs = x.tolist()
+        qdd, _ = self._solve(xs, d)
+        out = [xs[n + i] if d[i] != 0 else 0.0 for i in range(n)] + qdd
+        if self.gains_f is not None:
+            out += [self.reference_f[i] - xs[i] for i in range(n)]
+        return np.array(out)
 
     def modes(self, x: np.ndarray, forced: int | None) -> np.ndarray:
         """Modes at an instant: moving joints slide on; joints at rest stick unless held
@@ -137,7 +181,8 @@ class HeldOutArm:
         while t0 < t[-1]:
             joints = np.flatnonzero(self.dry)
             events = [self._event(j, d) for j in joints]
-            sol = solve_ivp(lambda _, y, d=d: self.rhs(y, d), (t0, t[-1]), x, method="DOP853",
+            dl = [float(v) for v in d]
+            sol = solve_ivp(lambda _, y, dl=dl: self.rhs(y, dl), (t0, t[-1]), x, method="DOP853",
                             rtol=rtol, atol=atol, events=events, dense_output=True)  # fmt: skip
             assert sol.status >= 0, sol.message
             t1 = float(sol.t[-1])
@@ -173,10 +218,10 @@ class HeldOutArm:
 
             ev = slides
         else:
-            mode = d.copy()
+            mode, fs = [float(v) for v in d], self.static_f[j]
 
             def sticks(_: float, y: np.ndarray) -> float:
-                return self.static[j] - abs(self.solve(y, mode)[1][j])
+                return fs - abs(self._solve(y.tolist(), mode)[1][j])
 
             ev = sticks
         ev.terminal, ev.direction = True, -1  # type: ignore[attr-defined]
