@@ -193,15 +193,20 @@ def _controller_rest(cb: SymbolicBlock, jac_c: ca.Function, q: Any, tau: Any, pc
 
 
 def _frequency_function(n: int, nx: int) -> ca.Function:
-    """``(A, B, C, D, w) -> (Re, Im)`` of the diagonal of ``D + C (j w I - A)^{-1} B``."""
-    A = ca.SX.sym("A", nx, nx)
-    B = ca.SX.sym("B", nx, n)
-    C = ca.SX.sym("C", n, nx)
-    D = ca.SX.sym("D", n, n)
-    w = ca.SX.sym("w")
-    eye = ca.SX.eye(nx)
+    """``(A, B, C, D, w) -> (Re, Im)`` of the diagonal of ``D + C (j w I - A)^{-1} B``.
+
+    The real system is solved by CasADi's QR linear solver (a ``Linsol`` node, whose
+    derivatives are solves with the same matrix): a symbolic QR of the ``2 nx``
+    system in SX is ``O(nx^3)`` instructions, and its derivatives as generated C
+    some 8 MB for a 12-state loop (the PID with a derivative filter)."""
+    A = ca.MX.sym("A", nx, nx)
+    B = ca.MX.sym("B", nx, n)
+    C = ca.MX.sym("C", n, nx)
+    D = ca.MX.sym("D", n, n)
+    w = ca.MX.sym("w")
+    eye = ca.MX.eye(nx)
     M = ca.blockcat([[-A, -w * eye], [w * eye, -A]])
-    XY = ca.solve(M, ca.vertcat(B, ca.SX.zeros(nx, n)))
+    XY = ca.solve(M, ca.vertcat(B, ca.MX.zeros(nx, n)), "qr")
     S_re = D + C @ XY[:nx, :]
     S_im = C @ XY[nx:, :]
     return ca.Function("sensitivity_diagonal", [A, B, C, D, w], [ca.diag(S_re), ca.diag(S_im)])
