@@ -20,6 +20,8 @@ import casadi as ca
 import numpy as np
 
 from ..arm import LinkInertia, PlanarArm, RigidArm, UrdfArm, planar_arm
+from ..arm._chain import SerialChain
+from ..arm._motor import joint_values
 from ..arm._urdf_arm import friction_values
 from ._consistent import Fit
 
@@ -75,7 +77,8 @@ def physical(
     n = arm.n_links
     x_sym = fit.x_sym
     cov, null = _covariance(fit, information)
-    k = x_sym.shape[0] - (2 + n_dry) * n
+    r = fit.rotor.size
+    k = x_sym.shape[0] - r - (2 + n_dry) * n
     if isinstance(arm, PlanarArm):
         keys = {"masses": slice(0, k, 2), "inertias": slice(1, k, 2)}
         G = np.eye(x_sym.shape[0])
@@ -89,13 +92,18 @@ def physical(
         values = {"mass": v[:, 0], "com": v[:, 1:4].ravel(), "inertia": v[:, 4:].ravel()}
         stds = {"mass": s[:, 0], "com": s[:, 1:4].ravel(), "inertia": s[:, 4:].ravel()}
     eye = np.eye(x_sym.shape[0])
-    friction = {"friction": slice(k, k + n), "coulomb": slice(k + n, k + 2 * n)}
+    friction = {"friction": slice(k, k + n), "coulomb": slice(k + n + r, k + 2 * n + r)}
     if n_dry == 2:
-        friction["static"] = slice(k + 2 * n, k + 3 * n)
-    friction["offset"] = slice(k + (1 + n_dry) * n, k + (2 + n_dry) * n)
+        friction["static"] = slice(k + 2 * n + r, k + 3 * n + r)
+    friction["offset"] = slice(k + (1 + n_dry) * n + r, k + (2 + n_dry) * n + r)
     for key, sl in friction.items():
         values[key] = fit.x[sl]
         stds[key] = _std(eye[sl], cov, null)
+    if fit.jm_prior is not None:  # held at the prior where not identifiable: std nan
+        values["rotor_inertia"] = fit.jm_prior.copy()
+        stds["rotor_inertia"] = np.full(n, np.nan)
+        values["rotor_inertia"][fit.rotor] = fit.x[k + n : k + n + r]
+        stds["rotor_inertia"][fit.rotor] = _std(eye[k + n : k + n + r], cov, null)
     if n_dry == 1:
         values["static"], stds["static"] = values["coulomb"], stds["coulomb"]
     return values, stds
@@ -121,6 +129,9 @@ def identified_arm(
             static=tuple(fs.tolist()),
             stribeck_velocity=p.stribeck_velocity if vs is None else tuple(np.ravel(vs).tolist()),
         )
+        if "rotor_inertia" in values:
+            jm = tuple(float(max(v, 0.0)) for v in values["rotor_inertia"])
+            params = params.replace(rotor_inertia=jm)
         return planar_arm(params, name=arm.name)
     if not isinstance(arm, UrdfArm):
         raise TypeError(f"arm must be a PlanarArm or a UrdfArm, got {type(arm).__name__}")
@@ -142,4 +153,26 @@ def identified_arm(
         stribeck_velocity=0.1 if vs is None else vs,
         smoothing_velocity=eps,
     )
-    return UrdfArm(chain, theta["g"], arm.payload, arm.name, friction=friction)
+    motor, joints = _motor_values(arm, chain, values)
+    return UrdfArm(
+        chain, theta["g"], arm.payload, arm.name, friction=friction | motor, joints=joints
+    )
+
+
+def _motor_values(
+    arm: UrdfArm, chain: SerialChain, values: dict[str, np.ndarray]
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The prior's motors and joint limits with the identified rotor inertias (if any)."""
+    theta = arm.theta_values()
+    jm = values.get("rotor_inertia", theta.get("rotor_inertia", 0.0))
+    kt = None if np.all(np.isnan(arm.torque_constant)) else arm.torque_constant
+    return joint_values(
+        chain,
+        rotor_inertia=np.maximum(jm, 0.0),
+        gear_ratio=arm.gear_ratio,
+        torque_constant=kt,
+        motor_max_torque=theta.get("motor_max_torque", np.inf),
+        motor_max_speed=theta.get("motor_max_speed", np.inf),
+        q_min=arm.lower,
+        q_max=arm.upper,
+    )

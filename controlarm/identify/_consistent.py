@@ -30,7 +30,10 @@ construction or by bounds, solved with CasADi/IPOPT:
   exact fit lies at the edge of consistency (a pseudo-inertia near
   singular), the penalty biases the torque fit, by about 1e-5 of the
   torques with ``lambda = 1e-6`` on a 6-joint arm (``lambda = 0``: exact);
-* per joint the viscous and dry friction ``>= 0`` (bounds) and the offset (free).
+* per joint the viscous and dry friction ``>= 0`` (bounds) and the offset (free);
+* the rotor inertias ``J_m >= 0`` of the joints where it is a base parameter of
+  its own; where it groups with a link's inertia (the first joint's, about a
+  fixed axis), it is held at the prior's value and the link takes the group.
 
 ``theta(x)`` are the base parameters of ``x``; ``pi(x)`` the arm's ten
 parameters per link (payload included) and viscous friction.
@@ -64,6 +67,8 @@ class Fit:
     iterations: int
     x_sym: ca.SX
     body_sym: ca.SX
+    rotor: np.ndarray
+    jm_prior: np.ndarray | None
 
 
 def _planar_links(arm: PlanarArm, x: ca.SX) -> tuple[ca.SX, np.ndarray]:
@@ -181,6 +186,7 @@ def consistent_fit(
     -------
     Fit
         ``x``: planar ``(m, J)`` per link or log-Cholesky per link, then ``b``,
+        the identifiable rotor inertias (``rotor``: their joints), the
         dry levels and offsets per joint (``n_dry`` levels per joint, joint-major
         within a kind); ``pi`` the arm's ten parameters per link and ``b``;
         ``theta`` the base parameters of ``x``; ``jacobian`` ``d theta / d x``.
@@ -188,14 +194,24 @@ def consistent_fit(
     n = arm.n_links
     planar = isinstance(arm, PlanarArm)
     k = 2 * n if planar else 10 * n
-    x = ca.SX.sym("x", k + (2 + cols.n_dry) * n)
+    free = cols.rotor
+    r = free.size
+    x = ca.SX.sym("x", k + n + r + (1 + cols.n_dry) * n)
     links, x0_links = (_planar_links if planar else _chain_links)(arm, x[:k])
     b = x[k : k + n]
-    pi = ca.vertcat(links + ca.DM(_payload(arm)), b)
-    theta = ca.vertcat(ca.mtimes(ca.DM(cols.base.mapping), pi), x[k + n :])
-    prior = parameter_vector(arm)
+    prior = parameter_vector(arm, rotor_inertia=cols.has_rotor)
+    parts = [links + ca.DM(_payload(arm)), b]
+    if cols.has_rotor:  # a rotor grouped with a link's inertia is held at the prior's
+        jm = [ca.SX(float(v)) for v in prior[11 * n :]]
+        for j, i in enumerate(free):
+            jm[i] = x[k + n + j]
+        parts.append(ca.vertcat(*jm))
+    pi = ca.vertcat(*parts)
+    theta = ca.vertcat(ca.mtimes(ca.DM(cols.base.mapping), pi), x[k + n + r :])
     dry0 = np.zeros(cols.n_dry * n)
-    x0 = np.concatenate([x0_links, prior[10 * n :], dry0, np.zeros(n)])
+    x0 = np.concatenate(
+        [x0_links, prior[10 * n : 11 * n], prior[11 * n + free], dry0, np.zeros(n)]
+    )
     e = theta - ca.DM(theta_hat)
     H = information / (np.trace(information) / information.shape[0])
     objective = 0.5 * ca.dot(e, ca.mtimes(ca.DM(H), e))
@@ -208,7 +224,7 @@ def consistent_fit(
     if planar:
         masses = np.asarray(arm.arm_params.masses)
         lbx[0:k:2], lbx[1:k:2] = 1e-9 * masses, 0.0
-    lbx[k : k + (1 + cols.n_dry) * n] = 0.0
+    lbx[k : k + n + r + cols.n_dry * n] = 0.0
     x0 = np.maximum(x0, np.where(np.isfinite(lbx), lbx, -np.inf))
     options: dict[str, Any] = {
         "print_time": False,
@@ -237,4 +253,6 @@ def consistent_fit(
         iterations=int(stats["iter_count"]),
         x_sym=x,
         body_sym=links,
+        rotor=free,
+        jm_prior=prior[11 * n :] if cols.has_rotor else None,
     )

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..arm import BaseParameters, PlanarArm, RigidArm, UrdfArm, base_parameters, planar_arm
 from ..arm._friction import DEFAULT_SMOOTHING_VELOCITY, dry_friction
+from ..arm._motor import INERTIA_KEYS, LIMIT_KEYS
 
 __all__ = ["Columns", "LeastSquares", "columns", "rigid_part", "weighted_least_squares"]
 
@@ -34,7 +35,8 @@ def rigid_part(arm: RigidArm) -> RigidArm:
         return planar_arm(params, name=arm.name, model=arm.model.kind)
     if isinstance(arm, UrdfArm):
         values = arm.theta_values()
-        plain = UrdfArm(arm.chain, values["g"], arm.payload, arm.name, friction={"b": values["b"]})
+        kept = {k: values[k] for k in ("b", *INERTIA_KEYS, *LIMIT_KEYS) if k in values}
+        plain = UrdfArm(arm.chain, values["g"], arm.payload, arm.name, friction=kept)
         kept = {k: v for k, v in values.items() if k in plain.theta_values()}
         return plain._with_values(kept, arm.name)  # the arm's values, not the chain's
     raise TypeError(f"arm must be a PlanarArm or a UrdfArm, got {type(arm).__name__}")
@@ -67,6 +69,21 @@ class Columns:
     @property
     def n(self) -> int:
         return self.base.n_links
+
+    @property
+    def rotor(self) -> np.ndarray:
+        """The joints (0-based) whose rotor inertia is a base parameter of its own; empty
+        without rotor inertia. The others' (grouped with a link's inertia) is not
+        identifiable apart from it."""
+        n = self.n
+        if len(self.base.parameter_names) == 11 * n:
+            return np.zeros(0, dtype=int)
+        return np.flatnonzero(np.isin(11 * n + np.arange(n), self.base.independent))
+
+    @property
+    def has_rotor(self) -> bool:
+        """Whether the full parameters have the rotor inertias."""
+        return len(self.base.parameter_names) == 12 * self.n
 
     @property
     def n_dry(self) -> int:
@@ -105,10 +122,12 @@ def columns(
     form: str = "exact",
     smoothing: np.ndarray | None = None,
     stribeck: np.ndarray | None = None,
+    rotor_inertia: bool | None = None,
 ) -> Columns:
-    """The identification columns of an arm (or its base parameters)."""
+    """The identification columns of an arm (or its base parameters); ``rotor_inertia`` as
+    :func:`~controlarm.arm.base_parameters` takes it (for an arm)."""
     if not isinstance(base, BaseParameters):
-        base = base_parameters(rigid_part(base))
+        base = base_parameters(rigid_part(base), rotor_inertia=rotor_inertia)
     n = base.n_links
     eps = np.full(n, DEFAULT_SMOOTHING_VELOCITY) if smoothing is None else smoothing
     joints = [f"joint{i + 1}" for i in range(n)]

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .._typing import ArmLike, ArrayLike
-from ..arm import RigidArm, as_arm, parameter_names
+from ..arm import RigidArm, as_arm, base_parameters, parameter_names
 from . import _filter
 from ._arms import identified_arm, physical
 from ._consistent import consistent_fit
@@ -64,15 +64,16 @@ class IdentificationResult:
         The base parameters of the consistent fit.
     parameter_names : tuple of str
         The full parameters: :func:`~controlarm.arm.parameter_names` (ten per
-        link, payload included, then viscous ``b``), then the dry levels and
-        offsets as in ``base_names``.
+        link, payload included, then viscous ``b``, then the rotor inertias
+        when identified), then the dry levels and offsets as in ``base_names``.
     full_values : ndarray
         The consistent fit's full parameters, in that order.
     parameters, std : dict of str to ndarray
         Physical values by key and their standard deviations (``nan`` where the
         torques do not determine them): the planar arm's ``masses``,
         ``inertias``, ``friction``, ``coulomb``, ``static``, ``offset``; a
-        chain's ``mass``, ``com``, ``inertia`` per link and the same friction.
+        chain's ``mass``, ``com``, ``inertia`` per link and the same friction;
+        ``rotor_inertia`` when identified (``nan`` std: held at the prior's).
     rms : ndarray (n,)
         RMS of the torque residual of the identified model per joint, N m.
     rms_least_squares : ndarray (n,)
@@ -256,6 +257,7 @@ def identify(
     cutoff: float | None = None,
     friction: str = "exact",
     stribeck_velocity: ArrayLike | str | None = None,
+    rotor_inertia: bool | None = None,
     regularization: float | None = None,
 ) -> IdentificationResult:
     """Identify an arm's masses, inertias and friction from a log.
@@ -281,6 +283,12 @@ def identify(
         None (default): no Stribeck effect, ``static = coulomb``. A value per
         joint (rad/s): the static level is identified with it. ``"search"``:
         one common value found by a golden-section search.
+    rotor_inertia : bool, optional
+        Whether to identify the rotor inertia ``J_m`` per joint (the arm's
+        ``rotor_inertia``, column ``N^2 qdd``; default None: when the prior
+        has rotor inertia). Where a rotor groups with a link's inertia (the
+        first joint's, about a fixed axis) the pair is not separable: the
+        rotor is held at the prior's value and the link takes the group.
     regularization : float, optional
         Weight holding what torques do not determine at the prior: default 0
         for the planar arm (all identifiable), ``1e-6`` for a chain (see
@@ -319,7 +327,12 @@ def identify(
     _check_motion(d)
     vs = _options(friction, stribeck_velocity, arm.n_links)
     eps = arm.theta_values().get("smoothing_velocity")
-    cols = columns(rigid_part(arm), friction, eps, None if isinstance(vs, str) else vs)
+    cols = columns(
+        base_parameters(rigid_part(arm), rotor_inertia=rotor_inertia),
+        friction,
+        eps,
+        None if isinstance(vs, str) else vs,
+    )
     if isinstance(vs, str):
         cols = _stribeck_search(cols, d, cutoff)
     W, tau, fc = _signals(d, cols, cutoff)
@@ -346,7 +359,7 @@ def _result(
     ls = weighted_least_squares(W, tau, cols.names, factor)
     fit = consistent_fit(arm, cols, ls.theta, ls.information, regularization)
     values, stds = physical(arm, fit, ls.information, cols.n_dry)
-    names = parameter_names(arm) + cols.names[cols.base.rank :]
+    names = parameter_names(arm, rotor_inertia=cols.has_rotor) + cols.names[cols.base.rank :]
     return IdentificationResult(
         success=fit.success,
         message=fit.message,

@@ -30,7 +30,8 @@ data do not determine)::
     ...
 
 A chain (``kind = "urdf"``) has ``urdf`` (the file, when given), ``gravity``
-(3), ``payload`` and the friction keys in ``[arm]``, and one table per link,
+(3), ``payload``, the friction keys and, with rotor inertia,
+``rotor_inertia`` and ``gear_ratio`` in ``[arm]``, and one table per link,
 ``[arm.links.<link name>]`` with ``mass``, ``com`` (3, link frame) and
 ``inertia`` (6: ``ixx, ixy, ixz, iyy, iyz, izz`` about the centre of mass),
 mirrored in ``[std.links.<link name>]``.
@@ -49,6 +50,7 @@ import numpy as np
 
 from .._cli import write_atomic
 from ..arm import ArmParams, LinkInertia, PlanarArm, RigidArm, UrdfArm, planar_arm, urdf_arm
+from ..arm._motor import joint_values
 from ..arm._urdf_arm import friction_values
 from ._identify import IdentificationResult
 
@@ -90,12 +92,15 @@ def _arm_tables(result: IdentificationResult, urdf: str | None) -> list[str]:
         p = arm.arm_params
         fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
         lines = _table("arm", {"kind": "planar", **fields})
-        keys = ("masses", "inertias", "friction", "coulomb", "static")
-        return lines + _table("std", {k: s[k] for k in keys} | {"offset": s["offset"]})
+        keys = ("masses", "inertias", "friction", "coulomb", "static", "rotor_inertia")
+        return lines + _table("std", {k: s[k] for k in keys if k in s} | {"offset": s["offset"]})
     table = {"kind": "urdf", "urdf": urdf, "gravity": theta["g"], "payload": arm.payload}
     table |= {"friction": theta["b"], **friction}
+    if "rotor_inertia" in theta:
+        table |= {"rotor_inertia": theta["rotor_inertia"], "gear_ratio": theta["gear_ratio"]}
     lines = _table("arm", table)
-    stds = {k: s[k] for k in ("friction", "coulomb", "static", "offset")}
+    std_keys = ("friction", "coulomb", "static", "rotor_inertia", "offset")
+    stds: dict[str, Any] = {k: s[k] for k in std_keys if k in s}
     std_lines = _table("std", stds)
     for i, link in enumerate(arm.link_names):
         per = {"mass": float(v["mass"][i]), "com": v["com"][3 * i : 3 * i + 3]}
@@ -243,4 +248,11 @@ def load_model(
         bodies.append(LinkInertia(float(v["mass"]), np.asarray(v["com"], float), Ic))
     chain = dataclasses.replace(base.chain, bodies=tuple(bodies))
     values = friction_values(chain, b=table["friction"], **friction)
-    return UrdfArm(chain, table["gravity"], table["payload"], name, friction=values)
+    motor, joints = joint_values(
+        chain,
+        rotor_inertia=table.get("rotor_inertia", 0.0),
+        gear_ratio=table.get("gear_ratio", 1.0),
+    )
+    return UrdfArm(
+        chain, table["gravity"], table["payload"], name, friction=values | motor, joints=joints
+    )

@@ -420,3 +420,72 @@ def test_the_arm_method_is_the_function(paper):
     assert_allclose(paper.regressor(q, qd, qdd), regressor(paper, q, qd, qdd), rtol=0, atol=0)
     tau = paper.regressor(q[0], qd[0], qdd[0]) @ parameter_vector(paper)
     assert_allclose(tau, paper.inverse_dynamics(q[0], qd[0], qdd[0]), atol=1e-10)
+
+
+# -- rotor inertia (armature) ------------------------------------------------------------
+GEARS = np.array([20.0, 15.0, 10.0])
+ROTORS = np.array([2e-4, 3e-4, 1e-3])
+
+
+@pytest.fixture(scope="module")
+def geared():
+    params = ArmParams.paper().replace(rotor_inertia=tuple(ROTORS), gear_ratio=tuple(GEARS))
+    return controlarm.planar_arm(params)
+
+
+def test_rotor_columns_are_n_squared_qdd_and_the_torques_the_arm_s(geared):
+    """The arm's mass matrix gains diag(N^2 J_m): Y's last n columns are N_i^2 qdd_i."""
+    Q, Qd, Qdd = states(3)
+    Y = regressor(geared, Q, Qd, Qdd)
+    assert Y.shape == (len(Q), 3, 36)
+    assert parameter_names(geared)[33:] == tuple(f"joint{i}.rotor_inertia" for i in (1, 2, 3))
+    for k in (0, 5):
+        assert_allclose(Y[k][:, 33:], np.diag(GEARS**2 * Qdd[k]), rtol=1e-15, atol=0)
+    assert_torques(Y @ parameter_vector(geared), geared.inverse_dynamics(Q, Qd, Qdd))
+    # the links' columns are the arm without rotors'
+    assert_allclose(Y[:, :, :33], regressor(controlarm.planar_arm(), Q, Qd, Qdd), atol=1e-12)
+
+
+def test_rotors_on_a_chain_and_with_a_motor_limit(arm6):
+    geared = urdf_arm(
+        sample_urdf("arm6"), rotor_inertia=1e-4, gear_ratio=50.0, motor_max_torque=2.0
+    )
+    Q, Qd, Qdd = states(6, count=10)
+    Y = regressor(geared, Q, Qd, Qdd)
+    assert Y.shape == (10, 6, 72)
+    # the motor's torque limit saturates the command; the inverse dynamics do not see it
+    assert_torques(Y @ parameter_vector(geared), geared.inverse_dynamics(Q, Qd, Qdd))
+
+
+def test_rotor_option(paper, geared):
+    assert len(parameter_names(paper, rotor_inertia=True)) == 36
+    pi = parameter_vector(paper, rotor_inertia=True)
+    assert_allclose(pi[33:], 0.0)
+    Q, Qd, Qdd = states(3, count=5)
+    Y = regressor(paper, Q, Qd, Qdd, rotor_inertia=True)
+    assert_torques(Y @ pi, paper.inverse_dynamics(Q, Qd, Qdd))  # N = 1: columns qdd
+    assert_allclose(Y[:, :, 33:], np.einsum("ki,ij->kij", Qdd, np.eye(3)), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="rotor_inertia=False, but arm 'arm' has"):
+        regressor(geared, Q, Qd, Qdd, rotor_inertia=False)
+    with pytest.raises(TypeError, match="rotor_inertia must be True, False or None"):
+        parameter_names(paper, rotor_inertia="yes")
+
+
+def test_planar_base_parameters_with_rotors_by_hand(geared):
+    """Joint 1's rotor turns with qdd_1 alone, as link 1's inertia about the fixed axis:
+    they group (``link1.Izz + N_1^2 J_m1``); the other rotors' columns, qdd_i on joint i
+    alone, are no link's (link i's Izz moves every joint up to i): two more base
+    parameters, 14."""
+    base = base_parameters(geared)
+    assert base.rank == 14
+    names = parameter_names(geared)
+    index = {name: k for k, name in enumerate(names)}
+    P = np.hstack([hand_base(controlarm.planar_arm()), np.zeros((12, 3))])
+    P[0, index["joint1.rotor_inertia"]] = GEARS[0] ** 2  # the row of link1.Izz
+    rotors = np.zeros((2, 36))
+    rotors[0, index["joint2.rotor_inertia"]] = rotors[1, index["joint3.rotor_inertia"]] = 1.0
+    assert same_row_space(base.mapping, np.vstack([P, rotors]))
+    assert "joint2.rotor_inertia" in base.names
+    assert "joint3.rotor_inertia" in base.names
+    group = next(name for name in base.names if "joint1.rotor_inertia" in name)
+    assert parse(group)["joint1.rotor_inertia"] == pytest.approx(GEARS[0] ** 2, rel=1e-6)
