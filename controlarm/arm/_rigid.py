@@ -26,6 +26,7 @@ from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._friction import friction_function, has_dry
 from ._model import ArmModel
 from ._motor import motor_function, motor_level
+from ._numeric import NumericCalls
 
 __all__ = ["RigidArm"]
 
@@ -103,6 +104,7 @@ class RigidArm(CasadiIOSystem):
         self.n_links = model.n
         self._values = {k: np.array(v, dtype=float).ravel() for k, v in values.items()}
         self._theta = np.concatenate(list(self._values.values()))
+        self._numeric = NumericCalls(self._theta, model.n)
         super().__init__(block)
 
     # -- values ------------------------------------------------------------
@@ -383,33 +385,13 @@ class RigidArm(CasadiIOSystem):
 
     # -- numeric model terms ---------------------------------------------
     def _eval(self, fn: ca.Function, *args: ArrayLike, matrix: bool = False) -> np.ndarray:
-        """Evaluate ``fn(*args, theta)``; one point (n,) or N points (N, n)."""
-        arrays = []
-        for name, a in zip(fn.name_in()[:-1], args, strict=True):
-            arr = np.asarray(a, dtype=float)
-            if arr.shape[-1:] != (self.n_links,) or arr.ndim > 2:
-                raise ValueError(
-                    f"{name} must have shape ({self.n_links},) or (N, {self.n_links}), "
-                    f"got {arr.shape}"
-                )
-            arrays.append(arr)
-        batch = {a.shape[0] for a in arrays if a.ndim == 2}
-        if len(batch) > 1:
-            raise ValueError(f"batched arguments must have the same length, got {sorted(batch)}")
-        nrow, ncol = fn.size1_out(0), fn.size2_out(0)
-        if not batch:
-            out = np.array(fn(*arrays, self._theta))
-            return out if matrix else out.reshape(nrow * ncol)
-        N = batch.pop()
-        cols = [np.broadcast_to(a, (N, self.n_links)).T for a in arrays]
-        out = np.array(fn.map(N)(*cols, np.tile(self._theta[:, None], (1, N))))
-        # map concatenates the N results horizontally: (nrow, N * ncol)
-        out = out.reshape(nrow, N, ncol).transpose(1, 0, 2)
-        return out if matrix else out.reshape(N, nrow * ncol)
+        """Evaluate ``fn(*args, theta)``; one point (n,) or N points (N, n), at
+        compiled speed once the function is hot (:mod:`~controlarm.arm._numeric`)."""
+        return self._numeric(fn, args, matrix)
 
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Inertia matrix ``M(q)``, shape (n, n) (or (N, n, n))."""
-        return self._eval(self.model.mass_matrix, q, matrix=True)
+        return self._numeric(self.model.mass_matrix, (q,), True)
 
     def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Coriolis and centrifugal matrix ``C(q, qd)`` (Christoffel form), (n, n)."""
@@ -417,25 +399,25 @@ class RigidArm(CasadiIOSystem):
             raise NotImplementedError(
                 "the printed model defines only the vector C(q, qd) qd; use coriolis_vector"
             )
-        return self._eval(self.model.coriolis_matrix, q, qd, matrix=True)
+        return self._numeric(self.model.coriolis_matrix, (q, qd), True)
 
     def coriolis_vector(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Coriolis and centrifugal torques ``C(q, qd) qd``, shape (n,)."""
-        return self._eval(self.model.coriolis_vector, q, qd)
+        return self._numeric(self.model.coriolis_vector, (q, qd), False)
 
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """Gravity torques ``g(q)``, N m, shape (n,)."""
-        return self._eval(self.model.gravity, q)
+        return self._numeric(self.model.gravity, (q,), False)
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """Joint accelerations ``M^-1 (tau - C qd - g - tau_f)`` (a linear solve), (n,);
         ``tau_f`` the smooth friction torque (:meth:`friction_torque`)."""
-        return self._eval(self.model.forward_dynamics, q, qd, tau)
+        return self._numeric(self.model.forward_dynamics, (q, qd, tau), False)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """Joint torques ``M qdd + C qd + g + tau_f``, N m, shape (n,); ``tau_f`` the
         smooth friction torque (:meth:`friction_torque`)."""
-        return self._eval(self.model.inverse_dynamics, q, qd, qdd)
+        return self._numeric(self.model.inverse_dynamics, (q, qd, qdd), False)
 
     def friction_torque(self, qd: ArrayLike, *, form: str = "smooth") -> np.ndarray:
         """Joint friction torque ``tau_f(qd)``, N m, shape (n,) (or (N, n)).

@@ -22,6 +22,10 @@ without optimisation (the compiler's time, not the code's, is what grows with
 a long arm), with a one-line :class:`CodegenNotice` while it builds; C source
 above :data:`SOURCE_LIMIT` is not compiled at all and the virtual machine runs
 it, after a one-line :class:`CodegenWarning`.
+
+Callers that cannot wait for a long build (the first simulation of a long
+arm) use :func:`~controlarm.blocks._background.compile_lazily`: the virtual
+machine at once, the same library built in the background into this cache.
 """
 
 from __future__ import annotations
@@ -121,7 +125,7 @@ def clear_cache() -> int:
             if path.is_dir():
                 freed += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
                 shutil.rmtree(path, ignore_errors=True)
-            elif path.suffix in (".so", ".sha256") or path.name.endswith(".tmp"):
+            elif path.suffix in (".so", ".sha256", ".lock") or path.name.endswith(".tmp"):
                 freed += path.stat().st_size
                 path.unlink()
         except OSError:
@@ -226,13 +230,8 @@ def compile_keyed(
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc, clang) is on the PATH")
-    key = hashlib.sha256("\0".join([key, cc, *flags]).encode()).hexdigest()[:24]
-    try:
-        directory = cache_dir()
-    except OSError as exc:
-        msg = f"the code cache {CACHE_DIR} cannot be created: {exc}"
-        raise CacheUnwritableError(msg) from None
-    lib = directory / f"{name}_{key}.so"
+    lib = library_path(name, key, cc, flags)
+    directory = lib.parent
     if _valid(lib):
         with contextlib.suppress(OSError):  # used now (atime): evicted last; mtime kept
             os.utime(lib, ns=(time.time_ns(), lib.stat().st_mtime_ns))
@@ -269,6 +268,69 @@ def compile_keyed(
     return lib
 
 
+def library_path(name: str, key: str, cc: str, flags: tuple[str, ...]) -> Path:
+    """Where the library of ``name`` built from ``key`` (its source) by ``cc`` with
+    ``flags`` lives in the cache (created on demand; :class:`CacheUnwritableError`
+    when it cannot be)."""
+    digest = hashlib.sha256("\0".join([key, cc, *flags]).encode()).hexdigest()[:24]
+    try:
+        directory = cache_dir()
+    except OSError as exc:
+        msg = f"the code cache {CACHE_DIR} cannot be created: {exc}"
+        raise CacheUnwritableError(msg) from None
+    return directory / f"{name}_{digest}.so"
+
+
+def plan_build(
+    fn: ca.Function,
+    with_jacobian: bool,
+    flags: tuple[str, ...] = _DEFAULT_FLAGS,
+    enabled: bool | None = None,
+) -> tuple[str, tuple[str, ...], str | None] | None:
+    """The C source of ``fn`` (and its Jacobian), the flags it is built with and the
+    notice of a large build; None (after a :class:`CodegenWarning`) above
+    :data:`SOURCE_LIMIT`, which raises instead with ``enabled=True``."""
+    fns = [fn, fn.jacobian()] if with_jacobian else [fn]
+    src = _source_of(fns)
+    size = len(src)
+    work = max(f.sz_w() for f in fns)
+    if size > SOURCE_LIMIT:
+        if enabled:
+            raise RuntimeError(
+                f"codegen=True but {fn.name()} is {size / 2**20:.1f} MB of C, above "
+                f"controlarm.blocks._codegen.SOURCE_LIMIT ({SOURCE_LIMIT / 2**20:.0f} MB)"
+            )
+        warnings.warn(
+            f"controlarm: {fn.name()} is {size / 2**20:.1f} MB of C, too large to compile "
+            f"(SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); using the CasADi virtual machine "
+            "(slower, same results)",
+            CodegenWarning,
+            stacklevel=4,
+        )
+        return None
+    notice = None
+    if work > OPTIMIZE_LIMIT and flags == _DEFAULT_FLAGS:
+        flags = _LARGE_FLAGS
+        notice = (
+            f"controlarm: compiling {fn.name()} ({size / 2**20:.1f} MB of C, {work} work "
+            f"variables, {flags[0]}); this is done once, then cached"
+        )
+    return src, flags, notice
+
+
+def notify_no_compiler() -> None:
+    """The one-line :class:`CodegenWarning` that no compiler was found (once per process)."""
+    global _notified
+    if not _notified:
+        warnings.warn(
+            "controlarm: no C compiler found; using the CasADi virtual machine "
+            "(slower, same results)",
+            CodegenWarning,
+            stacklevel=4,
+        )
+        _notified = True
+
+
 def compile_function(
     fn: ca.Function,
     *,
@@ -290,53 +352,24 @@ def compile_function(
         False: never compile. None (default): compile when a compiler exists.
         True: compile, and fail if there is no compiler.
     """
-    global _notified
     if enabled is False:
         return fn
     cc = find_compiler()
     if cc is None:
         if enabled:
             raise RuntimeError("codegen=True but no C compiler (cc, gcc, clang) is on the PATH")
-        if not _notified:
-            warnings.warn(
-                "controlarm: no C compiler found; using the CasADi virtual machine "
-                "(slower, same results)",
-                CodegenWarning,
-                stacklevel=3,
-            )
-            _notified = True
+        notify_no_compiler()
         return fn
-    fns = [fn, fn.jacobian()] if with_jacobian else [fn]
-    src = _source_of(fns)
-    size = len(src)
-    work = max(f.sz_w() for f in fns)
-    if size > SOURCE_LIMIT:
-        if enabled:
-            raise RuntimeError(
-                f"codegen=True but {fn.name()} is {size / 2**20:.1f} MB of C, above "
-                f"controlarm.blocks._codegen.SOURCE_LIMIT ({SOURCE_LIMIT / 2**20:.0f} MB)"
-            )
-        warnings.warn(
-            f"controlarm: {fn.name()} is {size / 2**20:.1f} MB of C, too large to compile "
-            f"(SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); using the CasADi virtual machine "
-            "(slower, same results)",
-            CodegenWarning,
-            stacklevel=3,
-        )
+    plan = plan_build(fn, with_jacobian, flags, enabled)
+    if plan is None:
         return fn
-    notice = None
-    if work > OPTIMIZE_LIMIT and flags == _DEFAULT_FLAGS:
-        flags = _LARGE_FLAGS
-        notice = (
-            f"controlarm: compiling {fn.name()} ({size / 2**20:.1f} MB of C, {work} work "
-            f"variables, {flags[0]}); this is done once, then cached"
-        )
+    src, flags, notice = plan
     try:
         lib = compile_source(fn.name(), src, flags, notice=notice)
     except CacheUnwritableError as exc:
         if enabled:
             raise
-        _notify_unwritable(exc)
+        notify_unwritable(exc)
         return fn
     if str(lib) in _loaded:
         return _loaded[str(lib)]
@@ -363,7 +396,7 @@ def compile_functions(
     except CacheUnwritableError as exc:
         if enabled:
             raise
-        _notify_unwritable(exc)
+        notify_unwritable(exc)
         return list(fns)
     out = []
     for f in fns:
@@ -374,7 +407,7 @@ def compile_functions(
     return out
 
 
-def _notify_unwritable(exc: OSError) -> None:
+def notify_unwritable(exc: OSError) -> None:
     global _unwritable_notified
     if not _unwritable_notified:
         warnings.warn(
@@ -391,5 +424,5 @@ def compiled_or_none(build: Callable[[], Path]) -> Path | None:
     try:
         return build()
     except CacheUnwritableError as exc:
-        _notify_unwritable(exc)
+        notify_unwritable(exc)
         return None

@@ -165,7 +165,8 @@ def simulate(
         return _response(sys, block, T, Y1, X1, U, params)
     segments = input_segments(T, U)
     stack = Stack([U], [segments], X0[None], p[None], [""])
-    runner = RUNNERS.get(block, T, options, codegen, stack.constant)
+    # a large library builds in the background: this run on the virtual machine, same results
+    runner = RUNNERS.get(block, T, options, codegen, stack.constant, lazy=True)
     Y = np.empty((1, block.noutputs, N))
     X = np.empty((1, block.nstates, N))
     run_stack(runner, stack, Y, X)

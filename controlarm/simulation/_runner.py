@@ -21,7 +21,16 @@ import numpy as np
 
 from ..blocks import SymbolicBlock
 from ..blocks._buffer import BoundFunction
-from ._integrators import chunk_sizes, cvodes_integrator, output_maps, rk4_interval
+from ._integrators import (
+    chunk_sizes,
+    cvodes_integrator,
+    lazy_maps,
+    ode_lazy,
+    output_lazy,
+    output_maps,
+    rk4_interval,
+    rk4_lazy,
+)
 from ._interrupt import interruptible
 from ._methods import CVODES, RK4, Method
 
@@ -58,10 +67,19 @@ class Runner:
     the whole grid) CVODES takes them as parameters, which spares it a
     restart at every output time.
 
+    ``lazy`` (with ``codegen=None``): the functions of
+    :func:`~._integrators.ode_lazy` (or :func:`~._integrators.rk4_lazy`) and
+    :func:`~._integrators.output_lazy`, on the virtual machine while a large
+    library builds in the background; :attr:`outdated` says when it is built,
+    and :class:`RunnerPool` then builds the runner again, compiled. The
+    results are the same to the bit (:func:`~controlarm.blocks._background.vm_twin`).
+
     Attributes
     ----------
-    block, T, method, codegen, constant, stack
+    block, T, method, codegen, constant, stack, lazy
         What the runner was built for (``T`` read-only).
+    ode : casadi.Function or None
+        The right-hand side CVODES integrates (None for RK4 and stateless systems).
     grid : bytes
         The bytes of ``T``, which ``T`` reads: the one copy of the grid that
         the runner, its key in :data:`RUNNERS` and the integrator's cache share.
@@ -77,11 +95,15 @@ class Runner:
         codegen: bool | None,
         constant: bool,
         stack: int = 1,
+        lazy: bool = False,
     ):
         N, K = T.size, stack
         nx, nu, npar = block.nstates, block.ninputs, block.nparams
         self.block, self.method, self.codegen = block, method, codegen
         self.constant, self.stack = constant, K
+        self.lazy = lazy = lazy and codegen is None
+        self._pending = []  # the lazy libraries not yet built when this runner was
+        self.ode: ca.Function | None = None
         self.grid = np.ascontiguousarray(T, dtype=float).tobytes()
         self.T = np.frombuffer(self.grid)
         self.XT = np.zeros((N, K * nx))  # the states, time-major
@@ -92,7 +114,13 @@ class Runner:
         if nx and isinstance(method, RK4):
             if K != 1:
                 raise ValueError("rk4 runs one simulation at a time")
-            step = rk4_interval(block, method.substeps, codegen).mapaccum("rk4", N - 1, [0], [0])
+            if lazy:
+                lib = rk4_lazy(block, method.substeps)
+                self._pending.append(lib)
+                interval = lib.functions()[0]
+            else:
+                interval = rk4_interval(block, method.substeps, codegen)
+            step = interval.mapaccum("rk4", N - 1, [0], [0])
             self.p = np.zeros((1, npar))
             self._P = np.zeros((N - 1, npar))
             self._integrate = BoundFunction(step)
@@ -103,7 +131,11 @@ class Runner:
             self._integrate.arg("h", np.diff(self.T))
             self._integrate.arg("p", self._P)
         elif nx:
-            F = cvodes_integrator(block, self.grid, method, codegen, constant, K)
+            if lazy:
+                lib = ode_lazy(block, K)
+                self._pending.append(lib)
+                self.ode = lib.functions()[0]
+            F = cvodes_integrator(block, self.grid, method, codegen, constant, K, self.ode)
             self._integrate = BoundFunction(F)
             if constant:  # p = [a, b of each; parameters of each]
                 pfull = np.zeros(K * (2 * nu + npar))
@@ -123,9 +155,19 @@ class Runner:
             self.p = np.zeros((K, npar))
         if self._integrate is not None:
             self._integrate.res("xf", self.XT[1:])
-        self._outputs = ChunkedOutputs(
-            output_maps(block, codegen, K), self.T, self.XT, self.UT, self.p, self.YT
-        )
+        if lazy:
+            self._pending.append(output_lazy(block, K))
+            maps = lazy_maps(block, K)
+        else:
+            maps = output_maps(block, codegen, K)
+        self._outputs = ChunkedOutputs(maps, self.T, self.XT, self.UT, self.p, self.YT)
+        self._pending = [lib for lib in self._pending if lib.library is not None]
+        self._pending = [lib for lib in self._pending if not lib.compiled]
+
+    @property
+    def outdated(self) -> bool:
+        """Whether a library this runner evaluates on the virtual machine is now built."""
+        return any(lib.compiled for lib in self._pending)
 
     @property
     def nbytes(self) -> int:
@@ -281,15 +323,17 @@ class RunnerPool:
         codegen: bool | None,
         constant: bool,
         stack: int = 1,
+        lazy: bool = False,
     ) -> Runner:
-        """The runner for these settings, built on first use."""
-        key = (threading.get_ident(), block, T.tobytes(), method, codegen, constant, stack)
+        """The runner for these settings, built on first use (and again once the
+        libraries a ``lazy`` one runs on the virtual machine are built)."""
+        key = (threading.get_ident(), block, T.tobytes(), method, codegen, constant, stack, lazy)
         with self._lock:
             runner = self._runners.get(key)
-            if runner is not None:
+            if runner is not None and not runner.outdated:
                 self._runners.move_to_end(key)
                 return runner
-        runner = Runner(block, T, method, codegen, constant, stack)
+        runner = Runner(block, T, method, codegen, constant, stack, lazy)
         if runner.nbytes <= self.max_bytes:
             key = (*key[:2], runner.grid, *key[3:])  # the runner's copy of the grid, not a second
             with self._lock:
@@ -444,7 +488,9 @@ def _cvodes_failure(runner: Runner, method: CVODES, stack: Stack, exc: Exception
     short = CVODES(method.rtol, method.atol, min(method.max_steps, 2000))
     while bad - good > 1:
         mid = (good + bad) // 2
-        F = cvodes_integrator(block, T[:mid].tobytes(), short, runner.codegen)
+        F = cvodes_integrator(
+            block, T[:mid].tobytes(), short, runner.codegen, False, 1, runner.ode
+        )
         try:
             with interruptible():
                 last = np.array(F(x0=X0, u=ab[:, : mid - 1], p=p)["xf"])[:, -1]
