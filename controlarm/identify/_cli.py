@@ -1,10 +1,11 @@
-"""``python -m controlarm.identify LOG [--urdf FILE] --out model.toml [--force]``.
+"""``python -m controlarm.identify LOG [--urdf FILE] --out model.toml [--force] [...]``.
 
 Reads a log (CSV or ``.npz``, see :mod:`controlarm.identify._data`),
 identifies the arm (the paper's planar arm, lengths known, unless ``--urdf``
 names a URDF), prints a table of the parameters with their standard
 deviations and the torque fit per joint (and on a ``--validate`` log), and
-writes the model file.
+writes the model file. ``--rotor-inertia`` identifies the rotor inertia per
+joint too, with the gear ratios of ``--gear-ratio`` as known data.
 
 Exit codes: 0 identified (the consistent fit converged) and written; 1 the
 job ran but the consistent fit did not converge (the file is written all
@@ -47,17 +48,30 @@ def _parser() -> Parser:
         default="exact",
         help="Coulomb column: sign(qd) (default) or the model's tanh(qd / eps)",
     )
+    parser.add_argument(
+        "--rotor-inertia",
+        action="store_true",
+        help="identify the rotor inertia J_m per joint (reflected N^2 J_m)",
+    )
+    parser.add_argument(
+        "--gear-ratio",
+        type=float,
+        nargs="+",
+        metavar="N",
+        help="gear ratio per joint (one for all), known data for --rotor-inertia (default 1)",
+    )
     parser.add_argument("--validate", metavar="LOG", help="a validation log: its torque rms")
     parser.add_argument("--format", choices=("text", "json"), default="text")
     return parser
 
 
-def _prior(urdf: str | None) -> RigidArm:
+def _prior(urdf: str | None, gear: list[float] | None) -> RigidArm:
+    ratio: float | list[float] = 1.0 if gear is None else (gear[0] if len(gear) == 1 else gear)
     if urdf is None:
-        return planar_arm(ArmParams.paper())
+        return planar_arm(ArmParams.paper().replace(gear_ratio=ratio))
     if not Path(urdf).is_file():
         raise UsageError(f"--urdf: no such file {urdf!r}")
-    return urdf_arm(urdf)
+    return urdf_arm(urdf, gear_ratio=ratio)
 
 
 def _rows(result: IdentificationResult) -> list[tuple[str, float, float]]:
@@ -128,10 +142,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"--out: {out} exists; pass --force to overwrite it")
         if not Path(args.log).is_file():
             raise UsageError(f"LOG: no such file {args.log!r}")
-        prior = _prior(args.urdf)
+        prior = _prior(args.urdf, args.gear_ratio)
         if args.validate is not None and not Path(args.validate).is_file():
             raise UsageError(f"--validate: no such file {args.validate!r}")
-        result = identify(prior, args.log, cutoff=args.cutoff, friction=args.friction)
+        rotor = True if args.rotor_inertia else None
+        result = identify(
+            prior, args.log, cutoff=args.cutoff, friction=args.friction, rotor_inertia=rotor
+        )
         validation = None if args.validate is None else result.validation_rms(args.validate)
         urdf = None if args.urdf is None else Path(args.urdf).resolve()
         write_model(out, result, force=args.force, urdf=urdf)

@@ -95,3 +95,15 @@ def test_a_urdf_arm_from_the_command_line(tmp_path, capsys):
 def test_help_is_exit_code_0(capsys):
     assert cli.main(["--help"]) == 0
     assert "--urdf" in capsys.readouterr().out
+
+
+def test_rotor_inertia_from_the_command_line(tmp_path, capsys):
+    geared = TRUE.replace(rotor_inertia=(2e-4, 3e-4, 1e-3), gear_ratio=(20.0, 15.0, 10.0))
+    path = write_log(tmp_path / "geared.csv", log(planar_arm(geared), duration=3.0))
+    out = tmp_path / "model.toml"
+    args = [str(path), "--out", str(out), "--rotor-inertia", "--gear-ratio", "20", "15", "10"]
+    assert cli.main(args) == 0
+    assert "rotor_inertia[1]" in capsys.readouterr().out
+    arm = load_model(out)
+    np.testing.assert_allclose(arm.arm_params.rotor_inertia[1:], (3e-4, 1e-3), rtol=1e-6)
+    np.testing.assert_allclose(arm.arm_params.gear_ratio, (20.0, 15.0, 10.0))
