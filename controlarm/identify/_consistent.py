@@ -172,6 +172,28 @@ def _polish(x: ca.SX, residual: ca.SX, x0: np.ndarray, lbx: np.ndarray) -> np.nd
     return xs
 
 
+def _variables(
+    arm: RigidArm, cols: Columns, prior: np.ndarray, k: int
+) -> tuple[ca.SX, ca.SX, ca.SX, np.ndarray]:
+    """The fit's ``x`` (layout: :func:`consistent_fit`), the bodies' ``pi`` of its first
+    ``k``, the full ``pi`` and the start ``x0``: a rotor grouped with a link's inertia
+    is held at the prior's value, not a variable."""
+    n, free = arm.n_links, cols.rotor
+    x = ca.SX.sym("x", k + n + free.size + (1 + cols.n_dry) * n)
+    links, x0_links = (_planar_links if isinstance(arm, PlanarArm) else _chain_links)(arm, x[:k])
+    parts = [links + ca.DM(_payload(arm)), x[k : k + n]]
+    if cols.has_rotor:
+        jm = [ca.SX(float(v)) for v in prior[11 * n :]]
+        for j, i in enumerate(free):
+            jm[i] = x[k + n + j]
+        parts.append(ca.vertcat(*jm))
+    dry0 = np.zeros(cols.n_dry * n)
+    x0 = np.concatenate(
+        [x0_links, prior[10 * n : 11 * n], prior[11 * n + free], dry0, np.zeros(n)]
+    )
+    return x, links, ca.vertcat(*parts), x0
+
+
 def consistent_fit(
     arm: RigidArm,
     cols: Columns,
@@ -196,22 +218,9 @@ def consistent_fit(
     k = 2 * n if planar else 10 * n
     free = cols.rotor
     r = free.size
-    x = ca.SX.sym("x", k + n + r + (1 + cols.n_dry) * n)
-    links, x0_links = (_planar_links if planar else _chain_links)(arm, x[:k])
-    b = x[k : k + n]
     prior = parameter_vector(arm, rotor_inertia=cols.has_rotor)
-    parts = [links + ca.DM(_payload(arm)), b]
-    if cols.has_rotor:  # a rotor grouped with a link's inertia is held at the prior's
-        jm = [ca.SX(float(v)) for v in prior[11 * n :]]
-        for j, i in enumerate(free):
-            jm[i] = x[k + n + j]
-        parts.append(ca.vertcat(*jm))
-    pi = ca.vertcat(*parts)
+    x, links, pi, x0 = _variables(arm, cols, prior, k)
     theta = ca.vertcat(ca.mtimes(ca.DM(cols.base.mapping), pi), x[k + n + r :])
-    dry0 = np.zeros(cols.n_dry * n)
-    x0 = np.concatenate(
-        [x0_links, prior[10 * n : 11 * n], prior[11 * n + free], dry0, np.zeros(n)]
-    )
     e = theta - ca.DM(theta_hat)
     H = information / (np.trace(information) / information.shape[0])
     objective = 0.5 * ca.dot(e, ca.mtimes(ca.DM(H), e))
