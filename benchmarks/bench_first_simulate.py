@@ -7,7 +7,8 @@ Each figure comes from a fresh process whose ``HOME`` is an empty directory
    while the loop's library builds in the background, against the same call
    with ``codegen=True``, which compiles first (the behaviour before);
 2. the warm call once the background build has finished, against the warm
-   call of the loop compiled first (target: the same speed), and the largest
+   call with ``codegen=True`` (compiled first), interleaved in that process
+   (target: the same speed), and the largest
    difference between the first (virtual machine) and the warm (compiled)
    response (the same to the bit);
 3. the C an RK4 run at 100 substeps per interval generates, against the steps
@@ -61,14 +62,17 @@ COLD = textwrap.dedent(
     block = compile_system(loop)
     built = _integrators.ode_lazy(block).wait(900) and _integrators.output_lazy(block).wait(900)
     t_build = time.perf_counter() - t0
-    warm = []
-    for _ in range(5):
+    warm, eager = [], []
+    for _ in range(6):  # interleaved: the machine's load alike for both
         t0 = time.perf_counter()
         last = controlarm.simulate(loop, T, ref, **kw)
         warm.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        controlarm.simulate(loop, T, ref, codegen=True)
+        eager.append(time.perf_counter() - t0)
     diff = float(np.max(np.abs(last.outputs - first.outputs)))
     print(json.dumps({"first": t_first, "build": t_build, "warm": min(warm[1:]),
-                      "diff": diff, "built": bool(built)}))
+                      "eager": min(eager[1:]), "diff": diff, "built": bool(built)}))
     """
 )
 
@@ -115,7 +119,7 @@ def run(paths: list[tuple[str, Path, str | None]]) -> list[Row]:
         print(
             f"{label}: first simulate {lazy['first']:.2f} s (virtual machine; library built "
             f"{lazy['build']:.1f} s later in the background), {eager['first']:.2f} s compiling "
-            f"first; warm {1e3 * lazy['warm']:.1f} ms against {1e3 * eager['warm']:.1f} ms; "
+            f"first; warm {1e3 * lazy['warm']:.1f} ms against {1e3 * lazy['eager']:.1f} ms; "
             f"first against warm: max |dy| = {lazy['diff']:.1e}"
         )
         rows.append(
@@ -131,7 +135,7 @@ def run(paths: list[tuple[str, Path, str | None]]) -> list[Row]:
             Row(
                 f"{label}: warm simulate after the background build",
                 lazy["warm"],
-                eager["warm"],
+                lazy["eager"],
                 "the same compiled first (codegen=True)",
                 target="1x",
             )
