@@ -17,10 +17,10 @@ the closed loop ``v = G v + d``:
 
 the input sensitivity, whose diagonal entry ``S_ii`` is ``1 / (1 + L_i)`` of joint
 ``i``'s loop broken at its torque with the others closed (the loop
-:func:`~controlarm.loop_margins` analyses). ``(j w I - A) (X + j Y) = B`` is solved
-as the real system ``[[-A, -w I], [w I, -A]] [X; Y] = [B; 0]``. One SX function per
-pose and one per frequency, mapped (``Function.map``) over the frequencies and the
-poses, keep the expression graph the size of one of each.
+:func:`~controlarm.loop_margins` analyses), from one real system per frequency
+(see :func:`_frequency_function`). One SX function per pose and one per frequency,
+mapped (``Function.map``) over the frequencies and the poses, keep the expression
+graph the size of one of each.
 
 The exact controller (no smoothing) is linearised: at rest inside its torque
 limit its saturation has slope 1 and its anti-windup is idle, as in the exact
@@ -42,8 +42,8 @@ from ..blocks import SymbolicBlock, compile_system
 
 __all__ = ["DEFAULT_OMEGA", "LinearisedLoop", "linearised_loop"]
 
-DEFAULT_OMEGA = tuple(float(w) for w in np.geomspace(0.1, 1e4, 61))
-"""The NLP's frequency grid, rad/s: 61 points, 12 per decade, from 0.1 to 1e4 rad/s."""
+DEFAULT_OMEGA = tuple(float(w) for w in np.geomspace(0.1, 1e4, 41))
+"""The NLP's frequency grid, rad/s: 41 points, 8 per decade, from 0.1 to 1e4 rad/s."""
 
 _REST_STEPS = 3  # Newton steps to the controller's rest (one is exact for a linear law)
 
@@ -122,9 +122,10 @@ class LinearisedLoop:
         pa = ca.MX.sym("p_arm", ab.nparams)
         pc = ca.MX.sym("p_ctrl", cb.nparams)
         q = ca.MX.sym("q", self.n)
-        mats = self.closed_loop_function()(pa, pc, q)
+        A, B, C, D = self.closed_loop_function()(pa, pc, q)
         w = ca.DM(np.asarray(omega, dtype=float)).T
-        re, im = _frequency_function(self.n, self.nstates).map(len(omega), "serial")(*mats, w)
+        at_w = _frequency_function(self.n, self.nstates).map(len(omega), "serial")
+        re, im = at_w(A @ A, A, B, C, D, w)
         return ca.Function("sensitivity_at_pose", [pa, pc, q], [re, im])
 
     @property
@@ -195,21 +196,22 @@ def _controller_rest(cb: SymbolicBlock, jac_c: ca.Function, q: Any, tau: Any, pc
 def _frequency_function(n: int, nx: int) -> ca.Function:
     """``(A, B, C, D, w) -> (Re, Im)`` of the diagonal of ``D + C (j w I - A)^{-1} B``.
 
-    The real system is solved by CasADi's QR linear solver (a ``Linsol`` node, whose
-    derivatives are solves with the same matrix): a symbolic QR of the ``2 nx``
-    system in SX is ``O(nx^3)`` instructions, and its derivatives as generated C
-    some 8 MB for a 12-state loop (the PID with a derivative filter)."""
-    A = ca.MX.sym("A", nx, nx)
-    B = ca.MX.sym("B", nx, n)
-    C = ca.MX.sym("C", n, nx)
-    D = ca.MX.sym("D", n, n)
-    w = ca.MX.sym("w")
-    eye = ca.MX.eye(nx)
-    M = ca.blockcat([[-A, -w * eye], [w * eye, -A]])
-    XY = ca.solve(M, ca.vertcat(B, ca.MX.zeros(nx, n)), "qr")
-    S_re = D + C @ XY[:nx, :]
-    S_im = C @ XY[nx:, :]
-    return ca.Function("sensitivity_diagonal", [A, B, C, D, w], [ca.diag(S_re), ca.diag(S_im)])
+    ``(j w I - A)(-j w I - A) = A^2 + w^2 I``, so ``(j w I - A)^{-1} B = -(A + j w I) Z``
+    with ``(A^2 + w^2 I) Z = B``: one real ``nx`` system per frequency (``A^2`` once
+    per pose), an eighth of the work of the ``2 nx`` real form (its symbolic QR in SX
+    made the 12-state PID's NLP too large to compile; CasADi's QR Linsol took 20 s per
+    IPOPT iteration). Its condition number is ``cond(A)^2`` at ``w -> 0``, where
+    ``|S|`` is far below any bound; near the crossover ``w^2`` dominates."""
+    A2 = ca.SX.sym("A2", nx, nx)  # A^2
+    A = ca.SX.sym("A", nx, nx)
+    B = ca.SX.sym("B", nx, n)
+    C = ca.SX.sym("C", n, nx)
+    D = ca.SX.sym("D", n, n)
+    w = ca.SX.sym("w")
+    Z = ca.solve(A2 + w**2 * ca.SX.eye(nx), B)
+    S_re = D - C @ (A @ Z)
+    S_im = -w * (C @ Z)
+    return ca.Function("sensitivity_diagonal", [A2, A, B, C, D, w], [ca.diag(S_re), ca.diag(S_im)])
 
 
 def linearised_loop(problem: Any, slices: dict[str, slice], what: Sequence[str]) -> LinearisedLoop:

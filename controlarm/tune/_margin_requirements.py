@@ -79,7 +79,7 @@ class LoopMargin(Requirement):
     check_poses : int
         Poses per joint of the exact check's grid, default 9.
     omega : tuple of float
-        The NLP's frequency grid, rad/s (default 61 points from 0.1 to 1e4).
+        The NLP's frequency grid, rad/s (default 41 points from 0.1 to 1e4).
     """
 
     limit: PerJoint = 1.0
