@@ -8,10 +8,11 @@ Run this before building the documentation::
 Each ``examples/NAME.py`` has ``main(argv)`` taking the output path; its
 figure becomes ``docs/_static/figures/NAME.png``, which the guide pages show
 beside their text; so do the figures that functions here compute
-(``OWN_FIGURES``: those of "The arm as it really is"). (The gallery runs the examples once more during the
-build, sphinx-gallery's way; these copies are the ones the guide pages
-embed.) A figure that was not made is replaced by a note on its page (see
-``docs/conf.py``), so the build passes either way.
+(``OWN_FIGURES``: those of "The arm as it really is"). (The gallery runs
+the examples once more during the build, sphinx-gallery's way; these copies
+are the ones the guide pages embed.) A figure that was not made is
+replaced by a note on its page (see ``docs/conf.py``), so the build passes
+either way.
 
 Usage: ``python docs/make_figures.py [--out DIR] [NAME ...]`` (default: every
 example).
@@ -74,13 +75,21 @@ def arm_real_friction(out: Path) -> int:
         )
     )
     t = np.linspace(0.0, 6.0, 1201)
-    fig, ax = plt.subplots(figsize=(7.0, 3.2), layout="constrained")
-    for form, style in (("exact", "-"), ("smooth", "--")):
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(7.5, 3.2), layout="constrained")
+    runs = {}
+    for form in ("exact", "smooth"):
         resp = controlarm.simulate(arm, t, 0.0, initial_state=[0.0, 0.0], friction=form)
-        ax.plot(t, resp.outputs[0], style, label=f'friction="{form}"')
+        runs[form] = resp.outputs[0]
         print(f"   {form}: q(6 s) = {resp.outputs[0, -1]:.5f} rad, qd = {resp.outputs[1, -1]:.2e}")
-    ax.set(xlabel="time (s)", ylabel="q (rad)", title="Pendulum with F_c = 0.8, F_s = 1 N m")
+    rest = runs["exact"][-1]
+    late = t >= 3.4
+    for (form, q), style in zip(runs.items(), ("-", "--"), strict=True):
+        ax.plot(t, q, style, label=f'friction="{form}"')
+        zoom.plot(t[late], 1e3 * (q[late] - rest), style)
+    ax.set(xlabel="time (s)", ylabel="q (rad)", title="Released level, from rest")
+    zoom.set(xlabel="time (s)", ylabel="q - exact rest point (mrad)", title="After 3.4 s")
     ax.legend()
+    fig.suptitle("Pendulum with F_c = 0.8 N m, F_s = 1 N m")
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return 0
