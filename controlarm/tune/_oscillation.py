@@ -89,7 +89,12 @@ class ResidualOscillation(Requirement):
         label = f"q[{i}]"
         if label not in list(resp.output_labels):
             raise ValueError(f"the response has no output {label!r} to check the oscillation of")
-        cycle = limit_cycle(resp, signals=[label], tail=self.tail, atol=1e-9 * step)
+        t = np.asarray(resp.time, dtype=float)
+        if t.size < 8:  # too short to judge: all of its motion counts
+            q = np.asarray(resp.outputs)[list(resp.output_labels).index(label)]
+            return 100.0 * 0.5 * float(np.ptp(q)) / step
+        tail = max(self.tail, 8.0 / t.size)  # at least 8 samples
+        cycle = limit_cycle(resp, signals=[label], tail=min(tail, 1.0), atol=1e-9 * step)
         status = cycle.status[0]
         if status == "rest":
             return 0.0
