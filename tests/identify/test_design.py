@@ -16,6 +16,7 @@ from controlarm import ArmParams, planar_arm
 from controlarm.arm import base_parameters
 from controlarm.identify import Excitation, FourierReference, excitation
 
+PERIODS = 15  # of the design fixture, in the held-out log
 SMALL = {"period": 4.0, "harmonics": 3, "max_iter": 300}
 
 
@@ -134,3 +135,45 @@ def test_messages(paper):
         excitation(paper, max_iter=1, **{k: v for k, v in SMALL.items() if k != "max_iter"}).table(
             rate=0.0
         )
+
+
+def test_the_designed_log_identifies_a_held_out_arm_issue_26(paper, design):
+    """The issue's done-when on the designed trajectory (CI-sized: 15 periods of 4 s at
+    500 Hz): masses and inertias moved 20 %, friction added, a 17-bit encoder, torque
+    noise of 1 % of the peak torque, qd and qdd not logged. The loosest target is
+    joint 2's viscous friction: its standard deviation is 1.7 % here, the 5 % target
+    about 3 of them (seeded: not flaky)."""
+    true = planar_arm(
+        ArmParams.paper().replace(
+            masses=(1.2, 0.8, 1.2),
+            inertias=(0.4, 0.6, 0.4),
+            friction=(0.5, 0.3, 0.2),
+            coulomb=(1.0, 0.5, 0.3),
+        )
+    )
+    rng = np.random.default_rng(26)
+    t = np.arange(0.0, PERIODS * design.period, 0.002)
+    q, qd, qdd = (v.T for v in design.evaluate(t))
+    tau = true.inverse_dynamics(q, qd, qdd) - true.friction_torque(qd)
+    tau += true.friction_torque(qd, form="exact")
+    sigma = 0.01 * np.max(np.abs(tau), axis=0)
+    step = 2 * np.pi / 2**17
+    log = {
+        "t": t,
+        "q": np.round(q / step) * step,
+        "tau": tau + sigma * rng.standard_normal(q.shape),
+    }
+    result = controlarm.identify(paper, log)  # type: ignore[operator]
+    assert result.success, result.message
+    p = result.arm.arm_params
+    np.testing.assert_allclose(p.masses, (1.2, 0.8, 1.2), rtol=0.02)
+    np.testing.assert_allclose(p.friction, (0.5, 0.3, 0.2), rtol=0.05)
+    np.testing.assert_allclose(p.coulomb, (1.0, 0.5, 0.3), rtol=0.05)
+    # an unseen trajectory with fresh noise: measured minus predicted is the noise
+    unseen = controlarm.identify.fourier_reference(3, period=3.0, harmonics=3, amplitude=0.4)
+    tu = np.arange(0.0, 6.0, 0.002)
+    qu, qdu, qddu = (v.T for v in unseen.evaluate(tu))
+    want = true.inverse_dynamics(qu, qdu, qddu) - true.friction_torque(qdu)
+    want += true.friction_torque(qdu, form="exact") + sigma * rng.standard_normal(qu.shape)
+    rms = np.sqrt(np.mean((want - result.predict(qu, qdu, qddu)) ** 2, axis=0))
+    assert np.all(rms < 1.2 * sigma)
