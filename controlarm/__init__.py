@@ -64,6 +64,7 @@ from .controllers import (
     step,
     waypoints,
 )
+from .identify import excitation
 from .metrics import Comparison, LinkMetrics, StepEnvelope, StepMetrics, compare, step_metrics
 from .simulation import (
     BatchResponse,
@@ -120,6 +121,7 @@ __all__ = [
     "discretize",
     "disk_margin",
     "draw_arm",
+    "excitation",
     "export_c",
     "fuzzy",
     "fuzzy_pd",
