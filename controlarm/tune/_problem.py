@@ -556,7 +556,9 @@ class TuningProblem:
         array ``[[scenarios]]`` (keys of :class:`Scenario`, plus ``payload``
         and ``mass_scale`` of the scenario's arm) and top-level keys
         ``controller``, ``gravity_compensation``, ``anti_windup``,
-        ``reference``, ``reference_time``, ``derivative``, ``sample_time``.
+        ``reference``, ``reference_time``, ``derivative``, ``sample_time``,
+        ``tunable`` (a list: ``["kp", "kd", "ku", "mf", "rules"]`` tunes the fuzzy
+        PD's FIS too) and ``fis_radius``.
         ``controller`` overrides the
         file's (they must agree if both are given).
 
