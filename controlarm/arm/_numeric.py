@@ -121,7 +121,7 @@ class _Bound:
 class _Point:
     """One function at one point, for one arm in one thread: the methods' fast path."""
 
-    __slots__ = ("bound", "entry", "ev", "final", "fn", "ins", "live", "out", "thread")
+    __slots__ = ("bound", "entry", "ev", "final", "fn", "ins", "live", "thread", "views")
 
     def __init__(self, fn: ca.Function, entry: _Entry, theta: np.ndarray):
         self.fn, self.entry = fn, entry
@@ -134,7 +134,9 @@ class _Point:
         current = self.entry.current(points)
         if current is not self.live:
             self.bound = bound = _Bound(current, theta)  # kept: it owns the memory
-            self.live, self.ins, self.out, self.ev = current, bound.ins, bound.out, bound.eval
+            self.live, self.ins, self.ev = current, bound.ins, bound.eval
+            nrow, ncol = self.entry.shape
+            self.views = (bound.out, bound.out.reshape(ncol, nrow).T)  # flat; column-major
         self.final = self.entry.compiled is not None
 
 
@@ -184,7 +186,7 @@ class NumericCalls:
             shape = self._shape
             ins = slot.ins
             if len(args) == len(ins):
-                for buf, a in zip(ins, args, strict=True):
+                for buf, a in zip(ins, args, strict=False):  # the lengths are equal
                     if a.__class__ is not _ndarray:
                         a = np.asarray(a, dtype=float)
                     if a.shape != shape:
@@ -192,10 +194,7 @@ class NumericCalls:
                     buf[...] = a  # casts as np.asarray(a, dtype=float) would; [:] is slower
                 else:
                     slot.ev()
-                    if matrix:  # column-major
-                        nrow, ncol = slot.entry.shape
-                        return slot.out.reshape(ncol, nrow).T.copy()
-                    return slot.out.copy()
+                    return slot.views[matrix].copy()
         return self._general(fn, args, matrix)
 
     def _general(self, fn: ca.Function, args: Sequence[object], matrix: bool) -> np.ndarray:

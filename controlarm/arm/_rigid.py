@@ -38,8 +38,12 @@ class RigidArm(CasadiIOSystem):
     made by :func:`~controlarm.planar_arm`, :func:`~controlarm.urdf_arm` or
     :func:`~controlarm.mjcf_arm`. Inputs ``tau[i]``, outputs ``q[i]`` then
     ``qd[i]``, states ``q[i]`` then ``qd[i]``. The numeric methods accept
-    arrays of shape (n,), or (N, n) for N points at once, return numpy arrays
-    and use the values the arm was built with (:meth:`theta_values`).
+    arrays of shape (n,), or (N, n) for N points at once (a leading batch
+    axis; an (n,) argument is shared by all N), return numpy arrays and use
+    the values the arm was built with (:meth:`theta_values`). They evaluate
+    the model's functions on numpy memory bound to them, and compiled once a
+    function has been used a few hundred times (its library built in the
+    background): a few microseconds per call (:mod:`controlarm.arm._numeric`).
 
     Two arms are equal when they are of the same kind, have the same name,
     share one model (and chain) and have equal values; a scaled arm equal to
@@ -410,8 +414,19 @@ class RigidArm(CasadiIOSystem):
         return self._numeric(self.model.gravity, (q,), False)
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
-        """Joint accelerations ``M^-1 (tau - C qd - g - tau_f)`` (a linear solve), (n,);
-        ``tau_f`` the smooth friction torque (:meth:`friction_torque`)."""
+        """Joint accelerations ``M^-1 (tau - C qd - g - tau_f)`` (a linear solve), (n,),
+        or (N, n) for arguments of shape (N, n); ``tau_f`` the smooth friction torque
+        (:meth:`friction_torque`).
+
+        Examples
+        --------
+        >>> import numpy as np, controlarm
+        >>> arm = controlarm.planar_arm()
+        >>> Q = np.zeros((1000, 3))  # 1000 states at rest, one call
+        >>> qdd = arm.forward_dynamics(Q, Q, arm.gravity(np.zeros(3)))
+        >>> qdd.shape, float(np.abs(qdd).max())
+        ((1000, 3), 0.0)
+        """
         return self._numeric(self.model.forward_dynamics, (q, qd, tau), False)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:

@@ -267,18 +267,34 @@ def draw_noise(
     return np.vstack([wq, wd])
 
 
-def _rk4(arm: SymbolicBlock, x: ca.SX, tau: ca.SX, p: ca.SX, span: Any, substeps: int) -> ca.SX:
-    """The arm's state after ``span`` with ``tau`` held: ``substeps`` classical RK4 steps."""
-    h = span / substeps
-    xk = x
-    for j in range(substeps):
-        tj = j * h
-        k1 = arm.update(tj, xk, tau, p)
-        k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
-        k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
-        k4 = arm.update(tj + h, xk + h * k3, tau, p)
-        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return xk
+@functools.lru_cache(maxsize=32)
+def _rk4_substep(arm: SymbolicBlock) -> ca.Function:
+    """One classical RK4 step of the arm with ``tau`` held, its index ``j`` carried along
+    with the state: ``([x; j], tau, p, h) -> [x(t_j + h); j + 1]``, ``t_j = j h``."""
+    nx = arm.nstates
+    xj = ca.SX.sym("xj", nx + 1)
+    tau = ca.SX.sym("tau", arm.ninputs)
+    p = ca.SX.sym("p", arm.nparams)
+    h = ca.SX.sym("h")
+    xk, j = xj[:nx], xj[nx]
+    tj = j * h
+    k1 = arm.update(tj, xk, tau, p)
+    k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
+    k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
+    k4 = arm.update(tj + h, xk + h * k3, tau, p)
+    xf = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("held_substep", [xj, tau, p, h], [ca.vertcat(xf, j + 1)])
+
+
+def _rk4(arm: SymbolicBlock, x: ca.MX, tau: ca.MX, p: ca.MX, span: Any, substeps: int) -> ca.MX:
+    """The arm's state after ``span`` with ``tau`` held: ``substeps`` classical RK4 steps.
+
+    One step accumulated over the substeps (a loop in C, not the steps written
+    out: the code does not grow with ``substeps``), each the operations the
+    written-out steps did, so the same values."""
+    steps = _rk4_substep(arm).mapaccum("substeps", substeps, [0], [0])
+    out = steps(ca.vertcat(x, 0), tau, p, span / substeps)
+    return out[: arm.nstates, -1]
 
 
 def _held(options: CVODES) -> dict[str, Any]:
@@ -303,19 +319,20 @@ def arm_interval(
     arm: SymbolicBlock, dt: float, options: Method, codegen: bool | None
 ) -> ca.Function:
     """``interval(x, tau, p) -> xf``: the arm over one sample time with ``tau`` held."""
-    x = ca.SX.sym("x", arm.nstates)
-    tau = ca.SX.sym("tau", arm.ninputs)
-    p = ca.SX.sym("p", arm.nparams)
     if isinstance(options, RK4):
-        xk = _rk4(arm, x, tau, p, dt, options.substeps)
+        xm, taum, pm = (ca.MX.sym(k, m) for k, m in _held_sizes(arm))
+        xk = _rk4(arm, xm, taum, pm, dt, options.substeps)
         fn = ca.Function(
             function_name(arm.name, f"held_rk4x{options.substeps}"),
-            [x, tau, p],
+            [xm, taum, pm],
             [xk],
             ["x", "tau", "p"],
             ["xf"],
         )
         return compile_function(fn, enabled=codegen)
+    x = ca.SX.sym("x", arm.nstates)
+    tau = ca.SX.sym("tau", arm.ninputs)
+    p = ca.SX.sym("p", arm.nparams)
     t = ca.SX.sym("t")
     ode = compile_function(
         ca.Function(
@@ -347,11 +364,13 @@ def arm_interval(
     return ca.Function("held_cvodes", [xs, ts, ps], [xf], ["x", "tau", "p"], ["xf"])
 
 
+def _held_sizes(arm: SymbolicBlock) -> tuple[tuple[str, int], ...]:
+    return (("x", arm.nstates), ("tau", arm.ninputs), ("p", arm.nparams))
+
+
 def _span_rk4(arm: SymbolicBlock, substeps: int, codegen: bool | None) -> ca.Function:
-    x = ca.SX.sym("x", arm.nstates)
-    tau = ca.SX.sym("tau", arm.ninputs)
-    p = ca.SX.sym("p", arm.nparams)
-    span = ca.SX.sym("h")
+    x, tau, p = (ca.MX.sym(k, m) for k, m in _held_sizes(arm))
+    span = ca.MX.sym("h")
     xk = _rk4(arm, x, tau, p, span, substeps)
     fn = ca.Function(
         function_name(arm.name, f"span_rk4x{substeps}"),

@@ -136,3 +136,26 @@ def test_rk4_code_does_not_grow_with_the_substeps_and_is_the_unrolled_step():
     pv = block.param_vector()
     ours = np.array(_integrators._rk4_symbolic(block, k)(*vals, pv))
     assert_allclose(ours, np.array(unrolled(*vals, pv)), rtol=1e-14, atol=1e-14)
+
+
+def test_the_sampled_loops_held_rk4_does_not_grow_and_is_the_unrolled_step():
+    from controlarm.simulation import _sensors
+
+    arm = _loop().syslist[0].block  # the arm alone, torque held between samples
+    sizes = [len(_codegen._source_of([_sensors._span_rk4(arm, k, False)])) for k in (2, 1000)]
+    assert sizes[1] < 2.5 * sizes[0]
+    x, tau = ca.SX.sym("x", arm.nstates), ca.SX.sym("tau", arm.ninputs)
+    p, span = ca.SX.sym("p", arm.nparams), ca.SX.sym("h")
+    k, xk, h = 5, x, span / 5
+    for j in range(k):  # the reference: the steps written out, as before
+        tj = j * h
+        k1 = arm.update(tj, xk, tau, p)
+        k2 = arm.update(tj + h / 2, xk + h / 2 * k1, tau, p)
+        k3 = arm.update(tj + h / 2, xk + h / 2 * k2, tau, p)
+        k4 = arm.update(tj + h, xk + h * k3, tau, p)
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    unrolled = ca.Function("unrolled", [x, tau, p, span], [xk])
+    rng = np.random.default_rng(8)
+    vals = [rng.normal(size=arm.nstates), 5 * rng.normal(size=arm.ninputs), arm.param_vector()]
+    ours = np.array(_sensors.arm_span(arm, RK4(k), False)(*vals, 0.004))
+    assert_allclose(ours, np.array(unrolled(*vals, 0.004)), rtol=1e-14, atol=1e-14)
