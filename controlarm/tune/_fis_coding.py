@@ -19,7 +19,12 @@ Per input (``trimf`` MFs ``[a_k, b_k, c_k]`` sorted by peak, ``K`` of them):
   peaks: ``c_k = b_k + D_k rho exp(r)``, ``a_{k+1} = b_{k+1} - D_k lambda exp(l)``
   (``rho``, ``lambda`` the start FIS's), so ``a < b < c`` for every value; the bounds
   on ``r`` and ``l`` keep ``c_k - a_{k+1} = D_k (rho' + lambda' - 1)`` above the
-  description's gap (the neighbours overlap) over the whole box.
+  description's gap (the neighbours overlap) over the whole box, and a foot that
+  reaches the neighbouring peak in the start FIS (share ``>= 1``, as the paper's
+  Ruspini triangles do) keeps reaching it: between two peaks both MFs fire, so no
+  flat zone opens around a peak. (Without this, a tuning run opened one around the
+  rate input's zero: the rate gain at rest was 0 and the loop oscillated undamped
+  there, an eigenvalue on the imaginary axis.)
 
 Sugeno consequents are the decision variables themselves (no natural order), within
 the description's bounds. ``radius`` in (0, 1] shrinks every box toward the start FIS
@@ -152,7 +157,10 @@ def _input_plan(fis: FIS, j: int, plan: _Plan, radius: float, min_gap: float) ->
         # caps keep the feet within the description's location bounds
         for name, s0, space in (("right", rho[k], room[1]), ("left", lam[k], room[0])):
             top = max(0.0, min(spread, _log((1 + space / total) / s0)))
-            plan.add(f"{tag}: log {name} foot share, peaks {k + 1}-{k + 2}", 0.0, low, top)
+            # a foot that reaches the neighbouring peak keeps reaching it (share >= 1):
+            # no flat zone around a peak where one MF alone fires (a zero slope there)
+            own_low = max(low, -math.log(s0)) if s0 >= 1 else low
+            plan.add(f"{tag}: log {name} foot share, peaks {k + 1}-{k + 2}", 0.0, own_low, top)
     return _Input(
         j, order, float(p_lo), float(p_hi), tuple(gaps), outer, tuple(rho), tuple(lam), at
     )

@@ -55,6 +55,10 @@ def test_every_point_of_the_box_is_an_ordered_overlapping_covering_fis():
             assert mu.max(axis=0).min() > 0
             peaks = [mf.params[1] for mf in var.mfs]
             assert peaks == sorted(peaks)
+            # each foot reaches the neighbouring peak (as the paper's do): no flat zone
+            for m0, m1 in zip(var.mfs, var.mfs[1:], strict=False):
+                assert m0.params[2] >= m1.params[1] - 1e-7
+                assert m1.params[0] <= m0.params[1] + 1e-7
 
 
 def test_the_ordering_holds_at_every_iterate_of_a_solve():
