@@ -15,7 +15,10 @@ directory of the cache and moves the library, then its checksum, into place
 with ``os.replace``, so a build killed at any point leaves the entry complete
 or absent (a library without its checksum is rebuilt, never loaded). One
 build per entry runs at a time, across processes: the builder holds a lock
-file with its process id, and a lock whose process is gone is taken over.
+file with its process id, and a lock whose process is gone is taken over;
+and at most half the machine's cores' builds run at once (one on two cores:
+a build of a long arm takes hundreds of MB), the others waiting for a slot
+held the same way.
 
 A function with a Jacobian runs on the virtual machine as a twin whose
 Jacobian is ``fn.jacobian()``, the function the library holds (CasADi would
@@ -53,8 +56,11 @@ import hashlib, os, shutil, subprocess, sys, time
 cc, tmp, lib = sys.argv[1:4]
 flags = sys.argv[4:]
 lock = lib + ".lock"
+# builds at once on this machine, across processes: each needs hundreds of MB
+slots = [os.path.join(os.path.dirname(lib), "slot-%d.lock" % k)
+         for k in range(max(1, (os.cpu_count() or 2) // 2))]
 
-def take():
+def take(lock):
     for _ in range(2):
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -70,7 +76,7 @@ def take():
             except PermissionError:
                 return False
             except (OSError, ValueError):
-                _drop()  # its builder is gone: take over
+                _drop(lock)  # its builder is gone: take over
                 continue
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
@@ -90,21 +96,29 @@ def alive(pid):
     except (OSError, IndexError):
         return True
 
-def _drop():
+def _drop(lock):
     try:
         os.unlink(lock)
     except OSError:
         pass
     return False
 
-mine = False
+def slot():
+    while True:
+        for path in slots:
+            if take(path):
+                return path
+        time.sleep(0.2)
+
+mine = held = False
 try:
     try:
         os.nice(10)
     except OSError:
         pass
-    mine = take()
+    mine = take(lock)
     if mine:
+        held = slot()
         name = os.path.basename(lib)
         out = os.path.join(tmp, name)
         with open(os.path.join(tmp, "build.log"), "w") as log:
@@ -123,8 +137,10 @@ try:
             os.replace(side, lib[:-3] + ".sha256")
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
+    if held:
+        _drop(held)
     if mine:
-        _drop()
+        _drop(lock)
 """
 
 _spawned: set[str] = set()  # the libraries this process has started building
