@@ -135,6 +135,8 @@ try:
             # the library first, then its checksum: a reader never trusts a partial pair
             os.replace(out, lib)
             os.replace(side, lib[:-3] + ".sha256")
+        else:  # the compiler's message, for the next process to show
+            shutil.copyfile(os.path.join(tmp, "build.log"), lib[:-3] + ".failed")
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
     if held:
@@ -263,7 +265,11 @@ def compile_lazily(
             lib = _codegen.compile_source(name, src, flags, notice=notice)
         else:
             lib = _codegen.library_path(name, src, cc, flags)
-            if not _codegen._valid(lib) and str(lib) not in _spawned:
+            failed = lib.with_suffix(".failed")
+            if failed.exists():  # a background build failed: build here, raising its error
+                failed.unlink(missing_ok=True)
+                lib = _codegen.compile_source(name, src, flags, notice=notice)
+            elif not _codegen._valid(lib) and str(lib) not in _spawned:
                 _spawn(cc, src, flags, lib, notice)
     except _codegen.CacheUnwritableError as exc:
         _codegen.notify_unwritable(exc)

@@ -125,7 +125,9 @@ def clear_cache() -> int:
             if path.is_dir():
                 freed += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
                 shutil.rmtree(path, ignore_errors=True)
-            elif path.suffix in (".so", ".sha256", ".lock") or path.name.endswith(".tmp"):
+            elif path.suffix in (".so", ".sha256", ".lock", ".failed") or path.name.endswith(
+                ".tmp"
+            ):
                 freed += path.stat().st_size
                 path.unlink()
         except OSError:

@@ -159,3 +159,19 @@ def test_the_sampled_loops_held_rk4_does_not_grow_and_is_the_unrolled_step():
     vals = [rng.normal(size=arm.nstates), 5 * rng.normal(size=arm.ninputs), arm.param_vector()]
     ours = np.array(_sensors.arm_span(arm, RK4(k), False)(*vals, 0.004))
     assert_allclose(ours, np.array(unrolled(*vals, 0.004)), rtol=1e-14, atol=1e-14)
+
+
+def test_a_failed_background_build_is_raised_by_the_next_process(cache, monkeypatch):
+    monkeypatch.setattr(_codegen, "find_compiler", lambda: "/bin/false")  # every build fails
+    fn = _fn("broken", 5)
+    lazy = _background.compile_lazily([fn], name="")
+    failed = lazy.library.with_suffix(".failed")
+    end = time.monotonic() + 30
+    while not failed.exists() and time.monotonic() < end:
+        time.sleep(0.01)
+    assert failed.exists()
+    assert not lazy.compiled
+    assert lazy.functions()[0] is fn  # this process goes on on the virtual machine
+    _background._spawned.discard(str(lazy.library))  # the next process builds here, and says why
+    with pytest.raises(RuntimeError, match="compiling broken failed"):
+        _background.compile_lazily([fn], name="")
