@@ -140,6 +140,46 @@ class _Point:
         self.final = self.entry.compiled is not None
 
 
+def _fill(ins: list[np.ndarray], args: Sequence[Any], shape: tuple[int]) -> bool:
+    """Copy ``args`` into the buffers ``ins`` if each is one state of that ``shape``.
+
+    Written out for up to three arguments (more go the general path): a loop
+    over ``zip`` costs more than the compiled evaluation itself. ``buf[...] =
+    a`` casts as ``np.asarray(a, dtype=float)`` would (and is faster than
+    ``buf[:] = a``)."""
+    k = len(args)
+    if k != len(ins):
+        return False
+    a = args[0]
+    if a.__class__ is not _ndarray:
+        a = np.asarray(a, dtype=float)
+    if a.shape != shape:
+        return False
+    if k == 1:
+        ins[0][...] = a
+        return True
+    b = args[1]
+    if b.__class__ is not _ndarray:
+        b = np.asarray(b, dtype=float)
+    if b.shape != shape:
+        return False
+    if k == 2:
+        ins[0][...] = a
+        ins[1][...] = b
+        return True
+    if k > 3:
+        return False  # the general path
+    c = args[2]
+    if c.__class__ is not _ndarray:
+        c = np.asarray(c, dtype=float)
+    if c.shape != shape:
+        return False
+    ins[0][...] = a
+    ins[1][...] = b
+    ins[2][...] = c
+    return True
+
+
 class NumericCalls:
     """An arm's model functions evaluated with its ``theta``, one point or many.
 
@@ -183,18 +223,9 @@ class NumericCalls:
         if slot is not None and slot.fn is fn and slot.thread == _ident():
             if not slot.final:
                 slot.refresh(self._theta)
-            shape = self._shape
-            ins = slot.ins
-            if len(args) == len(ins):
-                for buf, a in zip(ins, args, strict=False):  # the lengths are equal
-                    if a.__class__ is not _ndarray:
-                        a = np.asarray(a, dtype=float)
-                    if a.shape != shape:
-                        break
-                    buf[...] = a  # casts as np.asarray(a, dtype=float) would; [:] is slower
-                else:
-                    slot.ev()
-                    return slot.views[matrix].copy()
+            if _fill(slot.ins, args, self._shape):
+                slot.ev()
+                return slot.views[matrix].copy()
         return self._general(fn, args, matrix)
 
     def _general(self, fn: ca.Function, args: Sequence[object], matrix: bool) -> np.ndarray:
