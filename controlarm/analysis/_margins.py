@@ -64,7 +64,8 @@ class LoopMargins:
         The balanced disk margin ``alpha`` of this loop (0 if the loop is unstable).
     input_disk_margin : float
         The multi-loop disk margin at the plant input, every joint perturbed
-        at once; the same for every joint at a pose (0 if unstable).
+        at once; the same for every joint at a pose (0 if unstable, NaN with
+        ``multiloop=False``).
     stable : bool
         Whether the closed loop is stable at the pose.
     held : bool
@@ -328,9 +329,9 @@ def multiloop_disk_margin(loop: ct.LTI, *, omega: ArrayLike | None = None) -> fl
 
 
 def _pose_records(
-    arm: Any, blocks: tuple, dt: float | None, q: np.ndarray, params: tuple
+    arm: Any, blocks: tuple, dt: float | None, q: np.ndarray, params: tuple, multiloop: bool
 ) -> list[LoopMargins]:
-    """The records of every joint at one pose."""
+    """The records of every joint at one pose (``multiloop``: with the multi-loop margin)."""
     lin = linear_loop(arm, blocks, dt, q, params)
     ref, G = lin.rest.reference, lin.G
     if G is None:
@@ -338,7 +339,9 @@ def _pose_records(
         return [LoopMargins(i, lin.op.q, ref, *nan, False, False) for i in range(q.size)]
     stable = is_stable(closed_poles(G), dt)
     tdt = 0 if dt is None else dt
-    multi = multiloop_disk_margin(ct.ss(G[0], G[1], -G[2], -G[3], tdt)) if stable else 0.0
+    multi = math.nan
+    if multiloop:
+        multi = multiloop_disk_margin(ct.ss(G[0], G[1], -G[2], -G[3], tdt)) if stable else 0.0
     out = []
     for i in range(q.size):
         loop = ct.ss(*broken_loop(G, i), tdt, name=f"L[{i}]")
@@ -355,6 +358,7 @@ def loop_margins(
     poses: ArrayLike | int,
     *,
     params: Mapping[str, Any] | None = None,
+    multiloop: bool = True,
 ) -> tuple[LoopMargins, ...]:
     r"""Gain, phase and disk margins of every joint loop at every pose.
 
@@ -389,6 +393,9 @@ def loop_margins(
     params : dict, optional
         Parameter values of the arm and the controller, keyed as their
         ``params`` (``"arm.m"``, ``"pd.kp"``); an unknown key is an error.
+    multiloop : bool
+        Whether to compute the multi-loop disk margin (NaN without it; the
+        margin requirements' checks skip it, more than half the work).
 
     Returns
     -------
@@ -414,7 +421,9 @@ def loop_margins(
     grid = as_poses(arm, poses)
     arm_params, ctrl_params = split_params(params, ab.param_keys, cb.param_keys)
     values = (arm_params, ab.param_vector(arm_params), cb.param_vector(ctrl_params))
-    return tuple(r for q in grid for r in _pose_records(arm, (ab, cb), dt, q, values))
+    if not isinstance(multiloop, bool):
+        raise TypeError(f"multiloop must be True or False, got {multiloop!r}")
+    return tuple(r for q in grid for r in _pose_records(arm, (ab, cb), dt, q, values, multiloop))
 
 
 # -- reports ------------------------------------------------------------------------------

@@ -208,7 +208,7 @@ class CheckData:
         if per_joint not in self._memo:
             grid = pose_grid(self.arm, per_joint)
             self._memo[per_joint] = loop_margins(
-                self.arm, self.controller, grid, params=self.params
+                self.arm, self.controller, grid, params=self.params, multiloop=False
             )
         return self._memo[per_joint]
 
