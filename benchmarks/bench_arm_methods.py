@@ -74,7 +74,7 @@ def _one_arm(label: str, path: Path, tip: str | None) -> list[Row]:
     pin, model, data = _pinocchio(arm, path)
     n, m, th = arm.n_links, arm.model, arm.theta
     for fn in (m.mass_matrix, m.gravity, m.forward_dynamics, m.inverse_dynamics):
-        if not compile_now(fn):
+        if not compile_now(m, fn):
             print(f"{label}: {fn.name()} not compiled (no compiler?)")
     rng = np.random.default_rng(0)
     q, qd, tau, qdd = rng.uniform(-1, 1, n), *rng.normal(size=(3, n))

@@ -10,7 +10,8 @@ block and its numeric methods (:class:`~controlarm.arm.RigidArm`) evaluate.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 
@@ -46,6 +47,8 @@ class ArmModel:
     joint_positions : Function ``(q, theta) -> P``, the end of each link
         (2 x n for the planar arm)
     tip_jacobian : Function ``(q, theta) -> J``, the tip's (2 x n for the planar arm)
+    numeric : dict
+        What the numeric methods keep per function (:mod:`~controlarm.arm._numeric`).
     """
 
     n: int
@@ -59,6 +62,13 @@ class ArmModel:
     energy: ca.Function
     joint_positions: ca.Function
     tip_jacobian: ca.Function
+    numeric: dict[int, Any] = field(default_factory=dict, repr=False, compare=False)
+    """The numeric methods' state of each function, shared by the model's arms
+    (:mod:`~controlarm.arm._numeric`; a cache, not a value of the model)."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the cache holds bound buffers and loaded libraries: a copy starts without it
+        return {**self.__dict__, "numeric": {}}
 
 
 def finish_model(

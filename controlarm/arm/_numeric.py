@@ -20,7 +20,6 @@ map built once per function and size.
 
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from collections.abc import Sequence
@@ -32,8 +31,9 @@ import numpy as np
 from ..blocks._background import LazyLibrary, compile_lazily
 from ..blocks._buffer import BoundFunction
 from ..blocks._codegen import find_compiler
+from ._model import ArmModel
 
-__all__ = ["CHUNK", "HOT", "NumericCalls", "compile_now"]
+__all__ = ["CHUNK", "HOT", "NumericCalls", "compile_now", "shared_entry"]
 
 HOT = 200
 """Points a model function evaluates (over all arms of its model) before its
@@ -87,9 +87,13 @@ class _Entry:
         return m
 
 
-@functools.lru_cache(maxsize=512)
-def _entry(fn: ca.Function) -> _Entry:
-    return _Entry(fn)
+def shared_entry(shared: dict[int, tuple[ca.Function, _Entry]], fn: ca.Function) -> _Entry:
+    """``fn``'s entry in ``shared`` (an :class:`~controlarm.arm.ArmModel`'s ``numeric``,
+    so that the arms of one model share it and it goes with the model), made on first use."""
+    hit = shared.get(id(fn))
+    if hit is None or hit[0] is not fn:
+        hit = shared[id(fn)] = (fn, _Entry(fn))
+    return hit[1]
 
 
 def _dense(fn: ca.Function) -> ca.Function:
@@ -191,9 +195,13 @@ class NumericCalls:
         The arm's physical parameter vector (the functions' last input).
     n : int
         Number of joints (the length of every other input).
+    shared : dict
+        Where the functions' entries (their counts, libraries and maps) are
+        kept for every arm of the model: the model's ``numeric``.
     """
 
-    def __init__(self, theta: np.ndarray, n: int):
+    def __init__(self, theta: np.ndarray, n: int, shared: dict[int, tuple[ca.Function, _Entry]]):
+        self._shared = shared
         self._theta = np.array(theta, dtype=float)
         self._n = n
         self._shape = (n,)
@@ -231,7 +239,7 @@ class NumericCalls:
     def _general(self, fn: ca.Function, args: Sequence[object], matrix: bool) -> np.ndarray:
         known = self._entries.get(id(fn))
         if known is None or known[0] is not fn:
-            known = self._entries[id(fn)] = (fn, _entry(fn))
+            known = self._entries[id(fn)] = (fn, shared_entry(self._shared, fn))
         entry = known[1]
         arrays = [np.asarray(a, dtype=float) for a in args]
         shape = self._shape
@@ -293,13 +301,15 @@ class NumericCalls:
         return out if matrix else out.reshape(N, nrow * ncol)
 
 
-def compile_now(fn: ca.Function, timeout: float = 600.0) -> bool:
+def compile_now(model: ArmModel, fn: ca.Function, timeout: float = 600.0) -> bool:
     """Build ``fn``'s library now (without waiting for it to be hot) and wait for it.
 
     Parameters
     ----------
+    model : ArmModel
+        The arm's model (``arm.model``).
     fn : casadi.Function
-        A model function (``arm.model.forward_dynamics``, ...).
+        One of its functions (``arm.model.forward_dynamics``, ...).
     timeout : float
         Seconds to wait at most.
 
@@ -309,10 +319,10 @@ def compile_now(fn: ca.Function, timeout: float = 600.0) -> bool:
         Whether the numeric methods now evaluate ``fn`` compiled (False
         without a compiler or when the build did not finish in time).
     """
-    entry = _entry(fn)
-    if entry.lib is None and find_compiler() is not None:
-        entry.lib = compile_lazily([entry.vm], name="", limit=0)
-    if entry.lib is None or not entry.lib.wait(timeout):
+    e = shared_entry(model.numeric, fn)
+    if e.lib is None and find_compiler() is not None:
+        e.lib = compile_lazily([e.vm], name="", limit=0)
+    if e.lib is None or not e.lib.wait(timeout):
         return False
-    entry.compiled = entry.lib.functions()[0]
+    e.compiled = e.lib.functions()[0]
     return True

@@ -108,7 +108,7 @@ class RigidArm(CasadiIOSystem):
         self.n_links = model.n
         self._values = {k: np.array(v, dtype=float).ravel() for k, v in values.items()}
         self._theta = np.concatenate(list(self._values.values()))
-        self._numeric = NumericCalls(self._theta, model.n)
+        self._numeric = NumericCalls(self._theta, model.n, model.numeric)
         super().__init__(block)
 
     # -- values ------------------------------------------------------------

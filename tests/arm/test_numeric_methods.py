@@ -96,7 +96,7 @@ def test_a_hot_function_is_compiled_in_the_background_to_the_same_values(tmp_pat
     monkeypatch.setattr(_numeric, "HOT", 20)
     monkeypatch.setattr(_numeric, "_RECHECK", 0.0)
     arm = controlarm.planar_arm(controlarm.ArmParams.paper().replace(masses=[1.5, 1.0, 0.5]))
-    entry = _numeric._entry(arm.model.gravity)
+    entry = _numeric.shared_entry(arm.model.numeric, arm.model.gravity)
     if entry.compiled is not None:  # built by an earlier test with the same model
         pytest.skip("the model's gravity is compiled already in this process")
     rng = np.random.default_rng(4)
@@ -162,7 +162,7 @@ def test_sparse_outputs_are_densified_with_the_same_values():
     J[1, 1] = q[1]
     fn = ca.Function("J", [q, th], [J])
     assert not fn.sparsity_out(0).is_dense()
-    calls = _numeric.NumericCalls(np.array([2.0]), 2)
+    calls = _numeric.NumericCalls(np.array([2.0]), 2, {})
     assert_allclose(calls(fn, ([3.0, 4.0],), True), [[6.0, 0.0], [0.0, 4.0]], rtol=0)
     many = calls(fn, (np.array([[3.0, 4.0], [1.0, 1.0]]),), True)
     assert_allclose(many, [[[6.0, 0.0], [0.0, 4.0]], [[2.0, 0.0], [0.0, 1.0]]], rtol=0)
