@@ -30,10 +30,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["DescribingFunctionCycle", "LimitCycle", "describing_function_pid", "limit_cycle"]
 
@@ -207,7 +210,7 @@ def _one(t: np.ndarray, x: np.ndarray, atol: float, min_cycles: int, decay: floa
 
 
 def limit_cycle(
-    response: Any,
+    response: ct.TimeResponseData,
     *,
     signals: str | list[str] | None = None,
     tail: float = 0.5,

@@ -46,6 +46,7 @@ from ._options import (
     Smoothing,
     SolverOptions,
 )
+from ._oscillation import ResidualOscillation
 from ._problem import TuningProblem
 from ._requirements import (
     AtRest,
@@ -98,6 +99,7 @@ __all__ = [
     "Requirement",
     "RequirementCheck",
     "Requirements",
+    "ResidualOscillation",
     "RiseTime",
     "RobustSearch",
     "RobustStory",

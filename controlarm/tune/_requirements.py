@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._margin_requirements import DiskMargin, GainMargin, LoopMargin, PhaseMargin, grid_count
+from ._oscillation import ResidualOscillation
 from ._requirement import (
     CheckData,
     NLPSignals,
@@ -375,6 +376,10 @@ class Requirements:
     disk_margin : float, tuple of float or None
         Smallest balanced disk margin ``alpha`` of each joint's loop at every
         pose (:class:`DiskMargin`; None: no bound).
+    residual_oscillation : float, tuple of float or None
+        Largest oscillation left at the end of the verification's run, % of
+        the step (:class:`~controlarm.tune.ResidualOscillation`: a loop with
+        dry friction and integral action must not hunt; None: no bound).
     margin_poses : int
         Poses per joint of the margins' NLP grid (default 5: 125 poses on a
         3-link arm); the exact check uses ``margin_check_poses``.
@@ -401,6 +406,7 @@ class Requirements:
     gain_margin: PerJoint | None = None
     phase_margin: PerJoint | None = None
     disk_margin: PerJoint | None = None
+    residual_oscillation: PerJoint | None = None
     margin_poses: int = 5
     margin_check_poses: int = 9
     extra: tuple[Requirement, ...] = field(default=())
@@ -416,6 +422,7 @@ class Requirements:
             "gain_margin",
             "phase_margin",
             "disk_margin",
+            "residual_oscillation",
         ):
             object.__setattr__(self, name, per_joint(name, getattr(self, name)))
         for name in ("margin_poses", "margin_check_poses"):
@@ -456,6 +463,8 @@ class Requirements:
         out.append(TorqueLimit(self.tau_max))
         if self.peak_velocity is not None:
             out.append(PeakVelocity(self.peak_velocity))
+        if self.residual_oscillation is not None:
+            out.append(ResidualOscillation(self.residual_oscillation))
         poses, check = self.margin_poses, self.margin_check_poses
         for cls, limit in self._margins().items():
             if limit is not None:
@@ -488,6 +497,7 @@ class Requirements:
             "gain_margin": GainMargin,
             "phase_margin": PhaseMargin,
             "disk_margin": DiskMargin,
+            "residual_oscillation": ResidualOscillation,
         }
         changes: dict[str, Any] = {k: None for k, cls in fields_.items() if cls in kinds}
         changes["extra"] = tuple(r for r in self.extra if not isinstance(r, kinds))
