@@ -258,7 +258,7 @@ def _check_table(res: TuningResult, md: bool) -> list[str]:
             str(c.link) if c.link else "loop",
             c.scenario,
             _num(c.value),
-            _num(c.limit),
+            ("" if not c.at_least else ">= ") + _num(c.limit),
             "yes" if c.holds else "NO",
             "yes" if c.binds else "",
         )
@@ -267,7 +267,7 @@ def _check_table(res: TuningResult, md: bool) -> list[str]:
             "| " + " | ".join(cells) + " |"
             if md
             else f"  {cells[0]:<28} {where:<8} {cells[2]:<10} {cells[3]:>9} "
-            f"<= {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
+            f"{c.relation} {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
             f"{'  (binds)' if c.binds else ''}"
         )
     out.append("")
@@ -395,7 +395,7 @@ def _failing(res: TuningResult) -> str:
     rows = [c for c in res.checks if not c.holds]
     if not rows:
         return "none"
-    c = max(rows, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+    c = max(rows, key=lambda c: c.excess)
     where = f"link {c.link}" if c.link else "the loop"
     return f"{c.requirement} on {where}: {_num(c.value)}, limit {_num(c.limit)}"
 

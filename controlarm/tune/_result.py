@@ -34,6 +34,8 @@ class RequirementCheck:
         The value is within the limit.
     binds : bool
         It holds with less than 5 % of the limit to spare (an active constraint).
+    at_least : bool
+        The value must be at or above the limit (a margin), not at or below it.
     """
 
     requirement: str
@@ -43,6 +45,18 @@ class RequirementCheck:
     limit: float
     holds: bool
     binds: bool
+    at_least: bool = False
+
+    @property
+    def excess(self) -> float:
+        """How far the value is past its limit, relative to the limit (0 where it holds)."""
+        past = self.limit - self.value if self.at_least else self.value - self.limit
+        return max(0.0, past) / max(abs(self.limit), 1e-9)
+
+    @property
+    def relation(self) -> str:
+        """``">="`` or ``"<="``: how the value must stand to the limit."""
+        return ">=" if self.at_least else "<="
 
 
 @dataclass(frozen=True, kw_only=True)

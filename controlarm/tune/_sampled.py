@@ -259,7 +259,8 @@ def _failing(c: RequirementCheck | None, several: bool) -> str:
     where = "loop" if c.link == 0 else f"Link {c.link}"
     if several:
         where += f" ({c.scenario})"
-    return f"{c.requirement} {where}: {_num(c.value, 4)} > {_num(c.limit, 4)}"
+    past = "<" if c.at_least else ">"
+    return f"{c.requirement} {where}: {_num(c.value, 4)} {past} {_num(c.limit, 4)}"
 
 
 def _row(problem: TuningProblem, gains: Gains, sample_time: float | None, dt: float):

@@ -281,7 +281,7 @@ class _Tuning:
         wrong = [e.message for e in equilibria if e.message]
         rows = [c for c in failed if c.link != 0]  # link 0: the loop's all-time rows
         if rows:
-            worst = max(rows, key=lambda c: (c.value - c.limit) / max(c.limit, 1e-9))
+            worst = max(rows, key=lambda c: c.excess)
             also = f"; and {wrong[0]}" if wrong else ""
             return (
                 f"requirement not met: {worst.requirement} on Link {worst.link}"
@@ -381,7 +381,7 @@ class _Tuning:
         holds = all(c.holds for c in checks)
         worst = worst_settling(metrics)
         nfail = sum(not c.holds for c in checks)
-        excess = sum(max(0.0, c.value - c.limit) / max(c.limit, 1e-9) for c in checks)
+        excess = sum(c.excess for c in checks)
         score = (
             nfail > 0,
             excess if nfail else 0.0,

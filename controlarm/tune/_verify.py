@@ -370,7 +370,9 @@ def requirement_checks(
         for link, value, limit in r.checks(data, n):
             holds, binds = _verdict(value, limit, r.at_least)
             out.append(
-                RequirementCheck(r.label, link, scenario, float(value), float(limit), holds, binds)
+                RequirementCheck(
+                    r.label, link, scenario, float(value), float(limit), holds, binds, r.at_least
+                )
             )
     return out
 

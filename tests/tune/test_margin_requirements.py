@@ -158,3 +158,15 @@ def test_a_sampled_controller_is_refused_by_name_and_the_setting_reaches_the_sug
         build_nlp(sampled)
     req = small("pd").with_changes({"requirements.gain_margin": 6}).requirements
     assert [r.label for r in req.items()][-1] == "gain margin (dB)"
+
+
+def test_a_margin_short_of_its_limit_counts_its_shortfall_and_reads_at_least():
+    from controlarm.tune import RequirementCheck
+
+    short = RequirementCheck("phase margin (deg)", 1, "step", 30.0, 45.0, False, False, True)
+    over = RequirementCheck("overshoot (%)", 1, "step", 3.0, 2.0, False, False)
+    assert short.excess == pytest.approx(15.0 / 45.0)  # by hand: (45 - 30) / 45
+    assert over.excess == pytest.approx(0.5)
+    assert (short.relation, over.relation) == (">=", "<=")
+    held = RequirementCheck("phase margin (deg)", 1, "step", 60.0, 45.0, True, False, True)
+    assert held.excess == 0.0
