@@ -314,6 +314,13 @@ def _add_check_and_arm_flags(parser: Parser) -> None:
         "core; 1 with --dask)",
     )
     parser.add_argument(
+        "--model",
+        metavar="FILE",
+        help="tune on an identified arm (a model file of python -m controlarm.identify; "
+        "with --urdf, the URDF it overrides), for the box of 3 standard deviations of its "
+        "estimate unless --uncertainty is given",
+    )
+    parser.add_argument(
         "--urdf",
         metavar="FILE",
         help="tune on the serial arm of this URDF file instead of the paper's arm (the "
@@ -374,6 +381,8 @@ def _settings(args: Any) -> dict[str, Any]:
         settings["uncertainty"] = spread
     if args.sample_time is not None:
         settings["sample_time"] = args.sample_time
+    if args.model is not None:
+        settings["model"] = args.model
     if args.urdf is not None:
         settings["urdf"] = args.urdf
     if args.tip_link is not None:

@@ -10,6 +10,7 @@ from ..arm import ArmParams, as_arm
 from ._kinds import KINDS
 from ._scenarios import Scenario
 from ._settings import scenarios_from_tables
+from ._uncertainty import Uncertainty
 
 __all__ = ["problem_from_settings"]
 
@@ -29,11 +30,16 @@ def problem_from_settings(
     if controller in KINDS:  # the kind's default problem, where the settings are silent
         settings = {**KINDS[controller].defaults, **settings}
     scen = settings.pop("scenarios", None)
+    model = settings.pop("model", None)
     urdf = settings.pop("urdf", None)
     tip = settings.pop("urdf_tip_link", None)
     arm_changes = {k[4:]: v for k, v in settings.items() if k.startswith("arm.")}
     rest = {k: v for k, v in settings.items() if not k.startswith("arm.")}
-    if urdf is not None:
+    if model is not None:
+        problem = _on_model(cls, model, urdf, controller, arm_changes)
+        if not any(k == "uncertainty" or k.startswith("uncertainty.") for k in rest):
+            rest["uncertainty"] = Uncertainty.from_model(model)  # the estimate's own box
+    elif urdf is not None:
         if arm_changes:
             raise ValueError(
                 f"the arm is read from the URDF {str(urdf)!r}: [arm] settings "
@@ -54,3 +60,29 @@ def problem_from_settings(
     if scen is not None:
         problem = replace(problem, scenarios=scenarios_from_tables(scen, problem.arm))
     return problem.with_changes(rest)
+
+
+def _on_model(cls: Any, model: Any, urdf: Any, controller: str, arm_changes: dict) -> Any:
+    """The problem on an identified model's arm (``model``: a file of
+    :func:`controlarm.identify.write_model`; a chain's URDF is ``urdf`` or the file's)."""
+    from ..identify import load_model
+
+    if arm_changes:
+        raise ValueError(
+            f"the arm is the identified model {str(model)!r}: [arm] settings "
+            f"{sorted(arm_changes)} do not apply to it"
+        )
+    try:
+        arm = load_model(model, urdf=urdf)
+    except (OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"model {str(model)!r}: {exc}") from None
+    if arm.kind != "planar":
+        return cls.for_urdf(arm, controller=controller)
+    if urdf is not None:
+        raise ValueError(f"model {str(model)!r} is a planar arm: it takes no urdf ({urdf!r})")
+    n = arm.n_links
+    return cls(
+        controller=controller,
+        arm=arm,
+        scenarios=(Scenario(amplitude=(1.0,) * n, initial=(0.0,) * n),),
+    )

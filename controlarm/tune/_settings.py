@@ -21,6 +21,7 @@ __all__ = ["changed_fields", "read_settings", "scenarios_from_tables"]
 _SECTIONS = ("arm", "requirements", "bounds", "solver", "uncertainty")
 _TOP = (
     "controller",
+    "model",
     "urdf",
     "urdf_tip_link",
     "gravity_compensation",

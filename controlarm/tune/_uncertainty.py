@@ -246,6 +246,8 @@ class Uncertainty:
 
 
 def _percent(r: Range) -> str:
+    if isinstance(r, tuple) and len(set(r)) == 1:
+        r = r[0]
     if isinstance(r, tuple):
         return "[" + ", ".join(f"{100 * x:.3g}" for x in r) + "]"
     return f"{100 * r:g}"
