@@ -75,7 +75,7 @@ def _on_model(cls: Any, model: Any, urdf: Any, controller: str, arm_changes: dic
     try:
         arm = load_model(model, urdf=urdf)
     except (OSError, ValueError, TypeError) as exc:
-        raise ValueError(f"model {str(model)!r}: {exc}") from None
+        raise ValueError(f"model: {exc}") from None
     if arm.kind != "planar":
         return cls.for_urdf(arm, controller=controller)
     if urdf is not None:

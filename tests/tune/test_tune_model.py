@@ -62,7 +62,7 @@ def test_a_model_takes_no_arm_settings_and_a_bad_model_is_named(model, tmp_path)
         TuningProblem.from_settings({"model": str(model), "arm.masses": [1.0]})
     bad = tmp_path / "bad.toml"
     bad.write_text('format = "something else"\n[arm]\nkind = "planar"\n')
-    with pytest.raises(ValueError, match=r"model '.*bad\.toml'.*not a controlarm model"):
+    with pytest.raises(ValueError, match=r"model: .*bad\.toml: not a controlarm model"):
         TuningProblem.from_settings({"model": str(bad)})
 
 
