@@ -443,3 +443,28 @@ class LoopRest:
             f"Jacobian has an eigenvalue {worst.real:.4g}{worst.imag:+.4g}j with "
             f"|lambda| = {abs(worst):.4g} (>= 1)"
         )
+
+
+def cycle_words(response: Any, amplitude: np.ndarray) -> str:
+    """``"; it ends in a limit cycle: Link 2 +-7.75 mrad (0.78 % of the step) with
+    period 2.09 s"`` when the run's tail is a sustained oscillation
+    (:func:`~controlarm.analysis.limit_cycle`), else ``""``."""
+    from ..analysis import limit_cycle
+
+    if response is None:
+        return ""
+    try:
+        cycle = limit_cycle(response, tail=0.5)
+    except ValueError:  # too short a run to tell
+        return ""
+    if not cycle.oscillating:
+        return ""
+    parts = []
+    for label, a, status in zip(cycle.labels, cycle.amplitude, cycle.status, strict=True):
+        k = int(label[2:-1]) if label.startswith("q[") and label.endswith("]") else -1
+        if status == "oscillating" and 0 <= k < amplitude.size:
+            pc = 100 * a / abs(float(amplitude[k]))
+            parts.append(f"Link {k + 1} +-{1e3 * a:.3g} mrad ({pc:.3g} % of the step)")
+    if not parts:
+        return ""
+    return f"; it ends in a limit cycle: {', '.join(parts)} with period {cycle.period:.4g} s"

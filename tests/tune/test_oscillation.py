@@ -98,3 +98,23 @@ def test_the_verification_reports_the_hunt():
     (check,) = [c for c in v.checks if c.requirement == "residual oscillation (%)"]
     assert not check.holds
     assert check.value > 1.0
+
+
+def test_a_run_that_hunts_is_described_as_a_limit_cycle_and_one_at_rest_is_not():
+    from controlarm.tune._equilibrium import cycle_words
+
+    _, resp = _check_data(HUNTS)
+    words = cycle_words(resp, np.array([STEP]))
+    t, q = resp.time, resp.outputs[0]
+    tail = q[t >= 0.5 * t[-1]]
+    half = 0.5 * (tail.max() - tail.min())  # by hand: half the range over the second half
+    # the period by hand: the mean spacing of upward crossings of the tail's middle
+    mid = 0.5 * (tail.max() + tail.min())
+    up = np.flatnonzero((tail[:-1] < mid) & (tail[1:] >= mid))
+    period = np.mean(np.diff(t[t >= 0.5 * t[-1]][up]))
+    assert words.startswith("; it ends in a limit cycle: Link 1 +-")
+    assert f"+-{1e3 * half:.3g} mrad" in words
+    got = float(words.split("period ")[1].split(" s")[0])
+    assert math.isclose(got, period, rel_tol=0.02)
+    _, still = _check_data({"kp": 20.0, "ki": 0.0, "kd": 1.0}, T=10.0)
+    assert cycle_words(still, np.array([STEP])) == ""
