@@ -6,7 +6,10 @@ friction (an arm, or a continuous-time closed loop around one) exactly
 instead, as a switched system with located events:
 
 * every joint with dry friction is in one of three modes: sliding forwards
-  (``d = +1``), backwards (``d = -1``) or stuck (``d = 0``);
+  (``d = +1``), backwards (``d = -1``) or stuck (``d = 0``); a joint without
+  (its ``coulomb`` and ``static`` zero, in an arm whose other joints have
+  some) always slides (``d = 1``, its dry friction ``0 * d``): it never
+  sticks and its velocity's zero crossings are no events;
 * sliding, its dry friction is ``(F_c + (F_s - F_c) exp(-(qd/v_s)^2)) d``,
   the exact form of :mod:`controlarm.arm._friction`;
 * stuck, its velocity is held at zero and its acceleration is zero: the
@@ -16,8 +19,11 @@ instead, as a switched system with located events:
   friction: the controller's torque, gravity, Coriolis, viscous friction),
   and ``lambda_S = r_S - M_SF qdd_F``;
 * the events: a sliding joint's velocity crossing zero (it sticks if
-  ``|lambda| <= F_s`` there, else it slides the other way) and a stuck
-  joint's ``|lambda|`` reaching ``F_s`` (it breaks away). At an event all
+  ``|lambda| <= F_s (1 + tol)`` there, else it slides the other way) and a
+  stuck joint's ``|lambda|`` reaching ``F_s (1 + tol)`` (it breaks away, in
+  the direction of ``lambda``), with ``tol`` = :data:`HOLD_TOLERANCE` =
+  1e-10: at ``|lambda| == F_s`` exactly the decision is ambiguous, and the
+  joint sticks. At an event all
   joints at rest are resolved together: all stuck, then the one whose
   ``|lambda|`` exceeds ``F_s`` most released in the direction of
   ``lambda``, and so on until none does; if inertial coupling makes the
@@ -39,7 +45,12 @@ accepted state at the step's start: an event function within that error of
 zero there (a joint an instant from rest when another one switched) is
 located at the step's start instead (``solve_ivp`` fails there, "f(a) and
 f(b) must have different signs"); a sliding joint whose velocity is zero or
-just past it at an event comes to rest at that instant too. The integration
+just past it at an event comes to rest at that instant too. A joint released
+at a step's start is not found at rest again there: its rest is located
+where its velocity, having exceeded ``atol`` in its direction, returns to
+zero, or at the step's end if it stays within ``atol`` of zero (a holding
+torque within rounding of ``F_s``, where it breaks away and sticks again in
+steps of nanoradians; at its start, over and over, before). The integration
 restarts at each event, and at the output times where the inputs' slope
 changes.
 
@@ -110,6 +121,17 @@ MAX_EVENTS_AT_ONCE = 50
 """Events at one instant before a switching that does not resolve is an error."""
 
 _EPS = float(np.finfo(float).eps)
+
+HOLD_TOLERANCE = 1e-10
+"""Relative tolerance of the stick/slip decision: a joint at rest sticks while its holding
+torque ``|lambda| <= F_s (1 + HOLD_TOLERANCE)``, and slides in the direction of ``lambda``
+above it. At ``|lambda| == F_s`` a released joint meets the friction ``F_s`` and its
+acceleration is zero up to rounding, which sent it back to rest at the same instant over
+and over; the margin gives it a net torque of at least ``1e-10 F_s`` in its direction.
+That is above what is known of ``|lambda|`` at a located breakaway (the event is located
+to 4 ulp in time; ``lambda`` is a difference of torques of tens of N m, within about
+1e-13 of ``F_s`` on the paper's arm) and below the integration's error (``rtol`` 1e-8):
+it delays a breakaway by ``1e-10 F_s / |d lambda/dt|``, 5e-11 s for 1 N m at 2 N m/s."""
 
 
 @dataclass(frozen=True)
@@ -242,7 +264,11 @@ class _Switched:
         self.ab = np.zeros((2, block.ninputs))  # the inputs a + b t over the current interval
         self.iq, self.iqd = layout.q_index(), layout.qd_index()
         self.static = layout.values(block, p, "static")
-        self.d = np.zeros(n)
+        self.hold = self.static * (1.0 + HOLD_TOLERANCE)  # stuck while |lambda| <= hold
+        coulomb = layout.values(block, p, "coulomb")
+        self.dry = (self.static > 0) | (coulomb > 0)  # the others always slide, frictionless
+        self.joints = np.flatnonzero(self.dry)  # the joints that have events
+        self.d = np.where(self.dry, 0.0, 1.0)
         self._last: tuple[float, bytes, bytes] | None = None
         self._value: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
         self.calls = 0
@@ -272,19 +298,21 @@ class _Switched:
         return self.eval(t, x)[0]
 
     def events(self) -> list[Callable]:
-        """One terminal event per joint, decreasing through zero: a sliding joint's
-        ``d qd`` (its velocity reaching zero), a stuck one's ``F_s - |lambda|``."""
-        out = [self._event(j) for j in range(self.d.size)]
+        """One terminal event per joint with dry friction (:attr:`joints`), decreasing
+        through zero: a sliding joint's ``d qd`` (its velocity reaching zero), a stuck
+        one's ``F_s - |lambda|``. A frictionless joint has none: its mode is always
+        "sliding" (``d = 1``, its dry friction ``0 * d`` whatever its velocity)."""
+        out = [self._event(int(j)) for j in self.joints]
         for event in out:
             event.terminal = True  # type: ignore[attr-defined]
             event.direction = -1  # type: ignore[attr-defined]
         return out
 
     def _event(self, j: int) -> Callable[[float, np.ndarray], float]:
-        dj, i, fs = float(self.d[j]), int(self.iqd[j]), float(self.static[j])
+        dj, i, hold = float(self.d[j]), int(self.iqd[j]), float(self.hold[j])
         if dj != 0:
             return lambda t, x: dj * x[i]
-        return lambda t, x: fs - abs(self.eval(t, x)[1][j])
+        return lambda t, x: hold - abs(self.eval(t, x)[1][j])
 
     def resolve(self, t: float, x: np.ndarray, forced: int | None = None) -> None:
         """The modes at ``(t, x)``: moving joints slide on; those at rest stick unless their
@@ -297,11 +325,11 @@ class _Switched:
         each released joint accelerates in its direction, each stuck one is held
         within ``F_s``."""
         qd = x[self.iqd]
-        d = np.sign(qd)
-        rest = np.flatnonzero(qd == 0)
+        d = np.where(self.dry, np.sign(qd), 1.0)
+        rest = np.flatnonzero((qd == 0) & self.dry)
         for _ in range(d.size + 1):
             _, lam = self.eval(t, x, d)
-            excess = np.where(d == 0, np.abs(lam) - self.static, -np.inf)
+            excess = np.where(d == 0, np.abs(lam) - self.hold, -np.inf)
             if forced is not None and d[forced] == 0:
                 excess[forced] = np.inf
             j = int(np.argmax(excess))
@@ -329,7 +357,7 @@ class _Switched:
         moving = dr != 0
         if forced is not None and d[forced] == 0:
             return False
-        held = np.abs(lam[rest][~moving]) <= self.static[rest][~moving]
+        held = np.abs(lam[rest][~moving]) <= self.hold[rest][~moving]
         return bool(np.all(dr[moving] * qdd[moving] > 0) and np.all(held))
 
 
@@ -397,7 +425,7 @@ def _interval(
         found = _integrate(sim, t, end, x, rtol, atol, out)
         if found is None:
             return end, out.last, events
-        j, te, xe = found
+        j, te, xe = found  # j: the joint (not the event's index)
         at_once = at_once + 1 if last_te is not None and te - last_te < 1e-12 else 0
         if at_once > MAX_EVENTS_AT_ONCE:
             raise SimulationError(
@@ -407,7 +435,7 @@ def _interval(
         forced = j if sim.d[j] == 0 else None
         # a sliding joint whose velocity is zero or, by the interpolant, just past it has
         # come to rest at the same instant (within the event location's error)
-        xe[sim.iqd[(sim.d != 0) & (sim.d * xe[sim.iqd] <= 0)]] = 0.0
+        xe[sim.iqd[sim.dry & (sim.d != 0) & (sim.d * xe[sim.iqd] <= 0)]] = 0.0
         if forced is None:
             xe[sim.iqd[j]] = 0.0  # the sliding joint has come to rest
         sim.resolve(te, xe, forced)
@@ -469,6 +497,7 @@ def _integrate(
     events = sim.events()
     solver = LSODA(sim.rhs, t, x, end, rtol=rtol, atol=atol)
     g = np.array([ev(t, x) for ev in events])
+    fresh = (sim.d[sim.joints] != 0) & (g == 0)  # sliding from rest as of t: released at t
     while solver.status == "running":
         message = solver.step()
         if solver.status == "failed":
@@ -480,29 +509,42 @@ def _integrate(
         active = np.flatnonzero((g >= 0) & (g_new <= 0))
         if active.size:
             interp = solver.dense_output()
-            j, te = _locate(events, active, interp, t_old, t_new)
+            k, te = _locate(events, active, interp, t_old, t_new, fresh, atol)
             xe = y_old if te == t_old else y_new if te == t_new else interp(te)
             out.fill(te, interp, exact)
-            return j, te, exact(xe)
+            return int(sim.joints[k]), te, exact(xe)
         if out.due(t_new):
             out.fill(t_new, solver.dense_output(), exact)
-        out.last, g = exact(y_new), g_new
+        out.last, g, fresh = exact(y_new), g_new, np.zeros_like(fresh)
     out.X[:, out.b] = out.last
     return None
 
 
 def _locate(
-    events: list[Callable], active: np.ndarray, interp: Callable, t_old: float, t_new: float
+    events: list[Callable],
+    active: np.ndarray,
+    interp: Callable,
+    t_old: float,
+    t_new: float,
+    fresh: np.ndarray | None = None,
+    floor: float = 0.0,
 ) -> tuple[int, float]:
     """The earliest of the ``active`` events (those whose function went from ``>= 0`` to
     ``<= 0`` over the step) and its instant on the step's interpolant ``interp``: by
     Brent's method where the interpolant brackets the root, at the step's start where
-    it is already at or past zero there, at the step's end where not yet past it."""
+    it is already at or past zero there, at the step's end where not yet past it.
+
+    A ``fresh`` event, the velocity event of a joint released from rest at ``t_old``
+    (its function exactly zero there by the accepted state), is not located at the
+    start by the interpolant's error, where it would be found again at once, over and
+    over: see :func:`_after_release` (``floor``: the velocities' absolute tolerance)."""
     best = (-1, math.inf)
     for j in active:
         ev = events[j]
         fa, fb = ev(t_old, interp(t_old)), ev(t_new, interp(t_new))
-        if fa <= 0:
+        if fresh is not None and fresh[j]:
+            te = _after_release(ev, interp, t_old, t_new, floor)
+        elif fa <= 0:
             te = t_old
         elif fb > 0:
             te = t_new
@@ -511,6 +553,31 @@ def _locate(
         if te < best[1]:
             best = (int(j), float(te))
     return best
+
+
+def _after_release(
+    event: Callable, interp: Callable, t_old: float, t_new: float, floor: float
+) -> float:
+    """Where a joint released at ``t_old`` comes to rest again within the step.
+
+    On the interpolant, sampled at ``t_old + h 2^-k`` (``k`` = 40 ... 0): where its
+    velocity in its direction, having exceeded ``floor`` (a motion the integration
+    resolves), returns to zero, by Brent's method; else, if the velocity stays within
+    ``floor`` of zero (a motion below the integration's error, as at a holding torque
+    within rounding of ``F_s``), the step's end, where its velocity (within ``floor``
+    of zero) is set to zero; else (it moves against its direction from the start) the
+    step's start, where the joints at rest are resolved again."""
+    s = t_old + (t_new - t_old) * 2.0 ** -np.arange(40, -1, -1)
+    s[-1] = t_new
+    f = np.array([event(si, interp(si)) for si in s])
+    moving = np.flatnonzero(f > floor)
+    if moving.size:
+        back = moving[0] + np.flatnonzero(f[moving[0] :] <= 0)
+        if back.size:  # f(t_new) <= 0 on the interpolant as a rule: the event is active
+            a, b = s[back[0] - 1], s[back[0]]
+            return float(brentq(_on, a, b, args=(event, interp), xtol=4 * _EPS, rtol=4 * _EPS))
+        return t_new
+    return t_new if f[-1] >= -floor else t_old
 
 
 def _on(s: float, event: Callable, interp: Callable) -> float:

@@ -305,3 +305,87 @@ def test_breakaway_exactly_where_the_inputs_slope_changes():
     assert np.all(qd[t <= t_star] == 0.0)
     after = t > t_star
     assert_allclose(qd[after], k * (t[after] - t_star) ** 2 / inertia, rtol=1e-7, atol=1e-9)
+
+
+def _exact(sys, t, inputs, x0, rtol=1e-8, atol=1e-10):
+    """The states and the number of events of the exact stick-slip simulation."""
+    from controlarm.blocks import compile_system
+    from controlarm.simulation._stickslip import dry_layout, simulate_stickslip
+
+    block = compile_system(sys)
+    p = block.param_vector(None)
+    U = np.broadcast_to(np.asarray(inputs, float), (block.ninputs, t.size))
+    x0 = np.asarray(x0, float)
+    opts = {"rtol": rtol, "atol": atol, "max_steps": 10000}
+    X, _, events = simulate_stickslip(block, dry_layout(sys, block, p), t, U, x0, p, **opts)
+    return X, events
+
+
+def test_a_frictionless_joint_beside_a_dry_one_always_slides_and_has_no_events():
+    # joint 2 locked by its friction, joint 1 frictionless swings to and fro: its velocity
+    # crosses zero at every reversal (counted on the rigid one-link arm), and none of these
+    # is an event; the motion is the rigid link's
+    two = controlarm.planar_arm(
+        ArmParams(masses=[1.0, 0.5], lengths=[0.5, 0.4], inertias=[0.2, 0.1], coulomb=[0.0, 1e3])
+    )
+    t = np.linspace(0.0, 4.0, 401)
+    x0 = [0.4, 0.0, 0.0, 0.0]
+    resp = controlarm.simulate(two, t, 0.0, initial_state=x0)
+    qd = resp.states[2]
+    assert np.count_nonzero(np.diff(np.sign(qd[1:])) != 0) >= 2  # it reverses
+    assert _exact(two, t, 0.0, x0)[1] == 0
+    assert np.all(resp.states[3] == 0.0)
+
+
+def test_a_sticking_elbow_has_the_held_out_simulators_events_and_no_others():
+    # the paper's arm, only the elbow with dry friction, the hunting PID of the worked
+    # example: every event of ours is a switching of the elbow that the held-out
+    # simulator (which gives the frictionless joints no events) finds too
+    from .test_stickslip_held_out import held_out
+
+    elbow = {"coulomb": (0.0, 1.0, 0.0), "static": (0.0, 2.0, 0.0), "stribeck_velocity": 0.01}
+    gains = {"kp": (90.0, 100.0, 75.0), "ki": (300.0, 600.0, 300.0), "kd": (90.0, 15.0, 15.0)}
+    params = ArmParams.paper().replace(**elbow)
+    loop = controlarm.closed_loop(controlarm.planar_arm(params), controlarm.pid(**gains))
+    t = np.linspace(0.0, 8.0, 801)
+    sim = held_out(params, tuple(gains.values()), [1.0, 1.0, 1.0])
+    ref, log = sim.simulate(t, np.zeros(9), rtol=1e-10, atol=1e-12)
+    assert {j for _, j, _ in log} == {1}
+    assert len(log) >= 10  # it sticks and slips again and again
+    # (at rtol 1e-9 both before and after the change, the sharp Stribeck reversal at
+    # 0.55 s costs 6e-6 rad; at 1e-8 4e-8 rad, at 1e-11 7e-11 rad)
+    X, events = _exact(loop, t, 1.0, np.zeros(9), rtol=1e-11, atol=1e-13)
+    assert events == len(log)
+    assert np.max(np.abs(X[:3] - ref[:3])) < 1e-9
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+@pytest.mark.parametrize("stribeck", [False, True])
+def test_a_holding_torque_of_exactly_the_static_level_sticks_and_a_ramp_above_it_slips(
+    side, stribeck
+):
+    # at rest without gravity, tau = +-F_s: |lambda| == F_s exactly, the ambiguous case
+    # ("the joints' modes do not resolve" before): it sticks (|lambda| <= F_s (1 + tol));
+    # from t1 on tau = +-(F_s + k (t - t1)) breaks it away at t1, in the direction of the
+    # torque. Sliding, I qdd = tau - level(qd) sign, F_c <= level <= F_s: k (t - t1)^2 / 2I
+    # <= |qd| <= that + (F_s - F_c)(t - t1) / I, equal for static = coulomb
+    from controlarm.simulation._stickslip import HOLD_TOLERANCE
+
+    fc = 0.8 if stribeck else FS
+    friction = {"coulomb": [fc], "static": [FS], "stribeck_velocity": [0.01]}
+    arm = controlarm.planar_arm(ArmParams(**PENDULUM, **friction, gravity=0.0))
+    k, inertia, t1 = 2.0, 1.0 * 0.5**2 + 0.05, 0.5
+    t = np.linspace(0.0, 1.0, 101)
+    held = controlarm.simulate(arm, t, side * FS, initial_state=[0.0, 0.0])
+    assert np.all(held.states == 0.0)
+    tau = side * np.where(t <= t1, FS, FS + k * (t - t1))
+    resp = controlarm.simulate(arm, t, tau, initial_state=[0.0, 0.0])
+    qd = side * resp.states[1]
+    assert np.all(qd[t <= t1] == 0.0)
+    after = t > t1
+    s = t[after] - t1 - HOLD_TOLERANCE * FS / k  # from the breakaway
+    lower = k * s**2 / (2 * inertia)
+    assert np.all(qd[after] >= lower * (1 - 1e-7) - 1e-9)
+    assert np.all(qd[after] <= lower + (FS - fc) * s / inertia + 1e-9)
+    if not stribeck:
+        assert_allclose(qd[after], lower, rtol=1e-7, atol=1e-9)
