@@ -107,6 +107,7 @@ from ._runner import SimulationError
 
 __all__ = [
     "FRICTION_FORMS",
+    "HOLD_TOLERANCE",
     "DryLayout",
     "dry_layout",
     "mode_function",
