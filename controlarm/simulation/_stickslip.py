@@ -301,8 +301,8 @@ class _Switched:
     def events(self) -> list[Callable]:
         """One terminal event per joint with dry friction (:attr:`joints`), decreasing
         through zero: a sliding joint's ``d qd`` (its velocity reaching zero), a stuck
-        one's ``F_s - |lambda|``. A frictionless joint has none: its mode is always
-        "sliding" (``d = 1``, its dry friction ``0 * d`` whatever its velocity)."""
+        one's ``F_s (1 + tol) - |lambda|``. A frictionless joint has none: its mode is
+        always "sliding" (``d = 1``, its dry friction ``0 * d`` whatever its velocity)."""
         out = [self._event(int(j)) for j in self.joints]
         for event in out:
             event.terminal = True  # type: ignore[attr-defined]
