@@ -254,7 +254,9 @@ def mode_rest(
     """
     F = _mode_residual(block, layout)
     iq, iqd = layout.q_index(), layout.qd_index()
-    d = np.sign(x_end[iqd])
+    static = layout.values(block, p, "static")
+    dry = (static > 0) | (layout.values(block, p, "coulomb") > 0)
+    d = np.where(dry, np.sign(x_end[iqd]), 1.0)  # a frictionless joint always slides
     free = np.setdiff1d(np.arange(block.nstates), np.r_[iq[d == 0], iqd[d == 0]])
     x = np.array(x_end, dtype=float)
 
@@ -270,7 +272,6 @@ def mode_rest(
             return None, np.zeros(0, complex)
         x[free] = z
     _, J, lam = F(x, u, p, d)
-    static = layout.values(block, p, "static")
     held = np.abs(np.array(lam).ravel()) <= static * (1 + 1e-9) + 1e-12
     if not np.all(held[d == 0]):
         return None, np.zeros(0, complex)

@@ -118,3 +118,27 @@ def test_a_run_that_hunts_is_described_as_a_limit_cycle_and_one_at_rest_is_not()
     assert math.isclose(got, period, rel_tol=0.02)
     _, still = _check_data({"kp": 20.0, "ki": 0.0, "kd": 1.0}, T=10.0)
     assert cycle_words(still, np.array([STEP])) == ""
+
+
+def test_a_frictionless_joint_at_zero_speed_is_not_read_as_stuck():
+    from controlarm.blocks import compile_system
+    from controlarm.simulation._stickslip import dry_layout
+    from controlarm.tune._equilibrium import mode_rest
+
+    params = controlarm.ArmParams(
+        masses=[1.0, 1.0], lengths=[0.5, 0.5], inertias=[0.05, 0.05],
+        coulomb=[0.0, 0.5], static=[0.0, 0.8], gravity=0.0,
+    )  # fmt: skip
+    loop = controlarm.closed_loop(controlarm.planar_arm(params), controlarm.pd(400.0, 40.0, n=2))
+    block = compile_system(loop)
+    p = block.param_vector(None)
+    u = np.array([0.3, 0.2])
+    x = np.array([0.29, 0.2, 0.0, 0.0])  # both speeds exactly zero; joint 1 off its rest
+    rest, _ = mode_rest(block, dry_layout(loop, block, p), u, p, x)
+    assert rest is not None
+    # without gravity joint 1 slides to its reference (the PD's rest: zero error); the
+    # dry joint 2, at its reference with no torque on it, is held exactly where it was
+    assert abs(rest[0] - 0.3) < 1e-10
+    assert rest[1] == 0.2
+    assert abs(rest[2]) < 1e-12
+    assert rest[3] == 0.0
