@@ -71,6 +71,7 @@ from ._result import MonteCarloCheck, RequirementCheck, RobustStory, TuningResul
 from ._sampled import SampleTimeStudy, sample_time_study
 from ._scenarios import Scenario
 from ._solve import tune
+from ._tracking import TrackingError
 from ._uncertainty import Uncertainty
 from ._verify import verify
 from ._worst import WorstCase, worst_cases
@@ -113,6 +114,7 @@ __all__ = [
     "Stable",
     "SteadyStateError",
     "TorqueLimit",
+    "TrackingError",
     "TuningProblem",
     "TuningResult",
     "TuningRun",

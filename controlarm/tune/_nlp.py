@@ -320,11 +320,11 @@ def _cuts(syms) -> list[int]:
 
 
 def _arm_groups(scenarios) -> dict[tuple, list[int]]:
-    """Scenarios that differ only in their arm (same step, start and inputs), by step:
+    """Scenarios that differ only in their arm (same step, start and trajectory), by step:
     each group of two or more is one mapped call of one scenario's function."""
     groups: dict[tuple, list[int]] = {}
     for k, sc in enumerate(scenarios):
-        groups.setdefault((tuple(sc.amplitude), tuple(sc.initial)), []).append(k)
+        groups.setdefault((tuple(sc.amplitude), tuple(sc.initial), sc.reference), []).append(k)
     return {key: idx for key, idx in groups.items() if len(idx) > 1}
 
 
@@ -425,6 +425,8 @@ def _requirement_rows(requirements: tuple[Requirement, ...], sig: NLPSignals, n:
     """Every requirement's rows in one scenario: the loop's, then joint by joint, named
     ``"overshoot Link 1"`` (and `` (scenario)`` with several)."""
     rows = []
+    if sig.trajectory is not None:  # the step's shape does not apply to a trajectory
+        requirements = tuple(r for r in requirements if not r.step_only)
     for r in requirements:
         rows += [replace(row, name=row.name + where) for row in r.loop_rows(sig)]
     limits = {id(r): r.limits(n) for r in requirements if r.per_link}
@@ -472,8 +474,12 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
     # progress of each joint from its initial value (0) to the reference (1)
     scale = ca.repmat(ca.DM(np.sign(amp) / np.abs(amp)), 1, N)
     prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
-    err = 1.0 - prog
     tgrid = np.arange(N) * h
+    if sc.reference is None:
+        err = 1.0 - prog
+    else:  # the error to the trajectory, in the same units
+        target = np.sign(amp)[:, None] / np.abs(amp)[:, None]
+        err = ca.DM(target * (sc.reference(tgrid) - np.array(sc.initial)[:, None])) - prog
     if opts.cost.objective == "itae":
         crit = ca.sqrt(err**2 + 1e-8) * ca.repmat(ca.DM(tgrid).T, n, 1)
     elif opts.cost.objective == "iae":
@@ -497,6 +503,8 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
         terminal_tol=opts.discretisation.terminal_tol,
         rest_residual=fe,
         stability=stability,
+        angles=q[:, cidx],
+        trajectory=sc.reference,
     )
     return sig, J
 

@@ -499,8 +499,12 @@ class TuningProblem:
         return self.kind.structure(**{k: getattr(self, k) for k in self.kind.options if k in own})
 
     def reference_for(self, scenario: Scenario) -> Reference:
-        """What the controller is fed in ``scenario``: the step itself, or the quintic move
-        to it over ``reference_time`` (with its ``qd_ref`` and ``qdd_ref``)."""
+        """What the controller is fed in ``scenario``: its own trajectory
+        (:attr:`Scenario.reference <controlarm.tune.Scenario.reference>`), else the step
+        itself, or the quintic move to it over ``reference_time`` (with its ``qd_ref``
+        and ``qdd_ref``)."""
+        if scenario.reference is not None:
+            return scenario.reference
         return scenario_reference(
             self.reference, self.reference_time, scenario.initial, scenario.amplitude
         )

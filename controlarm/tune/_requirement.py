@@ -141,6 +141,11 @@ class NLPSignals:
         (:mod:`._linear_loop`), for the margin requirements' rows; None when
         no requirement needs it, or when another scenario of the same arm has
         those rows already.
+    angles : casadi.MX (n, G) or None
+        The joint angles, rad.
+    trajectory : Reference or None
+        The trajectory the scenario follows (:attr:`Scenario.reference
+        <controlarm.tune.Scenario.reference>`), None for a step.
     """
 
     grid: np.ndarray
@@ -159,6 +164,8 @@ class NLPSignals:
     keep: Any = None
     params: Any = None
     linear: Any = None
+    angles: Any = None
+    trajectory: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +188,8 @@ class CheckData:
         The exact controller (placeholder gains: ``params`` holds the tuned ones).
     params : dict or None
         The tuned gains as the controller block's parameters (``"pd.kp"``).
+    trajectory : Reference or None
+        The trajectory the scenario follows, None for a step.
     """
 
     metrics: StepMetrics | None
@@ -189,6 +198,7 @@ class CheckData:
     arm: Any = None
     controller: Any = None
     params: dict[str, Any] | None = None
+    trajectory: Any = None
     _memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
 
     def link(self, i: int) -> LinkMetrics | None:
@@ -223,7 +233,9 @@ class Requirement:
     :meth:`loop_rows` and :meth:`loop_value` instead. An ``at_least``
     requirement (a stability margin) holds where its value is at or above
     its limit, the others where it is at or below; a ``linearised`` one's
-    rows use :attr:`NLPSignals.linear` (the NLP builds it only then).
+    rows use :attr:`NLPSignals.linear` (the NLP builds it only then). A
+    ``step_only`` requirement (the step's shape: overshoot, rise, settling)
+    has no rows and no check in a scenario that follows a trajectory.
     """
 
     name: ClassVar[str] = ""
@@ -232,6 +244,7 @@ class Requirement:
     optional: ClassVar[bool] = False  # its limit may be None
     at_least: ClassVar[bool] = False  # holds where value >= limit
     linearised: ClassVar[bool] = False  # its NLP rows need NLPSignals.linear
+    step_only: ClassVar[bool] = False  # not in a scenario that follows a trajectory
     limit: Any = None
 
     def __post_init__(self) -> None:
@@ -281,6 +294,14 @@ class Requirement:
             return [] if got is None else [(0, *got)]
         lims = self.limits(n)
         return [(i + 1, self.value(data, i), float(lims[i])) for i in range(n)]
+
+    def labelled_checks(self, data: CheckData, n: int) -> list[tuple[str, int, float, float]]:
+        """``(label, link, value, limit)`` rows of the exact check: :meth:`checks` under
+        :attr:`label` (a requirement with two kinds of rows labels each); none for a
+        ``step_only`` requirement in a scenario that follows a trajectory."""
+        if self.step_only and data.trajectory is not None:
+            return []
+        return [(self.label, *row) for row in self.checks(data, n)]
 
     def envelope(self, i: int, n: int) -> dict[str, float]:
         """The :class:`~controlarm.metrics.StepEnvelope` fields it draws for joint ``i``."""

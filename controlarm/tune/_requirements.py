@@ -36,6 +36,7 @@ from ._requirement import (
     limit_text,
     per_joint,
 )
+from ._tracking import TrackingError
 
 __all__ = [
     "AtRest",
@@ -55,6 +56,7 @@ __all__ = [
     "Stable",
     "SteadyStateError",
     "TorqueLimit",
+    "TrackingError",
     "Undershoot",
 ]
 
@@ -113,6 +115,7 @@ class Overshoot(Requirement):
     limit: PerJoint = 2.0
     name: ClassVar[str] = "overshoot"
     unit: ClassVar[str] = "%"
+    step_only: ClassVar[bool] = True
 
     def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
         top = 1 + s.keep * limit / 100
@@ -138,6 +141,7 @@ class Undershoot(Requirement):
     limit: PerJoint = 2.0
     name: ClassVar[str] = "undershoot"
     unit: ClassVar[str] = "%"
+    step_only: ClassVar[bool] = True
 
     def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
         return [Row(-s.progress[i, :].T - s.keep * limit / 100, self.name)]
@@ -162,6 +166,7 @@ class RiseTime(Requirement):
     limit: PerJoint = 1.0
     name: ClassVar[str] = "rise to 90 %"
     unit: ClassVar[str] = "s"
+    step_only: ClassVar[bool] = True
 
     @property
     def key(self) -> str:
@@ -198,6 +203,7 @@ class Settling(Requirement):
     name: ClassVar[str] = "settling time"
     unit: ClassVar[str] = "s"
     optional: ClassVar[bool] = True
+    step_only: ClassVar[bool] = True
 
     def limits(self, n: int) -> np.ndarray:
         if self.limit is None:
@@ -380,6 +386,13 @@ class Requirements:
         Largest oscillation left at the end of the verification's run, % of
         the step (:class:`~controlarm.tune.ResidualOscillation`: a loop with
         dry friction and integral action must not hunt; None: no bound).
+    tracking_error : float, tuple of float or None
+        Largest ``|q - q_ref|`` along the trajectory of each scenario that
+        follows one (:attr:`~controlarm.tune.Scenario.reference`), rad (:class:`TrackingError`;
+        None, the default: no bound).
+    tracking_rms : float, tuple of float or None
+        Largest RMS of that error up to the trajectory's end, rad (with
+        ``tracking_error`` only; None: no bound).
     margin_poses : int
         Poses per joint of the margins' NLP grid (default 5: 125 poses on a
         3-link arm); the exact check uses ``margin_check_poses``.
@@ -407,6 +420,8 @@ class Requirements:
     phase_margin: PerJoint | None = None
     disk_margin: PerJoint | None = None
     residual_oscillation: PerJoint | None = None
+    tracking_error: PerJoint | None = None
+    tracking_rms: PerJoint | None = None
     margin_poses: int = 5
     margin_check_poses: int = 9
     extra: tuple[Requirement, ...] = field(default=())
@@ -423,8 +438,15 @@ class Requirements:
             "phase_margin",
             "disk_margin",
             "residual_oscillation",
+            "tracking_error",
+            "tracking_rms",
         ):
             object.__setattr__(self, name, per_joint(name, getattr(self, name)))
+        if self.tracking_rms is not None and self.tracking_error is None:
+            raise ValueError(
+                f"tracking_rms needs tracking_error (the largest error) too, got "
+                f"tracking_rms = {self.tracking_rms!r} and tracking_error = None"
+            )
         for name in ("margin_poses", "margin_check_poses"):
             object.__setattr__(self, name, grid_count(name, getattr(self, name)))
         band = per_joint("settling_band", self.settling_band)
@@ -465,6 +487,8 @@ class Requirements:
             out.append(PeakVelocity(self.peak_velocity))
         if self.residual_oscillation is not None:
             out.append(ResidualOscillation(self.residual_oscillation))
+        if self.tracking_error is not None:
+            out.append(TrackingError(self.tracking_error, rms=self.tracking_rms))
         poses, check = self.margin_poses, self.margin_check_poses
         for cls, limit in self._margins().items():
             if limit is not None:
@@ -498,6 +522,8 @@ class Requirements:
             "phase_margin": PhaseMargin,
             "disk_margin": DiskMargin,
             "residual_oscillation": ResidualOscillation,
+            "tracking_error": TrackingError,
+            "tracking_rms": TrackingError,
         }
         changes: dict[str, Any] = {k: None for k, cls in fields_.items() if cls in kinds}
         changes["extra"] = tuple(r for r in self.extra if not isinstance(r, kinds))

@@ -1,4 +1,4 @@
-"""The experiments of a tuning problem: a step per link on an arm.
+"""The experiments of a tuning problem: a step per link, or a trajectory, on an arm.
 
 A scenario's arm is an arm (a :class:`~controlarm.RigidArm`, typically the
 problem's arm :meth:`~controlarm.RigidArm.scaled`, which shares its model):
@@ -14,20 +14,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arm import ArmParams, RigidArm, as_arm
+from ..controllers import Reference
+from ._tracking import reference_span
 
 __all__ = ["Scenario"]
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One step experiment: an arm, a step per link, a weight.
+    """One experiment: an arm, a step per link (or a trajectory), a weight.
 
     Parameters
     ----------
     amplitude : tuple of float
-        Step of each joint at t = 0, rad, from rest at ``initial``.
+        Step of each joint at t = 0, rad, from rest at ``initial``. With a
+        ``reference``: its end minus its start (derived when left out).
     initial : tuple of float
-        Initial joint angles, rad.
+        Initial joint angles, rad. With a ``reference``: its start (derived
+        when left out).
     arm : RigidArm, ArmParams or None
         The arm in this scenario (None: the problem's arm), e.g. the
         problem's arm :meth:`~controlarm.RigidArm.scaled` with a payload or
@@ -37,6 +41,24 @@ class Scenario:
     weight : float
         Weight of this scenario's objective in a sum.
     name : str
+    reference : Reference or None
+        A trajectory the controller follows in this scenario instead of the
+        problem's step or quintic move, in the NLP and in the verification,
+        e.g. :func:`controlarm.waypoints`; the loop starts at rest at its
+        start, and its objective is the error to it. Its
+        :class:`~controlarm.tune.TrackingError` is checked, the step's shape
+        (overshoot, undershoot, rise, settling) is not. Every joint must end
+        somewhere other than where it starts (``amplitude`` normalises the
+        progress). None (default): the step.
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.tune import Scenario
+    >>> move = controlarm.waypoints([[0.0], [1.0], [0.5]], times=[0.0, 1.0, 2.0])
+    >>> sc = Scenario(reference=move, name="pick")
+    >>> sc.initial, sc.amplitude
+    ((0.0,), (0.5,))
     """
 
     amplitude: tuple[float, ...] = (1.0, 1.0, 1.0)
@@ -44,10 +66,13 @@ class Scenario:
     arm: RigidArm | ArmParams | None = None
     weight: float = 1.0
     name: str = "step"
+    reference: Reference | None = None
 
     def __post_init__(self) -> None:
         amp = tuple(float(a) for a in np.ravel(self.amplitude))
         init = tuple(float(a) for a in np.ravel(self.initial))
+        if self.reference is not None:
+            amp, init = self._from_reference(amp, init)
         if len(init) == 1 and len(amp) > 1:
             init = init * len(amp)
         if len(init) != len(amp):
@@ -65,6 +90,35 @@ class Scenario:
         object.__setattr__(self, "initial", init)
         if self.arm is not None:
             object.__setattr__(self, "arm", as_arm(self.arm))
+
+    def _from_reference(
+        self, amp: tuple[float, ...], init: tuple[float, ...]
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The amplitude and initial angles of the trajectory; given ones must agree."""
+        try:
+            start, end, _ = reference_span(self.reference)
+        except ValueError as exc:
+            raise ValueError(f"scenario {self.name!r}: {exc}") from None
+        still = [i + 1 for i, d in enumerate(end - start) if d == 0]
+        if still:
+            raise ValueError(
+                f"scenario {self.name!r}: the reference ends where it starts on link(s) "
+                f"{still}; each joint's end minus its start normalises its progress"
+            )
+        own = (tuple(float(v) for v in end - start), tuple(float(v) for v in start))
+        defaults = (Scenario.amplitude, Scenario.initial)
+        for name, given, derived, default in zip(
+            ("amplitude", "initial"), (amp, init), own, defaults, strict=True
+        ):
+            if given != default and not (
+                len(given) == len(derived) and np.allclose(given, derived, rtol=1e-9, atol=1e-12)
+            ):
+                raise ValueError(
+                    f"scenario {self.name!r}: {name} must be the reference's "
+                    f"{'end minus its start' if name == 'amplitude' else 'start'} "
+                    f"{derived} (or left out), got {given}"
+                )
+        return own
 
     @classmethod
     def default_for(cls, arm: RigidArm) -> Scenario:

@@ -34,6 +34,7 @@ _TOP = (
     "fis_radius",
 )
 _SCENARIO_ARM = ("payload", "mass_scale")
+_SCENARIO_TRAJECTORY = ("waypoints", "times", "v_max", "a_max", "profile")
 
 
 def read_settings(path: str | Path) -> dict[str, Any]:
@@ -74,21 +75,26 @@ def scenarios_from_tables(tables: Any, arm: RigidArm) -> tuple[Scenario, ...]:
     ``payload`` is the scenario arm's payload at the tip, kg; ``mass_scale``
     multiplies every link's mass, and a chain's inertias with them (a
     heavier body of the same shape; the planar arm's ``J`` stays, as its
-    point masses carry the mass).
+    point masses carry the mass). ``waypoints`` (a list of joint-angle lists), with
+    ``times`` or ``v_max`` and ``a_max`` and optionally ``profile``, is the scenario's
+    trajectory (:func:`controlarm.waypoints`).
     """
     if not isinstance(tables, list) or not all(isinstance(s, dict) for s in tables):
         raise ValueError("config [[scenarios]] must be an array of tables")
-    known = {f.name for f in fields(Scenario)} - {"arm"}
+    known = {f.name for f in fields(Scenario)} - {"arm", "reference"}
+    extras = {*_SCENARIO_ARM, *_SCENARIO_TRAJECTORY}
     built = []
     for k, table in enumerate(tables):
         s = dict(table)
-        bad = set(s) - known - set(_SCENARIO_ARM)
+        bad = set(s) - known - extras
         if bad:
             raise ValueError(
-                f"scenario {k + 1}: unknown key(s) {sorted(bad)}; "
-                f"known: {sorted(known | set(_SCENARIO_ARM))}"
+                f"scenario {k + 1}: unknown key(s) {sorted(bad)}; known: {sorted(known | extras)}"
             )
         s.setdefault("name", f"scenario {k + 1}")
+        path = {key: s.pop(key) for key in _SCENARIO_TRAJECTORY if key in s}
+        if path:
+            s["reference"] = _trajectory(k, path)
         own = arm
         if "payload" in s or "mass_scale" in s:
             payload = _number(k, "payload", s.pop("payload", arm.payload), 0.0, "non-negative")
@@ -97,6 +103,20 @@ def scenarios_from_tables(tables: Any, arm: RigidArm) -> tuple[Scenario, ...]:
             own = arm.scaled(mass=scale, inertia=inertia, payload=payload - arm.payload)
         built.append(Scenario(**s, arm=own if own != arm else None))
     return tuple(built)
+
+
+def _trajectory(k: int, path: dict[str, Any]) -> Any:
+    """A scenario table's ``waypoints`` (and ``times``, ``v_max``, ...) as a Reference."""
+    from ..controllers import waypoints
+
+    if "waypoints" not in path:
+        raise ValueError(
+            f"scenario {k + 1}: {sorted(path)} describe a trajectory, which needs waypoints"
+        )
+    try:
+        return waypoints(path.pop("waypoints"), **path)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"scenario {k + 1}: waypoints: {exc}") from None
 
 
 def _number(k: int, key: str, value: Any, low: float, words: str) -> float:

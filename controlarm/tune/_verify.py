@@ -189,7 +189,7 @@ def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verificatio
         linear = None if arm_key in seen else (sc.arm or problem.arm, ctrl, params)
         seen.add(arm_key)
         checks += requirement_checks(
-            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp, linear
+            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp, linear, sc.reference
         )
     return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
 
@@ -351,6 +351,7 @@ def requirement_checks(
     eq: Equilibrium | None = None,
     response: ct.TimeResponseData | None = None,
     linear: tuple[Any, Any, dict[str, np.ndarray]] | None = None,
+    trajectory: Any = None,
 ) -> list[RequirementCheck]:
     """The requirement table of one scenario (a failed simulation fails everything):
     each requirement's rows (:meth:`~controlarm.tune.Requirement.checks`).
@@ -360,18 +361,18 @@ def requirement_checks(
     equilibrium is locally exponentially stable (its slowest time constant
     at most the cap) and that the loop reached it within the cap. With
     ``linear`` (the arm, the exact controller, the gains as its parameters):
-    the requirements on the linearised loops (the margins) too. An
-    ``at_least`` requirement holds at or above its limit.
+    the margins too; with ``trajectory`` (the scenario's own), its tracking error and
+    not the step's shape. An ``at_least`` requirement holds at or above its limit.
     """
     arm, ctrl, params = (None, None, None) if linear is None else linear
-    data = CheckData(m, response, eq, arm=arm, controller=ctrl, params=params)
+    data = CheckData(m, response, eq, arm, ctrl, params, trajectory)
     out = []
     for r in req.items():
-        for link, value, limit in r.checks(data, n):
+        for label, link, value, limit in r.labelled_checks(data, n):
             holds, binds = _verdict(value, limit, r.at_least)
             out.append(
                 RequirementCheck(
-                    r.label, link, scenario, float(value), float(limit), holds, binds, r.at_least
+                    label, link, scenario, float(value), float(limit), holds, binds, r.at_least
                 )
             )
     return out
@@ -404,9 +405,8 @@ def _whole_response(
     ``tol`` of them (scale: the largest step for ``q`` and ``qd``, the torque limit
     for ``tau``)."""
     req = req.without(SteadyStateError)
-    checks = requirement_checks(
-        req, _step_metrics(req, scenario, resp), scenario.name, n, response=resp
-    )
+    m, ref = _step_metrics(req, scenario, resp), scenario.reference
+    checks = requirement_checks(req, m, scenario.name, n, response=resp, trajectory=ref)
     rows = tuple((c.requirement, c.link, c.value, c.limit, c.holds) for c in checks)
     Y = np.asarray(resp.outputs)
     scale = _output_scale(req, n, scenario.amplitude, resp.output_labels)
