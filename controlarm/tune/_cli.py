@@ -275,6 +275,28 @@ def _parser() -> Parser:
     return parser
 
 
+def _add_arm_flags(parser: Parser) -> None:
+    """The flags of the arm: an identified model, a URDF and its tip."""
+    parser.add_argument(
+        "--model",
+        metavar="FILE",
+        help="tune on an identified arm (a model file of python -m controlarm.identify; "
+        "with --urdf, the URDF it overrides), for the box of 3 standard deviations of its "
+        "estimate unless --uncertainty is given",
+    )
+    parser.add_argument(
+        "--urdf",
+        metavar="FILE",
+        help="tune on the serial arm of this URDF file instead of the paper's arm (the "
+        "default step within its joint limits, its effort limits as the torque limits)",
+    )
+    parser.add_argument(
+        "--tip-link",
+        metavar="LINK",
+        help="the URDF link where the chain ends (where the tree branches, e.g. at a gripper)",
+    )
+
+
 def _add_check_and_arm_flags(parser: Parser) -> None:
     """The flags of the checks after tuning, the arm, the sample time and the run."""
     parser.add_argument(
@@ -313,24 +335,7 @@ def _add_check_and_arm_flags(parser: Parser) -> None:
         help="problems tuned at the same time, one process each (default: 2, or 1 on one "
         "core; 1 with --dask)",
     )
-    parser.add_argument(
-        "--model",
-        metavar="FILE",
-        help="tune on an identified arm (a model file of python -m controlarm.identify; "
-        "with --urdf, the URDF it overrides), for the box of 3 standard deviations of its "
-        "estimate unless --uncertainty is given",
-    )
-    parser.add_argument(
-        "--urdf",
-        metavar="FILE",
-        help="tune on the serial arm of this URDF file instead of the paper's arm (the "
-        "default step within its joint limits, its effort limits as the torque limits)",
-    )
-    parser.add_argument(
-        "--tip-link",
-        metavar="LINK",
-        help="the URDF link where the chain ends (where the tree branches, e.g. at a gripper)",
-    )
+    _add_arm_flags(parser)
     parser.add_argument(
         "--sample-time",
         type=float,
