@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import casadi as ca
 import numpy as np
 
 from ..controllers import Reference
@@ -145,7 +146,7 @@ class TrackingError(Requirement):
         if self.rms is not None:
             rms = float(joint_values("tracking_rms", self.rms, ref.shape[0])[i])
             moving = np.flatnonzero(s.grid <= t_end + 1e-9)
-            mean = _sum(e[:, moving] ** 2) / moving.size
+            mean = ca.sum2(e[:, moving] ** 2) / moving.size
             rows.append(Row(mean / (s.keep * rms) ** 2 - 1, "RMS " + self.name))
         return rows
 
@@ -172,12 +173,6 @@ class TrackingError(Requirement):
 def _on(trajectory: Reference, t: np.ndarray) -> tuple[np.ndarray, float]:
     """The trajectory's angles at ``t`` (n, len(t)) and its end time."""
     return trajectory(t), reference_span(trajectory)[2]
-
-
-def _sum(x: Any) -> Any:
-    import casadi as ca
-
-    return ca.sum2(x)
 
 
 def _rms(e: np.ndarray) -> float:
