@@ -455,7 +455,7 @@ def cycle_words(response: Any, amplitude: np.ndarray) -> str:
     if response is None:
         return ""
     try:
-        cycle = limit_cycle(response, tail=0.5)
+        cycle = limit_cycle(response, tail=0.5, min_cycles=2)  # a message: two periods do
     except ValueError:  # too short a run to tell
         return ""
     if not cycle.oscillating:

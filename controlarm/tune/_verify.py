@@ -32,6 +32,7 @@ from ._equilibrium import (
     Equilibrium,
     LoopRest,
     converged_at,
+    cycle_words,
     distance,
     mode_rest,
     state_scale,
@@ -286,7 +287,7 @@ class _Verdict:
                     "the mode its exact simulation ends in has no rest point that "
                     "static friction holds"
                     + ("" if resp is not None else " (the simulation failed)")
-                )
+                ) + cycle_words(resp, self.amp)
             return self._equilibrium(False, False, math.inf, math.inf, horizon, msg, eig)
         if not stable:
             msg = self.rest.unstable_message(name, eig)
@@ -300,7 +301,7 @@ class _Verdict:
                 f"the closed loop ({name}) has not converged to its equilibrium by the "
                 f"{cap:g} s cap: its state is still {d:.3g} (relative) away, tolerance "
                 f"{self.tol:g}; slowest time constant {tc:.4g} s"
-            )
+            ) + (cycle_words(resp, self.amp) if self.dry else "")
             return self._equilibrium(True, True, tc, math.inf, horizon, msg, eig, x_eq)
         return self._equilibrium(True, True, tc, t_conv, horizon, "", eig, x_eq)
 

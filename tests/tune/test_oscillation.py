@@ -98,6 +98,8 @@ def test_the_verification_reports_the_hunt():
     (check,) = [c for c in v.checks if c.requirement == "residual oscillation (%)"]
     assert not check.holds
     assert check.value > 1.0
+    # and its message names the cycle, not only "does not come to rest"
+    assert "it ends in a limit cycle: Link 1 +-" in v.equilibria[0].message
 
 
 def test_a_run_that_hunts_is_described_as_a_limit_cycle_and_one_at_rest_is_not():
