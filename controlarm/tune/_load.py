@@ -172,11 +172,32 @@ def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[st
         rec["requirements"]["extra"] = [
             {"requirement": r.label, "limit": _plain(r.limit)} for r in req.extra
         ]
-    rec["scenarios"] = [
-        {"name": sc.name, "amplitude": list(sc.amplitude), "initial": list(sc.initial)}
-        for sc in problem.scenarios
-    ]
+    rec["scenarios"] = [_scenario_record(sc) for sc in problem.scenarios]
     return rec
+
+
+def _scenario_record(sc: Any) -> dict[str, Any]:
+    """Name, amplitude and initial position; a trajectory's kind and values flat
+    (``trajectory = "quintic_waypoints"``, ``trajectory_times = [...]``, ...)."""
+    out: dict[str, Any] = {"name": sc.name, "amplitude": list(sc.amplitude)}
+    out["initial"] = list(sc.initial)
+    ref = getattr(sc, "reference", None)
+    if ref is not None:
+        out["trajectory"] = ref.kind
+        out |= {f"trajectory_{k}": list(v) for k, v in dict(ref.values).items()}
+    return out
+
+
+def _scenario_trajectory(sc: Mapping[str, Any]) -> Reference | None:
+    """The trajectory a scenario record holds (None: it follows the problem's reference)."""
+    if "trajectory" not in sc:
+        return None
+    values = tuple(
+        (k[len("trajectory_") :], tuple(float(x) for x in v))
+        for k, v in sc.items()
+        if k.startswith("trajectory_")
+    )
+    return Reference(str(sc["trajectory"]), len(sc["initial"]), values)
 
 
 def _toml_value(value: Any) -> str:
@@ -431,7 +452,10 @@ def load_controller(
     )
     scenarios = tuple(dict(sc) for sc in rec.get("scenarios", ()))
     refs = tuple(
-        scenario_reference(rec["reference"], rec["reference_time"], sc["initial"], sc["amplitude"])
+        _scenario_trajectory(sc)
+        or scenario_reference(
+            rec["reference"], rec["reference_time"], sc["initial"], sc["amplitude"]
+        )
         for sc in scenarios
     )
     structure = {

@@ -111,7 +111,7 @@ def _hand_simulation(gains: dict, t: np.ndarray) -> np.ndarray:
     return sol.y[0]
 
 
-def test_a_pd_tuned_along_three_waypoints_meets_its_tracking_error_by_hand():
+def test_a_pd_tuned_along_three_waypoints_meets_its_tracking_error_by_hand(tmp_path):
     problem = _problem(tracking_error=0.03, tracking_rms=0.015)
     stiff = {"kp": (500.0,), "kd": (25.0,)}  # well damped, but it lags the move
     before = {c.requirement: c for c in verify(problem, stiff)[1]}
@@ -130,6 +130,13 @@ def test_a_pd_tuned_along_three_waypoints_meets_its_tracking_error_by_hand():
     moving = t <= TIMES[-1]
     rms = math.sqrt(np.mean(e[moving] ** 2))
     assert checks["RMS tracking error (rad)"].value == pytest.approx(rms, abs=1e-5)
+    # the results file keeps the trajectory: the loaded controller is fed the same move
+    from controlarm.tune import load_controller
+    from controlarm.tune._report import gains_toml
+
+    (tmp_path / "gains.toml").write_text(gains_toml([res]))
+    loaded = load_controller(tmp_path / "gains.toml", res.problem.name)
+    np.testing.assert_array_equal(loaded.references[0].evaluate(t)[0], MOVE.evaluate(t)[0])
 
 
 def test_a_scenario_table_with_waypoints_follows_them():
