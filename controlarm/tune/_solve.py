@@ -188,8 +188,10 @@ class _Tuning:
         towards the last failure; ``steps`` solves (default ``settling_iterations``)."""
         opts = self.problem.solver
         best = self.best
+        steps_only = [sc for sc in self.problem.scenarios if sc.reference is None]
         if not (
             opts.settling.minimize_settling
+            and steps_only  # a trajectory has no settling rows: nothing to search
             and best is not None
             and best.holds
             and math.isfinite(best.run.worst_settling)

@@ -174,3 +174,12 @@ def test_bad_values_are_refused_naming_them():
     short = dataclasses.replace(short, solver=SOLVER.replace(duration=1.5))
     with pytest.raises(ValueError, match=r"before the trajectory does.*solver\.duration"):
         build_nlp(short)
+
+
+def test_a_trajectory_alone_is_not_searched_for_a_settling_time():
+    # the settling rows are the step's: with only a trajectory there is nothing to tighten
+    problem = _problem(tracking_error=0.03)
+    problem = dataclasses.replace(problem, solver=SOLVER.replace(minimize_settling=True))
+    res = tune(problem, bound=False)
+    assert res.runs
+    assert all(r.settling_bound is None for r in res.runs)
