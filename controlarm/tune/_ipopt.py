@@ -1,9 +1,20 @@
 """IPOPT for a tuning NLP: its functions compiled to C once (then cached), or evaluated
-in CasADi's virtual machine when the C would be too large or there is no compiler."""
+in CasADi's virtual machine when the C would be too large or there is no compiler.
+
+An NLP whose scenarios are mapped with CasADi's ``"openmp"`` parallelisation is
+compiled with ``-fopenmp`` (when the compiler takes it), so that the generated
+``#pragma omp parallel for`` spreads the scenarios over the cores; the flags are
+part of the code cache's key. Without the flag the pragma is ignored: the same
+loop, serial, the same results.
+"""
 
 from __future__ import annotations
 
+import functools
+import subprocess
+import tempfile
 import warnings
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -36,6 +47,8 @@ def ipopt_solver(
         "ipopt.sb": "yes",
         "show_eval_warnings": False,  # an unstable trial point is rejected by the line search
     }
+    if nlp.nlp["g"].numel() >= _AMD_ROWS:
+        opts["ipopt.mumps_pivot_order"] = 0  # approximate minimum degree: see _AMD_ROWS
     if callback is not None:
         opts["iteration_callback"] = callback
     if codegen is False or (codegen is None and find_compiler() is None):
@@ -57,8 +70,11 @@ def ipopt_solver(
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
     key = ca.CasadiMeta.version() + repr(derivatives) + problem.serialize()
+    extra = _parallel_flags(problem)
     try:
-        lib = compiled_or_none(lambda: compile_keyed("tune_nlp", key, source))
+        lib = compiled_or_none(
+            lambda: compile_keyed("tune_nlp", key, source, (*_FLAGS_NLP, *extra))
+        )
     except _LargeSourceError as exc:
         big = exc.source
         # a large NLP (a 6-joint URDF arm's, say: gcc -O1 takes many minutes on it):
@@ -78,7 +94,9 @@ def ipopt_solver(
             "is done once, then cached"
         )
         lib = compiled_or_none(
-            lambda: compile_keyed("tune_nlp", key, lambda: big, _LARGE_FLAGS_NLP, notice=notice)
+            lambda: compile_keyed(
+                "tune_nlp", key, lambda: big, (*_LARGE_FLAGS_NLP, *extra), notice=notice
+            )
         )
     if lib is None:  # the cache cannot be written: the virtual machine
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
@@ -87,7 +105,44 @@ def ipopt_solver(
 
 _LARGE_NLP = 12 * 2**20
 """C source above this size (bytes) is compiled without optimisation (``-O0``)."""
+_AMD_ROWS = 2000
+"""From this many constraint rows on, MUMPS orders IPOPT's KKT system by approximate
+minimum degree. Its automatic choice (METIS here) orders the system of thousands of
+envelope rows, each on every gain, into a factor that costs ~3x more to build and solve
+with: IPOPT's own time per iteration on the paper's PD, 54 -> 20 ms with one scenario
+(6015 rows), 236 -> 79 ms with three; the same iterates up to rounding. Below it (the
+tests' small problems) the ordering costs nothing either way and IPOPT's default stays."""
+_FLAGS_NLP = ("-O1", "-shared", "-fPIC")
 _LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
+_OPENMP_FLAG = "-fopenmp"
+
+
+def _parallel_flags(problem: ca.Function) -> tuple[str, ...]:
+    """``("-fopenmp",)`` when ``problem`` calls an ``"openmp"`` map (CasADi's ``OmpMap``:
+    its derivatives are maps of the same kind) and the compiler builds OpenMP code; else
+    ``()``, and the map's loop runs serially."""
+    if not any(f.class_name() == "OmpMap" for f in problem.find_functions()):
+        return ()
+    return (_OPENMP_FLAG,) if _compiler_takes_openmp() else ()
+
+
+@functools.cache
+def _compiler_takes_openmp() -> bool:
+    """Whether the C compiler builds and links a shared library with ``-fopenmp``
+    (gcc does; Apple's clang without libomp does not). Once per process."""
+    cc = find_compiler()
+    if cc is None:
+        return False
+    code = "#include <omp.h>\nint f(void) { return omp_get_max_threads(); }\n"
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp, "omp.c")
+        src.write_text(code)
+        cmd = [cc, *_FLAGS_NLP, _OPENMP_FLAG, str(src), "-o", str(Path(tmp, "omp.so"))]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, check=False, timeout=60)
+        except (OSError, subprocess.TimeoutExpired):
+            return False
+    return proc.returncode == 0
 
 
 class _LargeSourceError(Exception):
