@@ -10,6 +10,8 @@ loop, serial, the same results.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import functools
 import subprocess
 import tempfile
@@ -123,7 +125,25 @@ def _parallel_flags(problem: ca.Function) -> tuple[str, ...]:
     ``()``, and the map's loop runs serially."""
     if not any(f.class_name() == "OmpMap" for f in problem.find_functions()):
         return ()
-    return (_OPENMP_FLAG,) if _compiler_takes_openmp() else ()
+    return (_OPENMP_FLAG,) if _compiler_takes_openmp() and _openmp_runtime_held() else ()
+
+
+@functools.cache
+def _openmp_runtime_held() -> bool:
+    """Load the OpenMP runtime (libgomp) once for the whole process, so that freeing a
+    solver (its library unloaded) never unloads the runtime under its idle worker threads
+    (a segmentation fault, seen at exit); False if it cannot be found."""
+    name = ctypes.util.find_library("gomp")
+    if name is None:
+        return False
+    try:
+        _HELD.append(ctypes.CDLL(name, mode=ctypes.RTLD_GLOBAL))
+    except OSError:
+        return False
+    return True
+
+
+_HELD: list[ctypes.CDLL] = []
 
 
 @functools.cache

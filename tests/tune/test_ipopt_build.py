@@ -1,0 +1,73 @@
+"""IPOPT on a compiled NLP: an OpenMP scenario map built with -fopenmp, and the MUMPS
+ordering of large KKT systems, against the optimum derived by hand."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from controlarm.blocks._codegen import find_compiler
+from controlarm.tune import _ipopt
+
+pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
+
+
+def _toy(parallel: str, rows: int = 1):
+    """min over x of sum_k |x - a_k|^2 subject to x0 + x1 <= 1 (and ``rows - 1`` looser bounds):
+    the scenarios' centres a_k are the columns of p, mapped with ``parallel``. By hand:
+    the mean of the a_k, projected onto the half-plane x0 + x1 <= 1."""
+    x, th = ca.MX.sym("x", 2), ca.MX.sym("theta", 2)
+    scenario = ca.Function("scenario", [x, th], [ca.sumsqr(x - th)])
+    K = 3
+    p = ca.MX.sym("p", 2, K)
+    J = scenario.map(K, parallel)(x, p)
+    g = x[0] + x[1] - 1.0 - 0.01 * ca.DM(np.arange(rows))  # the first one binds
+    nlp = {"x": x, "p": ca.vec(p), "f": ca.sum2(J), "g": g}
+    return SimpleNamespace(nlp=nlp), ca.Function("nlp", [x, nlp["p"]], [nlp["f"], g])
+
+
+def _by_hand(a: np.ndarray) -> np.ndarray:
+    m = a.mean(axis=1)
+    excess = m.sum() - 1.0
+    return m - max(excess, 0.0) / 2.0  # the projection along the normal (1, 1)
+
+
+A = np.array([[0.9, 1.4, 0.7], [0.8, 0.3, 1.1]])  # mean (1.0, 0.733): the bound is active
+
+
+@pytest.mark.parametrize("parallel", ["openmp", "serial"])
+def test_a_mapped_nlp_compiles_and_meets_the_optimum_by_hand(parallel):
+    nlp, problem = _toy(parallel)
+    flags = _ipopt._parallel_flags(problem)
+    if parallel == "openmp" and _ipopt._compiler_takes_openmp():
+        assert flags == ("-fopenmp",)
+    else:
+        assert flags == ()
+    solver, compiled = _ipopt.ipopt_solver(nlp, max_iter=50, codegen=None)
+    assert compiled
+    sol = solver(x0=[0.0, 0.0], p=A.ravel(order="F"), lbg=-np.inf, ubg=0.0)
+    assert solver.stats()["success"]
+    np.testing.assert_allclose(sol["x"].full().ravel(), _by_hand(A), atol=1e-6)
+
+
+def test_a_large_kkt_system_is_ordered_by_minimum_degree_and_meets_the_optimum(monkeypatch):
+    nlp, _ = _toy("serial", rows=_ipopt._AMD_ROWS)
+    seen: list[dict] = []
+    nlpsol = ca.nlpsol
+
+    def spy(name, plugin, what, opts=None):
+        seen.append(dict(opts or {}))
+        return nlpsol(name, plugin, what, opts)
+
+    monkeypatch.setattr(ca, "nlpsol", spy)
+    solver, _ = _ipopt.ipopt_solver(nlp, max_iter=50, codegen=None)
+    assert seen[-1]["ipopt.mumps_pivot_order"] == 0
+    small, _ = _toy("serial")
+    _ipopt.ipopt_solver(small, max_iter=50, codegen=None)
+    assert "ipopt.mumps_pivot_order" not in seen[-1]  # IPOPT's default below _AMD_ROWS
+    sol = solver(x0=[0.0, 0.0], p=A.ravel(order="F"), lbg=-np.inf, ubg=0.0)
+    assert solver.stats()["success"]
+    np.testing.assert_allclose(sol["x"].full().ravel(), _by_hand(A), atol=1e-6)
