@@ -122,10 +122,11 @@ class _Recorder(ca.Callback):
     def where(self, f: float, g: np.ndarray, now: float) -> str:
         """The progress line of the current iterate (constraints ``lbg <= g <= 0``)."""
         infeasible = max(float(np.max(np.maximum(g, self.lbg - g), initial=0.0)), 0.0) + 0.0
-        per = (now - self.started) / max(self.iterations, 1)
-        left = max(self.max_iter - self.iterations, 0) * per
+        done = max(self.iterations - 1, 0)  # IPOPT calls back at its iterate 0 too
+        per = (now - self.started) / max(done, 1)
+        left = max(self.max_iter - done, 0) * per
         return (
-            f"  ipopt: iteration {self.iterations} of at most {self.max_iter}, objective "
+            f"  ipopt: iteration {done} of at most {self.max_iter}, objective "
             f"{f:.4g}, infeasibility {infeasible:.2g}, {per:.2g} s per iteration "
             f"(at most {left:.0f} s left)"
         )

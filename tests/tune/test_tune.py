@@ -370,8 +370,9 @@ def test_a_running_solve_says_its_iteration_objective_and_infeasibility(monkeypa
     said = [pattern.fullmatch(line) for line in lines if line.startswith("  ipopt:")]
     assert said
     assert all(m is not None for m in said)
-    first = [int(m[1]) for m in said[: res.runs[0].iterations]]
-    assert first == list(range(1, len(first) + 1))  # every iteration of the first solve
+    # every iteration of the first solve, from its starting point (IPOPT's iterate 0)
+    first = [int(m[1]) for m in said[: res.runs[0].iterations + 1]]
+    assert first == list(range(len(first)))
     assert all(int(m[1]) <= int(m[2]) == FAST.search.max_iter for m in said)
     assert all(float(m[4]) >= 0 and float(m[5]) > 0 for m in said)
 
