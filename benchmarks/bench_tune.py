@@ -189,6 +189,8 @@ def per_iteration(kind: str, counts: list[int], iterations: int = 15) -> list[Ro
             x0 = nlp.coding.encode(problem.baseline_gains())
             x0 = np.r_[x0, np.zeros(nlp.lbx.size - x0.size)]
             p = nlp.parameter(None, K, problem.margin)
+            # untimed: a process's first solve costs ~15 % more per iteration (loading)
+            solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
             for ncores in (1, 2):
                 os.sched_setaffinity(0, set(cores[:ncores]))
                 try:
