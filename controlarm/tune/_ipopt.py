@@ -49,7 +49,7 @@ def ipopt_solver(
         "ipopt.sb": "yes",
         "show_eval_warnings": False,  # an unstable trial point is rejected by the line search
     }
-    if nlp.nlp["g"].numel() >= _AMD_ROWS:
+    if _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS:
         opts["ipopt.mumps_pivot_order"] = 0  # approximate minimum degree: see _AMD_ROWS
     if callback is not None:
         opts["iteration_callback"] = callback
@@ -107,13 +107,15 @@ def ipopt_solver(
 
 _LARGE_NLP = 12 * 2**20
 """C source above this size (bytes) is compiled without optimisation (``-O0``)."""
-_AMD_ROWS = 2000
-"""From this many constraint rows on, MUMPS orders IPOPT's KKT system by approximate
-minimum degree. Its automatic choice (METIS here) orders the system of thousands of
-envelope rows, each on every gain, into a factor that costs ~3x more to build and solve
-with: IPOPT's own time per iteration on the paper's PD, 54 -> 20 ms with one scenario
-(6015 rows), 236 -> 79 ms with three; the same iterates up to rounding. Below it (the
-tests' small problems) the ordering costs nothing either way and IPOPT's default stays."""
+_AMD_ROWS: int | None = None
+"""From this many constraint rows on (None: never), MUMPS orders IPOPT's KKT system by
+approximate minimum degree. Its automatic choice (METIS here) orders the system of
+thousands of envelope rows, each on every gain, into a factor that costs ~3x more to
+build and solve with: IPOPT's own time per iteration on the paper's PD, 54 -> 20 ms with
+one scenario (6015 rows), 236 -> 79 ms with three, the first 15 iterates the same up to
+rounding (2000 is the threshold measured). Off by default: in a whole default run the
+robust PD's solves then took another path (round 1 ended at objective 13.97 instead of
+9.45) and were slower end to end; to be compared on whole runs before it is the default."""
 _FLAGS_NLP = ("-O1", "-shared", "-fPIC")
 _LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
 _OPENMP_FLAG = "-fopenmp"

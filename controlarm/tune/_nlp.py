@@ -46,7 +46,7 @@ from ._verify import scenario_inputs
 
 __all__ = ["ShootingNLP", "build_nlp", "shooting_of"]
 
-_PARALLEL = ("thread", 64)  # one thread per scenario: a cap below K pads the map to its multiple
+_PARALLEL = ("thread", 2)  # how a group of scenarios is mapped: threads, at most two
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
 
 

@@ -54,6 +54,7 @@ def test_a_mapped_nlp_compiles_and_meets_the_optimum_by_hand(parallel):
 
 
 def test_a_large_kkt_system_is_ordered_by_minimum_degree_and_meets_the_optimum(monkeypatch):
+    monkeypatch.setattr(_ipopt, "_AMD_ROWS", 2000)  # opted in (off by default)
     nlp, _ = _toy("serial", rows=_ipopt._AMD_ROWS)
     seen: list[dict] = []
     nlpsol = ca.nlpsol
