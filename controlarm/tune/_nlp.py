@@ -205,20 +205,13 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         objectives.append(sc.weight * J)
         rows += _requirement_rows(requirements, sig, n, where)
     f = _objective(xg[n_head - 1] if robust_worst else None, objectives, problem, rows)
-    if stable_at_rest:
-        # a barrier: NaN where a stability row is violated, so that IPOPT's line search
-        # cuts back a step that would leave the stable region instead of taking it
-        worst = ca.mmax(ca.vertcat(*stable_at_rest))
-        f = f + ca.if_else(worst <= 0, 0.0, np.nan)
+    f = _stability_barrier(f, stable_at_rest)
     g, names, equality, merit = _stacked(rows)
     p = ca.vertcat(settle, m, *slot_syms)
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
     final = _final_states(xg, finals, slot_syms, slot_values)
-    res = ca.vertcat(*residuals) if residuals else ca.MX(0, 1)
-    eq_residual = ca.Function(
-        "equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)]
-    )
+    eq_residual = _equilibrium_residuals(xg, xe_all, residuals)
     return ShootingNLP(
         nlp=nlp,
         evaluate=evaluate,
@@ -258,6 +251,21 @@ def _linear_of(problem, requirements, shoot: Shooting) -> LinearisedLoop | None:
 def _arm_key(sc) -> int | None:
     """Which arm a scenario runs on (None: the problem's)."""
     return None if sc.arm is None else id(sc.arm)
+
+
+def _equilibrium_residuals(xg, xe_all, residuals: list) -> ca.Function:
+    """``(gains, x_eq) -> (f(x_eq), df/dx_eq)`` of every scenario's equilibrium variables."""
+    res = ca.vertcat(*residuals) if residuals else ca.MX(0, 1)
+    return ca.Function("equilibrium_residuals", [xg, xe_all], [res, ca.jacobian(res, xe_all)])
+
+
+def _stability_barrier(f, stable_at_rest: list):
+    """``f``, NaN where a stability row is violated: IPOPT's line search then cuts back a
+    step that would leave the stable region instead of taking it."""
+    if not stable_at_rest:
+        return f
+    worst = ca.mmax(ca.vertcat(*stable_at_rest))
+    return f + ca.if_else(worst <= 0, 0.0, np.nan)
 
 
 def _final_states(xg, finals, slot_syms, slot_values) -> ca.Function:
