@@ -24,7 +24,8 @@ from ..arm import RigidArm
 
 __all__ = ["Uncertainty"]
 
-_FACTORS = ("mass", "length", "com", "inertia", "damping")
+_FACTORS = ("mass", "length", "com", "inertia", "damping", "rotor_inertia")
+_ROTOR = "rotor_inertia"  # not a factor of RigidArm.scaled: applied to the values here
 _CAP = 0.45  # a model's range is capped below the box's limit of 0.5
 
 Range = float | tuple[float, ...]
@@ -54,15 +55,17 @@ class Uncertainty:
 
     Parameters
     ----------
-    mass, length, com, inertia, damping : float or tuple of float
+    mass, length, com, inertia, damping, rotor_inertia : float or tuple of float
         Each link's factor on its mass, length (the planar arm), centre of
         mass (a chain: the position of its centre in the body's frame),
-        inertia and joint damping ranges over ``[1 - range, 1 + range]``,
+        inertia, joint damping and its motor's rotor inertia (``J_m``, the
+        reflected ``N^2 J_m`` with it) ranges over ``[1 - range, 1 + range]``,
         independently of the other links and parameters; 0 fixes it. One
-        range for every link, or one per link. A
-        range that does not apply to the arm (``length`` on a chain,
-        ``com`` on the planar arm) is ignored. Default: 10 % on masses,
-        lengths, centres of mass and inertias, none on damping.
+        range for every link, or one per link. A range that does not apply
+        to the arm (``length`` on a chain, ``com`` on the planar arm,
+        ``rotor_inertia`` on an arm without rotor inertia) is ignored.
+        Default: 10 % on masses, lengths, centres of mass and inertias, none
+        on damping and rotor inertia.
     payload : float
         A payload at the tip of up to this many kg is added (default 0).
 
@@ -88,6 +91,7 @@ class Uncertainty:
     com: Range = 0.1
     inertia: Range = 0.1
     damping: Range = 0.0
+    rotor_inertia: Range = 0.0
     payload: float = 0.0
 
     def __post_init__(self) -> None:
@@ -128,9 +132,12 @@ class Uncertainty:
             Per link: ``mass`` and ``inertia`` (a chain: ``com`` too, and the
             largest relative deviation of its inertia's diagonal) from the
             ``[std]`` table, ``damping`` from the viscous friction's; lengths
-            are known (0). A parameter the data do not determine (a ``nan``
-            standard deviation) keeps the blanket 10 %; every range is capped
-            at 45 % (the box's factors must stay positive).
+            are known (0); ``rotor_inertia`` from its deviations where the
+            model identified it (a ``rotor_inertia`` entry in ``[std]``). A
+            parameter the data do not determine (a ``nan`` standard
+            deviation: a planar arm's first rotor, grouped with the first
+            link's inertia) keeps the blanket 10 %; every range is capped at
+            45 % (the box's factors must stay positive).
         """
         from ..identify import read_model
 
@@ -146,6 +153,8 @@ class Uncertainty:
                 ranges[key] = _per_link(s, std.get(table), arm.get(table, []))
         if arm.get("friction") is not None:
             ranges["damping"] = _per_link(s, std.get("friction"), arm["friction"], fallback=0.0)
+        if std.get(_ROTOR) is not None and arm.get(_ROTOR) is not None:
+            ranges[_ROTOR] = _per_link(s, std[_ROTOR], arm[_ROTOR])
         return cls(**ranges, payload=payload)
 
     # -- the box -----------------------------------------------------------------------
@@ -161,7 +170,7 @@ class Uncertainty:
     def factors(self, arm: RigidArm) -> tuple[tuple[str, np.ndarray], ...]:
         """The factors that apply to ``arm`` with a range above zero, in the order of ``z``,
         each with its range per link."""
-        own, n = arm.factors, arm.n_links
+        own, n = _own_factors(arm), arm.n_links
         out = []
         for f in _FACTORS:
             if f in own:
@@ -184,7 +193,13 @@ class Uncertainty:
             kwargs[factor] = 1.0 + r * z[k * n : (k + 1) * n]
         if self.payload:
             kwargs["payload"] = 0.5 * (z[-1] + 1.0) * self.payload
-        return arm.scaled(**kwargs, name=name)
+        rotor = kwargs.pop(_ROTOR, None)
+        out = arm.scaled(**kwargs, name=name)
+        if rotor is None:
+            return out
+        values = out.theta_values()  # the rotors scaled alike: same model, other values
+        values[_ROTOR] = values[_ROTOR] * rotor
+        return out._with_values(values, out.name)
 
     def sample(self, arm: RigidArm, rng: np.random.Generator, count: int) -> np.ndarray:
         """``count`` points drawn uniformly from the box, shape ``(count, d)``."""
@@ -227,7 +242,7 @@ class Uncertainty:
         """The box in words, for reports: ``+-10 % on mass, length, inertia`` (with ``arm``,
         only the factors that apply to it)."""
         by: dict[Range, list[str]] = {}
-        own = _FACTORS if arm is None else arm.factors
+        own = _FACTORS if arm is None else _own_factors(arm)
         for f in _FACTORS:
             r = getattr(self, f)
             if np.any(np.asarray(r) > 0) and f in own:
@@ -243,6 +258,13 @@ class Uncertainty:
         if z.size != d:
             raise ValueError(f"a point of this uncertainty box has {d} entries, got {z.size}")
         return np.clip(z, -1.0, 1.0)
+
+
+def _own_factors(arm: RigidArm) -> tuple[str, ...]:
+    """The factors of the box that apply to ``arm``: :meth:`RigidArm.scaled`'s, and
+    ``rotor_inertia`` when its model has rotor inertia (a block parameter)."""
+    rotor = (_ROTOR,) if _ROTOR in arm.theta_values() else ()
+    return (*arm.factors, *rotor)
 
 
 def _percent(r: Range) -> str:
