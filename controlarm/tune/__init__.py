@@ -34,6 +34,7 @@ from ._bound import MinimumTime, minimum_time
 from ._certificate import Certificate, certify, failure_bound
 from ._cli import main
 from ._gains import Bounds
+from ._joint_limits import JointLimits, JointVelocity
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
 from ._load import LoadedController, load_controller
 from ._options import (
@@ -90,6 +91,8 @@ __all__ = [
     "DiskMargin",
     "GainMargin",
     "GlobalSearch",
+    "JointLimits",
+    "JointVelocity",
     "LoadedController",
     "MinimumTime",
     "MonteCarloCheck",

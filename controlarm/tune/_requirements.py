@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._joint_limits import JointLimits, JointVelocity, arm_fields, joint_fields, joint_requirements
 from ._margin_requirements import DiskMargin, GainMargin, LoopMargin, PhaseMargin, grid_count
 from ._oscillation import ResidualOscillation
 from ._requirement import (
@@ -393,6 +394,20 @@ class Requirements:
     tracking_rms : float, tuple of float or None
         Largest RMS of that error up to the trajectory's end, rad (with
         ``tracking_error`` only; None: no bound).
+    joint_limits : float, tuple of float, bool or None
+        The margin, rad, inside each joint's range ``[joint_lower, joint_upper]``
+        that the response keeps for all time (:class:`~controlarm.tune.JointLimits`;
+        True: margin 0; None or False, the default: no bound; on for URDF arms).
+    joint_lower, joint_upper : float, tuple of float or None
+        That range, rad (``-inf``/``inf``: none); None: the arm's
+        (:meth:`for_arm` fills them in, as the problem does).
+    joint_velocity : float, tuple of float, bool or None
+        The fraction of ``joint_velocity_limit`` that ``|qd|`` may reach for all
+        time (:class:`~controlarm.tune.JointVelocity`; ``0.8``: 80 % of the URDF's
+        velocity limit; True: 1; None or False: no bound). An absolute bound in
+        rad/s is ``peak_velocity``.
+    joint_velocity_limit : float, tuple of float or None
+        Each joint's velocity limit, rad/s (``inf``: none); None: the arm's.
     margin_poses : int
         Poses per joint of the margins' NLP grid (default 5: 125 poses on a
         3-link arm); the exact check uses ``margin_check_poses``.
@@ -422,6 +437,11 @@ class Requirements:
     residual_oscillation: PerJoint | None = None
     tracking_error: PerJoint | None = None
     tracking_rms: PerJoint | None = None
+    joint_limits: PerJoint | None = None
+    joint_lower: PerJoint | None = None
+    joint_upper: PerJoint | None = None
+    joint_velocity: PerJoint | None = None
+    joint_velocity_limit: PerJoint | None = None
     margin_poses: int = 5
     margin_check_poses: int = 9
     extra: tuple[Requirement, ...] = field(default=())
@@ -468,6 +488,7 @@ class Requirements:
         if bad:
             raise TypeError(f"extra must hold Requirement objects, got {bad}")
         object.__setattr__(self, "extra", extra)
+        joint_fields(self)
         self.items()  # each requirement checks its own limit
 
     def items(self) -> tuple[Requirement, ...]:
@@ -489,6 +510,7 @@ class Requirements:
             out.append(ResidualOscillation(self.residual_oscillation))
         if self.tracking_error is not None:
             out.append(TrackingError(self.tracking_error, rms=self.tracking_rms))
+        out += joint_requirements(self)
         poses, check = self.margin_poses, self.margin_check_poses
         for cls, limit in self._margins().items():
             if limit is not None:
@@ -524,9 +546,22 @@ class Requirements:
             "residual_oscillation": ResidualOscillation,
             "tracking_error": TrackingError,
             "tracking_rms": TrackingError,
+            "joint_limits": JointLimits,
+            "joint_velocity": JointVelocity,
         }
         changes: dict[str, Any] = {k: None for k, cls in fields_.items() if cls in kinds}
         changes["extra"] = tuple(r for r in self.extra if not isinstance(r, kinds))
+        return replace(self, **changes)
+
+    def for_arm(self, arm: Any) -> Requirements:
+        """These requirements with the arm's joint limits where ``joint_lower``,
+        ``joint_upper`` or ``joint_velocity_limit`` is None (and the ``extra``
+        :class:`~controlarm.tune.JointLimits`, :class:`~controlarm.tune.JointVelocity`
+        without values of their own given the arm's)."""
+        extra = tuple(
+            r.for_arm(arm) if isinstance(r, JointLimits | JointVelocity) else r for r in self.extra
+        )
+        changes: dict[str, Any] = {**arm_fields(self, arm), "extra": extra}
         return replace(self, **changes)
 
     def tau_limits(self, n: int) -> np.ndarray:

@@ -1,0 +1,205 @@
+"""JointLimits and JointVelocity: the NLP rows against a hand computation, the exact
+check against an independent solve_ivp of a one-link PD, joints without limits, the
+errors for bad values, and a small tuning kept off a stop just above the step's
+overshoot (where the same problem without the requirement runs into it)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import controlarm
+from controlarm import ArmParams
+from controlarm.arm import sample_urdf
+from controlarm.tune import (
+    JointLimits,
+    JointVelocity,
+    NLPSignals,
+    Requirements,
+    TuningProblem,
+    tune,
+    verify,
+)
+from controlarm.tune._nlp import build_nlp
+
+from ._small import BOUNDS, FAST, ONE, STEP
+
+STOP = 1.008  # rad: the unit step may overshoot by 0.8 % before it reaches the stop
+LIMITED = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05], q_min=[-0.5], q_max=[STOP])
+GAINS = {"kp": (300.0,), "kd": (8.0,)}  # an underdamped PD: it overshoots the unit step
+
+
+def _problem(arm=LIMITED, **req) -> TuningProblem:
+    requirements = Requirements(**({"tau_max": 20.0} | req)).for_arm(arm)
+    return TuningProblem(
+        controller="pd",
+        arm=arm,
+        scenarios=STEP,
+        requirements=requirements,
+        bounds=BOUNDS,
+        solver=FAST,
+        uncertainty=None,
+    )
+
+
+def _signals(q: np.ndarray, qd: np.ndarray, keep: float) -> NLPSignals:
+    none = dict.fromkeys(("progress", "rest", "torque", "margin", "settle"))
+    return NLPSignals(
+        grid=np.arange(q.shape[1]) * 0.02,
+        **none,
+        velocity=ca.DM(qd),
+        settling_search=False,
+        saturated=True,
+        terminal=None,
+        terminal_tol=0.0,
+        keep=keep,
+        angles=ca.DM(q),
+    )
+
+
+def _rows(req, sig: NLPSignals, n: int) -> list[np.ndarray]:
+    lims = req.limits(n)
+    return [np.array(r.values).ravel() for i in range(n) for r in req.rows(sig, i, lims[i])]
+
+
+def test_the_rows_are_squares_tightened_towards_the_start_and_none_without_limits():
+    t = np.linspace(0.0, 2.0, 101)
+    q = np.vstack([0.2 + 0.9 * np.sin(2 * t), 0.1 + t, -0.3 * t, 5 * t])
+    qd = np.vstack([1.8 * np.cos(2 * t), np.ones_like(t), -0.3 * np.ones_like(t), 5 + 0 * t])
+    inf = math.inf
+    req = JointLimits((0.1, 0.0, 0.2, 0.0), lower=(-1, -inf, -2, -inf), upper=(1.5, 1, inf, inf))
+    keep = 0.9
+    rows = _rows(req, _signals(q, qd, keep), 4)
+    assert len(rows) == 3  # the continuous fourth joint has none
+    # joint 1: [-0.9, 1.4] shrunk towards q0 = 0.2 by keep, as a square about its centre
+    lo, hi = 0.2 - keep * (0.2 + 0.9), 0.2 + keep * (1.4 - 0.2)
+    c, h = (lo + hi) / 2, (hi - lo) / 2
+    np.testing.assert_allclose(rows[0], ((q[0] - c) / h) ** 2 - 1, atol=1e-12)
+    assert np.all((rows[0] <= 0) == ((q[0] >= lo) & (q[0] <= hi)))
+    # joint 2: an upper end only, q <= q0 + keep (1 - q0); joint 3: a lower end only
+    np.testing.assert_allclose(rows[1], (q[1] - 0.1 - keep * 0.9) / 0.9, atol=1e-12)
+    np.testing.assert_allclose(rows[2], (0.0 + keep * (-1.8) - q[2]) / 1.8, atol=1e-12)
+    vel = JointVelocity((2.0, inf, 1.0, 3.0), fraction=(0.5, 1.0, 1.0, 1.0))
+    vrows = _rows(vel, _signals(q, qd, keep), 4)
+    assert len(vrows) == 3  # no velocity limit on joint 2
+    np.testing.assert_allclose(vrows[0], (qd[0] / (keep * 1.0)) ** 2 - 1, atol=1e-12)
+    np.testing.assert_allclose(vrows[2], (qd[3] / (keep * 3.0)) ** 2 - 1, atol=1e-12)
+
+
+def test_the_urdf_arm_gives_its_ranges_and_speeds_and_its_continuous_joint_none():
+    arm = controlarm.urdf_arm(sample_urdf("arm6"))
+    req = Requirements(joint_limits=0.01, joint_velocity=0.8).for_arm(arm)
+    assert req.joint_lower == tuple(float(v) for v in arm.lower)
+    assert req.joint_velocity_limit == tuple(float(v) for v in arm.velocity_limit)
+    limits, speeds = req.items()[-2:]
+    assert isinstance(limits, JointLimits)
+    assert isinstance(speeds, JointVelocity)
+    np.testing.assert_allclose(speeds.limits(6), 0.8 * np.asarray(arm.velocity_limit))
+    assert not np.isfinite(arm.lower[5])  # the wrist's last joint is continuous
+    q = np.zeros((6, 5))
+    sig = _signals(q, q, 1.0)
+    assert limits.rows(sig, 5, 0.01) == []
+    assert len(limits.rows(sig, 0, 0.01)) == 1
+    # a requirement of the user's own in extra gets the arm's values too
+    own = Requirements(extra=(JointLimits(0.02), JointVelocity(fraction=0.5))).for_arm(arm)
+    assert own.extra[0].upper == tuple(float(v) for v in arm.upper)
+    np.testing.assert_allclose(own.extra[1].limits(6), 0.5 * np.asarray(arm.velocity_limit))
+
+
+def _hand_extremes(gains: dict) -> tuple[float, float, float]:
+    """The one-link arm ``(m L^2 + J) qdd + m g L cos q = tau`` under the PD ``tau =
+    clip(kp (1 - q) - kd qd, +-20)`` from rest at 0, by scipy's Radau: the largest and
+    smallest angle and the largest speed, located by events (qd = 0, qdd = 0)."""
+    m, L, J, g = 1.0, 0.5, 0.05, 9.81
+    kp, kd = gains["kp"][0], gains["kd"][0]
+
+    def rhs(_t, x):
+        tau = np.clip(kp * (1.0 - x[0]) - kd * x[1], -20.0, 20.0)
+        return [x[1], (tau - m * g * L * math.cos(x[0])) / (m * L**2 + J)]
+
+    def stops(t, x):
+        return x[1]
+
+    def fastest(t, x):
+        return rhs(t, x)[1]
+
+    sol = solve_ivp(
+        rhs, (0, 5), [0.0, 0.0], "Radau", events=(stops, fastest), rtol=1e-11, atol=1e-12
+    )
+    assert sol.success, sol.message
+    q_at, qd_at = sol.y_events[0][:, 0], sol.y_events[1][:, 1]
+    return float(np.max(q_at)), float(min(np.min(q_at), 0.0)), float(np.max(np.abs(qd_at)))
+
+
+def test_the_exact_check_is_the_clearance_and_peak_speed_of_an_independent_run():
+    peak, low, speed = _hand_extremes(GAINS)
+    assert peak > STOP  # the check must see the stop passed
+    problem = _problem(joint_limits=0.0, joint_velocity_limit=2.002 * speed, joint_velocity=0.5)
+    checks = {c.requirement: c for c in verify(problem, GAINS)[1]}
+    clear, fast = checks["joint limit clearance (rad)"], checks["joint velocity (rad/s)"]
+    # the 1 ms samples find an extremum to within qdd dt^2 / 8 (qdd <= 400 rad/s^2 here)
+    assert clear.value == pytest.approx(min(STOP - peak, low + 0.5), abs=6e-5)
+    assert fast.value == pytest.approx(speed, abs=6e-5)
+    assert (clear.holds, fast.holds) == (False, True)  # the speed within 0.5 x 2.002 x its own
+    assert (clear.limit, fast.limit, clear.at_least) == (0.0, pytest.approx(1.001 * speed), True)
+
+
+def test_a_small_tuning_keeps_off_a_stop_that_the_same_problem_without_it_hits():
+    free = tune(_problem(), bound=False)
+    assert free.success, free.message
+    peak_free = _hand_extremes(free.gains)[0]
+    assert peak_free > STOP  # 2 % of overshoot allowed: it uses more than the 0.8 % room
+    limited = tune(_problem(joint_limits=0.0), bound=False)
+    assert limited.success, limited.message
+    checks = {c.requirement: c for c in limited.checks}
+    assert checks["joint limit clearance (rad)"].holds
+    peak, low, _ = _hand_extremes(limited.gains)
+    assert low >= -0.5
+    assert peak <= STOP + 1e-6
+    assert checks["joint limit clearance (rad)"].value == pytest.approx(STOP - peak, abs=6e-5)
+
+
+def test_problems_name_the_rows_and_requirements_switch_on_and_off():
+    names = set(build_nlp(_problem(joint_limits=0.0, joint_velocity=1.0)).constraint_names)
+    assert "joint limit clearance Link 1" in names  # no velocity limit on the planar arm
+    assert not any(n.startswith("joint velocity") for n in names)
+    req = Requirements(joint_limits=True, joint_velocity=True).for_arm(LIMITED)
+    assert (req.joint_limits, req.joint_velocity) == (0.0, 1.0)
+    assert req.joint_upper == (STOP,)
+    assert req.joint_velocity_limit == (math.inf,)
+    off = replace(req, joint_limits=False, joint_velocity=None)
+    assert not any(isinstance(r, JointLimits | JointVelocity) for r in off.items())
+    assert not any(
+        isinstance(r, JointLimits | JointVelocity)
+        for r in req.without(JointLimits, JointVelocity).items()
+    )
+
+
+def test_bad_values_are_refused_naming_them():
+    with pytest.raises(ValueError, match="joint_limits must be finite and non-negative"):
+        JointLimits(-0.1)
+    with pytest.raises(ValueError, match="joint_limits must be finite and non-negative"):
+        Requirements(joint_limits=-0.1)
+    with pytest.raises(ValueError, match=r"joint_lower must be below joint_upper, got 1 >= 1"):
+        JointLimits(lower=1.0, upper=1.0)
+    with pytest.raises(ValueError, match="joint_lower must be below joint_upper"):
+        Requirements(joint_limits=0.0, joint_lower=(0.0, 2.0), joint_upper=(1.0, 1.0))
+    with pytest.raises(ValueError, match="margin must be under half the range"):
+        JointLimits(0.5, lower=0.0, upper=1.0)
+    with pytest.raises(ValueError, match="joint_upper has 2 entries for 1 joints"):
+        _problem(joint_limits=0.0, joint_upper=(1.0, 2.0))
+    with pytest.raises(ValueError, match="joint_lower must be a number"):
+        JointLimits(lower=math.nan, upper=1.0)
+    with pytest.raises(ValueError, match="joint_velocity must be positive"):
+        Requirements(joint_velocity=0.0)
+    with pytest.raises(ValueError, match="joint_velocity_limit must be positive"):
+        JointVelocity(limit=-1.0)
+    with pytest.raises(ValueError, match=r"JointLimits has no range.*for_arm"):
+        TuningProblem(controller="pd", arm=ONE, requirements=Requirements(joint_limits=0.0))
+    with pytest.raises(ValueError, match=r"JointVelocity has no limit.*for_arm"):
+        JointVelocity().limits(1)
