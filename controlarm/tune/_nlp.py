@@ -307,16 +307,18 @@ def _theta(arm) -> np.ndarray:
     return np.concatenate([np.ravel(v) for v in arm.theta_values().values()])
 
 
-def shooting_of(problem: TuningProblem):
+def shooting_of(problem: TuningProblem, *, arm_derivatives: bool = False):
     """The smoothed controller, its loop, the shooting, its ``mapaccum`` over the window,
-    the output times and the indices of the constraint grid among them."""
+    the output times and the indices of the constraint grid among them (the arm's
+    parameters differentiable through the shooting with ``arm_derivatives``, else
+    perhaps not: :func:`~._shooting.continuous_shooting`)."""
     opts = problem.solver.discretisation
     ctrl = problem.controller_for(smooth=problem.smooth)
     loop = closed_loop(problem.arm, ctrl)
     if isinstance(loop, SampledLoop):
         shoot = sampled_shooting(loop, float(opts.dt))
     else:
-        shoot = continuous_shooting(loop, float(opts.dt))
+        shoot = continuous_shooting(loop, float(opts.dt), arm_derivatives=arm_derivatives)
     N = round(opts.duration / shoot.h)
     tgrid = np.arange(N) * shoot.h
     cidx = np.arange(0, N, max(1, round(opts.constraint_dt / shoot.h)))

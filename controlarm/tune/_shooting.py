@@ -78,14 +78,36 @@ class Shooting:
     rest_jacobian: ca.Function | None = None
 
 
-def continuous_shooting(loop: Any, dt: float) -> Shooting:
+def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) -> Shooting:
+    """The continuous loop's shooting: one RK4 step of ``dt`` per step.
+
+    A large loop (an arm of many joints: :data:`_SPLIT_INSTRUCTIONS`) is stepped by a
+    step whose four stages call one function of the loop's right-hand side, with the
+    arm's parameters not differentiated (the NLP's decision variables are the gains,
+    the arms are its parameters), instead of the four stages inlined: its derivatives
+    are then those of one evaluation of the loop, not four (a 6-joint arm's PD NLP
+    12.4 -> see the closing figures), and the same numbers up to rounding.
+    ``arm_derivatives=True`` keeps the arm's parameters differentiable (the worst-case
+    search climbs over them).
+    """
     block = compile_system(loop)
+    if arm_derivatives or not _is_large(block):
+        step, residual = _step_function(block, dt), _residual(block)
+
+        def rate(x, u, p):
+            return block.update(0.0, x, u, p)
+    else:
+        arm = _arm_rows(block)
+        step, residual = _split_step_function(block, dt, arm), _split_residual(block, arm)
+
+        def rate(x, u, p):
+            return residual(x, u, p)[0]
     return Shooting(
         block,
         dt,
-        _step_function(block, dt),
-        _residual(block),
-        lambda x, u, p: block.update(0.0, x, u, p),
+        step,
+        residual,
+        rate,
         block.nstates,
         tuple(block.outputs),
         block.param_slices(),
@@ -208,3 +230,98 @@ def _step_function(block: SymbolicBlock, dt: float) -> ca.Function:
     xn = _clamped(step(x, u, u, t, dt, p))
     y = block.out(t, x, u, p)
     return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
+
+
+_SPLIT_INSTRUCTIONS = 1500
+"""A loop whose right-hand side takes more SX instructions than this is stepped by
+:func:`_split_step_function` (the paper's arm's loops take 391 (PD) to 743 (fuzzy PD),
+the built-in 6-joint arm's 1956 to 2653): the paper's arm keeps the inlined step."""
+
+
+def _is_large(block: SymbolicBlock) -> bool:
+    return block.update.n_instructions() > _SPLIT_INSTRUCTIONS
+
+
+def _arm_rows(block: SymbolicBlock) -> np.ndarray:
+    """The indices of the arm's parameters (``"arm."``) in the loop's parameter vector."""
+    rows = [
+        i
+        for key, sl in block.param_slices().items()
+        if key.split(".", 1)[0] == "arm"
+        for i in range(sl.start, sl.stop)
+    ]
+    return np.array(sorted(rows), dtype=int)
+
+
+def _split_symbols(block: SymbolicBlock, arm: np.ndarray):
+    """``(pa, pc, p)``: symbols of the arm's and the other parameters, and the loop's
+    parameter vector assembled from them."""
+    rest = np.setdiff1d(np.arange(block.nparams), arm)
+    pa, pc = ca.SX.sym("pa", arm.size), ca.SX.sym("pc", rest.size)
+    entries: list[Any] = [None] * block.nparams
+    for j, i in enumerate(arm):
+        entries[i] = pa[j]
+    for j, i in enumerate(rest):
+        entries[i] = pc[j]
+    return pa, pc, ca.vertcat(*entries), rest
+
+
+@functools.lru_cache(maxsize=8)
+def _split_rhs(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Function:
+    """``(t, x, u, pa, pc) -> xdot``, differentiable in ``x`` and ``pc`` only."""
+    arm = np.array(arm_key, dtype=int)
+    pa, pc, p, _ = _split_symbols(block, arm)
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    t = ca.SX.sym("t")
+    f = block.update(t, x, u, p)
+    return ca.Function(
+        "loop_rhs", [t, x, u, pa, pc], [f], {"is_diff_in": [False, True, False, False, True]}
+    )
+
+
+def _split_step_function(block: SymbolicBlock, dt: float, arm: np.ndarray) -> ca.Function:
+    """One RK4 step, its four stages calls of :func:`_split_rhs` (the arm's parameters
+    not differentiated): ``(x, t, p, u) -> (x_next, y)`` as :func:`_step_function`."""
+    rhs = _split_rhs(block, tuple(int(i) for i in arm))
+    rest = np.setdiff1d(np.arange(block.nparams), arm)
+    x = ca.MX.sym("x", block.nstates)
+    t = ca.MX.sym("t")
+    p = ca.MX.sym("p", block.nparams)
+    u = ca.MX.sym("u", block.ninputs)
+    pa, pc = p[arm.tolist()], p[rest.tolist()]
+    h = dt
+    k1 = rhs(t, x, u, pa, pc)
+    k2 = rhs(t + h / 2, x + h / 2 * k1, u, pa, pc)
+    k3 = rhs(t + h / 2, x + h / 2 * k2, u, pa, pc)
+    k4 = rhs(t + h, x + h * k3, u, pa, pc)
+    xn = _clamped(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+    y = block.out(t, x, u, p)
+    return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
+
+
+def _split_residual(block: SymbolicBlock, arm: np.ndarray) -> ca.Function:
+    """``(x, u, p) -> (f, df/dx)`` as :func:`~._equilibrium._residual`, the arm's
+    parameters not differentiated, nor the Jacobian ``df/dx``.
+
+    The NLP's Newton steps ``x - J^-1 f(x)`` are then differentiated as if ``J`` were
+    a constant: at the root this is the implicit function's derivative
+    ``-J^-1 df/dgains`` exactly, away from it off by a term in ``f`` (the steps start
+    within the terminal tolerance of rest); the second derivatives of the arm that
+    the exact form needs were 5.7 of a 6-joint PD NLP's 11.5 MB of C.
+    """
+    pa, pc, p, rest = _split_symbols(block, arm)
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    f = block.update(0.0, x, u, p)
+    inner = ca.Function(
+        "equilibrium_residual_split",
+        [x, u, pa, pc],
+        [f, ca.jacobian(f, x)],
+        {"is_diff_in": [True, False, False, True], "is_diff_out": [True, False]},
+    )
+    X = ca.MX.sym("x", block.nstates)
+    U = ca.MX.sym("u", block.ninputs)
+    P = ca.MX.sym("p", block.nparams)
+    r, J = inner(X, U, P[arm.tolist()], P[rest.tolist()])
+    return ca.Function("equilibrium_residual", [X, U, P], [r, J])

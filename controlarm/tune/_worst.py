@@ -73,7 +73,7 @@ class _Violation:
     coding ``x`` on the arm at ``z``, compiled once per problem (then cached on disk)."""
 
     def __init__(self, problem: TuningProblem, uncertainty: Uncertainty, codegen: bool | None):
-        ctrl, loop, shoot, F, tgrid, cidx = shooting_of(problem)
+        ctrl, loop, shoot, F, tgrid, cidx = shooting_of(problem, arm_derivatives=True)
         template = _ScenarioTemplate(problem, problem.scenarios[0], shoot, F, loop, ctrl)
         coding = problem.coding()
         fn, rows = template.function(coding.size, tgrid, cidx)
