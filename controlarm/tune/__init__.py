@@ -33,6 +33,7 @@ import types as _types
 from ._bound import MinimumTime, minimum_time
 from ._certificate import Certificate, certify, failure_bound
 from ._cli import main
+from ._disturbance import DisturbanceRejection
 from ._gains import Bounds
 from ._joint_limits import JointLimits, JointVelocity
 from ._kinds import CONTROLLERS, KINDS, ControllerKind
@@ -89,6 +90,7 @@ __all__ = [
     "Cost",
     "Discretisation",
     "DiskMargin",
+    "DisturbanceRejection",
     "GainMargin",
     "GlobalSearch",
     "JointLimits",

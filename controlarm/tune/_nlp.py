@@ -26,9 +26,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._closed_loop import closed_loop
 from ..blocks import SymbolicBlock
 from ..simulation import SampledLoop
+from ._disturbance import held_inputs, scenario_loop
 from ._equilibrium import newton
 from ._gains import GainCoding
 from ._linear_loop import LinearisedLoop, linearised_loop
@@ -48,6 +48,7 @@ __all__ = ["ShootingNLP", "build_nlp", "shooting_of"]
 
 _PARALLEL = ("thread", 2)  # how a group of scenarios is mapped: threads, at most two
 _NEWTON_STEPS = 4  # from the end of the window (within terminal_tol of rest): quadratic
+_HOLD_STEPS = 6  # a disturbance scenario's start, from rest at its initial angles
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -190,9 +191,9 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 stable_at_rest.append(stab)
             objectives.append(sc.weight * J)
             continue
-        P, U, X, Y = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid)
+        P, U, X, Y, x0 = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid)
         xe_var = xe_all[s_idx * nx : (s_idx + 1) * nx] if n_eq else None
-        sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx)
+        sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx, x0)
         active = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
         own_linear = None if _arm_key(sc) in seen else linear
         seen.add(_arm_key(sc))
@@ -314,7 +315,7 @@ def shooting_of(problem: TuningProblem, *, arm_derivatives: bool = False):
     perhaps not: :func:`~._shooting.continuous_shooting`)."""
     opts = problem.solver.discretisation
     ctrl = problem.controller_for(smooth=problem.smooth)
-    loop = closed_loop(problem.arm, ctrl)
+    loop = scenario_loop(problem.arm, ctrl, problem.scenarios)
     if isinstance(loop, SampledLoop):
         shoot = sampled_shooting(loop, float(opts.dt))
     else:
@@ -330,11 +331,13 @@ def _cuts(syms) -> list[int]:
 
 
 def _arm_groups(scenarios) -> dict[tuple, list[int]]:
-    """Scenarios that differ only in their arm (same step, start and trajectory), by step:
-    each group of two or more is one mapped call of one scenario's function."""
+    """Scenarios that differ only in their arm (same step, start, trajectory and
+    disturbance), by step: each group of two or more is one mapped call of one scenario's
+    function."""
     groups: dict[tuple, list[int]] = {}
     for k, sc in enumerate(scenarios):
-        groups.setdefault((tuple(sc.amplitude), tuple(sc.initial), sc.reference), []).append(k)
+        key = (tuple(sc.amplitude), tuple(sc.initial), sc.reference, sc.disturbance)
+        groups.setdefault(key, []).append(k)
     return {key: idx for key, idx in groups.items() if len(idx) > 1}
 
 
@@ -374,10 +377,9 @@ class _ScenarioTemplate:
             sl = shoot.slices[f"{self.ctrl.name}.{k}"]
             P[sl.start : sl.stop] = g
         U = scenario_inputs(problem, sc, tgrid, self.loop)
-        x0 = np.zeros(shoot.nstates)
-        x0[: len(sc.initial)] = sc.initial
+        x0 = _start(shoot, sc, U, self.loop.input_labels, P)
         X, Y = self.F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
-        sig, J = _signals(problem, sc, shoot, self.ctrl, X, Y, P, ca.DM(U[:, -1]), None, cidx)
+        sig, J = _signals(problem, sc, shoot, self.ctrl, X, Y, P, ca.DM(U[:, -1]), None, cidx, x0)
         sig = replace(sig, settle=active, margin=ms, keep=1.0 - ms, params=P, linear=self.linear)
         rows = _requirement_rows(problem.requirements.items(), sig, problem.arm.n_links, "")
         stab = sig.stability if sig.stability is not None else ca.MX(0, 1)
@@ -413,10 +415,21 @@ def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
         sl = shoot.slices[f"{ctrl_name}.{k}"]
         P[sl.start : sl.stop] = g
     U = scenario_inputs(problem, sc, tgrid, loop)
+    x0 = _start(shoot, sc, U, loop.input_labels, P)
+    X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
+    return P, U, X, Y, x0
+
+
+def _start(shoot: Shooting, sc, U: np.ndarray, labels, P):
+    """Where a scenario's shooting starts: at rest at its initial angles, or for a
+    disturbance scenario at the (smoothed) loop's equilibrium there without the
+    disturbance, by Newton steps from that rest, unrolled in the graph."""
     x0 = np.zeros(shoot.nstates)
     x0[: len(sc.initial)] = sc.initial
-    X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
-    return P, U, X, Y
+    if sc.disturbance is None:
+        return x0
+    u_hold = ca.DM(held_inputs(U, labels))
+    return _newton(shoot.residual, ca.DM(x0), u_hold, P, _HOLD_STEPS)
 
 
 def _variables(coding: GainCoding, robust_worst: bool, n_eq: int):
@@ -435,8 +448,8 @@ def _requirement_rows(requirements: tuple[Requirement, ...], sig: NLPSignals, n:
     """Every requirement's rows in one scenario: the loop's, then joint by joint, named
     ``"overshoot Link 1"`` (and `` (scenario)`` with several)."""
     rows = []
-    if sig.trajectory is not None:  # the step's shape does not apply to a trajectory
-        requirements = tuple(r for r in requirements if not r.step_only)
+    # the step's shape does not apply to a trajectory nor to a disturbance
+    requirements = tuple(r for r in requirements if r.applies(sig.trajectory, sig.disturbance))
     for r in requirements:
         rows += [replace(row, name=row.name + where) for row in r.loop_rows(sig)]
     limits = {id(r): r.limits(n) for r in requirements if r.per_link}
@@ -457,9 +470,10 @@ def _stacked(rows: list[Row]):
     return ca.vertcat(*[r.values for r in rows]), names, equality, merit
 
 
-def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
+def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x0=None):
     """One scenario's :class:`NLPSignals` (settle and margin still placeholders) and its
-    objective: the integral criterion of the joint errors plus the effort."""
+    objective: the integral criterion of the joint errors plus the effort (a disturbance
+    scenario's errors: its deviations from the held angles ``x0[:n]``)."""
     opts = problem.solver
     n = problem.arm.n_links
     h = shoot.h
@@ -485,7 +499,11 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
     scale = ca.repmat(ca.DM(np.sign(amp) / np.abs(amp)), 1, N)
     prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
     tgrid = np.arange(N) * h
-    if sc.reference is None:
+    held = None
+    if sc.disturbance is not None:  # amplitude 1 rad: the progress is in rad
+        held = x0[:n]
+        err = ca.repmat(held - ca.DM(sc.initial), 1, N) - prog
+    elif sc.reference is None:
         err = 1.0 - prog
     else:  # the error to the trajectory, in the same units
         target = np.sign(amp)[:, None] / np.abs(amp)[:, None]
@@ -515,6 +533,9 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx):
         stability=stability,
         angles=q[:, cidx],
         trajectory=sc.reference,
+        disturbance=sc.disturbance,
+        deviation=None if held is None else q[:, cidx] - ca.repmat(held, 1, cidx.size),
+        rest_deviation=None if held is None else xe[:n] - held,
     )
     return sig, J
 

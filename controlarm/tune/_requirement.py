@@ -146,6 +146,15 @@ class NLPSignals:
     trajectory : Reference or None
         The trajectory the scenario follows (:attr:`Scenario.reference
         <controlarm.tune.Scenario.reference>`), None for a step.
+    disturbance : tuple of float or None
+        The torque step at the joints of a scenario that holds its position
+        (:attr:`Scenario.disturbance <controlarm.tune.Scenario.disturbance>`), N m,
+        None otherwise.
+    deviation : casadi.MX (n, G) or None
+        With a disturbance: the joint angles minus the held ones (the loop's
+        equilibrium before the disturbance), rad.
+    rest_deviation : casadi.MX (n,) or None
+        With a disturbance: the loop's equilibrium under it minus the held angles, rad.
     """
 
     grid: np.ndarray
@@ -166,6 +175,9 @@ class NLPSignals:
     linear: Any = None
     angles: Any = None
     trajectory: Any = None
+    disturbance: Any = None
+    deviation: Any = None
+    rest_deviation: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,6 +202,11 @@ class CheckData:
         The tuned gains as the controller block's parameters (``"pd.kp"``).
     trajectory : Reference or None
         The trajectory the scenario follows, None for a step.
+    disturbance : tuple of float or None
+        The torque step of a scenario that holds its position, N m (None otherwise).
+    held : ndarray (n,) or None
+        With a disturbance: the joint angles the loop holds before it (its
+        equilibrium under the constant reference), rad.
     """
 
     metrics: StepMetrics | None
@@ -199,6 +216,8 @@ class CheckData:
     controller: Any = None
     params: dict[str, Any] | None = None
     trajectory: Any = None
+    disturbance: Any = None
+    held: Any = None
     _memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
 
     def link(self, i: int) -> LinkMetrics | None:
@@ -235,7 +254,9 @@ class Requirement:
     its limit, the others where it is at or below; a ``linearised`` one's
     rows use :attr:`NLPSignals.linear` (the NLP builds it only then). A
     ``step_only`` requirement (the step's shape: overshoot, rise, settling)
-    has no rows and no check in a scenario that follows a trajectory.
+    has no rows and no check in a scenario that follows a trajectory or holds
+    against a disturbance; one without ``with_disturbance`` (the error at rest,
+    in % of a step) has none in a disturbance scenario (see :meth:`applies`).
     """
 
     name: ClassVar[str] = ""
@@ -245,6 +266,7 @@ class Requirement:
     at_least: ClassVar[bool] = False  # holds where value >= limit
     linearised: ClassVar[bool] = False  # its NLP rows need NLPSignals.linear
     step_only: ClassVar[bool] = False  # not in a scenario that follows a trajectory
+    with_disturbance: ClassVar[bool] = True  # in a scenario that holds against a disturbance
     limit: Any = None
 
     def __post_init__(self) -> None:
@@ -256,6 +278,14 @@ class Requirement:
         object.__setattr__(self, "limit", value)
 
     positive: ClassVar[bool] = False  # a zero limit is refused
+
+    def applies(self, trajectory: Any, disturbance: Any) -> bool:
+        """Whether it has rows and a check in a scenario with this ``trajectory`` and
+        ``disturbance`` (each None or not): a ``step_only`` requirement in a step only,
+        one without ``with_disturbance`` not where a disturbance acts."""
+        if self.step_only and (trajectory is not None or disturbance is not None):
+            return False
+        return disturbance is None or self.with_disturbance
 
     @property
     def label(self) -> str:
@@ -297,9 +327,9 @@ class Requirement:
 
     def labelled_checks(self, data: CheckData, n: int) -> list[tuple[str, int, float, float]]:
         """``(label, link, value, limit)`` rows of the exact check: :meth:`checks` under
-        :attr:`label` (a requirement with two kinds of rows labels each); none for a
-        ``step_only`` requirement in a scenario that follows a trajectory."""
-        if self.step_only and data.trajectory is not None:
+        :attr:`label` (a requirement with two kinds of rows labels each); none where it
+        does not :meth:`apply <applies>`."""
+        if not self.applies(data.trajectory, data.disturbance):
             return []
         return [(self.label, *row) for row in self.checks(data, n)]
 

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._disturbance import DisturbanceRejection
 from ._joint_limits import JointLimits, JointVelocity, arm_fields, joint_fields, joint_requirements
 from ._margin_requirements import DiskMargin, GainMargin, LoopMargin, PhaseMargin, grid_count
 from ._oscillation import ResidualOscillation
@@ -43,6 +44,7 @@ __all__ = [
     "AtRest",
     "CheckData",
     "DiskMargin",
+    "DisturbanceRejection",
     "GainMargin",
     "LoopMargin",
     "NLPSignals",
@@ -251,6 +253,7 @@ class SteadyStateError(Requirement):
     limit: PerJoint = 0.1
     name: ClassVar[str] = "steady-state error"
     unit: ClassVar[str] = "%"
+    with_disturbance: ClassVar[bool] = False  # a disturbance's offset: its recovery band
 
     @property
     def key(self) -> str:
@@ -394,6 +397,16 @@ class Requirements:
     tracking_rms : float, tuple of float or None
         Largest RMS of that error up to the trajectory's end, rad (with
         ``tracking_error`` only; None: no bound).
+    disturbance_peak : float, tuple of float or None
+        Largest joint deviation from the held position, rad, in each scenario
+        with a disturbance (:attr:`~controlarm.tune.Scenario.disturbance`;
+        :class:`DisturbanceRejection`; None, the default: no bound).
+    disturbance_recovery : float, tuple of float or None
+        Time after the disturbance from which every joint stays within
+        ``disturbance_band`` of the held position, s (with ``disturbance_peak``
+        only; None: no bound).
+    disturbance_band : float, tuple of float or None
+        That band's half-width, rad (None: 10 % of ``disturbance_peak``).
     joint_limits : float, tuple of float, bool or None
         The margin, rad, inside each joint's range ``[joint_lower, joint_upper]``
         that the response keeps for all time (:class:`~controlarm.tune.JointLimits`;
@@ -437,6 +450,9 @@ class Requirements:
     residual_oscillation: PerJoint | None = None
     tracking_error: PerJoint | None = None
     tracking_rms: PerJoint | None = None
+    disturbance_peak: PerJoint | None = None
+    disturbance_recovery: PerJoint | None = None
+    disturbance_band: PerJoint | None = None
     joint_limits: PerJoint | None = None
     joint_lower: PerJoint | None = None
     joint_upper: PerJoint | None = None
@@ -460,8 +476,16 @@ class Requirements:
             "residual_oscillation",
             "tracking_error",
             "tracking_rms",
+            "disturbance_peak",
+            "disturbance_recovery",
+            "disturbance_band",
         ):
             object.__setattr__(self, name, per_joint(name, getattr(self, name)))
+        if self.disturbance_peak is None and self.disturbance_recovery is not None:
+            raise ValueError(
+                f"disturbance_recovery needs disturbance_peak too, got disturbance_recovery = "
+                f"{self.disturbance_recovery!r} and disturbance_peak = None"
+            )
         if self.tracking_rms is not None and self.tracking_error is None:
             raise ValueError(
                 f"tracking_rms needs tracking_error (the largest error) too, got "
@@ -510,6 +534,12 @@ class Requirements:
             out.append(ResidualOscillation(self.residual_oscillation))
         if self.tracking_error is not None:
             out.append(TrackingError(self.tracking_error, rms=self.tracking_rms))
+        if self.disturbance_peak is not None:
+            out.append(
+                DisturbanceRejection(
+                    self.disturbance_peak, self.disturbance_recovery, self.disturbance_band
+                )
+            )
         out += joint_requirements(self)
         poses, check = self.margin_poses, self.margin_check_poses
         for cls, limit in self._margins().items():
@@ -546,6 +576,9 @@ class Requirements:
             "residual_oscillation": ResidualOscillation,
             "tracking_error": TrackingError,
             "tracking_rms": TrackingError,
+            "disturbance_peak": DisturbanceRejection,
+            "disturbance_recovery": DisturbanceRejection,
+            "disturbance_band": DisturbanceRejection,
             "joint_limits": JointLimits,
             "joint_velocity": JointVelocity,
         }

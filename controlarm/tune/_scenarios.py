@@ -1,4 +1,5 @@
-"""The experiments of a tuning problem: a step per link, or a trajectory, on an arm.
+"""The experiments of a tuning problem: a step per link, a trajectory, or a torque
+disturbance while holding a position, on an arm.
 
 A scenario's arm is an arm (a :class:`~controlarm.RigidArm`, typically the
 problem's arm :meth:`~controlarm.RigidArm.scaled`, which shares its model):
@@ -22,7 +23,7 @@ __all__ = ["Scenario"]
 
 @dataclass(frozen=True)
 class Scenario:
-    """One experiment: an arm, a step per link (or a trajectory), a weight.
+    """One experiment: an arm, a step per link (or a trajectory, or a disturbance), a weight.
 
     Parameters
     ----------
@@ -50,6 +51,16 @@ class Scenario:
         (overshoot, undershoot, rise, settling) is not. Every joint must end
         somewhere other than where it starts (``amplitude`` normalises the
         progress). None (default): the step.
+    disturbance : tuple of float or None
+        A torque step added at the joints at t = 0, N m, one per joint (at least
+        one non-zero), while the loop holds its position: the reference stays
+        at ``initial`` and the loop starts at rest at its equilibrium there
+        (see :mod:`controlarm.tune._disturbance`). Its
+        :class:`~controlarm.tune.DisturbanceRejection` and the torque limit are
+        checked, the step's shape and its error at rest are not; its objective
+        is the deviation from the held angles. ``amplitude`` is then the scale
+        of its normalised signals and tolerances, 1 rad per joint (leave it
+        out). Continuous controllers only. None (default): no disturbance.
 
     Examples
     --------
@@ -59,6 +70,8 @@ class Scenario:
     >>> sc = Scenario(reference=move, name="pick")
     >>> sc.initial, sc.amplitude
     ((0.0,), (0.5,))
+    >>> Scenario(disturbance=(0.0, 10.0, 0.0), initial=(0.0, 0.5, 0.0), name="push").amplitude
+    (1.0, 1.0, 1.0)
     """
 
     amplitude: tuple[float, ...] = (1.0, 1.0, 1.0)
@@ -67,12 +80,15 @@ class Scenario:
     weight: float = 1.0
     name: str = "step"
     reference: Reference | None = None
+    disturbance: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         amp = tuple(float(a) for a in np.ravel(self.amplitude))
         init = tuple(float(a) for a in np.ravel(self.initial))
         if self.reference is not None:
             amp, init = self._from_reference(amp, init)
+        if self.disturbance is not None:
+            amp, init = self._held(amp, init)
         if len(init) == 1 and len(amp) > 1:
             init = init * len(amp)
         if len(init) != len(amp):
@@ -119,6 +135,36 @@ class Scenario:
                     f"{derived} (or left out), got {given}"
                 )
         return own
+
+    def _held(
+        self, amp: tuple[float, ...], init: tuple[float, ...]
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """A disturbance scenario's scale (1 rad per joint) and held angles; the
+        disturbance checked and stored as a tuple."""
+        where = f"scenario {self.name!r}: disturbance"
+        try:
+            d = tuple(float(v) for v in np.ravel(np.asarray(self.disturbance, dtype=float)))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{where} must be torques, N m, one per joint, got {self.disturbance!r}"
+            ) from None
+        if not d or not all(math.isfinite(v) for v in d) or not any(d):
+            raise ValueError(
+                f"{where} must be finite torques, N m, one per joint, at least one non-zero, "
+                f"got {self.disturbance!r}"
+            )
+        if self.reference is not None:
+            raise ValueError(f"{where} holds a position: it takes no reference")
+        if amp != Scenario.amplitude:
+            raise ValueError(f"{where} holds its position: it takes no step amplitude, got {amp}")
+        if init == Scenario.initial and len(d) != len(init):
+            init = (0.0,) * len(d)
+        if len(init) == 1:
+            init = init * len(d)
+        if len(init) != len(d):
+            raise ValueError(f"{where} has {len(d)} entries, initial {len(init)}")
+        object.__setattr__(self, "disturbance", d)
+        return (1.0,) * len(d), init
 
     @classmethod
     def default_for(cls, arm: RigidArm) -> Scenario:

@@ -23,11 +23,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._closed_loop import ClosedLoop, closed_loop
+from .._closed_loop import ClosedLoop
 from .._typing import Gains
 from ..controllers import ControllerIOSystem
 from ..metrics import StepMetrics, step_metrics
 from ..simulation import SampledLoop, SimulationError, simulate, simulate_batch
+from ._disturbance import (
+    disturbance_inputs,
+    disturbance_metrics,
+    held_inputs,
+    held_start,
+    scenario_loop,
+)
 from ._equilibrium import (
     Equilibrium,
     LoopRest,
@@ -67,7 +74,9 @@ def scenario_inputs(
 ) -> np.ndarray:
     """The reference fed to the controller: ``q_ref``, shape (n, N), or with ``loop`` the
     loop's whole input array by label (``q_ref[i]``, and ``qd_ref[i]``, ``qdd_ref[i]`` for
-    a controller that reads them)."""
+    a controller that reads them; a disturbance scenario's ``d[i]``)."""
+    if scenario.disturbance is not None:
+        return disturbance_inputs(scenario, timepts, loop)
     ref = problem.reference_for(scenario)
     if loop is not None:
         return ref.inputs_for(loop, timepts)
@@ -83,7 +92,7 @@ def gain_params(ctrl: ControllerIOSystem, gains: Gains) -> dict[str, np.ndarray]
 def exact_loops(problem: TuningProblem):
     """The exact controller (placeholder gains) and one closed loop per scenario."""
     ctrl = problem.controller_for()
-    return ctrl, [closed_loop(sc.arm or problem.arm, ctrl) for sc in problem.scenarios]
+    return ctrl, [scenario_loop(sc.arm or problem.arm, ctrl, (sc,)) for sc in problem.scenarios]
 
 
 def _output_step(loop: ClosedLoop | SampledLoop, dt: float) -> float:
@@ -182,23 +191,31 @@ def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verificatio
     metrics, checks, equilibria = [], [], []
     seen: set[int | None] = set()  # the margins depend on the arm and the gains: once per arm
     for sc, loop in zip(problem.scenarios, loops, strict=True):
-        resp, eq = _run_to_rest(problem, sc, loop, params, dt)
-        m = None if resp is None else _scenario_metrics(problem, sc, resp)
+        resp, eq, held = _run_to_rest(problem, sc, loop, params, dt)
+        m = None if resp is None else _scenario_metrics(problem, sc, resp, held)
         metrics.append(m)
         equilibria.append(eq)
         arm_key = None if sc.arm is None else id(sc.arm)
         linear = None if arm_key in seen else (sc.arm or problem.arm, ctrl, params)
         seen.add(arm_key)
         checks += requirement_checks(
-            problem.requirements, m, sc.name, problem.arm.n_links, eq, resp, linear, sc.reference
+            problem.requirements,
+            m,
+            sc.name,
+            problem.arm.n_links,
+            eq,
+            resp,
+            linear,
+            sc.reference,
+            disturbance=(sc.disturbance, held),
         )
     return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
 
 
-def _simulate(problem, sc, loop, params, T):
+def _simulate(problem, sc, loop, params, T, x0):
     try:
         U = scenario_inputs(problem, sc, T, loop)
-        return simulate(loop, T, U, _initial_state(loop, sc), params)
+        return simulate(loop, T, U, x0, params)
     except SimulationError:
         return None
 
@@ -209,9 +226,10 @@ def _run_to_rest(
     loop: ClosedLoop,
     params: dict[str, np.ndarray],
     dt: float,
-) -> tuple[ct.TimeResponseData | None, Equilibrium]:
+) -> tuple[ct.TimeResponseData | None, Equilibrium, np.ndarray | None]:
     """Simulate the window, find the equilibrium, then simulate until the state is there
-    (the horizon from the slowest time constant, doubled while short, up to the cap).
+    (the horizon from the slowest time constant, doubled while short, up to the cap); and
+    a disturbance scenario's held angles (its start: the rest without the disturbance).
 
     A continuous loop with dry friction (simulated exactly, by stick-slip) comes to rest
     in a dead band, not at the smoothed loop's root: its rest point is the exact
@@ -221,7 +239,7 @@ def _run_to_rest(
     tol = problem.solver.verification.convergence_tol
     n = problem.arm.n_links
     amp = np.array(sc.amplitude)
-    ref = np.array(sc.initial) + amp
+    ref = np.array(sc.initial) + (0.0 if sc.disturbance is not None else amp)
     rest = LoopRest(loop)
     p = rest.param_vector(params)
     dry = rest.dry_layout(p)
@@ -229,6 +247,10 @@ def _run_to_rest(
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
     guess = np.zeros(rest.nstates)
     guess[:n] = ref
+    x0 = _initial_state(loop, sc)
+    if sc.disturbance is not None:
+        U0 = scenario_inputs(problem, sc, T[:1], loop)
+        x0 = held_start(rest, sc, held_inputs(U0, loop.input_labels), p)
 
     def locate(resp: ct.TimeResponseData | None) -> tuple[np.ndarray | None, np.ndarray]:
         end = None if resp is None else np.asarray(resp.states)[:, -1]
@@ -240,7 +262,7 @@ def _run_to_rest(
             )
         return rest.find(u, p, [guess] if end is None else [end, guess])
 
-    resp = _simulate(problem, sc, loop, params, T)
+    resp = _simulate(problem, sc, loop, params, T, x0)
     x_eq, eig = locate(resp)
     stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
     t_conv = math.inf
@@ -254,18 +276,22 @@ def _run_to_rest(
         d = distance(X[:, -1], x_eq, scale)
         need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
         T = _grid_to(loop, min(cap, max(need, 2 * T[-1])), dt)
-        resp = _simulate(problem, sc, loop, params, T)
+        resp = _simulate(problem, sc, loop, params, T, x0)
         if dry is not None and resp is not None:  # where the exact loop now comes to rest
             x_eq, eig = locate(resp)
             stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
     verdict = Verdict(sc.name, rest, ref, amp, cap, tol, dry is not None)
-    return resp, verdict(resp, T[-1], x_eq, eig, stable, tc, t_conv)
+    held = None if sc.disturbance is None else x0[:n]
+    return resp, verdict(resp, T[-1], x_eq, eig, stable, tc, t_conv), held
 
 
 def _scenario_metrics(
-    problem: TuningProblem, sc: Scenario, resp: ct.TimeResponseData
+    problem: TuningProblem, sc: Scenario, resp: ct.TimeResponseData, held: Any = None
 ) -> StepMetrics:
-    """Step metrics of one scenario's response, measured against its step."""
+    """Step metrics of one scenario's response, measured against its step (a disturbance
+    scenario's: see :func:`~._disturbance.disturbance_metrics`)."""
+    if sc.disturbance is not None:
+        return disturbance_metrics(problem.requirements.settling_band, sc, resp, held)
     return _step_metrics(problem.requirements, sc, resp)
 
 
@@ -288,6 +314,8 @@ def requirement_checks(
     response: ct.TimeResponseData | None = None,
     linear: tuple[Any, Any, dict[str, np.ndarray]] | None = None,
     trajectory: Any = None,
+    *,
+    disturbance: tuple[Any, Any] = (None, None),
 ) -> list[RequirementCheck]:
     """The requirement table of one scenario (a failed simulation fails everything):
     each requirement's rows (:meth:`~controlarm.tune.Requirement.checks`).
@@ -298,10 +326,11 @@ def requirement_checks(
     at most the cap) and that the loop reached it within the cap. With
     ``linear`` (the arm, the exact controller, the gains as its parameters):
     the margins too; with ``trajectory`` (the scenario's own), its tracking error and
-    not the step's shape. An ``at_least`` requirement holds at or above its limit.
+    not the step's shape; with ``disturbance`` (a disturbance scenario's torques and held
+    angles), its peak and recovery. An ``at_least`` requirement holds at or above its limit.
     """
     arm, ctrl, params = (None, None, None) if linear is None else linear
-    data = CheckData(m, response, eq, arm, ctrl, params, trajectory)
+    data = CheckData(m, response, eq, arm, ctrl, params, trajectory, *disturbance)
     out = []
     for r in req.items():
         for label, link, value, limit in r.labelled_checks(data, n):
@@ -414,6 +443,11 @@ def check_arms(
     ctrl, loops = exact_loops(problem)
     loop = loops[0]  # every arm parameter is overridden below
     sc = problem.scenarios[0]
+    if sc.disturbance is not None:
+        raise ValueError(
+            f"the check on many arms runs the problem's first scenario, here {sc.name!r} with "
+            "a disturbance, which it does not simulate: put a step or a trajectory first"
+        )
     if isinstance(loop, SampledLoop) and executor is not None:
         raise ValueError(
             f"the check on many arms of a sampled-data loop (sample_time = "
