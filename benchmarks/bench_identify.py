@@ -73,6 +73,29 @@ def exact_torques(arm: controlarm.RigidArm, q, qd, qdd) -> np.ndarray:
     return smooth - arm.friction_torque(qd) + arm.friction_torque(qd, form="exact")
 
 
+def held_out_log(
+    true: controlarm.RigidArm, ref, rng: np.random.Generator, duration: float = DURATION
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The log of ``true`` along the reference ``ref`` (perfect tracking) and the noise.
+
+    ``duration`` seconds at ``RATE``: ``t``, ``q`` quantised to ``BITS`` bits per
+    turn and ``tau`` (:func:`exact_torques`) with Gaussian noise of ``NOISE_SHARE``
+    of each joint's peak torque; ``qd``/``qdd`` are not logged. Returns the log
+    and the noise's standard deviation per joint, N m.
+    """
+    t = np.arange(0.0, duration, 1.0 / RATE)
+    q, qd, qdd = (v.T for v in ref.evaluate(t))
+    tau = exact_torques(true, q, qd, qdd)
+    sigma = NOISE_SHARE * np.max(np.abs(tau), axis=0)
+    step = 2 * np.pi / 2**BITS
+    log = {
+        "t": t,
+        "q": np.round(q / step) * step,
+        "tau": tau + sigma * rng.standard_normal(q.shape),
+    }
+    return log, sigma
+
+
 def condition(cad: controlarm.RigidArm, ref, period: float) -> float:
     """The normalised identification regressor's condition over one period (500 points)."""
     t = np.arange(500) * period / 500
@@ -88,16 +111,8 @@ def held_out(name: str, cad, true, rng: np.random.Generator) -> dict[str, object
     exc = excitation(cad, period=10.0, harmonics=5)
     design_s = time.perf_counter() - t0
     naive = fourier_reference(n, period=10.0, harmonics=5)
-    t = np.arange(0.0, DURATION, 1.0 / RATE)
-    q, qd, qdd = (v.T for v in exc.evaluate(t))
-    tau = exact_torques(true, q, qd, qdd)
-    sigma = NOISE_SHARE * np.max(np.abs(tau), axis=0)
-    step = 2 * np.pi / 2**BITS
-    log = {
-        "t": t,
-        "q": np.round(q / step) * step,
-        "tau": tau + sigma * rng.standard_normal(q.shape),
-    }
+    log, sigma = held_out_log(true, exc, rng)
+    t = log["t"]
     t0 = time.perf_counter()
     res = identify(cad, log)
     identify_s = time.perf_counter() - t0
