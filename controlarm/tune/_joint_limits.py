@@ -161,6 +161,8 @@ class JointLimits(Requirement):
         """This requirement with the arm's range where ``lower`` or ``upper`` is None."""
         from ..arm import as_arm
 
+        if self.lower is not None and self.upper is not None:
+            return self
         own = as_arm(arm)
         lower = self.lower if self.lower is not None else tuple(map(float, own.lower))
         upper = self.upper if self.upper is not None else tuple(map(float, own.upper))
@@ -339,13 +341,22 @@ def joint_requirements(req: Any) -> list[Requirement]:
 
 
 def arm_fields(req: Any, arm: ArmLike) -> dict[str, PerJoint]:
-    """The joint-limit fields of a :class:`Requirements` that are None, from the arm."""
+    """The values from the arm of a :class:`Requirements`' joint-limit fields that are
+    None while their requirement is on (``joint_lower``, ``joint_upper`` with
+    ``joint_limits``; ``joint_velocity_limit`` with ``joint_velocity``)."""
     from ..arm import as_arm
 
-    own = as_arm(arm)
-    got = {
-        "joint_lower": own.lower,
-        "joint_upper": own.upper,
-        "joint_velocity_limit": own.velocity_limit,
+    wanted = {
+        "joint_lower": ("joint_limits", "lower"),
+        "joint_upper": ("joint_limits", "upper"),
+        "joint_velocity_limit": ("joint_velocity", "velocity_limit"),
     }
-    return {k: tuple(map(float, v)) for k, v in got.items() if getattr(req, k) is None}
+    missing = [
+        (k, attr)
+        for k, (on, attr) in wanted.items()
+        if getattr(req, on) is not None and getattr(req, k) is None
+    ]
+    if not missing:
+        return {}
+    own = as_arm(arm)
+    return {k: tuple(float(v) for v in getattr(own, attr)) for k, attr in missing}

@@ -587,15 +587,18 @@ class Requirements:
         return replace(self, **changes)
 
     def for_arm(self, arm: Any) -> Requirements:
-        """These requirements with the arm's joint limits where ``joint_lower``,
-        ``joint_upper`` or ``joint_velocity_limit`` is None (and the ``extra``
+        """These requirements with the arm's joint limits where ``joint_limits`` is on
+        and ``joint_lower`` or ``joint_upper`` is None, or ``joint_velocity`` is on and
+        ``joint_velocity_limit`` is None (and the ``extra``
         :class:`~controlarm.tune.JointLimits`, :class:`~controlarm.tune.JointVelocity`
-        without values of their own given the arm's)."""
+        without values of their own given the arm's); themselves when nothing is missing."""
         extra = tuple(
             r.for_arm(arm) if isinstance(r, JointLimits | JointVelocity) else r for r in self.extra
         )
-        changes: dict[str, Any] = {**arm_fields(self, arm), "extra": extra}
-        return replace(self, **changes)
+        changes: dict[str, Any] = arm_fields(self, arm)
+        if not changes and all(a is b for a, b in zip(extra, self.extra, strict=True)):
+            return self
+        return replace(self, **changes, extra=extra)
 
     def tau_limits(self, n: int) -> np.ndarray:
         """``tau_max`` per joint, shape (n,) (a scalar is every joint's)."""

@@ -172,6 +172,8 @@ def test_problems_name_the_rows_and_requirements_switch_on_and_off():
     assert (req.joint_limits, req.joint_velocity) == (0.0, 1.0)
     assert req.joint_upper == (STOP,)
     assert req.joint_velocity_limit == (math.inf,)
+    plain = Requirements(tau_max=20.0)
+    assert plain.for_arm(LIMITED) is plain  # off: nothing of the arm's is written into it
     off = replace(req, joint_limits=False, joint_velocity=None)
     assert not any(isinstance(r, JointLimits | JointVelocity) for r in off.items())
     assert not any(
