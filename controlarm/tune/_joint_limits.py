@@ -92,12 +92,11 @@ def _entry(value: Any, i: int) -> float:
 
 def _signal(response: Any, label: str) -> np.ndarray:
     """One signal of a response, from its outputs or else its states."""
-    for labels, values in (
-        (list(response.output_labels), response.outputs),
-        (list(response.state_labels or ()), response.states),
-    ):
-        if label in labels:
-            return np.asarray(values, float).reshape(len(labels), -1)[labels.index(label)]
+    for labels, kind in ((response.output_labels, "outputs"), (response.state_labels, "states")):
+        labels = list(labels or ())
+        if label in labels:  # the states only when needed: a summary's response may have none
+            values = np.asarray(getattr(response, kind), float)
+            return values.reshape(len(labels), -1)[labels.index(label)]
     raise ValueError(
         f"the response has no signal {label!r} (outputs {list(response.output_labels)})"
     )

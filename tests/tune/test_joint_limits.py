@@ -9,6 +9,7 @@ import math
 from dataclasses import replace
 
 import casadi as ca
+import control as ct
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -17,6 +18,7 @@ import controlarm
 from controlarm import ArmParams
 from controlarm.arm import sample_urdf
 from controlarm.tune import (
+    CheckData,
     JointLimits,
     JointVelocity,
     NLPSignals,
@@ -162,6 +164,16 @@ def test_a_small_tuning_keeps_off_a_stop_that_the_same_problem_without_it_hits()
     assert low >= -0.5
     assert peak <= STOP + 1e-6
     assert checks["joint limit clearance (rad)"].value == pytest.approx(STOP - peak, abs=6e-5)
+
+
+def test_the_check_reads_a_summarys_response_which_has_outputs_only():
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.vstack([0.9 * t, 1.0 - 2.5 * t])
+    resp = ct.TimeResponseData(t, q, output_labels=["q[0]", "q[1]"], issiso=False)  # no states
+    req = JointLimits(0.1, lower=(-1.0, -2.0), upper=(1.0, 3.0))
+    assert resp.x is None  # (its .states raises)
+    got = [v for _, v, _ in req.checks(CheckData(None, resp), 2)]
+    assert got == pytest.approx([min(1.0 - 0.9, 0.0 + 1.0), min(-1.5 + 2.0, 3.0 - 1.0)])
 
 
 def test_problems_name_the_rows_and_requirements_switch_on_and_off():
