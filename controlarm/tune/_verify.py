@@ -239,18 +239,19 @@ def _run_to_rest(
     tol = problem.solver.verification.convergence_tol
     n = problem.arm.n_links
     amp = np.array(sc.amplitude)
-    ref = np.array(sc.initial) + (0.0 if sc.disturbance is not None else amp)
+    ref = np.array(sc.initial) + amp
     rest = LoopRest(loop)
     p = rest.param_vector(params)
     dry = rest.dry_layout(p)
     T = _grid(problem, dt, loop)
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
-    guess = np.zeros(rest.nstates)
-    guess[:n] = ref
     x0 = _initial_state(loop, sc)
-    if sc.disturbance is not None:
+    if sc.disturbance is not None:  # from rest at the held angles: errors from them
         U0 = scenario_inputs(problem, sc, T[:1], loop)
         x0 = held_start(rest, sc, held_inputs(U0, loop.input_labels), p)
+        ref = x0[:n]
+    guess = np.zeros(rest.nstates)
+    guess[:n] = ref
 
     def locate(resp: ct.TimeResponseData | None) -> tuple[np.ndarray | None, np.ndarray]:
         end = None if resp is None else np.asarray(resp.states)[:, -1]

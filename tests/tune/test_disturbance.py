@@ -25,6 +25,7 @@ from controlarm.tune import (
 )
 from controlarm.tune._nlp import build_nlp
 from controlarm.tune._settings import scenarios_from_tables
+from controlarm.tune._verify import verify_all_time
 
 from ._small import BOUNDS, FAST, ONE, STEP
 
@@ -104,7 +105,8 @@ def test_the_exact_check_is_the_damped_second_order_response_to_a_torque_step():
     problem = _problem(
         arm, d, disturbance_peak=0.05, disturbance_recovery=1.0, disturbance_band=band
     )
-    checks = {c.requirement: c for c in verify(problem, {"kp": (kp,), "kd": (kd,)})[1]}
+    v = verify_all_time(problem, {"kp": (kp,), "kd": (kd,)})
+    checks = {c.requirement: c for c in v.checks}
     wn, zeta, ess = math.sqrt(kp / INERTIA), kd / (2 * math.sqrt(kp * INERTIA)), d / kp
     sigma, wd = zeta * wn, wn * math.sqrt(1 - zeta**2)
 
@@ -113,6 +115,8 @@ def test_the_exact_check_is_the_damped_second_order_response_to_a_torque_step():
             1 - math.exp(-sigma * t) * (math.cos(wd * t) + sigma / wd * math.sin(wd * t))
         )
 
+    # the error at rest is from the held angle: the offset d / kp
+    assert v.equilibria[0].error == pytest.approx((-ess,), abs=1e-9)
     peak = ess * (1 + math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)))
     assert checks["disturbance peak (rad)"].value == pytest.approx(peak, abs=1e-6)
     # recovery: the last time e leaves the band (e's extrema at k pi / w_d alternate about
