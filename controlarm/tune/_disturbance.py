@@ -12,17 +12,20 @@ constant torque ``d`` is added at the joints, through the closed loop's inputs `
 has no such inputs: a disturbance scenario with one is refused.
 
 **NLP rows.** With ``e = q - q_held`` on the constraint grid ``t_k``, per joint:
-``(e(t_k) / (keep e_peak))^2 - 1 <= 0``; with ``recovery``: ``(e(t_k) / (keep
-band))^2 - 1 <= 0`` for every ``t_k >= recovery``, and the loop's equilibrium under the
-disturbance within the band, ``((q_eq - q_held) / (keep band))^2 - 1 <= 0``, so the
-bound holds for all time, not only up to the window's end (``keep = 1 - m``).
+``(e(t_k) / (keep e_peak))^2 - 1 <= 0``, and the same of the loop's equilibrium under
+the disturbance, ``q_eq - q_held`` (for all time: a response may creep up to it); with
+``recovery``: ``(e(t_k) / (keep band))^2 - 1 <= 0`` for every ``t_k >= recovery``, and
+``q_eq - q_held`` within the band, so the bound holds for all time, not only up to the
+window's end (``keep = 1 - m``).
 
 **Exact check.** On the verification's run (the exact loop from the held state with the
 disturbance, simulated until at rest): the peak is ``max_t |q - q_held|`` over the whole
-run; the recovery is the time from which ``|q - q_held| <= band`` holds until the end
-(the crossing interpolated between samples; 0 if the response never leaves the band),
-``inf`` if the run ends outside the band or the equilibrium under the disturbance is
-outside it (a PD's static error ``d / k`` larger than the band never recovers).
+run, or ``|q_eq - q_held|`` where that is larger (the run ends within the convergence
+tolerance of the rest; ``inf`` without a stable rest); the recovery is the time from
+which ``|q - q_held| <= band`` holds until the end (the crossing interpolated between
+samples; 0 if the response never leaves the band), ``inf`` if the run ends outside the
+band or the equilibrium under the disturbance is outside it (a PD's static error
+``d / k`` larger than the band never recovers).
 """
 
 from __future__ import annotations
@@ -143,7 +146,11 @@ class DisturbanceRejection(Requirement):
         if s.disturbance is None:
             return []
         e = s.deviation[i, :]
-        rows = [Row(((e / (s.keep * limit)) ** 2).T - 1, self.name)]
+        peak = s.keep * limit
+        rows = [
+            Row(((e / peak) ** 2).T - 1, self.name),
+            Row((s.rest_deviation[i] / peak) ** 2 - 1, "disturbance peak at rest"),
+        ]
         n = int(s.deviation.shape[0])
         t_rec = float(self.recoveries(n)[i])
         if math.isnan(t_rec):
@@ -179,7 +186,12 @@ class DisturbanceRejection(Requirement):
 
     def value(self, data: CheckData, i: int) -> float:
         e, _ = _deviations(data)
-        return math.inf if e is None else float(np.max(np.abs(e[i])))
+        rest = _rest_deviation(data)
+        if e is None or not math.isfinite(rest[i]):
+            return math.inf
+        # for all time: the run ends within the convergence tolerance of the rest, which a
+        # response creeping up to its offset reaches only in the limit
+        return max(float(np.max(np.abs(e[i]))), abs(float(rest[i])))
 
 
 def recovery_time(t: np.ndarray, e: np.ndarray, band: float) -> float:

@@ -128,6 +128,10 @@ def test_the_exact_check_is_the_damped_second_order_response_to_a_torque_step():
     assert checks["disturbance recovery (s)"].holds
     assert "steady-state error (%)" not in checks
     assert "overshoot (%)" not in checks
+    # overdamped, the response creeps up to its offset d / kp: that is its peak, for all
+    # time, though the run ends within the convergence tolerance below it
+    slow = {c.requirement: c for c in verify(problem, {"kp": (kp,), "kd": (40.0,)})[1]}
+    assert slow["disturbance peak (rad)"].value == pytest.approx(ess, rel=1e-9)
     # a band below the offset d / kp: the loop never recovers, for all time
     tight = _problem(
         arm, d, disturbance_peak=0.05, disturbance_recovery=1.0, disturbance_band=0.019
