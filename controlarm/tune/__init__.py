@@ -49,6 +49,7 @@ from ._options import (
     SolverOptions,
 )
 from ._oscillation import ResidualOscillation
+from ._physical import JointInertia, joint_inertia, physical_bounds
 from ._problem import TuningProblem
 from ._requirements import (
     AtRest,
@@ -93,6 +94,7 @@ __all__ = [
     "DisturbanceRejection",
     "GainMargin",
     "GlobalSearch",
+    "JointInertia",
     "JointLimits",
     "JointVelocity",
     "LoadedController",
@@ -128,9 +130,11 @@ __all__ = [
     "WorstCase",
     "certify",
     "failure_bound",
+    "joint_inertia",
     "load_controller",
     "main",
     "minimum_time",
+    "physical_bounds",
     "sample_time_study",
     "tune",
     "verify",

@@ -343,7 +343,8 @@ class FISGainCoding(GainCoding):
             np.r_[gains.upper, fis.upper],
             gains.ratios,
             gains.scales,
-            fis,
+            gains.damping,
+            fis=fis,
         )
 
     def _fis(self) -> FISCoding:

@@ -31,6 +31,13 @@ class GainCoding:
     integral that acts within a stated time) are bounds of the vector. The
     ratio's key must come before the coded key in ``keys``.
 
+    A key may be coded as a damping ratio: with ``damping = {"kd": ("kp", J)}`` the
+    entries of ``kd`` are ``log(kd / (2 sqrt(J kp)))``, the logarithm of the damping
+    ratio ``zeta`` of joint ``i``'s loop on the inertia ``J_i``, so that ``kd`` follows
+    ``kp`` (``kd = 2 zeta sqrt(J kp)``) and bounds on ``zeta`` are bounds of the
+    vector; with ``kp`` coded alone, ``log kp`` within ``log (J w^2)`` bounds is a
+    bandwidth ``w`` (:func:`~controlarm.tune.physical_bounds`).
+
     A key may also be coded as a product: with ``scales = {"kp": ("ku", s)}``
     the entries of ``kp`` are ``log(s * ku * kp)``. The fuzzy PD's ``ku * kp *
     s``, with ``s`` the slope of its FIS at the origin, is the proportional
@@ -48,6 +55,9 @@ class GainCoding:
         ``{key: over}``: ``key`` is coded as ``log(over / key)``.
     scales : dict
         ``{key: (by, s)}``: ``key`` is coded as ``log(s * by * key)``.
+    damping : dict
+        ``{key: (over, J)}``: ``key`` is coded as ``log(key / (2 sqrt(J over)))``,
+        ``J`` one inertia per link.
     """
 
     keys: tuple[str, ...]
@@ -56,6 +66,7 @@ class GainCoding:
     upper: np.ndarray
     ratios: Mapping[str, str] = field(default_factory=dict)
     scales: Mapping[str, tuple[str, float]] = field(default_factory=dict)
+    damping: Mapping[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
 
     @classmethod
     def from_bounds(
@@ -65,12 +76,24 @@ class GainCoding:
         bounds: Mapping[str, tuple[float, float]],
         ratios: Mapping[str, str] | None = None,
         scales: Mapping[str, tuple[str, float]] | None = None,
+        damping: Mapping[str, tuple[str, Sequence[float]]] | None = None,
     ) -> GainCoding:
-        """The coding of ``keys`` with ``n`` links; ``bounds[key]`` is (low, high) > 0
-        (of ``over / key`` for a key in ``ratios``, of ``s * by * key`` for one in
-        ``scales``)."""
+        """The coding of ``keys`` with ``n`` links; ``bounds[key]`` is (low, high) > 0,
+        each a number or one per link (of ``over / key`` for a key in ``ratios``, of
+        ``s * by * key`` for one in ``scales``, of the damping ratio for one in
+        ``damping``)."""
         ratios = dict(ratios or {})
         scales = {k: (by, float(f)) for k, (by, f) in (scales or {}).items()}
+        on: dict[str, tuple[str, tuple[float, ...]]] = {
+            k: (over, tuple(float(v) for v in np.broadcast_to(np.asarray(J, float), (n,))))
+            for k, (over, J) in (damping or {}).items()
+        }
+        coded = {*ratios, *scales}
+        for key, (over, inertia) in on.items():
+            if key not in keys or over not in keys or key in coded or over in {*coded, *on}:
+                raise ValueError(f"damping {key}/{over}: both must be keys, coded alone")
+            if not all(math.isfinite(v) and v > 0 for v in inertia):
+                raise ValueError(f"damping {key}/{over}: inertias must be positive, got {inertia}")
         for key, over in ratios.items():
             if key not in keys or over not in keys or keys.index(over) > keys.index(key):
                 raise ValueError(f"ratio {over}/{key}: both must be keys, {over!r} first")
@@ -79,20 +102,27 @@ class GainCoding:
                 raise ValueError(f"product {by}*{key}: both must be keys, {by!r} coded alone")
             if not factor > 0:
                 raise ValueError(f"product {by}*{key}: the factor must be positive, got {factor}")
-        lo = np.concatenate([np.full(n, np.log(bounds[k][0])) for k in keys])
-        hi = np.concatenate([np.full(n, np.log(bounds[k][1])) for k in keys])
-        return cls(tuple(keys), int(n), lo, hi, ratios, scales)
+        lo = np.concatenate([_per_link(bounds[k][0], n, k) for k in keys])
+        hi = np.concatenate([_per_link(bounds[k][1], n, k) for k in keys])
+        return cls(tuple(keys), int(n), np.log(lo), np.log(hi), ratios, scales, on)
 
     def _gains(self, logs: dict, exp: Callable) -> dict:
         """Gains from the vector's per-key logarithms (the keys coded alone first, then
         ratios in key order and products)."""
-        out = {k: exp(logs[k]) for k in self.keys if k not in self.ratios and k not in self.scales}
+        coded = {*self.ratios, *self.scales, *self.damping}
+        out = {k: exp(logs[k]) for k in self.keys if k not in coded}
         for k in self.keys:
             if k in self.ratios:
                 out[k] = out[self.ratios[k]] / exp(logs[k])
             elif k in self.scales:
                 by, factor = self.scales[k]
                 out[k] = exp(logs[k]) / (factor * out[by])
+            elif k in self.damping:
+                over, J = self.damping[k]
+                numeric = exp is np.exp
+                inertia = np.asarray(J) if numeric else ca.DM(J)
+                root = (np.sqrt if numeric else ca.sqrt)(inertia * out[over])
+                out[k] = 2 * root * exp(logs[k])
         return {k: out[k] for k in self.keys}
 
     @property
@@ -117,6 +147,9 @@ class GainCoding:
             if k in self.scales:
                 by, factor = self.scales[k]
                 return np.log(factor * g[by] * g[k])
+            if k in self.damping:
+                over, J = self.damping[k]
+                return np.log(g[k] / (2 * np.sqrt(np.asarray(J) * g[over])))
             return np.log(g[k])
 
         return np.concatenate([coded(k) for k in self.keys])
@@ -132,7 +165,7 @@ class GainCoding:
 
     def variable_names(self) -> list[str]:
         """One name per decision variable, as coded: ``"kp Link 1"``, ``"kp/ki Link 1"``
-        (a ratio), ``"ku*kp Link 1"`` (a product)."""
+        (a ratio), ``"ku*kp Link 1"`` (a product), ``"damping ratio (kd) Link 1"``."""
         names = []
         for k in self.keys:
             coded = k
@@ -140,19 +173,22 @@ class GainCoding:
                 coded = f"{self.ratios[k]}/{k}"
             elif k in self.scales:
                 coded = f"{self.scales[k][0]}*{k}"
+            elif k in self.damping:
+                coded = f"damping ratio ({k})"
             names += [f"{coded} Link {i + 1}" for i in range(self.n)]
         return names
 
 
-_Span = tuple[float, float]
+_Span = tuple[Any, Any]  # (low, high), each a float or a tuple of floats (one per link)
 
-DEFAULT_BOUNDS: Mapping[str, _Span] = MappingProxyType(
+DEFAULT_BOUNDS: Mapping[str, _Span | None] = MappingProxyType(
     {
         "kp": (1.0, 3000.0),
         "ki": (0.1, 3000.0),
         "kd": (0.1, 500.0),
         "ku": (1.0, 500.0),
         "integral_time": (0.01, 2.0),
+        "damping": None,
     }
 )
 """Bounds of the gains the kinds share by name, where neither the problem nor a kind
@@ -160,21 +196,39 @@ says otherwise (a kind declares its own, :attr:`ControllerKind.bounds`)."""
 
 
 def _span(key: str, value: Any) -> _Span | None:
-    """``value`` as ``(low, high)`` with ``0 < low < high`` (None kept: a coding switched off)."""
+    """``value`` as ``(low, high)`` with ``0 < low < high``, each a number or one per link
+    (None kept: a coding switched off)."""
     if value is None:
         return None
     try:
-        lo, hi = (float(v) for v in value)  # anything: what is not two numbers is reported
+        lo, hi = value  # anything: what is not two numbers (or two rows) is reported
+        a, b = np.broadcast_arrays(np.asarray(lo, float), np.asarray(hi, float))
+        ok = a.ndim <= 1 and a.size > 0 and bool(np.all(np.isfinite(a) & np.isfinite(b)))
+        ok = ok and bool(np.all((a > 0) & (a < b)))
     except (TypeError, ValueError):
-        lo = hi = math.nan
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise ValueError(f"bounds.{key} must be (low, high) with 0 < low < high, got {value!r}")
-    return (lo, hi)
+        ok = False
+    if not ok:
+        raise ValueError(
+            f"bounds.{key} must be (low, high) with 0 < low < high (each a number or one per "
+            f"link), got {value!r}"
+        )
+    if a.ndim == 0:
+        return (float(a), float(b))
+    return (tuple(float(v) for v in a), tuple(float(v) for v in b))
+
+
+def _per_link(value: Any, n: int, key: str) -> np.ndarray:
+    """A bound's side, one entry per link (a number is every link's)."""
+    arr = np.asarray(value, float)
+    if arr.ndim == 1 and arr.size != n:
+        raise ValueError(f"bounds.{key} has {arr.size} entries per side for {n} links")
+    return np.broadcast_to(arr, (n,)).astype(float)
 
 
 @dataclass(frozen=True, init=False)
 class Bounds(Mapping[str, "_Span | None"]):
-    """Lower and upper bounds of gains by name, the same for every link.
+    """Lower and upper bounds of gains by name, each a number (every link's) or one
+    per link.
 
     A mapping ``{gain: (low, high)}`` of the bounds given; a gain left out
     gets its controller kind's default (:attr:`ControllerKind.bounds
@@ -200,8 +254,14 @@ class Bounds(Mapping[str, "_Span | None"]):
         ``kp`` and ``T_i`` (the PID's standard form) and ``ki = kp / T_i``, so
         that the integral acts within about the settling time; with it the
         ``ki`` bounds are not used, and None searches ``ki`` within ``ki``
-        instead. A controller system's tunable parameters take bounds under
-        their own names.
+        instead. ``damping``, the PD and PID kinds' damping ratio
+        ``zeta = kd / (2 sqrt(J kp))`` on each joint's inertia envelope ``J``
+        (:func:`~controlarm.tune.joint_inertia`; default None: ``kd`` within
+        its own bounds): the tuner then searches ``kp`` and ``zeta``, and the
+        ``kd`` bounds are not used (a URDF problem's default,
+        :func:`~controlarm.tune.physical_bounds`). A side may be one value per
+        link, e.g. ``kp=((10, 10, 1), (5000, 5000, 50))``. A controller system's
+        tunable parameters take bounds under their own names.
 
     Examples
     --------

@@ -93,6 +93,11 @@ class ControllerKind:
         within the bounds of ``quantity`` when both gains are tuned and that
         bound is not None: the PID's ``ki`` as its integral time
         ``T_i = kp / ki``.
+    dampings : mapping
+        ``{key: (over, quantity)}``: ``key`` coded as its damping ratio
+        ``key / (2 sqrt(J over))`` on each joint's inertia envelope ``J`` within
+        the bounds of ``quantity`` when both gains are tuned and that bound is
+        not None: the PD's and PID's ``kd`` on ``kp``, within ``bounds.damping``.
     effort : int
         How long it takes to tune, relative to the other kinds: the command
         line starts the costliest first, so that no core waits long at the end.
@@ -126,6 +131,7 @@ class ControllerKind:
     refuses: Mapping[str, str] = field(default_factory=dict)
     bounds: Mapping[str, tuple[float, float] | None] = field(default_factory=dict)
     ratios: Mapping[str, tuple[str, str]] = field(default_factory=dict)
+    dampings: Mapping[str, tuple[str, str]] = field(default_factory=dict)
     effort: int = 1
     fis_parts: tuple[str, ...] = ()
 
@@ -318,8 +324,12 @@ _PD_OPTIONS = {"derivative": "measurement", "filter_time": 0.01, "gravity_compen
 filter when on the error), no feed-forward."""
 
 
-def _bounds(*keys: str) -> Mapping[str, tuple[float, float]]:
+def _bounds(*keys: str) -> Mapping[str, tuple[float, float] | None]:
     return MappingProxyType({k: DEFAULT_BOUNDS[k] for k in keys})
+
+
+_DAMPING = MappingProxyType({"kd": ("kp", "damping")})
+"""The PD's and PID's ``kd`` as a damping ratio on ``kp`` where ``bounds.damping`` is set."""
 
 
 KINDS: Mapping[str, ControllerKind] = MappingProxyType(
@@ -333,7 +343,8 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             0.005,
             _table3("pd", "PD"),
             options=MappingProxyType(_PD_OPTIONS),
-            bounds=_bounds("kp", "kd"),
+            bounds=_bounds("kp", "kd", "damping"),
+            dampings=_DAMPING,
             effort=2,
         ),
         # a PID is for the offset a PD leaves: its default problem asks the error at
@@ -348,8 +359,9 @@ KINDS: Mapping[str, ControllerKind] = MappingProxyType(
             _table3("pid", "PID"),
             MappingProxyType({"requirements.steady_state_error": 0.1}),
             options=MappingProxyType({**_PD_OPTIONS, "anti_windup": "conditional"}),
-            bounds=_bounds("kp", "ki", "kd", "integral_time"),
+            bounds=_bounds("kp", "ki", "kd", "integral_time", "damping"),
             ratios=MappingProxyType({"ki": ("kp", "integral_time")}),
+            dampings=_DAMPING,
             effort=1,
         ),
         # the fuzzy PD's clipped inputs span [-1, 1], smoothed within 0.5 of their ends

@@ -29,6 +29,7 @@ from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
 from ._options import SolverOptions
+from ._physical import joint_inertia, physical_bounds
 from ._requirements import Requirements
 from ._scenarios import Scenario
 from ._settings import changed_fields, read_settings
@@ -308,9 +309,13 @@ class TuningProblem:
         ``arm`` is a :class:`~controlarm.UrdfArm` (any arm) or a URDF path or
         text (read with :func:`~controlarm.urdf_arm`, up to ``tip_link`` where
         the tree branches). Unless given: the scenario is the arm's
-        :meth:`~controlarm.RigidArm.default_step` (a step within the joint limits), and
+        :meth:`~controlarm.RigidArm.default_step` (a step within the joint limits),
         ``requirements.tau_max`` is the URDF's effort limit of each joint
-        (100 N m where the URDF gives none). Other fields as the constructor.
+        (100 N m where the URDF gives none), and the gains' bounds are the arm's
+        physics (:func:`~controlarm.tune.physical_bounds`: per joint, bandwidths on
+        its inertia envelope that the integrator and the sample rate follow, damping
+        ratios 0.4 to 2.5; bounds given are used over them, and ``kd`` bounds given
+        without ``damping`` search ``kd`` within them). Other fields as the constructor.
 
         Examples
         --------
@@ -331,6 +336,7 @@ class TuningProblem:
             own: dict[str, Any] = dict(kind.requirement_defaults()) if kind is not None else {}
             req = Requirements(**{**own, "tau_max": limits})
         fields_.setdefault("scenarios", (Scenario.default_for(arm),))
+        fields_["bounds"] = _urdf_bounds(arm, fields_)
         return cls(arm=arm, requirements=req, **fields_)
 
     def robust(self, variation: float) -> TuningProblem:
@@ -445,7 +451,13 @@ class TuningProblem:
                 bounds[key] = span
         products = self.kind.products() if self.kind is not None else {}
         scales = {k: v for k, v in products.items() if k in keys and v[0] in keys}
-        coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales)
+        damping = {}
+        for key, (over, quantity) in (self.kind.dampings if self.kind is not None else {}).items():
+            span = self._bound(quantity)
+            if span is not None and {key, over} <= set(keys) and not {key, over} & {*ratios}:
+                damping[key] = (over, tuple(joint_inertia(self.arm).largest))
+                bounds[key] = span
+        coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales, damping)
         fixed = {k: v for k, v in products.items() if k in keys and v[0] not in keys}
         if not fixed:
             return join_fis(self, coding)
@@ -514,7 +526,8 @@ class TuningProblem:
         geometric middle of its bounds where there is none."""
         lo, hi = self._span(key)
         n = self.arm.n_links
-        return tuple(self._kind().baseline(self.arm).get(key, (math.sqrt(lo * hi),) * n))
+        middle = np.broadcast_to(np.sqrt(np.multiply(lo, hi)), (n,))
+        return tuple(self._kind().baseline(self.arm).get(key, tuple(map(float, middle))))
 
     def baseline_gains(self) -> dict[str, tuple[float, ...]]:
         """The gains the tuned ones are compared with: Table 3's for a kind on the
@@ -583,3 +596,19 @@ class TuningProblem:
         the kind's own defaults (:attr:`ControllerKind.defaults`: the PID's default problem
         asks for a steady-state error of at most 0.1 % of the step) where they are silent."""
         return problem_from_settings(cls, settings, controller)
+
+
+def _urdf_bounds(arm: RigidArm, fields_: Mapping[str, Any]) -> Bounds:
+    """A URDF problem's bounds: the arm's physics, under the ones given."""
+    solver = fields_.get("solver") or SolverOptions()
+    sample_time = fields_.get("sample_time")
+    physics = physical_bounds(
+        arm,
+        fields_["scenarios"],
+        dt=float(solver.discretisation.dt),
+        sample_time=None if sample_time is None else float(sample_time),
+    )
+    given = dict(fields_.get("bounds") or {})
+    if "kd" in given and "damping" not in given:
+        given["damping"] = None  # kd searched within the bounds given
+    return Bounds(physics, **given)

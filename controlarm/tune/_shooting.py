@@ -85,8 +85,8 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
     step whose four stages call one function of the loop's right-hand side, with the
     arm's parameters not differentiated (the NLP's decision variables are the gains,
     the arms are its parameters), instead of the four stages inlined: its derivatives
-    are then those of one evaluation of the loop, not four (a 6-joint arm's PD NLP
-    12.4 -> see the closing figures), and the same numbers up to rounding.
+    are then those of one evaluation of the loop, not four (the built-in 6-joint arm's
+    PD NLP: 16.4 -> 5.7 MB of C), and the same numbers up to rounding.
     ``arm_derivatives=True`` keeps the arm's parameters differentiable (the worst-case
     search climbs over them).
     """
@@ -102,6 +102,7 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
 
         def rate(x, u, p):
             return residual(x, u, p)[0]
+
     return Shooting(
         block,
         dt,

@@ -26,6 +26,7 @@ from ._bound import minimum_time
 from ._certificate import certify
 from ._ipopt import compiled_evaluator, ipopt_solver
 from ._nlp import build_nlp
+from ._physical import physical_start
 from ._problem import TuningProblem
 from ._recorder import _ctrl_c_sets, _progress_none, _Recorder
 from ._result import RequirementCheck, TuningResult, TuningRun
@@ -141,9 +142,9 @@ class _Tuning:
             + rng.uniform(size=(opts.search.samples, nlp.n_gain))
         ) / opts.search.samples
         Z = lo + cube * (hi - lo)
-        baseline = self.problem.baseline_gains()
-        if baseline:
-            Z[0] = np.clip(nlp.coding.encode(baseline), lo, hi)
+        start = self.problem.baseline_gains() or physical_start(self.problem)
+        if start:
+            Z[0] = np.clip(nlp.coding.encode(start), lo, hi)
         extra = nlp.nlp["x"].numel() - nlp.n_gain
         Zx = np.hstack([Z, np.zeros((opts.search.samples, extra))])
         # each point's own equilibrium (Newton on the smoothed loop), so that the

@@ -1,0 +1,235 @@
+r"""Gains with physical meaning, for any arm: per joint, a bandwidth and a damping ratio on
+the joint's inertia, bounded by what the integrator and the sample rate can follow.
+
+Joint ``i``'s loop, the others held, is ``J_i qdd = -kp_i e - kd_i qd``: natural frequency
+``w_i = sqrt(kp_i / J_i)`` and damping ratio ``zeta_i = kd_i / (2 sqrt(J_i kp_i))``. The
+tuner codes the PD and PID kinds' gains so (``kp`` within ``J w^2`` bounds, ``kd`` as
+``zeta``; its ``GainCoding``), with ``J_i`` the joint's **inertia
+envelope**, the largest diagonal entry ``M_ii(q)`` over the joint ranges (the rotors'
+reflected inertia included where the arm has it): ``kp = J_i w^2`` is then a bandwidth of
+at least ``w`` at every pose.
+
+**Bounds** (:func:`physical_bounds`). Where the arm is lightest on the poses a step visits
+(``J_min,i``, over the box between its start and end, 20 % beyond), the loop is fastest:
+there its oscillatory modes must stay within the integrator's accuracy (``w sqrt(J_i /
+J_min,i) dt <= 0.5``, RK4 at the NLP's step ``dt``) and its fastest real mode, about
+``kd / J_min,i = 2 zeta w J_i / J_min,i``, within RK4's (``<= 1 / dt``); a sampled
+controller's bandwidth stays below ``0.3 / T_s`` and its velocity loop's ``kd T_s /
+J_min,i`` below 1 (it loses stability near 2). The bandwidth's upper bound is the least
+of these for the largest damping ratio allowed, its lower bound 1/60 of it (at least
+0.5 rad/s); damping ratios from 0.4 to 2.5.
+
+**Start** (:func:`physical_start`): a critically damped design (``zeta = 1``) at the
+geometric middle of the bandwidths, raised where a PD's gravity sag at the step's end
+``|g_i(q_end)| / kp_i`` would exceed the settling band (and never above the bound).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..arm import RigidArm
+from ._gains import Bounds
+
+__all__ = ["JointInertia", "joint_inertia", "physical_bounds", "physical_start"]
+
+_SAMPLES = 256  # poses drawn (seeded) within the joint ranges
+_ACCURACY = 0.5  # |w dt| of the fastest oscillatory mode, RK4
+_REAL = 1.0  # |lambda dt| of the fastest real mode, RK4
+_SAMPLED_BANDWIDTH = 0.3  # w T_s
+_SAMPLED_VELOCITY = 1.0  # kd T_s / J_min
+DAMPING = (0.4, 2.5)
+"""The damping ratios a URDF problem searches by default."""
+_SPAN = 60.0  # the bandwidth's range: its upper bound over its lower bound
+_W_FLOOR = 0.5  # rad/s
+
+
+@dataclass(frozen=True)
+class JointInertia:
+    """Per joint, the diagonal of the mass matrix ``M_ii(q)``, kg m^2.
+
+    Parameters
+    ----------
+    largest : ndarray (n,)
+        Its largest over the joint ranges: the envelope ``J_i``.
+    smallest : ndarray (n,)
+        Its smallest on the poses the scenarios visit (where the loop is fastest).
+    """
+
+    largest: np.ndarray
+    smallest: np.ndarray
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """``largest / smallest``: how much faster a joint's loop gets at its lightest."""
+        return self.largest / self.smallest
+
+
+def _ranges(arm: RigidArm) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.where(np.isfinite(arm.lower), arm.lower, -math.pi)
+    hi = np.where(np.isfinite(arm.upper), arm.upper, math.pi)
+    return lo, hi
+
+
+def _diagonals(arm: RigidArm, poses: np.ndarray) -> np.ndarray:
+    return np.array([np.diag(arm.mass_matrix(q)) for q in poses])
+
+
+@functools.lru_cache(maxsize=32)
+def _envelope(arm: RigidArm) -> np.ndarray:
+    lo, hi = _ranges(arm)
+    rng = np.random.default_rng(0)
+    poses = lo + rng.uniform(size=(_SAMPLES, arm.n_links)) * (hi - lo)
+    poses = np.vstack([poses, np.clip(np.zeros(arm.n_links), lo, hi)])
+    return _diagonals(arm, poses).max(axis=0)
+
+
+def joint_inertia(arm: RigidArm, scenarios: Any = ()) -> JointInertia:
+    """Each joint's inertia envelope, and its least inertia on the scenarios' poses.
+
+    Parameters
+    ----------
+    arm : RigidArm
+    scenarios : sequence of Scenario
+        Where the loop goes: the box between each one's start and end, 20 % of the
+        move beyond both (within the joint ranges). None given: the joint ranges.
+
+    Returns
+    -------
+    JointInertia
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.tune import joint_inertia
+    >>> J = joint_inertia(controlarm.planar_arm())
+    >>> bool(J.largest[0] >= J.smallest[0] > 0)
+    True
+    """
+    largest = _envelope(arm)
+    lo, hi = _ranges(arm)
+    boxes = []
+    for sc in scenarios:
+        a, b = np.asarray(sc.initial, float), np.asarray(sc.initial) + np.asarray(sc.amplitude)
+        reach = 0.2 * np.abs(b - a)
+        boxes.append((np.minimum(a, b) - reach, np.maximum(a, b) + reach))
+    rng = np.random.default_rng(1)
+    poses = []
+    for a, b in boxes or [(lo, hi)]:
+        a, b = np.clip(a, lo, hi), np.clip(b, lo, hi)
+        poses.append(a + rng.uniform(size=(_SAMPLES // max(1, len(boxes)), arm.n_links)) * (b - a))
+    smallest = _diagonals(arm, np.vstack(poses)).min(axis=0)
+    return JointInertia(largest, np.minimum(smallest, largest))
+
+
+def bandwidth_limit(
+    inertia: JointInertia, dt: float, sample_time: float | None, zeta_max: float
+) -> np.ndarray:
+    """Per joint, the largest bandwidth (rad/s, on the envelope) the integrator at ``dt``
+    and a controller sampled at ``sample_time`` can follow with damping up to
+    ``zeta_max`` (see the module's notes)."""
+    r = inertia.ratio
+    w = np.minimum(_ACCURACY / (dt * np.sqrt(r)), _REAL / (2 * zeta_max * r * dt))
+    if sample_time is not None:
+        w = np.minimum(w, _SAMPLED_BANDWIDTH / sample_time)
+        w = np.minimum(w, _SAMPLED_VELOCITY / (2 * zeta_max * r * sample_time))
+    return w
+
+
+def physical_bounds(
+    arm: RigidArm,
+    scenarios: Any,
+    *,
+    dt: float,
+    sample_time: float | None = None,
+    damping: tuple[float, float] = DAMPING,
+) -> Bounds:
+    """The bounds of a problem's gains from the arm's physics.
+
+    ``kp`` per joint within ``J_i (w_lo^2, w_hi^2)``, ``w_hi`` from
+    :func:`bandwidth_limit`, ``w_lo = max(w_hi / 60, 0.5 rad/s)``; ``damping`` the
+    damping ratios; ``kd`` per joint (for the kinds that do not code it as a damping
+    ratio) within ``2 J_i (zeta_lo w_lo, zeta_hi w_hi)``, also the fuzzy PD's
+    linear-region gains likewise.
+
+    Parameters
+    ----------
+    arm : RigidArm
+    scenarios : sequence of Scenario
+        The poses the loop visits (:func:`joint_inertia`).
+    dt : float
+        The NLP's integration step, s (``solver.dt``).
+    sample_time : float, optional
+        The controller's sample time, s (None: continuous).
+    damping : (float, float)
+        The damping ratios searched.
+
+    Returns
+    -------
+    Bounds
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.arm import sample_urdf
+    >>> from controlarm.tune import Scenario, physical_bounds
+    >>> arm = controlarm.urdf_arm(sample_urdf("arm6"))
+    >>> b = physical_bounds(arm, arm_scenarios := (Scenario.default_for(arm),), dt=0.001)
+    >>> b.damping
+    (0.4, 2.5)
+    >>> bool(b.kp[1][5] < b.kp[1][0])  # the wrist's stiffness bound below the base's
+    True
+    """
+    inertia = joint_inertia(arm, scenarios)
+    J = inertia.largest
+    w_hi = bandwidth_limit(inertia, dt, sample_time, damping[1])
+    w_lo = np.maximum(w_hi / _SPAN, _W_FLOOR)
+    kp = (tuple(J * w_lo**2), tuple(J * w_hi**2))
+    kd = (tuple(2 * damping[0] * J * w_lo), tuple(2 * damping[1] * J * w_hi))
+    return Bounds(kp=kp, kd=kd, damping=damping)
+
+
+def physical_start(problem: Any) -> dict[str, tuple[float, ...]] | None:
+    """A critically damped start for a problem whose ``kd`` is coded as a damping ratio
+    (None otherwise): ``kp_i = J_i w_i^2`` at the geometric middle of the bandwidth
+    bounds, raised to hold a PD's gravity sag at the first scenario's end within its
+    settling band (``kp_i >= 2 |g_i(q_end)| / (band |step_i|)``), ``kd`` at ``zeta = 1``
+    (its bound's nearest where 1 is outside), ``ki = kp / T_i`` at the middle of the
+    integral times."""
+    coding = problem.coding()
+    if "kd" not in coding.damping or "kp" not in coding.keys:
+        return None
+    n = coding.n
+    j = coding.keys.index("kp")
+    kp_lo, kp_hi = (
+        np.exp(coding.lower[j * n : (j + 1) * n]),
+        np.exp(coding.upper[j * n : (j + 1) * n]),
+    )
+    kp = np.sqrt(kp_lo * kp_hi)
+    if "ki" not in coding.keys:  # a PD holds gravity by its stiffness alone
+        sc = problem.scenarios[0]
+        end = np.asarray(sc.initial) + np.asarray(sc.amplitude)
+        band = problem.requirements.settling_band
+        step = np.maximum(np.abs(sc.amplitude), 1e-9)
+        kp = np.maximum(kp, 2 * np.abs(problem.arm.gravity(end)) / (band * step))
+    kp = np.minimum(kp, kp_hi)
+    zeta = np.clip(1.0, *np.exp(_rows(coding, "kd")))
+    kd = 2 * zeta * np.sqrt(np.asarray(coding.damping["kd"][1]) * kp)
+    out = {"kp": tuple(map(float, kp)), "kd": tuple(map(float, kd))}
+    if "ki" in coding.keys:
+        t_i = np.exp(0.5 * np.sum(_rows(coding, "ki"), axis=0))
+        out["ki"] = (
+            tuple(map(float, kp / t_i)) if "ki" in coding.ratios else tuple(map(float, t_i))
+        )
+    return {k: out[k] for k in coding.keys if k in out}
+
+
+def _rows(coding: Any, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (lower, upper) bounds of a key's entries in the vector (logarithms)."""
+    n, j = coding.n, coding.keys.index(key)
+    return coding.lower[j * n : (j + 1) * n], coding.upper[j * n : (j + 1) * n]
