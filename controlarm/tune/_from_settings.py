@@ -8,6 +8,7 @@ from typing import Any
 
 from ..arm import ArmParams, as_arm
 from ._kinds import KINDS
+from ._physical import urdf_bounds
 from ._scenarios import Scenario
 from ._settings import scenarios_from_tables
 from ._uncertainty import Uncertainty
@@ -59,7 +60,18 @@ def problem_from_settings(
         )
     if scen is not None:
         problem = replace(problem, scenarios=scenarios_from_tables(scen, problem.arm))
-    return problem.with_changes(rest)
+    problem = problem.with_changes(rest)
+    if problem.arm.kind != "planar":  # its bounds from its physics at the final settings
+        keys = {k.split(".", 1)[1] for k in rest if k.startswith("bounds.")}
+        given = dict(rest["bounds"]) if isinstance(rest.get("bounds"), dict) else {}
+        given |= {k: problem.bounds[k] for k in keys if k in problem.bounds}
+        problem = replace(
+            problem,
+            bounds=urdf_bounds(
+                problem.arm, problem.scenarios, problem.solver, problem.sample_time, given
+            ),
+        )
+    return problem
 
 
 def _on_model(cls: Any, model: Any, urdf: Any, controller: str, arm_changes: dict) -> Any:

@@ -36,7 +36,7 @@ import numpy as np
 from ..arm import RigidArm
 from ._gains import Bounds
 
-__all__ = ["JointInertia", "joint_inertia", "physical_bounds", "physical_start"]
+__all__ = ["JointInertia", "joint_inertia", "physical_bounds", "physical_start", "urdf_bounds"]
 
 _SAMPLES = 256  # poses drawn (seeded) within the joint ranges
 _ACCURACY = 0.5  # |w dt| of the fastest oscillatory mode, RK4
@@ -192,6 +192,24 @@ def physical_bounds(
     kp = (tuple(J * w_lo**2), tuple(J * w_hi**2))
     kd = (tuple(2 * damping[0] * J * w_lo), tuple(2 * damping[1] * J * w_hi))
     return Bounds(kp=kp, kd=kd, damping=damping)
+
+
+def urdf_bounds(
+    arm: RigidArm, scenarios: Any, solver: Any, sample_time: float | None, given: Any
+) -> Bounds:
+    """A URDF problem's bounds: the arm's physics at the problem's ``solver.dt`` and
+    sample time, under the bounds ``given`` (a mapping or None); ``kd`` bounds given
+    without ``damping`` switch the damping coding off (``kd`` searched within them)."""
+    physics = physical_bounds(
+        arm,
+        scenarios,
+        dt=float(solver.discretisation.dt),
+        sample_time=None if sample_time is None else float(sample_time),
+    )
+    own = dict(given or {})
+    if "kd" in own and "damping" not in own:
+        own["damping"] = None
+    return Bounds(physics, **own)
 
 
 def physical_start(problem: Any) -> dict[str, tuple[float, ...]] | None:

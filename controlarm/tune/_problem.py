@@ -29,7 +29,7 @@ from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
 from ._options import SolverOptions
-from ._physical import joint_inertia, physical_bounds
+from ._physical import joint_inertia, urdf_bounds
 from ._requirements import Requirements
 from ._scenarios import Scenario
 from ._settings import changed_fields, read_settings
@@ -336,7 +336,13 @@ class TuningProblem:
             own: dict[str, Any] = dict(kind.requirement_defaults()) if kind is not None else {}
             req = Requirements(**{**own, "tau_max": limits})
         fields_.setdefault("scenarios", (Scenario.default_for(arm),))
-        fields_["bounds"] = _urdf_bounds(arm, fields_)
+        fields_["bounds"] = urdf_bounds(
+            arm,
+            fields_["scenarios"],
+            fields_.get("solver") or SolverOptions(),
+            fields_.get("sample_time"),
+            fields_.get("bounds"),
+        )
         return cls(arm=arm, requirements=req, **fields_)
 
     def robust(self, variation: float) -> TuningProblem:
@@ -596,19 +602,3 @@ class TuningProblem:
         the kind's own defaults (:attr:`ControllerKind.defaults`: the PID's default problem
         asks for a steady-state error of at most 0.1 % of the step) where they are silent."""
         return problem_from_settings(cls, settings, controller)
-
-
-def _urdf_bounds(arm: RigidArm, fields_: Mapping[str, Any]) -> Bounds:
-    """A URDF problem's bounds: the arm's physics, under the ones given."""
-    solver = fields_.get("solver") or SolverOptions()
-    sample_time = fields_.get("sample_time")
-    physics = physical_bounds(
-        arm,
-        fields_["scenarios"],
-        dt=float(solver.discretisation.dt),
-        sample_time=None if sample_time is None else float(sample_time),
-    )
-    given = dict(fields_.get("bounds") or {})
-    if "kd" in given and "damping" not in given:
-        given["damping"] = None  # kd searched within the bounds given
-    return Bounds(physics, **given)

@@ -107,3 +107,14 @@ def test_urdf_problems_code_bandwidth_and_damping_the_paper_keeps_its_gains():
     paper = TuningProblem(controller="pd")
     assert paper.coding().damping == {}
     assert physical_start(paper) is None
+
+
+def test_settings_rebuild_a_urdf_problems_bounds_at_their_own_step():
+    """--set solver.dt=0.002 halves the bandwidths RK4 follows: kp's upper bounds / 4."""
+    urdf = str(sample_urdf("arm6"))
+    at_1ms = TuningProblem.from_settings({"urdf": urdf}, controller="pd")
+    at_2ms = TuningProblem.from_settings({"urdf": urdf, "solver.dt": 0.002}, controller="pd")
+    assert_allclose(np.array(at_2ms.bounds.kp[1]), np.array(at_1ms.bounds.kp[1]) / 4, rtol=1e-12)
+    own = TuningProblem.from_settings({"urdf": urdf, "bounds.kd": [1.0, 50.0]}, controller="pd")
+    assert own.bounds.kd == (1.0, 50.0)
+    assert own.coding().damping == {}
