@@ -66,6 +66,7 @@ __all__ = [
 
 BAND_FRACTION = 0.1
 """The recovery band without ``band``: this fraction of each joint's peak limit."""
+_METRICS_BAND = 0.5  # a disturbance run's settling band in its step metrics, of 1 rad
 
 
 @dataclass(frozen=True, init=False)
@@ -306,18 +307,18 @@ def held_start(rest: Any, scenario: Any, u_hold: np.ndarray, p: np.ndarray) -> n
     return x
 
 
-def disturbance_metrics(
-    band: float, scenario: Any, resp: ct.TimeResponseData, held: np.ndarray
-) -> StepMetrics:
+def disturbance_metrics(scenario: Any, resp: ct.TimeResponseData, held: np.ndarray) -> StepMetrics:
     """Step metrics of a disturbance scenario's run, for the report and the torque limit:
     measured as if the loop had stepped onto its held angles from one ``amplitude`` (1 rad)
-    away, so that the peak torque is the run's and the settling time the recovery into
-    ``band`` (fraction) of 1 rad; the step's shape is not checked there."""
+    away, with a settling band of half that (``_METRICS_BAND``). The peak torque is the
+    run's; the settling time is 0 unless the push carries a joint 0.5 rad from its hold, so
+    it never holds back the worst settling time the settling search tightens (its rows are
+    the steps'); the step's shape is not checked there."""
     amp = np.array(scenario.amplitude)
     return step_metrics(
         resp,
         reference=held,
         yinit=held - amp,
         step_time=0.0,
-        settling_threshold=band,
+        settling_threshold=_METRICS_BAND,
     )

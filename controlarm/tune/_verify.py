@@ -292,7 +292,7 @@ def _scenario_metrics(
     """Step metrics of one scenario's response, measured against its step (a disturbance
     scenario's: see :func:`~._disturbance.disturbance_metrics`)."""
     if sc.disturbance is not None:
-        return disturbance_metrics(problem.requirements.settling_band, sc, resp, held)
+        return disturbance_metrics(sc, resp, held)
     return _step_metrics(problem.requirements, sc, resp)
 
 

@@ -136,8 +136,16 @@ def test_the_exact_check_is_the_damped_second_order_response_to_a_torque_step():
     tight = _problem(
         arm, d, disturbance_peak=0.05, disturbance_recovery=1.0, disturbance_band=0.019
     )
-    rec = {c.requirement: c for c in verify(tight, {"kp": (kp,), "kd": (kd,)})[1]}
+    metrics, rec = verify(tight, {"kp": (kp,), "kd": (kd,)})
+    rec = {c.requirement: c for c in rec}
     assert rec["disturbance recovery (s)"].value == math.inf
+    # its step metrics: the peak of the torque -(kp e + kd e'), e' = e_ss w_n^2 / w_d
+    # e^(-sigma t) sin(w_d t), on the 1 ms output grid; no settling time to hold back
+    t = np.arange(0.0, 3.0, 0.001)
+    de = ess * wn**2 / wd * np.exp(-sigma * t) * np.sin(wd * t)
+    tau = kp * np.array([e(x) for x in t]) + kd * de
+    assert metrics[0][0].peak_torque == pytest.approx(np.max(np.abs(tau)), abs=1e-5)
+    assert metrics[0][0].settling_time == 0.0
 
 
 def test_a_pd_tuned_against_a_push_meets_it_by_an_independent_simulation():
@@ -161,6 +169,8 @@ def test_a_pd_tuned_against_a_push_meets_it_by_an_independent_simulation():
     assert ("overshoot (%)", "step") in checks
     assert ("overshoot (%)", "push") not in checks
     assert checks["peak torque (N m)", "push"].holds  # torque limits do apply
+    # the push does not hold back the settling time the search tightens (the step's)
+    assert res.worst_settling_time == res.verified[0][0].settling_time
 
 
 def test_scenario_tables_and_settings_reach_the_disturbance():
