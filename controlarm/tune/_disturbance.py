@@ -61,6 +61,7 @@ __all__ = [
     "held_inputs",
     "held_start",
     "recovery_time",
+    "refuse_many_arms",
     "scenario_loop",
 ]
 
@@ -258,6 +259,17 @@ def scenario_loop(arm: Any, controller: Any, scenarios: Any) -> Any:
             "it continuous or leave the disturbance out"
         )
     return closed_loop(arm, controller, disturbance=bool(pushed))
+
+
+def refuse_many_arms(scenario: Any) -> None:
+    """Raise unless ``scenario``, the first, is one the check on many arms
+    (:func:`~controlarm.tune._verify.check_arms`) simulates: a step or a trajectory."""
+    if scenario.disturbance is not None:
+        raise ValueError(
+            f"the check on many arms runs the problem's first scenario, here "
+            f"{scenario.name!r} with a disturbance, which it does not simulate: put a step "
+            "or a trajectory first"
+        )
 
 
 def disturbance_inputs(scenario: Any, timepts: np.ndarray, loop: Any = None) -> np.ndarray:

@@ -33,6 +33,7 @@ from ._disturbance import (
     disturbance_metrics,
     held_inputs,
     held_start,
+    refuse_many_arms,
     scenario_loop,
 )
 from ._equilibrium import (
@@ -444,11 +445,7 @@ def check_arms(
     ctrl, loops = exact_loops(problem)
     loop = loops[0]  # every arm parameter is overridden below
     sc = problem.scenarios[0]
-    if sc.disturbance is not None:
-        raise ValueError(
-            f"the check on many arms runs the problem's first scenario, here {sc.name!r} with "
-            "a disturbance, which it does not simulate: put a step or a trajectory first"
-        )
+    refuse_many_arms(sc)
     if isinstance(loop, SampledLoop) and executor is not None:
         raise ValueError(
             f"the check on many arms of a sampled-data loop (sample_time = "

@@ -25,7 +25,7 @@ from controlarm.tune import (
 )
 from controlarm.tune._nlp import build_nlp
 from controlarm.tune._settings import scenarios_from_tables
-from controlarm.tune._verify import verify_all_time
+from controlarm.tune._verify import check_arms, verify_all_time
 
 from ._small import BOUNDS, FAST, ONE, STEP
 
@@ -211,6 +211,9 @@ def test_bad_values_are_refused_naming_them():
     short = _problem(disturbance_peak=0.05, disturbance_recovery=3.0)
     with pytest.raises(ValueError, match=r"before the recovery time 3 s; lengthen solver\.dur"):
         build_nlp(short)
+    pushed = _problem(disturbance_peak=0.05)
+    with pytest.raises(ValueError, match="check on many arms runs the problem's first"):
+        check_arms(pushed, {"kp": (100.0,), "kd": (6.0,)}, [pushed.arm])
     sampled = dataclasses.replace(_problem(disturbance_peak=0.05), sample_time=0.002)
     with pytest.raises(ValueError, match="disturbance is not available with a sampled"):
         build_nlp(sampled)
