@@ -155,7 +155,7 @@ class Scenario:
             )
         if self.reference is not None:
             raise ValueError(f"{where} holds a position: it takes no reference")
-        if amp != Scenario.amplitude:
+        if amp not in (Scenario.amplitude, (1.0,) * len(d)):  # its own scale: a replace()
             raise ValueError(f"{where} holds its position: it takes no step amplitude, got {amp}")
         if init == Scenario.initial and len(d) != len(init):
             init = (0.0,) * len(d)

@@ -185,6 +185,9 @@ def test_scenario_tables_and_settings_reach_the_disturbance():
     assert (req.peak, req.recovery) == (0.05, 0.5)
     assert req.bands(1).tolist() == pytest.approx([0.005])  # BAND_FRACTION of the peak
     assert problem.requirements.without(DisturbanceRejection).disturbance_peak is None
+    # a scenario remade with another arm (as the robust tuning does) keeps its push
+    heavier = dataclasses.replace(_problem().scenarios[0], arm=ONE.replace(payload=0.2))
+    assert (heavier.disturbance, heavier.amplitude, heavier.initial) == ((2.0,), (1.0,), (Q0,))
 
 
 def test_bad_values_are_refused_naming_them():
