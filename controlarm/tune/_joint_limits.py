@@ -51,7 +51,14 @@ from ._requirement import (
 if TYPE_CHECKING:
     from .._typing import ArmLike
 
-__all__ = ["JointLimits", "JointVelocity", "joint_fields", "joint_requirements"]
+__all__ = [
+    "JointLimits",
+    "JointVelocity",
+    "arm_fields",
+    "bound_values",
+    "joint_fields",
+    "joint_requirements",
+]
 
 
 def bound_values(name: str, value: Any, *, positive: bool = False) -> PerJoint | None:
