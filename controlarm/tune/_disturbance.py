@@ -304,22 +304,22 @@ def _d_row(labels: Any, i: int) -> int:
     return labels.index(f"d[{i}]")
 
 
-def held_start(rest: Any, scenario: Any, u_hold: np.ndarray, p: np.ndarray) -> np.ndarray:
+def held_start(rest: Any, scenario: Any, u_hold: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     """The exact loop's held state: its equilibrium under the constant reference with no
     disturbance, found from rest at the scenario's ``initial`` angles (``rest``: the
-    loop's :class:`~controlarm.tune._equilibrium.LoopRest`)."""
+    loop's :class:`~controlarm.tune._equilibrium.LoopRest`); None where it has no stable
+    one (the gains then fail the disturbance's requirements: nothing holds)."""
     guess = np.zeros(rest.nstates)
     guess[: len(scenario.initial)] = scenario.initial
     x, eig = rest.find(u_hold, p, [guess])
     if x is None or not rest.stability(eig)[0]:
-        raise ValueError(
-            f"scenario {scenario.name!r}: the loop has no stable equilibrium to hold at "
-            f"initial = {scenario.initial} before the disturbance"
-        )
+        return None
     return x
 
 
-def disturbance_metrics(scenario: Any, resp: ct.TimeResponseData, held: np.ndarray) -> StepMetrics:
+def disturbance_metrics(
+    scenario: Any, resp: ct.TimeResponseData, held: np.ndarray | None
+) -> StepMetrics:
     """Step metrics of a disturbance scenario's run, for the report and the torque limit:
     measured as if the loop had stepped onto its held angles from one ``amplitude`` (1 rad)
     away, with a settling band of half that (``_METRICS_BAND``). The peak torque is the
@@ -327,6 +327,7 @@ def disturbance_metrics(scenario: Any, resp: ct.TimeResponseData, held: np.ndarr
     it never holds back the worst settling time the settling search tightens (its rows are
     the steps'); the step's shape is not checked there."""
     amp = np.array(scenario.amplitude)
+    held = np.array(scenario.initial) if held is None else held
     return step_metrics(
         resp,
         reference=held,

@@ -246,11 +246,12 @@ def _run_to_rest(
     dry = rest.dry_layout(p)
     T = _grid(problem, dt, loop)
     u = scenario_inputs(problem, sc, T[-1:], loop)[:, -1]
-    x0 = _initial_state(loop, sc)
+    x0, held_x = _initial_state(loop, sc), None
     if sc.disturbance is not None:  # from rest at the held angles: errors from them
         U0 = scenario_inputs(problem, sc, T[:1], loop)
-        x0 = held_start(rest, sc, held_inputs(U0, loop.input_labels), p)
-        ref = x0[:n]
+        held_x = held_start(rest, sc, held_inputs(U0, loop.input_labels), p)
+        ref = np.array(sc.initial) if held_x is None else held_x[:n]
+        x0 = x0 if held_x is None else held_x
     guess = np.zeros(rest.nstates)
     guess[:n] = ref
 
@@ -283,7 +284,7 @@ def _run_to_rest(
             x_eq, eig = locate(resp)
             stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
     verdict = Verdict(sc.name, rest, ref, amp, cap, tol, dry is not None)
-    held = None if sc.disturbance is None else x0[:n]
+    held = None if sc.disturbance is None or held_x is None else x0[:n]
     return resp, verdict(resp, T[-1], x_eq, eig, stable, tc, t_conv), held
 
 

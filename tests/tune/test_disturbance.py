@@ -173,6 +173,16 @@ def test_a_pd_tuned_against_a_push_meets_it_by_an_independent_simulation():
     assert res.worst_settling_time == res.verified[0][0].settling_time
 
 
+def test_gains_that_cannot_hold_the_position_fail_the_disturbance_requirement():
+    # straight up, kp = 2 is below the gravity stiffness m g L = 4.9 N m/rad: the held
+    # rest is unstable, and nothing is held to be pushed from
+    up = Scenario(disturbance=(1.0,), initial=(math.pi / 2,), name="push")
+    problem = _problem(scenarios=(up,), disturbance_peak=0.05)
+    checks = {c.requirement: c for c in verify(problem, {"kp": (2.0,), "kd": (1.0,)})[1]}
+    assert checks["disturbance peak (rad)"].value == math.inf
+    assert not checks["disturbance peak (rad)"].holds
+
+
 def test_scenario_tables_and_settings_reach_the_disturbance():
     tables = [{"name": "push", "disturbance": [0, 10, 0], "initial": [0.0, 0.5, 0.0]}]
     (sc,) = scenarios_from_tables(tables, as_arm(ArmParams.paper()))
