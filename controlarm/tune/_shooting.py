@@ -309,20 +309,34 @@ def _split_residual(block: SymbolicBlock, arm: np.ndarray) -> ca.Function:
     a constant: at the root this is the implicit function's derivative
     ``-J^-1 df/dgains`` exactly, away from it off by a term in ``f`` (the steps start
     within the terminal tolerance of rest); the second derivatives of the arm that
-    the exact form needs were 5.7 of a 6-joint PD NLP's 11.5 MB of C.
+    the exact form needs were 5.7 of a 6-joint PD NLP's 11.5 MB of C. ``f`` is the
+    step's own right-hand side (:func:`_split_rhs`), whose derivatives the NLP's C
+    then holds once.
     """
-    pa, pc, p, rest = _split_symbols(block, arm)
-    x = ca.SX.sym("x", block.nstates)
-    u = ca.SX.sym("u", block.ninputs)
-    f = block.update(0.0, x, u, p)
-    inner = ca.Function(
-        "equilibrium_residual_split",
-        [x, u, pa, pc],
-        [f, ca.jacobian(f, x)],
-        {"is_diff_in": [True, False, False, True], "is_diff_out": [True, False]},
-    )
+    key = tuple(int(i) for i in arm)
+    rhs = _split_rhs(block, key)
+    jac = _split_jacobian(block, key)
+    rest = np.setdiff1d(np.arange(block.nparams), arm)
     X = ca.MX.sym("x", block.nstates)
     U = ca.MX.sym("u", block.ninputs)
     P = ca.MX.sym("p", block.nparams)
-    r, J = inner(X, U, P[arm.tolist()], P[rest.tolist()])
+    pa, pc = P[arm.tolist()], P[rest.tolist()]
+    r = rhs(0.0, X, U, pa, pc)
+    J = jac(X, U, pa, pc)
     return ca.Function("equilibrium_residual", [X, U, P], [r, J])
+
+
+@functools.lru_cache(maxsize=8)
+def _split_jacobian(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Function:
+    """``(x, u, pa, pc) -> df/dx`` at ``t = 0``, never differentiated."""
+    arm = np.array(arm_key, dtype=int)
+    pa, pc, p, _ = _split_symbols(block, arm)
+    x = ca.SX.sym("x", block.nstates)
+    u = ca.SX.sym("u", block.ninputs)
+    f = block.update(0.0, x, u, p)
+    return ca.Function(
+        "loop_jacobian",
+        [x, u, pa, pc],
+        [ca.jacobian(f, x)],
+        {"is_diff_in": [False] * 4, "is_diff_out": [False]},
+    )
