@@ -160,6 +160,8 @@ class TuningProblem:
         if self.requirements is None:  # the kind's default problem, as on the command line
             own = self.kind.requirement_defaults() if self.kind is not None else {}
             object.__setattr__(self, "requirements", Requirements(**own))
+        # the arm's joint limits where requirements.joint_limits / joint_velocity ask for them
+        object.__setattr__(self, "requirements", self.requirements.for_arm(self.arm))
         n = self.arm.n_links
         self.requirements.check_joints(n)  # every per-joint limit has n entries
         if isinstance(self.controller, CasadiIOSystem | DiscreteController):
@@ -311,7 +313,10 @@ class TuningProblem:
         the tree branches). Unless given: the scenario is the arm's
         :meth:`~controlarm.RigidArm.default_step` (a step within the joint limits),
         ``requirements.tau_max`` is the URDF's effort limit of each joint
-        (100 N m where the URDF gives none), and the gains' bounds are the arm's
+        (100 N m where the URDF gives none), the joints keep within their position
+        limits and below their velocity limits (``requirements.joint_limits = 0``,
+        ``joint_velocity = 1``: :class:`~controlarm.tune.JointLimits`,
+        :class:`~controlarm.tune.JointVelocity`), and the gains' bounds are the arm's
         physics (:func:`~controlarm.tune.physical_bounds`: per joint, bandwidths on
         its inertia envelope that the integrator and the sample rate follow, damping
         ratios 0.4 to 2.5; bounds given are used over them, and ``kd`` bounds given
@@ -334,7 +339,10 @@ class TuningProblem:
         if req is None:  # the kind's default problem's, at the URDF's effort limits
             kind = KINDS.get(fields_.get("controller", "pid"))
             own: dict[str, Any] = dict(kind.requirement_defaults()) if kind is not None else {}
-            req = Requirements(**{**own, "tau_max": limits})
+            # the URDF's limits: never through a stop, never above its velocity limit
+            req = Requirements(
+                **{**own, "tau_max": limits, "joint_limits": 0.0, "joint_velocity": 1.0}
+            )
         fields_.setdefault("scenarios", (Scenario.default_for(arm),))
         fields_["bounds"] = urdf_bounds(
             arm,

@@ -214,6 +214,9 @@ def test_bad_values_are_refused_naming_them():
     with pytest.raises(ValueError, match="joint_velocity_limit must be positive"):
         JointVelocity(limit=-1.0)
     with pytest.raises(ValueError, match=r"JointLimits has no range.*for_arm"):
-        TuningProblem(controller="pd", arm=ONE, requirements=Requirements(joint_limits=0.0))
+        JointLimits().ranges(1)
+    # a problem fills in its arm's range (the planar arm's: unlimited)
+    own = TuningProblem(controller="pd", arm=ONE, requirements=Requirements(joint_limits=0.0))
+    assert own.requirements.joint_lower is not None
     with pytest.raises(ValueError, match=r"JointVelocity has no limit.*for_arm"):
         JointVelocity().limits(1)
