@@ -15,6 +15,8 @@ then with the compiled code cached, as on every later run.
 
 Run: ``python benchmarks/bench_tune.py [--budget 30]``; ``--stages [pd pid fuzzy_pd]``
 prints instead where the time of a default run goes, stage by stage;
+``--joints [paper arm6 arm7] [--kind pd]`` the NLP's C size, gcc's time on it, IPOPT's
+time per iteration and iterations for 3, 6 and 7 joints;
 ``--scenarios [1 3 6]`` IPOPT's time per iteration with K scenarios that differ
 in their arm (the robust tuning's problems), mapped over the arms (ours) against
 one expression graph per scenario (the baseline: how the NLP was built before),
@@ -218,6 +220,98 @@ def per_iteration(kind: str, counts: list[int], iterations: int = 15) -> list[Ro
     return rows
 
 
+def _problem_of(arm: str, kind: str) -> TuningProblem:
+    """The nominal default problem of ``kind`` on the paper's arm or a built-in URDF arm."""
+    from controlarm.arm import sample_urdf
+
+    if arm == "paper":
+        return TuningProblem(controller=kind, uncertainty=None)
+    tip = "hand" if arm == "arm7" else None
+    return TuningProblem.for_urdf(
+        sample_urdf(arm), controller=kind, uncertainty=None, tip_link=tip
+    )
+
+
+def _compile_seconds(source: str) -> float:
+    """gcc on the NLP's C with the tuner's flags (-O1 below 12 MB, else -O0), in a temp dir."""
+    import subprocess
+    import tempfile
+
+    from controlarm.blocks._codegen import find_compiler
+    from controlarm.tune._ipopt import _FLAGS_NLP, _LARGE_FLAGS_NLP, _LARGE_NLP
+
+    flags = _FLAGS_NLP if len(source) <= _LARGE_NLP else _LARGE_FLAGS_NLP
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp, "nlp.c")
+        src.write_text(source)
+        t0 = time.perf_counter()
+        cmd = [find_compiler(), *flags, str(src), "-o", str(Path(tmp, "nlp.so")), "-lm"]
+        subprocess.run(cmd, check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+
+def joints(arms: list[str], kind: str, iterations: int = 15) -> list[Row]:
+    """Per arm (3, 6, 7 joints): the tuning NLP's C (code and data) against the NLP with
+    the RK4 stages inlined and every parameter differentiated (how it was built before
+    the split), gcc's time on it, IPOPT's time per iteration over ``iterations``
+    iterations from the problem's start (Table 3, or the critically damped design), and
+    the iterations a full solve from there takes (its status)."""
+    import casadi as ca
+
+    import controlarm.tune._shooting as shooting
+    from controlarm.blocks._codegen import generated_source
+    from controlarm.tune._ipopt import ipopt_solver
+    from controlarm.tune._nlp import build_nlp
+    from controlarm.tune._physical import physical_start
+
+    rows = []
+    for arm in arms:
+        problem = _problem_of(arm, kind)
+        sizes = {}
+        for label, limit in (("split", shooting._SPLIT_INSTRUCTIONS), ("inlined", 10**12)):
+            saved, shooting._SPLIT_INSTRUCTIONS = shooting._SPLIT_INSTRUCTIONS, limit
+            try:
+                nlp = build_nlp(problem)
+                opts = {"ipopt.hessian_approximation": "limited-memory"}
+                src = generated_source(
+                    ca.nlpsol("s", "ipopt", nlp.nlp, opts).generate_dependencies
+                )
+            finally:
+                shooting._SPLIT_INSTRUCTIONS = saved
+            data = sum(len(line) for line in src.splitlines() if line.startswith("static const"))
+            sizes[label] = (len(src), data)
+            if label == "split":
+                ours, source = nlp, src
+        seconds = _compile_seconds(source)
+        start = problem.baseline_gains() or physical_start(problem) or ours.coding.middle()
+        x0 = ours.with_equilibria(
+            np.r_[ours.coding.encode(start), np.zeros(ours.lbx.size - ours.n_gain)]
+        )
+        p = ours.parameter(None, len(problem.scenarios), problem.margin)
+        solver, _ = ipopt_solver(ours, max_iter=iterations, codegen=None)
+        t0 = time.perf_counter()
+        solver(x0=x0, lbx=ours.lbx, ubx=ours.ubx, lbg=ours.lbg, ubg=0, p=p)
+        per = (time.perf_counter() - t0) / max(solver.stats()["iter_count"], 1)
+        full, _ = ipopt_solver(ours, max_iter=problem.max_iter, codegen=None)
+        full(x0=x0, lbx=ours.lbx, ubx=ours.ubx, lbg=ours.lbg, ubg=0, p=p)
+        st = full.stats()
+        n = problem.arm.n_links
+        (mb, data), (mb0, _) = (tuple(v / 2**20 for v in sizes[k]) for k in ("split", "inlined"))
+        rows.append(
+            Row(
+                f"{kind}, {n} joints ({arm}): NLP C",
+                mb,
+                mb0,
+                "the same NLP, RK4 stages inlined, all parameters differentiated",
+                unit="MB",
+                target=f"{mb - data:.2f} MB code + {data:.2f} MB data; gcc {seconds:.1f} s; "
+                f"IPOPT {per:.3f} s per iteration; full solve {st['iter_count']} iterations, "
+                f"{st['return_status']}",
+            )
+        )
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -241,8 +335,19 @@ def main(argv: list[str] | None = None) -> int:
         metavar="K",
         help="instead: IPOPT's time per iteration with K scenarios (default 1 3 6)",
     )
-    parser.add_argument("--kind", default="pd", help="with --scenarios")
+    parser.add_argument("--kind", default="pd", help="with --scenarios or --joints")
+    parser.add_argument(
+        "--joints",
+        nargs="*",
+        metavar="ARM",
+        help="instead: the NLP's C size, compile time, time per IPOPT iteration and "
+        "iterations on the paper's arm and the built-in URDF arms (default paper arm6 arm7)",
+    )
     args = parser.parse_args(argv)
+    if args.joints is not None:
+        rows = joints(args.joints or ["paper", "arm6", "arm7"], args.kind)
+        print_table("Tuning NLP by the number of joints", rows)
+        return 0
     if args.scenarios is not None:
         rows = per_iteration(args.kind, args.scenarios or [1, 3, 6])
         print_table("Tuning NLP: time per IPOPT iteration with K scenarios", rows)
