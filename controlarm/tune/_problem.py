@@ -241,6 +241,13 @@ class TuningProblem:
                     f"number or None, got {self.sample_time!r}"
                 ) from None
             object.__setattr__(self, "sample_time", dt)
+            pushed = [sc.name for sc in self.scenarios if sc.disturbance is not None]
+            if pushed:
+                raise ValueError(
+                    f"scenario {pushed[0]!r} has a disturbance, which a sampled controller "
+                    f"(sample_time = {dt:g} s) does not take: its loop has no disturbance "
+                    "inputs; tune it continuous or leave the disturbance out"
+                )
 
     def _check_bounds(self) -> None:
         """Every tuned gain has bounds; every bound is for a gain of this problem or a kind."""
@@ -319,7 +326,7 @@ class TuningProblem:
         :class:`~controlarm.tune.JointVelocity`), and the gains' bounds are the arm's
         physics (:func:`~controlarm.tune.physical_bounds`: per joint, bandwidths on
         its inertia envelope that the integrator and the sample rate follow, damping
-        ratios 0.4 to 2.5; bounds given are used over them, and ``kd`` bounds given
+        ratios 0.4 to 4; bounds given are used over them, and ``kd`` bounds given
         without ``damping`` search ``kd`` within them). Other fields as the constructor.
 
         Examples

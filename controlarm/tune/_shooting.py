@@ -117,15 +117,36 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
 
 
 def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
-    """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps."""
+    """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps.
+
+    A large arm (:data:`_SPLIT_INSTRUCTIONS`) is integrated by RK4 substeps that call
+    one function of its right-hand side, its parameters not differentiated, and the
+    residual's and the rest's Jacobians are held constant in the NLP's derivatives
+    (as :func:`continuous_shooting` does; a 6-joint arm's PD NLP at 2 ms: 34.4 MB of C
+    inlined); the same values.
+    """
     Ts = loop.dt
-    F = loop.sample_function(RK4(map_substeps(Ts, dt)), codegen=False)
+    split = _is_large(loop.arm_block)
+    m = map_substeps(Ts, dt)
+    if split:
+        F, update = _split_sample(loop, m)
+    else:
+        F = loop.sample_function(RK4(m), codegen=False)
     na, nc = loop.arm_block.nparams, loop.ctrl_block.nparams
-    x = ca.SX.sym("x", loop.nstates)
-    t = ca.SX.sym("t")
-    p = ca.SX.sym("p", na + nc)
-    r = ca.SX.sym("u", loop.ninputs)
+    sym: Any = ca.MX.sym if split else ca.SX.sym
+    x = sym("x", loop.nstates)
+    t = sym("t")
+    p = sym("p", na + nc)
+    r = sym("u", loop.ninputs)
     xn, y = F(x, r, p[:na], p[na:])
+    nxa = loop.arm_block.nstates
+    taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
+    # the controller's next state and torque: without the arm's integration where F is
+    # a call (whose derivative would be the whole sample's)
+    if split:
+        xc_next, tau = update(x, r, p[:na], p[na:])
+    else:
+        xc_next, tau = xn[nxa:], ca.vertcat(*[y[i] for i in taus])
     step = ca.Function(
         "sample_shoot", [x, t, p, r], [_clamped(xn), y], ["x", "t", "p", "u"], ["xn", "y"]
     )
@@ -135,12 +156,13 @@ def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
     # on this residual reaches F's fixed point with the derivatives of one evaluation of
     # the arm, not of the sample's RK4 steps (dF/dx unrolled in the graph makes the C
     # several times larger and far slower to build); the exact check uses F itself.
-    nxa = loop.arm_block.nstates
-    taus = [loop.output_labels.index(s) for s in loop.arm_block.inputs]
-    tau = ca.vertcat(*[y[i] for i in taus])
-    at_rest = loop.arm_block.update(0.0, x[:nxa], tau, p[:na])
-    g = ca.vertcat(at_rest, (xn[nxa:] - x[nxa:]) / Ts)
-    residual = ca.Function("fixed_point_residual", [x, r, p], [g, ca.jacobian(g, x)])
+    arm_rate = _split_arm_rhs(loop.arm_block) if split else loop.arm_block.update
+    at_rest = arm_rate(0.0, x[:nxa], tau, p[:na])
+    g = ca.vertcat(at_rest, (xc_next - x[nxa:]) / Ts)
+    jac = ca.jacobian(g, x)
+    if split:  # never differentiated: Newton's derivative at the root needs none
+        jac = _constant(ca.Function("fixed_point_jacobian", [x, r, p], [jac]))(x, r, p)
+    residual = ca.Function("fixed_point_residual", [x, r, p], [g, jac])
     slices = dict(loop.arm_block.param_slices())
     slices |= {
         k: slice(na + sl.start, na + sl.stop) for k, sl in loop.ctrl_block.param_slices().items()
@@ -162,11 +184,11 @@ def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
         tuple(loop.output_labels),
         slices,
         vector,
-        _rest_jacobian(loop, x, r, p, xn, tau),
+        _rest_jacobian(loop, x, r, p, xc_next, tau, split),
     )
 
 
-def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
+def _rest_jacobian(loop: SampledLoop, x, r, p, xc_next, tau, split: bool = False) -> ca.Function:
     """``(x, r, p) -> dF/dx`` of the per-sample map at a rest point, from the arm's
     linearisation (no derivative of the sample's integration).
 
@@ -175,17 +197,20 @@ def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
     ``A = df/dx_arm``, ``B = df/dtau``: ``Phi = exp(A dt)``, ``Gamma = int_0^dt exp(A s) ds B``
     (Taylor to 4th order, which is what one RK4 step of the linear arm gives; the
     arm's ``|A dt|`` is a few 1e-2 at rest: errors near 1e-9), with the torque and
-    the controller's update differentiated exactly.
+    the controller's update differentiated exactly. ``split``: ``A`` and ``B`` held
+    constant in the derivatives (the gains move the rest point little; the arm's
+    second derivatives are most of a large arm's NLP).
     """
     arm = loop.arm_block
     Ts, nxa, na = loop.dt, arm.nstates, arm.nparams
     xa = ca.SX.sym("xa", nxa)
     ts = ca.SX.sym("tau", arm.ninputs)
-    f = arm.update(0.0, xa, ts, p[:na])
-    lin = ca.Function("arm_linear", [xa, ts, p], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
-    A, B = lin(x[:nxa], tau, p)
+    pa = ca.SX.sym("pa", na)
+    f = arm.update(0.0, xa, ts, pa)
+    lin = ca.Function("arm_linear", [xa, ts, pa], [ca.jacobian(f, xa), ca.jacobian(f, ts)])
+    A, B = (_constant(lin) if split else lin)(x[:nxa], tau, p[:na])
     Ah = A * Ts
-    eye = ca.SX.eye(nxa)
+    eye = ca.DM.eye(nxa)
     term, phi, series = eye, eye, eye
     for k in range(1, 5):  # Phi = sum (A dt)^k / k!,  Gamma = dt sum (A dt)^k / (k+1)! B
         term = ca.mtimes(term, Ah) / k
@@ -194,9 +219,72 @@ def _rest_jacobian(loop: SampledLoop, x, r, p, xn, tau) -> ca.Function:
             series = series + term / (k + 1)
     gamma = Ts * ca.mtimes(series, B)
     K = ca.jacobian(tau, x)  # the held torque's dependence on the state at the instant
-    top = ca.horzcat(phi, ca.SX.zeros(nxa, x.numel() - nxa)) + ca.mtimes(gamma, K)
-    J = ca.vertcat(top, ca.jacobian(xn[nxa:], x))
+    top = ca.horzcat(phi, ca.DM.zeros(nxa, x.numel() - nxa)) + ca.mtimes(gamma, K)
+    J = ca.vertcat(top, ca.jacobian(xc_next, x))
     return ca.Function("rest_jacobian", [x, r, p], [J])
+
+
+def _constant(fn: ca.Function) -> ca.Function:
+    """``fn`` with no derivatives: every input and output not differentiable."""
+    args: list[Any] = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outs: Any = fn(*args)
+    return ca.Function(
+        f"{fn.name()}_held",
+        args,
+        list(outs) if fn.n_out() > 1 else [outs],
+        {"is_diff_in": [False] * fn.n_in(), "is_diff_out": [False] * fn.n_out()},
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _split_arm_rhs(arm: SymbolicBlock) -> ca.Function:
+    """``(t, x, tau, pa) -> xdot`` of the arm, differentiable in ``x`` and ``tau`` only."""
+    x = ca.SX.sym("x", arm.nstates)
+    tau = ca.SX.sym("tau", arm.ninputs)
+    pa = ca.SX.sym("pa", arm.nparams)
+    t = ca.SX.sym("t")
+    return ca.Function(
+        "arm_rhs",
+        [t, x, tau, pa],
+        [arm.update(t, x, tau, pa)],
+        {"is_diff_in": [False, True, True, False]},
+    )
+
+
+def _split_sample(loop: SampledLoop, substeps: int) -> tuple[ca.Function, ca.Function]:
+    """One sample of the loop, ``(x, r, pa, pc) -> (x_next, y)`` as
+    :meth:`~controlarm.SampledLoop.sample_function` with ``RK4(substeps)``: the
+    controller at the instant, then ``substeps`` RK4 steps of the arm with the torque
+    held, each stage a call of :func:`_split_arm_rhs`; and ``(x, r, pa, pc) ->
+    (xc_next, tau)``, the controller's update and torque alone."""
+    arm, ctrl, external = loop.arm_block, loop.ctrl_block, tuple(loop.external)
+    rhs = _split_arm_rhs(arm)
+    nxa = arm.nstates
+    x = ca.MX.sym("x", nxa + ctrl.nstates)
+    r = ca.MX.sym("r", len(external))
+    pa = ca.MX.sym("pa", arm.nparams)
+    pc = ca.MX.sym("pc", ctrl.nparams)
+    xa, xc = x[:nxa], x[nxa:]
+    ya = arm.out(0, xa, ca.MX.zeros(arm.ninputs), pa)
+    sig = {s: ya[i] for i, s in enumerate(arm.outputs)}
+    sig |= {s: r[i] for i, s in enumerate(external)}
+    uc = ca.vertcat(*[sig[s] for s in ctrl.inputs])
+    tau_all = ctrl.out(0, xc, uc, pc)
+    tau = ca.vertcat(*[tau_all[ctrl.outputs.index(s)] for s in arm.inputs])
+    n = arm.ninputs
+    y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
+    h = loop.dt / substeps
+    for _ in range(substeps):
+        k1 = rhs(0.0, xa, tau, pa)
+        k2 = rhs(0.0, xa + h / 2 * k1, tau, pa)
+        k3 = rhs(0.0, xa + h / 2 * k2, tau, pa)
+        k4 = rhs(0.0, xa + h * k3, tau, pa)
+        xa = xa + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xc_next = ctrl.update(0, xc, uc, pc)
+    return (
+        ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa, xc_next), y]),
+        ca.Function("controller_update", [x, r, pa, pc], [xc_next, tau]),
+    )
 
 
 def stability_row(J, sample_time: float, squarings: int = _SQUARINGS):

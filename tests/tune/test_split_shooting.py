@@ -92,3 +92,25 @@ def test_the_split_nlp_is_the_inlined_nlp(monkeypatch):
         out[name] = [np.array(v) for v in fn(z, nlp.parameter(None, 1, 0.0))]
     for got, want in zip(out["split"], out["inlined"], strict=True):
         assert_allclose(got, want, rtol=1e-9, atol=1e-10)
+
+
+def test_the_split_sampled_shooting_is_the_inlined_one(monkeypatch):
+    """At a sample time: the step, the residual and the rest Jacobian the same values."""
+    problem = _problem().with_changes({"sample_time": 0.004})
+    shoots = {}
+    for name, limit in (("inlined", 10**9), ("split", 0)):
+        monkeypatch.setattr(shooting, "_SPLIT_INSTRUCTIONS", limit)
+        shoots[name] = shooting_of(problem)[2]
+    a, b = shoots["inlined"], shoots["split"]
+    assert b.step.class_name() == "MXFunction"
+    p = a.vector({"pid.kp": [80.0, 40.0], "pid.ki": [30.0, 10.0], "pid.kd": [9.0, 3.0]})
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        x = rng.normal(size=a.nstates)
+        u = rng.normal(size=a.step.size1_in(3))
+        for got, want in zip(b.step(x, 0.0, p, u), a.step(x, 0.0, p, u), strict=True):
+            assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-13)
+        for got, want in zip(b.residual(x, u, p), a.residual(x, u, p), strict=True):
+            assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-13)
+        got, want = b.rest_jacobian(x, u, p), a.rest_jacobian(x, u, p)
+        assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-13)
