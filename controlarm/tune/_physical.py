@@ -17,7 +17,8 @@ J_min,i) dt <= 0.5``, RK4 at the NLP's step ``dt``) and its fastest real mode, a
 controller's bandwidth stays below ``0.3 / T_s`` and its velocity loop's ``kd T_s /
 J_min,i`` below 1 (it loses stability near 2). The bandwidth's upper bound is the least
 of these for the largest damping ratio allowed, its lower bound 1/60 of it (at least
-0.5 rad/s); damping ratios from 0.4 to 2.5.
+0.5 rad/s); damping ratios from 0.4 to 4 (an overdamped loop is how a stiff PD keeps
+within a velocity limit).
 
 **Start** (:func:`physical_start`): a critically damped design (``zeta = 1``) at the
 geometric middle of the bandwidths, raised where a PD's gravity sag at the step's end
@@ -43,7 +44,7 @@ _ACCURACY = 0.5  # |w dt| of the fastest oscillatory mode, RK4
 _REAL = 1.0  # |lambda dt| of the fastest real mode, RK4
 _SAMPLED_BANDWIDTH = 0.3  # w T_s
 _SAMPLED_VELOCITY = 1.0  # kd T_s / J_min
-DAMPING = (0.4, 2.5)
+DAMPING = (0.4, 4.0)
 """The damping ratios a URDF problem searches by default."""
 _SPAN = 60.0  # the bandwidth's range: its upper bound over its lower bound
 _W_FLOOR = 0.5  # rad/s
@@ -181,7 +182,7 @@ def physical_bounds(
     >>> arm = controlarm.urdf_arm(sample_urdf("arm6"))
     >>> b = physical_bounds(arm, arm_scenarios := (Scenario.default_for(arm),), dt=0.001)
     >>> b.damping
-    (0.4, 2.5)
+    (0.4, 4.0)
     >>> bool(b.kp[1][5] < b.kp[1][0])  # the wrist's stiffness bound below the base's
     True
     """
@@ -213,31 +214,42 @@ def urdf_bounds(
 
 
 def physical_start(problem: Any) -> dict[str, tuple[float, ...]] | None:
-    """A critically damped start for a problem whose ``kd`` is coded as a damping ratio
-    (None otherwise): ``kp_i = J_i w_i^2`` at the geometric middle of the bandwidth
-    bounds, raised to hold a PD's gravity sag at the first scenario's end within its
-    settling band (``kp_i >= 2 |g_i(q_end)| / (band |step_i|)``), ``kd`` at ``zeta = 1``
-    (its bound's nearest where 1 is outside), ``ki = kp / T_i`` at the middle of the
-    integral times."""
+    """A start for a problem whose ``kd`` is coded as a damping ratio (None otherwise).
+
+    Per joint: a critically damped design (``zeta = 1``) at the geometric middle of the
+    bandwidth bounds, lowered where the step's peak speed (``w |step| / e`` for a
+    critically damped loop) would pass 80 % of a velocity limit the problem requires;
+    a PD without feed-forward then raises ``kp`` to hold its gravity sag at the first
+    scenario's end within the settling band (``kp >= 2 |g(q_end)| / (band |step|)``)
+    and damps the stiffer loop to the same speed (overdamped, the peak speed is about
+    ``w |step| / (2 zeta)``), the velocity first where the damping ratio's bound
+    cannot reconcile them; each within its bounds. ``ki = kp / T_i`` at the middle of
+    the integral times."""
     coding = problem.coding()
     if "kd" not in coding.damping or "kp" not in coding.keys:
         return None
-    n = coding.n
-    j = coding.keys.index("kp")
-    kp_lo, kp_hi = (
-        np.exp(coding.lower[j * n : (j + 1) * n]),
-        np.exp(coding.upper[j * n : (j + 1) * n]),
-    )
-    kp = np.sqrt(kp_lo * kp_hi)
-    if "ki" not in coding.keys:  # a PD holds gravity by its stiffness alone
-        sc = problem.scenarios[0]
+    J = np.asarray(coding.damping["kd"][1])
+    kp_lo, kp_hi = np.exp(_rows(coding, "kp"))
+    w = np.sqrt(np.sqrt(kp_lo * kp_hi) / J)
+    sc = problem.scenarios[0]
+    step = np.maximum(np.abs(sc.amplitude), 1e-9)
+    speed = np.full(coding.n, np.inf)  # 80 % of the velocity limit required, rad/s
+    req = problem.requirements
+    if getattr(req, "joint_velocity", None) and req.joint_velocity_limit is not None:
+        limit = np.broadcast_to(np.asarray(req.joint_velocity_limit, float), (coding.n,))
+        speed = np.where(np.isfinite(limit), 0.8 * req.joint_velocity * limit, np.inf)
+    w = np.minimum(w, speed / (0.37 * step))  # critically damped: peak speed w |step| / e
+    kp = J * w**2
+    if "ki" not in coding.keys and not problem.gravity_compensation:  # the sag, by stiffness
         end = np.asarray(sc.initial) + np.asarray(sc.amplitude)
-        band = problem.requirements.settling_band
-        step = np.maximum(np.abs(sc.amplitude), 1e-9)
-        kp = np.maximum(kp, 2 * np.abs(problem.arm.gravity(end)) / (band * step))
-    kp = np.minimum(kp, kp_hi)
-    zeta = np.clip(1.0, *np.exp(_rows(coding, "kd")))
-    kd = 2 * zeta * np.sqrt(np.asarray(coding.damping["kd"][1]) * kp)
+        kp = np.maximum(kp, 2 * np.abs(problem.arm.gravity(end)) / (req.settling_band * step))
+    z_lo, z_hi = np.exp(_rows(coding, "kd"))
+    # overdamped, the peak speed is about w |step| / (2 zeta): within the speed, the
+    # bandwidth lowered where the damping ratio's bound does not reach
+    kp = np.minimum(kp, J * (2 * z_hi * speed / step) ** 2)
+    kp = np.clip(kp, kp_lo, kp_hi)
+    zeta = np.clip(np.maximum(1.0, np.sqrt(kp / J) * step / (2 * speed)), z_lo, z_hi)
+    kd = 2 * zeta * np.sqrt(J * kp)
     out = {"kp": tuple(map(float, kp)), "kd": tuple(map(float, kd))}
     if "ki" in coding.keys:
         t_i = np.exp(0.5 * np.sum(_rows(coding, "ki"), axis=0))

@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from scipy import signal
 
 import controlarm
 from controlarm.arm import sample_urdf
@@ -74,7 +75,7 @@ def test_the_bandwidth_bound_is_within_rk4s_accuracy(ratio):
     """The fastest joint loop the bounds allow (kp at its bound, the largest damping ratio,
     at the lightest pose) keeps RK4's amplification within 1e-2 of the exact exp(lambda dt)
     on every mode, checked by RK4's stability polynomial, not by the formula."""
-    dt, zeta = 1e-3, 2.5
+    dt, zeta = 1e-3, 4.0
     inertia = controlarm.tune.JointInertia(np.array([1.0]), np.array([1.0 / ratio]))
     w = bandwidth_limit(inertia, dt, None, zeta)[0]
     kp, kd = 1.0 * w**2, 2 * zeta * 1.0 * w
@@ -98,9 +99,23 @@ def test_urdf_problems_code_bandwidth_and_damping_the_paper_keeps_its_gains():
     sc = p.scenarios[0]
     end = np.add(sc.initial, sc.amplitude)
     sag = np.abs(arm.gravity(end)) / np.array(start["kp"])
-    assert np.all(sag <= p.requirements.settling_band * np.abs(sc.amplitude))
-    zeta = np.array(start["kd"]) / (2 * np.sqrt(np.array(coding.damping["kd"][1]) * start["kp"]))
-    assert_allclose(zeta, 1.0, rtol=1e-12)
+    J = np.array(coding.damping["kd"][1])
+    zeta = np.array(start["kd"]) / (2 * np.sqrt(J * start["kp"]))
+    assert np.all(zeta >= 1 - 1e-12)  # critically damped, or more where the speed binds
+    # the gravity sag within the band, unless the velocity limit needs more damping than
+    # the bounds allow (the wrists of arm6: 3.2 rad/s on a 0.5 rad step)
+    z_hi = np.exp(coding.upper[-1])
+    held = sag <= p.requirements.settling_band * np.abs(sc.amplitude)
+    assert np.all(held | (zeta >= z_hi * (1 - 1e-9)))
+    assert held[:3].all()
+    # each joint's linear loop J qdd = -kp (q - step) - kd qd: its peak speed, from the
+    # impulse response of kp / (J s^2 + kd s + kp), within the URDF's velocity limit
+    limit = np.asarray(arm.velocity_limit, float)
+    for i in range(6):
+        sys = signal.lti([start["kp"][i]], [J[i], start["kd"][i], start["kp"][i]])
+        t = np.linspace(0, 20 / np.sqrt(start["kp"][i] / J[i]), 4000)
+        _, v = signal.impulse(sys, T=t)
+        assert np.max(np.abs(v)) * abs(sc.amplitude[i]) <= limit[i]
     # bounds given are used; kd bounds given without damping search kd itself
     own = TuningProblem.for_urdf(arm, controller="pd", bounds=Bounds(kd=(1.0, 50.0)))
     assert own.coding().damping == {}
