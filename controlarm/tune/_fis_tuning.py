@@ -13,7 +13,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from .._typing import Gains
+from .._validation import did_you_mean
 from ..fuzzy import FIS, paper_fis, with_parameters
 from ._fis_coding import FISCoding, FISGainCoding
 from ._gains import GainCoding
@@ -23,6 +26,29 @@ if TYPE_CHECKING:
     from ._problem import TuningProblem
 
 __all__ = ["check_tunable", "fis_options", "join_fis", "start_fis", "tuned_fis"]
+
+
+def check_system_tunable(sys: Any, tunable: Sequence[str] | None, n: int) -> None:
+    """``tunable`` of a controller system's problem: at least one, each a parameter of
+    ``sys`` with one value per link (``n``); a ValueError naming what is wrong otherwise."""
+    if not tunable:
+        raise ValueError(
+            f"a controller system needs tunable=(names of its gains); {sys.name!r} has "
+            f"parameters {sorted(k.split('.', 1)[1] for k in sys.params)}"
+        )
+    for key in tunable:
+        full = f"{sys.name}.{key}"
+        if full not in sys.params:
+            known = sorted(k.split(".", 1)[1] for k in sys.params)
+            raise ValueError(
+                f"tunable {key!r} is not a parameter of {sys.name!r} "
+                f"(it has {known}){did_you_mean(key, known)}"
+            )
+        if np.size(sys.params[full]) != n:
+            raise ValueError(
+                f"tunable {key!r} of {sys.name!r} has {np.size(sys.params[full])} "
+                f"entries, the arm {n} links"
+            )
 
 
 def check_tunable(kind: ControllerKind, tunable: Sequence[str]) -> None:

@@ -23,7 +23,7 @@ from ..arm import ArmParams, RigidArm, as_arm, urdf_arm
 from ..blocks import CasadiIOSystem
 from ..controllers import DiscreteController, Reference
 from ..controllers._discrete import check_dt
-from ._fis_tuning import check_tunable, fis_options, join_fis
+from ._fis_tuning import check_system_tunable, check_tunable, fis_options, join_fis
 from ._from_settings import problem_from_settings
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
@@ -31,7 +31,7 @@ from ._load import scenario_reference
 from ._options import SolverOptions
 from ._physical import joint_inertia, urdf_bounds
 from ._requirements import Requirements
-from ._scenarios import Scenario
+from ._scenarios import Scenario, box_corners
 from ._settings import changed_fields, read_settings
 from ._uncertainty import Uncertainty
 
@@ -165,7 +165,7 @@ class TuningProblem:
         n = self.arm.n_links
         self.requirements.check_joints(n)  # every per-joint limit has n entries
         if isinstance(self.controller, CasadiIOSystem | DiscreteController):
-            self._check_system(n)
+            check_system_tunable(self.system, self.tunable, n)
         elif self.controller not in CONTROLLERS:
             raise ValueError(
                 f"controller must be one of {CONTROLLERS} or a controller system, got "
@@ -288,27 +288,6 @@ class TuningProblem:
             raise ValueError(f"bounds.{key} is None: a tuned gain needs (low, high)")
         return span
 
-    def _check_system(self, n: int) -> None:
-        sys = self.system
-        if not self.tunable:
-            raise ValueError(
-                f"a controller system needs tunable=(names of its gains); {sys.name!r} has "
-                f"parameters {sorted(k.split('.', 1)[1] for k in sys.params)}"
-            )
-        for key in self.tunable:
-            full = f"{sys.name}.{key}"
-            if full not in sys.params:
-                known = sorted(k.split(".", 1)[1] for k in sys.params)
-                raise ValueError(
-                    f"tunable {key!r} is not a parameter of {sys.name!r} "
-                    f"(it has {known}){did_you_mean(key, known)}"
-                )
-            if np.size(sys.params[full]) != n:
-                raise ValueError(
-                    f"tunable {key!r} of {sys.name!r} has {np.size(sys.params[full])} "
-                    f"entries, the arm {n} links"
-                )
-
     @classmethod
     def for_urdf(
         cls, arm: str | Path | bytes | RigidArm, *, tip_link: str | None = None, **fields_: Any
@@ -378,20 +357,7 @@ class TuningProblem:
         >>> [sc.name for sc in TuningProblem(controller="pd").robust(0.1).scenarios]
         ['step', 'step, heavy +10%', 'step, light -10%']
         """
-        v = float(variation)
-        if not (math.isfinite(v) and 0 < v < 0.5):
-            raise ValueError(f"robust variation must be in (0, 0.5), got {variation!r}")
-        added = []
-        for sc in self.scenarios:
-            base = as_arm(sc.arm or self.arm)
-            last = float(base.theta_values()["m"][-1])
-            for name, f, payload in (
-                (f"heavy +{100 * v:g}%", 1 + v, v * last),
-                (f"light -{100 * v:g}%", 1 - v, 0.0),
-            ):
-                factors: dict[str, Any] = dict.fromkeys(base.scalable, f)
-                arm = base.scaled(**factors, payload=payload)
-                added.append(replace(sc, arm=arm, name=f"{sc.name}, {name}"))
+        added = box_corners(self.scenarios, self.arm, variation)
         return replace(
             self,
             scenarios=(*self.scenarios, *added),

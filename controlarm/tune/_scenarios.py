@@ -10,7 +10,8 @@ the NLP builds one loop on the problem's arm and passes each scenario's
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -182,3 +183,26 @@ class Scenario:
         """
         initial, amplitude = arm.default_step()
         return cls(amplitude=amplitude, initial=initial, name="step")
+
+
+def box_corners(
+    scenarios: tuple[Scenario, ...], arm: RigidArm, variation: float
+) -> list[Scenario]:
+    """Each scenario on the two corners of the box ``+-variation`` around its arm (or
+    ``arm``): every scalable quantity ``1 + variation`` times with a payload of
+    ``variation`` times the last mass (heavy), and ``1 - variation`` times (light)."""
+    v = float(variation)
+    if not (math.isfinite(v) and 0 < v < 0.5):
+        raise ValueError(f"robust variation must be in (0, 0.5), got {variation!r}")
+    added = []
+    for sc in scenarios:
+        base = as_arm(sc.arm or arm)
+        last = float(base.theta_values()["m"][-1])
+        for name, f, payload in (
+            (f"heavy +{100 * v:g}%", 1 + v, v * last),
+            (f"light -{100 * v:g}%", 1 - v, 0.0),
+        ):
+            factors: dict[str, Any] = dict.fromkeys(base.scalable, f)
+            scaled = base.scaled(**factors, payload=payload)
+            added.append(replace(sc, arm=scaled, name=f"{sc.name}, {name}"))
+    return added
