@@ -4,8 +4,16 @@ A record holds everything a tuned controller was verified as: its kind, its
 gains, every structure option under the factory's keyword names, the torque
 limit and the sample time, the reference it was fed, the arm it was tuned
 for (with a sha256 that a file from another arm fails), the requirements and
-the scenarios. ``gains.toml`` holds one table per controller, ``report.json``
-the same record under ``"controller"``.
+the scenarios (a trajectory's values, a disturbance's torques). ``gains.toml``
+holds one table per controller, ``report.json`` the same record under
+``"controller"``.
+
+A loaded controller runs each scenario as the tuner's verification did
+(:meth:`LoadedController.response`): from rest at the scenario's initial angles
+fed its reference, or, for a disturbance scenario, from the held equilibrium
+under the constant reference at its initial angles with the torques ``d[i]``
+from t = 0 (:func:`~._scenario_runs.scenario_start`, of :mod:`._disturbance`'s
+functions).
 """
 
 from __future__ import annotations
@@ -15,10 +23,10 @@ import hashlib
 import json
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,26 +34,33 @@ from .._closed_loop import ClosedLoop, closed_loop
 from .._typing import ArmLike
 from .._validation import did_you_mean
 from ..arm import ArmParams, as_arm, planar_arm, urdf_arm
-from ..controllers import ControllerIOSystem, DiscreteController, Reference, quintic, step
-from ..simulation import SampledLoop
+from ..controllers import ControllerIOSystem, DiscreteController, Reference
+from ..simulation import SampledLoop, simulate
+from ._disturbance import disturbance_inputs, scenario_loop
 from ._kinds import KINDS
+from ._scenario_runs import (
+    fed_reference,
+    read_scenario,
+    scenario_record,
+    scenario_reference,
+    scenario_start,
+)
+from ._scenarios import Scenario
 
-__all__ = ["LoadedController", "arm_record", "controller_record", "load_controller", "toml_table"]
+if TYPE_CHECKING:
+    import control as ct
+
+__all__ = [
+    "LoadedController",
+    "arm_record",
+    "controller_record",
+    "load_controller",
+    "scenario_reference",
+    "toml_table",
+]
 
 FORMAT = 1
 """Version of the record; a reader refuses a record of a later version."""
-
-
-def scenario_reference(
-    reference: str, reference_time: float, initial: Sequence[float], amplitude: Sequence[float]
-) -> Reference:
-    """The reference a controller is fed on a step from ``initial`` by ``amplitude``: the step
-    itself, or the quintic move to it over ``reference_time`` (``reference="quintic"``)."""
-    q0 = np.array(initial, float)
-    qf = q0 + np.array(amplitude, float)
-    if reference == "quintic":
-        return quintic(q0, qf, t0=0.0, tf=float(reference_time))
-    return step(qf - q0, initial=q0)
 
 
 def _canonical(value: Any) -> Any:
@@ -172,32 +187,8 @@ def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[st
         rec["requirements"]["extra"] = [
             {"requirement": r.label, "limit": _plain(r.limit)} for r in req.extra
         ]
-    rec["scenarios"] = [_scenario_record(sc) for sc in problem.scenarios]
+    rec["scenarios"] = [scenario_record(sc) for sc in problem.scenarios]
     return rec
-
-
-def _scenario_record(sc: Any) -> dict[str, Any]:
-    """Name, amplitude and initial position; a trajectory's kind and values flat
-    (``trajectory = "quintic_waypoints"``, ``trajectory_times = [...]``, ...)."""
-    out: dict[str, Any] = {"name": sc.name, "amplitude": list(sc.amplitude)}
-    out["initial"] = list(sc.initial)
-    ref = getattr(sc, "reference", None)
-    if ref is not None:
-        out["trajectory"] = ref.kind
-        out |= {f"trajectory_{k}": list(v) for k, v in dict(ref.values).items()}
-    return out
-
-
-def _scenario_trajectory(sc: Mapping[str, Any]) -> Reference | None:
-    """The trajectory a scenario record holds (None: it follows the problem's reference)."""
-    if "trajectory" not in sc:
-        return None
-    values = tuple(
-        (k[len("trajectory_") :], tuple(float(x) for x in v))
-        for k, v in sc.items()
-        if k.startswith("trajectory_")
-    )
-    return Reference(str(sc["trajectory"]), len(sc["initial"]), values)
 
 
 def _toml_value(value: Any) -> str:
@@ -257,6 +248,8 @@ class LoadedController:
         What it was fed in the first scenario (the step, or the quintic move
         to it); ``references`` holds one per scenario.
     references : tuple of Reference
+        One per scenario: its trajectory, the step or quintic move, or a
+        disturbance scenario's constant reference at its initial angles.
     arm : ArmParams or UrdfArm
         The arm it was tuned for.
     gains : dict
@@ -267,7 +260,9 @@ class LoadedController:
     requirements : dict
         The requirements it was verified against, as written.
     scenarios : tuple of dict
-        Name, amplitude and initial position of each scenario.
+        Each scenario as written: name, amplitude, initial position, weight, a
+        trajectory's values, a disturbance's torques (:meth:`scenario` makes
+        the :class:`~controlarm.tune.Scenario` of one).
     """
 
     name: str
@@ -281,17 +276,60 @@ class LoadedController:
     requirements: dict[str, Any]
     scenarios: tuple[dict[str, Any], ...]
 
-    def closed_loop(self) -> ClosedLoop | SampledLoop:
-        """The controller around its arm (:func:`controlarm.closed_loop`)."""
-        return closed_loop(as_arm(self.arm), self.controller)
+    def closed_loop(self, scenario: int | None = None) -> ClosedLoop | SampledLoop:
+        """The controller around its arm (:func:`controlarm.closed_loop`); with
+        ``scenario`` (an index) the loop that scenario runs: with the disturbance
+        inputs ``d[i]`` for a disturbance scenario."""
+        if scenario is None:
+            return closed_loop(as_arm(self.arm), self.controller)
+        return scenario_loop(as_arm(self.arm), self.controller, (self.scenario(scenario),))
+
+    def scenario(self, index: int = 0) -> Scenario:
+        """The :class:`~controlarm.tune.Scenario` the controller was verified in (on the
+        controller's arm: a scenario's own arm is not written)."""
+        n = len(self.scenarios)
+        if not isinstance(index, int | np.integer) or not -n <= index < n:
+            raise ValueError(f"scenario must be an index below {n}, got {index!r}")
+        return read_scenario(self.name, self.scenarios[index])
 
     def initial_state(self, scenario: int = 0) -> np.ndarray:
-        """The closed loop's state at rest at the scenario's initial position."""
-        loop = self.closed_loop()
-        x0 = np.zeros(loop.nstates)
-        initial = self.scenarios[scenario]["initial"]
-        x0[: len(initial)] = initial
-        return x0
+        """The closed loop's state at the start of the scenario: at rest at its initial
+        position, or a disturbance scenario's held equilibrium
+        (:func:`~._scenario_runs.scenario_start`)."""
+        return scenario_start(self.closed_loop(scenario), self.scenario(scenario))
+
+    def inputs(self, timepts: Any, scenario: int = 0) -> np.ndarray:
+        """The inputs of :meth:`closed_loop` for ``scenario`` at ``timepts`` by label
+        (``q_ref[i]``, the reference's derivatives where the controller reads them, a
+        disturbance's ``d[i]`` from t = 0), shape (ninputs, N)."""
+        return self._inputs(self.closed_loop(scenario), np.asarray(timepts, float), scenario)
+
+    def _inputs(self, loop: Any, timepts: np.ndarray, scenario: int) -> np.ndarray:
+        sc = self.scenario(scenario)
+        if sc.disturbance is not None:
+            return disturbance_inputs(sc, timepts, loop)
+        return self.references[scenario].inputs_for(loop, timepts)
+
+    def response(self, timepts: Any, scenario: int = 0) -> ct.TimeResponseData:
+        """The scenario's run, as the tuner's verification simulated it: the exact loop
+        (:meth:`closed_loop`) from :meth:`initial_state`, fed :meth:`inputs`
+        (:func:`controlarm.simulate`).
+
+        Parameters
+        ----------
+        timepts : array_like, shape (N,)
+            Output times from 0, s.
+        scenario : int
+            The scenario's index (default the first).
+
+        Returns
+        -------
+        control.TimeResponseData
+        """
+        loop = self.closed_loop(scenario)
+        T = np.asarray(timepts, float)
+        x0 = scenario_start(loop, self.scenario(scenario))
+        return simulate(loop, T, self._inputs(loop, T, scenario), x0)
 
 
 def _read(path: str | Path) -> dict[str, Any]:
@@ -451,13 +489,7 @@ def load_controller(
         **options,
     )
     scenarios = tuple(dict(sc) for sc in rec.get("scenarios", ()))
-    refs = tuple(
-        _scenario_trajectory(sc)
-        or scenario_reference(
-            rec["reference"], rec["reference_time"], sc["initial"], sc["amplitude"]
-        )
-        for sc in scenarios
-    )
+    refs = tuple(fed_reference(rec, read_scenario(where, sc)) for sc in scenarios)
     structure = {
         "reference": rec["reference"],
         "reference_time": float(rec["reference_time"]),
