@@ -52,7 +52,8 @@ a quintic move; output every 1 ms (controlarm's verification grid).
 *Checks*, per scenario and joint, on the progress ``p = (q - initial) / amplitude``
 (``controlarm/metrics/_step.py``): overshoot ``100 max(0, max p - 1)`` and
 undershoot ``100 max(0, -min p)`` within the file's limits (+1e-7 %); ``|p - 1|``
-within ``settling_band`` at the end and over the last 20 % of the run; the applied
+within ``settling_band`` at the end and over the last 20 % of the run; at rest at
+the end (``|qd| < 1e-3`` rad/s, for the loop's equilibrium requirement); the applied
 ``|tau| <= tau_max``; with ``steady_state_error`` the end error within it (%); with
 ``joint_limits`` (a margin) the angle within the URDF's range less the margin, and
 with ``joint_velocity`` (a fraction) ``|qd|`` within that share of the URDF's
@@ -81,6 +82,7 @@ from scipy.integrate import solve_ivp
 RTOL, ATOL, DT = 1e-8, 1e-10, 1e-3
 PERCENT_TOL = 1e-7
 TAIL = 0.2  # the last fifth of the run stays in the band
+REST_SPEED = 1e-3  # rad/s: at rest at the end of the run
 KEYS = {
     "format", "kind", "kp", "ki", "kd", "reference", "reference_time", "derivative",
     "filter_time", "gravity_compensation", "anti_windup", "tau_max", "arm",
@@ -441,6 +443,8 @@ def verdicts(row: dict[str, Any], law: Law, req: dict[str, Any], n: int) -> list
         bad.append(f"outside the band at the end ({row['end_error']:.3g} %)")
     if row["tail_error"] > row["band"] + PERCENT_TOL:
         bad.append(f"outside the band in the last {100 * TAIL:g} % ({row['tail_error']:.3g} %)")
+    if row["end_speed"] > REST_SPEED:
+        bad.append(f"not at rest at the end (|qd| {row['end_speed']:.3g} rad/s)")
     if row["peak_torque"] > law.tau_max[i] * (1 + 1e-12):
         bad.append(f"|tau| {row['peak_torque']:.4g} > {law.tau_max[i]:g} N m")
     sse = limit("steady_state_error")
