@@ -147,6 +147,13 @@ class Settling(Requirement):
     def checks(self, data: CheckData, n: int) -> list[tuple[int, float, float]]:
         return [] if self.limit is None else super().checks(data, n)
 
+    def labelled_checks(self, data: CheckData, n: int) -> list[tuple[str, int, float, float]]:
+        """Without a fixed bound, that each joint settles at all: its error at rest (the
+        equilibrium's, for all time) within the band, ``"at rest in band (%)"``."""
+        if self.limit is not None or not self.applies(data.trajectory, data.disturbance):
+            return super().labelled_checks(data, n)
+        return [(_IN_BAND, i + 1, _rest_error(data, i), 100 * self.band) for i in range(n)]
+
     def value(self, data: CheckData, i: int) -> float:
         return data.metric(i, "settling_time")
 
@@ -181,13 +188,23 @@ class SteadyStateError(Requirement):
         return [Row(_within(s.rest[i], s.keep * limit / 100), self.name)]
 
     def value(self, data: CheckData, i: int) -> float:
-        eq = data.equilibrium
-        if eq is not None:
-            return eq.error_percent[i] if eq.found and eq.converged else math.inf
-        lm = data.link(i)
-        if lm is None:
-            return math.inf
-        return 100.0 * abs(lm.steady_state_error) / abs(lm.reference - lm.yinit)
+        return _rest_error(data, i)
+
+
+_IN_BAND = "at rest in band (%)"
+"""The label of :class:`Settling`'s check without a fixed bound."""
+
+
+def _rest_error(data: CheckData, i: int) -> float:
+    """Joint ``i``'s error at rest, % of the step: the equilibrium's (inf where none was
+    reached), else the response's final value's."""
+    eq = data.equilibrium
+    if eq is not None:
+        return eq.error_percent[i] if eq.found and eq.converged else math.inf
+    lm = data.link(i)
+    if lm is None:
+        return math.inf
+    return 100.0 * abs(lm.steady_state_error) / abs(lm.reference - lm.yinit)
 
 
 def _within(x: Any, half_width: Any) -> Any:

@@ -45,6 +45,7 @@ def test_tight_overshoot_bound_is_met_by_exact_simulation(pd_result):
         "overshoot (%)",
         "undershoot (%)",
         "peak torque (N m)",
+        "at rest in band (%)",  # it settles: its equilibrium within the 2 % band
         "slowest time constant (s)",  # the whole loop (link 0): for all time
         "converged to equilibrium (s)",
     }
