@@ -20,7 +20,10 @@ equations): a serial planar arm in a vertical plane, relative joint angles
 ``q``, ``q[0]`` from the horizontal, gravity along ``-y``; a point mass ``m_i``
 at the distal end of link ``i`` (length ``L_i``; a tip payload adds to the last
 one) and a rotational inertia ``J_i`` entering the kinetic energy as
-``1/2 J_i (qd_1 + ... + qd_i)^2``; viscous friction ``b_i qd_i`` at each joint.
+``1/2 J_i (qd_1 + ... + qd_i)^2``; viscous friction ``b_i qd_i`` at each joint;
+a motor's rotor behind a gear (the record's ``rotor_inertia`` ``J_m`` and
+``gear_ratio`` ``N``) adds ``1/2 N^2 J_m qd_i^2``, a constant ``N^2 J_m`` on
+``M``'s diagonal (the rotors' gyroscopic coupling neglected, as in controlarm).
 In the absolute angles ``phi = S q`` (``S`` lower-triangular ones) the
 Lagrangian gives, with ``mu_ab`` the sum of the masses at and beyond link
 ``max(a, b)``::
@@ -30,7 +33,7 @@ Lagrangian gives, with ``mu_ab`` the sum of the masses at and beyond link
     gphi_a    = g mu_aa L_a cos(phi_a)
 
 and the joint torques do the work ``tau . dq = (S^T^-1 tau) . dphi``, so
-``M = S^T D S``, ``C qd = S^T h``, ``G = S^T gphi``, and
+``M = S^T D S + diag(N^2 J_m)``, ``C qd = S^T h``, ``G = S^T gphi``, and
 ``M qdd + C qd + G + b qd = tau``.
 
 *Laws* (``controlarm/controllers``), per link, ``e = q_ref - q``:
@@ -114,6 +117,7 @@ class Arm:
     b: np.ndarray
     payload: float = 0.0
     g: float = 9.81
+    rotor: np.ndarray | None = None  # reflected rotor inertia N^2 J_m per joint (None: 0)
 
     @classmethod
     def from_record(cls, rec: Mapping[str, Any]) -> Arm:
@@ -131,6 +135,7 @@ class Arm:
             b=np.broadcast_to(np.asarray(rec.get("friction", 0.0), float), (n,)).copy(),
             payload=float(rec.get("payload", 0.0)),
             g=float(rec.get("gravity", 9.81)),
+            rotor=reflected_inertia(rec.get("rotor_inertia", 0.0), rec.get("gear_ratio", 1.0), n),
         )
 
     @property
@@ -149,6 +154,20 @@ class Arm:
         return np.cumsum(m[::-1])[::-1]
 
 
+def reflected_inertia(rotor_inertia: Any, gear_ratio: Any, n: int) -> np.ndarray | None:
+    """``N^2 J_m`` per joint (n,) from a record's ``rotor_inertia`` and ``gear_ratio`` (None
+    when every rotor is zero): the rotor spins at ``N qd`` and adds ``1/2 N^2 J_m qd^2`` to
+    the kinetic energy, a constant on ``M``'s diagonal (docs/arm_real.rst)."""
+    jm = np.broadcast_to(np.asarray(rotor_inertia, float), (n,))
+    ratio = np.broadcast_to(np.asarray(gear_ratio, float), (n,))
+    r = ratio**2 * jm
+    return r.copy() if np.any(r != 0) else None
+
+
+def _rotor(arm: Arm) -> np.ndarray:
+    return np.zeros(arm.n) if arm.rotor is None else np.asarray(arm.rotor, float)
+
+
 def _mu_matrix(arm: Arm) -> np.ndarray:
     idx = np.arange(arm.n)
     return arm._tail_masses()[np.maximum.outer(idx, idx)]
@@ -164,7 +183,7 @@ def mass_matrix(arm: Arm, q: np.ndarray) -> np.ndarray:
     phi = np.cumsum(q)
     D = _mu_matrix(arm) * np.outer(arm.L, arm.L) * np.cos(phi[:, None] - phi[None, :])
     D = D + np.diag(arm.J)
-    return S.T @ D @ S
+    return S.T @ D @ S + np.diag(_rotor(arm))
 
 
 def coriolis_vector(arm: Arm, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -196,10 +215,13 @@ def dynamics_function(
 ) -> Callable[[Sequence[float], Sequence[float], Sequence[float]], list[float]]:
     """``fd(q, qd, tau) -> qdd`` in plain Python floats (what the simulation calls, some
     five times faster than NumPy on three links): ``S^T (D omega' + h + gphi) = tau - b qd``
-    solved for ``omega'`` by a Cholesky factorisation of ``D``, then ``qdd = S^-1 omega'``."""
+    solved for ``omega'`` by a Cholesky factorisation of ``D``, then ``qdd = S^-1 omega'``.
+    A reflected rotor inertia ``R = diag(N^2 J_m)`` on ``M``'s diagonal is ``S^-T R S^-1`` on
+    ``D``: ``R_a + R_(a+1)`` on the diagonal and ``-R_(a+1)`` beside it."""
     n = arm.n
     A = (_mu_matrix(arm) * np.outer(arm.L, arm.L)).tolist()
-    J = arm.J.tolist()
+    R = [*_rotor(arm).tolist(), 0.0]
+    J = [float(arm.J[i]) + R[i] + R[i + 1] for i in range(n)]
     b = arm.b.tolist()
     gs = (arm.g * arm._tail_masses() * arm.L).tolist()
     cos, sin, sqrt = math.cos, math.sin, math.sqrt
@@ -222,7 +244,7 @@ def dynamics_function(
             for j in range(i + 1, n):
                 d = phi[i] - phi[j]
                 cc, ss = Ai[j] * cos(d), Ai[j] * sin(d)
-                Di[j] = D[j][i] = cc
+                Di[j] = D[j][i] = cc - (R[i + 1] if j == i + 1 else 0.0)
                 r[i] -= ss * w[j] * w[j]
                 r[j] += ss * w[i] * w[i]
         C = [[0.0] * n for _ in rng]  # D = C C^T
@@ -278,6 +300,7 @@ def energy(arm: Arm, q: np.ndarray, qd: np.ndarray) -> float:
     vy = np.cumsum(arm.L * np.cos(phi) * omega)
     y = np.cumsum(arm.L * np.sin(phi))
     kinetic = 0.5 * np.sum(m * (vx**2 + vy**2)) + 0.5 * np.sum(arm.J * omega**2)
+    kinetic += 0.5 * np.sum(_rotor(arm) * np.asarray(qd) ** 2)
     return float(kinetic + arm.g * np.sum(m * y))
 
 
@@ -578,7 +601,10 @@ class Requirements:
             "settling_time",
             "peak_velocity",
         }
-        unknown = sorted(set(rec) - known)
+        # the pose grids of stability-margin requirements: settings, not requirements (a
+        # margin limit itself, e.g. gain_margin, is refused below)
+        grids = {"margin_poses", "margin_check_poses"}
+        unknown = sorted(set(rec) - known - grids)
         if unknown:
             raise ValueError(f"requirements not checked here: {unknown}")
         tau = np.broadcast_to(np.asarray(rec.get("tau_max", 100.0), float), (n,)).copy()
