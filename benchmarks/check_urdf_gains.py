@@ -25,6 +25,13 @@ start); the URDF's ``friction`` attribute is not modelled (controlarm's
 ``urdf_arm`` leaves Coulomb friction out unless told ``coulomb="urdf"``, and
 ``load_controller`` does not tell it). Gravity ``(0, 0, -9.81)``, as both default.
 
+*Rotors* (``--rotor-inertia J_m,... [--gear-ratio N,...]``, per joint in the
+record's order): the reflected inertia ``N^2 J_m`` added by hand to the diagonal
+of CRBA's ``M`` (``docs/arm_real.rst``, "Motors and gears"), ``qdd`` solved
+from ``M qdd = tau - b qd - nle`` instead of ABA. A URDF arm's record names the
+file, not the rotors of ``urdf_arm(..., rotor_inertia=, gear_ratio=)`` it was
+tuned with: they are given here, or the check runs on the arm without them.
+
 *Laws* (``controlarm/controllers/_pid.py``, the kinds' structure in
 ``controlarm/tune/_kinds.py`` and the command line's ``STRUCTURES`` in
 ``controlarm/tune/_cli.py``), per joint, ``e = q_ref - q``:
@@ -185,7 +192,9 @@ def urdf_limits(path: Path, joints: list[str]) -> dict[str, np.ndarray]:
 class PinArm:
     """The arm of a record: Pinocchio's model of the URDF reduced to the tip link's chain."""
 
-    def __init__(self, path: Path, tip_link: str, joints: list[str]) -> None:
+    def __init__(
+        self, path: Path, tip_link: str, joints: list[str], rotor: np.ndarray | None = None
+    ) -> None:
         full = pin.buildModelFromUrdf(str(path))
         if not full.existFrame(tip_link):
             raise CheckError(f"tip_link {tip_link!r} is not a frame of {str(path)!r}")
@@ -212,6 +221,9 @@ class PinArm:
         self.nq2 = np.array([j.nq == 2 for j in jm])  # continuous: (cos, sin)
         self.limits = urdf_limits(path, names)
         self.b = self.limits["damping"]
+        if rotor is not None and np.shape(rotor) != (self.n,):
+            raise CheckError(f"the reflected inertia needs {self.n} values, got {np.shape(rotor)}")
+        self.rotor = rotor  # N^2 J_m per joint, added to M's diagonal here (None: no rotors)
         self._check_aba_ignores_damping()
 
     def config(self, q: np.ndarray) -> np.ndarray:
@@ -224,11 +236,20 @@ class PinArm:
         return c
 
     def qdd(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """``M^-1 (tau - b qd - C qd - G)`` by ABA, in the record's joint order."""
+        """``M^-1 (tau - b qd - C qd - G)`` by ABA, in the record's joint order; with rotors,
+        ``(M + diag(N^2 J_m))^-1 (...)`` from CRBA's ``M`` and the nonlinear effects (the
+        rotors' inertia added by hand, not through Pinocchio's ``armature``)."""
         v = np.zeros(self.model.nv)
         t = np.zeros(self.model.nv)
         v[self.iv], t[self.iv] = qd, tau - self.b * qd
-        return np.asarray(pin.aba(self.model, self.data, self.config(q), v, t))[self.iv]
+        c = self.config(q)
+        if self.rotor is None:
+            return np.asarray(pin.aba(self.model, self.data, c, v, t))[self.iv]
+        M = pin.crba(self.model, self.data, c)
+        M = np.triu(M) + np.triu(M, 1).T
+        M[self.iv, self.iv] += self.rotor
+        nle = pin.nonLinearEffects(self.model, self.data, c, v)
+        return np.linalg.solve(M, t - nle)[self.iv]
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q)``, N m."""
@@ -251,8 +272,11 @@ class PinArm:
             raise CheckError("Pinocchio's ABA applies model.damping or armature: not modelled")
 
 
-def load_arm(rec: dict[str, Any], urdf: str | None, tip_link: str | None) -> PinArm:
-    """The arm of ``rec['arm']``: its URDF (or ``urdf``) checked against its sha256."""
+def load_arm(
+    rec: dict[str, Any], urdf: str | None, tip_link: str | None, rotor: np.ndarray | None = None
+) -> PinArm:
+    """The arm of ``rec['arm']``: its URDF (or ``urdf``) checked against its sha256; ``rotor``
+    the reflected inertia ``N^2 J_m`` per joint to add (None: none)."""
     arm = rec.get("arm", {})
     if arm.get("type") != "urdf":
         raise CheckError(f"the arm must be a URDF arm, got type {arm.get('type')!r}")
@@ -266,7 +290,7 @@ def load_arm(rec: dict[str, Any], urdf: str | None, tip_link: str | None) -> Pin
         raise CheckError(f"the URDF {str(path)!r} cannot be read: {exc.strerror}") from None
     if digest != arm.get("file_sha256"):
         raise CheckError(f"the URDF {str(path)!r} is not the one tuned on (sha256 differs)")
-    return PinArm(path, tip, arm["joints"])
+    return PinArm(path, tip, arm["joints"], rotor)
 
 
 # ---------------------------------------------------------------------------
@@ -509,12 +533,36 @@ def compare(rows: list[dict[str, Any]], theirs: list[dict[str, Any]] | None) -> 
     return worst
 
 
+def _floats(text: str | None, what: str) -> np.ndarray | None:
+    if text is None:
+        return None
+    try:
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise CheckError(f"{what} must be comma-separated numbers, got {text!r}") from None
+
+
+def reflected_inertia(args: argparse.Namespace) -> np.ndarray | None:
+    """``N^2 J_m`` per joint from ``--rotor-inertia`` and ``--gear-ratio`` (None: no rotors)."""
+    jm = _floats(args.rotor_inertia, "--rotor-inertia")
+    ratio = _floats(args.gear_ratio, "--gear-ratio")
+    if jm is None:
+        if ratio is not None:
+            raise CheckError("--gear-ratio needs --rotor-inertia (a gear alone adds nothing)")
+        return None
+    if ratio is not None and ratio.size not in (1, jm.size):
+        raise CheckError(f"--gear-ratio needs 1 or {jm.size} values, got {ratio.size}")
+    if np.any(jm < 0):
+        raise CheckError(f"--rotor-inertia must be >= 0, got {args.rotor_inertia!r}")
+    return (1.0 if ratio is None else ratio) ** 2 * jm
+
+
 def check_controller(
     name: str, rec: dict[str, Any], report: dict[str, Any], args: argparse.Namespace
 ) -> dict[str, Any]:
     """Simulate and check one controller on every scenario; print and return the outcome."""
     law = read_law(name, rec)
-    arm = load_arm(rec, args.urdf, args.tip_link)
+    arm = load_arm(rec, args.urdf, args.tip_link, reflected_inertia(args))
     req = dict(rec.get("requirements", {}))
     skipped = sorted(set(req) - CHECKED - {"margin_poses", "margin_check_poses"})
     out: dict[str, Any] = {"controller": name, "scenarios": [], "skipped": skipped}
@@ -556,6 +604,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizon", type=float, default=20.0, help="run length, s (default 20)")
     ap.add_argument("--method", default="LSODA", choices=("LSODA", "Radau", "BDF"))
     ap.add_argument("--json", help="write the outcome here")
+    ap.add_argument(
+        "--rotor-inertia",
+        help="the rotors' J_m per joint, kg m^2, comma-separated (the record does not say: "
+        "give what the arm was tuned or is to be checked with); default none",
+    )
+    ap.add_argument("--gear-ratio", help="N per joint, comma-separated (default 1)")
     args = ap.parse_args(argv)
     out = Path(args.out_dir)
     try:
