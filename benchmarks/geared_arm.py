@@ -30,6 +30,18 @@ the reflected inertia ``N^2 J_m`` = 5 kg m^2 is 10 times each link's own ``J_i``
    construction) and the checks that fail; with ``--figure`` a PNG of both responses on the
    geared arm. Exit status 0 when the gains tuned with the rotors hold on the geared arm
    and those tuned without them do not (the done-when), 1 otherwise, 2 on bad arguments.
+
+``--arm6``: then the same on the six-joint URDF arm ``controlarm/data/urdf/arm6.urdf``
+(pd_gc nominal, some 10 min per tuning), with ``N`` = 100 and ``N^2 J_m`` 10 times each
+child link's own inertia about its joint axis at its centre of mass (the analogue of
+``J_i``). The command line's ``--set arm.*`` does not apply to a URDF arm, so the geared
+arm is given as a model file (the format of ``python -m controlarm.identify``: the URDF's
+links and the rotors; ``urdf_arm(path, rotor_inertia=, gear_ratio=)`` is the same arm)
+with ``--model FILE --urdf arm6.urdf``. Both are checked by
+``benchmarks/check_urdf_gains.py --rotor-inertia ... --gear-ratio ...`` (Pinocchio's CRBA
+and nonlinear effects, the rotors added by hand, LSODA over ``--arm6-horizon`` s).
+With ``--reuse``, the directories ``arm6_with_rotors`` and ``arm6_without_rotors`` under
+``--out`` that hold a ``gains.toml`` are checked as they are.
 """
 
 from __future__ import annotations
@@ -323,10 +335,12 @@ def check_arm6(directory: Path, horizon: float) -> dict[str, Any]:
     return json.loads(target.read_text())[0]
 
 
-def arm6_table(out: Path, reuse: bool, horizon: float) -> str:
-    """Tune arm6 with and without its rotors (unless ``reuse``), check both on geared arm6."""
+def arm6_table(out: Path, reuse: bool, horizon: float) -> tuple[str, bool]:
+    """Tune arm6 with and without its rotors (unless ``reuse``), check both on geared arm6:
+    the table, and whether the first set holds and the second does not."""
     jm, _ = arm6_rotors()
     lines = [f"arm6: N = {GEAR_RATIO:g}, J_m = " + ", ".join(f"{v:.3g}" for v in jm) + " kg m^2"]
+    holds = {}
     for case in CASES:
         directory = out / f"arm6_{case.replace(' ', '_')}"
         if not (reuse and (directory / "gains.toml").exists()):
@@ -334,12 +348,13 @@ def arm6_table(out: Path, reuse: bool, horizon: float) -> str:
             print(f"  {tune_arm6(case, directory):.0f} s", file=sys.stderr, flush=True)
         res = check_arm6(directory, horizon)
         rows = res["scenarios"][0]["rows"]
+        holds[case] = bool(res["holds"])
         lines.append(f"tuned {case}, on geared arm6: {'holds' if res['holds'] else 'FAILS'}")
         for key in ("overshoot", "undershoot", "end_error", "settling_time", "peak_torque"):
             lines.append(f"  {key:<14}" + "".join(f"{r[key]:>10.3g}" for r in rows))
         for joint, why in res["scenarios"][0]["fails"].items():
             lines += [f"  FAIL {joint}: {w}" for w in why]
-    return "\n".join(lines)
+    return "\n".join(lines), holds["with rotors"] and not holds["without rotors"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -353,9 +368,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--arm6", action="store_true", help="then the same on the URDF arm arm6 (~10 min each)"
     )
+    ap.add_argument("--arm6-horizon", type=float, default=20.0, help="arm6's run, s (20)")
     args = ap.parse_args(argv)
-    if not args.horizon > 0:
-        ap.error(f"--horizon must be > 0, got {args.horizon!r}")
+    if not args.horizon > 0 or not args.arm6_horizon > 0:
+        ap.error(
+            f"--horizon and --arm6-horizon must be > 0, got {args.horizon!r}, "
+            f"{args.arm6_horizon!r}"
+        )
     print(
         f"rotors: N = {GEAR_RATIO:g}, J_m = {ROTOR_INERTIA:g} kg m^2, N^2 J_m = "
         f"{GEAR_RATIO**2 * ROTOR_INERTIA:g} kg m^2 = {ROTOR_FACTOR:g} x J_i per joint"
@@ -371,15 +390,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         doc = {k: {m: v for m, v in r.items() if m != "trajectory"} for k, r in results.items()}
         Path(args.json).write_text(json.dumps(doc | info, indent=2) + "\n")
+    arm6_ok = True
     if args.arm6:
         try:
-            print("\n" + arm6_table(Path(args.out), args.reuse, args.horizon))
+            text, arm6_ok = arm6_table(Path(args.out), args.reuse, args.arm6_horizon)
         except (RuntimeError, ValueError, OSError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        print("\n" + text)
     holds = not results["with rotors | geared arm"]["failed"]
     breaks = bool(results["without rotors | geared arm"]["failed"])
-    return 0 if holds and breaks else 1
+    return 0 if holds and breaks and arm6_ok else 1
 
 
 if __name__ == "__main__":
