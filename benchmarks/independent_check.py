@@ -24,6 +24,8 @@ one) and a rotational inertia ``J_i`` entering the kinetic energy as
 a motor's rotor behind a gear (the record's ``rotor_inertia`` ``J_m`` and
 ``gear_ratio`` ``N``) adds ``1/2 N^2 J_m qd_i^2``, a constant ``N^2 J_m`` on
 ``M``'s diagonal (the rotors' gyroscopic coupling neglected, as in controlarm).
+A record with dry friction (``coulomb``, ``static``), a ``torque_constant`` or a
+motor's torque-speed limit is refused: none of them is modelled here.
 In the absolute angles ``phi = S q`` (``S`` lower-triangular ones) the
 Lagrangian gives, with ``mu_ab`` the sum of the masses at and beyond link
 ``max(a, b)``::
@@ -128,6 +130,14 @@ class Arm:
             )
         m = np.asarray(rec["masses"], float)
         n = m.size
+        # what this arm does not model must be absent: refuse, do not check another arm
+        for key, idle in (("coulomb", 0.0), ("static", 0.0), ("torque_constant", None)):
+            v = rec.get(key, idle)
+            if v is not None and np.any(np.asarray(v, float) != (idle or 0.0)):
+                raise ValueError(f"arm {key} = {v!r} is not modelled here")
+        for key in ("motor_max_torque", "motor_max_speed"):
+            if np.any(np.isfinite(np.asarray(rec.get(key, math.inf), float))):
+                raise ValueError(f"arm {key} = {rec[key]!r} is not modelled here")
         return cls(
             m=m,
             L=np.asarray(rec["lengths"], float),

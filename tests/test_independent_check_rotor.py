@@ -100,3 +100,14 @@ def test_geared_arm_conserves_energy_without_control_and_friction():
     rotor_part = 0.5 * float(np.sum(mine.rotor * x0[3:] ** 2))
     assert rotor_part > 1.0  # the rotors hold a real share of the energy
     assert abs(e1 - e0) / abs(e0) < 1e-6
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"coulomb": (0.5, 0.0, 0.0)}, {"static": (0.0, 0.7, 0.0)}, {"motor_max_torque": (50.0,) * 3}],
+)
+def test_what_the_hand_written_arm_does_not_model_is_refused(change):
+    p = controlarm.ArmParams.paper().replace(**change)
+    key = next(iter(change))
+    with pytest.raises(ValueError, match=f"arm {key} = .* is not modelled here"):
+        ic.Arm.from_record(arm_record(controlarm.planar_arm(p)))
