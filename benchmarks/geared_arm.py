@@ -297,7 +297,7 @@ def arm6_model_file(path: Path) -> Path:
     ]
     for name, body in zip(chain.link_names, chain.bodies, strict=True):
         i = np.asarray(body.inertia, float)
-        six = [i[0, 0], i[0, 1], i[0, 2], i[1, 1], i[1, 2], i[2, 2]]
+        six = [float(i[a, b]) for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
         lines += ["", f"[arm.links.{name}]", f"mass = {float(body.mass)!r}"]
         lines += [f"com = {np.asarray(body.com, float).tolist()}", f"inertia = {six}"]
     path.parent.mkdir(parents=True, exist_ok=True)
