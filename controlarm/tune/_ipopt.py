@@ -32,7 +32,7 @@ from ..blocks._codegen import (
 )
 from ._nlp import ShootingNLP
 
-__all__ = ["compiled_evaluator", "ipopt_solver"]
+__all__ = ["code_bytes", "compiled_evaluator", "ipopt_solver"]
 
 
 def ipopt_solver(
@@ -63,7 +63,9 @@ def ipopt_solver(
 
     def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
-        src = generated_source(solver.generate_dependencies)
+        # without CasADi's comments: a robust URDF NLP's were 20 of its 46 MB (each
+        # operation's index list written out); the same code
+        src = generated_source(lambda f: solver.generate_dependencies(f, {"verbose": False}))
         if len(src) > _LARGE_NLP:
             raise _LargeSourceError(src)
         return src
@@ -80,11 +82,13 @@ def ipopt_solver(
     except _LargeSourceError as exc:
         big = exc.source
         # a large NLP (a 6-joint URDF arm's, say: gcc -O1 takes many minutes on it):
-        # without optimisation, and above SOURCE_LIMIT not at all (the virtual machine)
-        size = len(big)
-        if size > SOURCE_LIMIT:
+        # without optimisation, and with more than SOURCE_LIMIT of code not at all (the
+        # virtual machine); its constant arrays (the Jacobian's sparsity pattern, the
+        # inputs over the window: most of a robust URDF NLP's) are data gcc reads fast
+        size, code = len(big), code_bytes(big)
+        if code > SOURCE_LIMIT:
             warnings.warn(
-                f"controlarm: the tuning NLP is {size / 2**20:.1f} MB of C, too large to "
+                f"controlarm: the tuning NLP is {code / 2**20:.1f} MB of C code, too large to "
                 f"compile (SOURCE_LIMIT {SOURCE_LIMIT / 2**20:.0f} MB); IPOPT evaluates it "
                 "in the CasADi virtual machine (slower per iteration, no compile)",
                 CodegenWarning,
@@ -92,8 +96,8 @@ def ipopt_solver(
             )
             return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
         notice = (
-            f"controlarm: compiling the tuning NLP ({size / 2**20:.1f} MB of C, -O0); this "
-            "is done once, then cached"
+            f"controlarm: compiling the tuning NLP ({size / 2**20:.1f} MB of C, of which "
+            f"{code / 2**20:.1f} MB code, -O0); this is done once, then cached"
         )
         lib = compiled_or_none(
             lambda: compile_keyed(
@@ -105,8 +109,9 @@ def ipopt_solver(
     return ca.nlpsol("tune", "ipopt", str(lib), opts), True
 
 
-_LARGE_NLP = 12 * 2**20
-"""C source above this size (bytes) is compiled without optimisation (``-O0``)."""
+_LARGE_NLP = 8 * 2**20
+"""C source above this size (bytes; written without comments) is compiled without
+optimisation (``-O0``)."""
 _AMD_ROWS: int | None = None
 """From this many constraint rows on (None: never), MUMPS orders IPOPT's KKT system by
 approximate minimum degree. Its automatic choice (METIS here) orders the system of
@@ -165,6 +170,21 @@ def _compiler_takes_openmp() -> bool:
         except (OSError, subprocess.TimeoutExpired):
             return False
     return proc.returncode == 0
+
+
+def code_bytes(source: str) -> int:
+    """The bytes of ``source`` that are code: without its constant arrays (CasADi writes
+    each as ``static const casadi_<type> name[n] =`` and its values on the lines up to
+    the one that ends in ``};``)."""
+    total, data = 0, False
+    for line in source.splitlines(keepends=True):
+        if data:
+            data = not line.rstrip().endswith("};")
+        elif line.startswith("static const casadi_") and "=" in line:
+            data = not line.rstrip().endswith("};")
+        else:
+            total += len(line)
+    return total
 
 
 class _LargeSourceError(Exception):

@@ -72,3 +72,29 @@ def test_a_large_kkt_system_is_ordered_by_minimum_degree_and_meets_the_optimum(m
     sol = solver(x0=[0.0, 0.0], p=A.ravel(order="F"), lbg=-np.inf, ubg=0.0)
     assert solver.stats()["success"]
     np.testing.assert_allclose(sol["x"].full().ravel(), _by_hand(A), atol=1e-6)
+
+
+def test_code_bytes_leave_out_the_constant_arrays():
+    """What decides the virtual machine is code: CasADi's constant arrays (a robust URDF
+    NLP's sparsity patterns, most of its C) are counted out, here of a generated file."""
+    from controlarm.blocks._codegen import generated_source
+    from controlarm.tune._ipopt import code_bytes
+
+    x = ca.MX.sym("x", 300)
+    f = ca.Function("f", [x], [ca.sin(x) * ca.DM(np.arange(300.0))])
+    src = generated_source(lambda name: f.generate(name, {"verbose": False}))
+    lines = src.splitlines(keepends=True)
+    starts = [k for k, line in enumerate(lines) if line.startswith("static const casadi_")]
+    assert len(starts) >= 2  # a sparsity pattern and the constant vector (many lines)
+    # the code alone: the arrays' lines (each from its declaration to its "};") by hand
+    data = set()
+    for k in starts:
+        j = k
+        while not lines[j].rstrip().endswith("};"):
+            j += 1
+        data |= set(range(k, j + 1))
+    assert max(len(data) - len(starts), 0) > 10  # the vector spans many lines
+    code = "".join(line for k, line in enumerate(lines) if k not in data)
+    assert code_bytes(src) == len(code)
+    assert " 299.};" in src
+    assert " 299.};" not in code
