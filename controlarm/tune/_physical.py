@@ -4,7 +4,7 @@ the joint's inertia, bounded by what the integrator and the sample rate can foll
 Joint ``i``'s loop, the others held, is ``J_i qdd = -kp_i e - kd_i qd``: natural frequency
 ``w_i = sqrt(kp_i / J_i)`` and damping ratio ``zeta_i = kd_i / (2 sqrt(J_i kp_i))``. The
 tuner codes the PD and PID kinds' gains so (``kp`` within ``J w^2`` bounds, ``kd`` as
-``zeta``; its ``GainCoding``), with ``J_i`` the joint's **inertia
+``zeta``), with ``J_i`` the joint's **inertia
 envelope**, the largest diagonal entry ``M_ii(q)`` over the joint ranges (the rotors'
 reflected inertia included where the arm has it): ``kp = J_i w^2`` is then a bandwidth of
 at least ``w`` at every pose.
@@ -21,8 +21,10 @@ of these for the largest damping ratio allowed, its lower bound 1/60 of it (at l
 within a velocity limit).
 
 **Start** (:func:`physical_start`): a critically damped design (``zeta = 1``) at the
-geometric middle of the bandwidths, raised where a PD's gravity sag at the step's end
-``|g_i(q_end)| / kp_i`` would exceed the settling band (and never above the bound).
+geometric middle of the bandwidths, slowed for a required velocity limit, and for a PD
+without feed-forward stiffened where its gravity sag at the step's end
+``|g_i(q_end)| / kp_i`` would exceed the settling band, damped to the same speed (each
+within its bounds).
 """
 
 from __future__ import annotations
