@@ -178,10 +178,8 @@ def code_bytes(source: str) -> int:
     the one that ends in ``};``)."""
     total, data = 0, False
     for line in source.splitlines(keepends=True):
-        if data:
-            data = not line.rstrip().endswith("};")
-        elif line.startswith("static const casadi_") and "=" in line:
-            data = not line.rstrip().endswith("};")
+        if data or (line.startswith("static const casadi_") and "=" in line):
+            data = not line.rstrip().endswith("};")  # in an array until its "};"
         else:
             total += len(line)
     return total

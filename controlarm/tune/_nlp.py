@@ -317,7 +317,7 @@ def shooting_of(problem: TuningProblem, *, arm_derivatives: bool = False):
     ctrl = problem.controller_for(smooth=problem.smooth)
     loop = scenario_loop(problem.arm, ctrl, problem.scenarios)
     if isinstance(loop, SampledLoop):
-        shoot = sampled_shooting(loop, float(opts.dt))
+        shoot = sampled_shooting(loop, float(opts.dt), arm_derivatives=arm_derivatives)
     else:
         shoot = continuous_shooting(loop, float(opts.dt), arm_derivatives=arm_derivatives)
     N = round(opts.duration / shoot.h)

@@ -116,17 +116,17 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
     )
 
 
-def sampled_shooting(loop: SampledLoop, dt: float) -> Shooting:
+def sampled_shooting(loop: SampledLoop, dt: float, *, arm_derivatives: bool = False) -> Shooting:
     """The sampled loop's shooting: one sample per step, ``map_substeps`` RK4 steps.
 
     A large arm (:data:`_SPLIT_INSTRUCTIONS`) is integrated by RK4 substeps that call
     one function of its right-hand side, its parameters not differentiated, and the
     residual's and the rest's Jacobians are held constant in the NLP's derivatives
     (as :func:`continuous_shooting` does; a 6-joint arm's PD NLP at 2 ms: 34.4 MB of C
-    inlined); the same values.
+    inlined); the same values. ``arm_derivatives=True`` keeps the inlined form.
     """
     Ts = loop.dt
-    split = _is_large(loop.arm_block)
+    split = _is_large(loop.arm_block) and not arm_derivatives
     m = map_substeps(Ts, dt)
     if split:
         F, update = _split_sample(loop, m)
