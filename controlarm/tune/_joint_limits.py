@@ -287,7 +287,7 @@ class JointVelocity(Requirement):
 
         if self.limit is not None:
             return self
-        return JointVelocity(tuple(map(float, as_arm(arm).velocity_limit)), self.fraction)
+        return JointVelocity(_arm_values(as_arm(arm), "velocity_limit"), self.fraction)
 
     def limits(self, n: int) -> np.ndarray:
         """Each of ``n`` joints' speed limit, ``fraction limit``, rad/s (inf: none)."""
@@ -365,4 +365,13 @@ def arm_fields(req: Any, arm: ArmLike) -> dict[str, PerJoint]:
     if not missing:
         return {}
     own = as_arm(arm)
-    return {k: tuple(float(v) for v in getattr(own, attr)) for k, attr in missing}
+    return {k: _arm_values(own, attr) for k, attr in missing}
+
+
+def _arm_values(arm: Any, attr: str) -> tuple[float, ...]:
+    """An arm's joint limits by attribute; a velocity limit of 0 or less (a URDF's
+    ``velocity="0"``: unspecified) is no limit (inf)."""
+    values = np.asarray(getattr(arm, attr), float)
+    if attr == "velocity_limit":
+        values = np.where(values > 0, values, math.inf)
+    return tuple(float(v) for v in values)

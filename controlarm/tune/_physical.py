@@ -50,6 +50,7 @@ DAMPING = (0.4, 4.0)
 """The damping ratios a URDF problem searches by default."""
 _SPAN = 60.0  # the bandwidth's range: its upper bound over its lower bound
 _W_FLOOR = 0.5  # rad/s
+_J_FLOOR = 1e-6  # kg m^2: a joint that moves no mass (a massless last link) still gets bounds
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,7 @@ def _envelope(arm: RigidArm) -> np.ndarray:
     rng = np.random.default_rng(0)
     poses = lo + rng.uniform(size=(_SAMPLES, arm.n_links)) * (hi - lo)
     poses = np.vstack([poses, np.clip(np.zeros(arm.n_links), lo, hi)])
-    return _diagonals(arm, poses).max(axis=0)
+    return np.maximum(_diagonals(arm, poses).max(axis=0), _J_FLOOR)
 
 
 def joint_inertia(arm: RigidArm, scenarios: Any = ()) -> JointInertia:
@@ -126,7 +127,7 @@ def joint_inertia(arm: RigidArm, scenarios: Any = ()) -> JointInertia:
     for a, b in boxes or [(lo, hi)]:
         a, b = np.clip(a, lo, hi), np.clip(b, lo, hi)
         poses.append(a + rng.uniform(size=(_SAMPLES // max(1, len(boxes)), arm.n_links)) * (b - a))
-    smallest = _diagonals(arm, np.vstack(poses)).min(axis=0)
+    smallest = np.maximum(_diagonals(arm, np.vstack(poses)).min(axis=0), _J_FLOOR)
     return JointInertia(largest, np.minimum(smallest, largest))
 
 

@@ -3,6 +3,8 @@ bandwidth bounds against RK4's own amplification factor, the critically damped s
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -133,3 +135,20 @@ def test_settings_rebuild_a_urdf_problems_bounds_at_their_own_step():
     own = TuningProblem.from_settings({"urdf": urdf, "bounds.kd": [1.0, 50.0]}, controller="pd")
     assert own.bounds.kd == (1.0, 50.0)
     assert own.coding().damping == {}
+
+
+def test_urdf_oddities_get_bounds_not_errors():
+    """A URDF's velocity="0" (unspecified) is no limit; a joint that moves no mass (its
+    last link without an <inertial>) still gets positive bounds."""
+    import re
+
+    src = Path(sample_urdf("arm6")).read_text()
+    p = TuningProblem.for_urdf(
+        re.sub(r'velocity="[0-9.]+"', 'velocity="0"', src, count=1).encode()
+    )
+    assert p.requirements.joint_velocity_limit[0] == np.inf
+    i = src.rfind("<inertial>")
+    bare = src[:i] + src[src.find("</inertial>", i) + len("</inertial>") :]
+    # the last link bare: the wrist's envelope is what the links beyond give, or the floor
+    kp = TuningProblem.for_urdf(bare.encode(), controller="pd").bounds.kp
+    assert all(0 < lo < hi for lo, hi in zip(kp[0], kp[1], strict=True))
