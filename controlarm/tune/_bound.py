@@ -82,7 +82,8 @@ def minimum_time(
     """
     t_start = time.perf_counter()
     n = arm.n_links
-    model = lagrange_model(n, arm.has_dry_friction)  # its smooth friction, if any
+    # its smooth friction and its rotors, if any (the same parameter vector as_vectors gives)
+    model = lagrange_model(n, arm.has_dry_friction, arm.motor_level)
     theta = np.concatenate(list(arm.as_vectors().values()))
     x = ca.SX.sym("x", 2 * n)
     u = ca.SX.sym("u", n)

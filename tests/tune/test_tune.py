@@ -86,6 +86,16 @@ def test_minimum_time_matches_bang_bang_for_one_link():
     assert res.time == pytest.approx(2 * math.sqrt(1.0 * inertia / 10.0), rel=2e-2)
 
 
+def test_minimum_time_of_a_geared_link_is_bang_bang_on_its_reflected_inertia():
+    # the rotor's N^2 J_m adds to the link's inertia (it raised: the bound's model lacked
+    # the motor terms); by hand as above with 0.3 + 100^2 * 2e-5 = 0.5 kg m^2
+    arm = ONE.replace(gravity=0.0, rotor_inertia=[2e-5], gear_ratio=[100.0])
+    inertia = 1.0 * 0.5**2 + 0.05 + 100.0**2 * 2e-5
+    res = minimum_time(arm, [0.0], [1.0], 10.0, intervals=40)
+    assert res.success
+    assert res.time == pytest.approx(2 * math.sqrt(1.0 * inertia / 10.0), rel=2e-2)
+
+
 def test_problem_validation_errors():
     with pytest.raises(ValueError, match=r"controller must be one of .*'pid'"):
         TuningProblem(controller="pdi")
