@@ -221,15 +221,16 @@ def per_iteration(kind: str, counts: list[int], iterations: int = 15) -> list[Ro
 
 
 def _problem_of(arm: str, kind: str) -> TuningProblem:
-    """The nominal default problem of ``kind`` on the paper's arm or a built-in URDF arm."""
+    """The nominal default problem of ``kind`` (or ``pd_gc``, the PD with gravity
+    feed-forward) on the paper's arm or a built-in URDF arm."""
     from controlarm.arm import sample_urdf
 
+    own = {"controller": "pd", "gravity_compensation": True} if kind == "pd_gc" else {}
+    fields = {"controller": kind, "uncertainty": None, **own}
     if arm == "paper":
-        return TuningProblem(controller=kind, uncertainty=None)
+        return TuningProblem(**fields)
     tip = "hand" if arm == "arm7" else None
-    return TuningProblem.for_urdf(
-        sample_urdf(arm), controller=kind, uncertainty=None, tip_link=tip
-    )
+    return TuningProblem.for_urdf(sample_urdf(arm), tip_link=tip, **fields)
 
 
 def _compile_seconds(source: str) -> float:
@@ -254,15 +255,15 @@ def joints(arms: list[str], kind: str, iterations: int = 15) -> list[Row]:
     """Per arm (3, 6, 7 joints): the tuning NLP's C (code and data) against the NLP with
     the RK4 stages inlined and every parameter differentiated (how it was built before
     the split), gcc's time on it, IPOPT's time per iteration over ``iterations``
-    iterations from the problem's start (Table 3, or the critically damped design), and
-    the iterations a full solve from there takes (its status)."""
+    iterations from the tuner's own start (its global stage's best point), and the
+    iterations a full solve from there takes (its status)."""
     import casadi as ca
 
     import controlarm.tune._shooting as shooting
     from controlarm.blocks._codegen import generated_source
-    from controlarm.tune._ipopt import ipopt_solver
+    from controlarm.tune._ipopt import code_bytes, ipopt_solver
     from controlarm.tune._nlp import build_nlp
-    from controlarm.tune._physical import physical_start
+    from controlarm.tune._solve import _Tuning
 
     rows = []
     for arm in arms:
@@ -273,20 +274,19 @@ def joints(arms: list[str], kind: str, iterations: int = 15) -> list[Row]:
             try:
                 nlp = build_nlp(problem)
                 opts = {"ipopt.hessian_approximation": "limited-memory"}
+                solver = ca.nlpsol("s", "ipopt", nlp.nlp, opts)
                 src = generated_source(
-                    ca.nlpsol("s", "ipopt", nlp.nlp, opts).generate_dependencies
+                    lambda f, solver=solver: solver.generate_dependencies(f, {"verbose": False})
                 )
             finally:
                 shooting._SPLIT_INSTRUCTIONS = saved
-            data = sum(len(line) for line in src.splitlines() if line.startswith("static const"))
-            sizes[label] = (len(src), data)
+            sizes[label] = (len(src), len(src) - code_bytes(src))
             if label == "split":
-                ours, source = nlp, src
+                source = src
         seconds = _compile_seconds(source)
-        start = problem.baseline_gains() or physical_start(problem) or ours.coding.middle()
-        x0 = ours.with_equilibria(
-            np.r_[ours.coding.encode(start), np.zeros(ours.lbx.size - ours.n_gain)]
-        )
+        tuning = _Tuning(problem, say=lambda _: None)
+        tuning.build()
+        x0, ours = tuning.global_stage()[0], tuning.nlp
         p = ours.parameter(None, len(problem.scenarios), problem.margin)
         solver, _ = ipopt_solver(ours, max_iter=iterations, codegen=None)
         t0 = time.perf_counter()
