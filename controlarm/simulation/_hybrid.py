@@ -314,11 +314,29 @@ def _loop_functions(
 ) -> tuple[ca.Function, ca.Function]:
     """``sample(x, r, pa, pc) -> (x_next, y)`` and ``outputs(x, r, pa, pc) -> y``."""
     interval = arm_interval(arm, dt, options, codegen)
+    x, r, pa, pc = loop_symbols(arm, ctrl, external)
+    tau, xc_next, y = controller_at_instant(arm, ctrl, external, x, r, pa, pc)
+    xa_next = interval(x[: arm.nstates], tau, pa)
+    sample = ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa_next, xc_next), y])
+    outputs = ca.Function("outputs", [x, r, pa, pc], [y])
+    return sample, outputs
+
+
+def loop_symbols(arm: SymbolicBlock, ctrl: SymbolicBlock, external: tuple[str, ...]):
+    """MX symbols ``(x, r, pa, pc)`` of a sampled loop's state (arm then controller), its
+    references and the arm's and the controller's parameter vectors."""
+    return (
+        ca.MX.sym("x", arm.nstates + ctrl.nstates),
+        ca.MX.sym("r", len(external)),
+        ca.MX.sym("pa", arm.nparams),
+        ca.MX.sym("pc", ctrl.nparams),
+    )
+
+
+def controller_at_instant(arm: SymbolicBlock, ctrl: SymbolicBlock, external, x, r, pa, pc):
+    """``(tau, xc_next, y)`` at a sample instant: the torque the controller holds over
+    the sample, its next state, and the loop's outputs (``q``, ``qd``, ``tau``)."""
     nxa = arm.nstates
-    x = ca.MX.sym("x", nxa + ctrl.nstates)
-    r = ca.MX.sym("r", len(external))
-    pa = ca.MX.sym("pa", arm.nparams)
-    pc = ca.MX.sym("pc", ctrl.nparams)
     xa, xc = x[:nxa], x[nxa:]
     ya = arm.out(0, xa, ca.MX.zeros(arm.ninputs), pa)
     sig = {s: ya[i] for i, s in enumerate(arm.outputs)}
@@ -329,10 +347,7 @@ def _loop_functions(
     xc_next = ctrl.update(0, xc, uc, pc)
     n = arm.ninputs
     y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
-    xa_next = interval(xa, tau, pa)
-    sample = ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa_next, xc_next), y])
-    outputs = ca.Function("outputs", [x, r, pa, pc], [y])
-    return sample, outputs
+    return tau, xc_next, y
 
 
 def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[..., tuple]:

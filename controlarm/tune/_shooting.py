@@ -37,6 +37,7 @@ import numpy as np
 
 from ..blocks import SymbolicBlock, compile_system
 from ..simulation import RK4, SampledLoop
+from ..simulation._hybrid import controller_at_instant, loop_symbols
 from ..simulation._integrators import rk4_step
 from ._equilibrium import _residual, map_substeps
 
@@ -259,28 +260,12 @@ def _split_sample(loop: SampledLoop, substeps: int) -> tuple[ca.Function, ca.Fun
     (xc_next, tau)``, the controller's update and torque alone."""
     arm, ctrl, external = loop.arm_block, loop.ctrl_block, tuple(loop.external)
     rhs = _split_arm_rhs(arm)
-    nxa = arm.nstates
-    x = ca.MX.sym("x", nxa + ctrl.nstates)
-    r = ca.MX.sym("r", len(external))
-    pa = ca.MX.sym("pa", arm.nparams)
-    pc = ca.MX.sym("pc", ctrl.nparams)
-    xa, xc = x[:nxa], x[nxa:]
-    ya = arm.out(0, xa, ca.MX.zeros(arm.ninputs), pa)
-    sig = {s: ya[i] for i, s in enumerate(arm.outputs)}
-    sig |= {s: r[i] for i, s in enumerate(external)}
-    uc = ca.vertcat(*[sig[s] for s in ctrl.inputs])
-    tau_all = ctrl.out(0, xc, uc, pc)
-    tau = ca.vertcat(*[tau_all[ctrl.outputs.index(s)] for s in arm.inputs])
-    n = arm.ninputs
-    y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
+    x, r, pa, pc = loop_symbols(arm, ctrl, external)
+    tau, xc_next, y = controller_at_instant(arm, ctrl, external, x, r, pa, pc)
+    xa = x[: arm.nstates]
     h = loop.dt / substeps
     for _ in range(substeps):
-        k1 = rhs(0.0, xa, tau, pa)
-        k2 = rhs(0.0, xa + h / 2 * k1, tau, pa)
-        k3 = rhs(0.0, xa + h / 2 * k2, tau, pa)
-        k4 = rhs(0.0, xa + h * k3, tau, pa)
-        xa = xa + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xc_next = ctrl.update(0, xc, uc, pc)
+        xa = _rk4(lambda t, z: rhs(t, z, tau, pa), 0.0, xa, h)
     return (
         ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa, xc_next), y]),
         ca.Function("controller_update", [x, r, pa, pc], [xc_next, tau]),
@@ -379,12 +364,7 @@ def _split_step_function(block: SymbolicBlock, dt: float, arm: np.ndarray) -> ca
     p = ca.MX.sym("p", block.nparams)
     u = ca.MX.sym("u", block.ninputs)
     pa, pc = p[arm.tolist()], p[rest.tolist()]
-    h = dt
-    k1 = rhs(t, x, u, pa, pc)
-    k2 = rhs(t + h / 2, x + h / 2 * k1, u, pa, pc)
-    k3 = rhs(t + h / 2, x + h / 2 * k2, u, pa, pc)
-    k4 = rhs(t + h, x + h * k3, u, pa, pc)
-    xn = _clamped(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+    xn = _clamped(_rk4(lambda tt, z: rhs(tt, z, u, pa, pc), t, x, dt))
     y = block.out(t, x, u, p)
     return ca.Function("rk4_shoot", [x, t, p, u], [xn, y], ["x", "t", "p", "u"], ["xn", "y"])
 
@@ -428,3 +408,13 @@ def _split_jacobian(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Functi
         [ca.jacobian(f, x)],
         {"is_diff_in": [False] * 4, "is_diff_out": [False]},
     )
+
+
+def _rk4(f: Any, t: Any, x: Any, h: float) -> Any:
+    """One classical RK4 step of ``xdot = f(t, x)`` from ``(t, x)`` over ``h``, the
+    operations of :func:`~controlarm.simulation._integrators.rk4_step`."""
+    k1 = f(t, x)
+    k2 = f(t + h / 2, x + h / 2 * k1)
+    k3 = f(t + h / 2, x + h / 2 * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
