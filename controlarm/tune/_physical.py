@@ -39,7 +39,14 @@ import numpy as np
 from ..arm import RigidArm
 from ._gains import Bounds
 
-__all__ = ["JointInertia", "joint_inertia", "physical_bounds", "physical_start", "urdf_bounds"]
+__all__ = [
+    "JointInertia",
+    "inertia_envelope",
+    "joint_inertia",
+    "physical_bounds",
+    "physical_start",
+    "urdf_bounds",
+]
 
 _SAMPLES = 256  # poses drawn (seeded) within the joint ranges
 _ACCURACY = 0.5  # |w dt| of the fastest oscillatory mode, RK4
@@ -85,12 +92,16 @@ def _diagonals(arm: RigidArm, poses: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=32)
-def _envelope(arm: RigidArm) -> np.ndarray:
+def inertia_envelope(arm: RigidArm) -> np.ndarray:
+    """Each joint's largest ``M_ii(q)`` over the joint ranges (:attr:`JointInertia.largest`),
+    once per arm: what the problem's gain coding reads each time it is built."""
     lo, hi = _ranges(arm)
     rng = np.random.default_rng(0)
     poses = lo + rng.uniform(size=(_SAMPLES, arm.n_links)) * (hi - lo)
     poses = np.vstack([poses, np.clip(np.zeros(arm.n_links), lo, hi)])
-    return np.maximum(_diagonals(arm, poses).max(axis=0), _J_FLOOR)
+    out = np.maximum(_diagonals(arm, poses).max(axis=0), _J_FLOOR)
+    out.setflags(write=False)  # cached: shared by every caller
+    return out
 
 
 def joint_inertia(arm: RigidArm, scenarios: Any = ()) -> JointInertia:
@@ -115,7 +126,7 @@ def joint_inertia(arm: RigidArm, scenarios: Any = ()) -> JointInertia:
     >>> bool(J.largest[0] >= J.smallest[0] > 0)
     True
     """
-    largest = _envelope(arm)
+    largest = inertia_envelope(arm)
     lo, hi = _ranges(arm)
     boxes = []
     for sc in scenarios:

@@ -29,7 +29,7 @@ from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
 from ._kinds import CONTROLLERS, KINDS, ControllerKind, option_error
 from ._load import scenario_reference
 from ._options import SolverOptions
-from ._physical import joint_inertia, urdf_bounds
+from ._physical import inertia_envelope, urdf_bounds
 from ._requirements import Requirements
 from ._scenarios import Scenario, box_corners
 from ._settings import changed_fields, read_settings
@@ -442,7 +442,7 @@ class TuningProblem:
         for key, (over, quantity) in (self.kind.dampings if self.kind is not None else {}).items():
             span = self._bound(quantity)
             if span is not None and {key, over} <= set(keys) and not {key, over} & {*ratios}:
-                damping[key] = (over, tuple(joint_inertia(self.arm).largest))
+                damping[key] = (over, tuple(inertia_envelope(self.arm)))
                 bounds[key] = span
         coding = GainCoding.from_bounds(keys, self.arm.n_links, bounds, ratios, scales, damping)
         fixed = {k: v for k, v in products.items() if k in keys and v[0] not in keys}
