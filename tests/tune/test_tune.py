@@ -126,7 +126,12 @@ def test_cli_exit_codes_and_outputs(tmp_path, capsys):
         "[[scenarios]]\namplitude = [1.0]\ninitial = [0.0]\n"
     )
     out = tmp_path / "out"
-    args = ["--config", str(cfg), "--monte-carlo", "4", "--no-bound", "--quiet", "--out", str(out)]
+    # nominal (--uncertainty 0): the exit codes and files are those of a robust run (the
+    # robust command line is tested in test_robust); the robust NLP's compile is not needed
+    args = [
+        *("--config", str(cfg), "--uncertainty", "0", "--monte-carlo", "4", "--no-bound"),
+        *("--quiet", "--out", str(out)),
+    ]
     assert main([*args, "--format", "json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["pd"]["success"] is True
