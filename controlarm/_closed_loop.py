@@ -54,7 +54,8 @@ def closed_loop(
         From :func:`controlarm.pd`, :func:`controlarm.pid`,
         :func:`controlarm.fuzzy_pd`, :func:`controlarm.computed_torque`, ...
     disturbance : bool
-        Add inputs ``d[i]``, a torque disturbance added at the arm's joints.
+        Add inputs ``d[i]``, a torque disturbance added at the arm's joints
+        (for a sampled controller: to the torque held over each sample).
     name : str
         Name of the closed loop.
 
@@ -92,12 +93,7 @@ def closed_loop(
     if arm.name == controller.name:
         raise ValueError(f"arm and controller have the same name {arm.name!r}; rename one")
     if isinstance(controller, DiscreteController):
-        if disturbance:
-            raise ValueError(
-                "disturbance=True is not available with a sampled controller "
-                f"({controller.name!r}, dt = {controller.dt})"
-            )
-        return sampled_loop(arm, controller, name=name)
+        return sampled_loop(arm, controller, name=name, disturbance=disturbance)
     n = sum(1 for s in arm.input_labels if s.startswith("tau["))
     taus = [f"tau[{i}]" for i in range(n)]
     fed_back = set(arm.output_labels)

@@ -20,6 +20,10 @@ sampling time"). Without controlarm the loop is Python: the arm stepped by
 * one compiled per-sample step function does both, mapped over all samples
   with CasADi's ``mapaccum``: one call for the whole run.
 
+With ``disturbance=True`` (:func:`controlarm.closed_loop`) the loop has inputs
+``d[i]`` after the references: a torque added at the joints to the one held,
+``tau_k + d(t_k)`` over each sample (read at the instants like the references).
+
 The outputs ``q[i]``, ``qd[i]``, ``tau[i]`` are returned at the user's
 ``timepts``, which must be sample instants (``tau`` is the torque held from
 that instant on).
@@ -86,6 +90,12 @@ class SampledLoop:
         Seed of the noise and jitter (``numpy.random.default_rng(seed)``): an
         integer gives the same realisation on every simulation, a Generator is
         advanced by each, None draws fresh entropy.
+    disturbance : bool
+        Add inputs ``d[i]`` after the references: a torque disturbance added at
+        the arm's joints to the torque the controller holds, ``tau_k + d(t_k)``
+        over each sample (sampled at the instants like the references, so a
+        step at an instant is exact). The outputs ``tau[i]`` stay the
+        controller's. Not with sensors or timing.
 
     Attributes
     ----------
@@ -107,6 +117,7 @@ class SampledLoop:
         sensors: Sensors | None = None,
         timing: Timing | None = None,
         seed: int | np.random.Generator | None = None,
+        disturbance: bool = False,
     ):
         self.arm = arm
         self.controller = controller
@@ -143,7 +154,10 @@ class SampledLoop:
                 f"controller input(s) {unknown} match no arm output ({list(ab.outputs)}) "
                 "and are not references q_ref/qd_ref/qdd_ref"
             )
-        self.input_labels = list(self.external)
+        self.disturbance = bool(disturbance)
+        self.input_labels = list(self.external) + (
+            [f"d[{i}]" for i in range(n)] if self.disturbance else []
+        )
         self.output_labels = [f"q[{i}]" for i in range(n)] + [f"qd[{i}]" for i in range(n)] + taus
         # as control.interconnect names the states of a diagram: "<system>_<state>"
         self.state_labels = [f"{arm.name}_{s}" for s in ab.states] + [
@@ -174,6 +188,13 @@ class SampledLoop:
             sensors.per_joint(self.n_links)  # one entry per joint, or a scalar
         if timing is not None:
             timing.check(self.dt)
+        active = (sensors is not None and sensors.active) or (timing is not None and timing.active)
+        if active and self.disturbance:
+            raise ValueError(
+                f"sensors and timing are not available on a loop with disturbance inputs "
+                f"({self.name!r}: inputs {self.input_labels}); build it without "
+                "disturbance=True"
+            )
         self.sensors, self.timing, self.seed = sensors, timing, seed
 
     def with_options(
@@ -263,7 +284,13 @@ class SampledLoop:
         """
         options = _options(method, None, None, None, None)
         return _loop_functions(
-            self.arm_block, self.ctrl_block, tuple(self.external), self.dt, options, codegen
+            self.arm_block,
+            self.ctrl_block,
+            tuple(self.external),
+            self.dt,
+            options,
+            codegen,
+            self.disturbance,
         )[0]
 
     def param_vectors(self, params: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -284,9 +311,12 @@ def sampled_loop(
     sensors: Sensors | None = None,
     timing: Timing | None = None,
     seed: int | np.random.Generator | None = None,
+    disturbance: bool = False,
 ) -> SampledLoop:
     """The sampled-data loop of ``arm`` and ``controller`` (see :class:`SampledLoop`)."""
-    return SampledLoop(arm, controller, name, sensors=sensors, timing=timing, seed=seed)
+    return SampledLoop(
+        arm, controller, name, sensors=sensors, timing=timing, seed=seed, disturbance=disturbance
+    )
 
 
 def sample_instants(T: np.ndarray, dt: float) -> np.ndarray:
@@ -311,23 +341,28 @@ def _loop_functions(
     dt: float,
     options: Method,
     codegen: bool | None,
+    disturbance: bool = False,
 ) -> tuple[ca.Function, ca.Function]:
-    """``sample(x, r, pa, pc) -> (x_next, y)`` and ``outputs(x, r, pa, pc) -> y``."""
+    """``sample(x, r, pa, pc) -> (x_next, y)`` and ``outputs(x, r, pa, pc) -> y``
+    (``r``: the references, then with ``disturbance`` the torques ``d``)."""
     interval = arm_interval(arm, dt, options, codegen)
-    x, r, pa, pc = loop_symbols(arm, ctrl, external)
+    x, r, pa, pc = loop_symbols(arm, ctrl, external, disturbance)
     tau, xc_next, y = controller_at_instant(arm, ctrl, external, x, r, pa, pc)
-    xa_next = interval(x[: arm.nstates], tau, pa)
+    xa_next = interval(x[: arm.nstates], plant_torque(tau, r, len(external)), pa)
     sample = ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa_next, xc_next), y])
     outputs = ca.Function("outputs", [x, r, pa, pc], [y])
     return sample, outputs
 
 
-def loop_symbols(arm: SymbolicBlock, ctrl: SymbolicBlock, external: tuple[str, ...]):
+def loop_symbols(
+    arm: SymbolicBlock, ctrl: SymbolicBlock, external: tuple[str, ...], disturbance: bool = False
+):
     """MX symbols ``(x, r, pa, pc)`` of a sampled loop's state (arm then controller), its
-    references and the arm's and the controller's parameter vectors."""
+    inputs (the references, then with ``disturbance`` one torque ``d[i]`` per joint) and
+    the arm's and the controller's parameter vectors."""
     return (
         ca.MX.sym("x", arm.nstates + ctrl.nstates),
-        ca.MX.sym("r", len(external)),
+        ca.MX.sym("r", len(external) + (arm.ninputs if disturbance else 0)),
         ca.MX.sym("pa", arm.nparams),
         ca.MX.sym("pc", ctrl.nparams),
     )
@@ -350,6 +385,15 @@ def controller_at_instant(arm: SymbolicBlock, ctrl: SymbolicBlock, external, x, 
     return tau, xc_next, y
 
 
+def plant_torque(tau: Any, r: Any, n_references: int) -> Any:
+    """The torque at the arm's joints over a sample: the controller's ``tau`` plus the
+    disturbance ``d``, the inputs ``r`` after the ``n_references`` references (``tau``
+    itself, the same expression, for a loop without disturbance inputs)."""
+    if r.numel() == n_references:
+        return tau
+    return tau + r[n_references:]
+
+
 def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[..., tuple]:
     sample, outputs = _loop_functions(
         loop.arm_block,
@@ -358,6 +402,7 @@ def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[.
         loop.dt,
         options,
         codegen,
+        loop.disturbance,
     )
 
     def run(x0: np.ndarray, R: np.ndarray, pa: np.ndarray, pc: np.ndarray):

@@ -9,7 +9,9 @@ gravity), found by Newton on the loop's state equation with no disturbance (in t
 unrolled on the smoothed loop, in the exact check on the exact one), and from t = 0 a
 constant torque ``d`` is added at the joints, through the closed loop's inputs ``d[i]``
 (:func:`controlarm.closed_loop` with ``disturbance=True``). A sampled controller's loop
-has no such inputs: a disturbance scenario with one is refused.
+adds them to the torque it holds over each sample (``tau_k + d``: the push acts from the
+instant t = 0 on, exactly), in the NLP's sampled shooting and in the exact check alike;
+its held state is the fixed point of the per-sample map.
 
 **NLP rows.** With ``e = q - q_held`` on the constraint grid ``t_k``, per joint:
 ``(e(t_k) / (keep e_peak))^2 - 1 <= 0``, and the same of the loop's equilibrium under
@@ -38,7 +40,6 @@ import numpy as np
 
 from .._closed_loop import closed_loop
 from ..controllers import step
-from ..controllers._discrete import DiscreteController
 from ..metrics import StepMetrics, step_metrics
 from ._requirement import (
     CheckData,
@@ -249,15 +250,9 @@ def _rest_deviation(data: CheckData) -> np.ndarray:
 
 def scenario_loop(arm: Any, controller: Any, scenarios: Any) -> Any:
     """The closed loop of ``arm`` and ``controller`` for ``scenarios``: with the
-    disturbance inputs ``d[i]`` when one of them has a disturbance (refused for a sampled
-    controller, whose loop has none)."""
+    disturbance inputs ``d[i]`` when one of them has a disturbance (a sampled
+    controller's loop adds them to the torque it holds over each sample)."""
     pushed = [sc.name for sc in scenarios if sc.disturbance is not None]
-    if pushed and isinstance(controller, DiscreteController):
-        raise ValueError(
-            f"scenario {pushed[0]!r}: disturbance is not available with a sampled controller "
-            f"(sample_time = {controller.dt:g} s): its loop has no disturbance inputs; tune "
-            "it continuous or leave the disturbance out"
-        )
     return closed_loop(arm, controller, disturbance=bool(pushed))
 
 

@@ -568,7 +568,8 @@ def _sampled_stability(shoot: Shooting, sc, u_end, P, h: float, duration: float)
     if shoot.rest_jacobian is None:
         raise TypeError("the stability rows are for a sampled loop's shooting")
     xs = ca.DM.zeros(nx)
-    xs[:n] = np.array(sc.initial) + np.array(sc.amplitude)
+    held = sc.disturbance is not None  # the reference stays at the initial angles
+    xs[:n] = np.array(sc.initial) + (0.0 if held else np.array(sc.amplitude))
     xs = _newton(shoot.residual, xs, u_end, P)
     Jr = shoot.rest_jacobian(xs, u_end, P)
     shifted = (Jr - 0.5 * ca.DM.eye(nx)) / 1.5

@@ -241,13 +241,6 @@ class TuningProblem:
                     f"number or None, got {self.sample_time!r}"
                 ) from None
             object.__setattr__(self, "sample_time", dt)
-            pushed = [sc.name for sc in self.scenarios if sc.disturbance is not None]
-            if pushed:
-                raise ValueError(
-                    f"scenario {pushed[0]!r} has a disturbance, which a sampled controller "
-                    f"(sample_time = {dt:g} s) does not take: its loop has no disturbance "
-                    "inputs; tune it continuous or leave the disturbance out"
-                )
 
     def _check_bounds(self) -> None:
         """Every tuned gain has bounds; every bound is for a gain of this problem or a kind."""

@@ -61,7 +61,8 @@ class Scenario:
         checked, the step's shape and its error at rest are not; its objective
         is the deviation from the held angles. ``amplitude`` is then the scale
         of its normalised signals and tolerances, 1 rad per joint (leave it
-        out). Continuous controllers only. None (default): no disturbance.
+        out). A sampled controller's loop adds it to the torque it holds over
+        each sample. None (default): no disturbance.
 
     Examples
     --------

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..blocks import SymbolicBlock, compile_system
 from ..simulation import RK4, SampledLoop
-from ..simulation._hybrid import controller_at_instant, loop_symbols
+from ..simulation._hybrid import controller_at_instant, loop_symbols, plant_torque
 from ..simulation._integrators import rk4_step
 from ._equilibrium import _residual, map_substeps
 
@@ -148,6 +148,7 @@ def sampled_shooting(loop: SampledLoop, dt: float, *, arm_derivatives: bool = Fa
         xc_next, tau = update(x, r, p[:na], p[na:])
     else:
         xc_next, tau = xn[nxa:], ca.vertcat(*[y[i] for i in taus])
+    tau = plant_torque(tau, r, len(loop.external))  # the arm's: with the disturbance d
     step = ca.Function(
         "sample_shoot", [x, t, p, r], [_clamped(xn), y], ["x", "t", "p", "u"], ["xn", "y"]
     )
@@ -257,15 +258,17 @@ def _split_sample(loop: SampledLoop, substeps: int) -> tuple[ca.Function, ca.Fun
     :meth:`~controlarm.SampledLoop.sample_function` with ``RK4(substeps)``: the
     controller at the instant, then ``substeps`` RK4 steps of the arm with the torque
     held, each stage a call of :func:`_split_arm_rhs`; and ``(x, r, pa, pc) ->
-    (xc_next, tau)``, the controller's update and torque alone."""
+    (xc_next, tau)``, the controller's update and torque alone (a disturbance ``d`` in
+    ``r`` is added to the torque the arm is integrated with, not to this one)."""
     arm, ctrl, external = loop.arm_block, loop.ctrl_block, tuple(loop.external)
     rhs = _split_arm_rhs(arm)
-    x, r, pa, pc = loop_symbols(arm, ctrl, external)
+    x, r, pa, pc = loop_symbols(arm, ctrl, external, loop.disturbance)
     tau, xc_next, y = controller_at_instant(arm, ctrl, external, x, r, pa, pc)
+    held = plant_torque(tau, r, len(external))
     xa = x[: arm.nstates]
     h = loop.dt / substeps
     for _ in range(substeps):
-        xa = _rk4(lambda t, z: rhs(t, z, tau, pa), 0.0, xa, h)
+        xa = _rk4(lambda t, z: rhs(t, z, held, pa), 0.0, xa, h)
     return (
         ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa, xc_next), y]),
         ca.Function("controller_update", [x, r, pa, pc], [xc_next, tau]),

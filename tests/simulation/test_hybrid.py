@@ -154,8 +154,9 @@ def test_batch_takes_per_simulation_inputs_and_states(arm):
 
 def test_what_a_sampled_loop_does_not_take(arm):
     ctrl = controlarm.pd(80.0, 20.0, n=3, dt=0.01)
-    with pytest.raises(ValueError, match="disturbance"):
-        controlarm.closed_loop(arm, ctrl, disturbance=True)
+    pushed = controlarm.closed_loop(arm, ctrl, disturbance=True)  # d[i]: a torque at the arm
+    with pytest.raises(ValueError, match="sensors and timing are not available"):
+        pushed.with_options(sensors=controlarm.simulation.Sensors(qd_std=0.01))
     loop = controlarm.closed_loop(arm, ctrl)
     with pytest.raises(ValueError, match="in this process"):
         controlarm.simulate_batch(loop, np.linspace(0, 0.1, 11), 0.1, workers=2)

@@ -227,5 +227,3 @@ def test_bad_values_are_refused_naming_them():
     pushed = _problem(disturbance_peak=0.05)
     with pytest.raises(ValueError, match="check on many arms runs the problem's first"):
         check_arms(pushed, {"kp": (100.0,), "kd": (6.0,)}, [pushed.arm])
-    with pytest.raises(ValueError, match="has a disturbance, which a sampled controller"):
-        dataclasses.replace(_problem(disturbance_peak=0.05), sample_time=0.002)
