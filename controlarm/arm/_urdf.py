@@ -9,6 +9,13 @@ the next joint's origin. With a tip link given, the side branches of the
 chain (a gripper's fingers, a second arm) are locked at their zero position
 (clipped into their limits) and merged too; without one, a tree that
 branches into two moving sub-chains is refused, naming the branch.
+
+:func:`read_transmissions` reads the ``<transmission>`` elements of the same
+document: a ROS ``SimpleTransmission`` gives its joint's gear ratio (the
+actuator's ``<mechanicalReduction>``) and, with Drake's
+``<drake:rotor_inertia value=...>`` in the actuator, the rotor's inertia; other
+transmission types (differential, four-bar linkage) couple joints and are
+reported in a warning, not modelled.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +33,7 @@ import numpy as np
 from ._chain import LinkInertia, SerialChain
 from ._spatial import Joint
 
-__all__ = ["UrdfError", "read_urdf"]
+__all__ = ["Transmissions", "UrdfError", "read_transmissions", "read_urdf"]
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _KNOWN = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
@@ -356,3 +364,163 @@ def read_urdf(
         damping=damping,
         friction=friction,
     )
+
+
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+"""The namespace of Drake's URDF extensions (``xmlns:drake``)."""
+
+
+@dataclass(frozen=True)
+class Transmissions:
+    """What a URDF's ``<transmission>`` elements say about the chain's joints.
+
+    Attributes
+    ----------
+    gear_ratio : ndarray (n,)
+        Each joint's ``SimpleTransmission`` reduction ``N`` (motor turns per
+        joint turn, ``<mechanicalReduction>``, its magnitude); NaN where no
+        transmission gives one.
+    rotor_inertia : ndarray (n,)
+        The rotor inertia ``J_m`` of the transmission's actuator, kg m^2 motor
+        side, from Drake's ``<drake:rotor_inertia value=...>``; NaN where none.
+    names : tuple of str
+        The transmission read for each joint (``""``: none).
+    """
+
+    gear_ratio: np.ndarray
+    rotor_inertia: np.ndarray
+    names: tuple[str, ...]
+
+    def resolve(self, gear_ratio: Any, rotor_inertia: Any) -> tuple[Any, Any]:
+        """The gear ratios and rotor inertias of an arm: the keywords where given (not
+        None: they win for every joint), else the transmissions' (default 1 and 0)."""
+        if gear_ratio is None:
+            gear_ratio = np.where(np.isnan(self.gear_ratio), 1.0, self.gear_ratio)
+        if rotor_inertia is None:
+            rotor_inertia = np.where(np.isnan(self.rotor_inertia), 0.0, self.rotor_inertia)
+        return gear_ratio, rotor_inertia
+
+
+def _local(element: Any) -> str:
+    from lxml import etree
+
+    return str(etree.QName(element).localname)
+
+
+def _namespace(element: Any) -> str | None:
+    from lxml import etree
+
+    return etree.QName(element).namespace
+
+
+def _child_text(element: Any, tag: str) -> str | None:
+    """The stripped text of ``element``'s first child ``tag`` (None: no such child)."""
+    found = next((c for c in element if isinstance(c.tag, str) and _local(c) == tag), None)
+    return None if found is None else (found.text or "").strip()
+
+
+def _transmission_type(tr: Any) -> str:
+    """A transmission's type: ``<type>`` (the ROS format) or the ``type`` attribute (PR2's)."""
+    return _child_text(tr, "type") or tr.get("type") or ""
+
+
+def _value(tr: Any, what: str, text: str | None) -> float:
+    try:
+        value = float(text) if text is not None else math.nan
+    except ValueError:
+        raise UrdfError(
+            f"transmission {tr.get('name')!r}: {what} must be a number, got {text!r}"
+        ) from None
+    if not math.isfinite(value):
+        raise UrdfError(f"transmission {tr.get('name')!r}: {what} must be finite, got {text!r}")
+    return value
+
+
+def _simple(tr: Any) -> tuple[str, float, float]:
+    """A ``SimpleTransmission``'s joint, reduction (NaN: none) and rotor inertia (NaN: none)."""
+    name = tr.get("name")
+    joints = [c for c in tr if isinstance(c.tag, str) and _local(c) == "joint"]
+    actuators = [c for c in tr if isinstance(c.tag, str) and _local(c) == "actuator"]
+    if len(joints) != 1 or len(actuators) > 1:
+        raise UrdfError(
+            f"transmission {name!r}: a SimpleTransmission has one joint and one actuator, "
+            f"got {len(joints)} joint(s) and {len(actuators)} actuator(s)"
+        )
+    act = actuators[0] if actuators else tr
+    # ROS: <actuator><mechanicalReduction>; the PR2 format has it in the transmission
+    text = _child_text(act, "mechanicalReduction") or _child_text(tr, "mechanicalReduction")
+    reduction = _value(tr, "mechanicalReduction", text)
+    if reduction == 0:
+        raise UrdfError(f"transmission {name!r}: mechanicalReduction must not be zero, got 0")
+    rotor = next(
+        (
+            c
+            for c in act
+            if isinstance(c.tag, str)
+            and _local(c) == "rotor_inertia"
+            and (c.prefix == "drake" or _namespace(c) == DRAKE_NAMESPACE)
+        ),
+        None,
+    )
+    inertia = math.nan if rotor is None else _value(tr, "drake:rotor_inertia", rotor.get("value"))
+    if inertia < 0:
+        raise UrdfError(f"transmission {name!r}: drake:rotor_inertia must be >= 0, got {inertia}")
+    return joints[0].get("name"), abs(reduction), inertia
+
+
+def read_transmissions(source: Any, joint_names: tuple[str, ...]) -> Transmissions:
+    """Read the ``<transmission>`` elements of a URDF for the joints ``joint_names``.
+
+    A ROS ``transmission_interface/SimpleTransmission`` (any type ending in
+    ``SimpleTransmission``, the ``<type>`` element or PR2's ``type``
+    attribute) couples one joint to one actuator: its
+    ``<mechanicalReduction>`` (ROS: ``joint effort = reduction * actuator
+    effort``) is the joint's gear ratio ``N`` (a negative reduction reverses
+    the direction, which does not change the dynamics: its magnitude is
+    taken), and Drake's ``<drake:rotor_inertia value=...>`` in the actuator
+    (ROS has no rotor-inertia tag) its rotor inertia. Other types
+    (``DifferentialTransmission``, ``FourBarLinkageTransmission``, ...)
+    couple joints: a ``UserWarning`` names each and its joints, and they are
+    not modelled. Transmissions of joints off the chain are ignored.
+
+    Raises
+    ------
+    UrdfError
+        For a SimpleTransmission without exactly one joint, a reduction that
+        is not a non-zero number, a negative rotor inertia, or two
+        transmissions of one joint; the message names the transmission.
+    """
+    data, label = _xml_bytes(source)
+    from lxml import etree
+
+    root = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False))
+    n = len(joint_names)
+    index = {name: i for i, name in enumerate(joint_names)}
+    gear, rotor, names = np.full(n, np.nan), np.full(n, np.nan), [""] * n
+    coupled = []
+    for tr in root:
+        if not (isinstance(tr.tag, str) and _local(tr) == "transmission"):
+            continue
+        kind = _transmission_type(tr)
+        if not kind.endswith("SimpleTransmission"):
+            joints = [c.get("name") for c in tr if isinstance(c.tag, str) and _local(c) == "joint"]
+            coupled.append(f"{tr.get('name')!r} ({kind or 'no type'}, joints {joints})")
+            continue
+        joint, reduction, inertia = _simple(tr)
+        if joint not in index:
+            continue  # a joint off the chain (a gripper's)
+        i = index[joint]
+        if names[i]:
+            raise UrdfError(
+                f"joint {joint!r} has two transmissions, {names[i]!r} and {tr.get('name')!r}"
+            )
+        gear[i], rotor[i], names[i] = reduction, inertia, tr.get("name")
+    if coupled:
+        warnings.warn(
+            f"{label}: transmission(s) {', '.join(coupled)} not modelled (only "
+            "SimpleTransmission is); their joints keep the gear_ratio and rotor_inertia "
+            "given to urdf_arm (default 1 and 0)",
+            UserWarning,
+            stacklevel=3,
+        )
+    return Transmissions(gear, rotor, tuple(names))

@@ -55,7 +55,7 @@ from ._motor import (
 from ._rigid import RigidArm
 from ._spatial import Body, Inertia, add_inertia, crba, forward_kinematics, point_mass, rnea
 from ._system import arm_block
-from ._urdf import UrdfError, read_urdf
+from ._urdf import UrdfError, read_transmissions, read_urdf
 
 __all__ = [
     "UrdfArm",
@@ -399,8 +399,8 @@ def urdf_arm(
     static: PerLink | None = None,
     stribeck_velocity: PerLink = DEFAULT_STRIBECK_VELOCITY,
     smoothing_velocity: PerLink = DEFAULT_SMOOTHING_VELOCITY,
-    rotor_inertia: PerLink = 0.0,
-    gear_ratio: PerLink = 1.0,
+    rotor_inertia: PerLink | None = None,
+    gear_ratio: PerLink | None = None,
     torque_constant: PerLink | None = None,
     motor_max_torque: PerLink = math.inf,
     motor_max_speed: PerLink = math.inf,
@@ -447,11 +447,13 @@ def urdf_arm(
     stribeck_velocity, smoothing_velocity : float or sequence of float
         Stribeck velocity and the smooth form's width per joint, rad/s (m/s),
         > 0 (see :class:`~controlarm.ArmParams`).
-    rotor_inertia, gear_ratio : float or sequence of float
-        Rotor inertia ``J_m`` per joint, kg m^2 motor side (>= 0, default 0),
-        and gear ratio ``N`` (> 0, default 1): the mass matrix gains
-        ``diag(N^2 J_m)`` (:mod:`controlarm.arm._motor`). URDF
-        ``<transmission>`` elements are not read.
+    rotor_inertia, gear_ratio : float or sequence of float, optional
+        Rotor inertia ``J_m`` per joint, kg m^2 motor side (>= 0), and gear
+        ratio ``N`` (> 0): the mass matrix gains ``diag(N^2 J_m)``
+        (:mod:`controlarm.arm._motor`). Default: the URDF's
+        ``SimpleTransmission``'s ``<mechanicalReduction>`` and Drake's
+        ``<drake:rotor_inertia>`` (:func:`~._urdf.read_transmissions`), else
+        1 and 0; given, they win for every joint.
     torque_constant : float or sequence of float, optional
         Motor torque constant, N m/A (> 0), for :meth:`~RigidArm.motor_current`.
     motor_max_torque, motor_max_speed : float or sequence of float
@@ -492,6 +494,9 @@ def urdf_arm(
     payload = checked_options(name, payload)
     gvec = checked_gravity(gravity)
     chain = read_urdf(path_or_xml, base_link=base_link, tip_link=tip_link)
+    gear_ratio, rotor_inertia = read_transmissions(path_or_xml, chain.joint_names).resolve(
+        gear_ratio, rotor_inertia
+    )
     friction = friction_values(
         chain,
         b=b,
