@@ -31,7 +31,12 @@ turns per joint turn, default 1) by a motor whose rotor has the inertia
 The arm's input ``tau[i]`` is the command; a closed loop's output ``tau[i]``
 is the controller's command too, and :meth:`~controlarm.RigidArm.applied_torque`
 gives what the joint receives. A joint-torque command ``tau`` asks the motor
-for the current ``tau / (N K_t)`` (``torque_constant`` ``K_t``, N m/A).
+for the current ``tau / (N K_t)`` (``torque_constant`` ``K_t``, N m/A);
+``controlarm.controllers._current`` makes a controller output that current
+and a drive block turn it back into the joint torque through
+:func:`motor_torque`. A URDF's ``SimpleTransmission`` gives ``N`` (and
+Drake's ``<drake:rotor_inertia>`` ``J_m``): see
+:func:`~controlarm.arm._urdf.read_transmissions`.
 
 Two forms: **exact** (``clip`` by ``fmin``/``fmax``: the arm's block, every
 simulation) and **smooth** (:func:`motor_torque` with ``smooth > 0``: the

@@ -315,7 +315,8 @@ class UrdfArm(RigidArm):
         From ``<limit>`` (``inf`` where absent); the effort limit at most
         ``gear_ratio * motor_max_torque`` where a motor limit is given.
     gear_ratio, torque_constant, stop_stiffness, stop_damping : ndarray (n,)
-        As given to :func:`urdf_arm` (NaN: not given).
+        As given to :func:`urdf_arm` (NaN: not given); the gear ratio, when not
+        given, the URDF's ``SimpleTransmission`` reduction (else 1).
     damping, friction : ndarray (n,)
         From ``<dynamics>``, as read: the damping is the block's ``b`` (unless
         overridden), the friction its ``coulomb`` when :func:`urdf_arm` is
