@@ -7,6 +7,14 @@ one-sided binomial bound: with confidence ``1 - alpha`` the probability that
 an arm drawn from the set fails is below ``p_hi``, the ``p`` at which ``k``
 or fewer failures in ``N`` draws have probability ``alpha``
 (``1 - alpha**(1/N)`` for ``k = 0``: 1.0 % for 300 arms at 95 %).
+
+The arms are simulated in the form the tuner's verification simulates: where the
+problem's arm (or a drawn one) has dry friction, by exact stick-slip, each arm to its
+rest in the dead band (and against its joint stops when the problem requires
+:class:`~controlarm.tune.JointLimits`); with ``sensors``/``timing`` on a sampled loop,
+each arm with its own seeded noise and jitter (see :mod:`._exact_arms`). The
+certificate's text says which (frictionless, noise-free problems: as before, one
+compiled batch of the smooth, here exact, loop).
 """
 
 from __future__ import annotations
@@ -18,9 +26,11 @@ import numpy as np
 from scipy import stats
 
 from .._typing import Gains
+from ..simulation import Sensors, Timing
+from ._exact_arms import check_exact, check_noisy, has_dry_friction, joint_stops, noise_seed
 from ._problem import TuningProblem
 from ._uncertainty import Uncertainty
-from ._verify import check_arms
+from ._verify import ArmOutcome, check_arms
 
 __all__ = ["Certificate", "certify", "failure_bound"]
 
@@ -81,6 +91,10 @@ class Certificate:
         The worst failing arm's parameters, in words (None if none failed).
     worst_failed : tuple of str
         Which requirements broke on it.
+    simulated : str
+        How the arms were simulated, in words, where it is not the plain exact loop
+        (``"exact stick-slip friction"``, the noise and jitter drawn per arm); empty
+        for a frictionless, noise-free problem.
     """
 
     samples: int
@@ -92,6 +106,7 @@ class Certificate:
     horizon: float
     worst: str | None = None
     worst_failed: tuple[str, ...] = ()
+    simulated: str = ""
 
     @property
     def holds_on(self) -> int:
@@ -110,6 +125,8 @@ class Certificate:
             f"{100 * self.confidence:g} % confidence the failure probability on this set is "
             f"below {100 * self.bound:.1f} %"
         )
+        if self.simulated:
+            head = f"{head} (simulated: {self.simulated})"
         if self.worst is None:
             return head
         return f"{head}; worst: {self.worst} ({', '.join(self.worst_failed)})"
@@ -123,12 +140,17 @@ def certify(
     *,
     confidence: float = 0.95,
     executor: Any = None,
+    sensors: Sensors | None = None,
+    timing: Timing | None = None,
 ) -> Certificate:
     """Check ``gains`` on ``samples`` fresh arms from ``uncertainty`` around the problem's arm.
 
     Each arm is checked on the first scenario for all time (as
     :func:`~controlarm.tune.verify` checks the nominal one); the result
-    states the exact binomial bound (:func:`failure_bound`).
+    states the exact binomial bound (:func:`failure_bound`). An arm with dry
+    friction is simulated by exact stick-slip (each arm as the verification runs
+    it, to its rest in the dead band; with joint stops where the problem requires
+    :class:`~controlarm.tune.JointLimits`), on forked workers or ``executor``.
 
     Parameters
     ----------
@@ -145,6 +167,11 @@ def certify(
         Of the stated bound (default 95 %).
     executor : optional
         Where the batch runs (see :func:`~controlarm.simulate_batch`).
+    sensors, timing : Sensors, Timing, optional
+        Measurement noise and sample-time jitter or computation delay of a sampled
+        loop (``problem.sample_time`` set; see :meth:`~controlarm.SampledLoop.with_options`):
+        arm ``k`` draws its own realisation, seeded with
+        :func:`~controlarm.tune._exact_arms.noise_seed` ``(seed, k)``, in this process.
 
     Returns
     -------
@@ -157,7 +184,7 @@ def certify(
     base = problem.arm
     Z = uncertainty.sample(base, rng, samples)
     arms = [uncertainty.arm_at(base, z) for z in Z]
-    outcomes, horizon = check_arms(problem, gains, arms, executor=executor)
+    outcomes, horizon, simulated = _check(problem, gains, arms, executor, sensors, timing)
     failed = [k for k, o in enumerate(outcomes) if not o.holds]
     worst = max(failed, key=lambda k: outcomes[k].excess, default=None)
     return Certificate(
@@ -170,4 +197,66 @@ def certify(
         horizon=horizon,
         worst=None if worst is None else uncertainty.describe(base, Z[worst]),
         worst_failed=() if worst is None else outcomes[worst].failed,
+        simulated=simulated,
     )
+
+
+def _check(
+    problem: TuningProblem,
+    gains: Gains,
+    arms: list,
+    executor: Any,
+    sensors: Sensors | None,
+    timing: Timing | None,
+) -> tuple[list[ArmOutcome], float, str]:
+    """The arms' outcomes, the horizon and how they were simulated (words; empty: the
+    plain exact loop, one batch as before)."""
+    for name, value, kind in (("sensors", sensors, Sensors), ("timing", timing, Timing)):
+        if value is not None and not isinstance(value, kind):
+            raise TypeError(
+                f"{name} must be a {kind.__name__} or None, got {type(value).__name__}"
+            )
+    effects = [e for e in (sensors, timing) if e is not None and e.active]
+    if effects:
+        if problem.sample_time is None:
+            raise ValueError(
+                "sensors and timing are those of a sampled loop: the problem's sample_time is None"
+            )
+        if executor is not None:
+            raise ValueError(
+                "the certificate of a sampled loop with sensors or timing runs in this "
+                "process: executor= is not available for it"
+            )
+        seed = problem.solver.search.seed
+        seeds = [noise_seed(seed, k) for k in range(len(arms))]
+        outcomes, horizon = check_noisy(
+            problem, gains, arms, seeds, sensors=sensors, timing=timing
+        )
+        return outcomes, horizon, _effects_words(sensors, timing, seed)
+    if problem.sample_time is None and any(map(has_dry_friction, [problem.arm, *arms])):
+        outcomes, horizon = check_exact(problem, gains, arms, executor=executor)
+        stops = " and joint stops" if joint_stops(problem) == "stop" else ""
+        return outcomes, horizon, f"exact stick-slip friction{stops}, each arm to rest"
+    outcomes, horizon = check_arms(problem, gains, arms, executor=executor)
+    return outcomes, horizon, ""
+
+
+def _effects_words(sensors: Sensors | None, timing: Timing | None, seed: int) -> str:
+    """``"noise q 0.0001 rad, qd 0.01 rad/s, jitter 2e-05 s (uniform), ..."``."""
+    words = []
+    if sensors is not None and sensors.active:
+        words.append(
+            f"noise q {_per_joint(sensors.q_std)} rad, qd {_per_joint(sensors.qd_std)} rad/s"
+        )
+    if timing is not None and timing.jitter > 0:
+        words.append(f"jitter {timing.jitter:g} s ({timing.distribution})")
+    if timing is not None and timing.computation_delay > 0:
+        words.append(f"computation delay {timing.computation_delay:g} s")
+    return (
+        f"{', '.join(words)}; a realisation per arm, seeded from [{seed}, 3, arm], rest "
+        "and stability of the noise-free loop"
+    )
+
+
+def _per_joint(value: Any) -> str:
+    return f"{value:g}" if np.ndim(value) == 0 else "/".join(f"{v:g}" for v in value)

@@ -213,10 +213,10 @@ def _verify_cached(problem: TuningProblem, key: tuple, dt: float) -> Verificatio
     return Verification(tuple(metrics), tuple(checks), tuple(equilibria))
 
 
-def _simulate(problem, sc, loop, params, T, x0):
+def _simulate(problem, sc, loop, params, T, x0, joint_limits="ignore"):
     try:
         U = scenario_inputs(problem, sc, T, loop)
-        return simulate(loop, T, U, x0, params)
+        return simulate(loop, T, U, x0, params, joint_limits=joint_limits)
     except SimulationError:
         return None
 
@@ -227,6 +227,7 @@ def _run_to_rest(
     loop: ClosedLoop,
     params: dict[str, np.ndarray],
     dt: float,
+    joint_limits: str = "ignore",
 ) -> tuple[ct.TimeResponseData | None, Equilibrium, np.ndarray | None]:
     """Simulate the window, find the equilibrium, then simulate until the state is there
     (the horizon from the slowest time constant, doubled while short, up to the cap); and
@@ -235,7 +236,8 @@ def _run_to_rest(
     A continuous loop with dry friction (simulated exactly, by stick-slip) comes to rest
     in a dead band, not at the smoothed loop's root: its rest point is the exact
     simulation's, found again from the end of each run (see :func:`._equilibrium.mode_rest`;
-    every joint stuck and nothing else moving is at rest, exactly)."""
+    every joint stuck and nothing else moving is at rest, exactly). ``joint_limits``: as
+    for :func:`controlarm.simulate` (the certificate's ``"stop"``)."""
     cap = problem.solver.verification.horizon_cap
     tol = problem.solver.verification.convergence_tol
     n = problem.arm.n_links
@@ -265,7 +267,7 @@ def _run_to_rest(
             )
         return rest.find(u, p, [guess] if end is None else [end, guess])
 
-    resp = _simulate(problem, sc, loop, params, T, x0)
+    resp = _simulate(problem, sc, loop, params, T, x0, joint_limits)
     x_eq, eig = locate(resp)
     stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
     t_conv = math.inf
@@ -279,7 +281,7 @@ def _run_to_rest(
         d = distance(X[:, -1], x_eq, scale)
         need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
         T = _grid_to(loop, min(cap, max(need, 2 * T[-1])), dt)
-        resp = _simulate(problem, sc, loop, params, T, x0)
+        resp = _simulate(problem, sc, loop, params, T, x0, joint_limits)
         if dry is not None and resp is not None:  # where the exact loop now comes to rest
             x_eq, eig = locate(resp)
             stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
