@@ -425,8 +425,10 @@ def _transmission_type(tr: Any) -> str:
 
 
 def _value(tr: Any, what: str, text: str | None) -> float:
+    if text is None:
+        return math.nan  # not given
     try:
-        value = float(text) if text is not None else math.nan
+        value = float(text)
     except ValueError:
         raise UrdfError(
             f"transmission {tr.get('name')!r}: {what} must be a number, got {text!r}"
@@ -436,8 +438,24 @@ def _value(tr: Any, what: str, text: str | None) -> float:
     return value
 
 
-def _simple(tr: Any) -> tuple[str, float, float]:
-    """A ``SimpleTransmission``'s joint, reduction (NaN: none) and rotor inertia (NaN: none)."""
+def _drake(act: Any, tr: Any, tag: str) -> float:
+    """The ``value`` of Drake's ``<drake:tag value=...>`` in an actuator (NaN: none)."""
+    found = next(
+        (
+            c
+            for c in act
+            if isinstance(c.tag, str)
+            and _local(c) == tag
+            and (c.prefix == "drake" or _namespace(c) == DRAKE_NAMESPACE)
+        ),
+        None,
+    )
+    return math.nan if found is None else _value(tr, f"drake:{tag}", found.get("value"))
+
+
+def _simple(tr: Any) -> tuple[str, float, float, str]:
+    """A ``SimpleTransmission``'s joint, reduction and rotor inertia (NaN: none), and a
+    note when its ``mechanicalReduction`` and ``drake:gear_ratio`` disagree ("": none)."""
     name = tr.get("name")
     joints = [c for c in tr if isinstance(c.tag, str) and _local(c) == "joint"]
     actuators = [c for c in tr if isinstance(c.tag, str) and _local(c) == "actuator"]
@@ -449,23 +467,24 @@ def _simple(tr: Any) -> tuple[str, float, float]:
     act = actuators[0] if actuators else tr
     # ROS: <actuator><mechanicalReduction>; the PR2 format has it in the transmission
     text = _child_text(act, "mechanicalReduction") or _child_text(tr, "mechanicalReduction")
-    reduction = _value(tr, "mechanicalReduction", text)
+    reduction = abs(_value(tr, "mechanicalReduction", text))
+    drake_gear = _drake(act, tr, "gear_ratio")
+    note = ""
+    if math.isnan(reduction):
+        reduction = drake_gear  # Drake's own tag (Drake ignores mechanicalReduction)
+    elif not (math.isnan(drake_gear) or drake_gear == reduction):
+        note = (
+            f"transmission {name!r} has mechanicalReduction {reduction:g} and "
+            f"drake:gear_ratio {drake_gear:g}: the mechanicalReduction is used"
+        )
     if reduction == 0:
         raise UrdfError(f"transmission {name!r}: mechanicalReduction must not be zero, got 0")
-    rotor = next(
-        (
-            c
-            for c in act
-            if isinstance(c.tag, str)
-            and _local(c) == "rotor_inertia"
-            and (c.prefix == "drake" or _namespace(c) == DRAKE_NAMESPACE)
-        ),
-        None,
-    )
-    inertia = math.nan if rotor is None else _value(tr, "drake:rotor_inertia", rotor.get("value"))
+    if drake_gear <= 0:
+        raise UrdfError(f"transmission {name!r}: drake:gear_ratio must be > 0, got {drake_gear}")
+    inertia = _drake(act, tr, "rotor_inertia")
     if inertia < 0:
         raise UrdfError(f"transmission {name!r}: drake:rotor_inertia must be >= 0, got {inertia}")
-    return joints[0].get("name"), abs(reduction), inertia
+    return joints[0].get("name"), reduction, inertia, note
 
 
 def read_transmissions(source: Any, joint_names: tuple[str, ...]) -> Transmissions:
@@ -477,8 +496,9 @@ def read_transmissions(source: Any, joint_names: tuple[str, ...]) -> Transmissio
     ``<mechanicalReduction>`` (ROS: ``joint effort = reduction * actuator
     effort``) is the joint's gear ratio ``N`` (a negative reduction reverses
     the direction, which does not change the dynamics: its magnitude is
-    taken), and Drake's ``<drake:rotor_inertia value=...>`` in the actuator
-    (ROS has no rotor-inertia tag) its rotor inertia. Other types
+    taken; without it Drake's ``<drake:gear_ratio value=...>``, and a warning
+    when the two disagree), and Drake's ``<drake:rotor_inertia value=...>`` in
+    the actuator (ROS has no rotor-inertia tag) its rotor inertia. Other types
     (``DifferentialTransmission``, ``FourBarLinkageTransmission``, ...)
     couple joints: a ``UserWarning`` names each and its joints, and they are
     not modelled. Transmissions of joints off the chain are ignored.
@@ -506,7 +526,7 @@ def read_transmissions(source: Any, joint_names: tuple[str, ...]) -> Transmissio
             joints = [c.get("name") for c in tr if isinstance(c.tag, str) and _local(c) == "joint"]
             coupled.append(f"{tr.get('name')!r} ({kind or 'no type'}, joints {joints})")
             continue
-        joint, reduction, inertia = _simple(tr)
+        joint, reduction, inertia, note = _simple(tr)
         if joint not in index:
             continue  # a joint off the chain (a gripper's)
         i = index[joint]
@@ -515,6 +535,8 @@ def read_transmissions(source: Any, joint_names: tuple[str, ...]) -> Transmissio
                 f"joint {joint!r} has two transmissions, {names[i]!r} and {tr.get('name')!r}"
             )
         gear[i], rotor[i], names[i] = reduction, inertia, tr.get("name")
+        if note:
+            warnings.warn(f"{label}: {note} (gear_ratio= overrides it)", UserWarning, stacklevel=3)
     if coupled:
         warnings.warn(
             f"{label}: transmission(s) {', '.join(coupled)} not modelled (only "

@@ -113,6 +113,14 @@ def test_other_formats_and_signs():
     assert np.isnan(tr.gear_ratio[0])
     assert tr.gear_ratio[1] == 36.0
     assert tr.names == ("", "pr2_t")
+    # Drake's gear ratio where there is no mechanicalReduction; both disagreeing: a warning
+    drake = _simple("td", "j1", "", '<drake:gear_ratio value="36"/>').replace(
+        "<mechanicalReduction></mechanicalReduction>", ""
+    )
+    assert read_transmissions(_urdf(drake), ("j1", "j2")).gear_ratio[0] == 36.0
+    both = _simple("tb", "j1", "1", '<drake:gear_ratio value="36"/>')
+    with pytest.warns(UserWarning, match="'tb' has mechanicalReduction 1 and drake:gear_ratio 36"):
+        assert read_transmissions(_urdf(both), ("j1", "j2")).gear_ratio[0] == 1.0
     # a transmission of a joint off the chain (a gripper's) is ignored
     off = read_transmissions(_urdf(_simple("tf", "finger", "3")), ("j1", "j2"))
     assert np.all(np.isnan(off.gear_ratio))
@@ -150,6 +158,7 @@ def test_coupled_transmissions_warn_and_are_not_modelled():
             "drake:rotor_inertia must be >= 0",
         ),
         (_simple("t1", "j1", "5") + _simple("t1b", "j1", "6"), "two transmissions, 't1' and"),
+        (_simple("t1", "j1", "5", '<drake:gear_ratio value="-2"/>'), "gear_ratio must be > 0"),
         (
             "<transmission name='t3'><type>SimpleTransmission</type><joint name='j1'/>"
             "<joint name='j2'/></transmission>",
