@@ -33,6 +33,7 @@ band or the equilibrium under the disturbance is outside it (a PD's static error
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -57,6 +58,7 @@ if TYPE_CHECKING:
 __all__ = [
     "BAND_FRACTION",
     "DisturbanceRejection",
+    "carried_params",
     "disturbance_inputs",
     "disturbance_metrics",
     "held_inputs",
@@ -251,18 +253,58 @@ def _rest_deviation(data: CheckData) -> np.ndarray:
 def scenario_loop(arm: Any, controller: Any, scenarios: Any) -> Any:
     """The closed loop of ``arm`` and ``controller`` for ``scenarios``: with the
     disturbance inputs ``d[i]`` when one of them has a disturbance (a sampled
-    controller's loop adds them to the torque it holds over each sample)."""
+    controller's loop adds them to the torque it holds over each sample). For one
+    scenario with a payload, the loop that scenario runs: ``arm`` carrying it
+    (:meth:`~controlarm.tune.Scenario.carrying`; the NLP's loop for several scenarios
+    takes each one's arm as its parameters, :func:`carried_params`)."""
+    scenarios = tuple(scenarios)
     pushed = [sc.name for sc in scenarios if sc.disturbance is not None]
+    if len(scenarios) == 1:
+        arm = scenarios[0].carrying(arm)
     return closed_loop(arm, controller, disturbance=bool(pushed))
+
+
+def carried_params(slices: Mapping[str, slice], scenario: Any, P: Any) -> Any:
+    """The NLP loop's parameter vector ``P`` (CasADi) of a scenario's arm, with its
+    ``payload`` added at the tip for the run from t = 0 (``P`` itself without one; the
+    held start is found on ``P``, without it). ``slices``: the loop's parameter layout,
+    the arm's keyed ``arm.<key>``."""
+    if scenario.payload is None:
+        return P
+    sl = slices["arm.payload"]
+    shift = np.zeros(int(P.numel()))
+    shift[sl.start] = scenario.payload
+    return P + shift
+
+
+def _without_payload(rest: Any, scenario: Any, p: np.ndarray) -> np.ndarray:
+    """The exact loop's parameter vector ``p`` (its arm carrying the scenario's payload:
+    :func:`scenario_loop`) with the payload taken off: the arm before the pick-up."""
+    if scenario.payload is None:
+        return p
+    if rest.sample_time is None:
+        slices = rest.block.param_slices()
+    else:  # the arm's parameters first
+        slices = rest.loop.arm_block.param_slices()
+    keys = [k for k in slices if k.endswith(".payload")]
+    if len(keys) != 1:
+        raise ValueError(
+            f"scenario {scenario.name!r}: a payload scenario needs an arm with one tip payload "
+            f"parameter, the loop has {keys}"
+        )
+    out = np.array(p, float)
+    out[slices[keys[0]].start] -= scenario.payload
+    return out
 
 
 def refuse_many_arms(scenario: Any) -> None:
     """Raise unless ``scenario``, the first, is one the check on many arms
     (:func:`~controlarm.tune._verify.check_arms`) simulates: a step or a trajectory."""
     if scenario.disturbance is not None:
+        what = "a payload picked up" if scenario.payload is not None else "a disturbance"
         raise ValueError(
             f"the check on many arms runs the problem's first scenario, here "
-            f"{scenario.name!r} with a disturbance, which it does not simulate: put a step "
+            f"{scenario.name!r} with {what}, which it does not simulate: put a step "
             "or a trajectory first"
         )
 
@@ -302,11 +344,12 @@ def _d_row(labels: Any, i: int) -> int:
 def held_start(rest: Any, scenario: Any, u_hold: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     """The exact loop's held state: its equilibrium under the constant reference with no
     disturbance, found from rest at the scenario's ``initial`` angles (``rest``: the
-    loop's :class:`~controlarm.tune._equilibrium.LoopRest`); None where it has no stable
-    one (the gains then fail the disturbance's requirements: nothing holds)."""
+    loop's :class:`~controlarm.tune._equilibrium.LoopRest`; a payload scenario's on its
+    arm without the payload, ``p`` being the loop's, with it); None where it has no
+    stable one (the gains then fail the disturbance's requirements: nothing holds)."""
     guess = np.zeros(rest.nstates)
     guess[: len(scenario.initial)] = scenario.initial
-    x, eig = rest.find(u_hold, p, [guess])
+    x, eig = rest.find(u_hold, _without_payload(rest, scenario, p), [guess])
     if x is None or not rest.stability(eig)[0]:
         return None
     return x

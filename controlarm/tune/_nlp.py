@@ -28,7 +28,7 @@ import numpy as np
 
 from ..blocks import SymbolicBlock
 from ..simulation import SampledLoop
-from ._disturbance import held_inputs, scenario_loop
+from ._disturbance import carried_params, held_inputs, scenario_loop
 from ._equilibrium import newton
 from ._gains import GainCoding
 from ._linear_loop import LinearisedLoop, linearised_loop
@@ -336,7 +336,7 @@ def _arm_groups(scenarios) -> dict[tuple, list[int]]:
     function."""
     groups: dict[tuple, list[int]] = {}
     for k, sc in enumerate(scenarios):
-        key = (tuple(sc.amplitude), tuple(sc.initial), sc.reference, sc.disturbance)
+        key = (tuple(sc.amplitude), tuple(sc.initial), sc.reference, sc.disturbance, sc.payload)
         groups.setdefault(key, []).append(k)
     return {key: idx for key, idx in groups.items() if len(idx) > 1}
 
@@ -378,6 +378,7 @@ class _ScenarioTemplate:
             P[sl.start : sl.stop] = g
         U = scenario_inputs(problem, sc, tgrid, self.loop)
         x0 = _start(shoot, sc, U, self.loop.input_labels, P)
+        P = carried_params(shoot.slices, sc, P)  # a payload from t = 0
         X, Y = self.F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
         sig, J = _signals(problem, sc, shoot, self.ctrl, X, Y, P, ca.DM(U[:, -1]), None, cidx, x0)
         sig = replace(sig, settle=active, margin=ms, keep=1.0 - ms, params=P, linear=self.linear)
@@ -416,6 +417,7 @@ def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
         P[sl.start : sl.stop] = g
     U = scenario_inputs(problem, sc, tgrid, loop)
     x0 = _start(shoot, sc, U, loop.input_labels, P)
+    P = carried_params(shoot.slices, sc, P)  # a payload from t = 0
     X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
     return P, U, X, Y, x0
 

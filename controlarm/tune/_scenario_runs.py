@@ -2,11 +2,12 @@
 :class:`~controlarm.tune.Scenario`, and started as the tuner's verification starts them.
 
 A scenario's record holds its name, amplitude, initial angles and weight, a
-trajectory's kind and values flat (``trajectory_times = [...]``), and a disturbance's
-torques (``disturbance = [...]``, N m). A run starts at rest at the initial angles,
-or, for a disturbance scenario, at the loop's held equilibrium there, with the
-constant reference at the initial angles and the torques ``d[i]`` from t = 0 (the
-functions of :mod:`._disturbance`, which the verification uses).
+trajectory's kind and values flat (``trajectory_times = [...]``), a disturbance's
+torques (``disturbance = [...]``, N m) and the mass a scenario picks up (``payload``,
+kg). A run starts at rest at the initial angles, or, for a disturbance or payload
+scenario, at the loop's held equilibrium there (on the arm without the payload), with
+the constant reference at the initial angles and the torques ``d[i]`` (and the payload)
+from t = 0 (the functions of :mod:`._disturbance`, which the verification uses).
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ def scenario_reference(
 def scenario_record(sc: Any) -> dict[str, Any]:
     """Name, amplitude, initial position and weight; a trajectory's kind and values flat
     (``trajectory = "quintic_waypoints"``, ``trajectory_times = [...]``, ...); a
-    disturbance's torques (``disturbance = [...]``, N m)."""
+    disturbance's torques (``disturbance = [...]``, N m); the mass a scenario picks up
+    (``payload``, kg)."""
     out: dict[str, Any] = {"name": sc.name, "amplitude": list(sc.amplitude)}
     out["initial"] = list(sc.initial)
     out["weight"] = float(sc.weight)
@@ -57,6 +59,8 @@ def scenario_record(sc: Any) -> dict[str, Any]:
         out |= {f"trajectory_{k}": list(v) for k, v in dict(ref.values).items()}
     if getattr(sc, "disturbance", None) is not None:
         out["disturbance"] = [float(v) for v in sc.disturbance]
+    if getattr(sc, "payload", None) is not None:
+        out["payload"] = float(sc.payload)
     return out
 
 
@@ -70,6 +74,7 @@ def read_scenario(where: str, rec: Mapping[str, Any]) -> Scenario:
             name=str(rec.get("name", "step")),
             reference=_scenario_trajectory(rec),
             disturbance=rec.get("disturbance"),
+            payload=rec.get("payload"),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{where}: a scenario record {dict(rec)!r} is not valid: {exc}") from None
@@ -93,13 +98,15 @@ def scenario_start(
 
     At rest at the scenario's ``initial`` angles; for a disturbance scenario, the
     loop's held equilibrium there (:func:`~._disturbance.held_start`: the rest under
-    the constant reference with every ``d[i]`` zero), or rest at ``initial`` where it
-    has no stable one (the verification then fails the disturbance's requirements).
+    the constant reference with every ``d[i]`` zero, and for a payload scenario on the
+    arm without the payload), or rest at ``initial`` where it has no stable one (the
+    verification then fails the disturbance's requirements).
 
     Parameters
     ----------
     loop : ClosedLoop or SampledLoop
-        The scenario's exact loop (with inputs ``d[i]`` for a disturbance).
+        The scenario's exact loop (with inputs ``d[i]`` for a disturbance; its arm
+        carrying a payload scenario's payload: :func:`~._disturbance.scenario_loop`).
     scenario : Scenario
     params : mapping, optional
         The loop's parameters (the gains), over its defaults.

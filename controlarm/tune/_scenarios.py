@@ -62,7 +62,20 @@ class Scenario:
         is the deviation from the held angles. ``amplitude`` is then the scale
         of its normalised signals and tolerances, 1 rad per joint (leave it
         out). A sampled controller's loop adds it to the torque it holds over
-        each sample. None (default): no disturbance.
+        each sample. None (default): no disturbance (with a ``payload``: zero
+        torques, or a push together with the pick-up).
+    payload : float or None
+        A mass picked up at the tip at t = 0, kg, while the loop holds its
+        position at ``initial``: the loop starts at rest at its equilibrium
+        there on the arm *without* it (the scenario's ``arm``, or the
+        problem's: the integrator preloaded as for a disturbance), and from
+        t = 0 that arm carries ``payload`` more at the tip
+        (:meth:`~controlarm.RigidArm.scaled`, :meth:`carrying`). A scenario
+        that holds a position, as one with a ``disturbance`` (its
+        :class:`~controlarm.tune.DisturbanceRejection` and the torque limit are
+        checked on it); exact: the pick-up is at the start of the window, no
+        switching in time. None (default): no pick-up (a step carrying a
+        payload is a step on an arm with one: ``arm=``).
 
     Examples
     --------
@@ -74,6 +87,9 @@ class Scenario:
     ((0.0,), (0.5,))
     >>> Scenario(disturbance=(0.0, 10.0, 0.0), initial=(0.0, 0.5, 0.0), name="push").amplitude
     (1.0, 1.0, 1.0)
+    >>> lift = Scenario(payload=2.0, initial=(0.0, 0.5, 0.0), name="pick up")
+    >>> lift.disturbance, lift.carrying(controlarm.planar_arm()).payload
+    ((0.0, 0.0, 0.0), 2.0)
     """
 
     amplitude: tuple[float, ...] = (1.0, 1.0, 1.0)
@@ -83,12 +99,15 @@ class Scenario:
     name: str = "step"
     reference: Reference | None = None
     disturbance: tuple[float, ...] | None = None
+    payload: float | None = None
 
     def __post_init__(self) -> None:
         amp = tuple(float(a) for a in np.ravel(self.amplitude))
         init = tuple(float(a) for a in np.ravel(self.initial))
         if self.reference is not None:
             amp, init = self._from_reference(amp, init)
+        if self.payload is not None:
+            init = self._picked_up(amp, init)
         if self.disturbance is not None:
             amp, init = self._held(amp, init)
         if len(init) == 1 and len(amp) > 1:
@@ -150,7 +169,7 @@ class Scenario:
             raise ValueError(
                 f"{where} must be torques, N m, one per joint, got {self.disturbance!r}"
             ) from None
-        if not d or not all(math.isfinite(v) for v in d) or not any(d):
+        if not d or not all(math.isfinite(v) for v in d) or not (any(d) or self.payload):
             raise ValueError(
                 f"{where} must be finite torques, N m, one per joint, at least one non-zero, "
                 f"got {self.disturbance!r}"
@@ -167,6 +186,49 @@ class Scenario:
             raise ValueError(f"{where} has {len(d)} entries, initial {len(init)}")
         object.__setattr__(self, "disturbance", d)
         return (1.0,) * len(d), init
+
+    def _picked_up(self, amp: tuple[float, ...], init: tuple[float, ...]) -> tuple[float, ...]:
+        """A payload scenario's held angles; the payload checked, and its disturbance zero
+        torques unless given."""
+        where = f"scenario {self.name!r}: payload"
+        try:
+            m = float(self.payload)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            m = math.nan
+        if not (math.isfinite(m) and m > 0):
+            raise ValueError(
+                f"{where} must be a positive finite mass, kg, picked up at t = 0, "
+                f"got {self.payload!r}"
+            )
+        if self.reference is not None:
+            raise ValueError(
+                f"{where} is picked up while holding a position: it takes no reference"
+            )
+        if self.disturbance is None:
+            if amp not in (Scenario.amplitude, (1.0,) * len(init)):
+                raise ValueError(
+                    f"{where} is picked up while holding a position: it takes no step "
+                    f"amplitude, got {amp}"
+                )
+            object.__setattr__(self, "disturbance", (0.0,) * len(init))  # one per joint
+        object.__setattr__(self, "payload", m)
+        return init
+
+    def carrying(self, arm: RigidArm | ArmParams) -> RigidArm:
+        """``arm`` as this scenario runs it from t = 0: carrying its ``payload`` at the tip
+        (``arm`` itself, as a :class:`~controlarm.RigidArm`, without one).
+
+        Parameters
+        ----------
+        arm : RigidArm or ArmParams
+            The arm before the pick-up (the scenario's, or the problem's).
+
+        Returns
+        -------
+        RigidArm
+        """
+        base = as_arm(arm)
+        return base if self.payload is None else base.scaled(payload=self.payload)
 
     @classmethod
     def default_for(cls, arm: RigidArm) -> Scenario:

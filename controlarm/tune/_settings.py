@@ -72,7 +72,11 @@ def read_settings(path: str | Path) -> dict[str, Any]:
 def scenarios_from_tables(tables: Any, arm: RigidArm) -> tuple[Scenario, ...]:
     """Scenarios from TOML tables; ``payload`` and ``mass_scale`` change the scenario's arm.
 
-    ``payload`` is the scenario arm's payload at the tip, kg; ``mass_scale``
+    ``payload`` is the scenario arm's payload at the tip, kg; in a table that holds a
+    position (one with ``disturbance``, or with neither ``amplitude`` nor ``waypoints``)
+    it is the mass picked up at the tip at t = 0 (:attr:`Scenario.payload
+    <controlarm.tune.Scenario.payload>`: the loop starts at rest at ``initial`` on the arm
+    without it; for a step from rest the two are the same run); ``mass_scale``
     multiplies every link's mass, and a chain's inertias with them (a
     heavier body of the same shape; the planar arm's ``J`` stays, as its
     point masses carry the mass). ``waypoints`` (a list of joint-angle lists), with
@@ -95,9 +99,13 @@ def scenarios_from_tables(tables: Any, arm: RigidArm) -> tuple[Scenario, ...]:
         path = {key: s.pop(key) for key in _SCENARIO_TRAJECTORY if key in s}
         if path:
             s["reference"] = _trajectory(k, path)
+        holds = "disturbance" in s or not ({"amplitude", "reference"} & set(s))
+        if "payload" in s and holds:  # picked up at t = 0 while holding ``initial``
+            s["payload"] = _number(k, "payload", s["payload"], 0.0, "positive")
         own = arm
-        if "payload" in s or "mass_scale" in s:
-            payload = _number(k, "payload", s.pop("payload", arm.payload), 0.0, "non-negative")
+        if ("payload" in s and not holds) or "mass_scale" in s:
+            carried = s.pop("payload", arm.payload) if not holds else arm.payload
+            payload = _number(k, "payload", carried, 0.0, "non-negative")
             scale = _number(k, "mass_scale", s.pop("mass_scale", 1.0), 0.0, "positive")
             inertia = 1.0 if arm.kind == "planar" else scale
             own = arm.scaled(mass=scale, inertia=inertia, payload=payload - arm.payload)
