@@ -121,9 +121,14 @@ def _excess(c: RequirementCheck) -> float:
     return float(over / (abs(c.limit) if c.limit else 1.0))
 
 
-def _failed(why: str, *, unstable: bool) -> ArmOutcome:
+def _failed(why: tuple[str, ...], *, unstable: bool, excesses: Any = None) -> ArmOutcome:
     return ArmOutcome(
-        holds=False, excess=math.inf, failed=(why,), unstable=unstable, at_rest=False
+        holds=False,
+        excess=math.inf,
+        failed=why,
+        unstable=unstable,
+        at_rest=False,
+        excesses=dict(excesses or {}),
     )
 
 
@@ -131,14 +136,14 @@ def outcome_of(checks: Sequence[RequirementCheck], eq: Equilibrium, simulated: b
     """An :class:`~._verify.ArmOutcome` from the verification's rows of one arm.
 
     As check_arms names them: ``"simulation failed"``, ``"unstable"`` (or ``"no rest
-    point"``: the exact simulation ends in a mode that static friction does not hold)
-    with an infinite excess; else each row that fails as ``"<requirement> Link <i>"``,
-    and ``"not at rest"`` if the loop did not reach its rest point by the cap.
+    point"``: the exact simulation ends in a mode that static friction does not hold;
+    an arm at rest against a joint stop too, whose torque the rest point does not
+    know), with an infinite excess and the rows that fail after it; else each row that
+    fails as ``"<requirement> Link <i>"``, and ``"not at rest"`` if the loop did not
+    reach its rest point by the cap.
     """
     if not simulated:
-        return _failed("simulation failed", unstable=False)
-    if not (eq.found and eq.stable):
-        return _failed("unstable" if eq.found else "no rest point", unstable=True)
+        return _failed(("simulation failed",), unstable=False)
     failed: list[str] = []
     excesses: dict[str, float] = {}
     for c in checks:
@@ -148,6 +153,9 @@ def outcome_of(checks: Sequence[RequirementCheck], eq: Equilibrium, simulated: b
         excesses[name] = max(excesses.get(name, -math.inf), _excess(c))
         if not c.holds and name not in failed:
             failed.append(name)
+    if not (eq.found and eq.stable):
+        why = "unstable" if eq.found else "no rest point"
+        return _failed((why, *failed), unstable=True, excesses=excesses)
     if not eq.converged:
         failed.append("not at rest")
         excesses["not at rest"] = 1.0

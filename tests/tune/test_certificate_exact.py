@@ -41,9 +41,9 @@ DRY = ArmParams(
 STEP = (Scenario(amplitude=(1.0,), initial=(0.0,)),)
 
 
-def dry_problem(**kw) -> TuningProblem:
+def dry_problem(arm: ArmParams = DRY, **kw) -> TuningProblem:
     return TuningProblem(
-        controller="pd", arm=DRY, scenarios=STEP, solver=SOLVER, uncertainty=None, **kw
+        controller="pd", arm=arm, scenarios=STEP, solver=SOLVER, uncertainty=None, **kw
     )
 
 
@@ -51,6 +51,14 @@ def drawn_arms(problem: TuningProblem, n: int = N) -> list:
     """The arms the certificate draws (its seed's stream 2)."""
     rng = np.random.default_rng([problem.solver.search.seed, CERTIFICATE_STREAM])
     return [BOX.arm_at(problem.arm, z) for z in BOX.sample(problem.arm, rng, n)]
+
+
+def inertias(arms: list) -> list[float]:
+    """Each one-link arm's inertia about its joint by hand: ``J + m L^2`` (a point mass
+    at the tip, :class:`~controlarm.ArmParams`)."""
+    return [
+        float(v["J"][0] + v["m"][0] * v["L"][0] ** 2) for v in (a.theta_values() for a in arms)
+    ]
 
 
 def stick_slip(J: float, t_end: float = 20.0) -> tuple[float, float]:
@@ -86,12 +94,7 @@ def test_a_dry_friction_arm_is_certified_on_its_exact_stick_slip_response():
     # the smooth form (the old batch): every arm creeps into the band and holds
     smooth, _ = check_arms(problem, GAINS, arms)
     assert all(o.holds for o in smooth), [o.failed for o in smooth]
-    # by hand: a point mass m at the tip, J + m L^2 about the joint
-    J = [
-        float(a.theta_values()["J"][0] + a.theta_values()["m"][0] * a.theta_values()["L"][0] ** 2)
-        for a in arms
-    ]
-    rest, peak = np.array([stick_slip(j) for j in J]).T
+    rest, peak = np.array([stick_slip(j) for j in inertias(arms)]).T
     error = 100 * np.abs(1.0 - rest)
     assert np.all(100 * (peak - 1.0) < 1.0)  # overshoot within its 2 %: the rest decides
     fails = error > BAND
@@ -114,7 +117,7 @@ def test_a_dry_friction_arm_is_certified_on_its_exact_stick_slip_response():
 
 
 def test_a_frictionless_certificate_is_the_batch_check_as_before():
-    problem = replace(dry_problem(), arm=replace(DRY, coulomb=[0.0], static=[0.0]))
+    problem = dry_problem(replace(DRY, coulomb=[0.0], static=[0.0]))
     arms = drawn_arms(problem, 8)
     outcomes, horizon = check_arms(problem, GAINS, arms)
     cert = certify(problem, GAINS, BOX, 8)
@@ -122,6 +125,25 @@ def test_a_frictionless_certificate_is_the_batch_check_as_before():
     assert cert.horizon == horizon
     assert cert.simulated == ""
     assert "simulated" not in cert.text()
+
+
+def test_a_required_joint_limit_is_a_hard_stop_in_the_exact_check():
+    # the step (1 rad) crosses the upper limit (0.9 rad): without a stop the stuck arm
+    # ends past it by 0.06-0.08 rad (the reference's rest angles, above); with the stop
+    # (50 Hz on the joint's inertia) it only dents it
+    arm = replace(DRY, q_max=[0.9])
+    problem = dry_problem(arm, requirements=Requirements(joint_limits=0.0))
+    arms = drawn_arms(problem, 2)
+    outcomes, _ = check_exact(problem, GAINS, arms)
+    label = "joint limit clearance (rad) Link 1"
+    for o in outcomes:
+        assert not o.holds
+        assert label in o.failed, o.failed
+        assert 0 < o.excesses[label] < 0.01  # the dent, rad: the clearance is -excess
+    rest = [stick_slip(j)[0] for j in inertias(arms)]
+    assert min(rest) - 0.9 > 0.05
+    cert = certify(problem, GAINS, BOX, 2)
+    assert "exact stick-slip friction and joint stops" in cert.text()
 
 
 def sampled_problem() -> TuningProblem:
