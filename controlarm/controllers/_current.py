@@ -30,7 +30,8 @@ once in CasADi:
   without a motor limit has none, and the drive is the gain ``N_k K_t,k``.
 
 ``control.interconnect`` wires controller -> drive -> arm by signal name,
-as Simulink blocks: ``current[k]`` from the controller to the drive,
+as Simulink blocks (:func:`current_loop` does it as :func:`~controlarm.closed_loop`
+does for a torque controller): ``current[k]`` from the controller to the drive,
 ``tau[k]`` from the drive to the arm, ``q[k]``, ``qd[k]`` back. The arm
 applies its torque-speed limit to ``tau[k]`` again, which changes nothing
 (a clipped torque is inside the limit). With an ideal motor (no limit) the
@@ -56,7 +57,7 @@ from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._base import ControllerIOSystem
 from ._discrete import DiscreteController
 
-__all__ = ["current_output", "motor_constants", "motor_drive"]
+__all__ = ["current_loop", "current_output", "motor_constants", "motor_drive"]
 
 _DOCS = {
     "gear_ratio": MOTOR_DOCS["gear_ratio"],
@@ -275,3 +276,81 @@ def motor_drive(arm: Any, *, name: str = "drive", smooth: float = 0.0) -> Casadi
         doc=f"motor drive of arm {arm.name!r}: current to joint torque",
     )
     return CasadiIOSystem(block)
+
+
+def current_loop(
+    arm: Any,
+    controller: ControllerIOSystem,
+    *,
+    name: str = "current_loop",
+    drive_name: str = "drive",
+) -> Any:
+    """Close the loop through the motors: controller, ``current[i]``, drive, ``tau[i]``, arm.
+
+    What :func:`~controlarm.closed_loop` is for a torque controller, with
+    :func:`current_output` and :func:`motor_drive` between the controller and
+    the arm; the same ``control.InterconnectedSystem`` as
+    ``control.interconnect`` of the three blocks, that rejects unknown
+    parameter keys and unconnected inputs.
+
+    Parameters
+    ----------
+    arm : RigidArm
+        The arm; its gear ratios and torque constants (which must be known)
+        and motor limit go into the controller's currents and the drive.
+    controller : ControllerIOSystem
+        A continuous torque controller (outputs ``tau[i]``), made to output
+        current here, or one :func:`current_output` made (outputs
+        ``current[i]``).
+    name : str
+        Name of the loop.
+    drive_name : str
+        Name of the drive block (the prefix of its parameter keys).
+
+    Returns
+    -------
+    ClosedLoop
+        Inputs the controller's references (``q_ref[i]``, ...); outputs
+        ``q[i]``, ``qd[i]``, ``current[i]`` (A, the controller's) and
+        ``tau[i]`` (N m, the drive's: what the joints receive).
+
+    Examples
+    --------
+    >>> import controlarm
+    >>> from controlarm.controllers._current import current_loop
+    >>> arm = controlarm.planar_arm(controlarm.ArmParams(
+    ...     masses=[1], lengths=[0.5], inertias=[0.05], gear_ratio=50, torque_constant=0.1))
+    >>> loop = current_loop(arm, controlarm.pd(20.0, 5.0, n=1))
+    >>> loop.input_labels, loop.output_labels
+    (['q_ref[0]'], ['q[0]', 'qd[0]', 'current[0]', 'tau[0]'])
+    """
+    from .._closed_loop import ClosedLoop, check_connected  # above the controllers
+
+    if getattr(controller, "options", {}).get("output") != "current":
+        controller = current_output(controller, arm)
+    drive = motor_drive(arm, name=drive_name)
+    names = [arm.name, controller.name, drive.name]
+    if len(set(names)) < 3:
+        raise ValueError(f"the arm, controller and drive need three names, got {names}")
+    n = arm.n_links
+    a, c, d = names
+    connections = [[f"{a}.tau[{i}]", f"{d}.tau[{i}]"] for i in range(n)]
+    connections += [[f"{d}.current[{i}]", f"{c}.current[{i}]"] for i in range(n)]
+    connections += [[f"{d}.qd[{i}]", f"{a}.qd[{i}]"] for i in range(n)]
+    fed_back = set(arm.output_labels)
+    external = [s for s in controller.input_labels if s not in fed_back]
+    connections += [[f"{c}.{s}", f"{a}.{s}"] for s in controller.input_labels if s in fed_back]
+    signals = {"q": a, "qd": a, "current": c, "tau": d}
+    outputs = [f"{s}[{i}]" for s in signals for i in range(n)]
+    sys = ClosedLoop(
+        [arm, controller, drive],
+        connections=connections,
+        inplist=[f"{c}.{s}" for s in external],
+        outlist=[f"{signals[s]}.{s}[{i}]" for s in signals for i in range(n)],
+        inputs=external,
+        outputs=outputs,
+        name=name,
+        connection_type="explicit",
+    )
+    check_connected(sys)
+    return sys

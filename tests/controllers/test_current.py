@@ -195,3 +195,26 @@ def test_rebuilds_keep_the_current_output():
     changed = ci.with_options(kp=[1.0, 2.0])
     assert changed.gains["kp"].tolist() == [1.0, 2.0]
     assert changed.options["output"] == "current"
+
+
+def test_current_loop_is_the_interconnect_of_the_three_blocks():
+    from controlarm.controllers._current import current_loop
+
+    arm = _arm(rotor_inertia=[1e-5, 2e-5], motor_max_torque=[0.2, 0.2], motor_max_speed=300.0)
+    ctrl = controlarm.pd([20.0, 10.0], [5.0, 3.0])
+    loop = current_loop(arm, ctrl)
+    assert loop.input_labels == ["q_ref[0]", "q_ref[1]"]
+    names = ("q", "qd", "current", "tau")
+    assert loop.output_labels == [f"{s}[{i}]" for s in names for i in range(2)]
+    by_hand = _loop(current_output(ctrl, arm), motor_drive(arm), arm, 2)
+    order = [by_hand.output_labels.index(s) for s in loop.output_labels]
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        x, r = rng.normal(size=loop.nstates), rng.normal(size=2)
+        assert_allclose(loop.dynamics(0.0, x, r), by_hand.dynamics(0.0, x, r), rtol=1e-15)
+        assert_allclose(loop.output(0.0, x, r), by_hand.output(0.0, x, r)[order], rtol=1e-15)
+    with pytest.raises(ValueError, match=r"pd\.kq"):
+        loop.dynamics(0.0, np.zeros(4), np.zeros(2), params={"pd.kq": 1.0})
+    # an already current-output controller is taken as it is
+    again = current_loop(arm, current_output(ctrl, arm))
+    assert again.params.keys() == loop.params.keys()
