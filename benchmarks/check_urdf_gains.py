@@ -32,6 +32,19 @@ from ``M qdd = tau - b qd - nle`` instead of ABA. A URDF arm's record names the
 file, not the rotors of ``urdf_arm(..., rotor_inertia=, gear_ratio=)`` it was
 tuned with: they are given here, or the check runs on the arm without them.
 
+*Another plant* (``--plant-urdf FILE [--plant-coulomb urdf|c,... --coulomb-velocity v]
+[--feedforward-model model.toml]``): gains tuned on one arm checked on another (an
+identified model's gains on the "true" arm, ``benchmarks/identify_arm6_to_tune.py``).
+The plant is ``FILE``'s chain (its inertials and damping; the same joints), with
+Coulomb friction ``c tanh(qd / v)`` (``v`` 1e-4 rad/s: a stuck joint creeps instead
+of sticking) from ``FILE``'s ``<dynamics friction>`` or the values given; the law,
+its feed-forward and the limits stay the record's. ``pd_gc``'s ``G(q)`` is the
+record's URDF's, or, with ``--feedforward-model``, that chain with each joint's body
+replaced by the file's ``[arm.links.<child link>]`` (``mass``, ``com`` in the link
+frame, ``inertia`` about the com, read with ``tomllib``): what ``tune --model``
+compensated. controlarm's ``report.json`` is then of the other arm: its differences
+are printed, not expected to vanish.
+
 *Laws* (``controlarm/controllers/_pid.py``, the kinds' structure in
 ``controlarm/tune/_kinds.py`` and the command line's ``STRUCTURES`` in
 ``controlarm/tune/_cli.py``), per joint, ``e = q_ref - q``:
@@ -224,6 +237,8 @@ class PinArm:
         if rotor is not None and np.shape(rotor) != (self.n,):
             raise CheckError(f"the reflected inertia needs {self.n} values, got {np.shape(rotor)}")
         self.rotor = rotor  # N^2 J_m per joint, added to M's diagonal here (None: no rotors)
+        self.coulomb, self.coulomb_velocity = np.zeros(self.n), 1e-4  # --plant-coulomb
+        self.feedforward = (self.model, self.data)  # G(q) of the law (--feedforward-model)
         self._check_aba_ignores_damping()
 
     def config(self, q: np.ndarray) -> np.ndarray:
@@ -241,7 +256,8 @@ class PinArm:
         rotors' inertia added by hand, not through Pinocchio's ``armature``)."""
         v = np.zeros(self.model.nv)
         t = np.zeros(self.model.nv)
-        v[self.iv], t[self.iv] = qd, tau - self.b * qd
+        dry = self.coulomb * np.tanh(qd / self.coulomb_velocity)  # zeros without Coulomb
+        v[self.iv], t[self.iv] = qd, tau - self.b * qd - dry
         c = self.config(q)
         if self.rotor is None:
             return np.asarray(pin.aba(self.model, self.data, c, v, t))[self.iv]
@@ -253,7 +269,7 @@ class PinArm:
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q)``, N m."""
-        g = pin.computeGeneralizedGravity(self.model, self.data, self.config(q))
+        g = pin.computeGeneralizedGravity(*self.feedforward, self.config(q))
         return np.asarray(g)[self.iv]
 
     def _check_aba_ignores_damping(self) -> None:
@@ -270,6 +286,55 @@ class PinArm:
         a = pin.aba(self.model, self.data, c, v, t)
         if not np.allclose(a, np.linalg.solve(M, t - nle), rtol=1e-9, atol=1e-9):
             raise CheckError("Pinocchio's ABA applies model.damping or armature: not modelled")
+
+
+def with_plant(
+    arm: PinArm, path: str, coulomb: str | None, velocity: float, tip: str, joints: list[str]
+) -> PinArm:
+    """The arm simulated: the URDF ``path`` (its inertials, its ``<dynamics damping>``) with
+    Coulomb friction ``c tanh(qd / velocity)`` (``coulomb``: ``urdf`` for its ``<dynamics
+    friction>``, or values), the feed-forward and the limits those of the record's ``arm``."""
+    try:
+        plant = PinArm(Path(path), tip, joints, arm.rotor)
+    except (OSError, ValueError) as exc:
+        raise CheckError(f"--plant-urdf {path!r}: {exc}") from None
+    if coulomb == "urdf":
+        root = ET.parse(path).getroot()
+        dyn = {j.get("name"): j.find("dynamics") for j in root.iter("joint")}
+        plant.coulomb = np.array(
+            [float(d.get("friction", 0)) if (d := dyn[j]) is not None else 0.0 for j in joints]
+        )
+    elif coulomb is not None:
+        plant.coulomb = _floats(coulomb, "--plant-coulomb")  # type: ignore[assignment]
+        if plant.coulomb.shape != (plant.n,) or np.any(plant.coulomb < 0):
+            raise CheckError(f"--plant-coulomb needs {plant.n} values >= 0, got {coulomb!r}")
+    if not velocity > 0:
+        raise CheckError(f"--coulomb-velocity must be positive, got {velocity!r}")
+    plant.coulomb_velocity = velocity
+    plant.feedforward, plant.limits = arm.feedforward, arm.limits
+    return plant
+
+
+def feedforward_model(arm: PinArm, path: str, urdf: Path) -> None:
+    """Set the law's ``G(q)`` to that of a controlarm model file (``[arm.links.<link>]``:
+    ``mass``, ``com`` in the link frame, ``inertia`` ixx ixy ixz iyy iyz izz about the
+    com), read with ``tomllib``: the record's chain with each joint's body replaced."""
+    try:
+        doc = tomllib.loads(Path(path).read_text())
+        links = doc["arm"]["links"]
+    except (OSError, tomllib.TOMLDecodeError, KeyError, TypeError) as exc:
+        raise CheckError(f"--feedforward-model {path!r}: not a URDF model file ({exc})") from None
+    child = {j.get("name"): j.find("child") for j in ET.parse(urdf).getroot().iter("joint")}
+    model = pin.Model(arm.model)
+    for name in list(model.names)[1:]:
+        link = child[name].get("link")  # type: ignore[union-attr]
+        if link not in links:
+            raise CheckError(f"--feedforward-model {path!r}: no link {link!r}")
+        v = links[link]
+        i = np.asarray(v["inertia"], float)[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
+        com = np.asarray(v["com"], float)
+        model.inertias[model.getJointId(name)] = pin.Inertia(float(v["mass"]), com, i)
+    arm.feedforward = (model, model.createData())
 
 
 def load_arm(
@@ -563,6 +628,15 @@ def check_controller(
     """Simulate and check one controller on every scenario; print and return the outcome."""
     law = read_law(name, rec)
     arm = load_arm(rec, args.urdf, args.tip_link, reflected_inertia(args))
+    if args.feedforward_model is not None:
+        feedforward_model(arm, args.feedforward_model, Path(args.urdf or rec["arm"]["path"]))
+    if args.plant_urdf is not None:
+        tip, joints = rec["arm"].get("tip_link"), rec["arm"]["joints"]
+        arm = with_plant(
+            arm, args.plant_urdf, args.plant_coulomb, args.coulomb_velocity, tip, joints
+        )
+    elif args.plant_coulomb is not None:
+        raise CheckError("--plant-coulomb needs --plant-urdf")
     req = dict(rec.get("requirements", {}))
     skipped = sorted(set(req) - CHECKED - {"margin_poses", "margin_check_poses"})
     out: dict[str, Any] = {"controller": name, "scenarios": [], "skipped": skipped}
@@ -610,6 +684,22 @@ def main(argv: list[str] | None = None) -> int:
         "give what the arm was tuned or is to be checked with); default none",
     )
     ap.add_argument("--gear-ratio", help="N per joint, comma-separated (default 1)")
+    ap.add_argument(
+        "--plant-urdf",
+        help="simulate this URDF's arm (inertials, damping) instead of the record's, the law "
+        "and the limits unchanged: gains checked on another arm than the one tuned on",
+    )
+    ap.add_argument(
+        "--plant-coulomb",
+        help="Coulomb friction of the plant, c tanh(qd / v): 'urdf' (its <dynamics friction>) "
+        "or N m per joint, comma-separated (default none)",
+    )
+    ap.add_argument("--coulomb-velocity", type=float, default=1e-4, help="v, rad/s (1e-4)")
+    ap.add_argument(
+        "--feedforward-model",
+        help="pd_gc's G(q) from this controlarm model file's links (what --model tuned on) "
+        "instead of the record's URDF",
+    )
     args = ap.parse_args(argv)
     out = Path(args.out_dir)
     try:
