@@ -218,3 +218,28 @@ def test_current_loop_is_the_interconnect_of_the_three_blocks():
     # an already current-output controller is taken as it is
     again = current_loop(arm, current_output(ctrl, arm))
     assert again.params.keys() == loop.params.keys()
+
+
+def test_exact_stick_slip_runs_through_the_drive():
+    from controlarm.controllers._current import current_loop
+
+    p = controlarm.ArmParams(
+        masses=[1.0],
+        lengths=[0.5],
+        inertias=[0.05],
+        gear_ratio=50,
+        torque_constant=0.05,
+        coulomb=[0.8],
+        static=[1.0],
+    )
+    arm = controlarm.planar_arm(p)
+    ctrl = controlarm.pd(100.0, 5.0, n=1)
+    t = np.linspace(0.0, 2.0, 201)
+    torque = controlarm.simulate(controlarm.closed_loop(arm, ctrl), t, 1.0)
+    current = controlarm.simulate(current_loop(arm, ctrl), t, 1.0)
+    # the PD sticks short of the step where kp e no longer beats gravity and static friction
+    assert abs(torque.outputs[1, -1]) < 1e-9
+    q_end = current.outputs[0, -1]
+    net = 100.0 * (1.0 - q_end) - 1.0 * 9.81 * 0.5 * np.cos(q_end)
+    assert 0.1 < abs(net) <= 1.0  # held by friction (static 1.0), not at kp e = g(q)
+    assert_allclose(current.outputs[:2], torque.outputs[:2], atol=1e-9)
