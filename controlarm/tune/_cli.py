@@ -32,7 +32,7 @@ from ._fis_tuning import tuned_fis
 from ._jobs import TuningJobError, run_problems
 from ._kinds import CONTROLLERS, KINDS
 from ._margins import POSES, margins_of
-from ._plots import plot_result, save_result_animation
+from ._plots import response_files, save_result_animation, write_response_pictures
 from ._problem import TuningProblem
 from ._progress import Progress
 from ._report import gains_toml, render_results, results_json
@@ -133,14 +133,14 @@ def _check_writable(directory: Path, flag: str) -> None:
         raise UsageError(f"{flag} {directory} is not writable")
 
 
-def _outputs(out: Path, controllers: list[str], fis: Sequence[str] = ()) -> list[Path]:
+def _outputs(out: Path, problems: Sequence[Any], fis: Sequence[str] = ()) -> list[Path]:
     files = [out / "gains.toml", out / "report.md", out / "report.json"]
     return (
         files
         + [out / f"{c}.fis" for c in fis]
         + [out / f"fis_{c}.png" for c in fis]
-        + [out / f"response_{c}.png" for c in controllers]
-        + [out / f"step_{c}.gif" for c in controllers]
+        + [out / name for p in problems for name in response_files(p.name, p.scenarios)]
+        + [out / f"step_{p.name}.gif" for p in problems]
     )
 
 
@@ -173,13 +173,7 @@ def _write_results(out: Path, results, urdf: str | None = None) -> list[Path]:
             plt.close(fig)
             write_atomic(out / f"fis_{res.controller}.png", buf.getvalue())
             written.append(out / f"fis_{res.controller}.png")
-        fig = plot_result(res)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
-        path = out / f"response_{res.controller}.png"
-        write_atomic(path, buf.getvalue())
-        written.append(path)
+        written += write_response_pictures(res, out)  # every scenario, one picture each
         # the arm moving along the tuned step (the existing file was checked before tuning)
         written.append(save_result_animation(res, out / f"step_{res.controller}.gif", force=True))
     return written
@@ -440,7 +434,7 @@ def _outputs_checked(args: Any, problems: list[TuningProblem]) -> tuple[Path | N
         raise UsageError(f"--out {out} exists and is not a directory")
     if out is not None and not args.force:
         fis = [p.name for p in problems if p.fis_parts]
-        existing = [p for p in _outputs(out, [p.name for p in problems], fis) if p.exists()]
+        existing = [p for p in _outputs(out, problems, fis) if p.exists()]
         if existing:
             raise UsageError(f"{existing[0]} exists; use --force to overwrite results in {out}")
     exports = Path(args.export_c) if args.export_c else None

@@ -2,14 +2,18 @@
 requirement envelopes, over the whole run to rest.
 
 Each run starts as the verification starts it (:func:`~._scenario_runs.scenario_start`):
-a step or a trajectory at rest at its initial angles, a disturbance scenario at each
-gain set's own held equilibrium, with the torques ``d[i]`` from t = 0; a disturbance
-scenario's plot draws its :class:`~controlarm.tune.DisturbanceRejection` bounds about
-the tuned loop's held angles instead of the step's envelope."""
+a step or a trajectory at rest at its initial angles, a disturbance or payload scenario
+at each gain set's own held equilibrium (on the arm without the payload), with the
+torques ``d[i]`` (and the payload) from t = 0. A step's plot draws the step's envelopes,
+a trajectory's its reference, a held scenario's the deviations from the held angles
+with its :class:`~controlarm.tune.DisturbanceRejection` bounds about zero. The command
+line draws every scenario, one picture each (:func:`response_files` names them)."""
 
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -30,7 +34,13 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["plot_result", "result_responses", "save_result_animation"]
+__all__ = [
+    "plot_result",
+    "response_files",
+    "result_responses",
+    "save_result_animation",
+    "write_response_pictures",
+]
 
 
 def _problem(res: TuningResult) -> TuningProblem:
@@ -100,24 +110,30 @@ def result_responses(
 
 def plot_result(res: TuningResult, *, dt: float = 0.001, scenario: int | str = 0) -> Figure:
     """Per-link responses of the tuned and the Table 3 gains in a scenario (an index or a
-    name; the first by default), with envelopes, from the step until the tuned loop is at
-    rest; a disturbance scenario's with its peak and recovery band about the tuned
-    loop's held angles."""
+    name; the first by default), from its start until the tuned loop is at rest: a step's
+    angles with the step's envelopes; a trajectory's angles with its reference (dashed);
+    a disturbance or payload scenario's deviation from the held pose, ``q - q_held``
+    (each gain set's own held angles, where its run starts), with the
+    :class:`DisturbanceRejection` peak and recovery band about zero."""
     from ..plotting import plot_responses  # lazy: importing controlarm needs no matplotlib
 
     problem = _problem(res)
-    sc = problem.scenarios[_scenario_index(problem, scenario)]
-    responses = result_responses(res, dt=dt, scenario=scenario)
+    k = _scenario_index(problem, scenario)
+    sc = problem.scenarios[k]
+    responses = result_responses(res, dt=dt, scenario=k)
     req = problem.requirements
+    limit = f"torque limit {req.tau_text}"
     if sc.disturbance is not None:
-        fig = plot_responses(responses)
+        fig = plot_responses({label: _deviation(r) for label, r in responses.items()})
         if "tuned" in responses:
-            _draw_disturbance(fig.axes, req.items(), responses["tuned"])
-        push = ", ".join(f"{d:g}" for d in sc.disturbance)
-        fig.suptitle(
-            f"{problem.label} holding {sc.name!r} against [{push}] N m "
-            f"(torque limit {req.tau_text})"
-        )
+            _draw_disturbance(fig.axes, req.items(), float(responses["tuned"].time[-1]))
+        for i, ax in enumerate(fig.axes):
+            ax.set_ylabel(f"q[{i}] - q_held (rad)")
+        fig.suptitle(f"{problem.label} holding {sc.name!r}: {_held_words(sc)} ({limit})")
+        return fig
+    if sc.reference is not None:  # the reference is the loop's input q_ref, dashed
+        fig = plot_responses(responses)
+        fig.suptitle(f"{problem.label} following {sc.name!r} ({limit})")
         return fig
     envs = []
     for fields in req.envelopes(problem.arm.n_links):  # each requirement's line
@@ -125,22 +141,90 @@ def plot_result(res: TuningResult, *, dt: float = 0.001, scenario: int | str = 0
             fields["settling_time"] = res.worst_settling_time  # where the search got to
         envs.append(StepEnvelope(**fields))
     fig = plot_responses(responses, envelopes=envs)
-    fig.suptitle(f"{problem.label} tuned against the requirements (torque limit {req.tau_text})")
+    title = f"{problem.label} tuned against the requirements ({limit})"
+    if k > 0:
+        title = f"{problem.label}, scenario {sc.name!r}, against the requirements ({limit})"
+    fig.suptitle(title)
     return fig
 
 
-def _draw_disturbance(axes: list[Axes], items: tuple, tuned: ct.TimeResponseData) -> None:
-    """The :class:`DisturbanceRejection` bounds on each link's axes, dotted: the held
-    angles (the tuned run's start) +- the peak, and +- the band from the recovery time."""
+def response_files(controller: str, scenarios: Sequence[Scenario]) -> list[str]:
+    """The file names of a controller's response pictures, one per scenario:
+    ``response_<controller>.png`` for the first (the name it always had),
+    ``response_<controller>_<k>_<name>.png`` for the k-th from k = 2 (its name in lower
+    case, each run of other characters than letters and digits one ``-``).
+
+    Examples
+    --------
+    >>> from controlarm.tune import Scenario
+    >>> from controlarm.tune._plots import response_files
+    >>> response_files("pd", [Scenario(), Scenario(disturbance=(0, 10, 0), name="Push, 10 N m")])
+    ['response_pd.png', 'response_pd_2_push-10-n-m.png']
+    """
+    names = [f"response_{controller}.png"]
+    for k, sc in enumerate(scenarios[1:], start=2):
+        slug = re.sub(r"[^a-z0-9]+", "-", sc.name.lower()).strip("-") or "scenario"
+        names.append(f"response_{controller}_{k}_{slug}.png")
+    return names
+
+
+def write_response_pictures(res: TuningResult, out: Path, *, dt: float = 0.001) -> list[Path]:
+    """Draw every scenario of ``res`` (:func:`plot_result`) and write each picture into
+    ``out`` as PNG (110 dpi) under its :func:`response_files` name, atomically (a
+    temporary file in ``out`` renamed over the name: it appears whole or not at all),
+    one figure open at a time; the paths written, in the scenarios' order."""
+    import io
+
+    import matplotlib.pyplot as plt  # lazy: only pictures need matplotlib
+
+    from .._cli import write_atomic
+
+    written = []
+    for k, name in enumerate(response_files(res.controller, _problem(res).scenarios)):
+        fig = plot_result(res, dt=dt, scenario=k)
+        buf = io.BytesIO()
+        try:
+            fig.savefig(buf, format="png", dpi=110)
+        finally:
+            plt.close(fig)
+        write_atomic(Path(out) / name, buf.getvalue())
+        written.append(Path(out) / name)
+    return written
+
+
+def _held_words(sc: Scenario) -> str:
+    """What a held scenario does: picks up a payload, is pushed, or both."""
+    words = []
+    if sc.payload is not None:
+        words.append(f"picking up {sc.payload:g} kg")
+    if sc.disturbance is not None and any(sc.disturbance):
+        push = ", ".join(f"{d:g}" for d in sc.disturbance)
+        words.append(f"against [{push}] N m")
+    return " and ".join(words)
+
+
+def _deviation(resp: ct.TimeResponseData) -> ct.TimeResponseData:
+    """A held run's joint angles less where they start (its held angles), labelled
+    ``q[i]`` as the run's, for :func:`~controlarm.plotting.plot_responses` (no reference)."""
+    import control as ct
+
+    labels = [s for s in resp.output_labels if s.startswith("q[")]
+    q = np.array([np.asarray(resp.outputs[s]) for s in labels])
+    return ct.TimeResponseData(
+        resp.time, q - q[:, :1], output_labels=labels, sysname=resp.sysname, issiso=False
+    )
+
+
+def _draw_disturbance(axes: list[Axes], items: tuple, end: float) -> None:
+    """The :class:`DisturbanceRejection` bounds on each link's axes of deviations from
+    the held angles, dotted: +- the peak, and +- the band from the recovery time."""
     reqs = [r for r in items if isinstance(r, DisturbanceRejection)]
     n = len(axes)
-    end = float(tuned.time[-1])
     for req in reqs:
         peaks, bands, times = req.limits(n), req.bands(n), req.recoveries(n)
         for i, ax in enumerate(axes):
-            held = float(np.asarray(tuned.outputs[f"q[{i}]"])[0])
             ax.hlines(
-                [held - peaks[i], held + peaks[i]],
+                [-peaks[i], peaks[i]],
                 0.0,
                 end,
                 colors="tab:red",
@@ -149,7 +233,7 @@ def _draw_disturbance(axes: list[Axes], items: tuple, tuned: ct.TimeResponseData
             )
             if np.isfinite(times[i]) and times[i] < end:
                 ax.hlines(
-                    [held - bands[i], held + bands[i]],
+                    [-bands[i], bands[i]],
                     float(times[i]),
                     end,
                     colors="tab:green",

@@ -119,15 +119,17 @@ def test_the_plot_of_a_push_scenario_is_the_verified_run_from_each_gains_hold(pr
     # the baseline held at its own rest: kp 60 sags further, by hand
     assert runs["Table 3"].outputs[0][0] == pytest.approx(_held(60.0), abs=1e-9)
     assert_allclose(runs["Table 3"].outputs[1][0], 0.0, atol=1e-9)
+    # the plot: each gain set's deviation from its own held angles, the bounds about 0
     fig = plot_result(res, scenario=1)
     (ax,) = fig.axes
     lines = {line.get_label(): line for line in ax.get_lines()}
-    assert lines["tuned"].get_ydata()[0] == pytest.approx(held[0], abs=1e-12)
+    assert_allclose(lines["tuned"].get_ydata()[:n], np.asarray(resp.outputs)[0, :n] - held[0])
+    assert lines["Table 3"].get_ydata()[0] == 0.0
     bounds = {c.get_label(): c for c in ax.collections}
     peak = np.array([seg[0, 1] for seg in bounds["disturbance peak"].get_segments()])
-    assert_allclose(np.sort(peak), [held[0] - 0.05, held[0] + 0.05], atol=1e-12)
+    assert_allclose(np.sort(peak), [-0.05, 0.05], atol=1e-12)
     band = bounds["recovery band"].get_segments()
-    assert_allclose([seg[0] for seg in band], [[1.0, held[0] - 0.03], [1.0, held[0] + 0.03]])
+    assert_allclose([seg[0] for seg in band], [[1.0, -0.03], [1.0, 0.03]])
     assert "Overshoot bound" not in lines  # the step's envelope is not the push's
     with pytest.raises(ValueError, match=r"scenario must be one of \['step', 'push'\]"):
         result_responses(res, scenario="pull")

@@ -37,14 +37,14 @@ GAINS = {"kp": (KP,), "kd": (KD,)}
 def _lifted(m: float, t: np.ndarray, kp: float = KP, kd: float = KD, d: float = 0.0):
     """``q(t) - q_held`` of the one-link arm carrying ``m`` more at its tip (a point mass
     at L, with the link's: ``(I + m L^2) qdd + (M + m) g L cos q = tau + d``) under the
-    PD, from rest at the held angle of the arm without it, by Radau."""
+    PD, from rest at the held angle of the arm without it, by DOP853."""
     qh = _held(kp)
 
     def rhs(_, x):
         tau = np.clip(kp * (Q0 - x[0]) - kd * x[1], -20.0, 20.0)
         return [x[1], (tau + d - (M + m) * G * L * math.cos(x[0])) / (INERTIA + m * L**2)]
 
-    sol = solve_ivp(rhs, (t[0], t[-1]), [qh, 0.0], "Radau", t_eval=t, rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(rhs, (t[0], t[-1]), [qh, 0.0], "DOP853", t_eval=t, rtol=1e-11, atol=1e-13)
     assert sol.success, sol.message
     return sol.y[0] - qh
 

@@ -41,7 +41,7 @@ def _held(kp: float) -> float:
 def _zoh(kp: float, kd: float, d: float, samples: int) -> np.ndarray:
     """``q - q_held`` at the sample instants of the one-link arm under the sampled PD
     ``tau_k = clip(kp (Q0 - q_k) - kd qd_k, +-TAU_MAX)`` held over each sample, plus
-    ``d``, from rest at the held angle; the arm by Radau between instants."""
+    ``d``, from rest at the held angle; the arm by DOP853 between instants."""
     qh = _held(kp)
     x = np.array([qh, 0.0])
     out = [x[0]]
@@ -51,7 +51,7 @@ def _zoh(kp: float, kd: float, d: float, samples: int) -> np.ndarray:
         def rhs(_, z, tau=tau):
             return [z[1], (tau - M * G * L * math.cos(z[0])) / INERTIA]
 
-        sol = solve_ivp(rhs, (0.0, TS), x, "Radau", rtol=1e-11, atol=1e-13)
+        sol = solve_ivp(rhs, (0.0, TS), x, "DOP853", rtol=1e-11, atol=1e-13)
         assert sol.success, sol.message
         x = sol.y[:, -1]
         out.append(x[0])
