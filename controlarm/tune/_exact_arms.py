@@ -38,8 +38,10 @@ problems do not come here and are checked exactly as before.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import pickle
 from collections.abc import Sequence
 from typing import Any
 
@@ -188,9 +190,19 @@ def exact_outcome(
     return outcome_of(checks, eq, resp is not None), float(eq.horizon)
 
 
+@functools.lru_cache(maxsize=4)
+def _problem(blob: bytes) -> TuningProblem:
+    """The problem a task carries pickled, unpickled once per worker process: its exact
+    loop (:func:`~._verify.exact_loops`, cached by the problem) is then built once there,
+    not once per task."""
+    return pickle.loads(blob)
+
+
 def _exact_task(shared: tuple, part: Sequence[tuple[int, dict]]) -> list[tuple[int, Any]]:
     """An executor's task: the arms of ``part`` (index, theta), checked exactly."""
     problem, gains, stops = shared
+    if isinstance(problem, bytes):
+        problem = _problem(problem)
     return [(k, exact_outcome(problem, gains, theta, stops)) for k, theta in part]
 
 
@@ -226,7 +238,7 @@ def check_exact(
             f"arms {c} to {min(c + size, len(items)) - 1}" for c in range(0, len(items), size)
         ]
         run_on_executor(
-            executor, _exact_task, (problem, gains, stops), chunks, names,
+            executor, _exact_task, (pickle.dumps(problem), gains, stops), chunks, names,
             lambda _k, part: found.update(part), progress=False,
         )  # fmt: skip
     outcomes = [found[k][0] for k in range(len(items))]

@@ -7,6 +7,7 @@ decided by hand), not controlarm's stick-slip simulator.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -114,6 +115,15 @@ def test_a_dry_friction_arm_is_certified_on_its_exact_stick_slip_response():
         problem.arm, np.random.default_rng([problem.solver.search.seed, CERTIFICATE_STREAM]), N
     )[int(np.argmax(error))])  # fmt: skip
     assert cert.worst_failed == (label,)
+
+
+def test_the_exact_check_on_an_executor_is_the_forked_one():
+    # the problem travels pickled, the outcomes come back by arm, in order
+    problem = dry_problem()
+    arms = drawn_arms(problem, 3)
+    forked = check_exact(problem, GAINS, arms)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        assert check_exact(problem, GAINS, arms, executor=pool) == forked
 
 
 def test_a_frictionless_certificate_is_the_batch_check_as_before():
