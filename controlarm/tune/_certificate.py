@@ -13,8 +13,8 @@ problem's arm (or a drawn one) has dry friction, by exact stick-slip, each arm t
 rest in the dead band (and against its joint stops when the problem requires
 :class:`~controlarm.tune.JointLimits`); with ``sensors``/``timing`` on a sampled loop,
 each arm with its own seeded noise and jitter (see :mod:`._exact_arms`). The
-certificate's text says which (frictionless, noise-free problems: as before, one
-compiled batch of the smooth, here exact, loop).
+certificate's text says which. A frictionless, noise-free problem is checked as
+before: one compiled batch (:func:`~controlarm.tune._verify.check_arms`).
 """
 
 from __future__ import annotations
@@ -86,7 +86,8 @@ class Certificate:
     uncertainty : str
         The set, in words.
     horizon : float
-        How long each arm was simulated, s.
+        How long each arm was simulated, s (by exact stick-slip, each arm runs to its
+        rest or the cap: the longest run).
     worst : str or None
         The worst failing arm's parameters, in words (None if none failed).
     worst_failed : tuple of str
@@ -176,6 +177,8 @@ def certify(
     Returns
     -------
     Certificate
+        Its ``simulated`` says how the arms were simulated where it is not the plain
+        exact loop.
     """
     if not (isinstance(samples, int) and samples >= 1):
         raise ValueError(f"samples must be a positive integer, got {samples!r}")

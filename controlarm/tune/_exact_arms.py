@@ -220,7 +220,7 @@ def check_exact(
     if isinstance(loop, SampledLoop):
         raise ValueError(
             "exact stick-slip friction is not implemented for a sampled loop (sample_time "
-            f"= {problem.sample_time!r} s): its fresh arms are checked in the smooth form"
+            f"= {problem.sample_time!r} s): controlarm.simulate refuses it"
         )
     refuse_many_arms(problem.scenarios[0])
     stops = joint_stops(problem)
