@@ -16,10 +16,12 @@ import functools
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
+import numpy as np
 
 from ..blocks._codegen import (
     SOURCE_LIMIT,
@@ -63,9 +65,7 @@ def ipopt_solver(
 
     def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
-        # without CasADi's comments: a robust URDF NLP's were 20 of its 46 MB (each
-        # operation's index list written out); the same code
-        src = generated_source(lambda f: solver.generate_dependencies(f, {"verbose": False}))
+        src = generated_source(lambda f: _write_library(f, solver, nlp.nlp))
         if len(src) > _LARGE_NLP:
             raise _LargeSourceError(src)
         return src
@@ -73,7 +73,7 @@ def ipopt_solver(
     # keyed by the NLP itself (its serialised expression graph, quick), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
-    key = ca.CasadiMeta.version() + repr(derivatives) + problem.serialize()
+    key = ca.CasadiMeta.version() + repr(derivatives) + _LIBRARY + problem.serialize()
     extra = _parallel_flags(problem)
     try:
         lib = compiled_or_none(
@@ -106,7 +106,107 @@ def ipopt_solver(
         )
     if lib is None:  # the cache cannot be written: the virtual machine
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
-    return ca.nlpsol("tune", "ipopt", str(lib), opts), True
+    return _library_solver(str(lib), opts), True
+
+
+_LIBRARY = "nlp_fg_jac 1"
+"""What the compiled library holds beyond CasADi's own functions (part of the cache key):
+``nlp_fg_jac``, the objective's gradient and the constraints' Jacobian from one forward
+sweep (:func:`_write_library`)."""
+
+
+def _write_library(filename: str, solver: ca.Function, nlp: dict) -> None:
+    """Write the NLP's library: the functions IPOPT's interface loads from a library
+    (``nlp``, ``nlp_f``, ``nlp_g``, ``nlp_grad``) and ``nlp_fg_jac``, which replaces
+    CasADi's ``nlp_grad_f`` (reverse mode through the whole window) and ``nlp_jac_g``
+    (forward mode, a direction per variable): the forward sweep of the Jacobian of
+    ``[f; g]`` gives the gradient as one more row, at no measurable cost, where the
+    reverse sweep cost a quarter to a half of the Jacobian again (the paper's PD, one
+    scenario, -O1 at load 6: ``nlp_fg_jac`` 232 ms, ``nlp_jac_g`` 227 ms and
+    ``nlp_grad_f`` 62 ms; the iterates the same to 4e-10 after 41 iterations). Without
+    CasADi's comments: a robust URDF NLP's were 20 of its 46 MB (each operation's index
+    list written out); the same code."""
+    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+    jac = ca.jacobian(ca.vertcat(f, g), x)
+    fg_jac = ca.Function(
+        "nlp_fg_jac",
+        [x, p],
+        [f, g, jac[0, :].T, jac[1:, :]],
+        ["x", "p"],
+        ["f", "g", "grad_f_x", "jac_g_x"],
+    )
+    gen = ca.CodeGenerator(filename, {"with_header": False, "verbose": False})
+    gen.add(ca.Function("nlp", [x, p], [f, g], ["x", "p"], ["f", "g"]))
+    for name in ("nlp_f", "nlp_g", "nlp_grad"):
+        gen.add(solver.get_function(name))
+    gen.add(fg_jac)
+    gen.generate()
+
+
+def _library_solver(lib: str, opts: dict[str, Any]) -> ca.Function:
+    """IPOPT on a compiled library, its ``grad_f`` and ``jac_g`` the two halves of one
+    ``nlp_fg_jac`` evaluation (IPOPT asks for both at each iterate: the second is read
+    from the first's result). The callbacks are kept alive with the solver."""
+    shared = _SharedJacobian(ca.external("nlp_fg_jac", lib))
+    parts = (_JacobianPart(shared, "grad_f"), _JacobianPart(shared, "jac_g"))
+    solver = ca.nlpsol("tune", "ipopt", lib, opts | {"grad_f": parts[0], "jac_g": parts[1]})
+    solver._controlarm_callbacks = parts  # type: ignore[attr-defined]  # held by reference only
+    return solver
+
+
+class _SharedJacobian:
+    """``nlp_fg_jac`` at the last point asked for: evaluated once per point."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.key: tuple[bytes, bytes] | None = None
+        self.value: list[ca.DM] = []
+
+    def at(self, x: ca.DM, p: ca.DM) -> list[ca.DM]:
+        key = (np.asarray(x).tobytes(), np.asarray(p).tobytes())
+        if key != self.key:
+            self.key = None  # a failed evaluation leaves nothing behind
+            self.value = self.fn.call([x, p])
+            self.key = key
+        return self.value
+
+
+class _JacobianPart(ca.Callback):
+    """``(x, p) -> (f, grad_f)`` or ``(x, p) -> (g, jac_g)``, read from the shared
+    evaluation."""
+
+    _OUT: ClassVar[dict[str, tuple[tuple[int, int], tuple[str, str]]]] = {
+        "grad_f": ((0, 2), ("f", "grad_f_x")),
+        "jac_g": ((1, 3), ("g", "jac_g_x")),
+    }
+
+    def __init__(self, shared: _SharedJacobian, part: str):
+        ca.Callback.__init__(self)
+        self.shared = shared
+        self.idx, self.names = self._OUT[part]
+        self.construct(f"nlp_{part}_shared", {})
+
+    def get_n_in(self) -> int:
+        return 2
+
+    def get_n_out(self) -> int:
+        return 2
+
+    def get_name_in(self, i: int) -> str:
+        return ("x", "p")[i]
+
+    def get_name_out(self, i: int) -> str:
+        return self.names[i]
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return self.shared.fn.sparsity_in(i)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self.shared.fn.sparsity_out(self.idx[i])
+
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
+        out = self.shared.at(arg[0], arg[1])
+        return [out[self.idx[0]], out[self.idx[1]]]
 
 
 _LARGE_NLP = 8 * 2**20

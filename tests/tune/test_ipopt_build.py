@@ -98,3 +98,40 @@ def test_code_bytes_leave_out_the_constant_arrays():
     assert code_bytes(src) == len(code)
     assert " 299.};" in src
     assert " 299.};" not in code
+
+
+def test_the_compiled_gradient_and_jacobian_are_one_evaluation_equal_to_casadis_own():
+    """The library's ``nlp_fg_jac`` gives IPOPT the objective's gradient and the constraints'
+    Jacobian from one evaluation per point; both equal CasADi's own derivatives (the
+    virtual machine's ``nlp_grad_f``/``nlp_jac_g``) and the solve ends at the optimum by
+    hand."""
+    nlp, _ = _toy("serial", rows=4)
+    solver, compiled = _ipopt.ipopt_solver(nlp, max_iter=50, codegen=None)
+    assert compiled
+    grad_f, jac_g = solver._controlarm_callbacks
+    own = ca.nlpsol("own", "ipopt", nlp.nlp, {"ipopt.hessian_approximation": "limited-memory"})
+    x, p = ca.DM([0.3, -0.2]), ca.DM(A.ravel(order="F"))
+    shared, evaluations = grad_f.shared, []
+    real = shared.fn
+
+    class Counted:  # the library's function, its evaluations counted
+        def call(self, args):
+            evaluations.append(1)
+            return real.call(args)
+
+    shared.fn = Counted()
+    f, gf = grad_f(x, p)
+    g, jg = jac_g(x, p)
+    assert len(evaluations) == 1  # the second half is read from the first's result
+    f_own, gf_own = own.get_function("nlp_grad_f")(x, p)
+    g_own, jg_own = own.get_function("nlp_jac_g")(x, p)
+    np.testing.assert_allclose(float(f), float(f_own), rtol=1e-15)
+    np.testing.assert_allclose(gf.full(), gf_own.full(), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(g.full(), g_own.full(), rtol=1e-15)
+    np.testing.assert_allclose(jg.full(), jg_own.full(), rtol=1e-15)
+    jac_g(x + 0.1, p)
+    assert len(evaluations) == 2  # another point: evaluated again
+    shared.fn = real
+    sol = solver(x0=[0.0, 0.0], p=A.ravel(order="F"), lbg=-np.inf, ubg=0.0)
+    assert solver.stats()["success"]
+    np.testing.assert_allclose(sol["x"].full().ravel(), _by_hand(A), atol=1e-6)
