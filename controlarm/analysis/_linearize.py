@@ -258,6 +258,7 @@ def _linearize_sampled_loop(
         if s in ab.outputs:
             m[j] = ya[ab.outputs.index(s)]
     _, tau, *ctrl = block_jacobians(cb, xc, m, pc)
+    tau = tau + r[len(loop.external) :] if loop.disturbance else tau  # d[i]: held at the arm
     fa, _, *arm = block_jacobians(ab, xa, tau, pa)
     scale = 1.0 + float(np.max(np.abs(tau), initial=0.0))
     if np.max(np.abs(fa), initial=0.0) > 1e-8 * scale:
@@ -274,7 +275,8 @@ def _linearize_sampled_loop(
         [arm_d, ctrl_d],
         connections=[[f"a.{s}", f"c.{s}"] for s in taus]
         + [[f"c.{s}", f"a.{s}"] for s in cb.inputs if s in ab.outputs],
-        inplist=[f"c.{s}" for s in loop.external],
+        inplist=[f"c.{s}" for s in loop.external]
+        + ([f"a.{s}" for s in taus] if loop.disturbance else []),
         outlist=[f"a.{s}" for s in loop.output_labels[: 2 * loop.n_links]]
         + [f"c.{s}" for s in taus],
     )

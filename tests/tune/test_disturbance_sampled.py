@@ -131,3 +131,25 @@ def test_a_sampled_pd_tuned_against_a_push_holds_by_the_hand_written_loop():
     assert checks["disturbance peak (rad)"].value == pytest.approx(np.max(np.abs(e)), abs=1e-6)
     t = TS * np.arange(e.size)
     assert np.all(np.abs(e[t >= 0.4]) <= 0.03)
+
+
+def test_the_linearised_sampled_loop_takes_the_disturbance_inputs():
+    # at a rest under the push (the reference offset so that q = Q0 holds it), B's columns
+    # are the per-sample map's derivatives in the references and the torques d, here by
+    # central differences of the map itself
+    ctrl = controlarm.pd(KP, KD, n=1, dt=TS, tau_max=TAU_MAX)
+    loop = controlarm.closed_loop(ARM, ctrl, disturbance=True)
+    q_ref = Q0 + (M * G * L * math.cos(Q0) - PUSH) / KP
+    x0, u0 = np.array([Q0, 0.0]), np.array([q_ref, PUSH])
+    ss = controlarm.linearize(loop, x0, u0)
+    assert ss.input_labels == ["q_ref[0]", "d[0]"]
+    F = loop.sample_function(controlarm.simulation.RK4(20), codegen=False)
+    pa, pc = loop.param_vectors(None)
+
+    def step(u):
+        return np.array(F(x0, u, pa, pc)[0]).ravel()
+
+    h = 1e-6
+    fd = np.column_stack([(step(u0 + h * e) - step(u0 - h * e)) / (2 * h) for e in np.eye(2)])
+    np.testing.assert_allclose(ss.B, fd, atol=1e-8)
+    assert abs(fd[1, 1]) > 0.01  # the push moves the arm within one sample
