@@ -180,6 +180,7 @@ def _factory_calls():
     arm = controlarm.planar_arm()
     timepts = np.linspace(0.0, 0.1, 11)
     pd = controlarm.pd(50.0, 10.0, n=3)
+    geared = controlarm.planar_arm(controlarm.ArmParams.paper().replace(torque_constant=0.1))
     return {
         "planar_arm": ((), {}),
         "pd": ((50.0, 10.0), {"n": 3}),
@@ -189,6 +190,9 @@ def _factory_calls():
         "gravity_compensation": ((arm,), {}),
         "saturation": ((100.0,), {"n": 3}),
         "closed_loop": ((arm, pd), {}),
+        "current_output": ((pd, geared), {}),
+        "motor_drive": ((geared,), {}),
+        "current_loop": ((geared, pd), {}),
         "step": ((1.0,), {"n": 3}),
         "ramp": ((0.5,), {"n": 3}),
         "quintic": ((0.0, 1.0), {"n": 3}),
@@ -212,6 +216,9 @@ FACTORIES = [
     "gravity_compensation",
     "saturation",
     "closed_loop",
+    "current_output",
+    "motor_drive",
+    "current_loop",
     "step",
     "ramp",
     "quintic",

@@ -4,6 +4,7 @@ controller has inputs ``q_ref[i]``, ``q[i]``, ``qd[i]`` and outputs ``tau[i]``, 
 :func:`controlarm.closed_loop` takes any."""
 
 from ._base import ControllerIOSystem, ControllerSignals, make_controller
+from ._current import current_loop, current_output, motor_drive
 from ._discrete import INTEGRATORS, DiscreteController, discretize
 from ._fuzzy_pd import default_ku, fuzzy_pd
 from ._model_based import computed_torque, gravity_compensation
@@ -21,11 +22,14 @@ __all__ = [
     "DiscreteController",
     "Reference",
     "computed_torque",
+    "current_loop",
+    "current_output",
     "default_ku",
     "discretize",
     "fuzzy_pd",
     "gravity_compensation",
     "make_controller",
+    "motor_drive",
     "pd",
     "pid",
     "quintic",

@@ -47,7 +47,7 @@ simulation that overrides the arm's ``"arm.gear_ratio"`` changes neither.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -56,6 +56,9 @@ from ..arm._motor import LIMIT_KEYS, MOTOR_DOCS, motor_torque
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._base import ControllerIOSystem
 from ._discrete import DiscreteController
+
+if TYPE_CHECKING:
+    from ..arm import RigidArm
 
 __all__ = ["current_loop", "current_output", "motor_constants", "motor_drive"]
 
@@ -98,7 +101,7 @@ def motor_constants(arm: Any) -> dict[str, np.ndarray]:
 
 
 def current_output(
-    controller: ControllerIOSystem, arm: Any, *, name: str | None = None
+    controller: ControllerIOSystem, arm: RigidArm, *, name: str | None = None
 ) -> ControllerIOSystem:
     r"""A controller whose outputs are motor currents ``current[k] = tau_k / (N_k K_t,k)``, A.
 
@@ -213,7 +216,7 @@ def _current_block(
     )
 
 
-def motor_drive(arm: Any, *, name: str = "drive", smooth: float = 0.0) -> CasadiIOSystem:
+def motor_drive(arm: RigidArm, *, name: str = "drive", smooth: float = 0.0) -> CasadiIOSystem:
     r"""The motors of an arm as a block: currents ``current[k]`` in, joint torques ``tau[k]`` out.
 
     ``tau_k = clip(N_k K_t,k i_k, N_k lo(N_k qd_k), N_k hi(N_k qd_k))``: the
@@ -279,7 +282,7 @@ def motor_drive(arm: Any, *, name: str = "drive", smooth: float = 0.0) -> Casadi
 
 
 def current_loop(
-    arm: Any,
+    arm: RigidArm,
     controller: ControllerIOSystem,
     *,
     name: str = "current_loop",
