@@ -58,7 +58,10 @@ def _parser() -> Parser:
         type=float,
         nargs="+",
         metavar="N",
-        help="gear ratio per joint (one for all), known data for --rotor-inertia (default 1)",
+        help=(
+            "gear ratio per joint (one for all), known data for --rotor-inertia "
+            "(default 1, or a URDF's transmissions)"
+        ),
     )
     parser.add_argument("--validate", metavar="LOG", help="a validation log: its torque rms")
     parser.add_argument("--format", choices=("text", "json"), default="text")
@@ -71,7 +74,8 @@ def _prior(urdf: str | None, gear: list[float] | None) -> RigidArm:
         return planar_arm(ArmParams.paper().replace(gear_ratio=ratio))
     if not Path(urdf).is_file():
         raise UsageError(f"--urdf: no such file {urdf!r}")
-    return urdf_arm(urdf, gear_ratio=ratio)
+    # without --gear-ratio a URDF arm keeps its file's transmissions (else 1)
+    return urdf_arm(urdf, gear_ratio=None if gear is None else ratio)
 
 
 def _rows(result: IdentificationResult) -> list[tuple[str, float, float]]:
