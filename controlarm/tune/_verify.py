@@ -367,17 +367,17 @@ def worst_settling(metrics: tuple[StepMetrics | None, ...]) -> float:
 
 def _whole_response(
     req: Requirements, scenario: Scenario, n: int, tol: float, resp: ct.TimeResponseData
-) -> tuple[tuple[tuple[str, int, float, float, bool], ...], np.ndarray, float]:
+) -> tuple[tuple[tuple[str, int, float, float, bool, bool], ...], np.ndarray, float]:
     """A batch summary, run in the workers (plain arguments, so it travels to any
     executor): every envelope requirement's rows (all but the steady-state error,
     which is the equilibrium's) over the whole run as ``(label, link, value, limit,
-    holds)``, the final outputs, and the time from which the outputs stay within
+    holds, at_least)``, the final outputs, and the time from which the outputs stay within
     ``tol`` of them (scale: the largest step for ``q`` and ``qd``, the torque limit
     for ``tau``)."""
     req = req.without(SteadyStateError)
     m, ref = _step_metrics(req, scenario, resp), scenario.reference
     checks = requirement_checks(req, m, scenario.name, n, response=resp, trajectory=ref)
-    rows = tuple((c.requirement, c.link, c.value, c.limit, c.holds) for c in checks)
+    rows = tuple((c.requirement, c.link, c.value, c.limit, c.holds, c.at_least) for c in checks)
     Y = np.asarray(resp.outputs)
     scale = _output_scale(req, n, scenario.amplitude, resp.output_labels)
     t = np.asarray(resp.time)
@@ -514,11 +514,12 @@ def _outcome(summary, stable, y_eq, sse, sse_limits, tol) -> ArmOutcome:
         )
     rows, y_end, t_rest = summary
     rested = math.isfinite(t_rest) and bool(np.all(np.abs(y_end - y_eq) <= tol))
-    failed = [f"{label} Link {link}" for label, link, _, _, ok in rows if not ok and link]
-    failed += [label for label, link, _, _, ok in rows if not ok and not link]
-    excesses = {
-        f"{label} Link {link}" if link else label: (value - limit) / (abs(limit) if limit else 1.0)
-        for label, link, value, limit, _ in rows
+    failed = [f"{label} Link {link}" for label, link, _, _, ok, _ in rows if not ok and link]
+    failed += [label for label, link, _, _, ok, _ in rows if not ok and not link]
+    excesses = {  # past the limit (> 0 fails), a ">=" row's below it, relative to the limit
+        f"{label} Link {link}" if link else label: (limit - value if at_least else value - limit)
+        / (abs(limit) if limit else 1.0)
+        for label, link, value, limit, _, at_least in rows
     }
     for i in range(len(sse)):
         if math.isfinite(sse_limits[i]):

@@ -220,3 +220,25 @@ def test_bad_values_are_refused_naming_them():
     assert own.requirements.joint_lower is not None
     with pytest.raises(ValueError, match=r"JointVelocity has no limit.*for_arm"):
         JointVelocity().limits(1)
+
+
+def test_an_arm_that_passes_a_limit_has_a_positive_excess_in_the_many_arm_check():
+    """The many-arm check ranks arms by their worst excess: a ``>=`` row (the clearance to
+    a joint limit) below its limit is past it (> 0), one above it is not (< 0), as an
+    upper-bound row the other way round."""
+    from controlarm.tune._verify import _outcome
+
+    y = np.zeros(2)
+    rows = (
+        ("joint-limit clearance (rad)", 1, -0.02, 0.0, False, True),  # 0.02 rad past the stop
+        ("overshoot (%)", 1, 1.5, 2.0, True, False),
+    )
+    out = _outcome((rows, y, 0.1), True, y, np.zeros(1), np.full(1, math.inf), 1e-6)
+    assert not out.holds
+    assert out.excesses["joint-limit clearance (rad) Link 1"] == pytest.approx(0.02)
+    assert out.excesses["overshoot (%) Link 1"] == pytest.approx(-0.25)
+    assert out.excess == pytest.approx(0.02)
+    clear = ((rows[0][0], 1, 0.05, 0.0, True, True), rows[1])
+    out = _outcome((clear, y, 0.1), True, y, np.zeros(1), np.full(1, math.inf), 1e-6)
+    assert out.holds
+    assert out.excesses["joint-limit clearance (rad) Link 1"] == pytest.approx(-0.05)
