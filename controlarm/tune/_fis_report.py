@@ -83,9 +83,10 @@ def fis_lines(res: TuningResult, md: bool) -> list[str]:
     grid = np.array(np.meshgrid(x, x)).reshape(2, -1).T
     change = np.abs(evalfis(after, grid) - evalfis(before, grid))
     out = ["### The tuned FIS" if md else "The tuned FIS:", ""]
+    odd = ", symmetric: an odd surface" if res.problem.fis_symmetric else ""
     out.append(
         f"Tuned: {' and '.join(res.problem.fis_parts)} (fis_radius "
-        f"{res.problem.fis_radius:g}); the surface on [-1, 1]^2 moved by at most "
+        f"{res.problem.fis_radius:g}{odd}); the surface on [-1, 1]^2 moved by at most "
         f"{change.max():.3g} (mean {change.mean():.3g}) from the start FIS's "
         f"({before.name})."
     )

@@ -4,8 +4,9 @@ A problem of the ``fuzzy_pd`` kind whose ``tunable`` names ``"mf"`` (the input
 membership functions) and/or ``"rules"`` (the Sugeno consequents) besides its gains
 tunes the FIS too: the decision vector is the gains' coding followed by a
 :class:`~controlarm.tune._fis_coding.FISCoding` of the start FIS (the kind's, the
-paper's), the controller has the FIS's numbers as its block parameter ``"fis"``, and
-the tuned gains carry them under ``"fis"``.
+paper's; with ``fis_symmetric`` its negative and positive halves tied, the surface
+odd), the controller has the FIS's numbers as its block parameter ``"fis"``, and the
+tuned gains carry them under ``"fis"`` (the whole description's vector either way).
 """
 
 from __future__ import annotations
@@ -77,7 +78,11 @@ def start_fis(problem: TuningProblem) -> FIS:
 def _coding(problem: TuningProblem) -> FISCoding:
     parts = problem.fis_parts
     return FISCoding.for_fis(
-        start_fis(problem), mf="mf" in parts, rules="rules" in parts, radius=problem.fis_radius
+        start_fis(problem),
+        mf="mf" in parts,
+        rules="rules" in parts,
+        radius=problem.fis_radius,
+        symmetric=problem.fis_symmetric,
     )
 
 

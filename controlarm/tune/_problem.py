@@ -105,6 +105,13 @@ class TuningProblem:
         the start (the paper's), in (0, 1] (default 1: log-coded shares
         within a factor 3, consequents within the output range's width): a
         trust region, the regularisation toward the start FIS.
+    fis_symmetric : bool
+        With ``"mf"`` or ``"rules"`` tunable: tie the FIS's negative and
+        positive halves (default False), so the tuned surface stays odd, the
+        same response to a step up and down: each input's MFs ``k`` and
+        ``n-1-k`` (by peak) are mirror images about 0, and a rule's consequent
+        and its mirror rule's are opposite (see :doc:`/fuzzy`); about half the
+        FIS's variables.
     uncertainty : Uncertainty, float or None
         The family of arms the gains must hold on (default
         :class:`~controlarm.tune.Uncertainty`: +-10 % on every link's mass,
@@ -140,6 +147,7 @@ class TuningProblem:
     tunable: tuple[str, ...] | None = None
     uncertainty: Uncertainty | None = field(default_factory=Uncertainty)
     fis_radius: float = 1.0
+    fis_symmetric: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arm", as_arm(self.arm))  # an ArmParams: its planar arm
@@ -178,6 +186,11 @@ class TuningProblem:
         r = self.fis_radius
         if isinstance(r, bool) or not (isinstance(r, int | float) and 0 < r <= 1):
             raise ValueError(f"fis_radius must be a number in (0, 1], got {r!r}")
+        if not isinstance(self.fis_symmetric, bool) or (self.fis_symmetric and not self.fis_parts):
+            raise ValueError(
+                "fis_symmetric must be True or False, True only with 'mf' or 'rules' in "
+                f"tunable, got {self.fis_symmetric!r} with tunable={self.tunable!r}"
+            )
         self._check_bounds()
         object.__setattr__(self, "scenarios", self._scenarios_checked(n))
         self._check_structure()
@@ -555,7 +568,7 @@ class TuningProblem:
         ``controller``, ``gravity_compensation``, ``anti_windup``,
         ``reference``, ``reference_time``, ``derivative``, ``sample_time``,
         ``tunable`` (a list: ``["kp", "kd", "ku", "mf", "rules"]`` tunes the fuzzy
-        PD's FIS too) and ``fis_radius``.
+        PD's FIS too), ``fis_radius`` and ``fis_symmetric``.
         ``controller`` overrides the
         file's (they must agree if both are given).
 

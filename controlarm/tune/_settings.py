@@ -32,6 +32,7 @@ _TOP = (
     "sample_time",
     "tunable",
     "fis_radius",
+    "fis_symmetric",
 )
 _SCENARIO_ARM = ("payload", "mass_scale")
 _SCENARIO_TRAJECTORY = ("waypoints", "times", "v_max", "a_max", "profile")
