@@ -263,7 +263,8 @@ def _parser() -> Parser:
         "--tune-fis",
         action="store_true",
         help="with --controller fuzzy_pd: tune its FIS's membership functions and rules "
-        "with its gains (written as fuzzy_pd.fis beside gains.toml in --out)",
+        "with its gains (written as fuzzy_pd.fis beside gains.toml in --out); "
+        "--set fis_symmetric=true keeps the surface odd",
     )
     _add_check_and_arm_flags(parser)
     return parser
