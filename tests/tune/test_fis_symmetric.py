@@ -138,6 +138,18 @@ def test_the_start_is_the_fis_itself_and_encode_inverts_values():
             assert_allclose(c.encode(c.values(z)), z, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize(("mf", "rules", "size"), [(True, False, 8), (False, True, 2)])
+def test_either_part_alone_is_tied_too(mf, rules, size):
+    fis = paper_fis()
+    coding = FISCoding.for_fis(fis, mf=mf, rules=rules, symmetric=True)
+    assert coding.size == size  # by hand: 4 per input; NB and N (P, PB their mirrors)
+    z = coding.lower + (coding.upper - coding.lower) * np.random.default_rng(1).uniform(size=size)
+    new = with_parameters(fis, coding.values(z), spec=coding.spec)
+    assert new != fis
+    _assert_mirrored(new)
+    assert_allclose(evalfis(new, -GRID), -evalfis(new, GRID), rtol=0, atol=1e-12)
+
+
 def _input(fis: FIS, j: int, **changes) -> FIS:
     ins = list(fis.inputs)
     ins[j] = dataclasses.replace(ins[j], **changes)
