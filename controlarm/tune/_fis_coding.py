@@ -35,17 +35,18 @@ the output range's width): the regularisation toward the start, as a trust regio
 and down) codes each input's lower half only, for an FIS whose ranges, MFs and rules
 are symmetric about 0: the ``h = K // 2`` lowest peaks are cumulative shares of
 ``(P_lo, 0)`` (the ``h + 1`` gaps ``P_lo -> b_1 -> ... -> b_h -> 0``), the low end's
-outer foot and the inner feet as above; MF ``K-1-k`` is ``[-c_k, -b_k, -a_k]``, the
+outer foot and the inner feet as above; MF ``K+1-k`` is ``[-c_k, -b_k, -a_k]``, the
 middle MF of an odd ``K`` is ``[a, 0, -a]`` (its left foot a share of the gap from
 ``b_h``), and the central pair of an even ``K`` (peaks ``b_h`` and ``-b_h``, gap
 ``D = -2 b_h``) has one foot share, ``c_h = b_h + D rho exp(r)``, ``a_{h+1} = -c_h``.
 The consequents are :func:`~controlarm.fuzzy.fis_parameters`'s free half with
-``symmetric=True``: a rule and its mirror rule (every MF ``k`` replaced by ``n-1-k``)
+``symmetric=True``: a rule and its mirror rule (every MF ``k`` replaced by ``n+1-k``)
 conclude ``c`` and ``-c`` (a ``linear`` one the same coefficients and the opposite
-constant), a rule that is its own mirror 0 at 0 (its constant 0). Every bound above, on the half, keeps the
-whole FIS ordered, overlapping and covering (its rows are mirror images), with about
-half the variables (the paper's FIS: 10 instead of 23); :attr:`FISCoding.spec`, the
-vector :meth:`FISCoding.values` gives, is still the whole description.
+constant; a rule that is its own mirror concludes 0 at 0). Every bound above, on the
+half, keeps the whole FIS ordered, overlapping and covering (its rows are mirror
+images), with about half the variables (the paper's FIS: 10 instead of 23);
+:attr:`FISCoding.spec`, the vector :meth:`FISCoding.values` gives, is still the whole
+description.
 """
 
 from __future__ import annotations
@@ -174,7 +175,8 @@ class FISCoding:
         one of an odd count ``[a, 0, -a]``), and a rule's consequent and its mirror
         rule's are odd (``-c``; a ``linear`` one's coefficients equal, its constant
         odd); the vector holds the lower halves only, and :attr:`spec` is still the
-        whole description (``fis_parameters(fis, mf=..., rules=...)``).
+        whole description (``fis_parameters(fis, mf=..., rules=...)``). ``fis`` must be
+        odd to 1e-9 of a range's width; :attr:`start` decodes to its exact mirror image.
 
         Raises
         ------
