@@ -10,9 +10,7 @@ arm, the fuzzy law against the packaged reference table, one whole trajectory ag
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,26 +21,13 @@ from scipy.integrate import solve_ivp
 import controlarm
 from controlarm.fuzzy import evalfis, paper_fis
 from controlarm.tune._load import arm_record
+from tests._benchmarks import load_benchmark
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "independent_check.py"
 # MATLAB evalfis of the paper's FIS (columns e, de, u), beside the work tree as in tests/fuzzy
 REFERENCE_CSV = Path(__file__).resolve().parents[2] / "shared" / "data" / "paper_flc_ref.csv"
 
 
-def _load_script():
-    name = "independent_check"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # its dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
-
-
-ic = _load_script()
+ic = load_benchmark("independent_check")
 
 
 def _random_params(rng: np.random.Generator, *, payload: bool = True) -> controlarm.ArmParams:

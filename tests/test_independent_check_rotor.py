@@ -5,10 +5,6 @@ energy), read from the record controlarm writes, and conserves its energy."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -16,24 +12,9 @@ from scipy.integrate import solve_ivp
 
 import controlarm
 from controlarm.tune._load import arm_record
+from tests._benchmarks import load_benchmark
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "independent_check.py"
-
-
-def _load_script():
-    name = "independent_check"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # its dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
-
-
-ic = _load_script()
+ic = load_benchmark("independent_check")
 
 
 def _geared_params(rng: np.random.Generator) -> controlarm.ArmParams:

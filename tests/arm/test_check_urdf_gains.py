@@ -10,10 +10,6 @@ inside and beyond the torque limit (where the conditional anti-windup holds).
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -21,27 +17,13 @@ from numpy.testing import assert_allclose
 import controlarm
 from controlarm.arm import sample_urdf
 from controlarm.tune import KINDS
+from tests._benchmarks import load_benchmark
 
 pytest.importorskip("pinocchio", reason="the script's arm is Pinocchio's")
 pytest.importorskip("yourdfpy", reason="urdf_arm needs the urdf extra (yourdfpy)")
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "check_urdf_gains.py"
 
-
-def _load_script():
-    name = "check_urdf_gains"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # its dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
-
-
-chk = _load_script()
+chk = load_benchmark("check_urdf_gains")
 
 ARMS = {"arm6": None, "arm7": "hand"}  # URDF -> tip link (arm7's fingers hang below it)
 

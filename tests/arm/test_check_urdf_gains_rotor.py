@@ -5,8 +5,6 @@ rotor_inertia=, gear_ratio=)``, and the options are read or refused as documente
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,27 +13,13 @@ from numpy.testing import assert_allclose
 
 import controlarm
 from controlarm.arm import sample_urdf
+from tests._benchmarks import load_benchmark
 
 pytest.importorskip("pinocchio", reason="the script's arm is Pinocchio's")
 pytest.importorskip("yourdfpy", reason="urdf_arm needs the urdf extra (yourdfpy)")
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "check_urdf_gains.py"
 
-
-def _load_script():
-    name = "check_urdf_gains"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # its dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
-
-
-chk = _load_script()
+chk = load_benchmark("check_urdf_gains")
 
 
 def _args(rotor: str | None, ratio: str | None) -> argparse.Namespace:

@@ -12,10 +12,8 @@ test short.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
-import sys
 import tomllib
 from pathlib import Path
 
@@ -24,27 +22,14 @@ import pytest
 
 import controlarm
 from controlarm.arm import sample_urdf
+from tests._benchmarks import load_benchmark
 
 pytest.importorskip("pinocchio", reason="the independent arm is Pinocchio's")
 pytest.importorskip("yourdfpy", reason="urdf_arm needs the urdf extra (yourdfpy)")
 
 ROOT = Path(__file__).resolve().parents[2]
 GAINS = ROOT / "docs" / "notebooks" / "arm6_pd_gc.toml"
-SCRIPT = ROOT / "benchmarks" / "check_urdf_gains.py"
 HORIZON = 3.0  # s
-
-
-def _script():
-    name = "check_urdf_gains"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # its dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +40,9 @@ def independent(tmp_path_factory):
     out = tmp_path_factory.mktemp("notebook_gains")
     shutil.copyfile(GAINS, out / "gains.toml")  # the name the script reads
     argv = [str(out), "--urdf", str(sample_urdf("arm6")), "--horizon", str(HORIZON)]
-    status = _script().main([*argv, "--method", "Radau", "--json", str(out / "check.json")])
+    status = load_benchmark("check_urdf_gains").main(
+        [*argv, "--method", "Radau", "--json", str(out / "check.json")]
+    )
     (outcome,) = json.loads((out / "check.json").read_text())
     return tomllib.loads(GAINS.read_text())["pd_gc"], status, outcome
 
