@@ -20,8 +20,10 @@ second done-when item, in one run:
 3. **Identification**: ``python -m controlarm.identify log.csv --urdf arm6.urdf --out
    model.toml``, timed.
 4. **Tuning**: ``python -m controlarm.tune --urdf arm6.urdf --controller pd_gc
-   --uncertainty 0`` once with ``--model model.toml`` and once on the CAD file (or the
-   directories of earlier runs, ``--model-gains`` / ``--cad-gains``).
+   --uncertainty 0 --monte-carlo 0 --margins 0 --set solver.max_iter=300 --set
+   solver.minimize_settling=false`` (:data:`TUNE`) once with ``--model model.toml`` and
+   once on the CAD file (or the directories of earlier runs, ``--model-gains`` /
+   ``--cad-gains``).
 5. **The check**: ``benchmarks/check_urdf_gains.py`` of both gain sets on the true arm
    (``--plant-urdf true_arm.urdf --plant-coulomb urdf``), each with the gravity
    feed-forward of the model it was tuned on (``--feedforward-model model.toml`` for
@@ -33,7 +35,7 @@ Run: ``python benchmarks/identify_arm6_to_tune.py --out DIR [--cad-gains DIR]
 [--model-gains DIR] [--skip-tune]``. Every file is written atomically into ``DIR``,
 which must not exist yet (nothing is overwritten). Exit status 0 when the identified
 gains hold on the true arm and the CAD gains do not, 1 otherwise, 2 on bad usage.
-Takes about 20-25 minutes on the 2-core machine, most of it the two tunings.
+Takes 30-60 minutes on the 2-core machine (more under load), most of it the tunings.
 """
 
 from __future__ import annotations
@@ -68,6 +70,10 @@ SCALE = (0.1, 0.2)  # |factor - 1| of each link's mass and inertia tensor
 ROOT = Path(__file__).resolve().parent.parent
 CHECKER = ROOT / "benchmarks" / "check_urdf_gains.py"
 TUNE = ["--controller", "pd_gc", "--uncertainty", "0", "--monte-carlo", "0", "--margins", "0"]
+TUNE += ["--set", "solver.max_iter=300", "--set", "solver.minimize_settling=false"]
+"""Both tunings alike. IPOPT's default 80 iterations stopped the identified arm's solve
+(dry friction) at gains 9 % over wrist 2's velocity limit, hence 300; the settling search
+(four more solves, most of the CAD run's 303 iterations) is left out of both."""
 
 
 def _f(x: float) -> str:
@@ -308,8 +314,9 @@ def make_truth_and_log(out: Path, cad_path: Path) -> dict[str, Any]:
 def identify_step(out: Path, cad_path: Path) -> dict[str, Any]:
     """Step 3: ``python -m controlarm.identify log.csv --urdf CAD --out model.toml``."""
     model = out / "model.toml"
-    if model.exists():
-        return {}
+    if model.exists():  # an earlier run's: its time from its log's second line
+        lines = (out / "identify.log").read_text().splitlines()
+        return {"identify_s": float(lines[1].split(",")[1].split()[0])}
     cmd = [sys.executable, "-m", "controlarm.identify", str(out / "log.csv")]
     cmd += ["--urdf", str(cad_path), "--out", str(model), "--format", "json"]
     status, seconds = run(cmd, out, "identify")
@@ -394,6 +401,10 @@ def main(argv: list[str] | None = None) -> int:
     facts |= make_truth_and_log(out, cad_path)
     facts |= identify_step(out, cad_path)
     model = read_model(out / "model.toml")
+    ident = model["identification"]
+    print(f"identification: {facts['identify_s']:.1f} s wall (the command line, imports included)")
+    print("torque residual RMS / noise level per joint: " + " ".join(
+        f"{r / s:.3f}" for r, s in zip(ident["rms"], ident["noise"], strict=True)))  # fmt: skip
     cad, true = urdf_arm(cad_path), urdf_arm(out / "true_arm.urdf", coulomb="urdf")
     links, bases = link_rows(cad, true, model), base_rows(cad, true, model)
     print("\n".join(table_lines(links, "masses and friction") + table_lines(bases, "base")))
