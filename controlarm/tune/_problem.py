@@ -39,6 +39,12 @@ __all__ = ["TuningProblem"]
 
 ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
 DERIVATIVE = ("measurement", "error")  # as the pd and pid factories take
+URDF_SOLVER = SolverOptions().replace(max_iter=300, settling_iterations=0)
+"""A URDF arm's default solver (:meth:`TuningProblem.for_urdf`). Measured (pd_gc, loaded
+machine): the held-out Franka Panda stopped at the kinds' 80 iterations with joints 1
+and 7 past their velocity limits and passes with these (three solves of 35/18/16
+iterations, 842 s at a load of 5-9); an identified arm6 likewise; the settling search on
+arm6 took 0.719 s to 0.632 s for four more solves of the whole arm."""
 
 
 @dataclass(frozen=True)
@@ -308,7 +314,12 @@ class TuningProblem:
         (100 N m where the URDF gives none), the joints keep within their position
         limits and below their velocity limits (``requirements.joint_limits = 0``,
         ``joint_velocity = 1``: :class:`~controlarm.tune.JointLimits`,
-        :class:`~controlarm.tune.JointVelocity`), and the gains' bounds are the arm's
+        :class:`~controlarm.tune.JointVelocity`), IPOPT has up to 300 iterations per
+        solve and there is no settling-time search (``solver.max_iter = 300``,
+        ``solver.settling_iterations = 0``: on 6 and 7 joints the kinds' 80 left
+        solves short of a velocity limit, and each settling step costs a solve of the
+        whole arm; ask for the search with ``solver.settling_iterations``), and the
+        gains' bounds are the arm's
         physics (:func:`~controlarm.tune.physical_bounds`: per joint, bandwidths on
         its inertia envelope that the integrator and the sample rate follow, damping
         ratios 0.4 to 4; bounds given are used over them, and ``kd`` bounds given
@@ -336,6 +347,7 @@ class TuningProblem:
                 **{**own, "tau_max": limits, "joint_limits": 0.0, "joint_velocity": 1.0}
             )
         fields_.setdefault("scenarios", (Scenario.default_for(arm),))
+        fields_.setdefault("solver", URDF_SOLVER)
         fields_["bounds"] = urdf_bounds(
             arm,
             fields_["scenarios"],

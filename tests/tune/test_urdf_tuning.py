@@ -108,3 +108,21 @@ def test_cli_urdf_errors_are_one_line(tmp_path, capsys):
     assert "none.urdf" in err[0]
     assert main(["--urdf", str(sample_urdf("arm7")), "--quiet"]) == 2
     assert "tip_link" in capsys.readouterr().err  # the tree branches at the gripper
+
+
+def test_a_urdf_arm_gets_the_longer_solves_and_no_settling_search_unless_asked():
+    """A chain's defaults: 300 IPOPT iterations per solve, no settling search (the kinds'
+    80 stopped 6-7 joint solves short of their velocity limits); the paper's arm keeps the
+    kind's; a solver given, or settings that name a field, win."""
+    urdf = str(sample_urdf("arm6"))
+    p = TuningProblem.for_urdf(urdf, controller="pd")
+    assert p.max_iter == 300
+    assert p.solver.settling.settling_iterations == 0
+    paper = TuningProblem(controller="pd")
+    assert (paper.max_iter, paper.solver.settling.settling_iterations) == (80, 4)
+    own = TuningProblem.for_urdf(urdf, controller="pd", solver=FAST)
+    assert own.solver is FAST
+    asked = TuningProblem.from_settings(
+        {"urdf": urdf, "solver.settling_iterations": 2}, controller="pd"
+    )
+    assert (asked.max_iter, asked.solver.settling.settling_iterations) == (300, 2)
