@@ -1,8 +1,9 @@
 """Issue 27, done-when 3: the paper's arm along a 4-waypoint pick-and-place within 2 mrad.
 
-Run ``python benchmarks/tracking_2mrad.py --out DIR [--cases nominal,robust]
-[--random 64] [--horizon 20]``. ``DIR`` must not exist: the results are written into a
-temporary directory beside it, which is then renamed to ``DIR`` (never overwritten).
+Run ``python benchmarks/tracking_2mrad.py --out DIR [--cases nominal,robust,corners,
+corners_sampled] [--random 16] [--horizon 3] [--max-iter 150]``. ``DIR`` must not
+exist: the results are written into a temporary directory beside it, which is then
+renamed to ``DIR`` (never overwritten).
 
 What it does
 ------------
@@ -11,10 +12,13 @@ What it does
    ``ArmParams.paper()``) for ``TrackingError(0.002)`` and the default 100 N m torque
    limit along the move of docs/margins.rst: waypoints ``[0, 0, 0]``,
    ``[0.8, -0.6, 0.5]``, ``[1.2, -0.2, 0.9]``, ``[0.6, 0.4, 0.3]`` rad timed by
-   ``v_max = (1, 1, 1.5)`` rad/s and ``a_max = (2, 2, 3)`` rad/s^2 (quintic segments);
-   case ``nominal`` with ``uncertainty=None``, case ``robust`` with the default
-   uncertainty (+-10 % on every mass, length and inertia of the plant; the
-   controller's model stays the nominal arm).
+   ``v_max = (1, 1, 1.5)`` rad/s and ``a_max = (2, 2, 3)`` rad/s^2 (quintic segments),
+   from :data:`START`. Cases: ``nominal`` (``uncertainty=None``, the plant is the
+   model); ``robust`` (the default uncertainty, +-10 % on every mass, length and
+   inertia of the plant, the controller's model nominal); ``corners``
+   (``uncertainty=None`` with six more scenarios, the plant at the corners of the box
+   worst to first order for the start, :func:`worst_corners`); ``corners_sampled``
+   (the same with the law sampled every :data:`SAMPLE_TIME`).
 2. Checks the tuned gains independently of controlarm's simulator: the arm's
    dynamics typed here by hand (absolute angles, checked against the sympy
    derivation of ``tests/_sympy_arm.py`` at random states), the law typed by hand,
@@ -24,9 +28,12 @@ What it does
    reference's), integrated by ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10,
    atol 1e-12, output every millisecond) over the move and ``--horizon`` seconds
    after it, on the nominal arm, the 512 corners of the +-10 % box and ``--random``
-   arms drawn uniformly in it. Past the horizon the claim rests on the rest point:
-   its velocity below 1e-7 rad/s at the end and the eigenvalues of the hand-written
-   loop's Jacobian there (central differences) in the left half-plane.
+   arms drawn uniformly in it (a sampled law: the torque computed at each instant
+   and held while ``solve_ivp`` integrates to the next). Past the horizon the claim
+   rests on the rest point: its speed at the end and the eigenvalues of the
+   hand-written loop's Jacobian there (central differences) in the left half-plane
+   (sampled: of the per-sample map, inside the unit circle; the figure reported as
+   ``slowest_eigenvalue`` is then the largest modulus).
 
 Writes ``results.json`` (every figure) and ``summary.txt`` (the table docs/margins.rst
 quotes).
@@ -42,7 +49,7 @@ import os
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +63,7 @@ A_MAX = (2.0, 2.0, 3.0)
 TAU_MAX = 100.0
 LIMIT = 0.002
 BOUNDS = {"kp": (1.0, 20000.0), "kd": (0.1, 500.0)}
+SAMPLE_TIME = 0.005  # s, case corners_sampled: the law at 200 Hz, the torque held
 START = (3000.0, 120.0)  # kp 1/s^2, kd 1/s: near the +-10 % arms' need (see the docs)
 # the paper's arm (Table 2), typed here: masses kg, lengths m, inertias kg m^2
 PAPER = {"m": (1.0, 1.0, 1.0), "L": (0.5, 0.5, 0.5), "J": (0.5, 0.5, 0.5), "g": 9.81}
@@ -177,18 +185,56 @@ def loop_rhs(plants: HandArms, kp: np.ndarray, kd: np.ndarray, times: np.ndarray
         v = rdd + kp * (r - q) + kd * (rd - qd)
         return np.clip(np.einsum("kab,kb->ka", Mm, v) + hm + gm, -TAU_MAX, TAU_MAX)
 
-    def f(t: float, x: np.ndarray) -> np.ndarray:
+    def f(t: float, x: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
         X = x.reshape(N, 2 * n)
         q, qd = X[:, :n], X[:, n:]
         M, h, g = plants.terms(q, qd)
-        qdd = np.linalg.solve(M, (torque(t, q, qd) - h - g)[:, :, None])[:, :, 0]
+        tau = torque(t, q, qd) if held is None else held
+        qdd = np.linalg.solve(M, (tau - h - g)[:, :, None])[:, :, 0]
         return np.hstack([qd, qdd]).ravel()
 
     return f, torque
 
 
+def _sample(f, torque, x: np.ndarray, t0: float, dt: float) -> np.ndarray:
+    """One sample of the zero-order hold: the torque at ``t0`` held over ``dt``."""
+    n = x.size // 2
+    held = torque(t0, x[None, :n], x[None, n:])
+    sol = solve_ivp(
+        lambda t, y: f(t, y, held), (t0, t0 + dt), x, method="DOP853", rtol=1e-11, atol=1e-13
+    )
+    return sol.y[:, -1]
+
+
+def _held(f, torque, x0: np.ndarray, t: np.ndarray, dt: float, N: int):
+    """The sampled loop by hand: at each ``k dt`` the law on the state then, held (a
+    zero-order hold) while ``solve_ivp`` integrates the arm to the next instant."""
+    every = round(dt / 1e-3)
+    x, ys, taus = x0, [], []
+    for k in range(0, t.size - 1, every):
+        seg = t[k : k + every + 1]
+        X = x.reshape(N, 6)
+        held = torque(seg[0], X[:, :3], X[:, 3:])
+        sol = solve_ivp(
+            lambda tt, y, u=held: f(tt, y, u),
+            (seg[0], seg[-1]),
+            x,
+            method="DOP853",
+            t_eval=seg,
+            rtol=1e-10,
+            atol=1e-12,
+        )
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        ys.append(sol.y[:, :-1])
+        taus.append(np.repeat(held[:, :, None], seg.size - 1, axis=2))
+        x = sol.y[:, -1]
+    Y = np.concatenate(ys, axis=1).reshape(N, 6, -1)
+    return t[: Y.shape[2]], Y, np.concatenate(taus, axis=2)
+
+
 def check_arms(
-    scales: np.ndarray, kp: np.ndarray, kd: np.ndarray, horizon: float
+    scales: np.ndarray, kp: np.ndarray, kd: np.ndarray, horizon: float, dt: float | None = None
 ) -> dict[str, Any]:
     """The arms of ``scales`` (N, 9) at once through the move and ``horizon`` s after
     it; per arm: the largest error per joint (whole run, move, after), the peak torque,
@@ -200,20 +246,31 @@ def check_arms(
     t_end = times[-1] + horizon
     t = np.arange(0.0, t_end + 5e-4, 1e-3)
     x0 = np.tile(np.concatenate([np.array(WAYPOINTS[0]), np.zeros(3)]), N)
-    sol = solve_ivp(f, (0.0, t[-1]), x0, method="DOP853", t_eval=t, rtol=1e-10, atol=1e-12)
-    if not sol.success:
-        raise RuntimeError(f"solve_ivp failed: {sol.message}")
-    Y = sol.y.reshape(N, 6, -1)
-    ref = np.array([reference(tk, times)[0] for tk in sol.t]).T  # (3, T)
+    if dt is None:
+        sol = solve_ivp(f, (0.0, t[-1]), x0, method="DOP853", t_eval=t, rtol=1e-10, atol=1e-12)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        tt, Y = sol.t, sol.y.reshape(N, 6, -1)
+        tau = np.stack([torque(tk, Y[:, :3, k], Y[:, 3:, k]) for k, tk in enumerate(tt)], axis=2)
+    else:
+        tt, Y, tau = _held(f, torque, x0, t, dt, N)
+    ref = np.array([reference(tk, times)[0] for tk in tt]).T  # (3, T)
     err = np.abs(Y[:, :3] - ref[None])
-    tau = np.stack([torque(tk, Y[:, :3, k], Y[:, 3:, k]) for k, tk in enumerate(sol.t)], axis=2)
-    moving = sol.t <= times[-1]
+    moving = tt <= times[-1]
     xe = Y[:, :, -1]
     slowest = []
     for k in range(N):
-        fk, _ = loop_rhs(paper_arms(scales[k]), kp, kd, times)
-        cols = [(fk(t_end, xe[k] + d) - fk(t_end, xe[k] - d)) / 2e-6 for d in np.eye(6) * 1e-6]
-        slowest.append(float(np.max(np.linalg.eigvals(np.column_stack(cols)).real)))
+        fk, tk_ = loop_rhs(paper_arms(scales[k]), kp, kd, times)
+        if dt is None:
+            cols = [(fk(t_end, xe[k] + d) - fk(t_end, xe[k] - d)) / 2e-6 for d in np.eye(6) * 1e-6]
+            slowest.append(float(np.max(np.linalg.eigvals(np.column_stack(cols)).real)))
+        else:  # the per-sample map's Jacobian: its largest |eigenvalue| (below 1: stable)
+            cols = [
+                (_sample(fk, tk_, xe[k] + d, t_end, dt) - _sample(fk, tk_, xe[k] - d, t_end, dt))
+                / 2e-6
+                for d in np.eye(6) * 1e-6
+            ]
+            slowest.append(float(np.max(np.abs(np.linalg.eigvals(np.column_stack(cols))))))
     return {
         "max_error": err.max(axis=2),
         "max_error_move": err[:, :, moving].max(axis=2),
@@ -224,12 +281,40 @@ def check_arms(
         "rest_speed": np.abs(xe[:, 3:]).max(axis=1),
         "slowest_eigenvalue": np.array(slowest),
         "saturated": np.any(np.abs(tau) >= TAU_MAX - 1e-9, axis=(1, 2)),
-        "nfev": int(sol.nfev),
+        "nfev": int(sol.nfev) if dt is None else 0,
     }
 
 
+def worst_corners(kp: np.ndarray, kd: np.ndarray, variation: float = 0.1) -> np.ndarray:
+    """Corners of the +-``variation`` box that are worst to first order for ``kp``,
+    ``kd``: the signed error of the nominal arm and of each factor alone raised by
+    ``variation`` (by :func:`check_arms`'s integration), and per joint the signs of the
+    nine sensitivities at the time where their absolute sum peaks; each corner with its
+    mirror (up to 6 rows of 9 scales)."""
+    times = segment_times()
+    scales = np.vstack([np.ones((1, 9)), 1.0 + variation * np.eye(9)])
+    plants = paper_arms(scales)
+    f, _ = loop_rhs(plants, kp, kd, times)
+    t = np.arange(0.0, times[-1] + 1.0 + 5e-4, 1e-3)
+    x0 = np.tile(np.concatenate([np.array(WAYPOINTS[0]), np.zeros(3)]), scales.shape[0])
+    sol = solve_ivp(f, (0.0, t[-1]), x0, method="DOP853", t_eval=t, rtol=1e-9, atol=1e-11)
+    Y = sol.y.reshape(scales.shape[0], 6, -1)[:, :3]
+    S = Y[1:] - Y[0]  # (9, 3, T): the error's change per factor
+    corners = []
+    for j in range(3):
+        k = int(np.argmax(np.abs(S[:, j]).sum(axis=0)))
+        sign = np.where(S[:, j, k] >= 0, 1.0, -1.0)
+        corners += [1.0 + variation * sign, 1.0 - variation * sign]
+    return np.unique(np.round(np.array(corners), 12), axis=0)
+
+
 def check_gains(
-    kp: np.ndarray, kd: np.ndarray, horizon: float, random: int, seed: int = 2027
+    kp: np.ndarray,
+    kd: np.ndarray,
+    horizon: float,
+    random: int,
+    seed: int = 2027,
+    dt: float | None = None,
 ) -> dict[str, Any]:
     """:func:`check_arms` on the nominal arm, the 512 corners of +-10 % and ``random``
     uniform draws; the nominal arm's figures and the worst of each over the others."""
@@ -240,7 +325,7 @@ def check_gains(
             np.random.default_rng(seed).uniform(0.9, 1.1, (random, 9)),
         ]
     )
-    r = check_arms(scales, kp, kd, horizon)
+    r = check_arms(scales, kp, kd, horizon, dt)
     worst = 1 + int(np.argmax(r["max_error"][1:].max(axis=1)))
     return {
         "nominal": {k: np.asarray(v)[0].tolist() for k, v in r.items() if k != "nfev"},
@@ -280,16 +365,27 @@ def tune_case(case: str, max_iter: int) -> dict[str, Any]:
 
     arm = controlarm.ArmParams.paper()
     move = controlarm.waypoints([list(w) for w in WAYPOINTS], v_max=V_MAX, a_max=A_MAX)
-    ct = controlarm.computed_torque(arm, START[0], START[1], tau_max=TAU_MAX)  # the start
+    dt = SAMPLE_TIME if case.endswith("sampled") else None
+    ct = controlarm.computed_torque(arm, START[0], START[1], tau_max=TAU_MAX, dt=dt)
+    scenarios: tuple[Scenario, ...] = (Scenario(reference=move, name="pick"),)
+    corners = None
+    if case.startswith(
+        "corners"
+    ):  # the plant at the worst corners for the start, the model nominal
+        corners = worst_corners(np.full(3, START[0]), np.full(3, START[1]))
+        scenarios += tuple(
+            Scenario(reference=move, arm=as_arm(_scaled(arm, c)), name=f"corner{k}")
+            for k, c in enumerate(corners)
+        )
     problem = TuningProblem(
         controller=ct,
         tunable=("kp", "kd"),
         arm=as_arm(arm),
-        scenarios=(Scenario(reference=move, name="pick"),),
+        scenarios=scenarios,
         requirements=Requirements(tracking_error=LIMIT, tau_max=TAU_MAX),
         bounds=Bounds(kp=BOUNDS["kp"], kd=BOUNDS["kd"]),
         solver=SolverOptions(duration=5.0, minimize_settling=False, samples=1, max_iter=max_iter),
-        uncertainty=None if case == "nominal" else Uncertainty(),
+        uncertainty=Uncertainty() if case == "robust" else None,
     )
     start = time.perf_counter()
     res = tune(problem, bound=False, progress=lambda s: print(f"[{case}] {s}", flush=True))
@@ -323,7 +419,18 @@ def tune_case(case: str, max_iter: int) -> dict[str, Any]:
             for c in res.checks
         ],
         "robust": None if res.robust is None else str(res.robust),
+        "corners": None if corners is None else corners.tolist(),
     }
+
+
+def _scaled(arm: Any, c: np.ndarray) -> Any:
+    """``arm`` (ArmParams) with its masses, lengths and inertias times ``c`` (9)."""
+    return replace(
+        arm,
+        masses=tuple(np.multiply(arm.masses, c[0:3])),
+        lengths=tuple(np.multiply(arm.lengths, c[3:6])),
+        inertias=tuple(np.multiply(arm.inertias, c[6:9])),
+    )
 
 
 def _summary(results: dict[str, Any]) -> str:
@@ -367,7 +474,7 @@ def _summary(results: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="directory to create (must not exist)")
-    ap.add_argument("--cases", default="nominal,robust", help="nominal, robust or both")
+    ap.add_argument("--cases", default="nominal,robust,corners", help="of nominal,robust,corners")
     ap.add_argument("--random", type=int, default=16, help="random arms in the check (16)")
     ap.add_argument("--horizon", type=float, default=3.0, help="seconds after the move (3)")
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iterations per run (150)")
@@ -377,9 +484,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--out {out} exists; give a new directory", file=sys.stderr)
         return 2
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-    bad = [c for c in cases if c not in ("nominal", "robust")]
+    bad = [c for c in cases if c not in ("nominal", "robust", "corners", "corners_sampled")]
     if bad or not cases:
-        print(f"--cases must name nominal and/or robust, got {args.cases!r}", file=sys.stderr)
+        print(f"--cases must name nominal, robust, corners, got {args.cases!r}", file=sys.stderr)
         return 2
     results: dict[str, Any] = {
         "sympy_check": check_against_sympy(),
@@ -394,7 +501,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         start = time.perf_counter()
         kp, kd = np.array(res["gains"]["kp"]), np.array(res["gains"]["kd"])
-        res["independent"] = check_gains(kp, kd, args.horizon, args.random)
+        dt = SAMPLE_TIME if case.endswith("sampled") else None
+        res["independent"] = check_gains(kp, kd, args.horizon, args.random, dt=dt)
         res["independent_time"] = time.perf_counter() - start
         results["cases"].append(res)
     out.parent.mkdir(parents=True, exist_ok=True)
