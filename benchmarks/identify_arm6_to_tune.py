@@ -344,14 +344,14 @@ def check_step(out: Path, dirs: dict[str, Path]) -> dict[str, Any]:
     """Step 5: each gain set on the true arm, by the independent checker."""
     outcome = {}
     for key, gains in dirs.items():
-        result = out / f"check_{key}.json"
+        result = out / f"check_{key}_{gains.name}.json"  # per gain directory
         if not result.exists():
             model = out / "model.toml" if key == "identified" else None
             with tempfile.TemporaryDirectory() as tmp:  # the checker writes; we link it
                 status, _ = run(
                     check_command(gains, out / "true_arm.urdf", model, Path(tmp) / "c.json"),
                     out,
-                    f"check_{key}",
+                    f"check_{key}_{gains.name}",
                 )
                 if status == 2:
                     raise RuntimeError(f"the check of {key} could not run: see check_{key}.log")
