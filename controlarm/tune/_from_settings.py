@@ -49,7 +49,10 @@ def problem_from_settings(
         try:
             problem = cls.for_urdf(urdf, tip_link=tip, controller=controller)
         except (OSError, ValueError) as exc:
-            raise ValueError(f"urdf {str(urdf)!r}: {exc}") from None
+            hint = " (urdf_tip_link in a file, --tip-link LINK on the command line)"
+            raise ValueError(
+                f"urdf {str(urdf)!r}: {exc}{hint if 'tip_link' in str(exc) else ''}"
+            ) from None
     else:
         arm = ArmParams.paper().replace(**arm_changes) if arm_changes else ArmParams.paper()
         n = arm.n_links

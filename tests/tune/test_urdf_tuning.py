@@ -126,3 +126,26 @@ def test_a_urdf_arm_gets_the_longer_solves_and_no_settling_search_unless_asked()
         {"urdf": urdf, "solver.settling_iterations": 2}, controller="pd"
     )
     assert (asked.max_iter, asked.solver.settling.settling_iterations) == (300, 2)
+
+
+def test_a_branched_urdf_names_the_command_lines_tip_link_option(tmp_path, capsys):
+    link = (
+        '<link name="{0}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" '
+        'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+    )
+    joint = (
+        '<joint name="{0}" type="revolute"><parent link="{1}"/><child link="{2}"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>'
+    )
+    urdf = tmp_path / "fork.urdf"
+    urdf.write_text(
+        '<robot name="fork">'
+        + "".join(link.format(n) for n in ("base", "a", "b"))
+        + joint.format("ja", "base", "a")
+        + joint.format("jb", "base", "b")
+        + "</robot>"
+    )
+    assert main(["--urdf", str(urdf), "--controller", "pd", "--uncertainty", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "--tip-link LINK" in err[0]
