@@ -347,7 +347,7 @@ def check_gains(
 # --- the tuning ------------------------------------------------------------------------
 
 
-def tune_case(case: str, max_iter: int) -> dict[str, Any]:
+def tune_case(case: str, max_iter: int, kp_max: float = BOUNDS["kp"][1]) -> dict[str, Any]:
     """Tune computed torque for the 2 mrad move, ``case`` "nominal" or "robust", from
     :data:`START` (``samples=1``: the first stage is the start alone; nominally every
     gain tracks the move exactly, so the 64 points of the default stage tie)."""
@@ -383,7 +383,7 @@ def tune_case(case: str, max_iter: int) -> dict[str, Any]:
         arm=as_arm(arm),
         scenarios=scenarios,
         requirements=Requirements(tracking_error=LIMIT, tau_max=TAU_MAX),
-        bounds=Bounds(kp=BOUNDS["kp"], kd=BOUNDS["kd"]),
+        bounds=Bounds(kp=(BOUNDS["kp"][0], kp_max), kd=BOUNDS["kd"]),
         solver=SolverOptions(duration=5.0, minimize_settling=False, samples=1, max_iter=max_iter),
         uncertainty=Uncertainty() if case == "robust" else None,
     )
@@ -394,7 +394,7 @@ def tune_case(case: str, max_iter: int) -> dict[str, Any]:
     at_bound = {
         k: [bool(min(abs(v - lo), abs(v - hi)) <= 1e-3 * (hi - lo)) for v in vals]
         for k, vals in res.gains.items()
-        for lo, hi in [BOUNDS[k]]
+        for lo, hi in [(BOUNDS[k][0], kp_max) if k == "kp" else BOUNDS[k]]
     }
     return {
         "case": case,
@@ -478,6 +478,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--random", type=int, default=16, help="random arms in the check (16)")
     ap.add_argument("--horizon", type=float, default=3.0, help="seconds after the move (3)")
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iterations per run (150)")
+    ap.add_argument("--kp-max", type=float, default=BOUNDS["kp"][1], help="kp's upper bound")
     args = ap.parse_args(argv)
     out = Path(args.out)
     if out.exists():
@@ -494,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         "cases": [],
     }
     for case in cases:
-        res = tune_case(case, args.max_iter)
+        res = tune_case(case, args.max_iter, args.kp_max)
         if not np.allclose(res["reference_times"], results["hand_times"], rtol=0, atol=1e-12):
             raise RuntimeError(
                 f"the reference's times {res['reference_times']} are not the hand ones"
