@@ -65,7 +65,11 @@ def ipopt_solver(
 
     def source() -> str:  # CasADi's derivatives of the NLP, as C (slow: hence the key)
         solver = ca.nlpsol("tune", "ipopt", nlp.nlp, derivatives)
-        src = generated_source(lambda f: _write_library(f, solver, nlp.nlp))
+        if SHARED_JACOBIAN:
+            src = generated_source(lambda f: _write_library(f, solver, nlp.nlp))
+        else:  # CasADi's own functions, without its comments (a robust URDF NLP's were
+            # 20 of its 46 MB: each operation's index list written out); the same code
+            src = generated_source(lambda f: solver.generate_dependencies(f, {"verbose": False}))
         if len(src) > _LARGE_NLP:
             raise _LargeSourceError(src)
         return src
@@ -73,7 +77,8 @@ def ipopt_solver(
     # keyed by the NLP itself (its serialised expression graph, quick), so that a
     # cached problem skips building the derivatives as well as compiling them
     problem = ca.Function("nlp", [nlp.nlp["x"], nlp.nlp["p"]], [nlp.nlp["f"], nlp.nlp["g"]])
-    key = ca.CasadiMeta.version() + repr(derivatives) + _LIBRARY + problem.serialize()
+    library = _LIBRARY if SHARED_JACOBIAN else ""
+    key = ca.CasadiMeta.version() + repr(derivatives) + library + problem.serialize()
     extra = _parallel_flags(problem)
     try:
         lib = compiled_or_none(
@@ -106,8 +111,23 @@ def ipopt_solver(
         )
     if lib is None:  # the cache cannot be written: the virtual machine
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
-    return _library_solver(str(lib), opts), True
+    if SHARED_JACOBIAN:
+        return _library_solver(str(lib), opts), True
+    return ca.nlpsol("tune", "ipopt", str(lib), opts), True
 
+
+SHARED_JACOBIAN = False
+"""Whether the compiled NLP gives IPOPT the objective's gradient and the constraints'
+Jacobian from one evaluation (``nlp_fg_jac``, :func:`_write_library`) instead of CasADi's
+``nlp_grad_f`` and ``nlp_jac_g``. Off by default: it saves the gradient's reverse sweep
+(the paper's PD: 232 ms per point against 227 + 62 ms, a fifth of an iteration's
+functions) and gives the same derivatives to rounding, but rounding is enough to move
+IPOPT's path where a solve is long: in a whole default run (2026-12-18, cold cache, load
+7-9) the PD, PID, quintic PID and pd_gc went the same way as before, while the fuzzy PD's
+first solve ended in another local optimum (171 iterations, objective 0.31165, worst
+settling 0.795 s, against 138, 0.312 and 0.734 s), and its robust settling went from
+0.81 to 0.94 s. To be the default once a result no longer hangs on which of two equal
+gradients IPOPT is given (several local starts for the fuzzy PD, say)."""
 
 _LIBRARY = "nlp_fg_jac 1"
 """What the compiled library holds beyond CasADi's own functions (part of the cache key):

@@ -100,11 +100,14 @@ def test_code_bytes_leave_out_the_constant_arrays():
     assert " 299.};" not in code
 
 
-def test_the_compiled_gradient_and_jacobian_are_one_evaluation_equal_to_casadis_own():
+def test_the_compiled_gradient_and_jacobian_are_one_evaluation_equal_to_casadis_own(
+    monkeypatch,
+):
     """The library's ``nlp_fg_jac`` gives IPOPT the objective's gradient and the constraints'
     Jacobian from one evaluation per point; both equal CasADi's own derivatives (the
     virtual machine's ``nlp_grad_f``/``nlp_jac_g``) and the solve ends at the optimum by
     hand."""
+    monkeypatch.setattr(_ipopt, "SHARED_JACOBIAN", True)  # opted in (off by default)
     nlp, _ = _toy("serial", rows=4)
     solver, compiled = _ipopt.ipopt_solver(nlp, max_iter=50, codegen=None)
     assert compiled
