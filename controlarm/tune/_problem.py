@@ -40,14 +40,8 @@ __all__ = ["TuningProblem"]
 ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
 DERIVATIVE = ("measurement", "error")  # as the pd and pid factories take
 URDF_SOLVER = SolverOptions().replace(max_iter=300, settling_iterations=0)
-"""A URDF arm's default solver (:meth:`TuningProblem.for_urdf`). Measured (pd_gc, loaded
-machine): the held-out Franka Panda stopped at the kinds' 80 iterations with joints 1
-and 7 past their velocity limits and passes with these (three solves of 35/18/16
-iterations, 842 s at a load of 5-9); an identified arm6 with dry friction stopped at 80
-too, and with 300 its exact check still puts wrist 2 over its limit (3.451 rad/s for
-3.2: the smooth friction of the NLP and the exact stick-slip disagree there, not the
-iterations); the settling search on arm6 took 0.719 s to 0.632 s for four more solves
-of the whole arm."""
+"""A URDF arm's default solver (:meth:`TuningProblem.for_urdf`; measured in docs/urdf.rst:
+the held-out Panda stopped at the kinds' 80 iterations past two velocity limits)."""
 
 
 @dataclass(frozen=True)
