@@ -101,6 +101,9 @@ def _problem(name: str, settings: dict[str, Any]) -> TuningProblem:
     return TuningProblem.from_settings({**own, **settings}, controller=kind)
 
 
+DASK_TIMEOUT = "10s"  # how long --dask waits for its scheduler
+
+
 def _dask_client(address: str) -> Any:
     """A client of the running Dask scheduler at ``address``, or a UsageError saying why not."""
     try:
@@ -108,7 +111,7 @@ def _dask_client(address: str) -> Any:
     except ImportError:
         raise UsageError("--dask needs the Dask extra: pip install 'controlarm[dask]'") from None
     try:
-        return Client(address, timeout="10s")
+        return Client(address, timeout=DASK_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UsageError(f"cannot reach the Dask scheduler at {address}: {reason}") from None

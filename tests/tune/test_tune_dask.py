@@ -41,7 +41,10 @@ def test_the_certificate_on_a_scheduler_is_the_local_one(tmp_path, capsys):
     assert 0 <= local["failures"] < 16
 
 
-def test_an_unreachable_scheduler_is_one_line_and_exit_2(capsys):
+def test_an_unreachable_scheduler_is_one_line_and_exit_2(capsys, monkeypatch):
+    from controlarm.tune import _cli
+
+    monkeypatch.setattr(_cli, "DASK_TIMEOUT", "1s")  # the same failure, sooner than 10 s
     assert main(["--dask", "tcp://127.0.0.1:9", "--controller", "pd"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
