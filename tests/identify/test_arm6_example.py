@@ -11,8 +11,6 @@ reading of the true arm's URDF.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,27 +19,14 @@ from numpy.testing import assert_allclose
 
 from controlarm.arm import sample_urdf, urdf_arm
 from controlarm.identify import read_log
+from tests._benchmarks import load_benchmark
 
 pytest.importorskip("yourdfpy", reason="urdf_arm needs the urdf extra (yourdfpy)")
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
-
-
-def _load(name: str):
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up while being made
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
 def example():
-    return _load("identify_arm6_to_tune")
+    return load_benchmark("identify_arm6_to_tune")
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +128,7 @@ def test_checker_feedforward_and_plant(example, cad, written, tmp_path):
     """``--feedforward-model`` of the true arm's values gives Pinocchio's gravity of the
     true URDF; ``--plant-urdf`` simulates that file with its URDF Coulomb friction."""
     pin = pytest.importorskip("pinocchio")
-    checker = _load("check_urdf_gains")
+    checker = load_benchmark("check_urdf_gains")
     path, _, true = written
     cad_path = Path(sample_urdf("arm6"))
     joints = list(cad.joint_names)

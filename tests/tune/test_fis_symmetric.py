@@ -31,6 +31,7 @@ from controlarm.tune._fis_report import fis_lines
 from controlarm.tune._fis_tuning import tuned_fis
 
 from . import _small
+from .test_tune_fis import _box_points  # random points of the coding's box
 
 g = np.linspace(-1.0, 1.0, 21)
 GRID = np.array(np.meshgrid(g, g)).reshape(2, -1).T  # includes 0 and the range's ends
@@ -65,17 +66,6 @@ def four_three() -> FIS:
     u = Variable("u", (-2.0, 2.0), [MF(f"c{k + 1}", "linear", v) for k, v in enumerate(params)])
     rules = tuple(Rule([i + 1, j + 1], [3 * i + j + 1]) for i in range(4) for j in range(3))
     return FIS("four_three", "sugeno", (e, de), (u,), rules)
-
-
-def _box_points(coding: FISCoding, k: int, seed: int) -> np.ndarray:
-    """Random points of the box, a third corners, some 1e-8 beyond it (IPOPT's relaxed
-    bounds)."""
-    rng = np.random.default_rng(seed)
-    lo, hi = coding.lower, coding.upper
-    Z = lo + (hi - lo) * rng.uniform(size=(k, coding.size))
-    Z[::3] = np.where(rng.uniform(size=(len(Z[::3]), coding.size)) < 0.5, lo, hi)
-    Z[1::7] = np.where(rng.uniform(size=(len(Z[1::7]), coding.size)) < 0.5, lo - 1e-8, hi + 1e-8)
-    return Z
 
 
 def _assert_mirrored(fis: FIS) -> None:
