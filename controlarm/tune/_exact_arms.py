@@ -68,6 +68,7 @@ from ._verify import (
     gain_params,
     requirement_checks,
     scenario_inputs,
+    stable_outcome,
     verify_all_time,
 )
 
@@ -158,17 +159,7 @@ def outcome_of(checks: Sequence[RequirementCheck], eq: Equilibrium, simulated: b
     if not (eq.found and eq.stable):
         why = "unstable" if eq.found else "no rest point"
         return _failed((why, *failed), unstable=True, excesses=excesses)
-    if not eq.converged:
-        failed.append("not at rest")
-        excesses["not at rest"] = 1.0
-    return ArmOutcome(
-        holds=not failed,
-        excess=float(max(excesses.values(), default=-math.inf)),
-        failed=tuple(failed),
-        unstable=False,
-        at_rest=eq.converged,
-        excesses=excesses,
-    )
+    return stable_outcome(failed, excesses, bool(eq.converged))
 
 
 def exact_outcome(

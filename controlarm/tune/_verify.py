@@ -527,9 +527,15 @@ def _outcome(summary, stable, y_eq, sse, sse_limits, tol) -> ArmOutcome:
             excesses[name] = (sse[i] - sse_limits[i]) / sse_limits[i]
             if not sse[i] <= sse_limits[i] * (1 + 1e-9):
                 failed.append(name)
+    return stable_outcome(failed, excesses, rested)
+
+
+def stable_outcome(failed: list[str], excesses: dict[str, float], rested: bool) -> ArmOutcome:
+    """The :class:`ArmOutcome` of an arm with a stable rest point: the rows that fail and
+    their excesses, and ``"not at rest"`` (excess 1) if it did not reach it by the cap."""
     if not rested:
-        failed.append("not at rest")
-        excesses["not at rest"] = 1.0
+        failed = [*failed, "not at rest"]
+        excesses = excesses | {"not at rest": 1.0}
     return ArmOutcome(
         holds=not failed,
         excess=float(max(excesses.values(), default=-math.inf)),
