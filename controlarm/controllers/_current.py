@@ -146,8 +146,7 @@ def current_output(
     >>> import controlarm
     >>> arm = controlarm.planar_arm(controlarm.ArmParams(
     ...     masses=[1], lengths=[0.5], inertias=[0.05], gear_ratio=50, torque_constant=0.1))
-    >>> from controlarm.controllers._current import current_output
-    >>> ctrl = current_output(controlarm.pd(20.0, 5.0, n=1), arm)
+    >>> ctrl = controlarm.current_output(controlarm.pd(20.0, 5.0, n=1), arm)
     >>> ctrl.output_labels, ctrl.params["pd.gear_ratio"], ctrl.tunable
     (['current[0]'], array([50.]), ('kp', 'kd'))
     """
@@ -247,8 +246,7 @@ def motor_drive(arm: RigidArm, *, name: str = "drive", smooth: float = 0.0) -> C
     >>> import controlarm
     >>> arm = controlarm.planar_arm(controlarm.ArmParams(
     ...     masses=[1], lengths=[0.5], inertias=[0.05], gear_ratio=50, torque_constant=0.1))
-    >>> from controlarm.controllers._current import motor_drive
-    >>> drive = motor_drive(arm)
+    >>> drive = controlarm.motor_drive(arm)
     >>> drive.input_labels, drive.output_labels
     (['current[0]', 'qd[0]'], ['tau[0]'])
     """
@@ -320,10 +318,9 @@ def current_loop(
     Examples
     --------
     >>> import controlarm
-    >>> from controlarm.controllers._current import current_loop
     >>> arm = controlarm.planar_arm(controlarm.ArmParams(
     ...     masses=[1], lengths=[0.5], inertias=[0.05], gear_ratio=50, torque_constant=0.1))
-    >>> loop = current_loop(arm, controlarm.pd(20.0, 5.0, n=1))
+    >>> loop = controlarm.current_loop(arm, controlarm.pd(20.0, 5.0, n=1))
     >>> loop.input_labels, loop.output_labels
     (['q_ref[0]'], ['q[0]', 'qd[0]', 'current[0]', 'tau[0]'])
     """
