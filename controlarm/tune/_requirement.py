@@ -111,8 +111,12 @@ class NLPSignals:
         Each joint's progress from its initial value (0) to the reference (1).
     rest : casadi.MX (n,)
         The progress of the loop's equilibrium under the final reference.
-    torque, velocity : casadi.MX (n, G)
-        Joint torques, N m, and joint velocities, rad/s.
+    torque : casadi.MX (n, G)
+        Joint torques, N m.
+    velocity : casadi.MX (n, G)
+        Joint speeds ``|qd|``, rad/s: each the largest over the integration steps
+        from its constraint time to the next (:func:`~._nlp.interval_peak`), so that
+        a peak between constraint times is bounded too.
     margin : casadi.MX
         The NLP's margin parameter ``m``.
     settle : casadi.MX (1, G)

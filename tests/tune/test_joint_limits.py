@@ -242,3 +242,37 @@ def test_an_arm_that_passes_a_limit_has_a_positive_excess_in_the_many_arm_check(
     out = _outcome((clear, y, 0.1), True, y, np.zeros(1), np.full(1, math.inf), 1e-6)
     assert out.holds
     assert out.excesses["joint-limit clearance (rad) Link 1"] == pytest.approx(-0.05)
+
+
+def test_the_nlp_bounds_a_speed_peak_between_two_constraint_times():
+    # a stiff joint (a wrist): I qdd = kp (1 - q) - kd qd peaks at 67 rad/s after 6 ms,
+    # between the constraint times 0 and 20 ms, where qd is 0 and 19.8 rad/s
+    wrist = ArmParams(masses=[0.1], lengths=[0.1], inertias=[1e-3], gravity=0.0)
+    inertia, kp, kd = 0.1 * 0.1**2 + 1e-3, 50.0, 0.5
+    req = Requirements(tau_max=100.0, joint_velocity_limit=(100.0,), joint_velocity=1.0)
+    problem = replace(_problem(wrist), requirements=req)
+    nlp = build_nlp(problem)
+    x = nlp.coding.encode({"kp": (kp,), "kd": (kd,)})
+    g = np.array(nlp.evaluate(x, nlp.parameter(None, 1, 0.0))[1]).ravel()
+    rows = np.array(
+        [v for v, n in zip(g, nlp.constraint_names, strict=True) if n == "joint velocity Link 1"]
+    )
+    got = 100.0 * np.sqrt(rows + 1.0)  # (peak / limit)^2 - 1 per constraint interval
+    t = np.arange(0.0, 2.0, 1e-5)
+    sol = solve_ivp(
+        lambda _t, s: [s[1], (kp * (1.0 - s[0]) - kd * s[1]) / inertia],
+        (0.0, 2.0),
+        [0.0, 0.0],
+        "DOP853",
+        t_eval=t,
+        rtol=1e-11,
+        atol=1e-12,
+    )
+    speed = np.abs(sol.y[1])
+    dt_c = nlp.grid[1]
+    want = np.array([speed[(t >= c - 1e-12) & (t < c + dt_c - 1e-12)].max() for c in nlp.grid])
+    assert want[0] > 60.0 > 3 * float(np.interp(dt_c, t, speed))  # the grid misses it
+    # the NLP's RK4 steps (2 ms) come within 1 ms of the peak: qd is lower there by at
+    # most |qd'''| (1 ms)^2 / 2, about wn^2 * 67 rad/s * 5e-7 = 0.85 rad/s
+    np.testing.assert_allclose(got, want, atol=1.0)
+    assert np.all(got <= want + 1e-3)  # samples of the RK4 run never exceed the peak much
