@@ -151,15 +151,20 @@ def _exports(directory: Path, controllers: list[str]) -> list[Path]:
     return [directory / f"controlarm_{c}{ext}" for c in controllers for ext in (".c", ".h")]
 
 
-def _write_results(out: Path, results, urdf: str | None = None) -> list[Path]:
+def _write_results(
+    out: Path, results, urdf: str | None = None, model: str | None = None
+) -> list[Path]:
     """Write every result file atomically (existing ones were checked before tuning); ``urdf``
-    the file a URDF arm was read from, recorded with its sha256."""
+    the file a URDF arm was read from, ``model`` the identified model (``--model``), each
+    recorded with its sha256."""
     written = []
-    write_atomic(out / "gains.toml", gains_toml(results, urdf=urdf))
+    write_atomic(out / "gains.toml", gains_toml(results, urdf=urdf, model=model))
     write_atomic(
         out / "report.md", "# controlarm tuning report\n\n" + render_results(results, "markdown")
     )
-    write_atomic(out / "report.json", json.dumps(results_json(results, urdf=urdf), indent=2))
+    write_atomic(
+        out / "report.json", json.dumps(results_json(results, urdf=urdf, model=model), indent=2)
+    )
     written += [out / "gains.toml", out / "report.md", out / "report.json"]
     for res in results:  # a tuned FIS beside the gains, as MATLAB reads it
         if res.problem is not None and res.problem.fis_parts:
@@ -215,7 +220,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         return usage_error(_PROG, exc)
     try:
-        problems = _problems(args, _settings(args))
+        settings = _settings(args)
+        # the files the arm was read from, for the records (a config's own, or the flags')
+        args.urdf, args.model = settings.get("urdf"), settings.get("model")
+        problems = _problems(args, settings)
         out, exports = _outputs_checked(args, problems)
         client = _dask_client(args.dask) if args.dask else None
     except (UsageError, ValueError, TypeError) as exc:
@@ -526,7 +534,7 @@ def _run(
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     print(render_results(results, args.format))
     if out is not None:
-        for path in _write_results(out, results, args.urdf):
+        for path in _write_results(out, results, args.urdf, args.model):
             progress(f"wrote {path}")
     if exports is not None:
         for path in _write_exports(exports, results, args.force):

@@ -117,12 +117,16 @@ def _plain(value: Any) -> Any:
     return None
 
 
-def arm_record(arm: Any, urdf: str | Path | None = None) -> dict[str, Any]:
+def arm_record(
+    arm: Any, urdf: str | Path | None = None, model: str | Path | None = None
+) -> dict[str, Any]:
     """The arm of a record: the planar arm's parameters, or the URDF's path and sha256.
 
     ``urdf`` is the file a URDF arm was read from (an arm read from XML text has
     none: it is then loaded with ``arm=``). ``sha256`` is that of the model either
     way (see :func:`load_controller`); ``file_sha256`` that of the URDF file.
+    ``model`` is the identified model file (``--model``) the arm was read from,
+    recorded as ``model`` and ``model_sha256``: a chain's record is loaded through it.
     """
     params = _planar_params(arm)
     if params is not None:
@@ -132,7 +136,7 @@ def arm_record(arm: Any, urdf: str | Path | None = None) -> dict[str, Any]:
             if f.init and not f.name.startswith("_") and plain is not None:
                 out[f.name] = plain
         out["sha256"] = _arm_hash(params)
-        return out
+        return out | _model_entries(model)
     out = {
         "type": "urdf",
         "robot": getattr(getattr(arm, "chain", None), "name", ""),
@@ -145,10 +149,19 @@ def arm_record(arm: Any, urdf: str | Path | None = None) -> dict[str, Any]:
         p = Path(urdf).resolve()
         out["path"] = str(p)
         out["file_sha256"] = hashlib.sha256(p.read_bytes()).hexdigest()
-    return out
+    return out | _model_entries(model)
 
 
-def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[str, Any]:
+def _model_entries(model: str | Path | None) -> dict[str, str]:
+    if model is None:
+        return {}
+    p = Path(model).resolve()
+    return {"model": str(p), "model_sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+
+
+def controller_record(
+    result: Any, *, urdf: str | Path | None = None, model: str | Path | None = None
+) -> dict[str, Any]:
     """Everything the tuned controller of ``result`` (a :class:`TuningResult`) was verified
     as, JSON- and TOML-ready (None where it has no problem, or for a controller system
     its name, gains and arm only: such a system is not rebuilt from a file)."""
@@ -176,7 +189,7 @@ def controller_record(result: Any, *, urdf: str | Path | None = None) -> dict[st
     rec["tau_max"] = [float(v) for v in problem.requirements.tau_limits(n)]
     if problem.sample_time is not None:  # absent: continuous time
         rec["sample_time"] = float(problem.sample_time)
-    rec["arm"] = arm_record(problem.arm, urdf)  # a planar arm: its ArmParams
+    rec["arm"] = arm_record(problem.arm, urdf, model)  # a planar arm: its ArmParams
     req = problem.requirements
     rec["requirements"] = {
         f.name: plain
@@ -351,9 +364,39 @@ def _read(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{str(path)!r} is not a results file: {exc}") from None
 
 
+def _read_checked(where: str, path: str, what: str, digest_key: str, rec: Mapping) -> None:
+    """The file ``path`` the record names (its ``what``) is readable and unchanged."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise ValueError(
+            f"{where}: its {what} {path!r} cannot be read ({exc.strerror}); pass the arm with arm="
+        ) from None
+    digest = hashlib.sha256(data).hexdigest()
+    if digest != rec.get(digest_key):
+        raise ValueError(
+            f"{where} was tuned for a different arm: the {what} {path!r} has changed "
+            f"(sha256 {digest[:12]}..., the file records {str(rec.get(digest_key))[:12]}...)"
+        )
+
+
+def _model_arm(where: str, rec: Mapping[str, Any]) -> ArmLike:
+    """The identified arm of a record tuned with ``--model``: the model file, over its
+    URDF for a chain (both as recorded, unchanged)."""
+    from ..identify import load_model
+
+    _read_checked(where, rec["model"], "model file", "model_sha256", rec)
+    urdf = rec.get("path")
+    if urdf is not None:
+        _read_checked(where, urdf, "URDF", "file_sha256", rec)
+    return load_model(rec["model"], urdf=urdf, name="arm")
+
+
 def _load_arm(where: str, rec: Mapping[str, Any], given: ArmLike | None) -> ArmLike:
     if given is not None:
         arm = given
+    elif rec.get("model") is not None:  # tuned with --model: the identified arm
+        arm = _model_arm(where, rec)
     elif rec.get("type") == "planar":
         fields_ = {k: v for k, v in rec.items() if k not in ("type", "sha256")}
         arm = planar_arm(ArmParams(**fields_), name="arm")
@@ -364,20 +407,7 @@ def _load_arm(where: str, rec: Mapping[str, Any], given: ArmLike | None) -> ArmL
                 f"{where} was tuned on a URDF arm read from text, not a file: pass it, "
                 "load_controller(..., arm=urdf_arm(...))"
             )
-        try:
-            data = Path(path).read_bytes()
-        except OSError as exc:
-            raise ValueError(
-                f"{where}: its URDF {path!r} cannot be read ({exc.strerror}); pass the arm "
-                "with arm="
-            ) from None
-        digest = hashlib.sha256(data).hexdigest()
-        if digest != rec.get("file_sha256"):
-            raise ValueError(
-                f"{where} was tuned for a different arm: the URDF {path!r} has changed "
-                f"(sha256 {digest[:12]}..., the file records "
-                f"{str(rec.get('file_sha256'))[:12]}...)"
-            )
+        _read_checked(where, path, "URDF", "file_sha256", rec)
         arm = urdf_arm(
             path, name="arm", base_link=rec.get("base_link"), tip_link=rec.get("tip_link")
         )
@@ -406,8 +436,9 @@ def load_controller(
         The controller's name in the file: its table (``"pid_quintic"``).
     arm : ArmParams or UrdfArm, optional
         The arm to use; by default the one the file records (the planar
-        arm's parameters, or the URDF file at its recorded path). Either way
-        its sha256 must be the file's.
+        arm's parameters, the URDF file at its recorded path, or for gains
+        tuned with ``--model`` the identified model file at its recorded
+        path over that URDF). Either way its sha256 must be the file's.
 
     Returns
     -------

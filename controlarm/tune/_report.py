@@ -447,7 +447,10 @@ def _answer(pd: TuningResult, pid: TuningResult, smooth: TuningResult | None) ->
 
 
 def results_json(
-    results: Sequence[TuningResult], *, urdf: str | Path | None = None
+    results: Sequence[TuningResult],
+    *,
+    urdf: str | Path | None = None,
+    model: str | Path | None = None,
 ) -> dict[str, Any]:
     """A JSON-ready dict; non-finite numbers as the strings "inf" and "nan". Each result's
     ``"controller"`` is the whole controller, as in ``gains.toml``."""
@@ -456,7 +459,7 @@ def results_json(
         mc = res.monte_carlo
         out[res.controller] = jsonable(
             {
-                "controller": controller_record(res, urdf=urdf),
+                "controller": controller_record(res, urdf=urdf, model=model),
                 "gains": {k: list(v) for k, v in res.gains.items()},
                 "at_bounds": at_bounds(res),
                 "baseline_gains": {k: list(v) for k, v in res.baseline_gains.items()},
@@ -490,17 +493,22 @@ def results_json(
     return out
 
 
-def gains_toml(results: Sequence[TuningResult], *, urdf: str | Path | None = None) -> str:
+def gains_toml(
+    results: Sequence[TuningResult],
+    *,
+    urdf: str | Path | None = None,
+    model: str | Path | None = None,
+) -> str:
     """``gains.toml``: a table per controller, whole: its kind, per-link gains, structure
     options (the factory's keyword names), torque limit, sample time, and ``[<name>.arm]``,
     ``[<name>.requirements]``, ``[[<name>.scenarios]]`` (see
     :func:`~controlarm.load_controller`, which reads it back); ``urdf`` is the file a URDF
-    arm was read from."""
+    arm was read from, ``model`` the identified model file (``--model``)."""
     lines = ["# gains tuned by python -m controlarm.tune", ""]
     for res in results:
         if not res.success:  # the file says so, where the gains are read
             lines.append(f"# NOT A TUNED RESULT ({res.status}): {res.message}")
-        record = controller_record(res, urdf=urdf) or {
+        record = controller_record(res, urdf=urdf, model=model) or {
             k: [float(v) for v in vals] for k, vals in res.gains.items()
         }
         lines += toml_table(res.controller, record)

@@ -176,3 +176,37 @@ def test_the_planar_arm_and_the_requirements_are_in_the_file(tuned):
     assert len(table["arm"]["sha256"]) == 64
     arm = ArmParams(masses=[1.0], lengths=[0.5], inertias=[0.05])
     assert _planar_params(load_controller(out / "gains.toml", "pid_quintic").arm) == arm
+
+
+def test_gains_tuned_on_an_identified_chain_load_through_its_model_file(tmp_path):
+    from controlarm.arm import sample_urdf, urdf_arm
+    from controlarm.identify import identify, load_model, write_model
+    from controlarm.tune import TuningProblem
+
+    from ..identify._logs import log
+
+    urdf = sample_urdf("planar3")
+    true = urdf_arm(urdf, b=0.1, coulomb=0.2).scaled(mass=1.1)
+    model = write_model(
+        tmp_path / "model.toml", identify(urdf_arm(urdf), log(true, duration=3.0)), urdf=urdf
+    )
+    problem = replace(
+        TuningProblem.for_urdf(load_model(model), controller="pd"), gravity_compensation=True
+    )
+    result = _result(problem, {"kp": (50.0, 40.0, 30.0), "kd": (4.0, 3.0, 2.0)})
+    path = tmp_path / "gains.toml"
+    path.write_text(gains_toml([result], urdf=urdf, model=model))
+    rec = tomllib.loads(path.read_text())[problem.name]["arm"]
+    assert rec["model"] == str(model.resolve())
+    loaded = load_controller(path, problem.name)  # no arm=: the model file, over the URDF
+    for key in ("m", "c", "I", "b", "coulomb"):  # the identified values, not the CAD ones
+        assert_allclose(loaded.arm.theta_values()[key], problem.arm.theta_values()[key])
+    assert not np.allclose(loaded.arm.theta_values()["m"], urdf_arm(urdf).theta_values()["m"])
+    # without the model's entry the record is the CAD URDF's, whose arm is another one
+    cad_only = tmp_path / "cad.toml"
+    cad_only.write_text(gains_toml([result], urdf=urdf))
+    with pytest.raises(ValueError, match="tuned for a different arm: sha256"):
+        load_controller(cad_only, problem.name)
+    model.write_text(model.read_text().replace("[std]", "# edited\n[std]", 1))
+    with pytest.raises(ValueError, match=r"the model file .*model\.toml' has changed"):
+        load_controller(path, problem.name)
