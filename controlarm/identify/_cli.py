@@ -39,6 +39,11 @@ def _parser() -> Parser:
     )
     parser.add_argument("log", help="CSV (header t, q[i], tau[i], qd[i], qdd[i]) or .npz log")
     parser.add_argument("--urdf", help="the arm's URDF (default: the paper's planar arm)")
+    parser.add_argument(
+        "--tip-link",
+        metavar="LINK",
+        help="the URDF chain's last link (needed where the URDF branches, e.g. a gripper)",
+    )
     parser.add_argument("--out", required=True, help="the model file to write (TOML)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --out")
     parser.add_argument("--cutoff", type=float, help="filter cut-off, Hz (default: from data)")
@@ -68,14 +73,20 @@ def _parser() -> Parser:
     return parser
 
 
-def _prior(urdf: str | None, gear: list[float] | None) -> RigidArm:
+def _prior(urdf: str | None, gear: list[float] | None, tip: str | None = None) -> RigidArm:
     ratio: float | list[float] = 1.0 if gear is None else (gear[0] if len(gear) == 1 else gear)
     if urdf is None:
+        if tip is not None:
+            raise UsageError(f"--tip-link {tip} is for a URDF arm: give --urdf")
         return planar_arm(ArmParams.paper().replace(gear_ratio=ratio))
     if not Path(urdf).is_file():
         raise UsageError(f"--urdf: no such file {urdf!r}")
     # without --gear-ratio a URDF arm keeps its file's transmissions (else 1)
-    return urdf_arm(urdf, gear_ratio=None if gear is None else ratio)
+    try:
+        return urdf_arm(urdf, gear_ratio=None if gear is None else ratio, tip_link=tip)
+    except ValueError as exc:
+        hint = " (--tip-link LINK)" if "tip_link" in str(exc) else ""
+        raise UsageError(f"--urdf {urdf}: {exc}{hint}") from None
 
 
 def _rows(result: IdentificationResult) -> list[tuple[str, float, float]]:
@@ -146,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"--out: {out} exists; pass --force to overwrite it")
         if not Path(args.log).is_file():
             raise UsageError(f"LOG: no such file {args.log!r}")
-        prior = _prior(args.urdf, args.gear_ratio)
+        prior = _prior(args.urdf, args.gear_ratio, args.tip_link)
         if args.validate is not None and not Path(args.validate).is_file():
             raise UsageError(f"--validate: no such file {args.validate!r}")
         rotor = True if args.rotor_inertia else None

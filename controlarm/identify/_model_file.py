@@ -29,7 +29,8 @@ data do not determine)::
     rms = [...]                # torque residual per joint, N m
     ...
 
-A chain (``kind = "urdf"``) has ``urdf`` (the file, when given), ``gravity``
+A chain (``kind = "urdf"``) has ``urdf`` (the file, when given), ``base_link``
+and ``tip_link`` (the chain's ends in that file, which a branched URDF needs), ``gravity``
 (3), ``payload``, the friction keys and, with rotor inertia,
 ``rotor_inertia`` and ``gear_ratio`` in ``[arm]``, and one table per link,
 ``[arm.links.<link name>]`` with ``mass``, ``com`` (3, link frame) and
@@ -94,7 +95,8 @@ def _arm_tables(result: IdentificationResult, urdf: str | None) -> list[str]:
         lines = _table("arm", {"kind": "planar", **fields})
         keys = ("masses", "inertias", "friction", "coulomb", "static", "rotor_inertia")
         return lines + _table("std", {k: s[k] for k in keys if k in s} | {"offset": s["offset"]})
-    table = {"kind": "urdf", "urdf": urdf, "gravity": theta["g"], "payload": arm.payload}
+    table = {"kind": "urdf", "urdf": urdf, "base_link": arm.base_link, "tip_link": arm.tip_link}
+    table |= {"gravity": theta["g"], "payload": arm.payload}
     table |= {"friction": theta["b"], **friction}
     if "rotor_inertia" in theta:
         table |= {"rotor_inertia": theta["rotor_inertia"], "gear_ratio": theta["gear_ratio"]}
@@ -235,7 +237,8 @@ def load_model(
         raise ValueError(f"{path}: a urdf model needs its URDF (urdf= or the file's 'urdf' key)")
     source = Path(path).parent / source if urdf is None else Path(source)
     friction = {k: table[k] for k in _DRY if k in table}
-    base = urdf_arm(source, name=name, gravity=table["gravity"], payload=table["payload"])
+    ends = {k: table.get(k) for k in ("base_link", "tip_link")}  # older files: none
+    base = urdf_arm(source, name=name, gravity=table["gravity"], payload=table["payload"], **ends)
     links = table.get("links", {})
     missing = [link for link in base.link_names if link not in links]
     if missing:

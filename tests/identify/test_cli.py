@@ -107,3 +107,33 @@ def test_rotor_inertia_from_the_command_line(tmp_path, capsys):
     arm = load_model(out)
     np.testing.assert_allclose(arm.arm_params.rotor_inertia[1:], (3e-4, 1e-3), rtol=1e-6)
     np.testing.assert_allclose(arm.arm_params.gear_ratio, (20.0, 15.0, 10.0))
+
+
+def test_a_branched_urdf_is_identified_along_the_tip_link_it_is_given(tmp_path, capsys):
+    from controlarm.arm import sample_urdf, urdf_arm
+
+    # planar3 with a second branch off link 2 (a small camera on its own joint)
+    text = sample_urdf("planar3").read_text()
+    camera = (
+        '<joint name="camera_joint" type="revolute"><parent link="link2"/>'
+        '<child link="camera"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        '<link name="camera"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" '
+        'ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'
+    )
+    urdf = tmp_path / "forked.urdf"
+    urdf.write_text(text.replace("</robot>", camera + "</robot>"))
+    true = urdf_arm(urdf, tip_link="tip", b=0.1, coulomb=0.2).scaled(mass=1.1)
+    log_file = write_log(tmp_path / "log.csv", log(true, duration=3.0))
+    out = tmp_path / "model.toml"
+    assert cli.main([str(log_file), "--urdf", str(urdf), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "--tip-link LINK" in err[0]
+    assert not out.exists()
+    args = [str(log_file), "--urdf", str(urdf), "--tip-link", "tip", "--out", str(out)]
+    assert cli.main(args) == 0
+    arm = load_model(out)  # the file's own chain ends: no tip_link needed to read it
+    assert (arm.base_link, arm.tip_link) == (true.base_link, "tip")
+    assert arm.joint_names == true.joint_names
+    np.testing.assert_allclose(arm.theta_values()["b"], 0.1, atol=1e-6)
