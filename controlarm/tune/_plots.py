@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import textwrap
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -129,11 +130,11 @@ def plot_result(res: TuningResult, *, dt: float = 0.001, scenario: int | str = 0
             _draw_disturbance(fig.axes, req.items(), float(responses["tuned"].time[-1]))
         for i, ax in enumerate(fig.axes):
             ax.set_ylabel(f"q[{i}] - q_held (rad)")
-        fig.suptitle(f"{problem.label} holding {sc.name!r}: {_held_words(sc)} ({limit})")
+        _suptitle(fig, f"{problem.label} holding {sc.name!r}: {_held_words(sc)} ({limit})")
         return fig
     if sc.reference is not None:  # the reference is the loop's input q_ref, dashed
         fig = plot_responses(responses)
-        fig.suptitle(f"{problem.label} following {sc.name!r} ({limit})")
+        _suptitle(fig, f"{problem.label} following {sc.name!r} ({limit})")
         return fig
     envs = []
     for fields in req.envelopes(problem.arm.n_links):  # each requirement's line
@@ -144,8 +145,16 @@ def plot_result(res: TuningResult, *, dt: float = 0.001, scenario: int | str = 0
     title = f"{problem.label} tuned against the requirements ({limit})"
     if k > 0:
         title = f"{problem.label}, scenario {sc.name!r}, against the requirements ({limit})"
-    fig.suptitle(title)
+    _suptitle(fig, title)
     return fig
+
+
+def _suptitle(fig: Figure, text: str) -> None:
+    """The figure's title, wrapped to its width (a 6-joint arm's torque limits made one
+    line wider than the figure, cut at both ends)."""
+    size = 12.0
+    width = max(20, int(fig.get_figwidth() * 72 / (0.55 * size)))  # characters per line
+    fig.suptitle(textwrap.fill(text, width), fontsize=size)
 
 
 def response_files(controller: str, scenarios: Sequence[Scenario]) -> list[str]:
