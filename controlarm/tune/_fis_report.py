@@ -1,9 +1,10 @@
 """The report of a tuned FIS: its MFs and rule table before and after, and a figure.
 
-For a fuzzy PD tuned with ``"mf"`` and/or ``"rules"`` (``--tune-fis``): the input MFs'
-parameters and the rule table with its consequents, the start FIS's (the paper's)
-against the tuned one's; :func:`plot_fis` draws the MFs and the control surfaces
-(:func:`~controlarm.fuzzy.plot_surface`) before and after.
+For a fuzzy PD tuned with ``"mf"`` and/or ``"rules"`` (``--tune-fis``): its two stages
+(the scaling gains alone with the start FIS, then the FIS freed from those gains) side by
+side, the input MFs' parameters and the rule table with its consequents, the start FIS's
+(the paper's) against the tuned one's; :func:`plot_fis` draws the MFs and the control
+surfaces (:func:`~controlarm.fuzzy.plot_surface`) before and after.
 """
 
 from __future__ import annotations
@@ -14,16 +15,64 @@ import numpy as np
 
 from ..fuzzy import FIS, evalfis, evalmf, plot_surface
 from ._fis_tuning import start_fis, tuned_fis
+from ._verify import worst_settling
 
 if TYPE_CHECKING:
-    from ._result import TuningResult
+    from ._result import TuningResult, TuningRun
 
-__all__ = ["fis_lines", "plot_fis", "tunes_fis"]
+__all__ = ["CHOSEN", "FIS_STAGE", "SCALING_STAGE", "fis_lines", "plot_fis", "stages", "tunes_fis"]
+
+SCALING_STAGE = "scaling stage"
+"""The label prefix of a FIS tuning's first-stage runs (the scaling gains, the start FIS)."""
+FIS_STAGE = "FIS stage"
+"""The label prefix of its second-stage runs (the FIS freed), robust rounds included."""
+CHOSEN = " (chosen)"
+"""The suffix of the scaling stage's run whose gains the FIS stage starts from."""
 
 
 def tunes_fis(res: TuningResult) -> bool:
     """Whether ``res`` tuned its controller's FIS (and carries it under ``"fis"``)."""
     return res.problem is not None and bool(res.problem.fis_parts) and "fis" in res.gains
+
+
+def stages(res: TuningResult) -> tuple[TuningRun, list[TuningRun], list[TuningRun]] | None:
+    """A staged FIS tuning's runs: the scaling stage's chosen run (the FIS stage's start),
+    the scaling stage's runs and the FIS stage's; None for a tuning in one stage."""
+    first = [r for r in res.runs if r.label.startswith(SCALING_STAGE + ": ")]
+    chosen = [r for r in first if r.label.endswith(CHOSEN)]
+    if len(chosen) != 1:
+        return None
+    return chosen[0], first, [r for r in res.runs if r.label.startswith(FIS_STAGE + ": ")]
+
+
+def _stage_lines(res: TuningResult, md: bool) -> list[str]:
+    """The two stages side by side: worst settling, requirements, runs and iterations."""
+    staged = stages(res)
+    if staged is None:
+        return []
+    chosen, first, second = staged
+    worst = worst_settling(res.verified) if res.verified else float("nan")
+    change = (worst / chosen.worst_settling - 1) if chosen.worst_settling > 0 else float("nan")
+    where = "robust rounds included; " if res.robust is not None else ""
+
+    def its(runs: list[TuningRun]) -> str:
+        n = sum(r.iterations for r in runs)
+        return f"{len(runs)} IPOPT run{'s' * (len(runs) != 1)}, {n} iterations"
+
+    gains = "; ".join(
+        f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]"
+        for k, vals in chosen.gains.items()
+        if k != "fis"
+    )
+    return [
+        f"Stage 1, the scaling gains with the start FIS ({its(first)}): worst settling "
+        f"{chosen.worst_settling:.3f} s on the nominal arm, requirements "
+        f"{'hold' if chosen.holds else 'FAIL'}; {gains}.",
+        f"Stage 2, the FIS freed from those gains ({where}{its(second)}): worst settling "
+        f"{worst:.3f} s ({change:+.1%}), requirements "
+        f"{'hold' if all(c.holds for c in res.checks) else 'FAIL'}.",
+        "",
+    ]
 
 
 def _mf_rows(before: FIS, after: FIS) -> list[tuple[str, str, str]]:
@@ -91,6 +140,7 @@ def fis_lines(res: TuningResult, md: bool) -> list[str]:
         f"({before.name})."
     )
     out.append("")
+    out += _stage_lines(res, md)
     out += _table("Membership functions", "input MF", _mf_rows(before, after), md)
     out += _table("Rules (Sugeno consequents)", "rule", _rule_rows(before, after), md)
     return out

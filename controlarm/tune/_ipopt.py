@@ -58,6 +58,7 @@ def ipopt_solver(
     if codegen is False or (codegen is None and find_compiler() is None):
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
 
+    fis = getattr(nlp.coding, "fis", None) is not None  # a FIS tuning's NLP: see below
     # the option that decides which derivatives are generated (no exact Hessian)
     derivatives: dict[str, Any] = {
         "ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]
@@ -70,7 +71,7 @@ def ipopt_solver(
         else:  # CasADi's own functions, without its comments (a robust URDF NLP's were
             # 20 of its 46 MB: each operation's index list written out); the same code
             src = generated_source(lambda f: solver.generate_dependencies(f, {"verbose": False}))
-        if len(src) > _LARGE_NLP:
+        if len(src) > _LARGE_NLP and not (fis and code_bytes(src) <= _FIS_OPTIMIZED_CODE):
             raise _LargeSourceError(src)
         return src
 
@@ -232,6 +233,14 @@ class _JacobianPart(ca.Callback):
 _LARGE_NLP = 8 * 2**20
 """C source above this size (bytes; written without comments) is compiled without
 optimisation (``-O0``)."""
+_FIS_OPTIMIZED_CODE = 12 * 2**20
+"""A FIS tuning's NLP (the fuzzy PD's MFs and rules free) is compiled at ``-O1`` up to
+this much code (:func:`code_bytes`) whatever its C's size. Its Jacobian's forward sweep
+has a direction per variable (32 against the scaling gains' 9), so its C is 11.6 MB
+(9.3 MB code) against 3.8: at ``-O0`` an IPOPT iteration cost 6.1 s (load 3.5) against
+2.1-2.6 s at ``-O1`` at load 8, ``nlp_jac_g`` 3.45 s against 1.1-1.4 s, and ``nlp_f``
+76 ms against 17-21 ms; gcc -O1 took 321 s on it once (load 9), then cached (2026-12-18).
+Other NLPs keep ``_LARGE_NLP``."""
 _AMD_ROWS: int | None = None
 """From this many constraint rows on (None: never), MUMPS orders IPOPT's KKT system by
 approximate minimum degree. Its automatic choice (METIS here) orders the system of

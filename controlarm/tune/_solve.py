@@ -5,6 +5,12 @@
 settling-time search -> the result, verified. Each stage is a method of
 :class:`_Tuning`, which holds what the stages share; each IPOPT run is
 verified by exact simulation and recorded as a :class:`TuningRun`.
+
+A problem that tunes a fuzzy PD's FIS (``"mf"``/``"rules"``) runs in two stages:
+the scaling gains alone with the start FIS (the cheap problem: global stage, IPOPT,
+settling search; its runs labelled ``"scaling stage: ..."``), then the FIS freed,
+IPOPT from that stage's gains (no global stage over the FIS's variables; runs
+``"FIS stage: ..."``), then the robust rounds.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from ..arm import ArmParams, as_arm
 from ..metrics import StepMetrics
 from ._bound import minimum_time
 from ._certificate import certify
+from ._fis_report import CHOSEN, FIS_STAGE, SCALING_STAGE
 from ._ipopt import compiled_evaluator, ipopt_solver
 from ._nlp import build_nlp
 from ._physical import physical_start
@@ -62,10 +69,19 @@ class _Candidate:
 class _Tuning:
     """One call of :func:`tune`: its stages and what they share."""
 
-    def __init__(self, problem: TuningProblem, say: Callable[[str], None], executor: Any = None):
+    def __init__(
+        self,
+        problem: TuningProblem,
+        say: Callable[[str], None],
+        executor: Any = None,
+        *,
+        stage: str = "",
+        after: _Tuning | None = None,
+    ):
         self.problem = problem
         self.say = say
         self.executor = executor
+        self.stage = stage  # the prefix of the runs' labels ("": a tuning in one stage)
         self.t0 = time.perf_counter()
         # where the time goes, s: each stage's wall time (IPOPT's share and the exact
         # verification's share of the stages that solve are counted apart)
@@ -76,6 +92,10 @@ class _Tuning:
         self.interrupted = False
         self.margin = problem.margin  # widened when the exact check of a solution fails
         self.compile_time = 0.0
+        if after is not None:  # a later stage: the earlier one's runs, clock, times, margin
+            self.t0, self.runs, self.compile_time = after.t0, after.runs, after.compile_time
+            self.timings, self.margin = dict(after.timings), after.margin
+        self.first_run = len(self.runs)
 
     # -- stage 1: the NLP ------------------------------------------------------------------
     def build(self, *, global_stage: bool = True, max_iter: int | None = None) -> None:
@@ -316,7 +336,8 @@ class _Tuning:
         may end infeasible: that is how it finds how far the bound goes."""
         if self.best is not None and self.best.run.status in _CONVERGED:
             return True
-        return any(r.status in _CONVERGED for r in self.runs if r.settling_bound is None)
+        own = self.runs[self.first_run :]  # a later stage: its own runs
+        return any(r.status in _CONVERGED for r in own if r.settling_bound is None)
 
     # -- one IPOPT run, verified -----------------------------------------------------------
     def _run(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
@@ -379,6 +400,7 @@ class _Tuning:
     ) -> _Candidate:
         """Verify a point by exact simulation, rank it and record its run."""
         gains = self.nlp.coding.decode(x)
+        label = f"{self.stage}: {label}" if self.stage else label
         with self._timed("exact verification"):
             metrics, checks = verify(self.problem, gains)
         holds = all(c.holds for c in checks)
@@ -433,7 +455,13 @@ def tune(
     a global first stage (seeded Latin hypercube in log gains, Table 3 among
     its points); IPOPT from its best points; a settling-time search that
     tightens a common bound while every requirement holds; and the result,
-    every point verified by exact simulation.
+    every point verified by exact simulation. A problem that tunes a fuzzy PD's
+    FIS (``tunable`` with ``"mf"`` and/or ``"rules"``) runs these stages on the
+    scaling gains alone with the start FIS first, then IPOPT and the settling
+    search with the FIS freed from that stage's gains (that point is the second
+    stage's first candidate: the result is never worse), then the robust rounds;
+    the result's ``runs`` are labelled ``"scaling stage: ..."`` and
+    ``"FIS stage: ..."``, the first stage's chosen one ending in ``"(chosen)"``.
 
     Parameters
     ----------
@@ -482,12 +510,20 @@ def tune(
         )
     robust = problem.uncertainty is not None
     nominal = replace(problem, uncertainty=None)
-    tuning = _Tuning(nominal, progress or _progress_none, executor)
-    tuning.build()
-    starts = tuning.global_stage()
+    say = progress or _progress_none
+    steps = problem.solver.robust_search.nominal_settling if robust else None
+    if nominal.fis_parts:  # the scaling stage first (a Ctrl-C there ends the tuning)
+        tuning = _scaling_stage(nominal, say, executor, steps)
+        if tuning.interrupted:
+            return finished(tuning.result(False), tuning, problem, None)
+        tuning, starts = _fis_stage(nominal, tuning)
+    else:
+        tuning = _Tuning(nominal, say, executor)
+        tuning.build()
+        starts = tuning.global_stage()
     try:
         tuning.local_starts(starts)
-        tuning.settling_search(problem.solver.robust_search.nominal_settling if robust else None)
+        tuning.settling_search(steps)
         if robust:
             return robust_tune(tuning, problem, monte_carlo, bound)
     except KeyboardInterrupt:
@@ -499,6 +535,51 @@ def tune(
             box = Uncertainty.uniform(variation) or Uncertainty()
             cert = certify(problem, result.gains, box, monte_carlo, executor=executor)
     return finished(result, tuning, problem, cert)
+
+
+def _scaling_stage(
+    problem: TuningProblem, say: Callable[[str], None], executor: Any, steps: int | None
+) -> _Tuning:
+    """A FIS tuning's first stage: the scaling gains alone with the start FIS, as the
+    scaling-only tuning runs them (global stage, IPOPT, settling search; the same NLP);
+    on Ctrl-C the tuning is marked interrupted, its best point kept."""
+    gains = tuple(k for k in problem.tunable or () if k not in problem.fis_parts)
+    gains_only = replace(problem, tunable=gains, fis_symmetric=False)
+    say(f"stage 1 of 2: the scaling gains {gains_only.tunable} with the start FIS")
+    first = _Tuning(gains_only, say, executor, stage=SCALING_STAGE)
+    first.build()
+    starts = first.global_stage()
+    try:
+        first.local_starts(starts)
+        first.settling_search(steps)
+    except KeyboardInterrupt:
+        first.on_interrupt()
+    return first
+
+
+def _fis_stage(problem: TuningProblem, first: _Tuning) -> tuple[_Tuning, list[np.ndarray]]:
+    """The second stage's tuning (the FIS freed; the first stage's runs, times and margin
+    carried on) and its one start: the first stage's chosen gains with the start FIS. That
+    point, verified, is the stage's first candidate (a run of 0 iterations), so the stage
+    ends no worse than the first; the first stage's run of it is marked ``CHOSEN``."""
+    chosen = first.chosen
+    k = next(i for i, r in enumerate(first.runs) if r is chosen.run)
+    first.runs[k] = replace(chosen.run, label=chosen.run.label + CHOSEN)
+    first.say(
+        f"stage 2 of 2: the FIS's {' and '.join(problem.fis_parts)} freed, from the scaling "
+        f"stage's gains (worst settling {chosen.run.worst_settling:.3f} s, requirements "
+        f"{'hold' if chosen.holds else 'FAIL'})"
+    )
+    tuning = _Tuning(problem, first.say, first.executor, stage=FIS_STAGE, after=first)
+    tuning.build(global_stage=False)
+    nlp = tuning.nlp
+    x = np.clip(nlp.coding.encode(chosen.run.gains), nlp.lbx[: nlp.n_gain], nlp.ubx[: nlp.n_gain])
+    extra = nlp.nlp["x"].numel() - nlp.n_gain
+    x0 = nlp.with_equilibria(np.r_[x, np.zeros(extra)])
+    r = chosen.run  # the same loop and objective: the start FIS at the same gains
+    label = "the scaling stage's gains, the start FIS"
+    tuning.best = tuning._candidate(x0, label, r.objective, r.status, 0, r.violation, None)
+    return tuning, [x0]
 
 
 @functools.lru_cache(maxsize=8)

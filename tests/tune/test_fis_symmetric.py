@@ -186,9 +186,9 @@ def test_toml_and_the_command_line_ask_for_it(tmp_path):
 
 
 def test_a_small_symmetric_tuning_stays_odd_and_its_fis_round_trips(tmp_path):
-    # in CasADi's virtual machine: five iterations of a one-link loop, where compiling its
-    # NLP from an empty code cache took 23 s
-    solver = replace(_small.FAST, max_iter=5, samples=4, settling_iterations=0, codegen=False)
+    # in CasADi's virtual machine: three iterations per stage (the scaling gains, then the
+    # FIS) of a one-link loop, where compiling its NLP from an empty code cache took 23 s
+    solver = replace(_small.FAST, max_iter=3, samples=4, settling_iterations=0, codegen=False)
     problem = replace(
         _small.small("fuzzy_pd", solver=solver),
         tunable=("kp", "kd", "ku", "mf", "rules"),
