@@ -156,3 +156,24 @@ def test_docstring_examples():
     result = doctest.testmod(report_module)
     assert result.attempted > 0
     assert result.failed == 0
+
+
+def test_the_requirement_tables_write_a_lower_limits_relation_once():
+    from types import SimpleNamespace
+
+    from controlarm.tune._report import _check_table
+    from controlarm.tune._result import RequirementCheck
+
+    checks = [
+        RequirementCheck("joint limit clearance (rad)", 1, "step", 5.783, 0.0, True, False, True),
+        RequirementCheck("overshoot (%)", 2, "step", 1.5, 2.0, True, False, False),
+    ]
+    res = SimpleNamespace(checks=checks)
+    text = _check_table(res, md=False)
+    assert ">= 0 " in text[1], text[1]
+    assert text[1].count(">=") == 1, text[1]  # the relation, not also the limit's
+    assert "<= 2 " in text[2], text[2]
+    assert ">=" not in text[2], text[2]
+    md = _check_table(res, md=True)
+    assert "| 5.783 | >= 0 |" in md[3]  # markdown has no relation column: the limit's
+    assert "| 1.5 | 2 |" in md[4]

@@ -267,7 +267,7 @@ def _check_table(res: TuningResult, md: bool) -> list[str]:
             "| " + " | ".join(cells) + " |"
             if md
             else f"  {cells[0]:<28} {where:<8} {cells[2]:<10} {cells[3]:>9} "
-            f"{c.relation} {cells[4]:<7} {'holds' if c.holds else 'FAILS'}"
+            f"{c.relation} {_num(c.limit):<7} {'holds' if c.holds else 'FAILS'}"
             f"{'  (binds)' if c.binds else ''}"
         )
     out.append("")
