@@ -11,7 +11,8 @@ straight from the workers, all the chunks finished so far in one gather).
 The system itself travels as a :class:`Shipped` block, unpickled once per
 worker process and kept there (keyed by its content), so its compiled
 functions and runners serve every later chunk; a Dask client scatters it,
-with what every chunk shares, to the workers once.
+with what every chunk shares, to the workers once (and again, with the
+chunks still to run, if every worker holding it died).
 """
 
 from __future__ import annotations
@@ -248,7 +249,8 @@ def run_on_executor(
     takes the result of chunk ``k`` as it arrives (in any order).
 
     ``shared`` goes to every task (a Dask client scatters it to all workers
-    once). ``names`` say what each chunk holds, for the error raised when a
+    once; a chunk whose worker died is run again, see :class:`_DaskChunks`).
+    ``names`` say what each chunk holds, for the error raised when a
     worker died running it. ``progress``: a bar on stderr (None: when
     stderr is a terminal; needs tqdm).
 
@@ -263,51 +265,133 @@ def run_on_executor(
             "executor must have a submit(fn, *args) method (a concurrent.futures.Executor "
             f"or a distributed.Client), got {type(executor).__name__}"
         )
-    dask = is_dask_client(executor)
-    if dask:
-        shared = executor.scatter(shared, broadcast=True, hash=False)
-        futures = [executor.submit(task, shared, c, pure=False) for c in chunks]
-        index = {f.key: k for k, f in enumerate(futures)}
-    else:
-        futures = [submit(task, shared, c) for c in chunks]
-        index = {id(f): k for k, f in enumerate(futures)}
-    bar = _bar(len(futures), progress)
+    bar = _bar(len(chunks), progress)
+    run = _run_on_dask if is_dask_client(executor) else _run_on_pool
     try:
-        if dask:
-            _gather_dask(executor, futures, index, names, collect, bar)
-        else:
-            for f in cf.as_completed(futures):
-                k = index[id(f)]
-                collect(k, _result(f, [names[k]]))
-                if bar is not None:
-                    bar.update(1)
+        run(executor, task, shared, chunks, names, collect, bar)
     finally:
         if bar is not None:
             bar.close()
+
+
+def _run_on_pool(executor, task, shared, chunks, names, collect, bar) -> None:
+    """Run the chunks on a ``concurrent.futures``-like executor, one result at a time."""
+    futures = [executor.submit(task, shared, c) for c in chunks]
+    index = {id(f): k for k, f in enumerate(futures)}
+    try:
+        for f in cf.as_completed(futures):
+            k = index[id(f)]
+            collect(k, _result(f, [names[k]]))
+            if bar is not None:
+                bar.update(1)
+    finally:
         for f in futures:  # after an error the rest are not waited for
             f.cancel()
 
 
-def _gather_dask(client, futures, index, names, collect, bar) -> None:
-    """Collect the chunks on a Dask cluster, in batches of those finished so far."""
+LOSSES = 3
+"""How many times a chunk lost on a Dask cluster is submitted again (as many as
+the scheduler's default ``allowed-failures`` for a task whose worker died)."""
+
+WORKER_WAIT = 300.0
+"""Seconds a lost chunk waits for a running worker to scatter its shared data
+to again (when every worker died, until their nannies have restarted one)."""
+
+
+class _DaskChunks:
+    """The chunks of a batch as tasks on a Dask cluster, and what they share.
+
+    The shared part is scattered data, which a cluster cannot compute again:
+    when every worker that held it dies (its broadcast replicas may have
+    been reduced to one by the cluster's active memory manager), the
+    scheduler forgets it, and with it every chunk not yet in memory (their
+    futures are cancelled, "already forgotten"). :meth:`resubmit` scatters
+    it again if it was lost and submits the chunk anew, :data:`LOSSES`
+    times at most per chunk.
+    """
+
+    def __init__(
+        self,
+        client: Any,
+        task: Callable[..., Any],
+        shared: Any,
+        chunks: Sequence[Any],
+        names: Sequence[str],
+    ) -> None:
+        self.client, self.task, self.value = client, task, shared
+        self.chunks, self.names = chunks, names
+        self.shared: Any = None
+        self.index: dict[Any, int] = {}
+        self.losses = [0] * len(chunks)
+        self.live: list[Any] = []
+
+    def submit(self, k: int) -> Any:
+        """Chunk ``k`` as a task (its shared part scattered first, if not held)."""
+        if self.shared is None:
+            self.shared = self.client.scatter(self.value, broadcast=True, hash=False)
+        elif self.shared.status != "finished":  # lost: every worker holding it died
+            self.shared = self.client.scatter(
+                self.value, broadcast=True, hash=False, timeout=WORKER_WAIT
+            )
+        f = self.client.submit(self.task, self.shared, self.chunks[k], pure=False)
+        self.index[f.key] = k
+        self.live.append(f)
+        return f
+
+    def resubmit(self, f: Any) -> Any:
+        """The chunk of the lost (cancelled) future ``f``, submitted again."""
+        k = self.index[f.key]
+        self.losses[k] += 1
+        if self.losses[k] > LOSSES:
+            raise RuntimeError(
+                f"the Dask cluster lost {self.names[k]} {self.losses[k]} times ({f.key} "
+                "cancelled: workers died with the data the batch shares); see their logs"
+            )
+        return self.submit(k)
+
+
+def _run_on_dask(client, task, shared, chunks, names, collect, bar) -> None:
+    """Run the chunks on a Dask cluster, gathering those finished so far in one go.
+
+    A chunk whose worker died is rerun by the scheduler, or, when the data
+    the chunks share was lost with it, submitted again (:class:`_DaskChunks`).
+    """
     from distributed import as_completed  # only with a Dask client, which brings it
 
     direct = getattr(client, "direct_to_workers", None)
     direct = True if direct is None else direct
-    for done in as_completed(futures).batches():
-        for f in done:
-            if f.status != "finished":
-                _result(f, [names[index[f.key]]])  # raises what the chunk raised
-        ks = [index[f.key] for f in done]
-        try:
-            results = client.gather(done, direct=direct)
-        except Exception as exc:
-            _reraise(exc, [names[k] for k in ks])
-        for f, k, result in zip(done, ks, results, strict=True):
-            collect(k, result)
-            f.release()  # the cluster may drop its copy
-        if bar is not None:
-            bar.update(len(done))
+    tasks = _DaskChunks(client, task, shared, chunks, names)
+    pending = as_completed([tasks.submit(k) for k in range(len(chunks))])
+    try:
+        for done in pending.batches():
+            ready = []
+            for f in done:
+                if f.cancelled():
+                    pending.add(tasks.resubmit(f))
+                elif f.status != "finished":
+                    _result(f, [names[tasks.index[f.key]]])  # raises what the chunk raised
+                else:
+                    ready.append(f)
+            ks = [tasks.index[f.key] for f in ready]
+            try:
+                results = client.gather(ready, direct=direct) if ready else []
+            except cf.CancelledError:  # a result lost after the chunk finished
+                lost = [f for f in ready if f.cancelled()]
+                if not lost:
+                    raise
+                for f in ready:
+                    pending.add(tasks.resubmit(f) if f.cancelled() else f)
+                continue
+            except Exception as exc:
+                _reraise(exc, [names[k] for k in ks])
+            for f, k, result in zip(ready, ks, results, strict=True):
+                collect(k, result)
+                f.release()  # the cluster may drop its copy
+            if bar is not None:
+                bar.update(len(ready))
+    finally:
+        for f in tasks.live:  # after an error the rest are not waited for
+            f.cancel()
 
 
 def _result(f: Any, names: Sequence[str]) -> Any:

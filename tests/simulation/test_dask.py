@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,27 @@ def peak_or_die(marker: str, resp):
         Path(marker).touch()
         os._exit(1)
     return peak(resp)
+
+
+def peak_or_die_together(folder: str, resp):
+    """The same summary, but the first two worker processes to call it wait there for
+    each other and both die (with them every copy of what the batch's tasks share)."""
+    if not _claimed_a_death(Path(folder)):
+        return peak(resp)
+    deadline = time.monotonic() + 30
+    while len(list(Path(folder).iterdir())) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os._exit(1)
+
+
+def _claimed_a_death(folder: Path) -> bool:
+    for slot in ("first", "second"):
+        try:
+            os.close(os.open(folder / slot, os.O_CREAT | os.O_EXCL))
+            return True
+        except FileExistsError:
+            continue
+    return False
 
 
 @pytest.fixture(scope="module")
@@ -127,3 +149,31 @@ def test_a_worker_that_dies_mid_batch_has_its_chunk_rerun(client, loop, tmp_path
     for a, b in zip(remote.summaries, local.summaries, strict=True):
         assert_array_equal(a, b)
     client.wait_for_workers(2, timeout=60)  # the nanny restarted it
+
+
+def test_chunks_lost_with_the_data_they_share_are_submitted_again(client, loop, tmp_path):
+    """Both workers die at once, with every replica of the scattered data (the
+    scheduler forgets it and cancels the chunks: "already forgotten"): the batch
+    scatters it again to the restarted workers, resubmits the lost chunks and
+    completes, with the results of a local run."""
+    T = np.linspace(0, 0.2, 201)
+    params = _params(24, seed=3)  # three stacks: a task on each worker
+    local = controlarm.simulate_batch(loop, T, 1.0, params=params, summary=peak, workers=1)
+    remote = controlarm.simulate_batch(
+        loop,
+        T,
+        1.0,
+        params=params,
+        executor=client,
+        summary=functools.partial(peak_or_die_together, str(tmp_path)),
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["first", "second"]
+    lost = [
+        e["lost-scattered-tasks"]
+        for _, e in client.cluster.scheduler.get_events("all")
+        if isinstance(e, dict) and e.get("action") == "remove-worker"
+    ]
+    assert any(lost)  # the cluster really lost the data the chunks share
+    for a, b in zip(remote.summaries, local.summaries, strict=True):
+        assert_array_equal(a, b)
+    client.wait_for_workers(2, timeout=60)
