@@ -1,0 +1,108 @@
+"""The ``pid_quintic`` gains of docs/margins.rst (issue 27, done-when 2) meet a phase margin of
+45 deg and a gain margin of 6 dB at the exact check's worst poses, by python-control's
+``stability_margins`` on a finite-difference linearisation of the simulated closed loop.
+
+Why stored gains: they are what ``benchmarks/pid_quintic_margins.py --search`` found (a
+Nelder-Mead search on the exact figures, some 20 minutes) and what the docs quote; its
+exact check on 9 x 9 x 9 poses takes minutes. Here, in seconds, an independent
+computation confirms the margins at the poses that check found worst for each joint, and
+controlarm's :func:`~controlarm.loop_margins` agrees with it there.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
+
+import controlarm
+from controlarm.analysis import loop_margins
+from tests._benchmarks import load_benchmark
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return load_benchmark("pid_quintic_margins")
+
+
+def _rest(loop, pose: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The loop at rest at ``pose`` (reference there, no disturbance): its state by
+    ``scipy.optimize.fsolve`` on the simulated right-hand side, from the arm at the pose
+    and the controller empty."""
+    u0 = np.concatenate([pose, np.zeros(n)])
+    guess = np.concatenate([pose, np.zeros(loop.nstates - n)])
+    x0 = fsolve(lambda x: loop.dynamics(0.0, x, u0), guess, xtol=1e-12)
+    assert np.abs(loop.dynamics(0.0, x0, u0)).max() < 1e-8
+    assert np.allclose(x0[:n], pose, atol=1e-9)  # the integrator holds it there
+    return x0, u0
+
+
+def _loops_by_differences(loop, pose: np.ndarray, n: int) -> list[ct.StateSpace]:
+    """``L_i`` of each joint from ``control.linearize`` (forward differences) of the closed
+    loop with torque disturbances: ``h = d_i -> tau_i`` is ``-L_i / (1 + L_i)``."""
+    x0, u0 = _rest(loop, pose, n)
+    lin = ct.linearize(loop, x0, u0)
+    out, inp = list(loop.output_labels), list(loop.input_labels)
+    loops = []
+    for i in range(n):
+        row, col = out.index(f"tau[{i}]"), inp.index(f"d[{i}]")
+        h = ct.ss(lin.A, lin.B[:, [col]], lin.C[[row]], lin.D[[row]][:, [col]])
+        loops.append(ct.feedback(-h, 1, sign=1))
+    return loops
+
+
+def test_the_stored_gains_keep_both_margins_at_the_worst_poses(bench):
+    problem = bench.problem(margins=False)
+    arm, n = problem.arm, problem.arm.n_links
+    ctrl = problem.controller_for(bench.GAINS)
+    loop = controlarm.closed_loop(arm, ctrl, disturbance=True)
+    poses = np.array(bench.WORST_POSES)
+    records = loop_margins(arm, ctrl, poses, multiloop=False)
+    for k, pose in enumerate(poses):
+        for i, L in enumerate(_loops_by_differences(loop, pose, n)):
+            gm, pm, *_ = ct.stability_margins(L)
+            gm_db = abs(20 * np.log10(gm)) if np.isfinite(gm) else np.inf
+            assert pm >= bench.PM_MIN, (pose, i, pm)
+            assert gm_db >= bench.GM_MIN, (pose, i, gm_db)
+            assert np.all(np.real(ct.poles(ct.feedback(L, 1))) < 0)  # stable at the pose
+            r = records[k * n + i]
+            assert (r.joint, np.allclose(r.pose, pose)) == (i, True)
+            assert r.phase_margin == pytest.approx(pm, abs=0.1)  # forward differences
+            assert abs(r.gain_margin) == pytest.approx(gm_db, abs=0.1)
+
+
+def test_the_stored_gains_meet_the_step_limits_in_an_independent_simulation(bench):
+    # the closed loop's simulated right-hand side integrated by scipy's LSODA (not
+    # controlarm's integrator), fed the quintic move typed here: 10 u^3 - 15 u^4 + 6 u^5
+    # over 1.5 s to 1 rad on every joint, from rest at 0 with the controller empty
+    problem = bench.problem(margins=False)
+    loop = controlarm.closed_loop(problem.arm, problem.controller_for(bench.GAINS))
+    T = problem.reference_time
+
+    def ref(t: float) -> np.ndarray:
+        u = min(max(t / T, 0.0), 1.0)
+        return np.full(3, 10 * u**3 - 15 * u**4 + 6 * u**5)
+
+    timepts = np.arange(0.0, 6.0 + 1e-9, 0.002)
+    sol = solve_ivp(
+        lambda t, x: loop.dynamics(t, x, ref(t)),
+        (0.0, 6.0),
+        np.zeros(loop.nstates),
+        method="LSODA",
+        rtol=1e-8,
+        atol=1e-10,
+        max_step=0.01,
+        t_eval=timepts,
+    )
+    assert sol.status == 0
+    q = sol.y[:3]
+    overshoot, undershoot = 100 * (q.max(axis=1) - 1), -100 * q.min(axis=1)
+    assert np.all(overshoot <= 2.0), overshoot
+    assert np.all(undershoot <= 2.0), undershoot
+    assert np.all(np.abs(q[:, timepts >= 3.0] - 1) <= 0.02)  # in the 2 % band from 3 s on
+    tau = np.array(
+        [loop.output(t, x, ref(t))[6:9] for t, x in zip(timepts[::10], sol.y.T[::10], strict=True)]
+    )
+    assert np.abs(tau).max() <= 100.0
