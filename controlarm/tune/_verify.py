@@ -271,7 +271,17 @@ def _run_to_rest(
     x_eq, eig = locate(resp)
     stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
     t_conv = math.inf
-    while resp is not None and x_eq is not None and stable:
+    # a run that ends with a joint stuck short of its rest while an integrator still
+    # winds (no rest point in that mode) has not come to rest yet: it runs on to the cap
+    while resp is not None and (stable or (dry is not None and x_eq is None)):
+        if x_eq is None:
+            if T[-1] >= cap:
+                break
+            T = _grid_to(loop, min(cap, 2 * T[-1]), dt)
+            resp = _simulate(problem, sc, loop, params, T, x0, joint_limits)
+            x_eq, eig = (None, eig) if resp is None else locate(resp)
+            stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
+            continue
         X = np.asarray(resp.states)
         scale = state_scale(x_eq, amp)
         t_conv = converged_at(T, X, x_eq, scale, tol)
