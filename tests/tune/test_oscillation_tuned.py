@@ -13,14 +13,20 @@ arm from Newton's law for its point masses, the law typed out, the switchings lo
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 import controlarm
+from controlarm.blocks import compile_system
+from controlarm.simulation._stickslip import dry_layout
+from controlarm.tune._equilibrium import mode_rest
 from controlarm.tune._oscillation import ResidualOscillation
 from controlarm.tune._requirement import CheckData
+from controlarm.tune._verify import verify_all_time
 
 from .._benchmarks import load_benchmark
+from ._small import ONE, small
 
 bench = load_benchmark("residual_oscillation_tuning")
 
@@ -71,3 +77,44 @@ def test_the_hunting_gains_hunt_by_both_simulators():
     data = CheckData(controlarm.step_metrics(resp, reference=STEP), resp)
     req = ResidualOscillation(LIMIT)
     assert all(got > limit for _, got, limit in req.checks(data, 3))
+
+
+STICKY = replace(ONE, coulomb=(0.5,), static=(1.0,), stribeck_velocity=(0.01,))
+CREEPS = {"kp": [200.0], "ki": [50.0], "kd": [20.0]}  # sticks short, then creeps to rest
+
+
+def test_a_joint_stuck_short_at_the_end_of_the_window_is_run_on_to_its_rest():
+    # the 2 s window ends with the joint stuck short of its set point while the integrator
+    # winds up: not yet at rest (no rest point in that mode), but it comes to rest later
+    problem = replace(small("pid", extra=(ResidualOscillation(LIMIT),)), arm=STICKY)
+    v = verify_all_time(problem, CREEPS)
+    assert all(c.holds for c in v.checks), [c for c in v.checks if not c.holds]
+    assert v.equilibria[0].converged_at > 2.0
+    # the hand-written simulation: stuck at the window's end, at rest within the
+    # verification's tolerance (1e-4 of the step) by 25 s
+    hand = bench.HandLoop(
+        masses=(1.0,), lengths=(0.5,), inertias=(0.05,), coulomb=(0.5,), static=(1.0,),
+        stribeck_velocity=0.01, kp=(200.0,), ki=(50.0,), kd=(20.0,), target=(1.0,),
+        tau_max=20.0,
+    )  # fmt: skip
+    t = np.array([0.0, 2.0, 25.0])
+    states, _ = hand.simulate(t)
+    assert states[1, 1] == 0.0
+    assert 1e-4 < 1.0 - states[0, 1] < 0.02
+    assert abs(1.0 - states[0, 2]) < 1e-4
+    assert abs(v.equilibria[0].state[0] - states[0, 2]) < 1e-4
+
+
+def test_at_a_rest_with_the_joint_stuck_its_integrator_is_no_eigenvalue():
+    # stuck at the set point with the integrator holding gravity: a rest point, and the
+    # integrator's direction (held error, its torque taken up by the friction) is none of
+    # the motion's, so the rest has no eigenvalue of zero
+    loop = controlarm.closed_loop(controlarm.planar_arm(STICKY), controlarm.pid(n=1, **CREEPS))
+    block = compile_system(loop)
+    p = block.param_vector(None)
+    gravity = controlarm.planar_arm(STICKY).gravity([1.0])[0]
+    x = np.array([1.0, 0.0, gravity / 50.0 + 0.3 / 50.0])  # holds 0.3 N m of the 1.0
+    rest, eig = mode_rest(block, dry_layout(loop, block, p), np.array([1.0]), p, x)
+    assert rest is not None
+    np.testing.assert_array_equal(rest, x)
+    assert eig.size == 0
