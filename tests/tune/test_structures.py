@@ -26,7 +26,9 @@ from controlarm.tune._report import comparison
 from . import _small
 from ._small import ONE
 
-FAST = replace(_small.FAST, duration=2.5)
+# no settling search (a solve per step): what these tests check is the error at rest and
+# which structure meets the requirements, not how soon it settles
+FAST = replace(_small.FAST, duration=2.5, settling_iterations=0)
 
 
 def small(controller: str, **changes) -> TuningProblem:
