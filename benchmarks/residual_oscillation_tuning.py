@@ -1,7 +1,9 @@
 """A PID tuned against hunting on the paper's arm with a sticking elbow, checked by hand.
 
 Run ``python benchmarks/residual_oscillation_tuning.py [--gains FILE] [--horizon 60]
-[--json FILE]`` (one nominal tuning, some minutes on a free core; ``nice -n 10``).
+[--settling 0] [--compare] [--json FILE]`` (one nominal tuning, 274 s at a load of 12 on two
+cores, half of it compiling the NLP; ``--compare`` tunes the problem without the
+requirement as well).
 
 Issue 25's done-when 2, second half: "gains tuned with the residual-oscillation requirement
 have none (independent 60 s simulation)". The arm is Table 2's with the elbow of
@@ -12,12 +14,12 @@ velocity 0.01 rad/s; the other joints without friction).
    frictionless twin, ``pid_quintic`` (its reference a quintic move to the unit steps over
    1.5 s, its derivative on the filtered error, conditional integration at 100 N m), with
    the PID kind's requirements (overshoot and undershoot at most 2 %, error at rest at most
-   0.1 % of the step) and ``ResidualOscillation(0.05)``, on the nominal arm, default solver
-   but ``settling_iterations`` (``--settling``, default 1). The tuner's own all-time
-   verification decides ``success``.
+   0.1 % of the step) and ``ResidualOscillation(0.05)``, on the nominal arm; the default
+   solver, but up to 250 IPOPT iterations and no settling search (``--settling N``: N
+   steps of it). The tuner's own all-time verification decides ``success``.
 2. *Check* (nothing of controlarm): :class:`HandLoop` below, the arm from Newton's law for
    its point masses, the PID law typed out, the dry friction exact (a joint sticks while the
-   torque holding it stays within ``+-F_s``), its switchings located by
+   torque holding it stays within ``+-F_s (1 + TIE)``), its switchings located by
    ``scipy.integrate.solve_ivp``'s events on DOP853, run for ``--horizon`` s. Over the
    run's second half it measures each joint's residual oscillation (half its range, % of
    the step) and its error at the end, for the tuned gains and for the docs' hunting gains
@@ -451,7 +453,10 @@ def report(name: str, hand: dict[str, Any], ours: dict[str, Any]) -> None:
     print(f"  hand: {hand['switchings']} switchings, {hand['wall (s)']:.1f} s")
     print(_row("controlarm: residual (%)", ours["residual (%)"]))
     verdict = "every requirement holds" if ours["holds"] else "; ".join(ours["failing"][:4])
-    print(f"  controlarm: {verdict} ({ours['wall (s)']:.1f} s)")
+    wall = ours["wall (s)"]
+    print(
+        f"  controlarm: {verdict} ({f'{wall:.1f} s' if wall > 0.05 else 'cached: the tuning ran it'})"
+    )
     if ours["message"]:
         print(f"  controlarm says: {ours['message']}")
 
@@ -462,6 +467,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=float, default=60.0, help="hand-check run, s")
     parser.add_argument("--settling", type=int, default=0, help="settling-search steps")
     parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument(
+        "--compare", action="store_true", help="also tune the problem without the requirement"
+    )
     args = parser.parse_args(argv)
     tuned_problem = problem(settling=args.settling)
     story: dict[str, Any] = {}
@@ -492,6 +500,15 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.json, "w") as f:
             json.dump(figures, f, indent=1, default=float)
     tuned, hunting = figures[next(iter(cases))], list(figures.values())[4:]
+    if args.compare:
+        print("tuning without ResidualOscillation ...", flush=True)
+        other, other_story = tuned_gains(problem(residual=False, settling=args.settling))
+        same = all(np.allclose(other[k], gains[k], rtol=1e-5) for k in gains)
+        print(f"  {other_story['status']}, {other_story['iterations']} iterations,"
+              f" {other_story['wall (s)']:.0f} s; the same gains to 1e-5: {same}")  # fmt: skip
+        print(
+            "  gains:", json.dumps({k: [float(f"{v:.6g}") for v in g] for k, g in other.items()})
+        )
     ok = (
         (not story or story["success"])
         and tuned["controlarm"]["holds"]
