@@ -454,9 +454,8 @@ def report(name: str, hand: dict[str, Any], ours: dict[str, Any]) -> None:
     print(_row("controlarm: residual (%)", ours["residual (%)"]))
     verdict = "every requirement holds" if ours["holds"] else "; ".join(ours["failing"][:4])
     wall = ours["wall (s)"]
-    print(
-        f"  controlarm: {verdict} ({f'{wall:.1f} s' if wall > 0.05 else 'cached: the tuning ran it'})"
-    )
+    took = f"{wall:.1f} s" if wall > 0.05 else "cached: the tuning ran it"
+    print(f"  controlarm: {verdict} ({took})")
     if ours["message"]:
         print(f"  controlarm says: {ours['message']}")
 
