@@ -44,6 +44,7 @@ def _loops_by_differences(loop, pose: np.ndarray, n: int) -> list[ct.StateSpace]
     loop with torque disturbances: ``h = d_i -> tau_i`` is ``-L_i / (1 + L_i)``."""
     x0, u0 = _rest(loop, pose, n)
     lin = ct.linearize(loop, x0, u0)
+    assert np.linalg.eigvals(lin.A).real.max() < 0  # the closed loop is stable at the pose
     out, inp = list(loop.output_labels), list(loop.input_labels)
     loops = []
     for i in range(n):
@@ -66,7 +67,6 @@ def test_the_stored_gains_keep_both_margins_at_the_worst_poses(bench):
             gm_db = abs(20 * np.log10(gm)) if np.isfinite(gm) else np.inf
             assert pm >= bench.PM_MIN, (pose, i, pm)
             assert gm_db >= bench.GM_MIN, (pose, i, gm_db)
-            assert np.all(np.real(ct.poles(ct.feedback(L, 1))) < 0)  # stable at the pose
             r = records[k * n + i]
             assert (r.joint, np.allclose(r.pose, pose)) == (i, True)
             assert r.phase_margin == pytest.approx(pm, abs=0.1)  # forward differences
@@ -106,3 +106,14 @@ def test_the_stored_gains_meet_the_step_limits_in_an_independent_simulation(benc
         [loop.output(t, x, ref(t))[6:9] for t, x in zip(timepts[::10], sol.y.T[::10], strict=True)]
     )
     assert np.abs(tau).max() <= 100.0
+
+
+def test_the_same_computation_refuses_ipopts_least_violating_gains(bench):
+    # docs/margins.rst: IPOPT's Infeasible_Problem_Detected point, 40.7 deg on link 1
+    # upright in the exact check; the independent computation finds it short too
+    gains = {"kp": (488.7, 376.6, 100.3), "ki": (244.4, 627.5, 540.8), "kd": (43.73, 14.28, 14.71)}
+    problem = bench.problem(margins=False)
+    loop = controlarm.closed_loop(problem.arm, problem.controller_for(gains), disturbance=True)
+    L = _loops_by_differences(loop, np.array([np.pi / 2, 0.0, 0.0]), 3)[0]
+    pm = ct.stability_margins(L)[1]
+    assert 35.0 < pm < bench.PM_MIN
