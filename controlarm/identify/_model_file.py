@@ -237,8 +237,14 @@ def load_model(
         raise ValueError(f"{path}: a urdf model needs its URDF (urdf= or the file's 'urdf' key)")
     source = Path(path).parent / source if urdf is None else Path(source)
     friction = {k: table[k] for k in _DRY if k in table}
-    ends = {k: table.get(k) for k in ("base_link", "tip_link")}  # older files: none
-    base = urdf_arm(source, name=name, gravity=table["gravity"], payload=table["payload"], **ends)
+    base = urdf_arm(  # the chain's ends: older files have none (the URDF's own)
+        source,
+        name=name,
+        gravity=table["gravity"],
+        payload=table["payload"],
+        base_link=table.get("base_link"),
+        tip_link=table.get("tip_link"),
+    )
     links = table.get("links", {})
     missing = [link for link in base.link_names if link not in links]
     if missing:
