@@ -43,6 +43,16 @@ def rep():
     return reproduce(duration=5.0, dt=0.005)
 
 
+@pytest.fixture(scope="module")
+def written(rep, tmp_path_factory):
+    """The files of ``rep`` as write_results writes them, once for the module's tests."""
+    from controlarm.paper import write_results
+
+    out = tmp_path_factory.mktemp("written") / "results"
+    write_results(rep, out)
+    return out
+
+
 def _link(resp, signal):
     return resp.outputs[list(resp.output_labels).index(signal)]
 
@@ -254,9 +264,11 @@ def test_cli_writes_every_file_and_never_overwrites_without_force(tmp_path, caps
     assert "--force" in err
     assert _snapshot(out) == before
 
-    assert main(["--out", str(out), *FAST, "--force"]) == 0
+    # --force overwrites the set (a shorter run: its settings are in the new report)
+    assert main(["--out", str(out), "--dt", "0.01", "--duration", "1", "--force"]) == 0
     capsys.readouterr()
     assert sorted(p.name for p in out.iterdir()) == sorted(_outputs())  # no temp files left
+    assert json.loads((out / "report.json").read_text())["settings"]["duration"] == 1.0
 
 
 @pytest.mark.parametrize(
@@ -308,13 +320,14 @@ def test_docstring_examples():
     assert result.failed == 0
 
 
-def test_force_writes_the_set_or_nothing(tmp_path, rep, monkeypatch):
+def test_force_writes_the_set_or_nothing(tmp_path, rep, written, monkeypatch):
     import errno
+    import shutil
 
     from controlarm.paper import _render, write_results
 
     out = tmp_path / "results"
-    write_results(rep, out)
+    shutil.copytree(written, out)  # a previous run's files (write_results(rep, out))
     (out / "notes.txt").write_text("not an output")
     before = _snapshot(out)
     real = _render.write_atomic
@@ -342,16 +355,13 @@ def test_force_writes_the_set_or_nothing(tmp_path, rep, monkeypatch):
 # -- the animation of the step --------------------------------------------------------
 
 
-def test_the_animation_shows_the_pid_step_with_its_reference(tmp_path, rep):
+def test_the_animation_shows_the_pid_step_with_its_reference(rep, written):
     import matplotlib.pyplot as plt
     from PIL import Image
 
     from controlarm.animation import _scene, arm_points
-    from controlarm.paper._render import _write_animation
 
-    out = tmp_path / "step.gif"
-    _write_animation(rep, out)
-    with Image.open(out) as im:
+    with Image.open(written / "step.gif") as im:  # as write_results writes it
         assert im.n_frames == 51  # the 5 s step at 10 frames per second, both ends
         assert im.size == (360, 360)
     # what it draws: the PID's response, and the reference pose from its q_ref inputs
