@@ -20,7 +20,16 @@ from ._verify import worst_settling
 if TYPE_CHECKING:
     from ._result import TuningResult, TuningRun
 
-__all__ = ["CHOSEN", "FIS_STAGE", "SCALING_STAGE", "fis_lines", "plot_fis", "stages", "tunes_fis"]
+__all__ = [
+    "CHOSEN",
+    "FIS_STAGE",
+    "HANDED_OVER",
+    "SCALING_STAGE",
+    "fis_lines",
+    "plot_fis",
+    "stages",
+    "tunes_fis",
+]
 
 SCALING_STAGE = "scaling stage"
 """The label prefix of a FIS tuning's first-stage runs (the scaling gains, the start FIS)."""
@@ -28,6 +37,8 @@ FIS_STAGE = "FIS stage"
 """The label prefix of its second-stage runs (the FIS freed), robust rounds included."""
 CHOSEN = " (chosen)"
 """The suffix of the scaling stage's run whose gains the FIS stage starts from."""
+HANDED_OVER = "the scaling stage's gains, the start FIS"
+"""The label (after ``FIS_STAGE``) of the FIS stage's start, verified (no IPOPT run)."""
 
 
 def tunes_fis(res: TuningResult) -> bool:
@@ -55,9 +66,10 @@ def _stage_lines(res: TuningResult, md: bool) -> list[str]:
     change = (worst / chosen.worst_settling - 1) if chosen.worst_settling > 0 else float("nan")
     where = "robust rounds included; " if res.robust is not None else ""
 
-    def its(runs: list[TuningRun]) -> str:
-        n = sum(r.iterations for r in runs)
-        return f"{len(runs)} IPOPT run{'s' * (len(runs) != 1)}, {n} iterations"
+    def its(runs: list[TuningRun]) -> str:  # the FIS stage's start (0 iterations) not counted
+        solves = [r for r in runs if not r.label.endswith(HANDED_OVER)]
+        n = sum(r.iterations for r in solves)
+        return f"{len(solves)} IPOPT run{'s' * (len(solves) != 1)}, {n} iterations"
 
     gains = "; ".join(
         f"{k} = [{', '.join(f'{v:.4g}' for v in vals)}]"

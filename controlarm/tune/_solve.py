@@ -30,7 +30,7 @@ from ..arm import ArmParams, as_arm
 from ..metrics import StepMetrics
 from ._bound import minimum_time
 from ._certificate import certify
-from ._fis_report import CHOSEN, FIS_STAGE, SCALING_STAGE
+from ._fis_report import CHOSEN, FIS_STAGE, HANDED_OVER, SCALING_STAGE
 from ._ipopt import compiled_evaluator, ipopt_solver
 from ._nlp import build_nlp
 from ._physical import physical_start
@@ -96,6 +96,7 @@ class _Tuning:
             self.t0, self.runs, self.compile_time = after.t0, after.runs, after.compile_time
             self.timings, self.margin = dict(after.timings), after.margin
         self.first_run = len(self.runs)
+        self.handed_over: TuningRun | None = None  # a later stage's start, verified
 
     # -- stage 1: the NLP ------------------------------------------------------------------
     def build(self, *, global_stage: bool = True, max_iter: int | None = None) -> None:
@@ -336,8 +337,13 @@ class _Tuning:
         may end infeasible: that is how it finds how far the bound goes."""
         if self.best is not None and self.best.run.status in _CONVERGED:
             return True
-        own = self.runs[self.first_run :]  # a later stage: its own runs
-        return any(r.status in _CONVERGED for r in own if r.settling_bound is None)
+        own = self.runs[self.first_run :]  # a later stage: its own IPOPT runs (its start
+        # handed over by the stage before is no KKT point of this stage's NLP)
+        return any(
+            r.status in _CONVERGED
+            for r in own
+            if r.settling_bound is None and r is not self.handed_over
+        )
 
     # -- one IPOPT run, verified -----------------------------------------------------------
     def _run(self, x0: np.ndarray, settling: float | None, label: str) -> _Candidate:
@@ -577,8 +583,8 @@ def _fis_stage(problem: TuningProblem, first: _Tuning) -> tuple[_Tuning, list[np
     extra = nlp.nlp["x"].numel() - nlp.n_gain
     x0 = nlp.with_equilibria(np.r_[x, np.zeros(extra)])
     r = chosen.run  # the same loop and objective: the start FIS at the same gains
-    label = "the scaling stage's gains, the start FIS"
-    tuning.best = tuning._candidate(x0, label, r.objective, r.status, 0, r.violation, None)
+    tuning.best = tuning._candidate(x0, HANDED_OVER, r.objective, r.status, 0, r.violation, None)
+    tuning.handed_over = tuning.best.run
     return tuning, [x0]
 
 

@@ -12,7 +12,14 @@ import pytest
 from controlarm.fuzzy import paper_fis
 from controlarm.tune import _solve as solve_module
 from controlarm.tune import tune
-from controlarm.tune._fis_report import CHOSEN, FIS_STAGE, SCALING_STAGE, fis_lines, stages
+from controlarm.tune._fis_report import (
+    CHOSEN,
+    FIS_STAGE,
+    HANDED_OVER,
+    SCALING_STAGE,
+    fis_lines,
+    stages,
+)
 from controlarm.tune._fis_tuning import tuned_fis
 
 from . import _small
@@ -76,6 +83,7 @@ def test_the_fis_stage_starts_at_the_first_stages_gains_with_the_start_fis(stage
     # that point itself is the stage's first record (0 iterations), so the stage ends no
     # worse: where the first stage's gains hold, the result holds and settles no slower
     seed = second[0]
+    assert seed.label == f"{FIS_STAGE}: {HANDED_OVER}"
     assert seed.iterations == 0
     assert seed.gains["fis"] == start["fis"]
     assert seed.holds == chosen.holds
@@ -84,6 +92,12 @@ def test_the_fis_stage_starts_at_the_first_stages_gains_with_the_start_fis(stage
         worst = max(lm.settling_time for m in res.verified for lm in m)
         assert worst <= chosen.worst_settling
     assert sum(stage == SCALING_STAGE for stage, _ in starts) == len(stages(res)[1])
+    # a success needs a converged IPOPT run of the FIS stage itself: its handed-over start
+    # (the first stage's KKT point, not this NLP's) does not count
+    solved = [r for r in second[1:] if r.settling_bound is None]
+    converged = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    if res.success:  # the chosen point converged, or one of the stage's own starts
+        assert res.status in converged or any(r.status in converged for r in solved)
 
 
 def test_the_report_compares_the_two_stages(staged):
