@@ -1,7 +1,7 @@
 """Issue 27, done-when 2: ``pid_quintic`` with phase margin >= 45 deg and gain margin >= 6 dB
 at every pose, plus the default step requirements, on the paper's arm (nominal).
 
-Run ``python benchmarks/pid_quintic_margins.py [--search] [--max-fev 250] [--ipopt]
+Run ``python benchmarks/pid_quintic_margins.py [--search] [--max-fev 145] [--ipopt]
 [--max-iter 80] [--check-poses 9] [--out FILE.json]``.
 
 What it does
@@ -16,6 +16,8 @@ What it does
    asks for 0.3 % more than the step limits and 2 deg and 1 dB more than the margins'.
    The gains stay within the problem's bounds (``T_i <= 2 s``, ``ki <= 3000``).
    Without ``--search`` the stored :data:`GAINS` (the search's result, rounded) are used.
+   (The search is deterministic: 145 evaluations, some 8 min at a load of 6-8, give
+   :data:`GAINS` before rounding; 250 go on to trade undershoot for phase margin.)
 2. The exact check of the gains: :func:`controlarm.tune.verify` of the problem with
    ``PhaseMargin(45)`` and ``GainMargin(6)`` checked on the ``--check-poses`` grid
    (9 x 9 x 9 = 729 poses), every requirement with its value; the worst margin per
@@ -55,7 +57,7 @@ PM_MIN, GM_MIN = 45.0, 6.0
 # sags by about g(0) / kp = (29.4, 14.7, 4.9) / kp); T_i = 2 s (the bound) on link 1,
 # 0.5 s on links 2-3 (their gravity torque changes sign along the move); kd ~ 2 sqrt(J kp)
 START = {"kp": (1200.0, 1000.0, 700.0), "ti": (2.0, 0.5, 0.5), "kd": (100.0, 60.0, 30.0)}
-GAINS = {  # the search's result (--search, stopped after some 200 evaluations), rounded
+GAINS = {  # the search's best of 145 evaluations (--search), to 4 digits (T_i <= 2 s kept)
     "kp": (1334.0, 748.6, 346.5),
     "ki": (667.0, 1620.0, 656.2),
     "kd": (72.11, 34.95, 21.36),
@@ -269,7 +271,7 @@ def _print_check(check: dict[str, Any]) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--search", action="store_true", help="search from START (else GAINS)")
-    ap.add_argument("--max-fev", type=int, default=250, help="the search's evaluations (250)")
+    ap.add_argument("--max-fev", type=int, default=145, help="the search's evaluations (145)")
     ap.add_argument("--ipopt", action="store_true", help="then IPOPT from the gains")
     ap.add_argument("--max-iter", type=int, default=80, help="IPOPT iterations (80)")
     ap.add_argument("--check-poses", type=int, default=9, help="exact check's grid (9)")
