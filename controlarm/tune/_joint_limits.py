@@ -16,7 +16,11 @@ to ``lower_i`` or ``upper_i`` over the verification's whole run, at least ``marg
 (``joint limit clearance (rad)``; negative where the response left its range).
 
 **JointVelocity.** ``|qd_i| <= v_i = fraction limit_i`` for all time. NLP rows
-``(qd_i(t_k) / (keep v_i))^2 - 1 <= 0``; exact check ``max_t |qd_i|`` over the
+``(qd_i(t_j) / (keep v_i))^2 - 1 <= 0`` at every integration step ``t_j``, not only on
+the constraint grid: a stiff joint (a wrist's small inertia behind large gains) reaches
+its top speed a few milliseconds into a step, between two constraint times (arm6's
+wrist 2 at 3.8 ms: 3.454 rad/s, where the 10 ms grid saw 3.04). Exact check
+``max_t |qd_i|`` over the
 verification's run (``joint velocity (rad/s)``); no rows and no check where ``v_i`` is
 infinite (the URDF gives no velocity limit).
 

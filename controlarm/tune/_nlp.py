@@ -523,7 +523,7 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x
         progress=prog[:, cidx],
         rest=scale[:, 0] * (xe[:n] - ca.DM(sc.initial)),  # the equilibrium's progress
         torque=tau[:, cidx],
-        velocity=None if qd is None else interval_peak(qd, cidx),
+        velocity=qd,  # at every step: a speed peak is often between constraint times
         margin=None,
         settle=None,
         settling_search=opts.settling.minimize_settling,
@@ -540,23 +540,6 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x
         rest_deviation=None if held is None else xe[:n] - held,
     )
     return sig, J
-
-
-def interval_peak(signal, cidx: np.ndarray):
-    """``|signal|``'s largest value over each constraint interval, ``(n, N) -> (n, G)``.
-
-    Column ``k`` is the largest ``|signal|`` of the integration steps from ``cidx[k]`` up
-    to the next constraint time (to the window's end for the last), so that a peak
-    between two constraint times is bounded too: a stiff joint (a wrist's small inertia
-    behind large gains) reaches its top speed within a few milliseconds of a step, which
-    a 10 ms grid steps over.
-    """
-    N = int(signal.shape[1])
-    stride = int(cidx[1] - cidx[0]) if cidx.size > 1 else N - int(cidx[0])
-    peak = ca.fabs(signal[:, cidx.tolist()])
-    for j in range(1, stride):
-        peak = ca.fmax(peak, ca.fabs(signal[:, np.minimum(cidx + j, N - 1).tolist()]))
-    return peak
 
 
 def _newton(residual, x, u, P, steps: int = _NEWTON_STEPS):

@@ -113,10 +113,12 @@ class NLPSignals:
         The progress of the loop's equilibrium under the final reference.
     torque : casadi.MX (n, G)
         Joint torques, N m.
-    velocity : casadi.MX (n, G)
-        Joint speeds ``|qd|``, rad/s: each the largest over the integration steps
-        from its constraint time to the next (:func:`~._nlp.interval_peak`), so that
-        a peak between constraint times is bounded too.
+    velocity : casadi.MX (n, N)
+        Joint velocities, rad/s, at every integration step (not on the constraint
+        grid): a stiff joint (a wrist's small inertia behind large gains) reaches
+        its top speed within a few milliseconds of a step, between two constraint
+        times. (A row on each interval's largest sample instead is not smooth:
+        IPOPT then ran to its iteration limit on arm6.)
     margin : casadi.MX
         The NLP's margin parameter ``m``.
     settle : casadi.MX (1, G)

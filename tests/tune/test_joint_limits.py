@@ -245,7 +245,7 @@ def test_an_arm_that_passes_a_limit_has_a_positive_excess_in_the_many_arm_check(
 
 
 def test_the_nlp_bounds_a_speed_peak_between_two_constraint_times():
-    # a stiff joint (a wrist): I qdd = kp (1 - q) - kd qd peaks at 67 rad/s after 6 ms,
+    # a stiff joint (a wrist): I qdd = kp (1 - q) - kd qd peaks at 67.5 rad/s after 6 ms,
     # between the constraint times 0 and 20 ms, where qd is 0 and 19.8 rad/s
     wrist = ArmParams(masses=[0.1], lengths=[0.1], inertias=[1e-3], gravity=0.0)
     inertia, kp, kd = 0.1 * 0.1**2 + 1e-3, 50.0, 0.5
@@ -257,22 +257,25 @@ def test_the_nlp_bounds_a_speed_peak_between_two_constraint_times():
     rows = np.array(
         [v for v, n in zip(g, nlp.constraint_names, strict=True) if n == "joint velocity Link 1"]
     )
-    got = 100.0 * np.sqrt(rows + 1.0)  # (peak / limit)^2 - 1 per constraint interval
-    t = np.arange(0.0, 2.0, 1e-5)
+    got = 100.0 * np.sqrt(rows + 1.0)  # rows (qd / limit)^2 - 1, one per RK4 step
+    h = problem.solver.discretisation.dt
+    steps = np.arange(got.size) * h
+    assert got.size == round(problem.solver.discretisation.duration / h)  # every step, not the grid
     sol = solve_ivp(
         lambda _t, s: [s[1], (kp * (1.0 - s[0]) - kd * s[1]) / inertia],
-        (0.0, 2.0),
+        (0.0, steps[-1]),
         [0.0, 0.0],
         "DOP853",
-        t_eval=t,
+        dense_output=True,
         rtol=1e-11,
         atol=1e-12,
     )
-    speed = np.abs(sol.y[1])
-    dt_c = nlp.grid[1]
-    want = np.array([speed[(t >= c - 1e-12) & (t < c + dt_c - 1e-12)].max() for c in nlp.grid])
-    assert want[0] > 60.0 > 3 * float(np.interp(dt_c, t, speed))  # the grid misses it
-    # the NLP's RK4 steps (2 ms) come within 1 ms of the peak: qd is lower there by at
-    # most |qd'''| (1 ms)^2 / 2, about wn^2 * 67 rad/s * 5e-7 = 0.85 rad/s
-    np.testing.assert_allclose(got, want, atol=1.0)
-    assert np.all(got <= want + 1e-3)  # samples of the RK4 run never exceed the peak much
+    speed = np.abs(sol.sol(steps)[1])
+    fine = np.abs(sol.sol(np.arange(0.0, 0.02, 1e-5))[1])
+    peak, on_grid = fine.max(), np.abs(sol.sol(nlp.grid[:2])[1]).max()
+    assert peak > 60.0 > 3 * on_grid  # the 20 ms grid alone would miss it
+    # RK4 at 2 ms on wn h = 0.32, zeta = 0.79: within 0.2 % of the peak at the steps
+    np.testing.assert_allclose(got, speed, atol=2e-3 * peak)
+    # the steps come within 1 ms of the peak: qd is lower there by at most
+    # |d3q/dt3| (1 ms)^2 / 2, about wn^2 * 67.5 rad/s * 5e-7 = 0.85 rad/s
+    assert peak - 1.0 <= got.max() <= peak + 2e-3 * peak
