@@ -71,9 +71,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CHECKER = ROOT / "benchmarks" / "check_urdf_gains.py"
 TUNE = ["--controller", "pd_gc", "--uncertainty", "0", "--monte-carlo", "0", "--margins", "0"]
 TUNE += ["--set", "solver.max_iter=300", "--set", "solver.minimize_settling=false"]
-"""Both tunings alike. IPOPT's default 80 iterations stopped the identified arm's solve
-(dry friction) at gains 9 % over wrist 2's velocity limit, hence 300; the settling search
-(four more solves, most of the CAD run's 303 iterations) is left out of both."""
+"""Both tunings alike: 300 IPOPT iterations at most (a URDF arm's default since; the
+identified arm's solve, with dry friction, took 133 on 2026-12-18), no settling search
+(four more solves, most of an earlier CAD run's 303 iterations)."""
 
 
 def _f(x: float) -> str:
