@@ -58,7 +58,7 @@ def ipopt_solver(
     if codegen is False or (codegen is None and find_compiler() is None):
         return ca.nlpsol("tune", "ipopt", nlp.nlp, opts), False
 
-    fis = getattr(nlp.coding, "fis", None) is not None  # a FIS tuning's NLP: see below
+    fis = getattr(getattr(nlp, "coding", None), "fis", None) is not None  # see _FIS_OPTIMIZED_CODE
     # the option that decides which derivatives are generated (no exact Hessian)
     derivatives: dict[str, Any] = {
         "ipopt.hessian_approximation": opts["ipopt.hessian_approximation"]
