@@ -260,7 +260,8 @@ def test_the_nlp_bounds_a_speed_peak_between_two_constraint_times():
     got = 100.0 * np.sqrt(rows + 1.0)  # rows (qd / limit)^2 - 1, one per RK4 step
     h = problem.solver.discretisation.dt
     steps = np.arange(got.size) * h
-    assert got.size == round(problem.solver.discretisation.duration / h)  # every step, not the grid
+    window = problem.solver.discretisation.duration
+    assert got.size == round(window / h)  # every step, not the constraint grid
     sol = solve_ivp(
         lambda _t, s: [s[1], (kp * (1.0 - s[0]) - kd * s[1]) / inertia],
         (0.0, steps[-1]),
