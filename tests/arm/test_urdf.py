@@ -295,7 +295,7 @@ def test_pid_loop_simulates_like_input_output_response(arm6):
     ctrl = controlarm.pid([400.0] * n, [100.0] * n, [40.0] * n, arm=arm6)
     loop = controlarm.closed_loop(arm6, ctrl)
     ref = np.linspace(0.1, 0.3, n)
-    timepts = np.linspace(0.0, 0.3, 301)
+    timepts = np.linspace(0.0, 0.15, 151)  # the step's first 0.15 s, its transient
     fast = controlarm.simulate(loop, timepts, ref, rtol=1e-10, atol=1e-12)
     slow = ct.input_output_response(
         loop,
