@@ -65,6 +65,7 @@ __all__ = [
     "Sensors",
     "Timing",
     "arm_interval",
+    "check_effects",
     "draw_instants",
     "draw_noise",
     "effect_functions",
@@ -222,6 +223,24 @@ class Timing:
                 f"{b:.6g} s) could reorder the samples: computation_delay + 2 * bound = "
                 f"{d + 2 * b:.6g} must be below dt = {dt} s"
             )
+
+
+def check_effects(sample_time: float | None, sensors: Any, timing: Any) -> None:
+    """``TypeError`` unless ``sensors`` and ``timing`` are a :class:`Sensors` and a
+    :class:`Timing` (or None), ``ValueError`` when either is active without a sample time
+    (they are a sampled loop's), or when the timing does not fit the sample time."""
+    for name, value, kind in (("sensors", sensors, Sensors), ("timing", timing, Timing)):
+        if value is not None and not isinstance(value, kind):
+            raise TypeError(
+                f"{name} must be a {kind.__name__} or None, got {type(value).__name__}"
+            )
+    if any(e is not None and e.active for e in (sensors, timing)):
+        if sample_time is None:
+            raise ValueError(
+                "sensors and timing are those of a sampled loop: the problem's sample_time is None"
+            )
+        if timing is not None:
+            timing.check(float(sample_time))
 
 
 def draw_instants(ts: np.ndarray, timing: Timing | None, rng: np.random.Generator) -> np.ndarray:

@@ -27,6 +27,7 @@ from scipy import stats
 
 from .._typing import Gains
 from ..simulation import Sensors, Timing
+from ..simulation._sensors import check_effects
 from ._exact_arms import check_exact, check_noisy, has_dry_friction, joint_stops, noise_seed
 from ._problem import TuningProblem
 from ._uncertainty import Uncertainty
@@ -170,7 +171,8 @@ def certify(
         Where the batch runs (see :func:`~controlarm.simulate_batch`).
     sensors, timing : Sensors, Timing, optional
         Measurement noise and sample-time jitter or computation delay of a sampled
-        loop (``problem.sample_time`` set; see :meth:`~controlarm.SampledLoop.with_options`):
+        loop (``problem.sample_time`` set; see :meth:`~controlarm.SampledLoop.with_options`;
+        default the problem's own ``sensors`` and ``timing``):
         arm ``k`` draws its own realisation, seeded with
         :func:`~controlarm.tune._exact_arms.noise_seed` ``(seed, k)``, in this process.
 
@@ -187,6 +189,8 @@ def certify(
     base = problem.arm
     Z = uncertainty.sample(base, rng, samples)
     arms = [uncertainty.arm_at(base, z) for z in Z]
+    sensors = problem.sensors if sensors is None else sensors  # the problem's, by default
+    timing = problem.timing if timing is None else timing
     outcomes, horizon, simulated = _check(problem, gains, arms, executor, sensors, timing)
     failed = [k for k, o in enumerate(outcomes) if not o.holds]
     worst = max(failed, key=lambda k: outcomes[k].excess, default=None)
@@ -214,17 +218,8 @@ def _check(
 ) -> tuple[list[ArmOutcome], float, str]:
     """The arms' outcomes, the horizon and how they were simulated (words; empty: the
     plain exact loop, one batch as before)."""
-    for name, value, kind in (("sensors", sensors, Sensors), ("timing", timing, Timing)):
-        if value is not None and not isinstance(value, kind):
-            raise TypeError(
-                f"{name} must be a {kind.__name__} or None, got {type(value).__name__}"
-            )
-    effects = [e for e in (sensors, timing) if e is not None and e.active]
-    if effects:
-        if problem.sample_time is None:
-            raise ValueError(
-                "sensors and timing are those of a sampled loop: the problem's sample_time is None"
-            )
+    check_effects(problem.sample_time, sensors, timing)
+    if any(e is not None and e.active for e in (sensors, timing)):
         if executor is not None:
             raise ValueError(
                 "the certificate of a sampled loop with sensors or timing runs in this "

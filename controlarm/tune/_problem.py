@@ -23,6 +23,8 @@ from ..arm import ArmParams, RigidArm, as_arm, urdf_arm
 from ..blocks import CasadiIOSystem
 from ..controllers import DiscreteController, Reference
 from ..controllers._discrete import check_dt
+from ..simulation import Sensors, Timing
+from ..simulation._sensors import check_effects
 from ._fis_tuning import check_system_tunable, check_tunable, fis_options, join_fis
 from ._from_settings import problem_from_settings
 from ._gains import DEFAULT_BOUNDS, Bounds, GainCoding
@@ -40,8 +42,7 @@ __all__ = ["TuningProblem"]
 ANTI_WINDUP = ("none", "conditional", "back-calculation")  # as the pid factory takes
 DERIVATIVE = ("measurement", "error")  # as the pd and pid factories take
 URDF_SOLVER = SolverOptions().replace(max_iter=300, settling_iterations=0)
-"""A URDF arm's default solver (:meth:`TuningProblem.for_urdf`; measured in docs/urdf.rst:
-the held-out Panda stopped at the kinds' 80 iterations past two velocity limits)."""
+"""A URDF arm's default solver (:meth:`TuningProblem.for_urdf`; docs/urdf.rst)."""
 
 
 @dataclass(frozen=True)
@@ -63,9 +64,8 @@ class TuningProblem:
         the URDF's effort limits as ``tau_max``).
     requirements : Requirements, optional
         Default: the kind's default problem's (:attr:`ControllerKind.defaults
-        <controlarm.tune.ControllerKind.defaults>`: the PID's asks for an
-        error at rest of at most 0.1 % of the step), as on the command line;
-        given ones are used as they are.
+        <controlarm.tune.ControllerKind.defaults>`: the PID's asks for an error at
+        rest of at most 0.1 % of the step), as on the command line.
     bounds : Bounds
         Bounds of the tuned gains by name; a kind's gain left out gets the
         kind's default (:attr:`ControllerKind.bounds
@@ -77,8 +77,7 @@ class TuningProblem:
     gravity_compensation : bool
         Add the arm's g(q) as feed-forward to the controller (kinds only).
     anti_windup : str
-        PID anti-windup at the torque limit (default ``"conditional"``;
-        kinds only).
+        PID anti-windup at the torque limit (default ``"conditional"``; kinds only).
     reference : {"step", "quintic"}
         Feed the controller the step itself, or a smooth quintic move to it
         over ``reference_time`` (the requirements still refer to the step).
@@ -90,10 +89,12 @@ class TuningProblem:
         on the error (``T_f`` = 10 ms), which a PID needs to track a moving
         reference without lag (kinds pd and pid only).
     sample_time : float, optional
-        Sample time of the controller, s (None, the default: continuous
-        time). The kinds are built with ``dt=sample_time`` (forward-Euler
-        integrator, the torque held between samples) for tuning and
-        verification alike.
+        Sample time of the controller, s (None, the default: continuous time). The
+        kinds are built with ``dt=sample_time`` (forward-Euler integrator, the torque
+        held between samples) for tuning and verification alike.
+    sensors, timing : Sensors, Timing, optional
+        With ``sample_time``: the noise, jitter or delay each of the certificate's
+        arms draws (seeded per arm); the NLP and the verification stay noise-free.
     tunable : tuple of str, optional
         The controller parameters to tune (keys without the block name, one
         value per link, each with bounds in ``bounds``). Default: the kind's
@@ -151,6 +152,8 @@ class TuningProblem:
     uncertainty: Uncertainty | None = field(default_factory=Uncertainty)
     fis_radius: float = 1.0
     fis_symmetric: bool = False
+    sensors: Sensors | None = None
+    timing: Timing | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arm", as_arm(self.arm))  # an ArmParams: its planar arm
@@ -194,6 +197,7 @@ class TuningProblem:
                 "fis_symmetric must be True or False, True only with 'mf' or 'rules' in "
                 f"tunable, got {self.fis_symmetric!r} with tunable={self.tunable!r}"
             )
+        check_effects(self.sample_time, self.sensors, self.timing)
         self._check_bounds()
         object.__setattr__(self, "scenarios", self._scenarios_checked(n))
         self._check_structure()
@@ -316,11 +320,11 @@ class TuningProblem:
         ``solver.settling_iterations = 0``: on 6 and 7 joints the kinds' 80 left
         solves short of a velocity limit, and each settling step costs a solve of the
         whole arm; ask for the search with ``solver.settling_iterations``), and the
-        gains' bounds are the arm's
-        physics (:func:`~controlarm.tune.physical_bounds`: per joint, bandwidths on
-        its inertia envelope that the integrator and the sample rate follow, damping
-        ratios 0.4 to 4; bounds given are used over them, and ``kd`` bounds given
-        without ``damping`` search ``kd`` within them). Other fields as the constructor.
+        gains' bounds are the arm's physics (:func:`~controlarm.tune.physical_bounds`:
+        per joint, bandwidths on its inertia envelope that the integrator and the sample
+        rate follow, damping ratios 0.4 to 4; bounds given are used over them, and ``kd``
+        bounds given without ``damping`` search ``kd`` within them). Other fields as the
+        constructor.
 
         Examples
         --------
@@ -571,15 +575,11 @@ class TuningProblem:
     def from_toml(cls, path: str | Path, *, controller: str | None = None) -> TuningProblem:
         """Read a problem from a TOML file.
 
-        Sections ``[arm]``, ``[requirements]``, ``[bounds]``, ``[solver]``, an
-        array ``[[scenarios]]`` (keys of :class:`Scenario`, plus ``payload``
-        and ``mass_scale`` of the scenario's arm) and top-level keys
-        ``controller``, ``gravity_compensation``, ``anti_windup``,
-        ``reference``, ``reference_time``, ``derivative``, ``sample_time``,
-        ``tunable`` (a list: ``["kp", "kd", "ku", "mf", "rules"]`` tunes the fuzzy
-        PD's FIS too), ``fis_radius`` and ``fis_symmetric``.
-        ``controller`` overrides the
-        file's (they must agree if both are given).
+        Sections ``[arm]``, ``[requirements]``, ``[bounds]``, ``[solver]``,
+        ``[uncertainty]``, ``[sensors]``, ``[timing]``, an array ``[[scenarios]]``
+        (keys of :class:`Scenario`, plus ``payload`` and ``mass_scale`` of the
+        scenario's arm) and the other fields as top-level keys (:doc:`/tuning`).
+        ``controller`` overrides the file's (they must agree if both are given).
 
         Raises
         ------

@@ -11,6 +11,7 @@ from typing import Any
 
 from .._validation import did_you_mean
 from ..arm import RigidArm
+from ..simulation import Sensors, Timing
 from ._gains import Bounds
 from ._options import OWNER, SolverOptions
 from ._scenarios import Scenario
@@ -18,7 +19,7 @@ from ._uncertainty import Uncertainty
 
 __all__ = ["changed_fields", "read_settings", "scenarios_from_tables"]
 
-_SECTIONS = ("arm", "requirements", "bounds", "solver", "uncertainty")
+_SECTIONS = ("arm", "requirements", "bounds", "solver", "uncertainty", "sensors", "timing")
 _TOP = (
     "controller",
     "model",
@@ -35,6 +36,7 @@ _TOP = (
     "fis_symmetric",
 )
 _SCENARIO_ARM = ("payload", "mass_scale")
+_EFFECTS = {"sensors": Sensors, "timing": Timing}  # a sampled loop's, in [sensors], [timing]
 _SCENARIO_TRAJECTORY = ("waypoints", "times", "v_max", "a_max", "profile")
 
 
@@ -162,6 +164,8 @@ def changed_fields(problem: Any, changes: Mapping[str, Any]) -> dict[str, Any]:
             obj = given if given is not None else none
         if head == "arm":  # a planar arm's fields are its ArmParams'
             obj = getattr(obj, "arm_params", obj)
+        if head in _EFFECTS and obj is None:  # none yet: the fields given over the defaults
+            obj = _EFFECTS[head]()
         if not hasattr(obj, "__dataclass_fields__"):
             raise ValueError(f"setting {head!r} has no fields")
         if head == "solver":  # flat names, or by concern ("solver.search.seed")

@@ -192,3 +192,24 @@ def test_sensors_need_a_sampled_loop():
         certify(dry_problem(), GAINS, BOX, 2, sensors=Sensors(q_std=0.01))
     with pytest.raises(TypeError, match="timing must be a Timing"):
         certify(dry_problem(), GAINS, BOX, 2, timing=0.001)  # type: ignore[arg-type]
+
+
+def test_a_problems_own_sensors_and_timing_are_the_certificates_default(tmp_path):
+    base = sampled_problem()
+    gains = {"kp": np.array([40.0]), "kd": np.array([6.0])}
+    sensors, timing = Sensors(q_std=0.2, qd_std=0.01), Timing(jitter=2e-4)
+    # as a TOML file's [sensors] and [timing] tables, or --set sensors.q_std=0.2, give them
+    own = base.with_changes({"sensors.q_std": 0.2, "sensors.qd_std": 0.01, "timing.jitter": 2e-4})
+    assert (own.sensors, own.timing) == (sensors, timing)
+    assert certify(own, gains, BOX, 4) == certify(
+        base, gains, BOX, 4, sensors=sensors, timing=timing
+    )
+    assert "noise q 0.2 rad" in certify(own, gains, BOX, 2).text()
+    toml = tmp_path / "noisy.toml"
+    toml.write_text("sample_time = 0.002\n[sensors]\nq_std = [0.2]\n[timing]\njitter = 2e-4\n")
+    read = TuningProblem.from_toml(toml, controller="pd")
+    assert (read.sensors.q_std, read.timing) == ((0.2,), timing)
+    with pytest.raises(ValueError, match="sample_time is None"):
+        replace(base, sample_time=None, sensors=sensors)
+    with pytest.raises(TypeError, match="timing must be a Timing or None, got float"):
+        replace(base, timing=2e-4)
