@@ -104,9 +104,11 @@ class _Tuning:
         mapped evaluator of the global stage (where there is one)."""
         p = self.problem
         t = time.perf_counter()
+        gains = len([k for k in p.gain_keys if k not in p.fis_parts]) * p.arm.n_links
+        fis = p.coding().size - gains if p.fis_parts else 0  # the FIS's numbers, coded
         self.say(
             f"building the {p.label} tuning problem "
-            f"({len(p.gain_keys) * p.arm.n_links} gains, "
+            f"({gains} gains{f' and {fis} FIS variables' if fis else ''}, "
             f"{len(p.scenarios)} scenario(s), torque limit "
             f"{p.requirements.tau_text})"
         )

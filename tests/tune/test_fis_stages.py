@@ -43,16 +43,27 @@ def staged():
 
     mp = pytest.MonkeyPatch()
     mp.setattr(solve_module._Tuning, "_solve", spy)
+    said: list[str] = []
     try:
-        res = tune(problem, bound=False)
+        res = tune(problem, bound=False, progress=said.append)
     finally:
         mp.undo()
     alone = tune(replace(problem, tunable=GAINS), bound=False)
-    return problem, res, starts, alone
+    return problem, res, starts, alone, said
+
+
+def test_each_stage_says_what_it_tunes(staged):
+    problem, *_, said = staged
+    built = [line for line in said if line.startswith("building the")]
+    # one link: kp, kd, ku alone, then with the FIS's coded numbers (its MFs and rules)
+    assert "(3 gains, 1 scenario(s)" in built[0]
+    fis = problem.coding().size - 3
+    assert fis > 9  # at least the 9 consequents
+    assert f"(3 gains and {fis} FIS variables, 1 scenario(s)" in built[1]
 
 
 def test_the_first_stage_is_the_scaling_only_tuning(staged):
-    _, res, _, alone = staged
+    _, res, _, alone, _ = staged
     chosen, first, second = stages(res)
     # the same NLP, seed and starts: the same runs, and the chosen one is its result
     assert len(first) == len(alone.runs)
@@ -69,7 +80,7 @@ def test_the_first_stage_is_the_scaling_only_tuning(staged):
 
 
 def test_the_fis_stage_starts_at_the_first_stages_gains_with_the_start_fis(staged):
-    problem, res, starts, _ = staged
+    problem, res, starts, *_ = staged
     chosen, _, second = stages(res)
     fis_starts = [g for stage, g in starts if stage == FIS_STAGE]
     assert fis_starts, "the FIS stage ran no IPOPT solve"
@@ -101,7 +112,7 @@ def test_the_fis_stage_starts_at_the_first_stages_gains_with_the_start_fis(stage
 
 
 def test_the_report_compares_the_two_stages(staged):
-    _, res, _, _ = staged
+    _, res, *_ = staged
     text = "\n".join(fis_lines(res, md=False))
     chosen = stages(res)[0]
     assert "Stage 1, the scaling gains with the start FIS" in text
