@@ -276,12 +276,12 @@ def mode_rest(
     if not np.all(held[d == 0]):
         return None, np.zeros(0, complex)
     Jf = np.array(J)[np.ix_(free, free)]
-    # a stuck joint's integrator neither moves (its error is held) nor moves anything (the
-    # friction takes up the torque it adds, up to rounding): a direction of the rest set,
-    # not of the motion
-    coupled = np.abs(Jf) > 1e-12 * max(float(np.max(np.abs(Jf), initial=0.0)), 1.0)
-    moving = np.any(coupled, axis=0) | np.any(coupled, axis=1)
     if np.any(d == 0):
+        # a stuck joint's integrator neither moves (its error is held) nor moves anything
+        # (the friction takes up the torque it adds, up to rounding): a direction of the
+        # rest set, not of the motion
+        coupled = np.abs(Jf) > 1e-12 * max(float(np.max(np.abs(Jf), initial=0.0)), 1.0)
+        moving = np.any(coupled, axis=0) | np.any(coupled, axis=1)
         Jf = Jf[np.ix_(moving, moving)]
     return x, np.linalg.eigvals(Jf)
 

@@ -274,23 +274,21 @@ def _run_to_rest(
     # a run that ends with a joint stuck short of its rest while an integrator still
     # winds (no rest point in that mode) has not come to rest yet: it runs on to the cap
     while resp is not None and (stable or (dry is not None and x_eq is None)):
-        if x_eq is None:
+        if x_eq is None:  # stuck short, still winding: twice as long
             if T[-1] >= cap:
                 break
-            T = _grid_to(loop, min(cap, 2 * T[-1]), dt)
-            resp = _simulate(problem, sc, loop, params, T, x0, joint_limits)
-            x_eq, eig = (None, eig) if resp is None else locate(resp)
-            stable, tc = (False, math.inf) if x_eq is None else rest.stability(eig)
-            continue
-        X = np.asarray(resp.states)
-        scale = state_scale(x_eq, amp)
-        t_conv = converged_at(T, X, x_eq, scale, tol)
-        if math.isfinite(t_conv) or T[-1] >= cap:
-            break
-        # exponential decay from where the run ends: the time to the tolerance, with room
-        d = distance(X[:, -1], x_eq, scale)
-        need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
-        T = _grid_to(loop, min(cap, max(need, 2 * T[-1])), dt)
+            horizon = 2 * T[-1]
+        else:
+            X = np.asarray(resp.states)
+            scale = state_scale(x_eq, amp)
+            t_conv = converged_at(T, X, x_eq, scale, tol)
+            if math.isfinite(t_conv) or T[-1] >= cap:
+                break
+            # exponential decay from where the run ends: the time to the tolerance, with room
+            d = distance(X[:, -1], x_eq, scale)
+            need = T[-1] + 1.5 * tc * math.log(max(d / tol, math.e)) + 1.0
+            horizon = max(need, 2 * T[-1])
+        T = _grid_to(loop, min(cap, horizon), dt)
         resp = _simulate(problem, sc, loop, params, T, x0, joint_limits)
         if dry is not None and resp is not None:  # where the exact loop now comes to rest
             x_eq, eig = locate(resp)
