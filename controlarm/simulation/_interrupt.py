@@ -7,18 +7,21 @@ would otherwise be located by bisection and reported as a diverging system.
 :func:`interruptible` wraps the handler for the length of a call so that the
 interrupt is noticed, and raises ``KeyboardInterrupt`` when the call returns,
 failed or not. The CVODES check comes within one right-hand-side evaluation,
-so a long grid stops within milliseconds.
+so a long grid stops within milliseconds. :func:`forking` holds a Ctrl-C
+that comes while a worker process is started until the start has returned.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from types import FrameType, TracebackType
 from typing import Any, Literal
 
-__all__ = ["Interrupt", "interruptible"]
+__all__ = ["Interrupt", "forking", "interruptible"]
 
 
 class Interrupt:
@@ -70,3 +73,36 @@ class interruptible:  # noqa: N801 (used as a context manager, like contextlib's
         if self.state.hit and (kind is None or issubclass(kind, RuntimeError)):
             raise KeyboardInterrupt from None
         return False
+
+
+@contextlib.contextmanager
+def forking() -> Iterator[None]:
+    """Hold a Ctrl-C that comes during the block (a ``Process.start``) until it ends,
+    then raise it as ``KeyboardInterrupt``.
+
+    Raised inside ``start``, after the fork but before the process object
+    knows its child, the interrupt leaves a worker nobody can stop (CI once
+    failed on ``join`` of a process 'never started' whose child ran on). The
+    child forked in the block answers a Ctrl-C at once, with the previous
+    handler: only this process holds it.
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+        yield  # no KeyboardInterrupt can come here
+        return
+    held: list[int] = []
+    here = os.getpid()
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if os.getpid() == here:
+            held.append(signum)
+        else:
+            previous(signum, frame)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        previous(signal.SIGINT, None)  # Python's own handler raises KeyboardInterrupt

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..blocks import SymbolicBlock
+from ._interrupt import forking
 from ._runner import SimulationError
 
 __all__ = [
@@ -157,7 +158,7 @@ def run_forked(
                     send.send(("error", (type(exc).__name__, str(exc), traceback.format_exc())))
 
             proc = ctx.Process(target=target, daemon=True)
-            with _interrupts_kept():
+            with forking(), _interrupts_kept():
                 procs.append(proc)
                 proc.start()
             send.close()  # only the worker writes: a worker that dies closes the pipe
@@ -218,6 +219,8 @@ def _stop(procs: Sequence[Any]) -> None:
         if proc.is_alive():
             proc.terminate()
     for proc in procs:
+        if proc.pid is None:  # its start failed before the fork
+            continue
         proc.join(timeout=2)
         if proc.is_alive():
             proc.kill()

@@ -20,6 +20,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from ..simulation._interrupt import forking
 from ._problem import TuningProblem
 from ._result import TuningResult
 
@@ -113,11 +114,16 @@ def run_problems(
     failure: str | None = None
 
     def start() -> None:
+        nonlocal interrupted
         while waiting and len(running) < jobs and not interrupted and failure is None:
             k = waiting.pop(0)
             proc = ctx.Process(target=_child, args=(k, problems[k], out, run), daemon=False)
-            proc.start()
-            running[k] = proc
+            try:
+                with forking():
+                    proc.start()
+                    running[k] = proc
+            except KeyboardInterrupt:  # the processes running got it too: collect their points
+                interrupted = True
 
     def settle(kind: str, k: int, value: Any) -> None:
         nonlocal interrupted, failure

@@ -143,3 +143,36 @@ def test_a_ctrl_c_inside_a_forks_handlers_is_not_lost():
         run_forked(lambda part: [time.sleep(0.2) or len(part)], list(range(8)), 2)
     assert not _ARMED
     assert mp.active_children() == []
+
+
+def test_a_ctrl_c_right_after_the_fork_leaves_no_worker_running(monkeypatch):
+    # CI's Ctrl-C once landed in Popen._launch, after the fork and before the process
+    # object knew its child: join() then failed ('can only join a started process')
+    # and the child ran on. The first os.close of the parent after the fork (the
+    # child's end of a pipe) is where the signal lands here
+    from controlarm.simulation._parallel import run_forked, shared_array
+
+    parent, real_close, armed = os.getpid(), os.close, [True]
+
+    def close_then_interrupt(fd):
+        real_close(fd)
+        if armed and os.getpid() == parent:
+            armed.clear()
+            os.kill(parent, signal.SIGINT)
+
+    finished = shared_array((8,))
+
+    def work(part):
+        time.sleep(1.0)
+        for i in part:
+            finished[i] = 1.0  # a worker left running would get here
+        return list(part)
+
+    monkeypatch.setattr(os, "close", close_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        run_forked(work, list(range(8)), 2)
+    monkeypatch.undo()
+    assert not armed
+    assert mp.active_children() == []
+    time.sleep(1.5)
+    assert not finished.any()
