@@ -18,11 +18,12 @@ velocity 0.01 rad/s; the other joints without friction).
    solver, but up to 250 IPOPT iterations and no settling search (``--settling N``: N
    steps of it). The tuner's own all-time verification decides ``success``.
 2. *Check* (nothing of controlarm): :class:`HandLoop` below, the arm from Newton's law for
-   its point masses, the PID law typed out, the dry friction exact (a joint sticks while the
-   torque holding it stays within ``+-F_s (1 + TIE)``), its switchings located by
-   ``scipy.integrate.solve_ivp``'s events on DOP853, run for ``--horizon`` s. Over the
-   run's second half it measures each joint's residual oscillation (half its range, % of
-   the step) and its error at the end, for the tuned gains and for the docs' hunting gains
+   its point masses (``hand_planar.py``), the PID law typed out, the dry friction exact (a
+   joint sticks while the torque holding it stays within ``+-F_s (1 + TIE)``), its
+   switchings located by ``scipy.integrate.solve_ivp``'s events on DOP853, run for
+   ``--horizon`` s. Over the run's second half it measures each joint's residual
+   oscillation (half its range, % of the step) and its error at the end, for the tuned
+   gains and for the docs' hunting gains
    (``HUNTING``: Table 3's PID with ``ki`` raised to (300, 600, 300), in the hunting
    example's own structure and in the tuned one).
 3. *Report*: the gains, the tuner's checks, both simulators' figures, wall times and the
@@ -42,10 +43,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from hand_planar import mass_bias, solve_free
 from scipy.integrate import solve_ivp
-
-G = 9.81
-"""Gravity, m/s^2, along -y."""
 
 ELBOW: dict[str, Any] = {
     "coulomb": (0.0, 1.0, 0.0),
@@ -125,40 +124,8 @@ class HandLoop:
         return [r * (10 * s**3 - 15 * s**4 + 6 * s**5) for r in self.target]
 
     def mass_bias(self, q: list[float], qd: list[float]) -> tuple[list[list[float]], list[float]]:
-        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` from the point masses' Jacobians.
-
-        Point ``i`` is at ``sum_{k<=i} L_k (cos phi_k, sin phi_k)`` (``phi`` the absolute
-        angles); ``d p_i / d q_j = sum_{k=j..i} L_k (-sin phi_k, cos phi_k)`` for ``j <= i``
-        and its acceleration is that Jacobian times ``qdd`` plus ``-sum_{k<=i} L_k omega_k^2
-        (cos phi_k, sin phi_k)``. Plain floats: a few microseconds where numpy takes tens.
-        """
-        n = self.n
-        L, m, J = self.lengths, self.masses, self.inertias
-        phi = omega = 0.0
-        c, s, w2 = [], [], []
-        for k in range(n):
-            phi += float(q[k])
-            omega += float(qd[k])
-            c.append(L[k] * math.cos(phi))
-            s.append(L[k] * math.sin(phi))
-            w2.append(omega * omega)
-        M = [[0.0] * n for _ in range(n)]
-        h = [0.0] * n
-        ax = ay = 0.0
-        for i in range(n):
-            ax -= w2[i] * c[i]
-            ay -= w2[i] * s[i]
-            jx, jy = [0.0] * (i + 1), [0.0] * (i + 1)
-            sx = sy = 0.0
-            for j in range(i, -1, -1):
-                sx -= s[j]
-                sy += c[j]
-                jx[j], jy[j] = sx, sy
-            for a in range(i + 1):
-                h[a] += m[i] * (jx[a] * ax + jy[a] * (ay + G))
-                for b in range(i + 1):
-                    M[a][b] += m[i] * (jx[a] * jx[b] + jy[a] * jy[b]) + J[i]
-        return M, h
+        """``M(q)`` and ``h = C(q, qd) qd + g(q)``: :func:`hand_planar.mass_bias`."""
+        return mass_bias(self.lengths, self.masses, self.inertias, q, qd)
 
     def law(self, t: float, x: list[float]) -> tuple[list[float], list[float]]:
         """The applied torque and the controller's state derivative, in plain floats."""
@@ -199,19 +166,7 @@ class HandLoop:
             if self.static[i] > 0 and d[i] != 0:
                 rest[i] -= self.dry_level(xs[n + i], i) * d[i]
         free = [i for i in range(n) if d[i] != 0]
-        A = [[M[a][b] for b in free] + [rest[a]] for a in free]
-        k = len(free)
-        for c in range(k):
-            for r in range(c + 1, k):
-                f = A[r][c] / A[c][c]
-                for cc in range(c, k + 1):
-                    A[r][cc] -= f * A[c][cc]
-        sol = [0.0] * k
-        for c in range(k - 1, -1, -1):
-            sol[c] = (A[c][k] - sum(A[c][cc] * sol[cc] for cc in range(c + 1, k))) / A[c][c]
-        qdd = [0.0] * n
-        for c, a in enumerate(free):
-            qdd[a] = sol[c]
+        qdd = solve_free(M, rest, free)
         held = [rest[i] - sum(M[i][j] * qdd[j] for j in range(n)) if d[i] == 0 else 0.0
                 for i in range(n)]  # fmt: skip
         return qdd, held, dctrl

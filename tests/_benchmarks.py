@@ -12,7 +12,12 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def load_benchmark(name: str) -> ModuleType:
-    """``benchmarks/<name>.py`` as the module ``name`` (the one already loaded if any)."""
+    """``benchmarks/<name>.py`` as the module ``name`` (the one already loaded if any).
+
+    The benchmarks' folder is on ``sys.path`` (last), as it is for a script run from
+    it: a benchmark imports its sibling modules (``hand_planar``) by name."""
+    if str(BENCHMARKS) not in sys.path:
+        sys.path.append(str(BENCHMARKS))
     if name in sys.modules:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")

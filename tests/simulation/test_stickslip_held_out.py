@@ -1,11 +1,9 @@
 """Held-out check of the exact stick-slip simulation, with a simulator of its own.
 
 Nothing of controlarm's model or switching is used here: the planar arm's
-dynamics are written from Newton's law for its point masses (the reading of
-the paper in DESIGN.md: relative angles, ``q[0]`` from the horizontal,
-gravity along ``-y``, a point mass at the end of each link, the inertia
-``J_i`` turning with the absolute angle of link ``i``), not from a
-Lagrangian by automatic differentiation; the PID is typed by hand; the
+dynamics are written from Newton's law for its point masses
+(``benchmarks/hand_planar.py``, the reading of the paper in DESIGN.md), not
+from a Lagrangian by automatic differentiation; the PID is typed by hand; the
 switching between slip and stick is located by ``scipy.integrate.solve_ivp``'s
 own events on an explicit Runge-Kutta method (DOP853), where controlarm
 steps LSODA and locates events itself. The two agree to 1e-6 rad over 10 s,
@@ -23,7 +21,10 @@ from scipy.integrate import solve_ivp
 
 import controlarm
 
-G = 9.81
+from .._benchmarks import load_benchmark
+
+hand = load_benchmark("hand_planar")
+G = hand.G
 
 
 @dataclass
@@ -59,50 +60,12 @@ class HeldOutArm:
         self.dry = self.static > 0
 
     def mass_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` (see :meth:`_mh`)."""
-        M, h = self._mh([float(v) for v in q], [float(v) for v in qd])
+        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` (:func:`hand_planar.mass_bias`)."""
+        M, h = self._mh(q, qd)
         return np.array(M), np.array(h)
 
-    def _mh(self, q: list[float], qd: list[float]) -> tuple[list[list[float]], list[float]]:
-        """``M(q)`` and ``h = C(q, qd) qd + g(q)`` from the points' kinematics, as lists.
-
-        Point ``i`` is at ``sum_{k<=i} L_k (cos phi_k, sin phi_k)``, ``phi`` the
-        absolute angles; column ``i`` of ``Jx``, ``Jy`` is its Jacobian,
-        ``dp_i/dq_j = sum_{j<=k<=i} L_k (-sin phi_k, cos phi_k)``; its
-        acceleration is ``J qdd + a`` with ``a_i = -sum_{k<=i} L_k omega_k^2
-        (cos phi_k, sin phi_k)``. Newton for the point masses and the links'
-        rotation (``J_i`` turns with ``omega_i = qd_0 + ... + qd_i``): ``M =
-        sum_i m_i (Jx_i Jx_i' + Jy_i Jy_i') + J_i 1 1'`` over the joints ``<= i``,
-        ``h = sum_i m_i (Jx_i ax_i + Jy_i (ay_i + g))``.
-        """
-        n = self.n
-        L, m, J = self.lengths_f, self.masses_f, self.inertias_f
-        phi = omega = 0.0
-        cs, sn, w2 = [], [], []
-        for k in range(n):  # plain floats: a few microseconds where numpy takes tens
-            phi += q[k]
-            omega += qd[k]
-            cs.append(L[k] * math.cos(phi))
-            sn.append(L[k] * math.sin(phi))
-            w2.append(omega * omega)
-        M = [[0.0] * n for _ in range(n)]
-        h = [0.0] * n
-        ax = ay = 0.0
-        for i in range(n):
-            ax -= w2[i] * cs[i]
-            ay -= w2[i] * sn[i]
-            jx, jy = [0.0] * (i + 1), [0.0] * (i + 1)
-            sx = sy = 0.0
-            for j in range(i, -1, -1):  # suffix sums over k = j..i
-                sx -= sn[j]
-                sy += cs[j]
-                jx[j], jy[j] = sx, sy
-            for a in range(i + 1):
-                h[a] += m[i] * (jx[a] * ax + jy[a] * (ay + G))
-                row = M[a]
-                for b in range(i + 1):
-                    row[b] += m[i] * (jx[a] * jx[b] + jy[a] * jy[b]) + J[i]
-        return M, h
+    def _mh(self, q, qd) -> tuple[list[list[float]], list[float]]:
+        return hand.mass_bias(self.lengths_f, self.masses_f, self.inertias_f, q, qd)
 
     def _level(self, v: float, i: int) -> float:
         fc, fs = self.coulomb_f[i], self.static_f[i]
@@ -121,19 +84,8 @@ class HeldOutArm:
                 rest[i] += kp[i] * (self.reference_f[i] - q[i]) + ki[i] * x[2 * n + i]
                 rest[i] -= kd[i] * qd[i]
         free = [i for i in range(n) if d[i] != 0]
-        A = [[M[a][b] for b in free] + [rest[a] - self._level(qd[a], a) * d[a]] for a in free]
-        k = len(free)
-        for c in range(k):  # M is positive definite: no pivoting needed
-            for r in range(c + 1, k):
-                f = A[r][c] / A[c][c]
-                for cc in range(c, k + 1):
-                    A[r][cc] -= f * A[c][cc]
-        sol = [0.0] * k
-        for c in range(k - 1, -1, -1):
-            sol[c] = (A[c][k] - sum(A[c][cc] * sol[cc] for cc in range(c + 1, k))) / A[c][c]
-        qdd = [0.0] * n
-        for c, a in enumerate(free):
-            qdd[a] = sol[c]
+        sliding = [rest[a] - self._level(qd[a], a) * d[a] if d[a] != 0 else 0.0 for a in range(n)]
+        qdd = hand.solve_free(M, sliding, free)
         # sliding: the friction itself; stuck: the torque that holds the joint
         friction = [rest[i] - sum(M[i][j] * qdd[j] for j in range(n)) for i in range(n)]
         return qdd, friction
