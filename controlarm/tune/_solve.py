@@ -10,7 +10,9 @@ A problem that tunes a fuzzy PD's FIS (``"mf"``/``"rules"``) runs in two stages:
 the scaling gains alone with the start FIS (the cheap problem: global stage, IPOPT,
 settling search; its runs labelled ``"scaling stage: ..."``), then the FIS freed,
 IPOPT from that stage's gains (no global stage over the FIS's variables; runs
-``"FIS stage: ..."``), then the robust rounds.
+``"FIS stage: ..."``), then the robust rounds. The FIS stage's NLPs (and only theirs)
+get the stiffness rows of :mod:`._fis_stiffness`: a steepened FIS must not make the
+loop too stiff for the NLP's RK4.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from ..metrics import StepMetrics
 from ._bound import minimum_time
 from ._certificate import certify
 from ._fis_report import CHOSEN, FIS_STAGE, HANDED_OVER, SCALING_STAGE
+from ._fis_stiffness import with_stiffness_rows
 from ._ipopt import compiled_evaluator, ipopt_solver
 from ._nlp import build_nlp
 from ._physical import physical_start
@@ -113,6 +116,8 @@ class _Tuning:
             f"{p.requirements.tau_text})"
         )
         self.nlp = build_nlp(p)
+        if p.fis_parts:  # the FIS's stiffness kept within the NLP's RK4 (no other NLP changes)
+            self.nlp = with_stiffness_rows(self.nlp, p)
         self.ng = self.nlp.nlp["g"].numel()
         iters = p.max_iter if max_iter is None else max_iter
         self.recorder = _Recorder(
