@@ -50,17 +50,25 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
+import control as ct
 import numpy as np
 
 from ..arm._motor import LIMIT_KEYS, MOTOR_DOCS, motor_torque
 from ..blocks import CasadiIOSystem, SymbolicBlock
 from ._base import ControllerIOSystem
-from ._discrete import DiscreteController
+from ._discrete import DiscreteController, discretize
 
 if TYPE_CHECKING:
     from ..arm import RigidArm
 
-__all__ = ["current_loop", "current_output", "motor_constants", "motor_drive"]
+__all__ = [
+    "current_loop",
+    "current_output",
+    "drive_side",
+    "motor_constants",
+    "motor_drive",
+    "sampled_drive",
+]
 
 _DOCS = {
     "gear_ratio": MOTOR_DOCS["gear_ratio"],
@@ -101,8 +109,11 @@ def motor_constants(arm: Any) -> dict[str, np.ndarray]:
 
 
 def current_output(
-    controller: ControllerIOSystem, arm: RigidArm, *, name: str | None = None
-) -> ControllerIOSystem:
+    controller: ControllerIOSystem | DiscreteController,
+    arm: RigidArm,
+    *,
+    name: str | None = None,
+) -> ControllerIOSystem | DiscreteController:
     r"""A controller whose outputs are motor currents ``current[k] = tau_k / (N_k K_t,k)``, A.
 
     The controller's states, inputs, parameters and law are kept (its keys
@@ -112,13 +123,20 @@ def current_output(
     are the arm's. Wire it to :func:`motor_drive` and the arm (see the
     module docstring).
 
+    A sampled controller (``dt=``, :func:`~controlarm.discretize`) gives the
+    same controller sampled with the same settings: ``current_output(pid(...,
+    dt=dt), arm)`` is ``discretize(current_output(pid(...), arm), dt)``, whose
+    law computes the current at each sample and holds it; its loop
+    (:func:`current_loop` or :func:`~controlarm.closed_loop`) puts the drive
+    on the arm's side, where the torque follows the speed between samples.
+
     Parameters
     ----------
-    controller : ControllerIOSystem
-        A continuous-time controller with outputs ``tau[k]``
-        (:func:`~controlarm.pd`, :func:`~controlarm.pid`,
-        :func:`~controlarm.fuzzy_pd`, :func:`~controlarm.gravity_compensation`,
-        :func:`~controlarm.computed_torque`, ...).
+    controller : ControllerIOSystem or DiscreteController
+        A controller with outputs ``tau[k]`` (:func:`~controlarm.pd`,
+        :func:`~controlarm.pid`, :func:`~controlarm.fuzzy_pd`,
+        :func:`~controlarm.gravity_compensation`,
+        :func:`~controlarm.computed_torque`, ...), continuous or sampled.
     arm : RigidArm
         The arm the currents drive: its ``gear_ratio`` and
         ``torque_constant`` (which must be known) per joint.
@@ -127,16 +145,15 @@ def current_output(
 
     Returns
     -------
-    ControllerIOSystem
+    ControllerIOSystem or DiscreteController
         Inputs the controller's (``q_ref[k]``, ``q[k]``, ``qd[k]``, ...);
         outputs ``current[k]``; the controller's gains as ``tunable``;
-        ``options["output"] == "current"``.
+        ``options["output"] == "current"``. Sampled if ``controller`` is.
 
     Raises
     ------
     TypeError
-        For a sampled controller (a sampled loop drives the arm's ``tau[k]``
-        directly) or one that is not a controlarm controller.
+        For a controller that is not a controlarm controller.
     ValueError
         For a controller whose outputs are not ``tau[k]`` of the arm's joints,
         or an arm whose torque constant is not known.
@@ -151,10 +168,9 @@ def current_output(
     (['current[0]'], array([50.]), ('kp', 'kd'))
     """
     if isinstance(controller, DiscreteController):
-        raise TypeError(
-            f"current_output takes a continuous controller; {controller.name!r} is sampled "
-            f"(dt = {controller.dt}): a sampled loop drives the arm's tau[k] directly"
-        )
+        sampling = dict(controller.sampling)
+        dt = sampling.pop("dt")
+        return discretize(current_output(controller.continuous, arm, name=name), dt, **sampling)
     if not isinstance(controller, ControllerIOSystem):
         raise TypeError(
             "controller must be a controlarm controller (pd, pid, fuzzy_pd, ...), got "
@@ -281,7 +297,7 @@ def motor_drive(arm: RigidArm, *, name: str = "drive", smooth: float = 0.0) -> C
 
 def current_loop(
     arm: RigidArm,
-    controller: ControllerIOSystem,
+    controller: ControllerIOSystem | DiscreteController,
     *,
     name: str = "current_loop",
     drive_name: str = "drive",
@@ -294,14 +310,21 @@ def current_loop(
     ``control.interconnect`` of the three blocks, that rejects unknown
     parameter keys and unconnected inputs.
 
+    For a sampled controller, a :class:`~controlarm.SampledLoop`: the
+    controller computes ``current[i]`` at each sample and the drive holds it;
+    the drive is on the arm's side of the loop, so that the joint torque
+    ``clip(N K_t i, N lo(N qd), N hi(N qd))`` follows the speed between the
+    samples, integrated with the arm (:func:`~controlarm.simulate` runs it as
+    any sampled loop; see :func:`sampled_drive` for the checks).
+
     Parameters
     ----------
     arm : RigidArm
         The arm; its gear ratios and torque constants (which must be known)
         and motor limit go into the controller's currents and the drive.
-    controller : ControllerIOSystem
-        A continuous torque controller (outputs ``tau[i]``), made to output
-        current here, or one :func:`current_output` made (outputs
+    controller : ControllerIOSystem or DiscreteController
+        A torque controller (outputs ``tau[i]``), continuous or sampled, made
+        to output current here, or one :func:`current_output` made (outputs
         ``current[i]``).
     name : str
         Name of the loop.
@@ -310,10 +333,11 @@ def current_loop(
 
     Returns
     -------
-    ClosedLoop
+    ClosedLoop or SampledLoop
         Inputs the controller's references (``q_ref[i]``, ...); outputs
         ``q[i]``, ``qd[i]``, ``current[i]`` (A, the controller's) and
-        ``tau[i]`` (N m, the drive's: what the joints receive).
+        ``tau[i]`` (N m, the drive's: what the joints receive; sampled, at
+        each instant, the torque at the start of the hold).
 
     Examples
     --------
@@ -329,6 +353,10 @@ def current_loop(
     if getattr(controller, "options", {}).get("output") != "current":
         controller = current_output(controller, arm)
     drive = motor_drive(arm, name=drive_name)
+    if isinstance(controller, DiscreteController):
+        from ..simulation._hybrid import sampled_loop  # the simulation builds on controllers
+
+        return sampled_loop(arm, controller, name=name, drive=drive)
     names = [arm.name, controller.name, drive.name]
     if len(set(names)) < 3:
         raise ValueError(f"the arm, controller and drive need three names, got {names}")
@@ -354,3 +382,112 @@ def current_loop(
     )
     check_connected(sys)
     return sys
+
+
+def sampled_drive(arm: Any, controller: Any, drive: Any = None) -> CasadiIOSystem | None:
+    """The drive of a sampled loop of ``arm`` and ``controller``, checked; None for torque.
+
+    A controller with outputs ``tau[i]`` drives the arm directly (``drive``
+    must then be None). One with outputs ``current[i]`` (:func:`current_output`
+    sampled) needs a drive: ``drive`` if given, else ``motor_drive(arm)``.
+
+    Raises
+    ------
+    ValueError
+        For a drive with a torque controller; a current controller whose
+        outputs are not one ``current[i]`` per joint of the arm; a drive
+        whose signals are not those of the arm's joints, or whose
+        ``gear_ratio``, ``torque_constant`` or motor limit differ from the
+        arm's (one gear and one motor per joint); a controller whose
+        ``gear_ratio`` or ``torque_constant`` differ from the drive's (a
+        deliberate mismatch is a simulation's ``params``, e.g.
+        ``{"pid.torque_constant": ...}``).
+    """
+    outputs = list(controller.output_labels)
+    if not any(s.startswith("current[") for s in outputs):
+        if drive is not None:
+            raise ValueError(
+                f"drive {drive.name!r} takes currents; controller {controller.name!r} outputs "
+                f"{outputs}: give drive= only with a controller that outputs current[i] "
+                "(current_output)"
+            )
+        return None
+    n = sum(1 for s in arm.input_labels if s.startswith("tau["))
+    currents = [f"current[{k}]" for k in range(n)]
+    if outputs != currents:
+        raise ValueError(
+            f"controller {controller.name!r} must output {currents} (the {n} joints of arm "
+            f"{arm.name!r}), has {outputs}"
+        )
+    mine = motor_drive(arm, name="drive" if drive is None else drive.name)
+    if drive is None:
+        drive = mine
+    _same_drive(arm, drive, mine)
+    for key in ("gear_ratio", "torque_constant"):
+        got = np.asarray(controller.params.get(f"{controller.name}.{key}"), float)
+        want = np.asarray(drive.params[f"{drive.name}.{key}"], float)
+        if got.shape != want.shape or not np.array_equal(got, want):
+            raise ValueError(
+                f"controller {controller.name!r} has {key} = {got.tolist()}, the drive "
+                f"{drive.name!r} {want.tolist()}: make the controller with this arm "
+                f"(current_output(..., arm)); a deliberate mismatch is a simulation's "
+                f'params={{"{controller.name}.{key}": ...}}'
+            )
+    return drive
+
+
+def _same_drive(arm: Any, drive: Any, mine: CasadiIOSystem) -> None:
+    """``ValueError`` unless ``drive`` has the signals and parameters of ``mine``, the arm's."""
+    if not isinstance(drive, CasadiIOSystem):
+        raise TypeError(f"drive must be a motor_drive block, got {type(drive).__name__}")
+    if (drive.input_labels, drive.output_labels) != (mine.input_labels, mine.output_labels):
+        raise ValueError(
+            f"drive {drive.name!r} must have inputs {mine.input_labels} and outputs "
+            f"{mine.output_labels} (the joints of arm {arm.name!r}), has "
+            f"{drive.input_labels} and {drive.output_labels}"
+        )
+    if set(drive.params) != set(mine.params):
+        raise ValueError(
+            f"drive {drive.name!r} has parameters {sorted(drive.params)}, arm {arm.name!r}'s "
+            f"motors {sorted(mine.params)} (a motor limit on one and not the other?)"
+        )
+    for key, want in mine.params.items():
+        got = np.asarray(drive.params[key], float)
+        if not np.array_equal(got, np.asarray(want, float)):
+            raise ValueError(
+                f"drive {drive.name!r} has {key.split('.', 1)[1]} = {got.tolist()}, arm "
+                f"{arm.name!r} {np.asarray(want).tolist()}: the drive must be made for "
+                "this arm (motor_drive(arm))"
+            )
+
+
+def drive_side(
+    arm: ct.InputOutputSystem, drive: CasadiIOSystem, *, torque: bool = False
+) -> ct.InterconnectedSystem:
+    """The arm behind its drive: inputs ``current[i]``, outputs ``q[i]``, ``qd[i]``.
+
+    The drive's ``tau[i]`` drive the arm, the arm's ``qd[i]`` feed the drive's
+    torque-speed line; states the arm's. With ``torque=True`` the drive's
+    ``tau[i]`` are outputs too (after ``qd[i]``): they depend on the current
+    directly, so that form is for reading the torque, not for a sampled loop.
+    """
+    a, d = arm.name, drive.name
+    if a == d:
+        raise ValueError(f"the arm and the drive need two names, got {a!r} for both")
+    n = drive.noutputs
+    connections = [[f"{a}.tau[{i}]", f"{d}.tau[{i}]"] for i in range(n)]
+    connections += [[f"{d}.qd[{i}]", f"{a}.qd[{i}]"] for i in range(n)]
+    outputs = [f"{s}[{i}]" for s in ("q", "qd") for i in range(n)]
+    outlist = [f"{a}.{s}" for s in outputs]
+    if torque:
+        outputs += [f"tau[{i}]" for i in range(n)]
+        outlist += [f"{d}.tau[{i}]" for i in range(n)]
+    return ct.interconnect(
+        [arm, drive],
+        connections=connections,
+        inplist=[f"{d}.current[{i}]" for i in range(n)],
+        inputs=[f"current[{i}]" for i in range(n)],
+        outlist=outlist,
+        outputs=outputs,
+        name=f"{a}_behind_{d}",
+    )

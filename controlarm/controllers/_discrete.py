@@ -25,6 +25,12 @@ exactly::
 and with ``anti_windup="conditional"`` the increment is skipped while
 ``|u_k| > tau_max`` and ``e_k u_k > 0``.
 
+A controller made by :func:`~controlarm.current_output` is sampled the same
+way: its ``h`` is the motor current ``tau / (N K_t)``, so the held signal is
+``current[i]`` (and with ``delay=True`` the states ``tau_prev[i]`` hold the
+previous currents); its loop puts the drive on the arm's side
+(:mod:`controlarm.simulation._driven`).
+
 With ``velocity_cutoff=f_c`` (Hz) the law does not read ``qd``: it estimates
 it from the quantised ``q`` by a first-order filtered backward difference, as
 drives do (the ``qd[i]`` inputs are then unused)::

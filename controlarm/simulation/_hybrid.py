@@ -28,6 +28,14 @@ The outputs ``q[i]``, ``qd[i]``, ``tau[i]`` are returned at the user's
 ``timepts``, which must be sample instants (``tau`` is the torque held from
 that instant on).
 
+A controller that outputs motor current (:func:`~controlarm.current_output`
+of a sampled controller) holds ``current[i]`` instead, and the motor drive
+sits on the arm's side: the arm behind its drive is integrated between the
+instants, the joint torque following the speed through the motor's
+torque-speed line (:mod:`controlarm.simulation._driven`). The outputs are then
+``q[i]``, ``qd[i]``, ``current[i]`` (held) and ``tau[i]`` (the drive's torque
+at the instant).
+
 Measurement noise, sample-time jitter and a computation delay below one sample
 (:class:`~controlarm.simulation.Sensors`, :class:`~controlarm.simulation.Timing`)
 are attached with :meth:`SampledLoop.with_options`; see
@@ -47,17 +55,28 @@ import control as ct
 import numpy as np
 
 from .._validation import reject_unknown
-from ..blocks import SymbolicBlock, compile_system
+from ..blocks import compile_system
 from ..controllers._discrete import DiscreteController
+from ._driven import ArmSide, check_shared, with_joint_torque
 from ._inputs import SignalShape, as_grid, as_inputs, as_state
 from ._methods import CVODES, RK4, Method, method_options
 from ._results import ERRORS, BatchResponse, batch_arguments
 from ._runner import SimulationError
+from ._sample_step import (
+    controller_at_instant,
+    loop_functions,
+    loop_symbols,
+    plant_torque,
+    sample_instants,
+)
 from ._sensors import Sensors, Timing, arm_interval, effects_run
 
 __all__ = [
     "SampledLoop",
     "arm_interval",
+    "controller_at_instant",
+    "loop_symbols",
+    "plant_torque",
     "sample_instants",
     "sampled_loop",
     "simulate_sampled",
@@ -95,7 +114,15 @@ class SampledLoop:
         the arm's joints to the torque the controller holds, ``tau_k + d(t_k)``
         over each sample (sampled at the instants like the references, so a
         step at an instant is exact). The outputs ``tau[i]`` stay the
-        controller's. Not with sensors or timing.
+        controller's. Not with sensors or timing, nor with a current controller.
+    drive : CasadiIOSystem, optional
+        For a controller that outputs ``current[i]``
+        (:func:`~controlarm.current_output`): the motor drive, by default
+        ``motor_drive(arm)``. It sits on the arm's side: the current is held,
+        the torque follows the speed between the instants (see
+        :mod:`controlarm.simulation._driven`). The loop's outputs are then
+        ``q[i]``, ``qd[i]``, ``current[i]`` and ``tau[i]`` (the drive's torque
+        at each instant).
 
     Attributes
     ----------
@@ -118,21 +145,31 @@ class SampledLoop:
         timing: Timing | None = None,
         seed: int | np.random.Generator | None = None,
         disturbance: bool = False,
+        drive: Any = None,
     ):
         self.arm = arm
         self.controller = controller
         self.name = name
-        self.arm_block = compile_system(arm)
+        own = compile_system(arm)
         self.ctrl_block = controller.sampled_block
         self.dt = float(controller.dt)
-        ab, cb = self.arm_block, self.ctrl_block
-        n = sum(1 for s in ab.inputs if s.startswith("tau["))
+        cb = self.ctrl_block
+        n = sum(1 for s in own.inputs if s.startswith("tau["))
         taus = [f"tau[{i}]" for i in range(n)]
-        if n == 0 or list(ab.inputs) != taus:
+        if n == 0 or list(own.inputs) != taus:
             raise ValueError(
-                f"arm {arm.name!r} must have inputs tau[i] only, has {list(ab.inputs)}"
+                f"arm {arm.name!r} must have inputs tau[i] only, has {list(own.inputs)}"
             )
-        missing = [s for s in taus if s not in cb.outputs]
+        self.arm_side = ArmSide(arm, controller, drive)
+        self.drive = self.arm_side.drive
+        self.arm_block = ab = self.arm_side.block
+        if self.drive is not None and disturbance:
+            raise ValueError(
+                f"disturbance=True is not available with a current controller "
+                f"({controller.name!r} outputs {list(cb.outputs)}): the torque d[i] would "
+                "be added to the held current"
+            )
+        missing = [s for s in ab.inputs if s not in cb.outputs]
         if missing:
             raise ValueError(
                 f"controller {controller.name!r} must output {taus}, has {list(cb.outputs)}"
@@ -158,9 +195,10 @@ class SampledLoop:
         self.input_labels = list(self.external) + (
             [f"d[{i}]" for i in range(n)] if self.disturbance else []
         )
-        self.output_labels = [f"q[{i}]" for i in range(n)] + [f"qd[{i}]" for i in range(n)] + taus
+        self.output_labels = [f"q[{i}]" for i in range(n)] + [f"qd[{i}]" for i in range(n)]
+        self.output_labels += list(ab.inputs) + (taus if self.drive is not None else [])
         # as control.interconnect names the states of a diagram: "<system>_<state>"
-        self.state_labels = [f"{arm.name}_{s}" for s in ab.states] + [
+        self.state_labels = [f"{arm.name}_{s}" for s in own.states] + [
             f"{controller.name}_{s}" for s in cb.states
         ]
         self.ninputs = len(self.input_labels)
@@ -248,8 +286,9 @@ class SampledLoop:
         )
 
     def __repr__(self) -> str:
+        drive = "" if self.drive is None else f" behind {self.drive.name}"
         return (
-            f"<SampledLoop {self.name}: {self.arm.name} (continuous) + "
+            f"<SampledLoop {self.name}: {self.arm.name}{drive} (continuous) + "
             f"{self.controller.name} (dt = {self.dt} s)>"
         )
 
@@ -268,9 +307,11 @@ class SampledLoop:
         """One sample of the loop as a CasADi function: ``(x, r, pa, pc) -> (x_next, y)``.
 
         ``x`` the loop's state at an instant (arm then controller), ``r`` the
-        references there, ``pa``, ``pc`` the arm's and the controller's
-        parameter vectors (:meth:`param_vectors`); ``y`` the outputs at the
-        instant, ``x_next`` the state at the next one. Its fixed points are the
+        references there, ``pa``, ``pc`` the arm's (with a drive: the arm's
+        and the drive's) and the controller's parameter vectors
+        (:meth:`param_vectors`); ``y`` the outputs at the instant (``q``,
+        ``qd`` and the held torque or current), ``x_next`` the state at the
+        next one. Its fixed points are the
         loop's equilibria, and the eigenvalues of ``d x_next / d x`` there say
         whether it is stable at this sample time (inside the unit circle).
         With ``codegen=False`` (and RK4) it is differentiable to any order.
@@ -283,7 +324,7 @@ class SampledLoop:
             As for :func:`controlarm.simulate`.
         """
         options = _options(method, None, None, None, None)
-        return _loop_functions(
+        return loop_functions(
             self.arm_block,
             self.ctrl_block,
             tuple(self.external),
@@ -297,10 +338,13 @@ class SampledLoop:
         """The arm's and the controller's parameter vectors; an unknown key is an error."""
         if params:
             reject_unknown("parameter key", params, self.params)
-        return (
+        vectors = (
             self.arm_block.param_vector(params, strict=False),
             self.ctrl_block.param_vector(params, strict=False),
         )
+        if params and self.drive is not None:
+            check_shared(params, self.params, self.arm.name, self.drive.name)
+        return vectors
 
 
 def sampled_loop(
@@ -312,90 +356,23 @@ def sampled_loop(
     timing: Timing | None = None,
     seed: int | np.random.Generator | None = None,
     disturbance: bool = False,
+    drive: Any = None,
 ) -> SampledLoop:
     """The sampled-data loop of ``arm`` and ``controller`` (see :class:`SampledLoop`)."""
     return SampledLoop(
-        arm, controller, name, sensors=sensors, timing=timing, seed=seed, disturbance=disturbance
+        arm,
+        controller,
+        name,
+        sensors=sensors,
+        timing=timing,
+        seed=seed,
+        disturbance=disturbance,
+        drive=drive,
     )
-
-
-def sample_instants(T: np.ndarray, dt: float) -> np.ndarray:
-    """Indices ``k`` with ``T = T[0] + k dt``; ``ValueError`` for a time off the sample grid."""
-    k = (T - T[0]) / dt
-    idx = np.rint(k)
-    off = np.abs(k - idx) > 1e-9 * np.maximum(1.0, np.abs(k))
-    if np.any(off):
-        i = int(np.argmax(off))
-        raise ValueError(
-            f"timepts must be sample instants timepts[0] + k dt of the controller "
-            f"(dt = {dt} s): timepts[{i}] = {T[i]} is {k[i]:.6g} samples after timepts[0]"
-        )
-    return idx.astype(int)
-
-
-@functools.lru_cache(maxsize=32)
-def _loop_functions(
-    arm: SymbolicBlock,
-    ctrl: SymbolicBlock,
-    external: tuple[str, ...],
-    dt: float,
-    options: Method,
-    codegen: bool | None,
-    disturbance: bool = False,
-) -> tuple[ca.Function, ca.Function]:
-    """``sample(x, r, pa, pc) -> (x_next, y)`` and ``outputs(x, r, pa, pc) -> y``
-    (``r``: the references, then with ``disturbance`` the torques ``d``)."""
-    interval = arm_interval(arm, dt, options, codegen)
-    x, r, pa, pc = loop_symbols(arm, ctrl, external, disturbance)
-    tau, xc_next, y = controller_at_instant(arm, ctrl, external, x, r, pa, pc)
-    xa_next = interval(x[: arm.nstates], plant_torque(tau, r, len(external)), pa)
-    sample = ca.Function("sample", [x, r, pa, pc], [ca.vertcat(xa_next, xc_next), y])
-    outputs = ca.Function("outputs", [x, r, pa, pc], [y])
-    return sample, outputs
-
-
-def loop_symbols(
-    arm: SymbolicBlock, ctrl: SymbolicBlock, external: tuple[str, ...], disturbance: bool = False
-):
-    """MX symbols ``(x, r, pa, pc)`` of a sampled loop's state (arm then controller), its
-    inputs (the references, then with ``disturbance`` one torque ``d[i]`` per joint) and
-    the arm's and the controller's parameter vectors."""
-    return (
-        ca.MX.sym("x", arm.nstates + ctrl.nstates),
-        ca.MX.sym("r", len(external) + (arm.ninputs if disturbance else 0)),
-        ca.MX.sym("pa", arm.nparams),
-        ca.MX.sym("pc", ctrl.nparams),
-    )
-
-
-def controller_at_instant(arm: SymbolicBlock, ctrl: SymbolicBlock, external, x, r, pa, pc):
-    """``(tau, xc_next, y)`` at a sample instant: the torque the controller holds over
-    the sample, its next state, and the loop's outputs (``q``, ``qd``, ``tau``)."""
-    nxa = arm.nstates
-    xa, xc = x[:nxa], x[nxa:]
-    ya = arm.out(0, xa, ca.MX.zeros(arm.ninputs), pa)
-    sig = {s: ya[i] for i, s in enumerate(arm.outputs)}
-    sig |= {s: r[i] for i, s in enumerate(external)}
-    uc = ca.vertcat(*[sig[s] for s in ctrl.inputs])
-    tau_all = ctrl.out(0, xc, uc, pc)
-    tau = ca.vertcat(*[tau_all[ctrl.outputs.index(s)] for s in arm.inputs])
-    xc_next = ctrl.update(0, xc, uc, pc)
-    n = arm.ninputs
-    y = ca.vertcat(*[sig[f"q[{i}]"] for i in range(n)], *[sig[f"qd[{i}]"] for i in range(n)], tau)
-    return tau, xc_next, y
-
-
-def plant_torque(tau: Any, r: Any, n_references: int) -> Any:
-    """The torque at the arm's joints over a sample: the controller's ``tau`` plus the
-    disturbance ``d``, the inputs ``r`` after the ``n_references`` references (``tau``
-    itself, the same expression, for a loop without disturbance inputs)."""
-    if r.numel() == n_references:
-        return tau
-    return tau + r[n_references:]
 
 
 def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[..., tuple]:
-    sample, outputs = _loop_functions(
+    sample, outputs = loop_functions(
         loop.arm_block,
         loop.ctrl_block,
         tuple(loop.external),
@@ -408,7 +385,7 @@ def _run(loop: SampledLoop, options: Method, codegen: bool | None) -> Callable[.
     def run(x0: np.ndarray, R: np.ndarray, pa: np.ndarray, pc: np.ndarray):
         K = R.shape[1] - 1
         X = np.empty((x0.size, K + 1))
-        Y = np.empty((loop.noutputs, K + 1))
+        Y = np.empty((3 * loop.n_links, K + 1))  # q, qd, held (the drive torque after)
         X[:, 0] = x0
         if K:
             run_all = _mapped(sample, K)
@@ -490,6 +467,7 @@ def simulate_sampled(
         X, Y = _run(loop, options, codegen)(X0, R, pa, pc)
         instants, M = ts, Y[: 2 * loop.n_links]
     _check(X, loop, instants)
+    Y = with_joint_torque(loop.arm_side, X, Y, pa, loop.n_links)
     resp = ct.TimeResponseData(
         T,
         Y[:, idx],
@@ -528,8 +506,10 @@ def _one(loop: SampledLoop, run: Callable[..., tuple], x0, R, vectors, ts, rng) 
     """One simulation of a batch: states, outputs, actual instants, measurements."""
     if rng is None:
         X, Y = run(x0, R, *vectors)
-        return X, Y, ts, Y[: 2 * loop.n_links]
-    return run(x0, R, *vectors, ts, rng)  # simulation b draws the b-th realisation
+        instants, M = ts, Y[: 2 * loop.n_links]
+    else:  # simulation b draws the b-th realisation
+        X, Y, instants, M = run(x0, R, *vectors, ts, rng)
+    return X, with_joint_torque(loop.arm_side, X, Y, vectors[0], loop.n_links), instants, M
 
 
 def simulate_sampled_batch(

@@ -174,8 +174,6 @@ def test_refuses_what_it_cannot_convert():
         motor_drive(unknown)
     with pytest.raises(ValueError, match=r"must output \['tau\[0\]', 'tau\[1\]'\]"):
         current_output(controlarm.pd(1.0, 1.0, n=3), arm)
-    with pytest.raises(TypeError, match="is sampled"):
-        current_output(controlarm.pd([1.0, 1.0], [1.0, 1.0], dt=0.01), arm)
     with pytest.raises(TypeError, match="controller must be a controlarm controller"):
         current_output(controlarm.saturation(1.0, n=2), arm)
     with pytest.raises(ValueError, match="smooth must be"):
