@@ -70,7 +70,12 @@ def closed_loop(
         :class:`~controlarm.SampledLoop` with the same labels, which
         :func:`~controlarm.simulate` runs as a sampled-data loop
         (``control.interconnect`` refuses to mix a continuous arm and a
-        discrete controller: "Systems have incompatible timebases").
+        discrete controller: "Systems have incompatible timebases"). A
+        sampled controller of motor current
+        (:func:`~controlarm.current_output`) holds ``current[i]`` and gets
+        the motor drive on the arm's side (outputs ``q``, ``qd``,
+        ``current``, ``tau``); a continuous one is wired by
+        :func:`~controlarm.current_loop`.
 
     Raises
     ------

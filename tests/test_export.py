@@ -4,6 +4,7 @@ ctypes in closed loop against the simulated arm."""
 import ctypes
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -143,3 +144,31 @@ def test_bad_arguments_are_named(tmp_path):
         controlarm.export_c(ctc, tmp_path)
     with pytest.raises(ValueError, match=r"pid\.kpp"):
         controlarm.export_c(CONTROLLERS["pid-aw"](), tmp_path, params={"pid.kpp": 1.0})
+
+
+@needs_cc
+def test_a_current_controller_exports_current_in_amperes(tmp_path):
+    # current_output(pid(dt=)) exports the current, tau / (N K_t), under its own name
+    params = replace(controlarm.ArmParams.paper(), gear_ratio=(50.0, 30.0, 20.0),
+                     torque_constant=(0.1, 0.08, 0.05))  # fmt: skip
+    arm = controlarm.planar_arm(params)
+    torque = CONTROLLERS["pid-aw"]()
+    current = controlarm.current_output(torque, arm)
+    lib_t = build(controlarm.export_c(torque, tmp_path / "t", prefix="tq"), tmp_path)
+    out = controlarm.export_c(current, tmp_path / "c", prefix="cu")
+    header = out.header.read_text()
+    assert "writes current (3 values, A)" in header
+    assert "double *current);" in header
+    assert "double *tau" not in header
+    lib_c = build(out, tmp_path)
+    arr = ctypes.c_double * 3
+    lib_t.tq_reset()
+    lib_c.cu_reset()
+    tau, amps = arr(), arr()
+    for k in range(20):  # the same inputs to both: the same law, scaled
+        q, qd = arr(0.01 * k, -0.02 * k, 0.0), arr(0.1, 0.0, -0.1)
+        lib_t.tq_step(arr(0.5, -0.4, 0.3), q, qd, tau)
+        lib_c.cu_step(arr(0.5, -0.4, 0.3), q, qd, amps)
+        expected = np.array(tau[:]) / (np.array([50.0, 30.0, 20.0]) * [0.1, 0.08, 0.05])
+        np.testing.assert_allclose(amps[:], expected, rtol=1e-14, atol=1e-14)
+    assert np.max(np.abs(tau[:])) > 1.0
