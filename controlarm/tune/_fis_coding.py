@@ -21,10 +21,14 @@ Per input (``trimf`` MFs ``[a_k, b_k, c_k]`` sorted by peak, ``K`` of them):
   on ``r`` and ``l`` keep ``c_k - a_{k+1} = D_k (rho' + lambda' - 1)`` above the
   description's gap (the neighbours overlap) over the whole box, and a foot that
   reaches the neighbouring peak in the start FIS (share ``>= 1``, as the paper's
-  Ruspini triangles do) keeps reaching it: between two peaks both MFs fire, so no
-  flat zone opens around a peak. (Without this, a tuning run opened one around the
-  rate input's zero: the rate gain at rest was 0 and the loop oscillated undamped
-  there, an eigenvalue on the imaginary axis.)
+  Ruspini triangles do) keeps its share: a fixed variable (bounds ``[0, 0]``), so the
+  foot moves with the peaks. Reaching the peak, no flat zone opens around it (without
+  this, a tuning run opened one around the rate input's zero: the rate gain at rest
+  was 0 and the loop oscillated undamped there, an eigenvalue on the imaginary axis);
+  not moving past it, no thin zone opens either (within a foot's excess past the
+  peak three MFs fire and the surface is twice as steep: at the rest point, the rate
+  input's Z peak, IPOPT's first point, the feet pushed 0.4 % inside their bounds,
+  doubled the loop's stiffness at rest). A Ruspini start stays a partition.
 
 Sugeno consequents are the decision variables themselves (no natural order), within
 the description's bounds. ``radius`` in (0, 1] shrinks every box toward the start FIS

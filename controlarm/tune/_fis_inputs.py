@@ -143,9 +143,13 @@ def _add_pair(
     sides = (("right", pair.rho, room[1]), ("left", pair.lam, room[0]))
     for name, s0, space in sides[:1] if one else sides:
         top = max(0.0, min(spread, _log((1 + space / pair.total) / s0)))
-        # a foot that reaches the neighbouring peak keeps reaching it (share >= 1):
-        # no flat zone around a peak where one MF alone fires (a zero slope there)
-        own_low = max(low, -math.log(s0)) if s0 >= 1 else low
+        if s0 >= 1:  # a foot at or past the neighbouring peak keeps its share of the gap
+            # (a fixed variable): reaching it, no flat zone opens around that peak (a
+            # zero slope there), and not moving past it, no thin zone opens either
+            # (three MFs firing within the foot's excess, the surface steep there)
+            top = own_low = 0.0
+        else:
+            own_low = low
         plan.add(f"{tag}: log {name} foot share, peaks {k + 1}-{k + 2}", 0.0, own_low, top)
 
 

@@ -4,6 +4,7 @@ central differences), their place in the NLP, and only in a FIS tuning's NLP."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -130,3 +131,29 @@ def test_only_a_fis_tunings_nlp_gets_the_rows():
     assert sum(n.startswith("stiffness") for n in built["fis"]) == 2 * 2
     assert not any(n.startswith("stiffness") for n in built["scaling"])
     assert built["fis"][: len(built["scaling"])] == built["scaling"]
+
+
+def test_feet_at_the_neighbouring_peak_stay_there_and_the_stiffness_is_continuous():
+    # the paper's Ruspini feet: every point of the box keeps each inner foot exactly at
+    # the neighbouring peak (a foot moved past it opens a zone, as wide as the move,
+    # where three MFs fire and the surface is twice as steep: at the rest point x2 = 0,
+    # the rate input's Z peak, the loop's stiffness jumped by 2x for feet moved 0.4 %)
+    problem = _problem()
+    fis = problem.coding().fis
+    rng = np.random.default_rng(5)
+    for z in fis.lower + (fis.upper - fis.lower) * rng.uniform(size=(20, fis.size)):
+        decoded = tuned_fis(problem, GAINS | {"fis": tuple(fis.values(z))})
+        for var in decoded.inputs:
+            mfs = sorted(var.mfs, key=lambda mf: mf.params[1])
+            for m0, m1 in itertools.pairwise(mfs):
+                assert abs(m0.params[2] - m1.params[1]) <= 1e-12
+                assert abs(m1.params[0] - m0.params[1]) <= 1e-12
+    # IPOPT's first point: every variable pushed 1 % of its box inside its bounds
+    x0 = problem.coding().encode(GAINS)
+    lo, hi = problem.coding().lower, problem.coding().upper
+    pushed = np.clip(x0, lo + 0.01 * (hi - lo), hi - 0.01 * (hi - lo))
+    r0, r1 = (
+        np.array(stiffness_bound(problem, problem.coding().decode(x), POSES)).ravel()
+        for x in (x0, pushed)
+    )
+    np.testing.assert_allclose(r1, r0, rtol=0.05)
