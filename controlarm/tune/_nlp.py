@@ -28,6 +28,7 @@ import numpy as np
 
 from ..blocks import SymbolicBlock
 from ..simulation import SampledLoop
+from ._compact import WindowConstants, dense_jacobian, embedded
 from ._disturbance import carried_params, held_inputs, scenario_loop
 from ._equilibrium import newton
 from ._gains import GainCoding
@@ -76,6 +77,9 @@ class ShootingNLP:
     step : float
         Time between the shooting's outputs, s: ``solver.dt``, or the sample
         time.
+    window_values : ndarray
+        The constants over the window that a large arm's NLP takes as parameters
+        (:class:`~._compact.WindowConstants`), the end of :meth:`parameter`.
     """
 
     nlp: dict
@@ -94,6 +98,7 @@ class ShootingNLP:
     step: float = 0.0
     arm_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
     arm_slots: tuple[int, ...] = ()
+    window_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_gain(self) -> int:
@@ -110,7 +115,7 @@ class ShootingNLP:
             if settling_time is None
             else (self.grid >= settling_time).astype(float)
         )
-        return np.r_[np.tile(active, n_scenarios), margin, self.arm_values]
+        return np.r_[np.tile(active, n_scenarios), margin, self.arm_values, self.window_values]
 
     def with_arms(self, arms: dict[int, Any]) -> ShootingNLP:
         """This NLP with other arms (of the same model) in the scenarios that are parameters
@@ -181,6 +186,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     )
     # the margin rows depend on the arm and the gains only: once per arm
     seen = {_arm_key(problem.scenarios[s]) for s in done}
+    window = WindowConstants(shoot.split)  # a large arm's: parameters, not C data
     for s_idx, sc in enumerate(problem.scenarios):
         where = f" ({sc.name})" if S > 1 else ""
         if s_idx in done:
@@ -191,9 +197,10 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
                 stable_at_rest.append(stab)
             objectives.append(sc.weight * J)
             continue
-        P, U, X, Y, x0 = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid)
+        P, U, X, Y, x0 = _shot(problem, sc, shoot, F, loop, ctrl.name, gains, tgrid, window)
         xe_var = xe_all[s_idx * nx : (s_idx + 1) * nx] if n_eq else None
-        sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, ca.DM(U[:, -1]), xe_var, cidx, x0)
+        u_end = ca.DM(U[:, -1])
+        sig, J = _signals(problem, sc, shoot, ctrl, X, Y, P, u_end, xe_var, cidx, x0, window)
         active = settle[s_idx * grid.size : (s_idx + 1) * grid.size].T
         own_linear = None if _arm_key(sc) in seen else linear
         seen.add(_arm_key(sc))
@@ -208,11 +215,13 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
     f = _objective(xg[n_head - 1] if robust_worst else None, objectives, problem, rows)
     f = _stability_barrier(f, stable_at_rest)
     g, names, equality, merit = _stacked(rows)
-    p = ca.vertcat(settle, m, *slot_syms)
+    if shoot.split:
+        g = dense_jacobian(g, x)
+    p = ca.vertcat(settle, m, *slot_syms, *([window.vector] if window.symbols else []))
     nlp = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function("evaluate", [x, p], [f, g], ["x", "p"], ["f", "g"])
-    final = _final_states(xg, finals, slot_syms, slot_values)
-    eq_residual = _equilibrium_residuals(xg, xe_all, residuals)
+    final = _final_states(xg, [window.substituted(e) for e in finals], slot_syms, slot_values)
+    eq_residual = _equilibrium_residuals(xg, xe_all, [window.substituted(r) for r in residuals])
     return ShootingNLP(
         nlp=nlp,
         evaluate=evaluate,
@@ -230,6 +239,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         step=h,
         arm_values=np.concatenate(slot_values) if slot_values else np.zeros(0),
         arm_slots=tuple(slots),
+        window_values=window.values(),
     )
 
 
@@ -407,9 +417,11 @@ class _ScenarioTemplate:
         return out
 
 
-def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
+def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid, window=None):
     """One scenario's shooting: the loop's parameters (the scenario's arm in the one loop,
-    the gains symbolic), its inputs, and the states and outputs over the window."""
+    the gains symbolic), its inputs, and the states and outputs over the window (the
+    inputs through ``window``, :class:`~._compact.WindowConstants`)."""
+    window = window or embedded
     own = (sc.arm or problem.arm).theta_values()
     P = ca.MX(shoot.vector({f"arm.{k}": v for k, v in own.items()}))
     for k, g in gains.items():
@@ -418,7 +430,7 @@ def _shot(problem, sc, shoot: Shooting, F, loop, ctrl_name: str, gains, tgrid):
     U = scenario_inputs(problem, sc, tgrid, loop)
     x0 = _start(shoot, sc, U, loop.input_labels, P)
     P = carried_params(shoot.slices, sc, P)  # a payload from t = 0
-    X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), U)
+    X, Y = F(x0, tgrid[None, :], ca.repmat(P, 1, tgrid.size), window(U))
     return P, U, X, Y, x0
 
 
@@ -472,10 +484,14 @@ def _stacked(rows: list[Row]):
     return ca.vertcat(*[r.values for r in rows]), names, equality, merit
 
 
-def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x0=None):
+def _signals(
+    problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x0=None, window=None
+):
     """One scenario's :class:`NLPSignals` (settle and margin still placeholders) and its
     objective: the integral criterion of the joint errors plus the effort (a disturbance
-    scenario's errors: its deviations from the held angles ``x0[:n]``)."""
+    scenario's errors: its deviations from the held angles ``x0[:n]``; the constants over
+    the window through ``window``, :class:`~._compact.WindowConstants`)."""
+    window = window or embedded
     opts = problem.solver
     n = problem.arm.n_links
     h = shoot.h
@@ -499,7 +515,7 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x
     qd = Y[[out.index(s) for s in speeds], :] if set(speeds) <= set(out) else None
     # progress of each joint from its initial value (0) to the reference (1)
     scale = ca.repmat(ca.DM(np.sign(amp) / np.abs(amp)), 1, N)
-    prog = scale * (q - ca.repmat(ca.DM(sc.initial), 1, N))
+    prog = window(scale) * (q - window(ca.repmat(ca.DM(sc.initial), 1, N)))
     tgrid = np.arange(N) * h
     held = None
     if sc.disturbance is not None:  # amplitude 1 rad: the progress is in rad
@@ -509,9 +525,9 @@ def _signals(problem, sc, shoot: Shooting, ctrl, X, Y, P, u_end, xe_var, cidx, x
         err = 1.0 - prog
     else:  # the error to the trajectory, in the same units
         target = np.sign(amp)[:, None] / np.abs(amp)[:, None]
-        err = ca.DM(target * (sc.reference(tgrid) - np.array(sc.initial)[:, None])) - prog
+        err = window(ca.DM(target * (sc.reference(tgrid) - np.array(sc.initial)[:, None]))) - prog
     if opts.cost.objective == "itae":
-        crit = ca.sqrt(err**2 + 1e-8) * ca.repmat(ca.DM(tgrid).T, n, 1)
+        crit = ca.sqrt(err**2 + 1e-8) * window(ca.repmat(ca.DM(tgrid).T, n, 1))
     elif opts.cost.objective == "iae":
         crit = ca.sqrt(err**2 + 1e-8)
     else:

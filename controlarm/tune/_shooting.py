@@ -64,7 +64,8 @@ class Shooting:
     state derivative under the held torque, then the controller's state change per
     sample over the sample time; rates, as ``f``), ``rate(x, u, p)``
     is ``r`` alone; ``p`` is the loop's parameter vector, laid out by ``slices`` and
-    filled by ``vector``.
+    filled by ``vector``; ``split``: the step calls the loop's right-hand side (a large
+    loop, :data:`_SPLIT_INSTRUCTIONS`) instead of inlining it.
     """
 
     loop: Any
@@ -77,6 +78,7 @@ class Shooting:
     slices: dict[str, slice]
     vector: Any
     rest_jacobian: ca.Function | None = None
+    split: bool = False
 
 
 def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) -> Shooting:
@@ -92,7 +94,8 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
     search climbs over them).
     """
     block = compile_system(loop)
-    if arm_derivatives or not _is_large(block):
+    split = not arm_derivatives and _is_large(block)
+    if not split:
         step, residual = _step_function(block, dt), _residual(block)
 
         def rate(x, u, p):
@@ -114,6 +117,7 @@ def continuous_shooting(loop: Any, dt: float, *, arm_derivatives: bool = False) 
         tuple(block.outputs),
         block.param_slices(),
         block.param_vector,
+        split=split,
     )
 
 
@@ -187,6 +191,7 @@ def sampled_shooting(loop: SampledLoop, dt: float, *, arm_derivatives: bool = Fa
         slices,
         vector,
         _rest_jacobian(loop, x, r, p, xc_next, tau, split),
+        split,
     )
 
 
@@ -240,7 +245,8 @@ def _constant(fn: ca.Function) -> ca.Function:
 
 @functools.lru_cache(maxsize=8)
 def _split_arm_rhs(arm: SymbolicBlock) -> ca.Function:
-    """``(t, x, tau, pa) -> xdot`` of the arm, differentiable in ``x`` and ``tau`` only."""
+    """``(t, x, tau, pa) -> xdot`` of the arm, differentiable in ``x`` and ``tau`` only
+    (through its Jacobian with :data:`_JACOBIAN_PRODUCTS`)."""
     x = ca.SX.sym("x", arm.nstates)
     tau = ca.SX.sym("tau", arm.ninputs)
     pa = ca.SX.sym("pa", arm.nparams)
@@ -249,7 +255,8 @@ def _split_arm_rhs(arm: SymbolicBlock) -> ca.Function:
         "arm_rhs",
         [t, x, tau, pa],
         [arm.update(t, x, tau, pa)],
-        {"is_diff_in": [False, True, True, False]},
+        {"is_diff_in": [False, True, True, False]}
+        | ({"jac_penalty": 0} if _JACOBIAN_PRODUCTS else {}),
     )
 
 
@@ -315,6 +322,15 @@ _SPLIT_INSTRUCTIONS = 1500
 the built-in 6-joint arm's 1956 to 2653): the paper's arm keeps the inlined step."""
 
 
+_JACOBIAN_PRODUCTS = True
+"""On the split path, the loop's right-hand side is differentiated as products with its
+Jacobian (CasADi's ``jac_penalty`` 0), and Newton's Jacobian is the same function's: the
+NLP's C then holds the right-hand side's derivatives once, as one Jacobian, instead of a
+forward sweep of as many directions as the NLP has variables, its reverse sweep, and a
+second Jacobian for Newton (the built-in 7-joint arm's PID NLP: 3.80 -> 1.90 MB of code).
+The same derivatives up to rounding; False gives the former form (tests compare)."""
+
+
 def _is_large(block: SymbolicBlock) -> bool:
     return block.update.n_instructions() > _SPLIT_INSTRUCTIONS
 
@@ -352,9 +368,10 @@ def _split_rhs(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Function:
     u = ca.SX.sym("u", block.ninputs)
     t = ca.SX.sym("t")
     f = block.update(t, x, u, p)
-    return ca.Function(
-        "loop_rhs", [t, x, u, pa, pc], [f], {"is_diff_in": [False, True, False, False, True]}
-    )
+    opts: dict[str, Any] = {"is_diff_in": [False, True, False, False, True]}
+    if _JACOBIAN_PRODUCTS:  # derivatives as products with its Jacobian: see above
+        opts["jac_penalty"] = 0
+    return ca.Function("loop_rhs", [t, x, u, pa, pc], [f], opts)
 
 
 def _split_step_function(block: SymbolicBlock, dt: float, arm: np.ndarray) -> ca.Function:
@@ -399,7 +416,10 @@ def _split_residual(block: SymbolicBlock, arm: np.ndarray) -> ca.Function:
 
 @functools.lru_cache(maxsize=8)
 def _split_jacobian(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Function:
-    """``(x, u, pa, pc) -> df/dx`` at ``t = 0``, never differentiated."""
+    """``(x, u, pa, pc) -> df/dx`` at ``t = 0``, never differentiated (with
+    :data:`_JACOBIAN_PRODUCTS`, a call of :func:`_split_rhs`'s own Jacobian)."""
+    if _JACOBIAN_PRODUCTS:
+        return _shared_jacobian(_split_rhs(block, arm_key))
     arm = np.array(arm_key, dtype=int)
     pa, pc, p, _ = _split_symbols(block, arm)
     x = ca.SX.sym("x", block.nstates)
@@ -410,6 +430,21 @@ def _split_jacobian(block: SymbolicBlock, arm_key: tuple[int, ...]) -> ca.Functi
         [x, u, pa, pc],
         [ca.jacobian(f, x)],
         {"is_diff_in": [False] * 4, "is_diff_out": [False]},
+    )
+
+
+def _shared_jacobian(rhs: ca.Function) -> ca.Function:
+    """``(x, u, pa, pc) -> df/dx`` at ``t = 0`` from ``rhs``'s Jacobian function (the one
+    its derivatives call), never differentiated."""
+    jac = rhs.jacobian()
+    args = [ca.MX.sym(rhs.name_in(i), rhs.sparsity_in(i)) for i in range(1, rhs.n_in())]
+    out = jac(0.0, *args, ca.MX.zeros(rhs.sparsity_out(0)))
+    J = out[jac.index_out(f"jac_{rhs.name_out(0)}_{rhs.name_in(1)}")]
+    return ca.Function(
+        "loop_jacobian",
+        args,
+        [J],
+        {"is_diff_in": [False] * len(args), "is_diff_out": [False]},
     )
 
 
