@@ -8,7 +8,10 @@ controlarm.audit`` each have ``main(argv=None) -> int`` built on these:
 * :class:`UsageError` for a bad flag, setting or file found after parsing,
   reported the same way by :func:`usage_error`;
 * :func:`write_atomic`: an output file appears whole or not at all, and an
-  existing one is kept unless the user passed ``--force``.
+  existing one is kept unless the user passed ``--force``;
+* :func:`one_line_warnings`: controlarm's own warnings and notices ("compiling
+  the tuning NLP ...") printed as the one line they are, without the file and
+  source line of the call that ``warnings`` adds.
 
 Exit codes: 0 the job met its goal, 1 it ran but did not (a requirement
 failed, a solver failed, a model failed its audit), 2 bad usage or input.
@@ -17,13 +20,16 @@ failed, a solver failed, a model failed its audit), 2 bad usage or input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import uuid
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn, TextIO
 
-__all__ = ["Parser", "UsageError", "usage_error", "write_atomic"]
+__all__ = ["Parser", "UsageError", "one_line_warnings", "usage_error", "write_atomic"]
 
 
 class UsageError(Exception):
@@ -42,6 +48,36 @@ def usage_error(prog: str, exc: BaseException) -> int:
     text = str(exc).strip().splitlines()
     print(f"{prog}: error: {text[0] if text else type(exc).__name__}", file=sys.stderr)
     return 2
+
+
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Within the block, a warning of controlarm's (its category defined in the package,
+    or its message starting ``controlarm``) prints as its message alone on stderr; any
+    other warning as ``warnings`` prints it."""
+    previous = warnings.showwarning
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        text = str(message)
+        if category.__module__.startswith("controlarm") or text.startswith("controlarm"):
+            print(text if text.startswith("controlarm") else f"controlarm: {text}",
+                  file=sys.stderr if file is None else file)  # fmt: skip
+        else:
+            previous(message, category, filename, lineno, file, line)
+
+    shown: Any = show
+    warnings.showwarning = shown
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
 
 
 def write_atomic(path: Path, data: bytes | str, *, force: bool = True) -> None:

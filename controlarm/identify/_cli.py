@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .._cli import Parser, UsageError, usage_error
+from .._cli import Parser, UsageError, one_line_warnings, usage_error
 from ..arm import ArmParams, RigidArm, planar_arm, urdf_arm
 from ._identify import IdentificationResult, identify
 from ._model_file import write_model
@@ -130,6 +130,7 @@ def _report(result: IdentificationResult, fmt: str, validation: np.ndarray | Non
     return "\n".join(lines)
 
 
+@one_line_warnings()
 def main(argv: Sequence[str] | None = None) -> int:
     """Identify an arm from a log; see ``python -m controlarm.identify --help``.
 

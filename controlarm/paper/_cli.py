@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .._cli import Parser, UsageError, usage_error
+from .._cli import Parser, UsageError, one_line_warnings, usage_error
 from ..simulation import SimulationError
 from ._experiment import _time_grid, reproduce
 from ._render import _existing, to_text, write_results
@@ -45,6 +45,7 @@ def _parser() -> Parser:
     return parser
 
 
+@one_line_warnings()
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: run :func:`reproduce`, print the tables, write the files.
 

@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .._cli import Parser, UsageError, usage_error, write_atomic
+from .._cli import Parser, UsageError, one_line_warnings, usage_error, write_atomic
 from .._export import export_c
 from ..fuzzy import format_fis
 from ._fis_report import plot_fis, tunes_fis
@@ -197,6 +197,7 @@ def _write_exports(directory: Path, results, force: bool) -> list[Path]:
     return written
 
 
+@one_line_warnings()
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tuner from the command line; see ``python -m controlarm.tune --help``.
 
