@@ -31,7 +31,11 @@ are smooth in the decision variables where the FIS is (``|.|`` smoothed by
 ``sqrt(x^2 + eps^2)``, ``eps`` :data:`_EPS`). The linearisation is the exact loop's
 (:meth:`~controlarm.tune._linear_loop.LinearisedLoop.closed_loop_function`: the arm
 holding its gravity at the pose, the controller at its rest there), on the problem's
-arm, at each scenario's start and end pose.
+arm, at each scenario's end pose: where the loop stays, for most of the NLP's window,
+so where an RK4 step outside its stability region compounds the sensitivities over
+thousands of steps (the transient passes in a few hundred; at its start pose, where
+the loop does not rest, its linearisation at rest is no measure of it, and a row there
+bound first in a measured run, at a point the loop never rests at).
 
 Only a problem that tunes a FIS gets these rows (:func:`with_stiffness_rows`, called by
 the FIS stage): every other NLP is built, and cached, as before.
@@ -62,15 +66,14 @@ _EPS = 1e-6  # 1/s^2 or 1/s: |x| ~ sqrt(x^2 + eps^2), far below any entry that m
 
 
 def rest_poses(problem: Any) -> np.ndarray:
-    """The poses where the stiffness rows linearise the loop: each scenario's start and
-    end (a step's ``initial + amplitude``), distinct, shape ``(K, n)``."""
+    """The poses where the stiffness rows linearise the loop: where each scenario comes
+    to rest (a step's ``initial + amplitude``), distinct, shape ``(K, n)``."""
     poses: list[tuple[float, ...]] = []
     for sc in problem.scenarios:
-        start = np.asarray(sc.initial, float)
-        for q in (start, start + np.asarray(sc.amplitude, float)):
-            key = tuple(float(v) for v in q)
-            if key not in poses:
-                poses.append(key)
+        end = np.asarray(sc.initial, float) + np.asarray(sc.amplitude, float)
+        key = tuple(float(v) for v in end)
+        if key not in poses:
+            poses.append(key)
     return np.array(poses, float)
 
 

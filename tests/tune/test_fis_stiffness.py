@@ -128,7 +128,7 @@ def test_only_a_fis_tunings_nlp_gets_the_rows():
         tuning = _Tuning(problem, lambda s: None)
         tuning.build(global_stage=False)
         built[name] = tuning.nlp.constraint_names
-    assert sum(n.startswith("stiffness") for n in built["fis"]) == 2 * 2
+    assert sum(n.startswith("stiffness") for n in built["fis"]) == 2  # per joint, at the end
     assert not any(n.startswith("stiffness") for n in built["scaling"])
     assert built["fis"][: len(built["scaling"])] == built["scaling"]
 
