@@ -6,31 +6,32 @@ torque input, the other loops closed, the arm and the controller linearised exac
 rest at the pose. ``S_i = 1 / (1 + L_i)`` is the input sensitivity's diagonal entry
 (see :mod:`._linear_loop`), symbolic in the gains.
 
-**NLP rows (sufficient conditions).** Each margin becomes "``S_i(j w)`` stays inside a
-disk ``|S_i - c| <= r``" on a frequency grid at each pose of the NLP's grid:
+**NLP rows.** Per pose of the NLP's grid and joint, one row ``<= 0``:
 
-- :class:`PhaseMargin` ``(deg)``, up to 50 deg: ``|S_i| <= Ms = 1 / (2 sin(PM / 2))``.
-  ``|S_i| <= Ms`` is ``|1 + L_i| >= 1 / Ms``: the Nyquist curve keeps a distance
-  ``1 / Ms`` from -1; where it crosses the unit circle (``|L| = 1``, at angle
-  ``phi`` from -1) that distance is ``2 sin(|phi| / 2)``, so every crossover has
-  ``|phi| >= 2 asin(1 / (2 Ms)) = PM``. Above 50 deg (``Ms`` nears 1, which
-  ``|S(inf)| = 1`` reaches) it uses the disk below with ``alpha = 2 tan(PM / 2)``.
-- :class:`DiskMargin` ``(alpha)``: ``|S_i - 1/2| <= 1 / alpha``, the balanced disk
-  margin's own definition (``|S - T| / 2 = |S - 1/2|``; Seiler, Packard and Gahinet
-  2020): the loop tolerates gain factors in ``[(2 - a)/(2 + a), (2 + a)/(2 - a)]``
-  together with phase changes up to ``2 atan(a / 2)``.
-- :class:`GainMargin` ``(dB)``: that disk with ``alpha = 2 (G - 1) / (G + 1)``,
-  ``G = 10^(dB / 20)``: the disk margin guarantees gain factors in ``[1/G, G]``,
-  a gain increase and a gain decrease of ``dB`` (a disk ``|S| <= Ms`` bounds the
-  decrease only by ``1 + 1/Ms``, never 6 dB; where gravity pulls a link away from
-  its pose the loop has a gain-decrease margin, which python-control reports).
+- :class:`PhaseMargin` ``(deg)`` and :class:`GainMargin` ``(dB)``: the margins
+  themselves, read off ``S_i`` on a frequency grid (default
+  :data:`~._margin_rows.CROSSING_OMEGA`, 16 per decade) at each crossing, located
+  between the grid's nodes by cubic interpolation: at every gain crossover
+  ``|L_i| = 1`` the angle from -1 is at least the phase margin, at every phase
+  crossover (``L_i`` on the negative real axis, ``w = 0`` included) ``|ln |L_i||``
+  is at least the gain margin's; the row is the largest shortfall over the
+  crossings (rad; for the gain its fraction of the limit), smooth
+  (:mod:`._margin_rows`). The limit is widened by the NLP's margin ``m``
+  (``limit / (1 - m)``) like the envelope bounds.
+- :class:`DiskMargin` ``(alpha)``: ``|S_i - 1/2| <= 1 / alpha`` on the grid (default
+  41 frequencies, 8 per decade), the balanced disk margin's own definition
+  (``|S - T| / 2 = |S - 1/2|``; Seiler, Packard and Gahinet 2020): the loop
+  tolerates gain factors in ``[(2 - a)/(2 + a), (2 + a)/(2 - a)]`` together with
+  phase changes up to ``2 atan(a / 2)``. Per pose and joint the log-sum-exp
+  ``(1/b) log sum_w exp(b x_w)`` (``b`` = 100) of ``x_w = |S_i - 1/2|^2 alpha^2 - 1``,
+  an upper bound of ``max_w x_w`` (by at most ``log(W) / b``).
 
-On the grid of ``W`` frequencies, per pose and joint, one row: the log-sum-exp
-``(1/b) log sum_w exp(b x_w)`` (``b`` = 100) of ``x_w = |S_i - c|^2 / r^2 - 1``,
-an upper bound of ``max_w x_w`` (by at most ``log(W) / b``), so the row ``<= 0``
-implies every ``x_w <= 0``. Sufficient on the grids and where the loop is stable at
-the pose (a disk bound cannot see a pole in the right half-plane, and the NLP
-does not bound each pose's poles): the exact check has the last word.
+Earlier the phase and gain margins had disk rows too (``|S_i| <= 1 / (2 sin(PM/2))``;
+the disk margin ``2 (G - 1) / (G + 1)``): sufficient, but on ``pid_quintic`` much
+stricter than the margins, since a disk also keeps away the points inside the unit
+circle near -1 past the crossover (docs/margins.rst). The rows hold where the loop
+is stable at the pose (they do not bound its poles), on the grids: the exact check
+has the last word.
 
 **Exact check.** :func:`~controlarm.loop_margins` of the tuned exact controller on
 a finer grid (``check_poses`` per joint, default 9): per joint the worst over the
@@ -51,12 +52,12 @@ import casadi as ca
 import numpy as np
 
 from ._linear_loop import DEFAULT_OMEGA
+from ._margin_rows import CROSSING_OMEGA, crossing_function, crossing_row
 from ._requirement import CheckData, NLPSignals, PerJoint, Requirement, Row
 
 __all__ = ["DiskMargin", "GainMargin", "LoopMargin", "PhaseMargin", "grid_count"]
 
-_SHARPNESS = 100.0  # b of the log-sum-exp over the frequency grid
-_PM_CIRCLE = 50.0  # up to this phase margin (deg) the rows use |S| <= Ms
+_SHARPNESS = 100.0  # b of the disk rows' log-sum-exp over the frequency grid
 
 
 def grid_count(name: str, value: Any) -> int:
@@ -79,7 +80,8 @@ class LoopMargin(Requirement):
     check_poses : int
         Poses per joint of the exact check's grid, default 9.
     omega : tuple of float
-        The NLP's frequency grid, rad/s (default 41 points from 0.1 to 1e4).
+        The NLP's frequency grid, rad/s (increasing; default 41 points from 0.1 to
+        1e4 for the disk margin, 81 for the phase and gain margins).
     """
 
     limit: PerJoint = 1.0
@@ -97,15 +99,19 @@ class LoopMargin(Requirement):
             self, "check_poses", grid_count(f"{self.key} check_poses", self.check_poses)
         )
         omega = np.asarray(self.omega, dtype=float).ravel()
-        if omega.size == 0 or not np.all(np.isfinite(omega) & (omega > 0)):
+        positive = omega[1:] if omega.size and omega[0] == 0 else omega  # w = 0 may lead
+        if positive.size < 4 or not np.all(np.isfinite(positive) & (positive > 0)):
             raise ValueError(f"omega must be positive finite frequencies, got {self.omega!r}")
+        if not np.all(np.diff(omega) > 0):
+            raise ValueError(
+                f"omega must be at least 4 increasing frequencies, got {self.omega!r}"
+            )
         object.__setattr__(self, "omega", tuple(float(w) for w in omega))
         for v in np.atleast_1d(self.limit):
-            self._disk(float(v))  # each limit checked
+            self._check_limit(float(v))
 
-    def _disk(self, limit: float) -> tuple[float, float]:
-        """``(c, r)``: the NLP keeps ``|S_i - c| <= r`` (see the module's docstring)."""
-        raise NotImplementedError
+    def _check_limit(self, limit: float) -> None:
+        """Refuse a limit out of range (by the requirement's name)."""
 
     def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
         lin = s.linear
@@ -115,11 +121,14 @@ class LoopMargin(Requirement):
         if poses.shape[0] == 0:
             return []
         re, im = lin.sensitivity(s.params, poses, self.omega)
-        c, r = self._disk(limit)
-        x = ((re[i, :] - c) ** 2 + im[i, :] ** 2) / r**2 - 1.0
         W, K = len(self.omega), poses.shape[0]
-        peak = _log_sum_exp(W).map(K, "serial")(ca.reshape(x, W, K))
-        return [Row(peak.T, self.name)]
+        keep = 1.0 if s.keep is None else s.keep
+        rows = self._pose_rows(ca.reshape(re[i, :], W, K), ca.reshape(im[i, :], W, K), limit, keep)
+        return [Row(rows.T, self.name)]
+
+    def _pose_rows(self, re: Any, im: Any, limit: float, keep: Any) -> Any:
+        """``(1, K)`` rows from ``Re S_i``, ``Im S_i`` (``W x K``: a column per pose)."""
+        raise NotImplementedError
 
     def checks(self, data: CheckData, n: int) -> list[tuple[int, float, float]]:
         if data.arm is None or data.controller is None:
@@ -156,12 +165,18 @@ class GainMargin(LoopMargin):
     """
 
     limit: PerJoint = 6.0
+    omega: tuple[float, ...] = CROSSING_OMEGA
     name: ClassVar[str] = "gain margin"
     unit: ClassVar[str] = "dB"
 
-    def _disk(self, limit: float) -> tuple[float, float]:
-        G = 10 ** (limit / 20)
-        return 0.5, (G + 1) / (2 * (G - 1))
+    def _pose_rows(self, re: Any, im: Any, limit: float, keep: Any) -> Any:
+        fn = crossing_function(self.omega, "gain").map(re.shape[1], "serial")
+        return fn(re, im, limit * math.log(10) / 20 / keep)
+
+    def row_value(self, sensitivity: np.ndarray, limit: float) -> float:
+        """The row of one loop from its ``S(j w)`` on :attr:`omega`, in numbers (``<= 0``
+        where every phase crossover has ``|dB| >= limit``)."""
+        return crossing_row(sensitivity, self.omega, "gain", limit)
 
     def _margin(self, record: Any) -> float:
         return abs(float(record.gain_margin))
@@ -180,23 +195,38 @@ class PhaseMargin(LoopMargin):
 
     Examples
     --------
+    ``4 / ((s + 1)^2 (0.1 s + 1))`` has a phase margin of 50.75 deg, though its
+    Nyquist curve passes within 0.59 of -1 past the crossover (``|S|`` peaks at 1.68:
+    the disk ``|S| <= 1 / (2 sin(22.5 deg)) = 1.307`` would refuse it for 45 deg):
+
+    >>> import control as ct
     >>> from controlarm.tune import PhaseMargin
-    >>> c, r = PhaseMargin(45)._disk(45.0)  # |S| <= Ms = 1 / (2 sin(22.5 deg))
-    >>> c, round(r, 3)
-    (0.0, 1.307)
+    >>> L = ct.tf([4.0], [0.1, 1.2, 2.1, 1.0])
+    >>> round(float(ct.stability_margins(L)[1]), 2)
+    50.75
+    >>> req = PhaseMargin(45)
+    >>> S = ct.frequency_response(ct.feedback(1, L), req.omega).complex.ravel()
+    >>> req.row_value(S, 45.0) < req.row_value(S, 50.5) < 0 < req.row_value(S, 51.0)
+    True
     """
 
     limit: PerJoint = 45.0
+    omega: tuple[float, ...] = CROSSING_OMEGA
     name: ClassVar[str] = "phase margin"
     unit: ClassVar[str] = "deg"
 
-    def _disk(self, limit: float) -> tuple[float, float]:
+    def _check_limit(self, limit: float) -> None:
         if not 0 < limit < 90:
             raise ValueError(f"phase_margin must be in (0, 90) degrees, got {limit!r}")
-        half = math.radians(limit) / 2
-        if limit <= _PM_CIRCLE:
-            return 0.0, 1.0 / (2 * math.sin(half))
-        return 0.5, 1.0 / (2 * math.tan(half))
+
+    def _pose_rows(self, re: Any, im: Any, limit: float, keep: Any) -> Any:
+        fn = crossing_function(self.omega, "phase").map(re.shape[1], "serial")
+        return fn(re, im, math.radians(limit) / keep)
+
+    def row_value(self, sensitivity: np.ndarray, limit: float) -> float:
+        """The row of one loop from its ``S(j w)`` on :attr:`omega`, in numbers (rad:
+        ``<= 0`` where every gain crossover is at least ``limit`` deg from -1)."""
+        return crossing_row(sensitivity, self.omega, "phase", limit)
 
     def _margin(self, record: Any) -> float:
         return float(record.phase_margin)
@@ -216,18 +246,22 @@ class DiskMargin(LoopMargin):
     Examples
     --------
     >>> from controlarm.tune import DiskMargin
-    >>> DiskMargin(0.5)._disk(0.5)
-    (0.5, 2.0)
+    >>> DiskMargin(0.5).label
+    'disk margin (alpha)'
     """
 
     limit: PerJoint = 0.5
     name: ClassVar[str] = "disk margin"
     unit: ClassVar[str] = "alpha"
 
-    def _disk(self, limit: float) -> tuple[float, float]:
+    def _check_limit(self, limit: float) -> None:
         if not 0 < limit < 2:
             raise ValueError(f"disk_margin must be in (0, 2), got {limit!r}")
-        return 0.5, 1.0 / limit
+
+    def _pose_rows(self, re: Any, im: Any, limit: float, keep: Any) -> Any:
+        W, K = re.shape
+        x = ((re - 0.5) ** 2 + im**2) * limit**2 - 1.0  # |S - 1/2| <= 1 / alpha
+        return _log_sum_exp(W).map(K, "serial")(x)
 
     def _margin(self, record: Any) -> float:
         return float(record.disk_margin)

@@ -16,7 +16,6 @@ from controlarm.tune import (
     DiskMargin,
     GainMargin,
     NLPSignals,
-    PhaseMargin,
     Requirements,
     Scenario,
     TuningProblem,
@@ -96,17 +95,16 @@ def _signals(lin, P) -> NLPSignals:
     )
 
 
-def test_a_row_bounds_the_largest_excursion_over_the_frequencies_from_above():
+def test_a_disk_row_bounds_the_largest_excursion_over_the_frequencies_from_above():
     problem = small("pid")
     lin, P = _linear(problem, PID)
-    req = PhaseMargin(40.0, poses=4, omega=tuple(np.geomspace(0.1, 1e3, 40)))
-    (row,) = req.rows(_signals(lin, P), 0, 40.0)
+    req = DiskMargin(0.6, poses=4, omega=tuple(np.geomspace(0.1, 1e3, 40)))
+    (row,) = req.rows(_signals(lin, P), 0, 0.6)
     poses = lin.held_poses(4)
     omega = np.asarray(req.omega)
-    Ms = 1 / (2 * math.sin(math.radians(20.0)))
     for k, q in enumerate(poses[:, 0]):
         S = _response(_hand_loop(problem.arm, q, PID), omega)
-        worst = float(np.max(np.abs(S) ** 2 / Ms**2 - 1))
+        worst = float(np.max(np.abs(S - 0.5) ** 2 * 0.6**2 - 1))  # |S - 1/2| <= 1 / alpha
         value = float(np.asarray(row.values)[k, 0])
         # log-sum-exp: at least the max, at most log(W) / 100 above it
         assert worst - 1e-9 <= value <= worst + math.log(omega.size) / 100 + 1e-9
