@@ -1,11 +1,18 @@
 """Issue 27, done-when 2: ``pid_quintic`` with phase margin >= 45 deg and gain margin >= 6 dB
 at every pose, plus the default step requirements, on the paper's arm (nominal).
 
-Run ``python benchmarks/pid_quintic_margins.py [--search] [--max-fev 145] [--ipopt]
-[--max-iter 80] [--check-poses 9] [--out FILE.json]``.
+Run ``python benchmarks/pid_quintic_margins.py [--tune] [--tune-check-poses 5]
+[--search] [--max-fev 145] [--ipopt] [--max-iter 80] [--check-poses 9] [--out FILE.json]``.
 
 What it does
 ------------
+0. ``--tune``: the tuner itself, as ``python -m controlarm.tune --controller pid_quintic
+   --set requirements.phase_margin=45 --set requirements.gain_margin=6 --set
+   solver.max_iter=250 --uncertainty 0 --monte-carlo 0 --no-bound`` runs it (the margin
+   rows on 5 x 5 x 5 poses), its own exact verification of each candidate on
+   ``--tune-check-poses`` per joint (default 5: the 9 x 9 x 9 check costs minutes per
+   candidate); then step 2 checks the tuned gains on ``--check-poses``. Prints IPOPT's
+   status, iterations, the wall times and the gains.
 1. ``--search``: a Nelder-Mead search (scipy) in log gains, ``kp``, ``T_i = kp / ki``
    and ``kd`` per joint, from :data:`START`, on the *exact* figures: the step
    requirements of the nominal ``pid_quintic`` problem by :func:`controlarm.tune.verify`
@@ -22,8 +29,9 @@ What it does
    ``PhaseMargin(45)`` and ``GainMargin(6)`` checked on the ``--check-poses`` grid
    (9 x 9 x 9 = 729 poses), every requirement with its value; the worst margin per
    joint and its pose; and, at those poses, the peak of ``|S_i|`` and the disk margin
-   against the NLP's sufficient rows (``|S_i| <= 1.307`` for 45 deg, disk margin >=
-   0.665 for 6 dB), which say why IPOPT found its margin rows infeasible.
+   against the earlier NLP's sufficient rows (``|S_i| <= 1.307`` for 45 deg, disk
+   margin >= 0.665 for 6 dB), which say why IPOPT found those rows infeasible, and the
+   NLP's rows now (:mod:`controlarm.tune._margin_rows`) at those poses.
 3. ``--ipopt``: the tuner's own IPOPT (``controlarm.tune._solve._Tuning``, its NLP with
    the margin rows on 5 x 5 x 5, its exact check of the point on 5 x 5 x 5) from the
    gains, one local start (no settling search), and how many of the NLP's rows the
@@ -167,7 +175,7 @@ def exact_check(gains: dict, check_poses: int) -> dict[str, Any]:
     import control as ct
 
     from controlarm.analysis import loop_margins, pose_grid
-    from controlarm.tune import verify
+    from controlarm.tune import GainMargin, PhaseMargin, verify
 
     full = problem(check_poses)
     t = time.perf_counter()
@@ -185,6 +193,15 @@ def exact_check(gains: dict, check_poses: int) -> dict[str, Any]:
             float(np.abs(ct.frequency_response(ct.feedback(1, r.loop), w).complex).max())
             for r in (pm, gm)
         )
+        rows = {  # the NLP's rows of these loops (<= 0: the margin holds there)
+            name: req.row_value(
+                ct.frequency_response(ct.feedback(1, r.loop), req.omega).complex.ravel(), lim
+            )
+            for name, req, lim, r in (
+                ("phase_row", PhaseMargin(PM_MIN), PM_MIN, pm),
+                ("gain_row", GainMargin(GM_MIN), GM_MIN, gm),
+            )
+        }
         joints.append(
             {
                 "joint": j,
@@ -196,6 +213,7 @@ def exact_check(gains: dict, check_poses: int) -> dict[str, Any]:
                 "disk_margin_min": float(min(r.disk_margin for r in mine)),
                 "sensitivity_peak_at_worst": peak,
                 "all_stable": all(r.stable for r in mine),
+                **rows,
             }
         )
     rows = [
@@ -251,6 +269,39 @@ def ipopt_from(gains: dict, max_iter: int) -> dict[str, Any]:
     }
 
 
+def tuned(max_iter: int, check_poses: int) -> dict[str, Any]:
+    """The tuner's own run (see the module's docstring, step 0)."""
+    from controlarm.tune import tune
+
+    p = problem(check_poses).with_changes({"solver.max_iter": max_iter})
+    t0 = time.perf_counter()
+    res = tune(
+        p,
+        bound=False,
+        progress=lambda m: print(f"  [{time.perf_counter() - t0:7.1f} s] {m}", flush=True),
+    )
+    return {
+        "success": bool(res.success),
+        "status": res.status,
+        "message": res.message,
+        "iterations": int(res.iterations),
+        "wall_time": float(res.wall_time),
+        "timings": {k: float(v) for k, v in res.timings.items()},
+        "worst_settling": float(res.worst_settling_time),
+        "gains": {k: [float(v) for v in vals] for k, vals in res.gains.items()},
+        "runs": [
+            f"{r.label}: {r.status}, {r.iterations} iterations, margin {r.margin:.3g}, "
+            f"holds {r.holds}, worst settling {r.worst_settling:.3f} s"
+            for r in res.runs
+        ],
+        "failed": [
+            f"{c.requirement} link {c.link}: {c.value:.4g} (limit {c.limit:g})"
+            for c in res.checks
+            if not c.holds
+        ],
+    }
+
+
 def _print_check(check: dict[str, Any]) -> None:
     print(f"exact check ({check['poses']} poses, verify {check['verify_seconds']:.0f} s):")
     for c in check["checks"]:
@@ -264,12 +315,16 @@ def _print_check(check: dict[str, Any]) -> None:
             f"  link {j['joint'] + 1}: PM {j['phase_margin']:.2f} deg at {j['phase_margin_pose']}"
             f" ({j['phase_crossover']:.1f} rad/s), GM {j['gain_margin']:.2f} dB at "
             f"{j['gain_margin_pose']}, disk margin >= {j['disk_margin_min']:.3f}, "
-            f"|S| peak {j['sensitivity_peak_at_worst']:.3f} at those poses"
+            f"|S| peak {j['sensitivity_peak_at_worst']:.3f} at those poses; NLP rows there "
+            f"{j['phase_row']:.4f} (phase), {j['gain_row']:.4f} (gain)"
         )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tune", action="store_true", help="the tuner itself (then its gains)")
+    ap.add_argument("--tune-max-iter", type=int, default=250, help="its IPOPT limit (250)")
+    ap.add_argument("--tune-check-poses", type=int, default=5, help="its checks' grid (5)")
     ap.add_argument("--search", action="store_true", help="search from START (else GAINS)")
     ap.add_argument("--max-fev", type=int, default=145, help="the search's evaluations (145)")
     ap.add_argument("--ipopt", action="store_true", help="then IPOPT from the gains")
@@ -279,6 +334,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out: dict[str, Any] = {}
     gains = GAINS
+    if args.tune:
+        out["tune"] = run = tuned(args.tune_max_iter, args.tune_check_poses)
+        print(
+            f"the tuner: {run['status']} ({'success' if run['success'] else 'no tuned result'}), "
+            f"{run['iterations']} IPOPT iterations, {run['wall_time']:.0f} s; {run['message']}"
+        )
+        print("  runs:", *run["runs"], sep="\n    ")
+        print("  timings:", {k: round(v, 1) for k, v in run["timings"].items()})
+        gains = {k: tuple(v) for k, v in run["gains"].items()}
     if args.search:
         t = time.perf_counter()
         found = search(args.max_fev)

@@ -108,6 +108,27 @@ def test_the_stored_gains_meet_the_step_limits_in_an_independent_simulation(benc
     assert np.abs(tau).max() <= 100.0
 
 
+def test_the_nlp_rows_admit_the_stored_gains_where_the_disk_refused_them(bench):
+    # the rows of PhaseMargin(45) and GainMargin(6) on the loops of the finite-difference
+    # linearisation at the worst poses: each <= 0, though |S| there exceeds the disk
+    # |S| <= 1 / (2 sin(22.5 deg)) that the NLP asked for before (docs/margins.rst)
+    from controlarm.tune import GainMargin, PhaseMargin
+
+    problem = bench.problem(margins=False)
+    loop = controlarm.closed_loop(
+        problem.arm, problem.controller_for(bench.GAINS), disturbance=True
+    )
+    pm_req, gm_req = PhaseMargin(bench.PM_MIN), GainMargin(bench.GM_MIN)
+    peaks = []
+    for pose in np.array(bench.WORST_POSES[:3]):
+        for L in _loops_by_differences(loop, pose, 3):
+            S = np.ravel(ct.frequency_response(ct.feedback(1, L), pm_req.omega).complex)
+            assert pm_req.row_value(S, bench.PM_MIN) < 0
+            assert gm_req.row_value(S, bench.GM_MIN) < 0
+            peaks.append(np.abs(S).max())
+    assert max(peaks) > 1 / (2 * np.sin(np.radians(22.5)))
+
+
 def test_the_same_computation_refuses_ipopts_least_violating_gains(bench):
     # docs/margins.rst: IPOPT's Infeasible_Problem_Detected point, 40.7 deg on link 1
     # upright in the exact check; the independent computation finds it short too
@@ -117,3 +138,8 @@ def test_the_same_computation_refuses_ipopts_least_violating_gains(bench):
     L = _loops_by_differences(loop, np.array([np.pi / 2, 0.0, 0.0]), 3)[0]
     pm = ct.stability_margins(L)[1]
     assert 35.0 < pm < bench.PM_MIN
+    from controlarm.tune import PhaseMargin  # and the NLP's row says so
+
+    req = PhaseMargin(bench.PM_MIN)
+    S = np.ravel(ct.frequency_response(ct.feedback(1, L), req.omega).complex)
+    assert req.row_value(S, bench.PM_MIN) > 0
