@@ -554,6 +554,7 @@ def _signals(
         disturbance=sc.disturbance,
         deviation=None if held is None else q[:, cidx] - ca.repmat(held, 1, cidx.size),
         rest_deviation=None if held is None else xe[:n] - held,
+        envelope=prog if shoot.split else None,  # a stiff joint's dip is brief
     )
     return sig, J
 

@@ -161,6 +161,11 @@ class NLPSignals:
         equilibrium before the disturbance), rad.
     rest_deviation : casadi.MX (n,) or None
         With a disturbance: the loop's equilibrium under it minus the held angles, rad.
+    envelope : casadi.MX (n, N) or None
+        The progress at every integration step, where the overshoot and undershoot
+        rows read it (a large arm's NLP: a stiff wrist's dip lasts a few
+        milliseconds, between two constraint times); None: they read
+        :attr:`progress`, on the constraint grid (the paper's arm).
     """
 
     grid: np.ndarray
@@ -184,6 +189,7 @@ class NLPSignals:
     disturbance: Any = None
     deviation: Any = None
     rest_deviation: Any = None
+    envelope: Any = None
 
 
 @dataclass(frozen=True, eq=False)

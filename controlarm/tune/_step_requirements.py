@@ -3,8 +3,9 @@
 :class:`SteadyStateError`, measured in fractions of the step (``progress``: 0 at the
 start, 1 at the target).
 
-Their NLP rows read the normalised progress on the constraint grid and at the loop's
-rest; their exact checks read the step metrics of the verification's run. The first
+Their NLP rows read the normalised progress on the constraint grid (the overshoot's
+and undershoot's at every integration step on a large arm: ``NLPSignals.envelope``)
+and at the loop's rest; their exact checks read the step metrics of the verification's run. The first
 four are the step's shape (``step_only``: a trajectory or a disturbance scenario has
 none of them). :class:`~controlarm.tune.Requirements` is the sugar that makes them
 (see :mod:`._requirements`, which re-exports them).
@@ -21,6 +22,11 @@ import numpy as np
 from ._requirement import CheckData, NLPSignals, PerJoint, Requirement, Row, joint_values
 
 __all__ = ["Overshoot", "RiseTime", "Settling", "SteadyStateError", "Undershoot"]
+
+
+def _envelope(s: NLPSignals) -> Any:
+    """The progress the envelope rows bound: at every step where the NLP has it."""
+    return s.progress if s.envelope is None else s.envelope
 
 
 @dataclass(frozen=True)
@@ -40,7 +46,7 @@ class Overshoot(Requirement):
 
     def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
         top = 1 + s.keep * limit / 100
-        return [Row(s.progress[i, :].T - top, self.name), Row(s.rest[i] - top, self.name)]
+        return [Row(_envelope(s)[i, :].T - top, self.name), Row(s.rest[i] - top, self.name)]
 
     def value(self, data: CheckData, i: int) -> float:
         return data.metric(i, "overshoot")
@@ -65,7 +71,7 @@ class Undershoot(Requirement):
     step_only: ClassVar[bool] = True
 
     def rows(self, s: NLPSignals, i: int, limit: float) -> list[Row]:
-        return [Row(-s.progress[i, :].T - s.keep * limit / 100, self.name)]
+        return [Row(-_envelope(s)[i, :].T - s.keep * limit / 100, self.name)]
 
     def value(self, data: CheckData, i: int) -> float:
         return data.metric(i, "undershoot")
