@@ -15,8 +15,10 @@ then with the compiled code cached, as on every later run.
 
 Run: ``python benchmarks/bench_tune.py [--budget 30]``; ``--stages [pd pid fuzzy_pd]``
 prints instead where the time of a default run goes, stage by stage;
-``--joints [paper arm6 arm7] [--kind pd]`` the NLP's C size, gcc's time on it, IPOPT's
-time per iteration and iterations for 3, 6 and 7 joints;
+``--joints [paper arm6 arm7] [--kind pd] [--before] [--cap 1500]`` the NLP's C size
+(against the URDF path's NLP before ``controlarm.tune._compact``), gcc's time on it,
+IPOPT's time per iteration and iterations for 3, 6 and 7 joints (``--before``: the
+former NLP timed too; ``--cap``: a full solve's time limit, s);
 ``--scenarios [1 3 6]`` IPOPT's time per iteration with K scenarios that differ
 in their arm (the robust tuning's problems), mapped over the arms (ours) against
 one expression graph per scenario (the baseline: how the NLP was built before),
@@ -26,6 +28,7 @@ on one core and on two.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from dataclasses import replace
@@ -233,82 +236,168 @@ def _problem_of(arm: str, kind: str) -> TuningProblem:
     return TuningProblem.for_urdf(sample_urdf(arm), tip_link=tip, **fields)
 
 
-def _compile_seconds(source: str) -> float:
-    """gcc on the NLP's C with the tuner's flags (-O1 below 12 MB, else -O0), in a temp dir."""
-    import subprocess
-    import tempfile
+@contextlib.contextmanager
+def _former_nlp():
+    """The URDF path's NLP as it was built before :mod:`controlarm.tune._compact`: the
+    right-hand side's derivatives by forward and reverse sweeps, the constraint Jacobian's
+    pattern as CasADi finds it, the constants over the window in the graph."""
+    import controlarm.tune._compact as compact
+    import controlarm.tune._shooting as shooting
 
-    from controlarm.blocks._codegen import find_compiler
-    from controlarm.tune._ipopt import _FLAGS_NLP, _LARGE_FLAGS_NLP, _LARGE_NLP
+    flags = [(shooting, "_JACOBIAN_PRODUCTS"), (compact, "DENSE_JACOBIAN")]
+    flags.append((compact, "WINDOW_PARAMETERS"))
+    saved = [getattr(m, k) for m, k in flags]
+    caches = (shooting._split_rhs, shooting._split_jacobian, shooting._split_arm_rhs)
+    for m, k in flags:
+        setattr(m, k, False)
+    for c in caches:
+        c.cache_clear()
+    try:
+        yield
+    finally:
+        for (m, k), v in zip(flags, saved, strict=True):
+            setattr(m, k, v)
+        for c in caches:
+            c.cache_clear()
 
-    flags = _FLAGS_NLP if len(source) <= _LARGE_NLP else _LARGE_FLAGS_NLP
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp, "nlp.c")
-        src.write_text(source)
-        t0 = time.perf_counter()
-        cmd = [find_compiler(), *flags, str(src), "-o", str(Path(tmp, "nlp.so")), "-lm"]
-        subprocess.run(cmd, check=True, capture_output=True)
-        return time.perf_counter() - t0
 
-
-def joints(arms: list[str], kind: str, iterations: int = 15) -> list[Row]:
-    """Per arm (3, 6, 7 joints): the tuning NLP's C (code and data) against the NLP with
-    the RK4 stages inlined and every parameter differentiated (how it was built before
-    the split), gcc's time on it, IPOPT's time per iteration over ``iterations``
-    iterations from the tuner's own start (its global stage's best point), and the
-    iterations a full solve from there takes (its status)."""
+def _c_sizes(nlp) -> tuple[float, float, float]:
+    """The NLP's C as the tuner writes it: (MB in all, MB of it data, seconds to write)."""
     import casadi as ca
 
-    import controlarm.tune._shooting as shooting
     from controlarm.blocks._codegen import generated_source
-    from controlarm.tune._ipopt import code_bytes, ipopt_solver
-    from controlarm.tune._nlp import build_nlp
+    from controlarm.tune._ipopt import code_bytes
+
+    t0 = time.perf_counter()
+    solver = ca.nlpsol("s", "ipopt", nlp.nlp, {"ipopt.hessian_approximation": "limited-memory"})
+    src = generated_source(lambda f: solver.generate_dependencies(f, {"verbose": False}))
+    took = time.perf_counter() - t0
+    return len(src) / 2**20, (len(src) - code_bytes(src)) / 2**20, took
+
+
+@contextlib.contextmanager
+def _timed_compiles(record: dict):
+    """gcc's wall and CPU time (the children's, from ``getrusage``) on the tuning NLPs
+    the block compiles, without the time to write their C; in a fresh cache directory,
+    so that nothing is read from (or evicted from) the user's code cache."""
+    import resource
+    import tempfile
+
+    import controlarm.tune._ipopt as ipopt
+    from controlarm.blocks import _codegen
+
+    real = ipopt.compile_keyed
+
+    def timed(name, key, source, flags=(), **kw):
+        def src():
+            t = time.perf_counter()
+            out = source()
+            record["write"] = record.get("write", 0.0) + time.perf_counter() - t
+            return out
+
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0, w0 = time.perf_counter(), record.get("write", 0.0)
+        lib = real(name, key, src, flags, **kw)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        wall = time.perf_counter() - t0 - (record.get("write", 0.0) - w0)
+        record["gcc wall"] = record.get("gcc wall", 0.0) + wall
+        cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+        record["gcc cpu"] = record.get("gcc cpu", 0.0) + cpu
+        record["flags"] = flags[0] if flags else ""
+        return lib
+
+    saved = _codegen.CACHE_DIR
+    with tempfile.TemporaryDirectory() as tmp:
+        _codegen.CACHE_DIR, ipopt.compile_keyed = Path(tmp), timed
+        try:
+            yield
+        finally:
+            _codegen.CACHE_DIR, ipopt.compile_keyed = saved, real
+
+
+def _ipopt_figures(problem, iterations: int, cap_seconds: float) -> dict:
+    """Build and compile the NLP (timed), IPOPT's wall and CPU time per iteration over
+    ``iterations`` iterations from the tuner's own start (its global stage's best point)
+    with its functions' share, and a full solve from there, its iterations capped so
+    that it stays within about ``cap_seconds``."""
+    from controlarm.tune._ipopt import ipopt_solver
     from controlarm.tune._solve import _Tuning
+
+    out: dict = {}
+    with _timed_compiles(out):
+        tuning = _Tuning(problem, say=lambda _: None)
+        tuning.build()
+        x0, nlp = tuning.global_stage()[0], tuning.nlp
+        p = nlp.parameter(None, len(problem.scenarios), problem.margin)
+        solver, out["compiled"] = ipopt_solver(nlp, max_iter=iterations, codegen=None)
+        t0, c0 = time.perf_counter(), time.process_time()
+        solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
+        st = solver.stats()
+        n = max(st["iter_count"], 1)
+        out["per"] = (time.perf_counter() - t0) / n
+        out["per cpu"] = (time.process_time() - c0) / n
+        fns = sum(v for k, v in st.items() if k.startswith("t_wall_nlp_"))
+        out["functions"] = fns / n
+        cap = max(1, min(problem.max_iter, int(cap_seconds / out["per"])))
+        full, _ = ipopt_solver(nlp, max_iter=cap, codegen=None)
+        t0 = time.perf_counter()
+        full(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=0, p=p)
+        st = full.stats()
+        out["full"] = (st["iter_count"], st["return_status"], time.perf_counter() - t0)
+        out["capped"] = cap < problem.max_iter
+        out["rows"] = nlp.nlp["g"].numel()
+    return out
+
+
+def joints(
+    arms: list[str], kind: str, iterations: int = 15, before: bool = False, cap: float = 1500.0
+) -> list[Row]:
+    """Per arm (3, 6, 7 joints): the tuning NLP's C (code and data) against the same NLP as
+    built before :mod:`controlarm.tune._compact` (the URDF arms'; the paper's arm has one
+    form), gcc's wall and CPU time on it, IPOPT's wall and CPU time per iteration over
+    ``iterations`` iterations from the tuner's own start (its global stage's best point),
+    the share of the NLP's functions in it, and the iterations a full solve from there takes
+    (its status; capped at about ``cap`` seconds). ``before``: the former NLP compiled and
+    timed too. The load average before and after each arm."""
+    import os
+
+    from controlarm.tune._nlp import build_nlp
 
     rows = []
     for arm in arms:
         problem = _problem_of(arm, kind)
-        sizes = {}
-        for label, limit in (("split", shooting._SPLIT_INSTRUCTIONS), ("inlined", 10**12)):
-            saved, shooting._SPLIT_INSTRUCTIONS = shooting._SPLIT_INSTRUCTIONS, limit
-            try:
-                nlp = build_nlp(problem)
-                opts = {"ipopt.hessian_approximation": "limited-memory"}
-                solver = ca.nlpsol("s", "ipopt", nlp.nlp, opts)
-                src = generated_source(
-                    lambda f, solver=solver: solver.generate_dependencies(f, {"verbose": False})
+        load = os.getloadavg()[0]
+        mb, data, write = _c_sizes(build_nlp(problem))
+        forms = {"now": (mb, data)}
+        if arm != "paper":
+            with _former_nlp():
+                forms["before"] = _c_sizes(build_nlp(problem))[:2]
+        figures = {"now": _ipopt_figures(problem, iterations, cap)}
+        if before and arm != "paper":
+            with _former_nlp():
+                figures["before"] = _ipopt_figures(problem, iterations, cap)
+        load = f"load {load:.1f}-{os.getloadavg()[0]:.1f}"
+        for form, fig in figures.items():
+            mb, data = forms[form]
+            mb0, data0 = forms.get("before", forms["now"])
+            its, status, took = fig["full"]
+            capped = f" (capped at {its})" if fig["capped"] else ""
+            rows.append(
+                Row(
+                    f"{kind}, {problem.arm.n_links} joints ({arm}), {form}: NLP C",
+                    mb,
+                    mb0,
+                    "the NLP as built before _compact (URDF path)",
+                    unit="MB",
+                    target=f"{mb - data:.2f} MB code + {data:.2f} MB data (before "
+                    f"{mb0 - data0:.2f} + {data0:.2f}; {fig['rows']} rows); C written in "
+                    f"{write:.0f} s; gcc {fig.get('flags', '')} {fig.get('gcc wall', 0):.1f} s "
+                    f"wall, {fig.get('gcc cpu', 0):.1f} s CPU; IPOPT {fig['per']:.3f} s per "
+                    f"iteration ({fig['per cpu']:.3f} s CPU, {fig['functions']:.3f} s in the "
+                    f"NLP's functions); full solve {its} iterations{capped}, {status}, "
+                    f"{took:.0f} s; {load}",
                 )
-            finally:
-                shooting._SPLIT_INSTRUCTIONS = saved
-            sizes[label] = (len(src), len(src) - code_bytes(src))
-            if label == "split":
-                source = src
-        seconds = _compile_seconds(source)
-        tuning = _Tuning(problem, say=lambda _: None)
-        tuning.build()
-        x0, ours = tuning.global_stage()[0], tuning.nlp
-        p = ours.parameter(None, len(problem.scenarios), problem.margin)
-        solver, _ = ipopt_solver(ours, max_iter=iterations, codegen=None)
-        t0 = time.perf_counter()
-        solver(x0=x0, lbx=ours.lbx, ubx=ours.ubx, lbg=ours.lbg, ubg=0, p=p)
-        per = (time.perf_counter() - t0) / max(solver.stats()["iter_count"], 1)
-        full, _ = ipopt_solver(ours, max_iter=problem.max_iter, codegen=None)
-        full(x0=x0, lbx=ours.lbx, ubx=ours.ubx, lbg=ours.lbg, ubg=0, p=p)
-        st = full.stats()
-        n = problem.arm.n_links
-        (mb, data), (mb0, _) = (tuple(v / 2**20 for v in sizes[k]) for k in ("split", "inlined"))
-        rows.append(
-            Row(
-                f"{kind}, {n} joints ({arm}): NLP C",
-                mb,
-                mb0,
-                "the same NLP, RK4 stages inlined, all parameters differentiated",
-                unit="MB",
-                target=f"{mb - data:.2f} MB code + {data:.2f} MB data; gcc {seconds:.1f} s; "
-                f"IPOPT {per:.3f} s per iteration; full solve {st['iter_count']} iterations, "
-                f"{st['return_status']}",
             )
-        )
     return rows
 
 
@@ -337,6 +426,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--kind", default="pd", help="with --scenarios or --joints")
     parser.add_argument(
+        "--before",
+        action="store_true",
+        help="with --joints: compile and time the NLP as built before _compact too",
+    )
+    parser.add_argument(
+        "--cap", type=float, default=1500.0, help="with --joints: a full solve's time cap, s"
+    )
+    parser.add_argument(
         "--joints",
         nargs="*",
         metavar="ARM",
@@ -345,7 +442,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if args.joints is not None:
-        rows = joints(args.joints or ["paper", "arm6", "arm7"], args.kind)
+        rows = joints(
+            args.joints or ["paper", "arm6", "arm7"], args.kind, before=args.before, cap=args.cap
+        )
         print_table("Tuning NLP by the number of joints", rows)
         return 0
     if args.scenarios is not None:
