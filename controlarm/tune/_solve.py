@@ -10,9 +10,8 @@ A problem that tunes a fuzzy PD's FIS (``"mf"``/``"rules"``) runs in two stages:
 the scaling gains alone with the start FIS (the cheap problem: global stage, IPOPT,
 settling search; its runs labelled ``"scaling stage: ..."``), then the FIS freed,
 IPOPT from that stage's gains (no global stage over the FIS's variables; runs
-``"FIS stage: ..."``), then the robust rounds. The FIS stage's NLPs (and only theirs)
-get the stiffness rows of :mod:`._fis_stiffness`: a steepened FIS must not make the
-loop too stiff for the NLP's RK4.
+``"FIS stage: ..."``), then the robust rounds; only a FIS stage's NLPs have the rows
+of :mod:`._fis_stiffness` (the loop at rest within the NLP's RK4).
 """
 
 from __future__ import annotations
@@ -116,8 +115,7 @@ class _Tuning:
             f"{p.requirements.tau_text})"
         )
         self.nlp = build_nlp(p)
-        if p.fis_parts:  # the FIS's stiffness kept within the NLP's RK4 (no other NLP changes)
-            self.nlp = with_stiffness_rows(self.nlp, p)
+        self.nlp = with_stiffness_rows(self.nlp, p) if p.fis_parts else self.nlp
         self.ng = self.nlp.nlp["g"].numel()
         iters = p.max_iter if max_iter is None else max_iter
         self.recorder = _Recorder(
