@@ -38,7 +38,8 @@ the loop does not rest, its linearisation at rest is no measure of it, and a row
 bound first in a measured run, at a point the loop never rests at).
 
 Only a problem that tunes a FIS gets these rows (:func:`with_stiffness_rows`, called by
-the FIS stage): every other NLP is built, and cached, as before.
+the FIS stage), and not with a sample time (the sampled loop has its own stability
+rows): every other NLP is built, and cached, as before.
 """
 
 from __future__ import annotations
@@ -142,7 +143,12 @@ def stiffness_bound(problem: Any, gains: dict[str, Any], poses: np.ndarray | Non
 def with_stiffness_rows(nlp: ShootingNLP, problem: Any) -> ShootingNLP:
     """``nlp`` with the rows ``r_i dt - RK4_LIMIT <= 0`` appended (named ``"stiffness at
     rest Link i (pose k)"``), ``dt`` the shooting's step, and its objective NaN where
-    ``max r_i dt`` passes :data:`RK4_BARRIER`; its ``evaluate`` rebuilt."""
+    ``max r_i dt`` passes :data:`RK4_BARRIER`; its ``evaluate`` rebuilt. A sampled
+    controller's NLP is returned as it is: its loop holds the controller's output over
+    the sample time, and its own stability rows (:func:`~._shooting.stability_row`)
+    keep the sampled loop stable."""
+    if problem.sample_time is not None:
+        return nlp
     x = nlp.nlp["x"]
     r = stiffness_bound(problem, nlp.coding.symbolic(x))
     rows = r * nlp.step - RK4_LIMIT

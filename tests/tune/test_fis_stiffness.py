@@ -157,3 +157,12 @@ def test_feet_at_the_neighbouring_peak_stay_there_and_the_stiffness_is_continuou
         for x in (x0, pushed)
     )
     np.testing.assert_allclose(r1, r0, rtol=0.05)
+
+
+def test_a_sampled_fis_tunings_nlp_has_its_own_stability_rows_not_these():
+    # the controller's output held over the sample time: no RK4 of the controller's law
+    sampled = replace(_problem(), sample_time=0.004)
+    tuning = _Tuning(sampled, lambda s: None)
+    tuning.build(global_stage=False)
+    assert not any(n.startswith("stiffness") for n in tuning.nlp.constraint_names)
+    assert tuning.nlp.coding.fis is not None  # a FIS tuning all the same
