@@ -12,7 +12,8 @@ What it does
    rows on 5 x 5 x 5 poses), its own exact verification of each candidate on
    ``--tune-check-poses`` per joint (default 5: the 9 x 9 x 9 check costs minutes per
    candidate); then step 2 checks the tuned gains on ``--check-poses``. Prints IPOPT's
-   status, iterations, the wall times and the gains.
+   status, iterations, the wall times and the gains. ``--gains FILE`` checks the gains
+   of a ``gains.toml`` the command line wrote instead of :data:`GAINS`.
 1. ``--search``: a Nelder-Mead search (scipy) in log gains, ``kp``, ``T_i = kp / ki``
    and ``kd`` per joint, from :data:`START`, on the *exact* figures: the step
    requirements of the nominal ``pid_quintic`` problem by :func:`controlarm.tune.verify`
@@ -325,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tune", action="store_true", help="the tuner itself (then its gains)")
     ap.add_argument("--tune-max-iter", type=int, default=250, help="its IPOPT limit (250)")
     ap.add_argument("--tune-check-poses", type=int, default=5, help="its checks' grid (5)")
+    ap.add_argument("--gains", type=Path, help="check these gains (a gains.toml of the CLI)")
     ap.add_argument("--search", action="store_true", help="search from START (else GAINS)")
     ap.add_argument("--max-fev", type=int, default=145, help="the search's evaluations (145)")
     ap.add_argument("--ipopt", action="store_true", help="then IPOPT from the gains")
@@ -334,6 +336,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out: dict[str, Any] = {}
     gains = GAINS
+    if args.gains is not None:
+        import tomllib
+
+        table = next(iter(tomllib.loads(args.gains.read_text()).values()))
+        gains = {k: tuple(float(v) for v in table[k]) for k in ("kp", "ki", "kd")}
     if args.tune:
         out["tune"] = run = tuned(args.tune_max_iter, args.tune_check_poses)
         print(

@@ -45,7 +45,9 @@ The interpolation's error is of order ``h^4`` in the grid step ``h``: with the
 default 16 points per decade (:data:`CROSSING_OMEGA`) it was 0.2 deg or less on
 ``pid_quintic``'s 375 loops at 5 x 5 x 5 poses with a phase margin below 60 deg,
 against up to 16 deg at 8 per decade. Crossings below the grid's first or above
-its last frequency are not seen (except the phase crossover at ``w = 0``). The
+its last frequency are not seen (except the phase crossover at ``w = 0``), nor is
+one inside a resonance too sharp for the cubics (its residual's weight takes it out:
+on ``pid_quintic``, phase crossovers at 2.5-3 rad/s where ``|L|`` is 35-45 dB). The
 rows do not bound the closed loop's poles: the exact check does.
 """
 
