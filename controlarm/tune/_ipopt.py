@@ -51,7 +51,9 @@ def ipopt_solver(
         "ipopt.sb": "yes",
         "show_eval_warnings": False,  # an unstable trial point is rejected by the line search
     }
-    if _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS:
+    if getattr(nlp, "large", False) or (
+        _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS
+    ):
         opts["ipopt.mumps_pivot_order"] = 0  # approximate minimum degree: see _AMD_ROWS
     if callback is not None:
         opts["iteration_callback"] = callback
@@ -249,7 +251,11 @@ build and solve with: IPOPT's own time per iteration on the paper's PD, 54 -> 20
 one scenario (6015 rows), 236 -> 79 ms with three, the first 15 iterates the same up to
 rounding (2000 is the threshold measured). Off by default: in a whole default run the
 robust PD's solves then took another path (round 1 ended at objective 13.97 instead of
-9.45) and were slower end to end; to be compared on whole runs before it is the default."""
+9.45) and were slower end to end; to be compared on whole runs before it is the default.
+A large arm's NLP (:attr:`~._nlp.ShootingNLP.large`, the URDF arms) is always ordered by
+AMD: arm6's ``pd_gc`` NLP (98530 rows, one scenario) took 37 s of CPU for 5 iterations
+with METIS against 15 s with AMD, the iterates equal to rounding; with four scenarios
+METIS's symbolic factorisation ran for more than 10 minutes before the first iterate."""
 _FLAGS_NLP = ("-O1", "-shared", "-fPIC")
 _LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
 _OPENMP_FLAG = "-fopenmp"

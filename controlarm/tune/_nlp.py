@@ -12,10 +12,10 @@ objective, not NaN.
 
 A sampled loop's shooting and its stability guard are in :mod:`._shooting`.
 
-Envelope constraints are pointwise on a coarser grid (``constraint_dt``);
-the settling bound enters as a 0/1 parameter per grid point and the
-constraint margin as a parameter too, so tightening the one or widening the
-other does not rebuild the problem.
+Envelope constraints are pointwise on a coarser grid (``constraint_dt``; speeds,
+and a large arm's overshoot and undershoot, at every step); the settling bound
+enters as a 0/1 parameter per grid point and the constraint margin as a parameter
+too, so tightening the one or widening the other does not rebuild the problem.
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ class ShootingNLP:
     window_values : ndarray
         The constants over the window that a large arm's NLP takes as parameters
         (:class:`~._compact.WindowConstants`), the end of :meth:`parameter`.
-    """
+    large : bool
+        Built on a large arm's path (:data:`~._shooting._SPLIT_INSTRUCTIONS`)."""
 
     nlp: dict
     evaluate: ca.Function
@@ -99,6 +100,7 @@ class ShootingNLP:
     arm_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
     arm_slots: tuple[int, ...] = ()
     window_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    large: bool = False
 
     @property
     def n_gain(self) -> int:
@@ -240,6 +242,7 @@ def build_nlp(problem: TuningProblem) -> ShootingNLP:
         arm_values=np.concatenate(slot_values) if slot_values else np.zeros(0),
         arm_slots=tuple(slots),
         window_values=window.values(),
+        large=shoot.split,
     )
 
 
@@ -497,8 +500,7 @@ def _signals(
     h = shoot.h
     N = X.shape[1]
     xT = X[:, -1]
-    # for all time: the loop's equilibrium under the final reference, and the state at
-    # the end of the window close to it
+    # for all time: the equilibrium under the final reference, the window's end near it
     if xe_var is not None:  # a variable tied by f(x_eq) = 0
         xe, fe = xe_var, shoot.rate(xe_var, u_end, P)
     else:  # Newton steps from where the window ends, unrolled in the graph
