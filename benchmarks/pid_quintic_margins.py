@@ -8,8 +8,10 @@ What it does
 ------------
 0. ``--tune``: the tuner itself, as ``python -m controlarm.tune --controller pid_quintic
    --set requirements.phase_margin=45 --set requirements.gain_margin=6 --set
-   solver.max_iter=250 --uncertainty 0 --monte-carlo 0 --no-bound`` runs it (the margin
-   rows on 5 x 5 x 5 poses), its own exact verification of each candidate on
+   solver.max_iter=250 --set solver.minimize_settling=false --uncertainty 0
+   --monte-carlo 0 --no-bound`` runs it (``--settling-search``: with the settling
+   search, which costs an IPOPT run per step; the margin rows on 5 x 5 x 5 poses),
+   its own exact verification of each candidate on
    ``--tune-check-poses`` per joint (default 5: the 9 x 9 x 9 check costs minutes per
    candidate); then step 2 checks the tuned gains on ``--check-poses``. Prints IPOPT's
    status, iterations, the wall times and the gains. ``--gains FILE`` checks the gains
@@ -270,11 +272,13 @@ def ipopt_from(gains: dict, max_iter: int) -> dict[str, Any]:
     }
 
 
-def tuned(max_iter: int, check_poses: int) -> dict[str, Any]:
+def tuned(max_iter: int, check_poses: int, settling_search: bool = False) -> dict[str, Any]:
     """The tuner's own run (see the module's docstring, step 0)."""
     from controlarm.tune import tune
 
-    p = problem(check_poses).with_changes({"solver.max_iter": max_iter})
+    p = problem(check_poses).with_changes(
+        {"solver.max_iter": max_iter, "solver.minimize_settling": settling_search}
+    )
     t0 = time.perf_counter()
     res = tune(
         p,
@@ -326,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tune", action="store_true", help="the tuner itself (then its gains)")
     ap.add_argument("--tune-max-iter", type=int, default=250, help="its IPOPT limit (250)")
     ap.add_argument("--tune-check-poses", type=int, default=5, help="its checks' grid (5)")
+    ap.add_argument("--settling-search", action="store_true", help="--tune with the search")
     ap.add_argument("--gains", type=Path, help="check these gains (a gains.toml of the CLI)")
     ap.add_argument("--search", action="store_true", help="search from START (else GAINS)")
     ap.add_argument("--max-fev", type=int, default=145, help="the search's evaluations (145)")
@@ -342,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
         table = next(iter(tomllib.loads(args.gains.read_text()).values()))
         gains = {k: tuple(float(v) for v in table[k]) for k in ("kp", "ki", "kd")}
     if args.tune:
-        out["tune"] = run = tuned(args.tune_max_iter, args.tune_check_poses)
+        out["tune"] = run = tuned(args.tune_max_iter, args.tune_check_poses, args.settling_search)
         print(
             f"the tuner: {run['status']} ({'success' if run['success'] else 'no tuned result'}), "
             f"{run['iterations']} IPOPT iterations, {run['wall_time']:.0f} s; {run['message']}"
