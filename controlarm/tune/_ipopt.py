@@ -55,8 +55,6 @@ def ipopt_solver(
         _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS
     ):
         opts["ipopt.mumps_pivot_order"] = 0  # approximate minimum degree: see _AMD_ROWS
-    elif nlp.nlp["g"].numel() >= _QAMD_ROWS:
-        opts["ipopt.mumps_pivot_order"] = 6  # AMD with quasi-dense rows: see _QAMD_ROWS
     if callback is not None:
         opts["iteration_callback"] = callback
     if codegen is False or (codegen is None and find_compiler() is None):
@@ -258,12 +256,6 @@ A large arm's NLP (:attr:`~._nlp.ShootingNLP.large`, the URDF arms) is always or
 AMD: arm6's ``pd_gc`` NLP (98530 rows, one scenario) took 37 s of CPU for 5 iterations
 with METIS against 15 s with AMD, the iterates equal to rounding; with four scenarios
 METIS's symbolic factorisation ran for more than 10 minutes before the first iterate."""
-_QAMD_ROWS = 50_000
-"""From this many constraint rows on (the URDF arms' NLPs, their speed and envelope rows
-at every step: 98 530 on arm6 PD; the paper's arm's have 6015 per scenario), MUMPS
-orders IPOPT's KKT system by AMD with quasi-dense row detection (its order 6): METIS,
-its automatic choice, took 27.9 s of CPU to analyse arm6 PD's system once, QAMD 0.17 s
-(plain AMD 3.9 s); the later back-solves alike (2026-12-18)."""
 _FLAGS_NLP = ("-O1", "-shared", "-fPIC")
 _LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
 _OPENMP_FLAG = "-fopenmp"
