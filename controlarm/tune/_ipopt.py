@@ -51,9 +51,9 @@ def ipopt_solver(
         "ipopt.sb": "yes",
         "show_eval_warnings": False,  # an unstable trial point is rejected by the line search
     }
-    if getattr(nlp, "large", False) or (
-        _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS
-    ):
+    if getattr(nlp, "large", False):  # quasi-dense rows detected: see _AMD_ROWS
+        opts["ipopt.mumps_pivot_order"] = _QAMD
+    elif _AMD_ROWS is not None and nlp.nlp["g"].numel() >= _AMD_ROWS:
         opts["ipopt.mumps_pivot_order"] = 0  # approximate minimum degree: see _AMD_ROWS
     if callback is not None:
         opts["iteration_callback"] = callback
@@ -253,9 +253,14 @@ rounding (2000 is the threshold measured). Off by default: in a whole default ru
 robust PD's solves then took another path (round 1 ended at objective 13.97 instead of
 9.45) and were slower end to end; to be compared on whole runs before it is the default.
 A large arm's NLP (:attr:`~._nlp.ShootingNLP.large`, the URDF arms) is always ordered by
-AMD: arm6's ``pd_gc`` NLP (98530 rows, one scenario) took 37 s of CPU for 5 iterations
-with METIS against 15 s with AMD, the iterates equal to rounding; with four scenarios
-METIS's symbolic factorisation ran for more than 10 minutes before the first iterate."""
+:data:`_QAMD`: with four scenarios METIS's symbolic factorisation of arm6's system ran for
+more than 10 minutes before the first iterate; on one scenario (arm6 PD, 98530 rows)
+MUMPS's analysis took 27.9 s of CPU with METIS, 3.9 s with AMD and 0.17 s with QAMD, and
+5 iterations of arm6 pd_gc 37 s of CPU with METIS, 15-16.5 s with AMD, 11.7 s with QAMD
+(of which 11-12 s the constraint Jacobian), the iterates equal to rounding."""
+_QAMD = 6
+"""MUMPS's ``ICNTL(7)`` for approximate minimum degree with quasi-dense row detection: the
+rows of a dense Jacobian block (each envelope row on every gain) are ordered last."""
 _FLAGS_NLP = ("-O1", "-shared", "-fPIC")
 _LARGE_FLAGS_NLP = ("-O0", "-shared", "-fPIC")
 _OPENMP_FLAG = "-fopenmp"
