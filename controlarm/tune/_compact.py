@@ -2,11 +2,12 @@
 
 On the split path (a loop above :data:`~._shooting._SPLIT_INSTRUCTIONS`, the URDF
 arms; the paper's arm's NLPs are built as before, byte for byte), two kinds of data
-made most of the generated C (the built-in 7-joint arm's PID NLP: 14.1 of its 17.9 MB):
+made most of the generated C (the built-in 7-joint arm's PID NLP, 115 556 rows: 29.4 of
+its 33.2 MB; 2.04 MB in all now):
 
 - the constraint Jacobian's sparsity pattern, two arrays of an index per nonzero,
   written out for a Jacobian that is dense but for the rows at ``t = 0``
-  (11.8 MB): :func:`dense_jacobian` makes it dense, an exact zero added to those rows;
+  (27 MB): :func:`dense_jacobian` makes it dense, an exact zero added to those rows;
 - the constants over the window (the reference inputs, the ITAE's time weights, the
   initial angles repeated per step; 1.9 of the 2.0 MB of decimal text, the rest the
   output times, which stay: the loop's right-hand side need not depend on ``t``, and
