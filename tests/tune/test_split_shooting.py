@@ -9,6 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import controlarm.tune._shooting as shooting
+import controlarm.tune._step_requirements as step_requirements
 from controlarm.tune import Requirements, Scenario, TuningProblem
 from controlarm.tune._nlp import build_nlp, shooting_of
 
@@ -82,6 +83,9 @@ def test_the_split_nlp_is_the_inlined_nlp(monkeypatch):
     problem = _problem()
     gains = {"kp": (80.0, 40.0), "ki": (30.0, 10.0), "kd": (9.0, 3.0)}
     out = {}
+    # the envelope rows on the grid for both: a large arm's at every step (the split
+    # path's own, checked against DOP853 in test_envelope_rows) are more rows
+    monkeypatch.setattr(step_requirements, "_envelope", lambda s: s.progress)
     for name, limit in (("inlined", 10**9), ("split", 0)):
         monkeypatch.setattr(shooting, "_SPLIT_INSTRUCTIONS", limit)
         nlp = build_nlp(problem)
