@@ -5,10 +5,11 @@ start, 1 at the target).
 
 Their NLP rows read the normalised progress on the constraint grid (the overshoot's
 and undershoot's at every integration step on a large arm: ``NLPSignals.envelope``)
-and at the loop's rest; their exact checks read the step metrics of the verification's run. The first
-four are the step's shape (``step_only``: a trajectory or a disturbance scenario has
-none of them). :class:`~controlarm.tune.Requirements` is the sugar that makes them
-(see :mod:`._requirements`, which re-exports them).
+and at the loop's rest; their exact checks read the step metrics of the
+verification's run. The first four are the step's shape (``step_only``: a
+trajectory or a disturbance scenario has none of them).
+:class:`~controlarm.tune.Requirements` is the sugar that makes them (see
+:mod:`._requirements`, which re-exports them).
 """
 
 from __future__ import annotations
