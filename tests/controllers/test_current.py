@@ -122,7 +122,9 @@ def _hand_pendulum(t_end, q_ref):
     return rhs
 
 
-def test_torque_speed_line_saturates_the_current_loop_as_by_hand():
+def limited_arm():
+    """One link behind a gear of ``N`` and a motor of stall torque ``T`` and no-load
+    speed ``W0`` (also the sampled current loop's tests' arm)."""
     p = controlarm.ArmParams(
         masses=[M1],
         lengths=[L1],
@@ -133,7 +135,11 @@ def test_torque_speed_line_saturates_the_current_loop_as_by_hand():
         motor_max_torque=T,
         motor_max_speed=W0,
     )
-    arm = controlarm.planar_arm(p)
+    return controlarm.planar_arm(p)
+
+
+def test_torque_speed_line_saturates_the_current_loop_as_by_hand():
+    arm = limited_arm()
     ci = current_output(controlarm.pd(KP, KD, n=1), arm)
     loop = _loop(ci, motor_drive(arm), arm, 1)
     t = np.linspace(0.0, 1.5, 301)

@@ -19,6 +19,8 @@ import controlarm
 from controlarm.controllers._current import current_loop, current_output, motor_drive
 from controlarm.simulation import Sensors, Timing
 
+from .test_current import J1, JM, KT, L1, M1, W0, G, N, T, limited_arm
+
 N2, KT2 = np.array([50.0, 30.0]), np.array([0.1, 0.05])
 
 
@@ -102,8 +104,6 @@ def test_noise_jitter_delay_and_batches_run_through_the_drive():
 
 
 # one link: m, L, J; gear N, rotor J_m, K_t; stall torque T and no-load speed w0 (motor side)
-M1, L1, J1, G = 1.0, 0.5, 0.05, 9.81
-N, JM, KT, T, W0 = 50.0, 1e-5, 0.05, 0.2, 300.0
 KP, KI, KD, DT = 100.0, 30.0, 5.0, 0.01
 
 
@@ -141,17 +141,7 @@ def _hand_loop(t, q_ref, *, hold_torque=False, kt_drive=KT):
 
 
 def _arm1():
-    p = controlarm.ArmParams(
-        masses=[M1],
-        lengths=[L1],
-        inertias=[J1],
-        gear_ratio=N,
-        rotor_inertia=JM,
-        torque_constant=KT,
-        motor_max_torque=T,
-        motor_max_speed=W0,
-    )
-    return controlarm.planar_arm(p)
+    return limited_arm()
 
 
 def test_torque_follows_the_speed_line_between_samples():
