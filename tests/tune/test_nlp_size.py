@@ -5,6 +5,8 @@ onto the URDF arms' path; the constants moved to parameters get their values."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -12,25 +14,18 @@ from numpy.testing import assert_array_equal
 
 import controlarm.tune._compact as compact
 import controlarm.tune._shooting as shooting
-from controlarm.tune import Requirements, Scenario, TuningProblem
+from controlarm.tune import TuningProblem
 from controlarm.tune._compact import WindowConstants
 from controlarm.tune._nlp import build_nlp
 
-from ._small import BOUNDS, FAST, TWO
+from ._small import FAST
+from .test_split_shooting import _problem as split_problem
 
 
 def _problem() -> TuningProblem:
-    # a step of unequal amplitudes from a non-zero start: no constant over the window is
-    # uniform (CasADi would write a uniform one as one number, and it stays a constant)
-    return TuningProblem(
-        controller="pid",
-        arm=TWO,
-        scenarios=(Scenario(amplitude=(0.8, -0.5), initial=(0.1, 0.2)),),
-        requirements=Requirements(tau_max=30.0),
-        bounds=BOUNDS,
-        solver=FAST.replace(duration=0.6, constraint_dt=0.01),
-        uncertainty=None,
-    )
+    # test_split_shooting's step (unequal amplitudes from a non-zero start: no constant
+    # over the window is uniform; CasADi writes a uniform one as one number, a constant)
+    return replace(split_problem(), solver=FAST.replace(duration=0.6, constraint_dt=0.01))
 
 
 def _clear_caches() -> None:
